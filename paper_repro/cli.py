@@ -1,0 +1,134 @@
+"""Command line: ``python -m paper_repro train|reproduce|check|figures ...``.
+
+Bad input gets one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from paper_repro.config import METHODS, ConfigError, make_config
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but errors are one line (no usage dump) with exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parse_override(text: str) -> tuple[str, Any]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"override must be KEY=VALUE, got {text!r}")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw  # a bare string such as adam
+    if isinstance(value, list):
+        value = tuple(value)
+    return key, value
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return v
+
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train one DQN run and print its summary",
+        description="Train one DQN run on a maze with one of the paper's methods.",
+    )
+    p.add_argument("--maze", default="10x10", help="10x10, 15x15, 20x20 (the paper's) or NxN[:OBSTACLES]")
+    p.add_argument("--method", default="traditional", choices=METHODS, help="which method (default traditional)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="the run's seed (default 0)")
+    p.add_argument("--threshold", type=_nonneg_float, default=None, help="lazy threshold T (our units)")
+    p.add_argument("--max-episodes", type=_nonneg_int, default=None, help="episode budget")
+    p.add_argument(
+        "--set", dest="overrides", type=_parse_override, action="append", default=[], metavar="KEY=VALUE",
+        help="override any config field, e.g. --set optimizer=adam --set lazy.c2=4 (repeatable)",
+    )
+    p.add_argument("--json", action="store_true", help="print the run summary as one JSON object")
+    p.set_defaults(func=_cmd_train)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from paper_repro.trainer import train
+
+    overrides = dict(args.overrides)
+    if args.threshold is not None:
+        overrides["lazy.threshold"] = args.threshold
+    if args.max_episodes is not None:
+        overrides["max_episodes"] = args.max_episodes
+    config = make_config(args.maze, args.method, **overrides)
+    result = train(config, args.seed)
+    s = result.summary()
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    verdict = (
+        f"solved at episode {s['solved_episode']} (env step {s['solved_step']}, {s['solved_time_s']:.2f} s)"
+        if s["solved"]
+        else f"not solved within {config.max_episodes} episodes"
+    )
+    print(f"maze {s['maze']}  method {s['method']}  seed {s['seed']}: {verdict}")
+    print(
+        f"  greedy path {s['final_path_length']} steps (shortest {s['shortest_path_length']}); "
+        f"{s['episodes']} episodes, {s['env_steps']} env steps, {s['updates']} gradient updates"
+    )
+    print(
+        f"  random actions {s['random_actions']}, straight back {s['repetitions_back']}, "
+        f"bumps {s['repetitions_stay']}, resamples rejected {s['resamples_rejected']}"
+    )
+    print(
+        f"  wall {s['wall_time_s']:.2f} s = act {s['act_time_s']:.2f} + env {s['env_time_s']:.2f} + "
+        f"learn {s['learn_time_s']:.2f} + check {s['eval_time_s']:.2f} + loop rest"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="paper_repro",
+        description="Reproduction of 'Effective Lazy Training Method for Deep Q-Network'.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_train(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as e:
+        print(f"{parser.prog}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

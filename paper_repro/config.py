@@ -1,0 +1,304 @@
+"""Configuration: frozen dataclasses whose defaults are the paper's Table I.
+
+Every field says where its value comes from: ``Table I``, a section of the paper, or
+``not in paper: ...`` with the ambiguity id (A1..A20) of ``shared/paper/ambiguities.md`` and the
+reason for the choice. The register in ``REPRODUCE.md`` lists the same points in prose.
+
+A run is fully described by a :class:`TrainConfig` plus an integer seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+__all__ = [
+    "MAZE_PRESETS",
+    "METHODS",
+    "ConfigError",
+    "LazyConfig",
+    "MazeConfig",
+    "TrainConfig",
+    "config_hash",
+    "make_config",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid. The message is one line meant for the user."""
+
+
+def _check(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+@dataclass(frozen=True)
+class MazeConfig:
+    """The grid world of §4.1 (Fig 2)."""
+
+    size: int = 10
+    """Side of the square maze (§4.1: 10×10, 15×15, 20×20)."""
+    n_obstacles: int = 9
+    """Obstacle cells placed at random (§4.1: 9 / 27 / 52)."""
+    reward_goal: float = 5.0
+    """Table I: reward of goal."""
+    reward_wall: float = -1.0
+    """Table I: reward of wall (bumping into the gray border)."""
+    reward_obstacle: float = -1.0
+    """Table I: reward of obstacle."""
+    reward_step: float = 0.0
+    """not in paper: any other move; 0 as in Morvan's maze code."""
+    wall_terminal: bool = False
+    """not in paper (A4): a bump into the wall leaves the agent in place and the episode goes on
+    (a wall is the border, not a hazard; terminal walls end most random walks at once)."""
+    obstacle_terminal: bool = True
+    """not in paper (A5): an obstacle ends the episode, as Morvan's "hell" cells do."""
+    max_steps_factor: float = 2.0
+    """not in paper (A14): an episode is truncated after ``factor × free cells`` steps."""
+
+    def __post_init__(self) -> None:
+        _check(_is_int(self.size) and self.size >= 2, f"maze size must be an integer >= 2, got {self.size!r}")
+        cells = self.size * self.size
+        _check(
+            _is_int(self.n_obstacles) and self.n_obstacles >= 0,
+            f"obstacle count must be a non-negative integer, got {self.n_obstacles!r}",
+        )
+        # A path from one corner to the other visits at least 2*size-1 cells.
+        max_solvable = cells - (2 * self.size - 1)
+        _check(
+            self.n_obstacles <= max_solvable,
+            f"{self.n_obstacles} obstacles leave no path from start to goal in a "
+            f"{self.size}x{self.size} maze: at most {max_solvable}",
+        )
+        for name in ("reward_goal", "reward_wall", "reward_obstacle", "reward_step"):
+            v = getattr(self, name)
+            _check(_is_real(v) and math.isfinite(v), f"{name} must be a finite number, got {v!r}")
+        _check(
+            _is_real(self.max_steps_factor) and self.max_steps_factor > 0,
+            f"max_steps_factor must be > 0, got {self.max_steps_factor!r}",
+        )
+
+    @property
+    def free_cells(self) -> int:
+        return self.size * self.size - self.n_obstacles
+
+    @property
+    def max_episode_steps(self) -> int:
+        return max(1, int(round(self.max_steps_factor * self.free_cells)))
+
+
+#: The paper's three mazes (§4.1).
+MAZE_PRESETS: dict[str, tuple[int, int]] = {"10x10": (10, 9), "15x15": (15, 27), "20x20": (20, 52)}
+
+
+@dataclass(frozen=True)
+class LazyConfig:
+    """Algorithm 1: the lazy training schedule."""
+
+    threshold: float = 0.0075
+    """§4.2 / A2: T. The paper's 2500 is on its own Q-sum scale; ours is calibrated from the
+    traditional runs' loss signal by ``experiments/fig4_threshold_calibration.py`` (see
+    REPRODUCE.md for the value measured and how it was read)."""
+    c1: int = 2
+    """§4.2: train every C1 steps while the loss signal is above T (A1: high loss -> train more)."""
+    c2: int = 6
+    """§4.2: train every C2 steps while the loss signal is at or below T."""
+    signal: Literal["td_loss", "net_diff"] = "td_loss"
+    """not in paper (A2): the "loss = Q evaluate - Q target" compared with T. ``td_loss``: mean
+    squared TD error of the latest mini-batch; ``net_diff``: mean |Q_eval - Q_target| over all free
+    cells and actions, recomputed after each update."""
+    reverse: bool = False
+    """A1 ablation: the literal "C1 is bigger than C2" reading (high loss -> C2, the longer one)."""
+
+    def __post_init__(self) -> None:
+        _check(
+            _is_real(self.threshold) and math.isfinite(self.threshold) and self.threshold >= 0,
+            f"threshold must be a finite number >= 0, got {self.threshold!r}",
+        )
+        _check(_is_int(self.c1) and self.c1 >= 1, f"c1 must be an integer >= 1, got {self.c1!r}")
+        _check(_is_int(self.c2) and self.c2 >= 1, f"c2 must be an integer >= 1, got {self.c2!r}")
+        _check(self.signal in ("td_loss", "net_diff"), f"unknown lazy signal {self.signal!r}")
+
+
+#: The four methods of the paper: traditional DQN, §3.1, §3.2 and §3.3.
+METHODS: tuple[str, ...] = ("traditional", "lazy", "norep", "combined")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One DQN training run. Defaults are Table I; the rest is marked ``not in paper``."""
+
+    maze: MazeConfig = field(default_factory=MazeConfig)
+    method: str = "traditional"
+    """One of ``traditional``, ``lazy`` (§3.1), ``norep`` (§3.2), ``combined`` (§3.3)."""
+    lazy: LazyConfig = field(default_factory=LazyConfig)
+    train_every: int = 1
+    """Training interval N for the fixed schedule (traditional DQN trains every step, §3.1;
+    Fig 5 sweeps N = 1..10). Ignored by the lazy schedule."""
+    learning_rate: float = 0.01
+    """Table I."""
+    gamma: float = 0.9
+    """Table I: discount factor."""
+    epsilon: float = 0.1
+    """Table I / §4.3 (A8): probability of a random action."""
+    batch_size: int = 32
+    """Table I: mini-batch size."""
+    memory_size: int = 5000
+    """Table I: replay memory size."""
+    learning_starts: int = 200
+    """not in paper (A3): C3, train only after this many stored transitions (Morvan's 200)."""
+    random_before_learning: bool = False
+    """not in paper (A19): False keeps ε = 0.1 from step 0 (Table I)."""
+    hidden: tuple[int, ...] = (10, 10)
+    """§4.1 / Fig 3 (A7): 2 -> 10 -> 10 -> 4, ReLU hidden layers."""
+    optimizer: Literal["rmsprop", "adam", "sgd"] = "rmsprop"
+    """not in paper (A9): RMSProp as in Morvan's code (torch semantics, alpha 0.99, eps 1e-8)."""
+    init: Literal["morvan", "torch"] = "torch"
+    """not in paper (A9): weight initialisation. ``torch`` = PyTorch's Linear default
+    (Kaiming-uniform); ``morvan`` = N(0, 0.3) weights, 0.1 biases."""
+    target_update: int = 200
+    """not in paper (A9): copy the evaluate net into the target net every this many updates
+    (Morvan's replace_target_iter = 200)."""
+    terminal_mask: bool = True
+    """not in paper (A10): y = r at a terminal transition (Morvan does not mask)."""
+    exploring_starts: bool = True
+    """not in paper (A18): each training episode starts on a random free cell; the solved check
+    always starts from the fixed start corner."""
+    norep_rule: Literal["back", "back_or_stay"] = "back"
+    """not in paper (A13): what the no-repetition rule forbids for a random action: ``back`` =
+    s_{t+1} == s_{t-1} (Fig 1); ``back_or_stay`` also forbids a bump (s_{t+1} == s_t)."""
+    solved_k: int = 5
+    """not in paper (A12): solved = the greedy rollout from the start reaches the goal in the
+    BFS-shortest number of steps at this many consecutive episode ends."""
+    max_episodes: int = 100_000
+    """not in paper (A11): episode budget; a run that is not solved by then counts as unsolved."""
+    max_env_steps: int = 300_000
+    """not in paper (A11): env-step budget, checked at every step; whichever budget ends first
+    ends the run (300,000 steps: the budget of the outside prototype quoted in A18/A20)."""
+    stop_when_solved: bool = True
+    """not in paper (A11): stop at the solved point ("training time until solved")."""
+    min_episodes: int = 0
+    """not in paper (A11): keep training at least this many episodes even when solved, so that
+    the fixed-budget time (wall time at this episode) exists for every run; 0 disables."""
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.maze, MazeConfig), "maze must be a MazeConfig")
+        _check(isinstance(self.lazy, LazyConfig), "lazy must be a LazyConfig")
+        _check(self.method in METHODS, f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        for name in ("train_every", "batch_size", "memory_size", "target_update", "solved_k", "max_episodes",
+                     "max_env_steps"):
+            v = getattr(self, name)
+            _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
+        for name in ("learning_starts", "min_episodes"):
+            v = getattr(self, name)
+            _check(_is_int(v) and v >= 0, f"{name} must be an integer >= 0, got {v!r}")
+        _check(self.batch_size <= self.memory_size, "batch_size must not exceed memory_size")
+        _check(
+            _is_real(self.learning_rate) and math.isfinite(self.learning_rate) and self.learning_rate > 0,
+            f"learning_rate must be a finite number > 0, got {self.learning_rate!r}",
+        )
+        _check(_is_real(self.gamma) and 0 <= self.gamma < 1, f"gamma must be in [0, 1), got {self.gamma!r}")
+        _check(
+            _is_real(self.epsilon) and 0 <= self.epsilon <= 1, f"epsilon must be in [0, 1], got {self.epsilon!r}"
+        )
+        _check(
+            isinstance(self.hidden, tuple) and len(self.hidden) >= 1 and all(_is_int(h) and h >= 1 for h in self.hidden),
+            f"hidden must be a non-empty tuple of positive integers, got {self.hidden!r}",
+        )
+        _check(self.optimizer in ("rmsprop", "adam", "sgd"), f"unknown optimizer {self.optimizer!r}")
+        _check(self.init in ("morvan", "torch"), f"unknown init {self.init!r}")
+        _check(self.norep_rule in ("back", "back_or_stay"), f"unknown norep_rule {self.norep_rule!r}")
+
+    # -- method helpers -------------------------------------------------------------------
+    @property
+    def uses_lazy(self) -> bool:
+        return self.method in ("lazy", "combined")
+
+    @property
+    def uses_norep(self) -> bool:
+        return self.method in ("norep", "combined")
+
+    # -- (de)serialisation ----------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        d = dict(d)
+        _reject_unknown(cls, d, "")
+        maze = d.pop("maze", {})
+        lazy = d.pop("lazy", {})
+        _reject_unknown(MazeConfig, maze, "maze.")
+        _reject_unknown(LazyConfig, lazy, "lazy.")
+        if "hidden" in d:
+            d["hidden"] = tuple(d["hidden"])
+        return cls(maze=MazeConfig(**maze), lazy=LazyConfig(**lazy), **d)
+
+    def replace(self, **overrides: Any) -> TrainConfig:
+        """A copy with overrides; dotted keys reach nested configs: ``{"lazy.threshold": 0.1}``."""
+        d = self.to_dict()
+        for key, value in overrides.items():
+            target = d
+            *parents, leaf = key.split(".")
+            for p in parents:
+                if p not in target or not isinstance(target[p], dict):
+                    raise ConfigError(f"unknown config key {key!r}")
+                target = target[p]
+            if leaf not in target or isinstance(target[leaf], dict):
+                raise ConfigError(f"unknown config key {key!r}")
+            target[leaf] = value
+        return TrainConfig.from_dict(d)
+
+
+def _reject_unknown(cls: type, d: dict[str, Any], prefix: str) -> None:
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ConfigError(f"unknown config key {prefix}{unknown[0]!r}")
+
+
+def make_config(maze: str = "10x10", method: str = "traditional", **overrides: Any) -> TrainConfig:
+    """The configuration of one of the paper's mazes (``10x10``, ``15x15``, ``20x20``) or any
+    ``NxN[:K]`` maze (K obstacles; default density of the 10×10 preset), for a method."""
+    size, n_obstacles = parse_maze(maze)
+    base = TrainConfig(maze=MazeConfig(size=size, n_obstacles=n_obstacles), method=method)
+    return base.replace(**overrides) if overrides else base
+
+
+def parse_maze(spec: str) -> tuple[int, int]:
+    """``"15x15"`` -> (15, 27); ``"8x8:5"`` -> (8, 5)."""
+    if spec in MAZE_PRESETS:
+        return MAZE_PRESETS[spec]
+    head, _, obs = spec.partition(":")
+    a, sep, b = head.partition("x")
+    if not sep or not a.isdigit() or not b.isdigit() or a != b or (obs and not obs.isdigit()):
+        raise ConfigError(
+            f"unknown maze {spec!r}; use one of {', '.join(MAZE_PRESETS)} or NxN[:OBSTACLES]"
+        )
+    size = int(a)
+    n_obstacles = int(obs) if obs else round(0.09 * size * size)
+    MazeConfig(size=size, n_obstacles=n_obstacles)  # validate
+    return size, n_obstacles
+
+
+def config_hash(config: TrainConfig, seed: int, code_version: str = "") -> str:
+    """A stable key for (config, seed, code version): the result cache's file name."""
+    payload = json.dumps(
+        {"config": config.to_dict(), "seed": seed, "code": code_version}, sort_keys=True
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:20]

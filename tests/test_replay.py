@@ -1,0 +1,94 @@
+"""Tests for paper_repro.replay (the ring-buffer replay memory D)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from paper_repro.replay import ReplayMemory
+
+
+def transition(i: int) -> tuple[np.ndarray, int, float, np.ndarray, bool]:
+    """Transition number i: every field encodes i, so a row tells which transition it is."""
+    obs, next_obs = np.array([i, -i], dtype=np.float64), np.array([i + 0.25, 10 * i])
+    return obs, i % 4, float(i) - 0.5, next_obs, i % 2 == 0
+
+
+def test_ring_wraps_around_and_overwrites_oldest() -> None:
+    mem = ReplayMemory(3)
+    assert (len(mem), mem.pos, mem.stored) == (0, 0, 0)
+    for i in range(5):
+        mem.add(*transition(i))
+        assert len(mem) == min(i + 1, 3)
+        assert mem.pos == (i + 1) % 3
+    assert (mem.size, mem.pos, mem.stored) == (3, 2, 5)
+    # slot 0 <- 3, slot 1 <- 4, slot 2 still holds 2; 0 and 1 are gone
+    for slot, i in ((0, 3), (1, 4), (2, 2)):
+        obs, a, r, nxt, term = transition(i)
+        np.testing.assert_array_equal(mem.obs[slot], obs)
+        assert mem.actions[slot] == a
+        assert mem.rewards[slot] == r
+        np.testing.assert_array_equal(mem.next_obs[slot], nxt)
+        assert mem.terminated[slot] == float(term)
+    assert set(mem.obs[:, 0].tolist()) == {2.0, 3.0, 4.0}
+
+
+def test_terminated_stored_as_given() -> None:
+    mem = ReplayMemory(4)
+    for term in (True, False, False, True):
+        mem.add(np.zeros(2), 0, 0.0, np.zeros(2), term)
+    np.testing.assert_array_equal(mem.terminated, [1.0, 0.0, 0.0, 1.0])
+    assert mem.terminated.dtype == np.float64
+
+
+def test_sample_indices_below_size_before_and_after_full() -> None:
+    rng = np.random.default_rng(0)
+    mem = ReplayMemory(10)
+    for i in range(2):
+        mem.add(*transition(i))
+    idx = mem.sample_indices(rng, 2000)
+    assert idx.shape == (2000,)
+    assert idx.min() == 0 and idx.max() == 1  # only the two stored slots, both drawn
+    for i in range(2, 25):
+        mem.add(*transition(i))
+    idx = mem.sample_indices(rng, 5000)
+    assert idx.min() == 0 and idx.max() == 9
+    assert set(idx.tolist()) == set(range(10))
+
+
+def test_sample_indices_reproducible_from_rng() -> None:
+    mem = ReplayMemory(50)
+    for i in range(30):
+        mem.add(*transition(i))
+    a = mem.sample_indices(np.random.default_rng(7), 32)
+    b = mem.sample_indices(np.random.default_rng(7), 32)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, np.random.default_rng(7).integers(0, 30, size=32))
+
+
+def test_sampled_rows_match_stored_transitions() -> None:
+    mem = ReplayMemory(7)
+    for i in range(19):  # holds transitions 12..18
+        mem.add(*transition(i))
+    batch = mem.sample(np.random.default_rng(3), 256)
+    ids = batch.obs[:, 0].astype(int)
+    assert set(ids.tolist()) <= set(range(12, 19))
+    assert len(set(ids.tolist())) == 7
+    for k, i in enumerate(ids):
+        obs, a, r, nxt, term = transition(int(i))
+        np.testing.assert_array_equal(batch.obs[k], obs)
+        assert batch.actions[k] == a
+        assert batch.rewards[k] == r
+        np.testing.assert_array_equal(batch.next_obs[k], nxt)
+        assert batch.terminated[k] == float(term)
+    # sample() uses exactly the indices sample_indices() draws from the same stream
+    idx = mem.sample_indices(np.random.default_rng(3), 256)
+    np.testing.assert_array_equal(batch.obs, mem.obs[idx])
+    np.testing.assert_array_equal(batch.actions, mem.actions[idx])
+
+
+def test_empty_and_bad_capacity() -> None:
+    with pytest.raises(ValueError):
+        ReplayMemory(0)
+    with pytest.raises(ValueError):
+        ReplayMemory(5).sample_indices(np.random.default_rng(0), 1)

@@ -1,0 +1,250 @@
+"""Tests for paper_repro.runner: seed specs, options, cached and parallel sweeps."""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import importlib.util
+import warnings
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from paper_repro.paths import DEFAULT_RESULTS
+from paper_repro.result import RunResult
+from paper_repro.runner import (
+    RunSpec,
+    add_sweep_arguments,
+    parse_seeds,
+    run_one,
+    run_sweep,
+    spec,
+    sweep_kwargs,
+)
+from paper_repro.store import CacheWarning, ResultStore
+
+TINY = {"max_episodes": 30}
+
+
+def tiny_specs(seeds=range(4)) -> list[RunSpec]:
+    return [spec("5x5:2", "traditional", s, **TINY) for s in seeds]
+
+
+def fails_for_seed_2(config: dict[str, Any], seed: int) -> dict[str, Any]:
+    """A worker function (module level, so process pools can import it) that fails one run."""
+    if seed == 2:
+        raise RuntimeError("boom at seed 2")
+    return run_one(config, seed)
+
+
+def deterministic(r: RunResult) -> dict[str, Any]:
+    """A run without its timings."""
+    return {
+        "counters": {k: v for k, v in r.counters.items() if not k.endswith("_time_s")},
+        "episodes": {k: v for k, v in r.to_dict()["episodes"].items() if k != "wall_time_s"},
+        "final_state": r.final_state,
+    }
+
+
+# -- parse_seeds ----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "seeds"),
+    [
+        ("10", list(range(10))),
+        ("1", [0]),
+        ("0-9", list(range(10))),
+        ("100-109", list(range(100, 110))),
+        ("3,7,11", [3, 7, 11]),
+        ("0-2,5", [0, 1, 2, 5]),
+        ("5-5", [5]),
+        (" 1, 2 ", [1, 2]),
+    ],
+)
+def test_parse_seeds(text: str, seeds: list[int]) -> None:
+    assert parse_seeds(text) == seeds
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("", "empty"),
+        ("   ", "empty"),
+        ("0", "zero seeds"),
+        ("abc", "malformed"),
+        ("1-", "malformed"),
+        ("1,,2", "malformed"),
+        ("1.5", "malformed"),
+        ("-3", "non-negative"),
+        ("0--3", "non-negative"),
+        ("9-0", "reversed"),
+        ("1,1", "twice"),
+        ("0-3,2", "twice"),
+        ("10000000", "at most"),
+    ],
+)
+def test_parse_seeds_rejects(text: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message) as info:
+        parse_seeds(text)
+    assert "\n" not in str(info.value)
+
+
+@given(st.lists(st.integers(0, 10**6), min_size=2, max_size=20, unique=True))
+def test_parse_seeds_list_round_trip(seeds: list[int]) -> None:
+    assert parse_seeds(",".join(map(str, seeds))) == seeds
+
+
+# -- command-line options -------------------------------------------------------------------
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="exp")
+    add_sweep_arguments(parser, default_scale="quick")
+    return parser
+
+
+def test_sweep_arguments_defaults() -> None:
+    args = make_parser().parse_args([])
+    assert args.scale == "quick" and args.seeds is None and args.mazes is None
+    assert args.workers >= 1 and args.results_dir == DEFAULT_RESULTS
+    kw = sweep_kwargs(args)
+    assert kw == {"results_dir": DEFAULT_RESULTS, "workers": args.workers, "executor": None,
+                  "scheduler": None, "resume": False, "progress": True}
+
+
+def test_sweep_arguments_values(tmp_path: Path) -> None:
+    args = make_parser().parse_args(
+        ["--scale", "full", "--seeds", "0-2,5", "--mazes", "10x10,8x8:5", "--workers", "3",
+         "--results-dir", str(tmp_path), "--resume", "--scheduler", "tcp://h:8786", "--no-progress"]
+    )
+    assert args.seeds == [0, 1, 2, 5] and args.mazes == ["10x10", "8x8:5"]
+    kw = sweep_kwargs(args)
+    assert kw == {"results_dir": tmp_path, "workers": 3, "executor": "dask", "scheduler": "tcp://h:8786",
+                  "resume": True, "progress": False}
+    args = make_parser().parse_args(["--executor", "process", "--scheduler", "tcp://h:8786"])
+    with pytest.raises(ValueError, match="--executor dask"):
+        sweep_kwargs(args)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--seeds", "9-0"], ["--seeds", "0"], ["--mazes", "7x8"], ["--mazes", "10x10,,15x15"],
+     ["--workers", "0"], ["--workers", "two"], ["--scale", "huge"], ["--executor", "mpi"]],
+)
+def test_sweep_arguments_reject(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        make_parser().parse_args(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("exp: error: argument " + argv[0])
+
+
+def test_results_dir_argument_is_a_file(tmp_path: Path) -> None:
+    f = tmp_path / "file"
+    f.write_text("")
+    with pytest.raises(SystemExit) as info:
+        make_parser().parse_args(["--results-dir", str(f)])
+    assert info.value.code == 2
+
+
+# -- sweeps ---------------------------------------------------------------------------------
+def test_spec_sorts_overrides() -> None:
+    a = spec("5x5:2", "lazy", 0, max_episodes=30, **{"lazy.threshold": 0.1})
+    b = spec("5x5:2", "lazy", 0, **{"lazy.threshold": 0.1}, max_episodes=30)
+    assert a == b and hash(a) == hash(b)
+    assert a.overrides == (("lazy.threshold", 0.1), ("max_episodes", 30))
+    assert a.config().lazy.threshold == 0.1
+    assert "seed=0" in a.label and "lazy.threshold=0.1" in a.label
+
+
+def test_sweep_caches_and_resumes(tmp_path: Path) -> None:
+    first = run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, progress=False)
+    assert (first.computed, first.cached, first.failures) == (4, 0, {})
+    assert list(first.results) == tiny_specs()
+
+    again = run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, progress=False)
+    assert (again.computed, again.cached) == (0, 4)
+    for s in tiny_specs():
+        assert again.results[s].counters == first.results[s].counters  # loaded, timings included
+
+    fresh = run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, resume=False, progress=False)
+    assert (fresh.computed, fresh.cached) == (4, 0)
+    for s in tiny_specs():
+        assert deterministic(fresh.results[s]) == deterministic(first.results[s])
+
+
+def test_sweep_deduplicates(tmp_path: Path) -> None:
+    specs = [*tiny_specs(range(2)), *tiny_specs(range(2)), spec("5x5:2", "traditional", 0, gamma=0.9, **TINY)]
+    sweep = run_sweep(specs, results_dir=tmp_path, workers=1, progress=False)
+    assert (sweep.computed, sweep.cached) == (2, 0)
+    assert len(sweep.results) == 3  # every distinct spec gets its result
+    assert sweep.results[specs[-1]] is sweep.results[specs[0]]
+
+
+def test_sweep_recomputes_a_corrupt_file(tmp_path: Path) -> None:
+    run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, progress=False)
+    victim = sorted(ResultStore(tmp_path).runs_dir.iterdir())[0]
+    victim.write_text(victim.read_text()[:100])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sweep = run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, progress=False)
+    assert [str(victim) in str(w.message) for w in caught if w.category is CacheWarning] == [True]
+    assert (sweep.computed, sweep.cached) == (1, 3)
+    assert victim.exists()
+
+
+def test_sweep_keeps_going_after_a_failure(tmp_path: Path) -> None:
+    specs = tiny_specs()
+    sweep = run_sweep(specs, results_dir=tmp_path, workers=2, progress=False, run_fn=fails_for_seed_2)
+    assert sorted(s.seed for s in sweep.results) == [0, 1, 3]
+    assert list(sweep.failures) == [specs[2]] and not sweep.ok
+    assert "RuntimeError: boom at seed 2" in sweep.failures[specs[2]]
+    assert (sweep.computed, sweep.cached) == (3, 0)
+    store = ResultStore(tmp_path)
+    [key] = store.failure_keys()
+    text = store.failure_path(key).read_text()
+    assert "seed=2" in text and "boom at seed 2" in text and "fails_for_seed_2" in text
+
+    retry = run_sweep(specs, results_dir=tmp_path, workers=2, progress=False)
+    assert (retry.computed, retry.cached, retry.failures) == (1, 3, {})
+    assert store.failure_keys() == []
+
+
+def test_workers_1_and_2_agree(tmp_path: Path) -> None:
+    specs = [*tiny_specs(), spec("5x5:2", "combined", 0, **TINY)]
+    one = run_sweep(specs, results_dir=tmp_path / "one", workers=1, progress=False)
+    two = run_sweep(specs, results_dir=tmp_path / "two", workers=2, progress=False)
+    assert two.computed == len(specs)
+    for s in specs:
+        assert deterministic(one.results[s]) == deterministic(two.results[s])
+
+
+def test_caller_owned_executor_stays_open(tmp_path: Path) -> None:
+    with cf.ProcessPoolExecutor(max_workers=2) as pool:
+        sweep = run_sweep(tiny_specs(range(2)), results_dir=tmp_path, executor=pool, progress=False)
+        assert sweep.computed == 2
+        assert pool.submit(abs, -1).result() == 1
+
+
+def test_bad_seed_and_executor(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        spec("5x5:2", "traditional", -1)
+    with pytest.raises(ValueError, match="unknown executor"):
+        run_sweep(tiny_specs(), results_dir=tmp_path, executor="mpi", progress=False)
+
+
+@pytest.mark.parametrize("workers", [0, -1, 1.5, True])
+def test_sweep_rejects_bad_workers(tmp_path: Path, workers: Any) -> None:
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        run_sweep(tiny_specs(), results_dir=tmp_path, workers=workers, progress=False)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="dask.distributed not installed")
+def test_dask_matches_process_pool(tmp_path: Path) -> None:
+    specs = tiny_specs()
+    local = run_sweep(specs, results_dir=tmp_path / "local", workers=2, progress=False)
+    dask = run_sweep(specs, results_dir=tmp_path / "dask", workers=2, executor="dask", progress=False)
+    assert (dask.computed, dask.failures) == (4, {})
+    for s in specs:
+        assert deterministic(dask.results[s]) == deterministic(local.results[s])

@@ -1,0 +1,67 @@
+"""Tests for paper_repro.schedules (every-N and Algorithm 1's lazy schedule)."""
+
+from __future__ import annotations
+
+import math
+
+from paper_repro.schedules import EveryN, Lazy
+
+
+def trained_steps(schedule: EveryN, signals: dict[int, float] | None = None, last: int = 24) -> list[int]:
+    signals = signals or {}
+    return [s for s in range(1, last + 1) if schedule.should_train(s, signals.get(s, math.inf))]
+
+
+def test_every_step_after_learning_starts() -> None:
+    assert trained_steps(EveryN(n=1, learning_starts=3), last=10) == [4, 5, 6, 7, 8, 9, 10]
+
+
+def test_every_third_step() -> None:
+    assert trained_steps(EveryN(n=3, learning_starts=0), last=12) == [3, 6, 9, 12]
+    assert trained_steps(EveryN(n=3, learning_starts=6), last=15) == [9, 12, 15]  # step > C3
+    assert trained_steps(EveryN(n=3, learning_starts=5), last=15) == [6, 9, 12, 15]
+
+
+def test_every_n_ignores_signal() -> None:
+    s = EveryN(n=2, learning_starts=0)
+    assert [s.should_train(4, x) for x in (math.inf, 0.0, -1.0, 1e9)] == [True] * 4
+    assert s.interval(0.0) == 2
+
+
+# step -> signal: inf (no update yet) is high; 1.0 == threshold is low
+SCRIPT = {
+    1: math.inf, 2: math.inf, 3: 5.0, 4: 5.0, 5: 1.0, 6: 1.0, 7: 1.0, 8: 1.0, 9: 0.5, 10: 0.5,
+    11: 0.5, 12: 0.5, 13: 2.0, 14: 2.0, 15: 0.9, 16: 0.9, 17: 0.9, 18: 0.9, 19: 1.5, 20: 1.5,
+    21: 1.5, 22: 1.5, 23: 1.0, 24: 1.0,
+}
+
+
+def test_lazy_scripted_signal() -> None:
+    lazy = Lazy(threshold=1.0, c1=2, c2=6, learning_starts=0)
+    # high (> 1): step % 2 == 0 -> 2 (inf), 4 (5.0), 14 (2.0), 20, 22 (1.5)
+    # low (<= 1): step % 6 == 0 -> 6, 12, 18, 24; 8 and 10 are even but low, so no training
+    assert trained_steps(lazy, SCRIPT) == [2, 4, 6, 12, 14, 18, 20, 22, 24]
+    assert lazy.interval(math.inf) == 2
+    assert lazy.interval(1.0) == 6  # equal to the threshold: low side
+    assert lazy.interval(1.0 + 1e-12) == 2
+
+
+def test_lazy_reverse_swaps_sides() -> None:
+    lazy = Lazy(threshold=1.0, c1=2, c2=6, learning_starts=0, reverse=True)
+    # high (incl. inf): step % 6 == 0 -> none of 2, 4 (not multiples of 6), 14, 20, 22; 24 is low
+    # low: step % 2 == 0 -> 6, 8, 10, 12, 16, 18, 24
+    assert trained_steps(lazy, SCRIPT) == [6, 8, 10, 12, 16, 18, 24]
+    assert lazy.interval(math.inf) == 6
+    assert lazy.interval(1.0) == 2
+
+
+def test_lazy_respects_learning_starts() -> None:
+    lazy = Lazy(threshold=1.0, c1=2, c2=6, learning_starts=6)
+    assert trained_steps(lazy, SCRIPT) == [12, 14, 18, 20, 22, 24]
+
+
+def test_lazy_zero_threshold() -> None:
+    lazy = Lazy(threshold=0.0, c1=3, c2=5, learning_starts=0)
+    assert lazy.interval(0.0) == 5
+    assert lazy.interval(1e-300) == 3
+    assert trained_steps(lazy, {s: 0.0 for s in range(1, 21)}, last=20) == [5, 10, 15, 20]

@@ -1,0 +1,270 @@
+"""Tests for paper_repro.store: atomic writes, validation, quarantine."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import warnings
+from pathlib import Path
+
+import pytest
+
+from paper_repro import store as store_mod
+from paper_repro.config import make_config
+from paper_repro.provenance import code_version, provenance
+from paper_repro.result import RunResult
+from paper_repro.store import SCHEMA_VERSION, CacheWarning, ResultStore, StoreError, payload_checksum, run_key
+from paper_repro.trainer import train
+
+VERSION = "testversion0001"
+CONFIG = make_config("5x5:2", "traditional", max_episodes=30)
+
+
+@pytest.fixture(scope="module")
+def results() -> list[RunResult]:
+    return [train(CONFIG, seed) for seed in range(2)]
+
+
+@pytest.fixture
+def result(results: list[RunResult]) -> RunResult:
+    return results[0]
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> ResultStore:
+    return ResultStore(tmp_path / "results")
+
+
+def load_warned(store: ResultStore, config, seed: int, version: str) -> tuple[RunResult | None, list[str]]:
+    """``store.load`` plus the CacheWarning messages it emitted."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = store.load(config, seed, version)
+    return loaded, [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]
+
+
+def assert_quarantined(store: ResultStore, path: Path, messages: list[str], reason: str) -> None:
+    assert len(messages) == 1, messages
+    assert str(path) in messages[0] and reason in messages[0]
+    assert not path.exists()
+    assert len(list(store.quarantine_dir.iterdir())) == 1
+
+
+def rewrite(path: Path, edit) -> None:
+    record = json.loads(path.read_text())
+    edit(record)
+    path.write_text(json.dumps(record))
+
+
+# -- round trip -----------------------------------------------------------------------------
+def test_round_trip(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    assert path == store.runs_dir / f"{run_key(CONFIG, 0, VERSION)}.json"
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert messages == []
+    assert loaded is not None
+    assert loaded.to_dict() == result.to_dict()
+    assert loaded.counters == result.counters
+    record = json.loads(path.read_text())
+    assert record["schema"] == SCHEMA_VERSION
+    assert record["seed"] == 0 and record["code_version"] == VERSION
+    assert record["checksum"] == payload_checksum(record["payload"])
+    assert set(record["provenance"]) >= {"git_revision", "packages", "machine", "date_utc"}
+
+
+def test_absent_is_none_and_creates_nothing(tmp_path: Path) -> None:
+    root = tmp_path / "not" / "yet"
+    s = ResultStore(root)
+    loaded, messages = load_warned(s, CONFIG, 0, VERSION)
+    assert loaded is None and messages == []
+    assert list(s.iter_runs()) == []
+    assert not (tmp_path / "not").exists()
+
+
+def test_non_finite_counters_are_stored_as_null(store: ResultStore, result: RunResult) -> None:
+    odd = RunResult(result.config, 0, {**result.counters, "extra": math.inf}, result.episodes)
+    store.save(odd, VERSION)
+    loaded = store.load(CONFIG, 0, VERSION)
+    assert loaded is not None and loaded.counters["extra"] is None
+
+
+def test_iter_runs_and_clear(store: ResultStore, results: list[RunResult]) -> None:
+    for r in results:
+        store.save(r, VERSION)
+    store.save(results[0], "otherversion")
+    assert sorted(r.seed for r in store.iter_runs(VERSION)) == [0, 1]
+    assert len(list(store.iter_runs())) == 3
+    store.save_failure("somekey", "a run", "Traceback: boom")
+    store.clear()
+    assert not store.runs_dir.exists() and not store.failures_dir.exists()
+    assert list(store.iter_runs()) == []
+
+
+def test_failures(store: ResultStore) -> None:
+    path = store.save_failure("abc", "5x5:2 traditional seed=0", "Traceback ...\nRuntimeError: boom")
+    assert path == store.failures_dir / "abc.txt"
+    assert "RuntimeError: boom" in path.read_text() and "seed=0" in path.read_text()
+    assert store.failure_keys() == ["abc"]
+    store.clear_failure("abc")
+    store.clear_failure("abc")  # absent: no error
+    assert not path.exists() and store.failure_keys() == []
+
+
+# -- invalid files --------------------------------------------------------------------------
+def test_truncated(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2])
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "not valid JSON")
+
+
+def test_garbage_bytes(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    path.write_bytes(b"\x00\xff\xfe garbage \x80")
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "not valid JSON")
+
+
+def test_not_an_object(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    path.write_text("[1, 2, 3]")
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "not a run record")
+
+
+def test_checksum_mismatch(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    steps = result.counters["env_steps"]
+    rewrite(path, lambda r: r["payload"]["counters"].update(env_steps=steps + 1))
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "checksum mismatch")
+
+
+def test_foreign_key(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)  # seed 0, stored where seed 1 belongs
+    other = store.path_for(run_key(CONFIG, 1, VERSION))
+    shutil.copy(path, other)
+    loaded, messages = load_warned(store, CONFIG, 1, VERSION)
+    assert loaded is None
+    assert_quarantined(store, other, messages, "foreign")
+    assert path.exists()  # the genuine file is untouched
+
+
+def test_foreign_seed_in_header(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    rewrite(path, lambda r: r.update(seed=1))
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "foreign")
+
+
+def test_foreign_payload(store: ResultStore, results: list[RunResult]) -> None:
+    """A payload swapped in under a valid header (checksum recomputed) is caught too."""
+    path = store.save(results[0], VERSION)
+    other = results[1].to_dict()
+    rewrite(path, lambda r: r.update(payload=other, checksum=payload_checksum(other)))
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "foreign")
+
+
+def test_stale_code_version(store: ResultStore, result: RunResult) -> None:
+    old = store.save(result, "oldversion")
+    current = store.path_for(run_key(CONFIG, 0, VERSION))
+    assert store.load(CONFIG, 0, VERSION) is None  # different key: simply absent
+    shutil.copy(old, current)
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, current, messages, "stale")
+
+
+def test_wrong_schema(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    rewrite(path, lambda r: r.update(schema=SCHEMA_VERSION + 1))
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "schema")
+
+
+def test_oversize(store: ResultStore, result: RunResult, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = store.save(result, VERSION)
+    monkeypatch.setattr(store_mod, "MAX_RESULT_BYTES", 100)
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "too large")
+
+
+def test_quarantine_names_are_unique(store: ResultStore, result: RunResult) -> None:
+    for _ in range(3):
+        path = store.save(result, VERSION)
+        path.write_text("{")
+        with pytest.warns(CacheWarning):
+            assert store.load(CONFIG, 0, VERSION) is None
+    assert len(list(store.quarantine_dir.iterdir())) == 3
+
+
+def test_iter_runs_quarantines_bad_files(store: ResultStore, results: list[RunResult]) -> None:
+    store.save(results[0], VERSION)
+    bad = store.save(results[1], VERSION)
+    bad.write_text("not json")
+    with pytest.warns(CacheWarning, match="not valid JSON"):
+        runs = list(store.iter_runs(VERSION))
+    assert [r.seed for r in runs] == [0]
+    assert not bad.exists()
+
+
+# -- write failures and bad directories -----------------------------------------------------
+@pytest.mark.parametrize("failing", ["replace", "fsync"])
+def test_write_failure_keeps_earlier_files(
+    store: ResultStore, results: list[RunResult], monkeypatch: pytest.MonkeyPatch, failing: str
+) -> None:
+    first = store.save(results[0], VERSION)
+    before = first.read_bytes()
+
+    def boom(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, failing, boom)
+    with pytest.raises(StoreError, match=r"cannot write results to .*No space left on device"):
+        store.save(results[0], VERSION)  # overwrite
+    with pytest.raises(StoreError, match="cannot write results to"):
+        store.save(results[1], VERSION)  # new file
+    monkeypatch.undo()
+    assert sorted(p.name for p in store.runs_dir.iterdir()) == [first.name]  # no temp files left
+    assert first.read_bytes() == before
+    assert store.load(CONFIG, 0, VERSION) is not None
+
+
+def test_results_dir_is_a_file(tmp_path: Path) -> None:
+    f = tmp_path / "results"
+    f.write_text("")
+    with pytest.raises(StoreError, match="not a directory"):
+        ResultStore(f)
+    with pytest.raises(StoreError, match="not a directory"):
+        ResultStore(f / "sub")
+
+
+def test_unwritable_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Tests run as root, where chmod does not block writes: fake the permission check.
+    monkeypatch.setattr(os, "access", lambda *a, **k: False)
+    with pytest.raises(StoreError, match="not writable"):
+        ResultStore(tmp_path)
+    ResultStore(tmp_path, writable=False)  # reading is fine
+
+
+# -- provenance -----------------------------------------------------------------------------
+def test_provenance() -> None:
+    v = code_version()
+    assert len(v) == 16 and int(v, 16) >= 0
+    p = provenance()
+    assert p["code_version"] == v
+    assert p["packages"]["numpy"] and p["packages"]["python"]
+    assert p["machine"]["cpu_count"] >= 1
+    json.dumps(p, allow_nan=False)

@@ -1,0 +1,426 @@
+"""Tests for paper_repro.trainer, paper_repro.result and paper_repro.config (make_config & validation)."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import ClassVar
+
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils import seeding
+
+import paper_repro.trainer as trainer_mod
+from paper_repro.config import (
+    METHODS,
+    ConfigError,
+    LazyConfig,
+    MazeConfig,
+    TrainConfig,
+    config_hash,
+    make_config,
+    parse_maze,
+)
+from paper_repro.maze import MazeEnv, bfs_distances, generate_layout
+from paper_repro.qnet import DQNLearner
+from paper_repro.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
+from paper_repro.trainer import greedy_path_length, seed_streams, train
+
+SMALL = "5x5:2"
+LS = 200  # default learning_starts (C3)
+
+
+def small(method: str = "traditional", **kw) -> TrainConfig:
+    kw.setdefault("max_episodes", 40)
+    kw.setdefault("stop_when_solved", False)
+    return make_config(SMALL, method, **kw)
+
+
+def layout_stream_seed(seed: int) -> int:
+    return int(seed_streams(seed)["layout"].generate_state(1)[0])
+
+
+def nan_equal(a: list, b: list) -> bool:
+    return len(a) == len(b) and all(
+        (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)) or x == y
+        for x, y in zip(a, b, strict=True)
+    )
+
+
+def without_times(counters: dict) -> dict:
+    return {k: v for k, v in counters.items() if not k.endswith("_time_s")}
+
+
+# --------------------------------------------------------------------------- determinism
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_same_config_and_seed_is_deterministic(method: str) -> None:
+    a, b = train(small(method), 3), train(small(method), 3)
+    assert without_times(a.counters) == without_times(b.counters)
+    assert set(a.episodes) == set(EPISODE_FIELDS)
+    for k in EPISODE_FIELDS:
+        if k != "wall_time_s":
+            assert nan_equal(a.episodes[k], b.episodes[k]), k
+    assert a.final_state["eval_net"] == b.final_state["eval_net"]
+    assert a.updates > 0  # the run did learn something
+
+
+def test_different_seeds_differ() -> None:
+    a, b = train(small(), 0), train(small(), 1)
+    assert a.final_state["eval_net"] != b.final_state["eval_net"]
+    assert a.episodes["steps"] != b.episodes["steps"]
+
+
+class RecordingEnv(MazeEnv):
+    layouts: ClassVar[list] = []
+
+    def reset(self, *, seed=None, options=None):
+        out = super().reset(seed=seed, options=options)
+        if seed is not None:
+            RecordingEnv.layouts.append((seed, self.layout))
+        return out
+
+
+def test_same_seed_same_layout_for_all_methods(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(trainer_mod, "MazeEnv", RecordingEnv)
+    RecordingEnv.layouts = []
+    cfg = make_config("10x10", "traditional", max_episodes=2, stop_when_solved=False)
+    results = {m: train(cfg.replace(method=m), 5) for m in METHODS}
+    assert len(RecordingEnv.layouts) == 4
+    env_seed = layout_stream_seed(5)
+    # the layout is generate_layout on gymnasium's np_random(seed of the "layout" stream)
+    rng, _ = seeding.np_random(env_seed)
+    expected = generate_layout(cfg.maze, rng)
+    for seed, layout in RecordingEnv.layouts:
+        assert seed == env_seed
+        np.testing.assert_array_equal(layout.obstacles, expected.obstacles)
+    for r in results.values():
+        assert r.shortest_path_length == expected.shortest_path_length
+    # and another seed gives another maze
+    other = generate_layout(cfg.maze, seeding.np_random(layout_stream_seed(6))[0])
+    assert not np.array_equal(other.obstacles, expected.obstacles)
+
+
+def test_seed_streams_validation_and_independence() -> None:
+    s = seed_streams(0)
+    assert list(s) == ["layout", "explore", "replay", "init"]
+    states = {tuple(v.generate_state(2)) for v in s.values()}
+    assert len(states) == 4
+    init = seed_streams(3)["init"].generate_state(1)[0]
+    assert seed_streams(np.int64(3))["init"].generate_state(1)[0] == init
+    for bad in (-1, True, 1.5, "3"):
+        with pytest.raises(ValueError):
+            seed_streams(bad)
+
+
+# --------------------------------------------------------------------------- counters
+
+
+def check_consistency(r: RunResult, cfg: TrainConfig) -> None:
+    c, ep = r.counters, r.episodes
+    assert c["episodes"] == len(ep["steps"])
+    assert sum(ep["steps"]) == c["env_steps"] == ep["env_steps"][-1]
+    assert ep["updates"][-1] == c["updates"]
+    assert c["greedy_forwards"] + c["random_actions"] == c["env_steps"]
+    assert c["forward_passes"] == c["greedy_forwards"] + 2 * c["updates"] + 2 * c["episodes"]
+    assert c["repetitions"] == c["repetitions_back"]
+    assert 0 <= c["repetitions_back"] <= c["random_actions"]
+    assert 0 <= c["repetitions_stay"] <= c["random_actions"]
+    assert all(s <= cfg.maze.max_episode_steps for s in ep["steps"])
+    spl = c["shortest_path_length"]
+    assert all(p == -1 or p >= spl for p in ep["path_length"])
+    prev = 0
+    for u, loss in zip(ep["updates"], ep["loss"], strict=True):
+        assert (u == prev) == math.isnan(loss)  # an episode without updates has a nan loss
+        prev = u
+
+
+def test_traditional_repeats_norep_does_not() -> None:
+    cfg = make_config("10x10", "traditional", max_episodes=60, stop_when_solved=False)
+    trad = train(cfg, 0)
+    norep = train(cfg.replace(method="norep"), 0)
+    check_consistency(trad, cfg)
+    check_consistency(norep, cfg)
+    assert trad.repetitions_back > 0
+    assert trad.resamples_rejected == 0 and trad.dead_ends == 0
+    # rule "back": a random action never leads back except in a dead end (impossible on a square grid)
+    assert norep.repetitions_back <= norep.dead_ends
+    assert norep.repetitions_back == 0 and norep.dead_ends == 0
+    assert norep.resamples_rejected > 0
+    assert norep.random_actions > 0
+
+
+def test_norep_back_or_stay_removes_bumps_too() -> None:
+    cfg = make_config("10x10", "norep", max_episodes=60, stop_when_solved=False, norep_rule="back_or_stay")
+    r = train(cfg, 0)
+    check_consistency(r, cfg)
+    assert r.repetitions_back <= r.dead_ends
+    assert r.repetitions_stay <= r.dead_ends
+    assert r.resamples_rejected > 0
+
+
+def test_every_n_update_counts_exact() -> None:
+    cfg = small("traditional", max_episodes=80)
+    r = train(cfg, 0)
+    check_consistency(r, cfg)
+    assert r.env_steps > LS
+    assert r.updates == r.env_steps - LS  # EveryN(1): every step after the first 200
+    for s, u in zip(r.episodes["env_steps"], r.episodes["updates"], strict=True):
+        assert u == max(0, s - LS)
+    r3 = train(small("traditional", max_episodes=80, train_every=3), 0)
+    assert r3.updates == r3.env_steps // 3 - LS // 3  # multiples of 3 above 200: 201, 204, ...
+
+
+def test_lazy_trains_less_than_every_step() -> None:
+    cfg = small("lazy", max_episodes=80)
+    r = train(cfg, 0)
+    check_consistency(r, cfg)
+    s = r.env_steps
+    assert s > LS
+    assert r.updates <= s / 2 + 1  # c1 = 2 at most
+    assert r.updates <= s // 2 - LS // 2  # only even steps above 200 can train (c2 = 6 is even)
+    assert r.updates >= s // 6 - LS // 6  # every multiple of 6 above 200 trains
+    assert r.updates < s - LS  # what the traditional schedule would do with these steps
+    assert all(not math.isnan(x) for x in r.episodes["signal"][-5:])
+
+
+def test_lazy_exact_counts_for_extreme_thresholds() -> None:
+    # threshold 0: the loss is always above it -> every 2nd step above 200
+    r = train(small("lazy", max_episodes=60, **{"lazy.threshold": 0.0}), 0)
+    assert r.updates == r.env_steps // 2 - LS // 2
+    # huge threshold: the first update comes at step 202 (signal inf = high, C1 = 2), then every 6th
+    r = train(small("lazy", max_episodes=60, **{"lazy.threshold": 1e9}), 0)
+    s = r.env_steps
+    assert s >= 204
+    assert r.updates == 1 + (s // 6 - 33)  # 202, then the multiples of 6 from 204 = 6 * 34 to s
+    for se, u in zip(r.episodes["env_steps"], r.episodes["updates"], strict=True):
+        assert u == (0 if se < 202 else 1 + max(0, se // 6 - 33))
+    # reverse with threshold 0: high loss -> C2 = 6 from the start
+    r = train(small("lazy", max_episodes=60, **{"lazy.threshold": 0.0, "lazy.reverse": True}), 0)
+    assert r.updates == r.env_steps // 6 - LS // 6
+
+
+def test_combined_uses_both_ideas() -> None:
+    cfg = make_config("10x10", "combined", max_episodes=40, stop_when_solved=False)
+    r = train(cfg, 0)
+    check_consistency(r, cfg)
+    assert r.repetitions_back == 0 and r.resamples_rejected > 0
+    assert r.updates <= r.env_steps // 2 - LS // 2
+
+
+# --------------------------------------------------------------------------- greedy path
+
+
+def q_towards_goal(layout) -> np.ndarray:
+    """Q for every cell such that the greedy action follows a BFS-shortest path to the goal."""
+    dist = bfs_distances(layout.obstacles, layout.goal).ravel()
+    n2 = layout.size**2
+    q = np.full((n2, 4), -1e9)
+    for cell in range(n2):
+        for a in range(4):
+            nxt = layout.next_cell[cell, a]
+            if nxt != cell and dist[nxt] >= 0:
+                q[cell, a] = -dist[nxt]
+    return q
+
+
+def test_greedy_path_length_hand_cases() -> None:
+    env = MazeEnv(config=MazeConfig(size=6, n_obstacles=4))
+    env.reset(seed=1)
+    lay = env.layout
+    q = q_towards_goal(lay)
+    assert greedy_path_length(lay, q) == lay.shortest_path_length
+    bump = q.copy()
+    bump[0] = [1.0, 0.0, 0.0, 0.0]  # "up" at the start bumps into the wall
+    assert greedy_path_length(lay, bump) == -1
+    loop = q.copy()
+    loop[0] = [0, 0, 0, 1.0]  # start -> right, and from cell 1 back left: a loop
+    loop[1] = [0, 0, 1.0, 0]
+    assert greedy_path_length(lay, loop) == -1
+    # walk into an obstacle: the free cell nearest the start that has an obstacle next to it
+    d_start = bfs_distances(lay.obstacles, lay.start).ravel()
+    best = None
+    for cell in np.argsort(d_start, kind="stable"):
+        cell = int(cell)
+        if d_start[cell] < 0:
+            continue
+        hits = [a for a in range(4) if lay.obstacles.flat[lay.next_cell[cell, a]]]
+        if hits and lay.next_cell[cell, hits[0]] != cell:
+            best = (cell, hits[0])
+            break
+    assert best is not None
+    src, a_hit = best
+    assert d_start[src] < d_start[lay.goal_cell]  # so a shortest route to src avoids the goal
+    into = q.copy()
+    d_src = bfs_distances(lay.obstacles, divmod(src, 6)).ravel()
+    cell = lay.start_cell
+    while cell != src:  # greedy: step to the neighbour one move closer to src
+        a = next(b for b in range(4) if lay.next_cell[cell, b] != cell
+                 and d_src[lay.next_cell[cell, b]] == d_src[cell] - 1)
+        into[cell] = np.eye(4)[a]
+        cell = int(lay.next_cell[cell, a])
+    into[src] = np.eye(4)[a_hit]
+    assert greedy_path_length(lay, into) == -1
+
+
+# --------------------------------------------------------------------------- end to end
+
+
+def test_tiny_run_solves() -> None:
+    cfg = make_config(SMALL, "traditional", max_episodes=500)
+    calls: list[int] = []
+    r = train(cfg, 0, on_episode=lambda ep, res: calls.append(ep))
+    assert r.solved is True
+    assert r.solved_episode is not None
+    assert r.counters["episodes"] == r.solved_episode  # stop_when_solved
+    assert calls == list(range(1, r.solved_episode + 1))
+    spl = r.shortest_path_length
+    assert spl >= 8  # Manhattan distance of the 5x5 corners
+    assert r.final_path_length == spl
+    assert r.episodes["path_length"][-cfg.solved_k :] == [spl] * cfg.solved_k
+    assert r.solved_step == r.env_steps and r.solved_updates == r.updates
+    # the stored final weights do give the shortest greedy path
+    env = MazeEnv(config=cfg.maze)
+    env.reset(seed=layout_stream_seed(0))
+    learner = DQNLearner(cfg.hidden, init=cfg.init, optimizer=cfg.optimizer, learning_rate=0.01, gamma=0.9,
+                         terminal_mask=True, generator=torch.Generator())
+    learner.eval_net.flat[:] = r.final_state["eval_net"]
+    q_all = learner.eval_net.forward(env.obs_table.astype(np.float64))
+    assert greedy_path_length(env.layout, q_all) == spl
+    assert env.layout.shortest_path_length == spl
+
+
+def test_min_episodes_keeps_training_after_solved() -> None:
+    r = train(make_config(SMALL, "traditional", max_episodes=500, min_episodes=70), 0)
+    first = train(make_config(SMALL, "traditional", max_episodes=500), 0)
+    assert r.solved_episode == first.solved_episode < 70
+    assert r.counters["episodes"] == 70
+    assert r.budget_updates == r.episodes["updates"][69] == r.updates
+    assert r.budget_env_steps == r.env_steps
+
+
+# --------------------------------------------------------------------------- RunResult
+
+
+@pytest.mark.parametrize("method", ["traditional", "lazy"])
+def test_run_result_json_round_trip(method: str) -> None:
+    r = train(small(method, max_episodes=30), 2)
+    d = r.to_dict()
+    text = json.dumps(d, allow_nan=False)
+    loaded = json.loads(text)
+    back = RunResult.from_dict(loaded)
+    assert back.config == r.config
+    assert back.seed == 2
+    assert back.counters == r.counters
+    assert back.final_state == r.final_state
+    assert back.to_dict() == loaded
+    assert json.dumps(back.to_dict(), allow_nan=False) == text
+    for k in EPISODE_FIELDS:
+        if k == "signal" and method == "lazy":
+            continue  # inf (no update yet) is stored as null and comes back as nan
+        assert nan_equal(back.episodes[k], r.episodes[k]), k
+    if method == "lazy":
+        n_inf = sum(1 for x in r.episodes["signal"] if x == math.inf)
+        assert n_inf > 0  # the first episodes end before step 200
+        assert loaded["episodes"]["signal"][:n_inf] == [None] * n_inf
+    else:
+        assert loaded["episodes"]["signal"] == [None] * len(r.episodes["signal"])  # nan -> null
+
+
+def test_run_result_json_with_non_finite_weights() -> None:
+    r = RunResult.empty(make_config(SMALL), 0, 8)
+    r.episodes = {k: [1.0] for k in EPISODE_FIELDS}
+    r.final_state = {"eval_net": [0.5, math.nan, math.inf]}
+    text = json.dumps(r.to_dict(), allow_nan=False)
+    back = RunResult.from_dict(json.loads(text))
+    assert back.final_state["eval_net"][0] == 0.5 and math.isnan(back.final_state["eval_net"][1])
+
+
+def test_run_result_summary_and_attributes() -> None:
+    r = train(small(max_episodes=5), 0)
+    s = r.summary()
+    assert tuple(s) == SUMMARY_KEYS
+    assert (s["maze"], s["method"], s["seed"]) == ("5x5:2", "traditional", 0)
+    assert r.updates == r.counters["updates"]
+    with pytest.raises(AttributeError):
+        _ = r.no_such_counter
+    assert r.solved is False and r.solved_episode is None
+
+
+# --------------------------------------------------------------------------- config
+
+
+@pytest.mark.parametrize(("maze", "size", "n_obs"), [("10x10", 10, 9), ("15x15", 15, 27), ("20x20", 20, 52)])
+@pytest.mark.parametrize("method", METHODS)
+def test_make_config_presets_and_methods(maze: str, size: int, n_obs: int, method: str) -> None:
+    cfg = make_config(maze, method)
+    assert (cfg.maze.size, cfg.maze.n_obstacles, cfg.method) == (size, n_obs, method)
+    assert cfg.uses_lazy == (method in ("lazy", "combined"))
+    assert cfg.uses_norep == (method in ("norep", "combined"))
+    # Table I defaults
+    assert (cfg.learning_rate, cfg.gamma, cfg.epsilon, cfg.batch_size, cfg.memory_size) == (
+        0.01, 0.9, 0.1, 32, 5000)
+    assert cfg.maze.reward_goal == 5.0 and cfg.maze.reward_obstacle == -1.0 and cfg.maze.reward_wall == -1.0
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_parse_maze_specs() -> None:
+    assert parse_maze("8x8:5") == (8, 5)
+    assert parse_maze("8x8") == (8, round(0.09 * 64))  # 6
+    assert parse_maze("5x5:0") == (5, 0)
+
+
+@pytest.mark.parametrize("spec", ["7x8", "abc", "10x10:x", "10", "x10", "1x1", "5x5:20", "-5x-5"])
+def test_bad_maze_spec(spec: str) -> None:
+    with pytest.raises(ConfigError):
+        make_config(spec)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"lazy.threshold": -1},
+        {"lazy.threshold": float("nan")},
+        {"lazy.c1": 0},
+        {"lazy.c2": 0},
+        {"lazy.signal": "qsum"},
+        {"foo": 1},
+        {"maze.foo": 1},
+        {"lazy": 1},
+        {"gamma": 1.0},
+        {"epsilon": 1.5},
+        {"learning_rate": 0},
+        {"batch_size": 0},
+        {"batch_size": 6000},
+        {"hidden": ()},
+        {"optimizer": "sgd"},
+        {"init": "xavier"},
+        {"norep_rule": "stay"},
+        {"max_episodes": 0},
+        {"learning_starts": -1},
+        {"train_every": True},
+    ],
+)
+def test_bad_overrides_raise(overrides: dict) -> None:
+    with pytest.raises(ConfigError):
+        make_config("10x10", "lazy", **overrides)
+
+
+def test_unknown_method() -> None:
+    with pytest.raises(ConfigError):
+        make_config("10x10", "dqn")
+    with pytest.raises(ConfigError):
+        make_config("10x10").replace(method="fast")
+
+
+def test_replace_and_hash() -> None:
+    cfg = make_config("10x10", "lazy")
+    new = cfg.replace(**{"lazy.threshold": 0.5, "maze.n_obstacles": 10, "hidden": [20]})
+    assert new.lazy == LazyConfig(threshold=0.5)
+    assert new.maze.n_obstacles == 10 and new.hidden == (20,)
+    assert cfg.lazy.threshold == 0.0075  # the original is unchanged
+    assert config_hash(cfg, 0) == config_hash(make_config("10x10", "lazy"), 0)
+    assert config_hash(cfg, 0) != config_hash(cfg, 1) != config_hash(new, 1)
+    assert len(config_hash(cfg, 0)) == 20

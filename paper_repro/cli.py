@@ -9,6 +9,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from paper_repro.config import METHODS, ConfigError, make_config
@@ -110,6 +111,31 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    from paper_repro.reproduce import cmd_check, cmd_figures, cmd_reproduce
+    from paper_repro.runner import add_sweep_arguments
+
+    for name, func, text in (
+        ("reproduce", cmd_reproduce, "every paper table and figure from an empty results directory "
+         "(--resume keeps stored runs)"),
+        ("figures", cmd_figures, "redraw every figure and the summary from stored runs, without training"),
+    ):
+        p = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
+        add_sweep_arguments(p)
+        p.add_argument("--figures-dir", type=Path, default=None,
+                       help="where figures go (default: figures/ for a full run, else RESULTS/figures)")
+        p.add_argument("--no-update-docs", dest="update_docs", action="store_false", default=None,
+                       help="do not rewrite REPRODUCE.md's verdict table (only a full run does)")
+        p.set_defaults(func=func)
+    p = sub.add_parser("check", help="compare a summary with committed expectations",
+                       description="Compare a reproduce summary with committed expectations: every "
+                       "claim's verdict must match and its number lie within its check tolerance.")
+    p.add_argument("--summary", type=Path, default=Path("results/summary.json"), help="summary to check")
+    p.add_argument("--expected", type=Path, default=Path("expectations/full.json"),
+                   help="committed expectations (expectations/full.json or quick.json)")
+    p.set_defaults(func=cmd_check)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="paper_repro",
@@ -117,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_train(sub)
+    _add_reproduce(sub)
     return parser
 
 
@@ -125,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except ConfigError as e:
+    except (ConfigError, ValueError, OSError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2
 

@@ -166,9 +166,10 @@ class TrainConfig:
     """§4.1 / Fig 3 (A7): 2 -> 10 -> 10 -> 4, ReLU hidden layers."""
     optimizer: Literal["rmsprop", "adam", "sgd"] = "rmsprop"
     """not in paper (A9): RMSProp as in Morvan's code (torch semantics, alpha 0.99, eps 1e-8)."""
-    init: Literal["morvan", "torch"] = "torch"
-    """not in paper (A9): weight initialisation. ``torch`` = PyTorch's Linear default
-    (Kaiming-uniform); ``morvan`` = N(0, 0.3) weights, 0.1 biases."""
+    init: Literal["morvan", "torch"] = "morvan"
+    """not in paper (A9): weight initialisation. ``morvan`` = N(0, 0.3) weights, 0.1 biases, as in
+    Morvan's maze code (and the traditional method solved more seeds with it than with ``torch`` =
+    PyTorch's Linear default, see REPRODUCE.md's baseline notes)."""
     target_update: int = 200
     """not in paper (A9): copy the evaluate net into the target net every this many updates
     (Morvan's replace_target_iter = 200)."""

@@ -395,7 +395,7 @@ def test_bad_maze_spec(spec: str) -> None:
         {"batch_size": 0},
         {"batch_size": 6000},
         {"hidden": ()},
-        {"optimizer": "sgd"},
+        {"optimizer": "sgdx"},
         {"init": "xavier"},
         {"norep_rule": "stay"},
         {"max_episodes": 0},

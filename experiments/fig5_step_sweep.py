@@ -1,0 +1,89 @@
+"""Fig 5 / §4.2: training time against a fixed training interval N (train every N steps).
+
+The paper: training time falls as N grows, the biggest cut at N = 2, nearly flat beyond N = 6;
+hence C1 = 2 (loss > T) and C2 = 6 (loss <= T). The traditional runs are the N = 1 arm. The
+verdict tests are declared in ``paper_repro.claims`` (``fig5.step_sweep``).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy import stats as st
+
+from paper_repro.claims import Measurement
+from paper_repro.experiment import Context, cli_main, column, counts_summary, time_to_solve
+from paper_repro.plotting import MAZE_COLORS, figure
+
+NAME = "fig5_step_sweep"
+CLAIMS = ["fig5.step_sweep"]
+
+
+def arm(ctx: Context, maze: str, n: int):
+    return ctx.by_seed("traditional", maze) if n == 1 else ctx.by_seed("traditional", maze, train_every=n)
+
+
+def sweep_times(ctx: Context, maze: str) -> dict[int, list[float]]:
+    ctx.run([s for n in ctx.protocol.sweep_n for s in
+             (ctx.specs("traditional", [maze]) if n == 1 else ctx.specs("traditional", [maze], train_every=n))],
+            desc=f"{maze} step sweep")
+    return {n: column(arm(ctx, maze, n), time_to_solve) for n in ctx.protocol.sweep_n}
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    ns = ctx.protocol.sweep_n
+    per_maze: dict[str, dict] = {}
+    first_ok = all_ok = True
+    for maze in ctx.protocol.mazes:
+        times = sweep_times(ctx, maze)
+        means = {n: float(np.nanmean(v)) for n, v in times.items()}
+        t1, t2 = np.asarray(times[1]), np.asarray(times.get(2, [np.nan]))
+        p = float(st.wilcoxon(t2, t1).pvalue) if 2 in times and np.any(t2 != t1) else float("nan")
+        faster = bool(np.nanmean(t2) < np.nanmean(t1) and p < 0.05)
+        drops = {n_b: means[n_a] - means[n_b] for n_a, n_b in zip(ns[:-1], ns[1:], strict=True)}
+        biggest = max(drops, key=drops.get) if drops else None
+        flat_ns = [n for n in ns if n >= 6]
+        flat = 6 in means and all(abs(means[n] - means[6]) <= 0.1 * means[6] for n in flat_ns)
+        first_ok &= faster
+        all_ok &= faster and biggest == 2 and flat
+        per_maze[maze] = {
+            "mean_time_s": means, "n2_vs_n1_p": p, "n2_faster": faster, "biggest_drop_at": biggest,
+            "flat_from_6": flat, "rel_to_n1": {n: means[n] / means[1] - 1 for n in ns},
+            "counts": {n: counts_summary(arm(ctx, maze, n)) for n in ns},
+        }
+    v = "reproduced" if all_ok else "partly" if first_ok else "not reproduced"
+    rel2 = [d["rel_to_n1"].get(2, np.nan) for d in per_maze.values()]
+    return [Measurement("fig5.step_sweep", float(np.nanmean(rel2)), None, None, len(ctx.protocol.seeds),
+                        verdict=v, details={"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1",
+                                            "per_maze": per_maze})]
+
+
+def draw(ctx: Context) -> list[Path]:
+    fig, axes = figure(2, 1, width=3.6, height=2.7)
+    for maze in ctx.protocol.mazes:
+        times = sweep_times(ctx, maze)
+        ns = sorted(times)
+        mean = np.array([np.nanmean(times[n]) for n in ns])
+        sem = np.array([np.nanstd(times[n], ddof=1) / np.sqrt(np.sum(~np.isnan(times[n]))) for n in ns])
+        half = st.t.ppf(0.975, max(len(ctx.protocol.seeds) - 1, 1)) * sem
+        col = MAZE_COLORS.get(maze, "k")
+        axes[0, 0].errorbar(ns, mean, yerr=half, color=col, marker="o", ms=3, capsize=2, label=maze)
+        upd = [np.nanmedian(column(arm(ctx, maze, n), lambda r: r.counters["solved_updates"]
+                                   or r.counters["updates"])) for n in ns]
+        steps = [np.nanmedian(column(arm(ctx, maze, n), lambda r: r.counters["solved_step"]
+                                     or r.counters["env_steps"])) for n in ns]
+        axes[0, 1].plot(ns, upd, color=col, marker="o", ms=3, label=f"{maze} updates")
+        axes[0, 1].plot(ns, steps, color=col, marker="s", ms=3, ls="--", label=f"{maze} env steps")
+    axes[0, 0].set(xlabel="training interval N (steps)", ylabel="wall s until solved (mean ± 95 % CI)",
+                   title="Fig 5: training time vs N")
+    axes[0, 1].set(xlabel="training interval N (steps)", ylabel="median count until solved", yscale="log",
+                   title="the counts behind it")
+    axes[0, 0].legend()
+    axes[0, 1].legend(fontsize=6)
+    return ctx.savefig(fig, NAME)
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

@@ -1,0 +1,29 @@
+"""Fig 7 / §4.3: removing unnecessary repetition vs the traditional method, training time.
+
+Paper: 464.639 -> 418.984 s (-9.83 %), 828.339 -> 767.709 s (-7.32 %), 1295.928 -> 1197.485 s
+(-7.24 %), mean -8.13 %. (The paper's Fig 7 caption repeats Fig 6's; its text is about repetition
+removal.) The rule forbids a random action leading straight back to s_{t-1} (A13, ``norep_rule``).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from paper_repro.claims import Measurement
+from paper_repro.experiment import Context, cli_main, draw_speedup, speedup_measurements
+
+NAME = "fig7_norep"
+CLAIMS = ["fig7.norep.10", "fig7.norep.15", "fig7.norep.20", "fig7.norep.mean"]
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    return speedup_measurements(ctx, "norep", "fig7.norep")
+
+
+def draw(ctx: Context) -> list[Path]:
+    return draw_speedup(ctx, "norep", NAME, "Fig 7: no repetition vs traditional")
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

@@ -1,0 +1,55 @@
+"""Fig 9 / §4.5: is the proposed method's training more stable than the traditional one's?
+
+The paper shows the proposed method's Q-sum curves beside Fig 4's and calls them smoother. Our
+stability number (A16, declared before measuring): the normalised total variation of a run's
+Q-sum curve after a 20 % warm-up (mean |first difference| / mean |value|; lower = smoother),
+compared per seed, combined vs traditional, with a bootstrap CI and a Wilcoxon test.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from paper_repro import stats
+from paper_repro.claims import Measurement
+from paper_repro.experiment import Context, cli_main, column, method_overrides
+from paper_repro.plotting import METHOD_COLORS, band, figure
+
+NAME = "fig9_stability"
+CLAIMS = ["fig9.stability"]
+
+
+def tv(r) -> float:
+    return stats.stability_metrics(np.asarray(r.episodes["qsum"], float))["total_variation"]
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    base, treat = [], []
+    for maze in ctx.protocol.mazes:
+        base += column(ctx.by_seed("traditional", maze), tv)
+        treat += column(ctx.by_seed("combined", maze, **method_overrides(ctx, "combined", maze)), tv)
+    c = stats.compare_paired(base, treat, n_resamples=ctx.protocol.n_resamples, seed=0)
+    v = ("reproduced" if c.ci_high < 0 else "not reproduced" if c.ci_low > 0 else "inconclusive")
+    return [Measurement("fig9.stability", c.mean_rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, verdict=v,
+                        details={**c.to_dict(), "metric": "normalised total variation of the Q-sum curve"})]
+
+
+def draw(ctx: Context) -> list[Path]:
+    mazes = list(ctx.protocol.mazes)
+    fig, axes = figure(len(mazes), 1, width=3.0, height=2.5)
+    for i, maze in enumerate(mazes):
+        ax = axes[0, i]
+        for method, ov in (("traditional", {}), ("combined", method_overrides(ctx, "combined", maze))):
+            runs = [r for r in ctx.by_seed(method, maze, **ov) if r is not None]
+            band(ax, [np.asarray(r.episodes["qsum"], float) for r in runs], METHOD_COLORS[method], method, smooth=5)
+        ax.set(title=f"Fig 9: {maze}", xlabel="episode", ylabel="Q-sum over free cells")
+        if i == 0:
+            ax.legend()
+    return ctx.savefig(fig, NAME)
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

@@ -1,0 +1,153 @@
+"""Claims registry, verdict rules, the tolerance check, and a tiny end-to-end reproduction."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import pytest
+
+from paper_repro.claims import CLAIMS, Measurement, verdict
+from paper_repro.experiment import EXPERIMENT_ORDER, Context, Protocol, load_experiment
+from paper_repro.reproduce import BEGIN, END, check_summary, run_all, update_reproduce_md
+
+CLAIM_IDS_IN_CLAIMS_MD = [
+    "setup.mazes", "setup.actions", "setup.net", "table1.lr", "table1.gamma", "table1.eps", "table1.batch",
+    "table1.memory", "table1.rewards", "setup.runs", "fig4.threshold", "fig5.step_sweep",
+    "fig6.lazy.10", "fig6.lazy.15", "fig6.lazy.20", "fig6.lazy.mean",
+    *[f"table2.{k}.{m}" for k in ("random", "repeat", "pct") for m in ("10", "15", "20")], "table2.pct.mean",
+    "fig7.norep.10", "fig7.norep.15", "fig7.norep.20", "fig7.norep.mean",
+    "fig8.combined.10", "fig8.combined.15", "fig8.combined.20", "fig8.combined.mean",
+    "fig9.stability", "claim.no_loss", "claim.scaling",
+]
+
+
+def test_registry_covers_every_claim_of_claims_md() -> None:
+    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD)
+    declared = {cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS} | {"claim.scaling"}
+    assert declared == set(CLAIMS)
+
+
+@pytest.mark.parametrize(
+    ("ours", "lo", "hi", "mde", "expected"),
+    [
+        (-0.45, -0.55, -0.35, 0.2, "reproduced"),  # CI below 0, within 0.10 of -0.4779
+        (-0.20, -0.30, -0.10, 0.2, "partly"),  # right direction, too small
+        (0.10, 0.05, 0.15, 0.2, "not reproduced"),  # opposite direction
+        (-0.02, -0.08, 0.04, 0.2, "not reproduced"),  # CI holds 0, rules out -0.48 ± 0.10, powered
+        (-0.02, -0.08, 0.04, 0.9, "inconclusive"),  # same CI, but 10 seeds could not detect 0.48
+        (-0.30, -0.70, 0.10, 0.2, "inconclusive"),  # CI holds both 0 and the paper's value
+    ],
+)
+def test_effect_rule(ours: float, lo: float, hi: float, mde: float, expected: str) -> None:
+    assert verdict(Measurement("fig6.lazy.10", ours, lo, hi, 10, mde)) == expected
+
+
+def test_value_ratio_config_rules() -> None:
+    assert verdict(Measurement("table2.pct.10", 0.33, 0.30, 0.36, 10)) == "reproduced"  # |0.33-0.3037| <= 0.05
+    assert verdict(Measurement("table2.pct.10", 0.22, 0.20, 0.24, 10)) == "partly"  # within 2 x 0.05
+    assert verdict(Measurement("table2.pct.10", 0.10, 0.08, 0.12, 10)) == "not reproduced"
+    assert verdict(Measurement("table2.pct.10", 0.10, 0.0, 0.9, 10)) == "inconclusive"
+    assert verdict(Measurement("table2.random.10", 13258 * 1.9)) == "reproduced"  # within x2
+    assert verdict(Measurement("table2.random.10", 13258 / 3)) == "partly"  # within x4
+    assert verdict(Measurement("table2.random.10", 13258 / 10)) == "not reproduced"
+    assert verdict(Measurement("table1.lr", 0.01)) == "reproduced"
+    assert verdict(Measurement("table1.lr", 0.001)) == "not reproduced"
+    with pytest.raises(ValueError, match="boolean"):
+        verdict(Measurement("fig9.stability", 0.1))
+
+
+def _summary() -> dict:
+    return {"claims": {
+        "fig6.lazy.10": {"ours": -0.40, "verdict": "reproduced"},
+        "table2.pct.10": {"ours": 0.22, "verdict": "partly"},
+        "table2.random.10": {"ours": 1200.0, "verdict": "not reproduced"},
+        "fig4.threshold": {"ours": 0.1, "verdict": "partly"},
+        "table1.lr": {"ours": 0.01, "verdict": "reproduced"},
+    }}
+
+
+def test_check_passes_on_identical_summary() -> None:
+    rows = check_summary(_summary(), _summary())
+    assert len(rows) == 5 and all(ok for _, ok, _ in rows)
+
+
+def test_check_fails_on_a_deliberately_perturbed_expectation() -> None:
+    expected = _summary()
+    # within tolerance (0.10 for fig6.lazy.*): still passes
+    near = copy.deepcopy(expected)
+    near["claims"]["fig6.lazy.10"]["ours"] = -0.49
+    assert dict((c, ok) for c, ok, _ in check_summary(_summary(), near))["fig6.lazy.10"]
+    # perturbed past the tolerance: fails, naming the claim
+    far = copy.deepcopy(expected)
+    far["claims"]["fig6.lazy.10"]["ours"] = -0.55
+    far["claims"]["table2.random.10"]["ours"] = 5000.0  # more than x2 away
+    far["claims"]["fig4.threshold"]["ours"] = 0.3  # more than 50 % away
+    far["claims"]["table1.lr"]["verdict"] = "not reproduced"  # verdict mismatch
+    result = {c: (ok, why) for c, ok, why in check_summary(_summary(), far)}
+    assert not result["fig6.lazy.10"][0] and "tolerance" in result["fig6.lazy.10"][1]
+    assert not result["table2.random.10"][0]
+    assert not result["fig4.threshold"][0]
+    assert not result["table1.lr"][0] and "verdict" in result["table1.lr"][1]
+    assert result["table2.pct.10"][0]
+    # a claim missing from the summary fails
+    missing = _summary()
+    del missing["claims"]["table2.pct.10"]
+    assert not dict((c, ok) for c, ok, _ in check_summary(missing, _summary()))["table2.pct.10"]
+
+
+def test_check_command_exit_codes(tmp_path: Path) -> None:
+    from paper_repro.cli import main
+
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(_summary()))
+    b.write_text(json.dumps(_summary()))
+    assert main(["check", "--summary", str(a), "--expected", str(b)]) == 0
+    far = _summary()
+    far["claims"]["fig6.lazy.10"]["ours"] = -0.9
+    b.write_text(json.dumps(far))
+    assert main(["check", "--summary", str(a), "--expected", str(b)]) == 1
+
+
+def test_update_reproduce_md_keeps_the_prose(tmp_path: Path) -> None:
+    md = tmp_path / "REPRODUCE.md"
+    md.write_text(f"# title\n\nhand-written prose\n\n{BEGIN}\nold table\n{END}\n\nmore prose\n")
+    update_reproduce_md("| new | table |", md)
+    text = md.read_text()
+    assert "hand-written prose" in text and "more prose" in text and "| new | table |" in text
+    assert "old table" not in text
+
+
+TINY = Protocol("tiny", (0, 1), ("10x10",), (1, 2), (("max_env_steps", 3000), ("min_episodes", 20)),
+                n_resamples=199)
+
+
+def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> None:
+    sweep = {"results_dir": tmp_path / "results", "workers": 1, "executor": None, "scheduler": None,
+             "resume": True, "progress": False}
+    ctx = Context(TINY, sweep, figures_dir=tmp_path / "figures")
+    summary = run_all(ctx, fresh=True)
+    claims = summary["claims"]
+    # every claim of a single-maze protocol is there, and every verdict is one of the four
+    assert {"fig6.lazy.10", "fig7.norep.10", "fig8.combined.10", "table2.pct.10", "fig4.threshold",
+            "fig5.step_sweep", "fig9.stability", "claim.no_loss", "claim.scaling"} <= set(claims)
+    assert all(m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive") for m in claims.values())
+    assert claims["fig6.lazy.10"]["n"] == 2
+    for stem in ("fig4_threshold_calibration", "fig5_step_sweep", "fig6_lazy", "fig7_norep", "fig8_combined",
+                 "fig9_stability"):
+        for ext in (".png", ".pdf"):
+            assert (tmp_path / "figures" / f"{stem}{ext}").stat().st_size > 1000
+    assert (tmp_path / "figures" / "table2_repetition.md").exists()
+    saved = json.loads((tmp_path / "results" / "summary.json").read_text())
+    assert saved["claims"] == claims and saved["provenance"]["packages"]["numpy"]
+    # figures only: the same numbers from the stored runs, nothing trained
+    offline = Context(TINY, sweep, offline=True, figures_dir=tmp_path / "figures2")
+    again = run_all(offline)
+    assert again["claims"] == claims
+    # and offline with nothing stored is an error naming the missing runs
+    from paper_repro.experiment import MissingRuns
+
+    empty = Context(TINY, dict(sweep, results_dir=tmp_path / "empty"), offline=True, figures_dir=tmp_path / "f3")
+    with pytest.raises(MissingRuns, match="not stored"):
+        run_all(empty)

@@ -45,16 +45,34 @@ def measure(ctx: Context) -> list[Measurement]:
         cal_nd = calibrate_threshold(runs, "net_diff")
         flags = [settles(np.asarray(r.episodes["qsum"])) for r in runs]
         settled += flags
-        per_maze[maze] = {"T": cal["T"], "T_ci": [cal["ci_low"], cal["ci_high"]], "levels": cal["levels"],
-                          "T_net_diff": cal_nd["T"], "qsum_settled": sum(flags), "runs": len(flags),
-                          "qsum_final_median": float(np.median([r.episodes["qsum"][-1] for r in runs]))}
+        per_maze[maze] = {
+            "T": cal["T"],
+            "T_ci": [cal["ci_low"], cal["ci_high"]],
+            "levels": cal["levels"],
+            "T_net_diff": cal_nd["T"],
+            "qsum_settled": sum(flags),
+            "runs": len(flags),
+            "qsum_final_median": float(np.median([r.episodes["qsum"][-1] for r in runs])),
+        }
     share = float(np.mean(settled)) if settled else float("nan")
     v = "reproduced" if share >= 0.8 else "partly" if share >= 0.5 else "not reproduced"
     ts = [d["T"] for d in per_maze.values()]
-    return [Measurement("fig4.threshold", float(np.median(ts)), float(min(ts)), float(max(ts)), len(settled),
-                        verdict=v, details={"share_settled": share, "per_maze": per_maze,
-                                            "units": "mean squared TD error of a mini-batch",
-                                            "ci_is": "min-max of the per-maze T"})]
+    return [
+        Measurement(
+            "fig4.threshold",
+            float(np.median(ts)),
+            float(min(ts)),
+            float(max(ts)),
+            len(settled),
+            verdict=v,
+            details={
+                "share_settled": share,
+                "per_maze": per_maze,
+                "units": "mean squared TD error of a mini-batch",
+                "ci_is": "min-max of the per-maze T",
+            },
+        )
+    ]
 
 
 def draw(ctx: Context) -> list[Path]:
@@ -65,9 +83,15 @@ def draw(ctx: Context) -> list[Path]:
         band(axes[0, 0], [np.asarray(r.episodes["qsum"], float) for r in runs], col, maze, smooth=5)
         band(axes[0, 1], [np.asarray(r.episodes["loss"], float) for r in runs], col, maze, smooth=5)
         axes[0, 1].axhline(ctx.threshold(maze), color=col, ls="--", lw=0.8)
-    axes[0, 0].set(xlabel="episode", ylabel="Σ over free cells of Σ_a Q(s,a)", title="Fig 4: traditional Q-sum")
-    axes[0, 1].set(xlabel="episode", ylabel="episode mean TD loss", yscale="log",
-                   title="loss signal; dashed: calibrated T")
+    axes[0, 0].set(
+        xlabel="episode", ylabel="Σ over free cells of Σ_a Q(s,a)", title="Fig 4: traditional Q-sum"
+    )
+    axes[0, 1].set(
+        xlabel="episode",
+        ylabel="episode mean TD loss",
+        yscale="log",
+        title="loss signal; dashed: calibrated T",
+    )
     axes[0, 0].legend()
     return ctx.savefig(fig, NAME)
 

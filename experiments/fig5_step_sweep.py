@@ -7,6 +7,7 @@ verdict tests are declared in ``paper_repro.claims`` (``fig5.step_sweep``).
 
 from __future__ import annotations
 
+import itertools
 import sys
 from pathlib import Path
 
@@ -26,9 +27,18 @@ def arm(ctx: Context, maze: str, n: int):
 
 
 def sweep_times(ctx: Context, maze: str) -> dict[int, list[float]]:
-    ctx.run([s for n in ctx.protocol.sweep_n for s in
-             (ctx.specs("traditional", [maze]) if n == 1 else ctx.specs("traditional", [maze], train_every=n))],
-            desc=f"{maze} step sweep")
+    ctx.run(
+        [
+            s
+            for n in ctx.protocol.sweep_n
+            for s in (
+                ctx.specs("traditional", [maze])
+                if n == 1
+                else ctx.specs("traditional", [maze], train_every=n)
+            )
+        ],
+        desc=f"{maze} step sweep",
+    )
     return {n: column(arm(ctx, maze, n), time_to_solve) for n in ctx.protocol.sweep_n}
 
 
@@ -42,22 +52,34 @@ def measure(ctx: Context) -> list[Measurement]:
         t1, t2 = np.asarray(times[1]), np.asarray(times.get(2, [np.nan]))
         p = float(st.wilcoxon(t2, t1).pvalue) if 2 in times and np.any(t2 != t1) else float("nan")
         faster = bool(np.nanmean(t2) < np.nanmean(t1) and p < 0.05)
-        drops = {n_b: means[n_a] - means[n_b] for n_a, n_b in zip(ns[:-1], ns[1:], strict=True)}
+        drops = {n_b: means[n_a] - means[n_b] for n_a, n_b in itertools.pairwise(ns)}
         biggest = max(drops, key=drops.get) if drops else None
         flat_ns = [n for n in ns if n >= 6]
         flat = 6 in means and all(abs(means[n] - means[6]) <= 0.1 * means[6] for n in flat_ns)
         first_ok &= faster
         all_ok &= faster and biggest == 2 and flat
         per_maze[maze] = {
-            "mean_time_s": means, "n2_vs_n1_p": p, "n2_faster": faster, "biggest_drop_at": biggest,
-            "flat_from_6": flat, "rel_to_n1": {n: means[n] / means[1] - 1 for n in ns},
+            "mean_time_s": means,
+            "n2_vs_n1_p": p,
+            "n2_faster": faster,
+            "biggest_drop_at": biggest,
+            "flat_from_6": flat,
+            "rel_to_n1": {n: means[n] / means[1] - 1 for n in ns},
             "counts": {n: counts_summary(arm(ctx, maze, n)) for n in ns},
         }
     v = "reproduced" if all_ok else "partly" if first_ok else "not reproduced"
     rel2 = [d["rel_to_n1"].get(2, np.nan) for d in per_maze.values()]
-    return [Measurement("fig5.step_sweep", float(np.nanmean(rel2)), None, None, len(ctx.protocol.seeds),
-                        verdict=v, details={"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1",
-                                            "per_maze": per_maze})]
+    return [
+        Measurement(
+            "fig5.step_sweep",
+            float(np.nanmean(rel2)),
+            None,
+            None,
+            len(ctx.protocol.seeds),
+            verdict=v,
+            details={"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1", "per_maze": per_maze},
+        )
+    ]
 
 
 def draw(ctx: Context) -> list[Path]:
@@ -70,16 +92,31 @@ def draw(ctx: Context) -> list[Path]:
         half = st.t.ppf(0.975, max(len(ctx.protocol.seeds) - 1, 1)) * sem
         col = MAZE_COLORS.get(maze, "k")
         axes[0, 0].errorbar(ns, mean, yerr=half, color=col, marker="o", ms=3, capsize=2, label=maze)
-        upd = [np.nanmedian(column(arm(ctx, maze, n), lambda r: r.counters["solved_updates"]
-                                   or r.counters["updates"])) for n in ns]
-        steps = [np.nanmedian(column(arm(ctx, maze, n), lambda r: r.counters["solved_step"]
-                                     or r.counters["env_steps"])) for n in ns]
+        upd = [
+            np.nanmedian(
+                column(arm(ctx, maze, n), lambda r: r.counters["solved_updates"] or r.counters["updates"])
+            )
+            for n in ns
+        ]
+        steps = [
+            np.nanmedian(
+                column(arm(ctx, maze, n), lambda r: r.counters["solved_step"] or r.counters["env_steps"])
+            )
+            for n in ns
+        ]
         axes[0, 1].plot(ns, upd, color=col, marker="o", ms=3, label=f"{maze} updates")
         axes[0, 1].plot(ns, steps, color=col, marker="s", ms=3, ls="--", label=f"{maze} env steps")
-    axes[0, 0].set(xlabel="training interval N (steps)", ylabel="wall s until solved (mean ± 95 % CI)",
-                   title="Fig 5: training time vs N")
-    axes[0, 1].set(xlabel="training interval N (steps)", ylabel="median count until solved", yscale="log",
-                   title="the counts behind it")
+    axes[0, 0].set(
+        xlabel="training interval N (steps)",
+        ylabel="wall s until solved (mean ± 95 % CI)",
+        title="Fig 5: training time vs N",
+    )
+    axes[0, 1].set(
+        xlabel="training interval N (steps)",
+        ylabel="median count until solved",
+        yscale="log",
+        title="the counts behind it",
+    )
     axes[0, 0].legend()
     axes[0, 1].legend(fontsize=6)
     return ctx.savefig(fig, NAME)

@@ -2,8 +2,8 @@
 
 Paper: -55.77 % (10x10), -52.05 % (15x15), -52.32 % (20x20), mean -53.38 % (the headline), "with
 no performance loss". The no-loss claim is tested here too, as equivalence (paired TOST, margins
-declared in ``paper_repro.claims``) of success rate and path optimality, combined vs traditional,
-over the seeds of every maze.
+declared below and restated in ``paper_repro.claims``) of success rate and path optimality,
+combined vs traditional, over the seeds of every maze.
 """
 
 from __future__ import annotations
@@ -45,16 +45,31 @@ def no_loss(ctx: Context) -> Measurement:
     t_opt = stats.tost_paired(base_o, treat_o, OPTIMALITY_MARGIN)
     worse = t_success.ci_high < -SUCCESS_MARGIN if np.isfinite(t_success.ci_high) else False
     both = t_success.equivalent and t_opt.equivalent
-    v = ("reproduced" if both else "partly" if (t_success.equivalent or t_opt.equivalent)
-         else "not reproduced" if worse else "inconclusive")
+    v = (
+        "reproduced"
+        if both
+        else "partly"
+        if (t_success.equivalent or t_opt.equivalent)
+        else "not reproduced"
+        if worse
+        else "inconclusive"
+    )
     return Measurement(
-        "claim.no_loss", float(np.nanmean(treat_s) - np.nanmean(base_s)), t_success.ci_low, t_success.ci_high,
-        t_success.n, verdict=v,
-        details={"ours_is": "success rate difference combined - traditional (CI: 90 % TOST interval)",
-                 "success_tost": t_success.to_dict(), "optimality_tost": t_opt.to_dict(),
-                 "success_traditional": float(np.nanmean(base_s)), "success_combined": float(np.nanmean(treat_s)),
-                 "optimality_traditional": float(np.nanmean(base_o)),
-                 "optimality_combined": float(np.nanmean(treat_o))},
+        "claim.no_loss",
+        float(np.nanmean(treat_s) - np.nanmean(base_s)),
+        t_success.ci_low,
+        t_success.ci_high,
+        t_success.n,
+        verdict=v,
+        details={
+            "ours_is": "success rate difference combined - traditional (CI: 90 % TOST interval)",
+            "success_tost": t_success.to_dict(),
+            "optimality_tost": t_opt.to_dict(),
+            "success_traditional": float(np.nanmean(base_s)),
+            "success_combined": float(np.nanmean(treat_s)),
+            "optimality_traditional": float(np.nanmean(base_o)),
+            "optimality_combined": float(np.nanmean(treat_o)),
+        },
     )
 
 

@@ -32,9 +32,19 @@ def measure(ctx: Context) -> list[Measurement]:
         base += column(ctx.by_seed("traditional", maze), tv)
         treat += column(ctx.by_seed("combined", maze, **method_overrides(ctx, "combined", maze)), tv)
     c = stats.compare_paired(base, treat, n_resamples=ctx.protocol.n_resamples, seed=0)
-    v = ("reproduced" if c.ci_high < 0 else "not reproduced" if c.ci_low > 0 else "inconclusive")
-    return [Measurement("fig9.stability", c.mean_rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, verdict=v,
-                        details={**c.to_dict(), "metric": "normalised total variation of the Q-sum curve"})]
+    v = "reproduced" if c.ci_high < 0 else "not reproduced" if c.ci_low > 0 else "inconclusive"
+    return [
+        Measurement(
+            "fig9.stability",
+            c.mean_rel_change,
+            c.ci_low,
+            c.ci_high,
+            c.n,
+            c.mde_rel,
+            verdict=v,
+            details={**c.to_dict(), "metric": "normalised total variation of the Q-sum curve"},
+        )
+    ]
 
 
 def draw(ctx: Context) -> list[Path]:
@@ -44,7 +54,13 @@ def draw(ctx: Context) -> list[Path]:
         ax = axes[0, i]
         for method, ov in (("traditional", {}), ("combined", method_overrides(ctx, "combined", maze))):
             runs = [r for r in ctx.by_seed(method, maze, **ov) if r is not None]
-            band(ax, [np.asarray(r.episodes["qsum"], float) for r in runs], METHOD_COLORS[method], method, smooth=5)
+            band(
+                ax,
+                [np.asarray(r.episodes["qsum"], float) for r in runs],
+                METHOD_COLORS[method],
+                method,
+                smooth=5,
+            )
         ax.set(title=f"Fig 9: {maze}", xlabel="episode", ylabel="Q-sum over free cells")
         if i == 0:
             ax.legend()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import sys
 from pathlib import Path
 
@@ -12,8 +13,18 @@ from paper_repro.maze import ACTION_NAMES
 
 NAME = "table1"
 CLAIMS_MAZES = "10x10:9,15x15:27,20x20:52"
-CLAIMS = ["setup.mazes", "setup.actions", "setup.net", "table1.lr", "table1.gamma", "table1.eps",
-          "table1.batch", "table1.memory", "table1.rewards", "setup.runs"]
+CLAIMS = [
+    "setup.mazes",
+    "setup.actions",
+    "setup.net",
+    "table1.lr",
+    "table1.gamma",
+    "table1.eps",
+    "table1.batch",
+    "table1.memory",
+    "table1.rewards",
+    "setup.runs",
+]
 
 
 def _config(ctx: Context) -> TrainConfig:
@@ -23,24 +34,39 @@ def _config(ctx: Context) -> TrainConfig:
 def measure(ctx: Context) -> list[Measurement]:
     c = _config(ctx)
     m = c.maze
-    mazes = ",".join(f"{mz.maze.size}x{mz.maze.size}:{mz.maze.n_obstacles}"
-                     for mz in (make_config(name) for name in ctx.protocol.mazes))
+    mazes = ",".join(
+        f"{mz.maze.size}x{mz.maze.size}:{mz.maze.n_obstacles}"
+        for mz in (make_config(name) for name in ctx.protocol.mazes)
+    )
     net = "-".join(str(x) for x in (2, *c.hidden, 4))
     out = [
-        Measurement("setup.mazes", mazes, verdict="reproduced" if mazes == CLAIMS_MAZES else
-                    "partly" if set(mazes.split(",")) < set(CLAIMS_MAZES.split(",")) else "not reproduced"),
+        Measurement(
+            "setup.mazes",
+            mazes,
+            verdict="reproduced"
+            if mazes == CLAIMS_MAZES
+            else "partly"
+            if set(mazes.split(",")) < set(CLAIMS_MAZES.split(","))
+            else "not reproduced",
+        ),
         Measurement("setup.actions", ",".join(ACTION_NAMES)),
-        Measurement("setup.net", net, details={"reading": "2->10->10->4, ReLU (A7); Morvan's code has 2->10->4"}),
+        Measurement(
+            "setup.net", net, details={"reading": "2->10->10->4, ReLU (A7); Morvan's code has 2->10->4"}
+        ),
         Measurement("table1.lr", c.learning_rate),
         Measurement("table1.gamma", c.gamma),
         Measurement("table1.eps", c.epsilon),
         Measurement("table1.batch", c.batch_size),
         Measurement("table1.memory", c.memory_size),
         Measurement("table1.rewards", f"{m.reward_wall:g}/{m.reward_obstacle:g}/{m.reward_goal:g}"),
-        Measurement("setup.runs", len(ctx.protocol.seeds),
-                    verdict="reproduced" if len(ctx.protocol.seeds) == 10 else "partly",
-                    details={"note": "fewer seeds than the paper's 10 at this scale"}
-                    if len(ctx.protocol.seeds) != 10 else {}),
+        Measurement(
+            "setup.runs",
+            len(ctx.protocol.seeds),
+            verdict="reproduced" if len(ctx.protocol.seeds) == 10 else "partly",
+            details={"note": "fewer seeds than the paper's 10 at this scale"}
+            if len(ctx.protocol.seeds) != 10
+            else {},
+        ),
     ]
     return out
 
@@ -69,7 +95,7 @@ def _field_docs(cls: type) -> dict[str, str]:
     tree = ast.parse(inspect.getsource(cls))
     body = tree.body[0].body  # type: ignore[attr-defined]
     docs: dict[str, str] = {}
-    for a, b in zip(body, body[1:], strict=False):
+    for a, b in itertools.pairwise(body):
         if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
             docs[a.target.id] = " ".join(str(b.value.value).split())  # type: ignore[union-attr]
     return docs

@@ -3,7 +3,8 @@
 Paper: 13258 / 24435 / 36850 random actions, 4027 / 7763 / 11839 repetitions, 30.37 / 31.77 /
 32.13 %, mean 31.42 %. Both readings of A13 are counted: *back* (s_{t+1} = s_{t-1}, the claim's
 metric) and *stay* (a bump, s_{t+1} = s_t); both per-run means and sums over the runs (A17). The
-traditional runs are counted over their whole length (until solved, or the budget).
+traditional runs are counted over their whole length: until solved or the budget, and at least
+the protocol's fixed budget of 300 episodes (``min_episodes``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ from paper_repro.claims import Measurement
 from paper_repro.experiment import Context, cli_main
 
 NAME = "table2_repetition"
-CLAIMS = [f"table2.{k}.{m}" for m in ("10", "15", "20") for k in ("random", "repeat", "pct")] + ["table2.pct.mean"]
+CLAIMS = [f"table2.{k}.{m}" for m in ("10", "15", "20") for k in ("random", "repeat", "pct")] + [
+    "table2.pct.mean"
+]
 
 
 def _counts(ctx: Context, maze: str) -> dict[str, np.ndarray]:
@@ -38,10 +41,13 @@ def measure(ctx: Context) -> list[Measurement]:
         pct = c["back"] / np.maximum(c["random"], 1)
         pct_stay = c["stay"] / np.maximum(c["random"], 1)
         pcts.append(pct)
-        extra = {"sum_over_runs_random": float(c["random"].sum()), "sum_over_runs_back": float(c["back"].sum()),
-                 "sum_over_runs_stay": float(c["stay"].sum()),
-                 "pct_stay_mean": float(pct_stay.mean()), "pct_back_or_stay_mean": float((pct + pct_stay).mean()),
-                 "pct_pooled_over_runs": float(c["back"].sum() / max(c["random"].sum(), 1))}
+        extra = {
+            "sum_over_runs_random": float(c["random"].sum()),
+            "sum_over_runs_back": float(c["back"].sum()),
+            "sum_over_runs_stay": float(c["stay"].sum()),
+            "pct_stay_mean": float(pct_stay.mean()),
+            "pct_pooled_over_runs": float(c["back"].sum() / max(c["random"].sum(), 1)),
+        }
         lo, hi = stats.bootstrap_ci(c["random"], n_resamples=n_res)
         out.append(Measurement(f"table2.random.{mz}", float(c["random"].mean()), lo, hi, n, details=extra))
         lo, hi = stats.bootstrap_ci(c["back"], n_resamples=n_res)
@@ -56,17 +62,25 @@ def measure(ctx: Context) -> list[Measurement]:
 
 
 def draw(ctx: Context) -> list[Path]:
-    rows = ["| maze | random actions / run | back (s_{t+1}=s_{t-1}) | % back | stay (bump) | % stay | "
-            "sums over runs: random / back |", "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| maze | random actions / run | back (s_{t+1}=s_{t-1}) | % back | stay (bump) | % stay | "
+        "sums over runs: random / back |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for maze in ctx.protocol.mazes:
         c = _counts(ctx, maze)
         r, b, s = c["random"], c["back"], c["stay"]
-        rows.append(f"| {maze} | {r.mean():.0f} | {b.mean():.0f} | {100 * np.mean(b / np.maximum(r, 1)):.2f} | "
-                    f"{s.mean():.0f} | {100 * np.mean(s / np.maximum(r, 1)):.2f} | {r.sum():.0f} / {b.sum():.0f} |")
+        rows.append(
+            f"| {maze} | {r.mean():.0f} | {b.mean():.0f} | {100 * np.mean(b / np.maximum(r, 1)):.2f} | "
+            f"{s.mean():.0f} | {100 * np.mean(s / np.maximum(r, 1)):.2f} | {r.sum():.0f} / {b.sum():.0f} |"
+        )
     path = ctx.figures_dir / "table2_repetition.md"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("# Table II: unnecessary repetition among random actions (traditional runs)\n\n"
-                    + "\n".join(rows) + "\n")
+    path.write_text(
+        "# Table II: unnecessary repetition among random actions (traditional runs)\n\n"
+        + "\n".join(rows)
+        + "\n"
+    )
     return [path]
 
 

@@ -37,7 +37,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["CLAIMS", "Claim", "Measurement", "VERDICTS", "verdict"]
+__all__ = ["CLAIMS", "VERDICTS", "Claim", "Measurement", "verdict"]
 
 VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
 
@@ -71,10 +71,20 @@ class Measurement:
     def to_dict(self) -> dict[str, Any]:
         c = CLAIMS[self.claim]
         return {
-            "claim": self.claim, "what": c.what, "paper": c.paper, "paper_text": c.paper_text,
-            "metric": c.metric, "rule": c.rule, "tolerance": c.tolerance, "ours": _clean(self.ours),
-            "ci_low": _clean(self.ci_low), "ci_high": _clean(self.ci_high), "n": self.n,
-            "mde": _clean(self.mde), "verdict": self.verdict, "details": _clean(self.details),
+            "claim": self.claim,
+            "what": c.what,
+            "paper": c.paper,
+            "paper_text": c.paper_text,
+            "metric": c.metric,
+            "rule": c.rule,
+            "tolerance": c.tolerance,
+            "ours": _clean(self.ours),
+            "ci_low": _clean(self.ci_low),
+            "ci_high": _clean(self.ci_high),
+            "n": self.n,
+            "mde": _clean(self.mde),
+            "verdict": self.verdict,
+            "details": _clean(self.details),
         }
 
 
@@ -100,7 +110,9 @@ def verdict(m: Measurement) -> str:
             raise ValueError(f"{m.claim}: a boolean claim needs the experiment's verdict")
         return m.verdict
     if c.rule == "config":
-        return m.verdict if m.verdict in VERDICTS else ("reproduced" if m.ours == c.paper else "not reproduced")
+        return (
+            m.verdict if m.verdict in VERDICTS else ("reproduced" if m.ours == c.paper else "not reproduced")
+        )
     p, tol, x = c.paper, c.tolerance, m.ours
     assert isinstance(p, (int, float)) and tol is not None
     if not _fin(x):
@@ -135,7 +147,9 @@ def verdict(m: Measurement) -> str:
     raise ValueError(f"unknown rule {c.rule!r}")
 
 
-def _c(id: str, what: str, paper: Any, metric: str, rule: str, tol: float | None = None, text: str = "") -> Claim:
+def _c(
+    id: str, what: str, paper: Any, metric: str, rule: str, tol: float | None = None, text: str = ""
+) -> Claim:
     return Claim(id, what, paper, metric, rule, tol, text)
 
 
@@ -149,10 +163,23 @@ _REPEAT = (4027, 7763, 11839)
 _PCT = (0.3037, 0.3177, 0.3213)
 
 _claims: list[Claim] = [
-    _c("setup.mazes", "maze size / obstacles", "10x10:9,15x15:27,20x20:52", "mazes of the run set", "config",
-       text="10×10 / 9, 15×15 / 27, 20×20 / 52"),
+    _c(
+        "setup.mazes",
+        "maze size / obstacles",
+        "10x10:9,15x15:27,20x20:52",
+        "mazes of the run set",
+        "config",
+        text="10×10 / 9, 15×15 / 27, 20×20 / 52",
+    ),
     _c("setup.actions", "actions", "up,down,left,right", "action set", "config"),
-    _c("setup.net", "network", "2-10-10-4", "layer sizes", "config", text="input 2×10, hidden 10×10, output 10×4"),
+    _c(
+        "setup.net",
+        "network",
+        "2-10-10-4",
+        "layer sizes",
+        "config",
+        text="input 2×10, hidden 10×10, output 10×4",
+    ),
     _c("table1.lr", "learning rate", 0.01, "config", "config"),
     _c("table1.gamma", "discount", 0.9, "config", "config"),
     _c("table1.eps", "ε-greedy exploration", 0.1, "probability of a random action", "config"),
@@ -160,51 +187,146 @@ _claims: list[Claim] = [
     _c("table1.memory", "replay memory", 5000, "config", "config"),
     _c("table1.rewards", "rewards wall / obstacle / goal", "-1/-1/5", "config", "config"),
     _c("setup.runs", "repetitions", 10, "seeds per case", "config", text="every case 10 times"),
-    _c("fig4.threshold", "the traditional Q-sum signal levels off; T is set at that level", 2500.0,
-       "T in our units (TD-loss level where the traditional runs settle); verdict: share of runs whose "
-       "Q-sum curve settles (>= 80 % reproduced, >= 50 % partly)", "boolean", text="T = 2500 (paper's units)"),
-    _c("fig5.step_sweep", "training time falls with N; biggest cut at N = 2; flat beyond N = 6", "C1=2,C2=6",
-       "three tests per maze: N=2 faster than N=1 (Wilcoxon p < 0.05); the largest drop between consecutive N "
-       "is N=1->2; every N >= 6 within 10 % of N=6. All three on every maze: reproduced; the first on every "
-       "maze: partly; else not reproduced", "boolean", text="C1 = 2 (loss > T), C2 = 6 (loss ≤ T)"),
-    _c("claim.no_loss", "no performance loss (shortest collision-free path as often as traditional)",
-       "equivalent", "paired TOST over all mazes' seeds, combined vs traditional: success rate (margin 0.2) and "
-       "path optimality shortest/final (margin 0.05). Both equivalent: reproduced; one: partly; success "
-       "significantly lower by more than the margin: not reproduced; else inconclusive", "boolean"),
-    _c("claim.scaling", "training time grows with maze size", "464<828<1296 s",
-       "traditional mean wall seconds until solved per maze: strictly increasing and 20x20 > 10x10 with "
-       "Wilcoxon p < 0.05: reproduced; increasing only: partly; else not reproduced", "boolean",
-       text="464 → 828 → 1296 s"),
-    _c("fig9.stability", "the proposed method trains more stably (smoother Q-sum curve)", "more stable",
-       "per-seed relative change of the Q-sum curve's normalised total variation after 20 % warm-up, combined "
-       "vs traditional: CI < 0 reproduced; CI > 0 not reproduced; else inconclusive", "boolean"),
+    _c(
+        "fig4.threshold",
+        "the traditional Q-sum signal levels off; T is set at that level",
+        2500.0,
+        "T in our units (TD-loss level where the traditional runs settle); verdict: share of runs whose "
+        "Q-sum curve settles (>= 80 % reproduced, >= 50 % partly)",
+        "boolean",
+        text="T = 2500 (paper's units)",
+    ),
+    _c(
+        "fig5.step_sweep",
+        "training time falls with N; biggest cut at N = 2; flat beyond N = 6",
+        "C1=2,C2=6",
+        "three tests per maze: N=2 faster than N=1 (Wilcoxon p < 0.05); the largest drop between consecutive N "
+        "is N=1->2; every N >= 6 within 10 % of N=6. All three on every maze: reproduced; the first on every "
+        "maze: partly; else not reproduced",
+        "boolean",
+        text="C1 = 2 (loss > T), C2 = 6 (loss ≤ T)",
+    ),
+    _c(
+        "claim.no_loss",
+        "no performance loss (shortest collision-free path as often as traditional)",
+        "equivalent",
+        "paired TOST over all mazes' seeds, combined vs traditional: success rate (margin 0.2) and "
+        "path optimality shortest/final (margin 0.05). Both equivalent: reproduced; one: partly; success "
+        "significantly lower by more than the margin: not reproduced; else inconclusive",
+        "boolean",
+    ),
+    _c(
+        "claim.scaling",
+        "training time grows with maze size",
+        "464<828<1296 s",
+        "traditional mean wall seconds until solved per maze: strictly increasing and 20x20 > 10x10 with "
+        "Wilcoxon p < 0.05: reproduced; increasing only: partly; else not reproduced",
+        "boolean",
+        text="464 → 828 → 1296 s",
+    ),
+    _c(
+        "fig9.stability",
+        "the proposed method trains more stably (smoother Q-sum curve)",
+        "more stable",
+        "per-seed relative change of the Q-sum curve's normalised total variation after 20 % warm-up, combined "
+        "vs traditional: CI < 0 reproduced; CI > 0 not reproduced; else inconclusive",
+        "boolean",
+    ),
 ]
 for i, mz in enumerate(_MAZES):
     _claims += [
-        _c(f"fig6.lazy.{mz}", f"lazy vs traditional training time, {mz}x{mz}", _LAZY[i], _TIME, "effect", 0.10,
-           f"{_LAZY[i] * 100:.2f} %"),
-        _c(f"table2.random.{mz}", f"random actions, {mz}x{mz}", _RANDOM[i],
-           "random actions per traditional run (mean over seeds)", "ratio", 2.0, str(_RANDOM[i])),
-        _c(f"table2.repeat.{mz}", f"unnecessary repetitions, {mz}x{mz}", _REPEAT[i],
-           "random actions leading straight back (s_{t+1} = s_{t-1}) per traditional run", "ratio", 2.0,
-           str(_REPEAT[i])),
-        _c(f"table2.pct.{mz}", f"percentage of repetitions, {mz}x{mz}", _PCT[i],
-           "repetitions / random actions (A13 definition 1), pooled per run, mean over seeds", "value", 0.05,
-           f"{_PCT[i] * 100:.2f} %"),
-        _c(f"fig7.norep.{mz}", f"repetition removal vs traditional training time, {mz}x{mz}", _NOREP[i], _TIME,
-           "effect", 0.05, f"{_NOREP[i] * 100:.2f} %"),
-        _c(f"fig8.combined.{mz}", f"both methods vs traditional training time, {mz}x{mz}", _COMB[i], _TIME,
-           "effect", 0.10, f"{_COMB[i] * 100:.2f} %"),
+        _c(
+            f"fig6.lazy.{mz}",
+            f"lazy vs traditional training time, {mz}x{mz}",
+            _LAZY[i],
+            _TIME,
+            "effect",
+            0.10,
+            f"{_LAZY[i] * 100:.2f} %",
+        ),
+        _c(
+            f"table2.random.{mz}",
+            f"random actions, {mz}x{mz}",
+            _RANDOM[i],
+            "random actions per traditional run (mean over seeds)",
+            "ratio",
+            2.0,
+            str(_RANDOM[i]),
+        ),
+        _c(
+            f"table2.repeat.{mz}",
+            f"unnecessary repetitions, {mz}x{mz}",
+            _REPEAT[i],
+            "random actions leading straight back (s_{t+1} = s_{t-1}) per traditional run",
+            "ratio",
+            2.0,
+            str(_REPEAT[i]),
+        ),
+        _c(
+            f"table2.pct.{mz}",
+            f"percentage of repetitions, {mz}x{mz}",
+            _PCT[i],
+            "repetitions / random actions (A13 definition 1), pooled per run, mean over seeds",
+            "value",
+            0.05,
+            f"{_PCT[i] * 100:.2f} %",
+        ),
+        _c(
+            f"fig7.norep.{mz}",
+            f"repetition removal vs traditional training time, {mz}x{mz}",
+            _NOREP[i],
+            _TIME,
+            "effect",
+            0.05,
+            f"{_NOREP[i] * 100:.2f} %",
+        ),
+        _c(
+            f"fig8.combined.{mz}",
+            f"both methods vs traditional training time, {mz}x{mz}",
+            _COMB[i],
+            _TIME,
+            "effect",
+            0.10,
+            f"{_COMB[i] * 100:.2f} %",
+        ),
     ]
 _claims += [
-    _c("fig6.lazy.mean", "lazy vs traditional, average over mazes", -0.4691, _TIME + "; mean over mazes",
-       "effect", 0.10, "-46.91 %"),
-    _c("table2.pct.mean", "percentage of repetitions, average", 0.3142, "mean of the per-maze percentages",
-       "value", 0.05, "31.42 %"),
-    _c("fig7.norep.mean", "repetition removal, average", -0.0813, _TIME + "; mean over mazes", "effect", 0.05,
-       "-8.13 %"),
-    _c("fig8.combined.mean", "both methods, average (the headline)", -0.5338, _TIME + "; mean over mazes",
-       "effect", 0.10, "-53.38 %"),
+    _c(
+        "fig6.lazy.mean",
+        "lazy vs traditional, average over mazes",
+        -0.4691,
+        _TIME + "; mean over mazes",
+        "effect",
+        0.10,
+        "-46.91 %",
+    ),
+    _c(
+        "table2.pct.mean",
+        "percentage of repetitions, average",
+        0.3142,
+        "mean of the per-maze percentages",
+        "value",
+        0.05,
+        "31.42 %",
+    ),
+    _c(
+        "fig7.norep.mean",
+        "repetition removal, average",
+        -0.0813,
+        _TIME + "; mean over mazes",
+        "effect",
+        0.05,
+        "-8.13 %",
+    ),
+    _c(
+        "fig8.combined.mean",
+        "both methods, average (the headline)",
+        -0.5338,
+        _TIME + "; mean over mazes",
+        "effect",
+        0.10,
+        "-53.38 %",
+    ),
 ]
 
 #: claim id -> Claim, in the order of claims.md.

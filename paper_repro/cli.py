@@ -64,12 +64,19 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
         description="Train one DQN run on a maze with one of the paper's methods.",
     )
     p.add_argument("--maze", default="10x10", help="10x10, 15x15, 20x20 (the paper's) or NxN[:OBSTACLES]")
-    p.add_argument("--method", default="traditional", choices=METHODS, help="which method (default traditional)")
+    p.add_argument(
+        "--method", default="traditional", choices=METHODS, help="which method (default traditional)"
+    )
     p.add_argument("--seed", type=_nonneg_int, default=0, help="the run's seed (default 0)")
     p.add_argument("--threshold", type=_nonneg_float, default=None, help="lazy threshold T (our units)")
     p.add_argument("--max-episodes", type=_nonneg_int, default=None, help="episode budget")
     p.add_argument(
-        "--set", dest="overrides", type=_parse_override, action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        type=_parse_override,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override any config field, e.g. --set optimizer=adam --set lazy.c2=4 (repeatable)",
     )
     p.add_argument("--json", action="store_true", help="print the run summary as one JSON object")
@@ -116,23 +123,42 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     from paper_repro.runner import add_sweep_arguments
 
     for name, func, text in (
-        ("reproduce", cmd_reproduce, "every paper table and figure from an empty results directory "
-         "(--resume keeps stored runs)"),
+        (
+            "reproduce",
+            cmd_reproduce,
+            "every paper table and figure from an empty results directory (--resume keeps stored runs)",
+        ),
         ("figures", cmd_figures, "redraw every figure and the summary from stored runs, without training"),
     ):
         p = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
         add_sweep_arguments(p)
-        p.add_argument("--figures-dir", type=Path, default=None,
-                       help="where figures go (default: figures/ for a full run, else RESULTS/figures)")
-        p.add_argument("--no-update-docs", dest="update_docs", action="store_false", default=None,
-                       help="do not rewrite REPRODUCE.md's verdict table (only a full run does)")
+        p.add_argument(
+            "--figures-dir",
+            type=Path,
+            default=None,
+            help="where figures go (default: figures/ for a full run, else RESULTS/figures)",
+        )
+        p.add_argument(
+            "--no-update-docs",
+            dest="update_docs",
+            action="store_false",
+            default=None,
+            help="do not rewrite REPRODUCE.md's verdict table (only a full run does)",
+        )
         p.set_defaults(func=func)
-    p = sub.add_parser("check", help="compare a summary with committed expectations",
-                       description="Compare a reproduce summary with committed expectations: every "
-                       "claim's verdict must match and its number lie within its check tolerance.")
+    p = sub.add_parser(
+        "check",
+        help="compare a summary with committed expectations",
+        description="Compare a reproduce summary with committed expectations: every "
+        "claim's verdict must match and its number lie within its check tolerance.",
+    )
     p.add_argument("--summary", type=Path, default=Path("results/summary.json"), help="summary to check")
-    p.add_argument("--expected", type=Path, default=Path("expectations/full.json"),
-                   help="committed expectations (expectations/full.json or quick.json)")
+    p.add_argument(
+        "--expected",
+        type=Path,
+        default=Path("expectations/full.json"),
+        help="committed expectations (expectations/full.json or quick.json)",
+    )
     p.set_defaults(func=cmd_check)
 
 
@@ -155,6 +181,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, ValueError, OSError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2
+    except SystemExit as e:
+        if isinstance(e.code, str):  # SystemExit("... error: ...") is a one-line message, not a crash
+            print(e.code, file=sys.stderr)
+            return 2
+        raise
 
 
 if __name__ == "__main__":

@@ -37,6 +37,12 @@ def _check(condition: bool, message: str) -> None:
         raise ConfigError(message)
 
 
+def _check_bools(obj: Any, *names: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        _check(isinstance(v, bool), f"{name} must be true or false, got {v!r}")
+
+
 def _is_int(x: Any) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
@@ -87,9 +93,12 @@ class MazeConfig:
             v = getattr(self, name)
             _check(_is_real(v) and math.isfinite(v), f"{name} must be a finite number, got {v!r}")
         _check(
-            _is_real(self.max_steps_factor) and self.max_steps_factor > 0,
-            f"max_steps_factor must be > 0, got {self.max_steps_factor!r}",
+            _is_real(self.max_steps_factor)
+            and math.isfinite(self.max_steps_factor)
+            and self.max_steps_factor > 0,
+            f"max_steps_factor must be a finite number > 0, got {self.max_steps_factor!r}",
         )
+        _check_bools(self, "wall_terminal", "obstacle_terminal")
 
     @property
     def free_cells(self) -> int:
@@ -97,7 +106,7 @@ class MazeConfig:
 
     @property
     def max_episode_steps(self) -> int:
-        return max(1, int(round(self.max_steps_factor * self.free_cells)))
+        return max(1, round(self.max_steps_factor * self.free_cells))
 
 
 #: The paper's three mazes (§4.1).
@@ -131,6 +140,7 @@ class LazyConfig:
         _check(_is_int(self.c1) and self.c1 >= 1, f"c1 must be an integer >= 1, got {self.c1!r}")
         _check(_is_int(self.c2) and self.c2 >= 1, f"c2 must be an integer >= 1, got {self.c2!r}")
         _check(self.signal in ("td_loss", "net_diff"), f"unknown lazy signal {self.signal!r}")
+        _check_bools(self, "reverse")
 
 
 #: The four methods of the paper: traditional DQN, §3.1, §3.2 and §3.3.
@@ -176,8 +186,8 @@ class TrainConfig:
     terminal_mask: bool = True
     """not in paper (A10): y = r at a terminal transition (Morvan does not mask)."""
     exploring_starts: bool = True
-    """not in paper (A18): each training episode starts on a random free cell; the solved check
-    always starts from the fixed start corner."""
+    """not in paper (A18): each training episode starts on a uniformly drawn free cell other than
+    the goal; the solved check always starts from the fixed start corner."""
     norep_rule: Literal["back", "back_or_stay"] = "back"
     """not in paper (A13): what the no-repetition rule forbids for a random action: ``back`` =
     s_{t+1} == s_{t-1} (Fig 1); ``back_or_stay`` also forbids a bump (s_{t+1} == s_t)."""
@@ -193,14 +203,22 @@ class TrainConfig:
     """not in paper (A11): stop at the solved point ("training time until solved")."""
     min_episodes: int = 0
     """not in paper (A11): keep training at least this many episodes even when solved, so that
-    the fixed-budget time (wall time at this episode) exists for every run; 0 disables."""
+    the fixed-budget time (wall time at this episode) exists for every run that does not hit
+    ``max_env_steps`` first; 0 disables."""
 
     def __post_init__(self) -> None:
         _check(isinstance(self.maze, MazeConfig), "maze must be a MazeConfig")
         _check(isinstance(self.lazy, LazyConfig), "lazy must be a LazyConfig")
         _check(self.method in METHODS, f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        for name in ("train_every", "batch_size", "memory_size", "target_update", "solved_k", "max_episodes",
-                     "max_env_steps"):
+        for name in (
+            "train_every",
+            "batch_size",
+            "memory_size",
+            "target_update",
+            "solved_k",
+            "max_episodes",
+            "max_env_steps",
+        ):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
         for name in ("learning_starts", "min_episodes"):
@@ -213,15 +231,19 @@ class TrainConfig:
         )
         _check(_is_real(self.gamma) and 0 <= self.gamma < 1, f"gamma must be in [0, 1), got {self.gamma!r}")
         _check(
-            _is_real(self.epsilon) and 0 <= self.epsilon <= 1, f"epsilon must be in [0, 1], got {self.epsilon!r}"
+            _is_real(self.epsilon) and 0 <= self.epsilon <= 1,
+            f"epsilon must be in [0, 1], got {self.epsilon!r}",
         )
         _check(
-            isinstance(self.hidden, tuple) and len(self.hidden) >= 1 and all(_is_int(h) and h >= 1 for h in self.hidden),
+            isinstance(self.hidden, tuple)
+            and len(self.hidden) >= 1
+            and all(_is_int(h) and h >= 1 for h in self.hidden),
             f"hidden must be a non-empty tuple of positive integers, got {self.hidden!r}",
         )
         _check(self.optimizer in ("rmsprop", "adam", "sgd"), f"unknown optimizer {self.optimizer!r}")
         _check(self.init in ("morvan", "torch"), f"unknown init {self.init!r}")
         _check(self.norep_rule in ("back", "back_or_stay"), f"unknown norep_rule {self.norep_rule!r}")
+        _check_bools(self, "stop_when_solved", "terminal_mask", "exploring_starts", "random_before_learning")
 
     # -- method helpers -------------------------------------------------------------------
     @property
@@ -288,9 +310,7 @@ def parse_maze(spec: str) -> tuple[int, int]:
     head, _, obs = spec.partition(":")
     a, sep, b = head.partition("x")
     if not sep or not a.isdigit() or not b.isdigit() or a != b or (obs and not obs.isdigit()):
-        raise ConfigError(
-            f"unknown maze {spec!r}; use one of {', '.join(MAZE_PRESETS)} or NxN[:OBSTACLES]"
-        )
+        raise ConfigError(f"unknown maze {spec!r}; use one of {', '.join(MAZE_PRESETS)} or NxN[:OBSTACLES]")
     size = int(a)
     n_obstacles = int(obs) if obs else round(0.09 * size * size)
     MazeConfig(size=size, n_obstacles=n_obstacles)  # validate
@@ -299,7 +319,5 @@ def parse_maze(spec: str) -> tuple[int, int]:
 
 def config_hash(config: TrainConfig, seed: int, code_version: str = "") -> str:
     """A stable key for (config, seed, code version): the result cache's file name."""
-    payload = json.dumps(
-        {"config": config.to_dict(), "seed": seed, "code": code_version}, sort_keys=True
-    )
+    payload = json.dumps({"config": config.to_dict(), "seed": seed, "code": code_version}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]

@@ -30,7 +30,7 @@ from paper_repro.paths import EXPERIMENTS, FIGURES
 from paper_repro.result import RunResult
 from paper_repro.runner import RunSpec, add_sweep_arguments, run_sweep, spec, sweep_kwargs
 
-__all__ = ["EXPERIMENT_ORDER", "Context", "Protocol", "SCALES", "cli_main", "load_experiment"]
+__all__ = ["EXPERIMENT_ORDER", "SCALES", "Context", "Protocol", "cli_main", "load_experiment"]
 
 PAPER_MAZES = ("10x10", "15x15", "20x20")
 
@@ -51,15 +51,25 @@ class Protocol:
 SCALES: dict[str, Protocol] = {
     "full": Protocol("full", tuple(range(10)), PAPER_MAZES, tuple(range(1, 11)), (("min_episodes", 300),)),
     "quick": Protocol(
-        "quick", (0, 1, 2), PAPER_MAZES, (1, 2, 3, 4, 6, 8, 10),
-        (("min_episodes", 300), ("max_env_steps", 30_000)), n_resamples=1999,
+        "quick",
+        (0, 1, 2),
+        PAPER_MAZES,
+        (1, 2, 3, 4, 6, 8, 10),
+        (("min_episodes", 300), ("max_env_steps", 30_000)),
+        n_resamples=1999,
     ),
 }
 
 #: The order ``reproduce`` runs the experiments in (the paper's order).
 EXPERIMENT_ORDER = (
-    "table1", "fig4_threshold_calibration", "fig5_step_sweep", "fig6_lazy", "table2_repetition",
-    "fig7_norep", "fig8_combined", "fig9_stability",
+    "table1",
+    "fig4_threshold_calibration",
+    "fig5_step_sweep",
+    "fig6_lazy",
+    "table2_repetition",
+    "fig7_norep",
+    "fig8_combined",
+    "fig9_stability",
 )
 
 
@@ -129,23 +139,29 @@ class Context:
         return [got.get(s) for s in specs]
 
     # -- the lazy threshold (Fig 4's calibration, §4.2) ---------------------------------------
-    def threshold(self, maze: str) -> float:
+    def threshold(self, maze: str, signal: str = "td_loss") -> float:
+        """T for ``maze``, calibrated on the traditional runs' record of the lazy ``signal``."""
         if self._thresholds is None:
             self._thresholds = {}
-        if maze not in self._thresholds:
-            runs = self.by_seed("traditional", maze)
-            self._thresholds[maze] = calibrate_threshold([r for r in runs if r is not None])["T"]
-        return self._thresholds[maze]
+        key = f"{maze}:{signal}"
+        if key not in self._thresholds:
+            runs = [r for r in self.by_seed("traditional", maze) if r is not None]
+            column_name = {"td_loss": "loss", "net_diff": "net_diff"}[signal]
+            self._thresholds[key] = calibrate_threshold(runs, column_name)["T"]
+        return self._thresholds[key]
 
-    def lazy_overrides(self, maze: str) -> dict[str, Any]:
-        return {"lazy.threshold": round(self.threshold(maze), 6)}
+    def lazy_overrides(self, maze: str, signal: str = "td_loss") -> dict[str, Any]:
+        extra = {} if signal == "td_loss" else {"lazy.signal": signal}
+        return {"lazy.threshold": round(self.threshold(maze, signal), 6), **extra}
 
     # -- statistics ---------------------------------------------------------------------------
-    def compare(self, claim: str, baseline: Sequence[float], treatment: Sequence[float],
-                **details: Any) -> Measurement:
+    def compare(
+        self, claim: str, baseline: Sequence[float], treatment: Sequence[float], **details: Any
+    ) -> Measurement:
         c = stats.compare_paired(baseline, treatment, n_resamples=self.protocol.n_resamples, seed=0)
-        m = Measurement(claim, c.mean_rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel,
-                        details={**c.to_dict(), **details})
+        m = Measurement(
+            claim, c.mean_rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, details={**c.to_dict(), **details}
+        )
         m.verdict = verdict(m)
         return m
 
@@ -156,9 +172,15 @@ class Context:
         lo, hi = stats.bootstrap_ci(values[~np.isnan(values)], n_resamples=self.protocol.n_resamples, seed=0)
         sd = float(np.nanstd(values, ddof=1)) if np.sum(~np.isnan(values)) > 1 else float("nan")
         n = int(np.sum(~np.isnan(values)))
-        m = Measurement(claim, float(np.nanmean(values)), lo, hi, n,
-                        stats.min_detectable_effect(sd, n) if n > 1 else None,
-                        details={"per_maze": [p.ours for p in parts], "per_seed": values.tolist()})
+        m = Measurement(
+            claim,
+            float(np.nanmean(values)),
+            lo,
+            hi,
+            n,
+            stats.min_detectable_effect(sd, n) if n > 1 else None,
+            details={"per_maze": [p.ours for p in parts], "per_seed": values.tolist()},
+        )
         m.verdict = verdict(m)
         return m
 
@@ -203,10 +225,16 @@ def counts_summary(runs: Sequence[RunResult | None]) -> dict[str, Any]:
     ok = [r for r in runs if r is not None]
     return {
         "success_rate": float(np.mean([success(r) for r in ok])) if ok else None,
-        "median_updates": float(np.median([r.counters["solved_updates"] or r.counters["updates"] for r in ok]))
-        if ok else None,
-        "median_env_steps": float(np.median([r.counters["solved_step"] or r.counters["env_steps"] for r in ok]))
-        if ok else None,
+        "median_updates": float(
+            np.median([r.counters["solved_updates"] or r.counters["updates"] for r in ok])
+        )
+        if ok
+        else None,
+        "median_env_steps": float(
+            np.median([r.counters["solved_step"] or r.counters["env_steps"] for r in ok])
+        )
+        if ok
+        else None,
         "median_time_s": float(np.median([time_to_solve(r) for r in ok])) if ok else None,
     }
 
@@ -223,12 +251,22 @@ def compare_arms(ctx: Context, claim: str, maze: str, method: str, **overrides: 
     bb, tb = column(base, budget_time), column(treat, budget_time)
     fixed = stats.compare_paired(bb, tb, n_resamples=ctx.protocol.n_resamples, seed=0)
     m.details["fixed_budget"] = fixed.to_dict()
-    m.details["updates_rel_change"] = float(np.nanmean(stats.relative_change(
-        column(base, lambda r: r.counters["solved_updates"] or r.counters["updates"]),
-        column(treat, lambda r: r.counters["solved_updates"] or r.counters["updates"]))))
-    m.details["env_steps_rel_change"] = float(np.nanmean(stats.relative_change(
-        column(base, lambda r: r.counters["solved_step"] or r.counters["env_steps"]),
-        column(treat, lambda r: r.counters["solved_step"] or r.counters["env_steps"]))))
+    m.details["updates_rel_change"] = float(
+        np.nanmean(
+            stats.relative_change(
+                column(base, lambda r: r.counters["solved_updates"] or r.counters["updates"]),
+                column(treat, lambda r: r.counters["solved_updates"] or r.counters["updates"]),
+            )
+        )
+    )
+    m.details["env_steps_rel_change"] = float(
+        np.nanmean(
+            stats.relative_change(
+                column(base, lambda r: r.counters["solved_step"] or r.counters["env_steps"]),
+                column(treat, lambda r: r.counters["solved_step"] or r.counters["env_steps"]),
+            )
+        )
+    )
     return m
 
 
@@ -261,6 +299,13 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
     if args.mazes is not None:
         protocol = _replace(protocol, mazes=tuple(args.mazes))
     kwargs = sweep_kwargs(args)
+    # Fail before any run (and before anything is written) on an unusable results directory or
+    # a maze that cannot be laid out for a seed: ValueError / StoreError, one line each.
+    from paper_repro.runner import check_layouts
+    from paper_repro.store import ResultStore
+
+    ResultStore(kwargs["results_dir"], writable=not offline)
+    check_layouts(protocol.mazes, protocol.seeds)
     full = protocol.name == "full" and protocol.seeds == SCALES["full"].seeds
     figures_dir = getattr(args, "figures_dir", None)
     if figures_dir is None:
@@ -288,8 +333,10 @@ def print_measurements(measurements: Sequence[Measurement], out: Any = sys.stdou
         c = CLAIMS[m.claim]
         ours = _fmt(m.ours)
         ci = f" [{_fmt(m.ci_low)}, {_fmt(m.ci_high)}]" if m.ci_low is not None else ""
-        print(f"{m.claim:22s} paper {c.paper_text or c.paper!s:>14}  ours {ours}{ci}  n={m.n}  -> {m.verdict}",
-              file=out)
+        print(
+            f"{m.claim:22s} paper {c.paper_text or c.paper!s:>14}  ours {ours}{ci}  n={m.n}  -> {m.verdict}",
+            file=out,
+        )
 
 
 def _fmt(x: Any) -> str:
@@ -300,35 +347,56 @@ def _fmt(x: Any) -> str:
 
 def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
     """``python experiments/<name>.py [--scale quick] ...``: measure, draw, print, save JSON."""
-    parser = argparse.ArgumentParser(
+    from paper_repro.cli import _Parser  # one-line argparse errors, exit code 2
+
+    parser = _Parser(
         prog=f"experiments/{module.NAME}.py", description=(module.__doc__ or "").strip().splitlines()[0]
     )
     add_sweep_arguments(parser)
-    parser.add_argument("--fresh", action="store_true",
-                        help="start from an empty results directory (default: reuse stored runs)")
-    parser.add_argument("--figures-dir", type=Path, default=None,
-                        help="where figures go (default: figures/ at full scale, else RESULTS/figures)")
+    parser.add_argument(
+        "--fresh",
+        action="store_true",
+        help="start from an empty results directory (default: reuse stored runs)",
+    )
+    parser.add_argument(
+        "--figures-dir",
+        type=Path,
+        default=None,
+        help="where figures go (default: figures/ at full scale, else RESULTS/figures)",
+    )
     args = parser.parse_args(argv)
     args.resume = not args.fresh
+    from paper_repro.store import write_atomic
+
+    # Bad input or an unusable results directory (StoreError is an OSError): one line, exit 2.
     try:
         ctx = build_context(args)
         if args.fresh:
             run_sweep([], **dict(ctx.sweep, resume=False, progress=False))
+        t0 = time.perf_counter()
+        measurements = run_experiment(module, ctx)
+        print_measurements(measurements)
+        out = Path(ctx.sweep["results_dir"]) / f"{module.NAME}.json"
+        write_atomic(
+            out,
+            json.dumps(
+                {
+                    "experiment": module.NAME,
+                    "scale": ctx.protocol.name,
+                    "seeds": list(ctx.protocol.seeds),
+                    "wall_time_s": time.perf_counter() - t0,
+                    "claims": [m.to_dict() for m in measurements],
+                },
+                indent=1,
+            ),
+        )
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
-    t0 = time.perf_counter()
-    measurements = run_experiment(module, ctx)
-    print_measurements(measurements)
-    out = Path(ctx.sweep["results_dir"]) / f"{module.NAME}.json"
-    from paper_repro.store import write_atomic
-
-    write_atomic(out, json.dumps({"experiment": module.NAME, "scale": ctx.protocol.name,
-                                  "seeds": list(ctx.protocol.seeds),
-                                  "wall_time_s": time.perf_counter() - t0,
-                                  "claims": [m.to_dict() for m in measurements]}, indent=1))
     print(f"wrote {out}")
     if ctx.failures:
-        print(f"{len(ctx.failures)} runs failed: " + ", ".join(s.label for s in ctx.failures), file=sys.stderr)
+        print(
+            f"{len(ctx.failures)} runs failed: " + ", ".join(s.label for s in ctx.failures), file=sys.stderr
+        )
         return 1
     return 0
 
@@ -343,13 +411,18 @@ def speedup_measurements(ctx: Context, method: str, prefix: str) -> list[Measure
     """``<prefix>.<size>`` per maze and ``<prefix>.mean`` for ``method`` vs traditional."""
     sizes = {"10x10": "10", "15x15": "15", "20x20": "20"}
     for maze in ctx.protocol.mazes:  # one sweep for both arms of every maze keeps the pool full
-        ctx.run(ctx.specs("traditional", [maze]) + ctx.specs(method, [maze], **method_overrides(ctx, method, maze)),
-                desc=f"{maze} {method}")
+        ctx.run(
+            ctx.specs("traditional", [maze])
+            + ctx.specs(method, [maze], **method_overrides(ctx, method, maze)),
+            desc=f"{maze} {method}",
+        )
     out = []
     for maze in ctx.protocol.mazes:
         if maze not in sizes:
             continue
-        out.append(compare_arms(ctx, f"{prefix}.{sizes[maze]}", maze, method, **method_overrides(ctx, method, maze)))
+        out.append(
+            compare_arms(ctx, f"{prefix}.{sizes[maze]}", maze, method, **method_overrides(ctx, method, maze))
+        )
     if len(out) == 3:
         out.append(ctx.mean_of(f"{prefix}.mean", out))
     return out

@@ -2,7 +2,9 @@
 
 Algorithm 2 (removing unnecessary repetition): a *random* action whose next state equals the
 previous state s_{t-1} is drawn again. In a dead end, where every action is forbidden, the first
-draw is kept, so the loop always ends. The greedy action is never changed.
+draw is kept, so the loop always ends (on a square grid with the maze's move table this cannot
+happen: at most one move leads back and at most two bump, and a move into an obstacle is never
+forbidden; the fallback guards custom move tables). The greedy action is never changed.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, SupportsFloat
+from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -132,7 +132,7 @@ class MazeEnv(gym.Env[np.ndarray, np.int64]):
     non-goal cell (exploring starts, A18); the default is the fixed start corner.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -160,6 +160,10 @@ class MazeEnv(gym.Env[np.ndarray, np.int64]):
         self.max_episode_steps = config.max_episode_steps
         self._layout: Layout | None = None
         self._obs_table: np.ndarray | None = None
+        # the layout's move tables as nested Python lists, for step(): indexing a list is several
+        # times cheaper than indexing a numpy array for one element, and step() runs every env step
+        self._outcome_rows: list[list[int]] = []
+        self._next_rows: list[list[int]] = []
         self.cell = 0
         self.elapsed = 0
         c = config
@@ -188,8 +192,11 @@ class MazeEnv(gym.Env[np.ndarray, np.int64]):
             self._layout = generate_layout(self.config, self.np_random)
             self._obs_table = self._layout.observation(np.arange(self.config.size**2))
             self._starts = np.setdiff1d(self._layout.free_cells, [self._layout.goal_cell])
+            self._outcome_rows = self._layout.outcome.tolist()
+            self._next_rows = self._layout.next_cell.tolist()
         if options and options.get("random_start"):
-            self.cell = int(self.np_random.choice(self._starts))
+            # = int(np_random.choice(starts)), same draw, without choice()'s argument handling
+            self.cell = int(self._starts[self.np_random.integers(len(self._starts))])
         else:
             self.cell = self.layout.start_cell
         self.elapsed = 0
@@ -199,17 +206,24 @@ class MazeEnv(gym.Env[np.ndarray, np.int64]):
         }
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        layout = self.layout
+        if self._layout is None:
+            raise RuntimeError("call reset() before using the layout")
         a = int(action)
         if not 0 <= a < 4:
             raise ValueError(f"invalid action {action!r}")
-        code = layout.outcome[self.cell, a]
+        code = self._outcome_rows[self.cell][a]  # = layout.outcome[cell, a]
         if code == MOVE or code == GOAL or (code == OBSTACLE and self._terminal[OBSTACLE]):
-            self.cell = int(layout.next_cell[self.cell, a])
+            self.cell = self._next_rows[self.cell][a]  # = layout.next_cell[cell, a]
         self.elapsed += 1
         terminated = self._terminal[code]
         truncated = (not terminated) and self.elapsed >= self.max_episode_steps
-        return self._obs_table[self.cell].copy(), self._reward[code], terminated, truncated, {"cell": self.cell}
+        return (
+            self._obs_table[self.cell].copy(),
+            self._reward[code],
+            terminated,
+            truncated,
+            {"cell": self.cell},
+        )
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

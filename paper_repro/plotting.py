@@ -9,23 +9,37 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from paper_repro.stats import mean_ci_over_runs  # noqa: E402
+from paper_repro.stats import mean_ci_over_runs
 
-__all__ = ["METHOD_COLORS", "MAZE_COLORS", "band", "figure", "save"]
+__all__ = ["MAZE_COLORS", "METHOD_COLORS", "band", "figure", "save"]
 
 METHOD_COLORS = {"traditional": "#4c72b0", "lazy": "#dd8452", "norep": "#55a868", "combined": "#c44e52"}
 MAZE_COLORS = {"10x10": "#4c72b0", "15x15": "#dd8452", "20x20": "#55a868"}
-METHOD_LABELS = {"traditional": "traditional", "lazy": "lazy learning", "norep": "no repetition",
-                 "combined": "proposed (both)"}
+METHOD_LABELS = {
+    "traditional": "traditional",
+    "lazy": "lazy learning",
+    "norep": "no repetition",
+    "combined": "proposed (both)",
+}
 
-plt.rcParams.update({
-    "figure.dpi": 110, "savefig.dpi": 150, "font.size": 9, "axes.titlesize": 10,
-    "axes.spines.top": False, "axes.spines.right": False, "axes.grid": True, "grid.alpha": 0.3,
-    "legend.frameon": False, "pdf.fonttype": 42, "svg.hashsalt": "paper_repro",
-})
+plt.rcParams.update(
+    {
+        "figure.dpi": 110,
+        "savefig.dpi": 150,
+        "font.size": 9,
+        "axes.titlesize": 10,
+        "axes.spines.top": False,
+        "axes.spines.right": False,
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+        "legend.frameon": False,
+        "pdf.fonttype": 42,
+        "svg.hashsalt": "paper_repro",
+    }
+)
 
 
 def figure(ncols: int = 1, nrows: int = 1, width: float = 3.2, height: float = 2.6, **kw: Any):
@@ -37,8 +51,10 @@ def band(ax: Any, curves: Sequence[np.ndarray], color: str, label: str, smooth: 
     """Mean ± 95 % t-interval over runs per index (runs of different lengths allowed)."""
     if smooth > 1:
         kernel = np.ones(smooth) / smooth
-        curves = [np.convolve(np.asarray(c, float), kernel, mode="valid") if len(c) >= smooth else np.asarray(c)
-                  for c in curves]
+        curves = [
+            np.convolve(np.asarray(c, float), kernel, mode="valid") if len(c) >= smooth else np.asarray(c)
+            for c in curves
+        ]
     mean, lo, hi = mean_ci_over_runs(list(curves))
     x = np.arange(1, len(mean) + 1)
     ax.plot(x, mean, color=color, lw=1.2, label=label)
@@ -70,8 +86,14 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
                 continue
             x = i + (j - (len(arms) - 1) / 2) * width
             err = st.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0
-            ax.bar(x, v.mean(), width * 0.9, color=METHOD_COLORS.get(method, "gray"),
-                   label=METHOD_LABELS.get(method, method) if i == 0 else None, alpha=0.85)
+            ax.bar(
+                x,
+                v.mean(),
+                width * 0.9,
+                color=METHOD_COLORS.get(method, "gray"),
+                label=METHOD_LABELS.get(method, method) if i == 0 else None,
+                alpha=0.85,
+            )
             ax.errorbar(x, v.mean(), yerr=err, color="k", lw=0.8, capsize=2)
             ax.plot(np.full(v.size, x), v, ".", color="k", ms=2, alpha=0.5)
     ax.set_xticks(range(len(mazes)), mazes)

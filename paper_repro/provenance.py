@@ -15,13 +15,24 @@ from typing import Any
 from paper_repro.paths import REPO_ROOT
 
 __all__ = [
-    "COMPUTE_MODULES", "code_version", "git_revision", "machine_info", "package_versions", "provenance",
+    "COMPUTE_MODULES",
+    "code_version",
+    "git_revision",
+    "machine_info",
+    "package_versions",
+    "provenance",
 ]
 
 #: Source files that determine what a training run computes. Editing anything else (stats,
 #: plotting, the runner) keeps stored runs valid.
 COMPUTE_MODULES: tuple[str, ...] = (
-    "config.py", "maze.py", "qnet.py", "replay.py", "schedules.py", "exploration.py", "trainer.py",
+    "config.py",
+    "maze.py",
+    "qnet.py",
+    "replay.py",
+    "schedules.py",
+    "exploration.py",
+    "trainer.py",
     "result.py",
 )
 

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -86,7 +87,7 @@ def scaling(ctx: Context) -> Measurement:
         per[maze] = np.array(column(ctx.by_seed("traditional", maze), time_to_solve))
         means[maze] = float(np.nanmean(per[maze]))
     order = [m for m in ("10x10", "15x15", "20x20") if m in means]
-    increasing = all(means[a] < means[b] for a, b in zip(order, order[1:], strict=False))
+    increasing = all(means[a] < means[b] for a, b in itertools.pairwise(order))
     p = float("nan")
     ratio = float("nan")
     if "10x10" in per and "20x20" in per:
@@ -97,16 +98,27 @@ def scaling(ctx: Context) -> Measurement:
         v = "inconclusive"
     else:
         v = "reproduced" if increasing and p < 0.05 else "partly" if increasing else "not reproduced"
-    return Measurement("claim.scaling", ratio, None, None, len(ctx.protocol.seeds), verdict=v,
-                       details={"ours_is": "mean time 20x20 / mean time 10x10", "mean_time_s": means,
-                                "wilcoxon_p_20_vs_10": p})
+    return Measurement(
+        "claim.scaling",
+        ratio,
+        None,
+        None,
+        len(ctx.protocol.seeds),
+        verdict=v,
+        details={
+            "ours_is": "mean time 20x20 / mean time 10x10",
+            "mean_time_s": means,
+            "wilcoxon_p_20_vs_10": p,
+        },
+    )
 
 
 def reproduce(args: argparse.Namespace, *, offline: bool = False) -> dict[str, Any]:
     ctx = build_context(args, offline=offline)
     full = ctx.protocol.name == "full" and list(ctx.protocol.seeds) == list(SCALES["full"].seeds)
-    return run_all(ctx, fresh=not offline and not args.resume,
-                   update_docs=full and args.update_docs is not False)
+    return run_all(
+        ctx, fresh=not offline and not args.resume, update_docs=full and args.update_docs is not False
+    )
 
 
 def run_all(ctx: Context, *, fresh: bool = False, update_docs: bool = False) -> dict[str, Any]:
@@ -171,7 +183,9 @@ def verdict_table(summary: dict[str, Any]) -> str:
         pct = CLAIMS[cid].rule == "effect" or cid.startswith("table2.pct") or cid == "fig5.step_sweep"
         ci = f"[{_fmt(m['ci_low'], pct)}, {_fmt(m['ci_high'], pct)}]" if m["ci_low"] is not None else ""
         paper = m["paper_text"] or str(m["paper"])
-        rows.append(f"| `{cid}` | {paper} | {_fmt(m['ours'], pct)} | {ci} | {m['n'] or ''} | {m['verdict']} |")
+        rows.append(
+            f"| `{cid}` | {paper} | {_fmt(m['ours'], pct)} | {ci} | {m['n'] or ''} | {m['verdict']} |"
+        )
     return "\n".join(rows)
 
 
@@ -230,7 +244,7 @@ def cmd_check(args: argparse.Namespace) -> int:
                 raise ValueError("file too large")
             return json.loads(p.read_text())
         except (OSError, ValueError) as e:
-            raise SystemExit(f"paper_repro check: error: cannot read {p}: {e}") from None
+            raise ValueError(f"cannot read {p}: {e}") from None
 
     rows = check_summary(load(args.summary), load(args.expected))
     for cid, ok, reason in rows:

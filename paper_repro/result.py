@@ -26,12 +26,36 @@ EPISODE_FIELDS: tuple[str, ...] = (
 
 #: Keys of ``RunResult.summary()``; ``--json`` prints these.
 SUMMARY_KEYS: tuple[str, ...] = (
-    "maze", "method", "seed", "episodes", "env_steps", "updates", "forward_passes",
-    "greedy_forwards", "random_actions", "repetitions", "repetitions_back", "repetitions_stay",
-    "resamples_rejected", "dead_ends", "solved", "solved_episode", "solved_step", "solved_updates",
-    "solved_time_s", "budget_time_s", "budget_updates", "budget_env_steps", "final_path_length",
-    "shortest_path_length", "wall_time_s", "setup_time_s", "act_time_s", "env_time_s",
-    "learn_time_s", "eval_time_s",
+    "maze",
+    "method",
+    "seed",
+    "episodes",
+    "env_steps",
+    "updates",
+    "forward_passes",
+    "greedy_forwards",
+    "random_actions",
+    "repetitions",
+    "repetitions_back",
+    "repetitions_stay",
+    "resamples_rejected",
+    "dead_ends",
+    "solved",
+    "solved_episode",
+    "solved_step",
+    "solved_updates",
+    "solved_time_s",
+    "budget_time_s",
+    "budget_updates",
+    "budget_env_steps",
+    "final_path_length",
+    "shortest_path_length",
+    "wall_time_s",
+    "setup_time_s",
+    "act_time_s",
+    "env_time_s",
+    "learn_time_s",
+    "eval_time_s",
 )
 
 
@@ -48,9 +72,15 @@ class RunResult:
     @classmethod
     def empty(cls, config: TrainConfig, seed: int, shortest_path_length: int) -> RunResult:
         counters: dict[str, Any] = {
-            "solved": False, "solved_episode": None, "solved_step": None, "solved_updates": None,
-            "solved_time_s": None, "budget_time_s": None, "budget_updates": None,
-            "budget_env_steps": None, "shortest_path_length": shortest_path_length,
+            "solved": False,
+            "solved_episode": None,
+            "solved_step": None,
+            "solved_updates": None,
+            "solved_time_s": None,
+            "budget_time_s": None,
+            "budget_updates": None,
+            "budget_env_steps": None,
+            "shortest_path_length": shortest_path_length,
         }
         return cls(config, seed, counters)
 
@@ -63,8 +93,11 @@ class RunResult:
 
     def summary(self) -> dict[str, Any]:
         m = self.config.maze
-        d: dict[str, Any] = {"maze": f"{m.size}x{m.size}:{m.n_obstacles}", "method": self.config.method,
-                             "seed": self.seed}
+        d: dict[str, Any] = {
+            "maze": f"{m.size}x{m.size}:{m.n_obstacles}",
+            "method": self.config.method,
+            "seed": self.seed,
+        }
         for k in SUMMARY_KEYS[3:]:
             d[k] = self.counters.get(k)
         return d
@@ -81,7 +114,9 @@ class RunResult:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunResult:
         episodes = {k: [math.nan if v is None else v for v in vals] for k, vals in d["episodes"].items()}
-        state = {k: [math.nan if v is None else v for v in vals] for k, vals in d.get("final_state", {}).items()}
+        state = {
+            k: [math.nan if v is None else v for v in vals] for k, vals in d.get("final_state", {}).items()
+        }
         return cls(TrainConfig.from_dict(d["config"]), int(d["seed"]), dict(d["counters"]), episodes, state)
 
 

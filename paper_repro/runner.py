@@ -30,18 +30,20 @@ from typing import Any
 import torch
 from tqdm.auto import tqdm
 
-from paper_repro.config import ConfigError, TrainConfig, make_config, parse_maze
+from paper_repro.config import ConfigError, MazeConfig, TrainConfig, make_config, parse_maze
+from paper_repro.maze import MazeEnv
 from paper_repro.paths import DEFAULT_RESULTS
 from paper_repro.provenance import code_version
 from paper_repro.result import RunResult
 from paper_repro.store import ResultStore, run_key
-from paper_repro.trainer import train
+from paper_repro.trainer import seed_streams, train
 
 __all__ = [
     "MAX_SEEDS",
     "RunSpec",
     "SweepResult",
     "add_sweep_arguments",
+    "check_layouts",
     "make_executor",
     "parse_seeds",
     "run_one",
@@ -301,6 +303,24 @@ def _execute_inline(todo: dict[str, tuple[RunSpec, TrainConfig]], run_fn: RunFn)
         torch.set_num_threads(threads)
 
 
+def check_layouts(mazes: Iterable[str], seeds: Iterable[int]) -> None:
+    """Raise :class:`ConfigError` if a maze cannot be laid out (a path from start to goal) for a
+    seed, so that a sweep over a too dense maze fails before any run instead of once per run.
+
+    Draws each layout as :func:`~paper_repro.trainer.train` does (the seed's ``layout`` stream);
+    a few ms per (maze, seed), which every run of the sweep pays anyway.
+    """
+    seeds = list(seeds)
+    for maze in mazes:
+        size, n_obstacles = parse_maze(maze)
+        env = MazeEnv(config=MazeConfig(size=size, n_obstacles=n_obstacles))
+        for seed in seeds:
+            try:
+                env.reset(seed=int(seed_streams(seed)["layout"].generate_state(1)[0]))
+            except ConfigError as e:
+                raise ConfigError(f"maze {maze} with seed {seed}: {e}") from None
+
+
 # -- seeds and command-line options ---------------------------------------------------------
 _RANGE = re.compile(r"(\d+)(?:-(\d+))?")
 
@@ -378,6 +398,11 @@ def _results_dir_arg(text: str) -> Path:
     path = Path(text).expanduser()
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} exists and is not a directory")
+    ancestor = path.absolute().parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not path.exists() and not ancestor.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} cannot be created: {str(ancestor)!r} is not a directory")
     return path
 
 
@@ -387,23 +412,57 @@ def add_sweep_arguments(parser: argparse.ArgumentParser, *, default_scale: str =
     ``--seeds`` and ``--mazes`` default to None: the script applies its scale's defaults.
     """
     g = parser.add_argument_group("sweep")
-    g.add_argument("--scale", choices=("quick", "full"), default=default_scale,
-                   help=f"experiment size (default: {default_scale})")
-    g.add_argument("--seeds", type=_seeds_arg, default=None, metavar="SPEC",
-                   help="seeds: a count (10 = 0..9), a range (100-109) or a list (3,7,11); "
-                        "default: the scale's")
-    g.add_argument("--mazes", type=_mazes_arg, default=None, metavar="LIST",
-                   help="comma-separated mazes, e.g. 10x10,15x15,20x20 or NxN:OBSTACLES")
-    g.add_argument("--workers", type=_workers_arg, default=os.cpu_count() or 1, metavar="N",
-                   help="parallel runs (default: CPU count; 1 = in-process)")
-    g.add_argument("--results-dir", type=_results_dir_arg, default=DEFAULT_RESULTS, metavar="PATH",
-                   help=f"result cache directory (default: {DEFAULT_RESULTS})")
-    g.add_argument("--resume", action="store_true",
-                   help="keep stored runs and compute only the missing ones (default: start afresh)")
-    g.add_argument("--executor", choices=("process", "dask"), default=None,
-                   help="where runs execute (default: process; dask with --scheduler)")
-    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask scheduler address, e.g. tcp://10.0.0.1:8786 (implies --executor dask)")
+    g.add_argument(
+        "--scale",
+        choices=("quick", "full"),
+        default=default_scale,
+        help=f"experiment size (default: {default_scale})",
+    )
+    g.add_argument(
+        "--seeds",
+        type=_seeds_arg,
+        default=None,
+        metavar="SPEC",
+        help="seeds: a count (10 = 0..9), a range (100-109) or a list (3,7,11); default: the scale's",
+    )
+    g.add_argument(
+        "--mazes",
+        type=_mazes_arg,
+        default=None,
+        metavar="LIST",
+        help="comma-separated mazes, e.g. 10x10,15x15,20x20 or NxN:OBSTACLES",
+    )
+    g.add_argument(
+        "--workers",
+        type=_workers_arg,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="parallel runs (default: CPU count; 1 = in-process)",
+    )
+    g.add_argument(
+        "--results-dir",
+        type=_results_dir_arg,
+        default=DEFAULT_RESULTS,
+        metavar="PATH",
+        help=f"result cache directory (default: {DEFAULT_RESULTS})",
+    )
+    g.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep stored runs and compute only the missing ones (default: start afresh)",
+    )
+    g.add_argument(
+        "--executor",
+        choices=("process", "dask"),
+        default=None,
+        help="where runs execute (default: process; dask with --scheduler)",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask scheduler address, e.g. tcp://10.0.0.1:8786 (implies --executor dask)",
+    )
     g.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
 
 

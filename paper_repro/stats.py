@@ -181,9 +181,7 @@ def bootstrap_ci(
 # --------------------------------------------------------------------------- power
 
 
-def min_detectable_effect(
-    diffs_sd: float, n: int, *, alpha: float = 0.05, power: float = 0.8
-) -> float:
+def min_detectable_effect(diffs_sd: float, n: int, *, alpha: float = 0.05, power: float = 0.8) -> float:
     """Smallest true mean difference a two-sided paired t-test detects with given power.
 
     Solves ``P(|T'| > t_{1-alpha/2, n-1}) = power`` for the noncentral t ``T'`` with
@@ -319,9 +317,7 @@ def compare_paired(
     nan = math.nan
     if n == 0:
         return PairedComparison(0, nan, nan, nan, nan, nan, nan, "wilcoxon", nan, nan, nan)
-    ci_low, ci_high = bootstrap_ci(
-        rel, np.mean, confidence=confidence, n_resamples=n_resamples, seed=seed
-    )
+    ci_low, ci_high = bootstrap_ci(rel, np.mean, confidence=confidence, n_resamples=n_resamples, seed=seed)
     rel_sd = float(np.std(rel, ddof=1)) if n >= 2 else nan
     return PairedComparison(
         n=n,

@@ -207,8 +207,9 @@ class ResultStore:
             return
         for path in sorted(self.runs_dir.glob("*.json")):
             try:
-                result = self._read(path, code_version=code_version, expected={"key": path.stem},
-                                    skip_other_versions=True)
+                result = self._read(
+                    path, code_version=code_version, expected={"key": path.stem}, skip_other_versions=True
+                )
             except _Invalid as e:
                 self._reject(path, str(e))
                 continue
@@ -264,8 +265,14 @@ class ResultStore:
             raise _Invalid("not a run record (JSON is not an object)")
         if record.get("schema") != SCHEMA_VERSION:
             raise _Invalid(f"wrong schema {record.get('schema')!r} (expected {SCHEMA_VERSION})")
-        for name, kind in (("key", str), ("config_hash", str), ("code_version", str), ("seed", int),
-                           ("checksum", str), ("payload", dict)):
+        for name, kind in (
+            ("key", str),
+            ("config_hash", str),
+            ("code_version", str),
+            ("seed", int),
+            ("checksum", str),
+            ("payload", dict),
+        ):
             if not isinstance(record.get(name), kind) or isinstance(record.get(name), bool):
                 raise _Invalid(f"malformed record (field {name!r} missing or not {kind.__name__})")
         return record

@@ -28,7 +28,7 @@ from paper_repro.replay import ReplayMemory
 from paper_repro.result import EPISODE_FIELDS, RunResult
 from paper_repro.schedules import EveryN, Lazy
 
-__all__ = ["train", "greedy_path_length", "seed_streams"]
+__all__ = ["greedy_path_length", "seed_streams", "train"]
 
 
 def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
@@ -87,15 +87,24 @@ def train(
     # -- learner, memory, schedule, explorer -----------------------------------------------
     gen = torch.Generator().manual_seed(int(streams["init"].generate_state(1)[0]))
     learner = DQNLearner(
-        c.hidden, init=c.init, optimizer=c.optimizer, learning_rate=c.learning_rate,
-        gamma=c.gamma, terminal_mask=c.terminal_mask, generator=gen,
+        c.hidden,
+        init=c.init,
+        optimizer=c.optimizer,
+        learning_rate=c.learning_rate,
+        gamma=c.gamma,
+        terminal_mask=c.terminal_mask,
+        generator=gen,
     )
     net: QNetwork = learner.eval_net
     memory = ReplayMemory(c.memory_size)
     if c.uses_lazy:
         lz = c.lazy
         schedule: EveryN = Lazy(
-            n=1, learning_starts=c.learning_starts, threshold=lz.threshold, c1=lz.c1, c2=lz.c2,
+            n=1,
+            learning_starts=c.learning_starts,
+            threshold=lz.threshold,
+            c1=lz.c1,
+            c2=lz.c2,
             reverse=lz.reverse,
         )
     else:
@@ -116,6 +125,15 @@ def train(
     streak = 0
     solved_episode = -1
     eps, bsz, target_period, max_steps = c.epsilon, c.batch_size, c.target_update, c.max_env_steps
+    # The hot loop's callables and constants as locals: at a few tens of µs a step, attribute
+    # look-ups and per-step allocations are a visible share of the cost.
+    env_step, remember, should_train = env.step, memory.add, schedule.should_train
+    coin, draw = rng.random, explorer.draw
+    sample_indices, gather, update = memory.sample_indices, memory.gather, learner.update
+    greedy_q, act_buffers = net.forward_into, net.buffers(None)  # greedy forward, no allocation
+    all_buffers, free_buffers = net.buffers(len(obs_all)), net.buffers(len(obs_free))  # episode ends
+    uses_lazy, td_signal = c.uses_lazy, c.lazy.signal == "td_loss"
+    random_early, learning_starts = c.random_before_learning, c.learning_starts
     perf = time.perf_counter
     t_loop = perf()
 
@@ -126,15 +144,15 @@ def train(
         while True:
             # -- act: ε-greedy; a random action may be redrawn by the explorer (Alg. 2) ----
             t0 = perf()
-            explore = rng.random() < eps or (c.random_before_learning and step < c.learning_starts)
+            explore = coin() < eps or (random_early and step < learning_starts)
             if explore:
-                action = explorer.draw(rng, cell, prev_cell)
+                action = draw(rng, cell, prev_cell)
                 random_actions += 1
             else:
-                action = int(net.forward(obs).argmax())
+                action = int(greedy_q(obs, act_buffers).argmax())
                 greedy_forwards += 1
             t1 = perf()
-            next_obs, reward, terminated, truncated, _ = env.step(action)
+            next_obs, reward, terminated, truncated, _ = env_step(action)
             next_cell = env.cell
             t2 = perf()
             t_act += t1 - t0
@@ -143,24 +161,21 @@ def train(
                 rep_back += next_cell == prev_cell  # A13 definition 1: straight back
                 rep_stay += next_cell == cell  # A13 definition 2: bumped, stayed put
             # -- store the transition; the done flag is `terminated` only (A14) -------------
-            memory.add(obs, action, reward, next_obs, terminated)
+            remember(obs, action, reward, next_obs, terminated)
             step += 1
             ep_return += reward
             ep_steps += 1
             # -- learn when the schedule says so (Alg. 1) -----------------------------------
-            if schedule.should_train(step, signal):
-                idx = memory.sample_indices(replay_rng, bsz)
-                loss = learner.update(
-                    memory.obs[idx], memory.actions[idx], memory.rewards[idx],
-                    memory.next_obs[idx], memory.terminated[idx],
-                )
+            if should_train(step, signal):
+                batch = gather(sample_indices(replay_rng, bsz))  # views of reused buffers
+                loss = update(batch.obs, batch.actions, batch.rewards, batch.next_obs, batch.terminated)
                 updates += 1
                 ep_updates += 1
                 ep_loss_sum += loss
                 if updates % target_period == 0:
                     learner.sync_target()
-                if c.uses_lazy:
-                    if c.lazy.signal == "td_loss":
+                if uses_lazy:
+                    if td_signal:
                         signal = loss
                     else:
                         signal = _net_diff(learner, obs_free)
@@ -172,27 +187,33 @@ def train(
 
         # -- episode end: the solved check (A12) and the Fig 4/9 signals -----------------
         t3 = perf()
-        q_all = net.forward(obs_all)
+        q_all = net.forward_into(obs_all, all_buffers)
         path = greedy_path_length(layout, q_all)
         optimal = path == layout.shortest_path_length
         streak = streak + 1 if optimal else 0
-        q_target_free = learner.target_net.forward(obs_free)
+        q_free = q_all[free]
+        q_target_free = learner.target_net.forward_into(obs_free, free_buffers)
         t_eval += perf() - t3
         wall = perf() - t_loop
         ep_rec["steps"].append(ep_steps)
         ep_rec["return"].append(ep_return)
         ep_rec["loss"].append(ep_loss_sum / ep_updates if ep_updates else math.nan)
         ep_rec["signal"].append(signal if c.uses_lazy else math.nan)
-        ep_rec["qsum"].append(float(q_all[free].sum()))
-        ep_rec["net_diff"].append(float(np.abs(q_all[free] - q_target_free).mean()))
+        ep_rec["qsum"].append(float(q_free.sum()))
+        ep_rec["net_diff"].append(float(np.abs(q_free - q_target_free).mean()))
         ep_rec["path_length"].append(path)
         ep_rec["updates"].append(updates)
         ep_rec["env_steps"].append(step)
         ep_rec["wall_time_s"].append(wall)
         if solved_episode < 0 and streak >= c.solved_k:
             solved_episode = episode + 1
-            counters.update(solved=True, solved_episode=solved_episode, solved_step=step,
-                            solved_updates=updates, solved_time_s=wall)
+            counters.update(
+                solved=True,
+                solved_episode=solved_episode,
+                solved_step=step,
+                solved_updates=updates,
+                solved_time_s=wall,
+            )
         if c.min_episodes and episode + 1 == c.min_episodes:
             counters.update(budget_time_s=wall, budget_updates=updates, budget_env_steps=step)
         if on_episode is not None:

@@ -47,11 +47,13 @@ def seeded_layout(seed: int = 0):
 
 # A 1x3 corridor as a hand-made move table: cells 0 - 1 - 2, everything else is the wall.
 #            up  down left right
-CORRIDOR = np.array([
-    [0, 0, 0, 1],  # cell 0: only "right" leaves it
-    [1, 1, 0, 2],  # cell 1
-    [2, 2, 1, 2],  # cell 2: only "left" leaves it
-])
+CORRIDOR = np.array(
+    [
+        [0, 0, 0, 1],  # cell 0: only "right" leaves it
+        [1, 1, 0, 2],  # cell 1
+        [2, 2, 1, 2],  # cell 2: only "left" leaves it
+    ]
+)
 
 
 def test_never_goes_back_on_a_real_layout() -> None:

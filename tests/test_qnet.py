@@ -21,8 +21,13 @@ def make_learner(
     hidden=(10, 10), optimizer="rmsprop", init="torch", terminal_mask=True, seed=0
 ) -> DQNLearner:
     return DQNLearner(
-        hidden, init=init, optimizer=optimizer, learning_rate=LR, gamma=GAMMA,
-        terminal_mask=terminal_mask, generator=torch.Generator().manual_seed(seed),
+        hidden,
+        init=init,
+        optimizer=optimizer,
+        learning_rate=LR,
+        gamma=GAMMA,
+        terminal_mask=terminal_mask,
+        generator=torch.Generator().manual_seed(seed),
     )
 
 

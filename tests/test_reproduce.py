@@ -13,13 +13,35 @@ from paper_repro.experiment import EXPERIMENT_ORDER, Context, Protocol, load_exp
 from paper_repro.reproduce import BEGIN, END, check_summary, run_all, update_reproduce_md
 
 CLAIM_IDS_IN_CLAIMS_MD = [
-    "setup.mazes", "setup.actions", "setup.net", "table1.lr", "table1.gamma", "table1.eps", "table1.batch",
-    "table1.memory", "table1.rewards", "setup.runs", "fig4.threshold", "fig5.step_sweep",
-    "fig6.lazy.10", "fig6.lazy.15", "fig6.lazy.20", "fig6.lazy.mean",
-    *[f"table2.{k}.{m}" for k in ("random", "repeat", "pct") for m in ("10", "15", "20")], "table2.pct.mean",
-    "fig7.norep.10", "fig7.norep.15", "fig7.norep.20", "fig7.norep.mean",
-    "fig8.combined.10", "fig8.combined.15", "fig8.combined.20", "fig8.combined.mean",
-    "fig9.stability", "claim.no_loss", "claim.scaling",
+    "setup.mazes",
+    "setup.actions",
+    "setup.net",
+    "table1.lr",
+    "table1.gamma",
+    "table1.eps",
+    "table1.batch",
+    "table1.memory",
+    "table1.rewards",
+    "setup.runs",
+    "fig4.threshold",
+    "fig5.step_sweep",
+    "fig6.lazy.10",
+    "fig6.lazy.15",
+    "fig6.lazy.20",
+    "fig6.lazy.mean",
+    *[f"table2.{k}.{m}" for k in ("random", "repeat", "pct") for m in ("10", "15", "20")],
+    "table2.pct.mean",
+    "fig7.norep.10",
+    "fig7.norep.15",
+    "fig7.norep.20",
+    "fig7.norep.mean",
+    "fig8.combined.10",
+    "fig8.combined.15",
+    "fig8.combined.20",
+    "fig8.combined.mean",
+    "fig9.stability",
+    "claim.no_loss",
+    "claim.scaling",
 ]
 
 
@@ -45,7 +67,9 @@ def test_effect_rule(ours: float, lo: float, hi: float, mde: float, expected: st
 
 
 def test_value_ratio_config_rules() -> None:
-    assert verdict(Measurement("table2.pct.10", 0.33, 0.30, 0.36, 10)) == "reproduced"  # |0.33-0.3037| <= 0.05
+    assert (
+        verdict(Measurement("table2.pct.10", 0.33, 0.30, 0.36, 10)) == "reproduced"
+    )  # |0.33-0.3037| <= 0.05
     assert verdict(Measurement("table2.pct.10", 0.22, 0.20, 0.24, 10)) == "partly"  # within 2 x 0.05
     assert verdict(Measurement("table2.pct.10", 0.10, 0.08, 0.12, 10)) == "not reproduced"
     assert verdict(Measurement("table2.pct.10", 0.10, 0.0, 0.9, 10)) == "inconclusive"
@@ -59,13 +83,15 @@ def test_value_ratio_config_rules() -> None:
 
 
 def _summary() -> dict:
-    return {"claims": {
-        "fig6.lazy.10": {"ours": -0.40, "verdict": "reproduced"},
-        "table2.pct.10": {"ours": 0.22, "verdict": "partly"},
-        "table2.random.10": {"ours": 1200.0, "verdict": "not reproduced"},
-        "fig4.threshold": {"ours": 0.1, "verdict": "partly"},
-        "table1.lr": {"ours": 0.01, "verdict": "reproduced"},
-    }}
+    return {
+        "claims": {
+            "fig6.lazy.10": {"ours": -0.40, "verdict": "reproduced"},
+            "table2.pct.10": {"ours": 0.22, "verdict": "partly"},
+            "table2.random.10": {"ours": 1200.0, "verdict": "not reproduced"},
+            "fig4.threshold": {"ours": 0.1, "verdict": "partly"},
+            "table1.lr": {"ours": 0.01, "verdict": "reproduced"},
+        }
+    }
 
 
 def test_check_passes_on_identical_summary() -> None:
@@ -119,23 +145,47 @@ def test_update_reproduce_md_keeps_the_prose(tmp_path: Path) -> None:
     assert "old table" not in text
 
 
-TINY = Protocol("tiny", (0, 1), ("10x10",), (1, 2), (("max_env_steps", 3000), ("min_episodes", 20)),
-                n_resamples=199)
+TINY = Protocol(
+    "tiny", (0, 1), ("10x10",), (1, 2), (("max_env_steps", 3000), ("min_episodes", 20)), n_resamples=199
+)
 
 
 def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> None:
-    sweep = {"results_dir": tmp_path / "results", "workers": 1, "executor": None, "scheduler": None,
-             "resume": True, "progress": False}
+    sweep = {
+        "results_dir": tmp_path / "results",
+        "workers": 1,
+        "executor": None,
+        "scheduler": None,
+        "resume": True,
+        "progress": False,
+    }
     ctx = Context(TINY, sweep, figures_dir=tmp_path / "figures")
     summary = run_all(ctx, fresh=True)
     claims = summary["claims"]
     # every claim of a single-maze protocol is there, and every verdict is one of the four
-    assert {"fig6.lazy.10", "fig7.norep.10", "fig8.combined.10", "table2.pct.10", "fig4.threshold",
-            "fig5.step_sweep", "fig9.stability", "claim.no_loss", "claim.scaling"} <= set(claims)
-    assert all(m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive") for m in claims.values())
+    assert {
+        "fig6.lazy.10",
+        "fig7.norep.10",
+        "fig8.combined.10",
+        "table2.pct.10",
+        "fig4.threshold",
+        "fig5.step_sweep",
+        "fig9.stability",
+        "claim.no_loss",
+        "claim.scaling",
+    } <= set(claims)
+    assert all(
+        m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive") for m in claims.values()
+    )
     assert claims["fig6.lazy.10"]["n"] == 2
-    for stem in ("fig4_threshold_calibration", "fig5_step_sweep", "fig6_lazy", "fig7_norep", "fig8_combined",
-                 "fig9_stability"):
+    for stem in (
+        "fig4_threshold_calibration",
+        "fig5_step_sweep",
+        "fig6_lazy",
+        "fig7_norep",
+        "fig8_combined",
+        "fig9_stability",
+    ):
         for ext in (".png", ".pdf"):
             assert (tmp_path / "figures" / f"{stem}{ext}").stat().st_size > 1000
     assert (tmp_path / "figures" / "table2_repetition.md").exists()
@@ -148,6 +198,8 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
     # and offline with nothing stored is an error naming the missing runs
     from paper_repro.experiment import MissingRuns
 
-    empty = Context(TINY, dict(sweep, results_dir=tmp_path / "empty"), offline=True, figures_dir=tmp_path / "f3")
+    empty = Context(
+        TINY, dict(sweep, results_dir=tmp_path / "empty"), offline=True, figures_dir=tmp_path / "f3"
+    )
     with pytest.raises(MissingRuns, match="not stored"):
         run_all(empty)

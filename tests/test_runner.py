@@ -108,19 +108,45 @@ def test_sweep_arguments_defaults() -> None:
     assert args.scale == "quick" and args.seeds is None and args.mazes is None
     assert args.workers >= 1 and args.results_dir == DEFAULT_RESULTS
     kw = sweep_kwargs(args)
-    assert kw == {"results_dir": DEFAULT_RESULTS, "workers": args.workers, "executor": None,
-                  "scheduler": None, "resume": False, "progress": True}
+    assert kw == {
+        "results_dir": DEFAULT_RESULTS,
+        "workers": args.workers,
+        "executor": None,
+        "scheduler": None,
+        "resume": False,
+        "progress": True,
+    }
 
 
 def test_sweep_arguments_values(tmp_path: Path) -> None:
     args = make_parser().parse_args(
-        ["--scale", "full", "--seeds", "0-2,5", "--mazes", "10x10,8x8:5", "--workers", "3",
-         "--results-dir", str(tmp_path), "--resume", "--scheduler", "tcp://h:8786", "--no-progress"]
+        [
+            "--scale",
+            "full",
+            "--seeds",
+            "0-2,5",
+            "--mazes",
+            "10x10,8x8:5",
+            "--workers",
+            "3",
+            "--results-dir",
+            str(tmp_path),
+            "--resume",
+            "--scheduler",
+            "tcp://h:8786",
+            "--no-progress",
+        ]
     )
     assert args.seeds == [0, 1, 2, 5] and args.mazes == ["10x10", "8x8:5"]
     kw = sweep_kwargs(args)
-    assert kw == {"results_dir": tmp_path, "workers": 3, "executor": "dask", "scheduler": "tcp://h:8786",
-                  "resume": True, "progress": False}
+    assert kw == {
+        "results_dir": tmp_path,
+        "workers": 3,
+        "executor": "dask",
+        "scheduler": "tcp://h:8786",
+        "resume": True,
+        "progress": False,
+    }
     args = make_parser().parse_args(["--executor", "process", "--scheduler", "tcp://h:8786"])
     with pytest.raises(ValueError, match="--executor dask"):
         sweep_kwargs(args)
@@ -128,8 +154,16 @@ def test_sweep_arguments_values(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     "argv",
-    [["--seeds", "9-0"], ["--seeds", "0"], ["--mazes", "7x8"], ["--mazes", "10x10,,15x15"],
-     ["--workers", "0"], ["--workers", "two"], ["--scale", "huge"], ["--executor", "mpi"]],
+    [
+        ["--seeds", "9-0"],
+        ["--seeds", "0"],
+        ["--mazes", "7x8"],
+        ["--mazes", "10x10,,15x15"],
+        ["--workers", "0"],
+        ["--workers", "two"],
+        ["--scale", "huge"],
+        ["--executor", "mpi"],
+    ],
 )
 def test_sweep_arguments_reject(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:

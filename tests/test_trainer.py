@@ -257,8 +257,11 @@ def test_greedy_path_length_hand_cases() -> None:
     d_src = bfs_distances(lay.obstacles, divmod(src, 6)).ravel()
     cell = lay.start_cell
     while cell != src:  # greedy: step to the neighbour one move closer to src
-        a = next(b for b in range(4) if lay.next_cell[cell, b] != cell
-                 and d_src[lay.next_cell[cell, b]] == d_src[cell] - 1)
+        a = next(
+            b
+            for b in range(4)
+            if lay.next_cell[cell, b] != cell and d_src[lay.next_cell[cell, b]] == d_src[cell] - 1
+        )
         into[cell] = np.eye(4)[a]
         cell = int(lay.next_cell[cell, a])
     into[src] = np.eye(4)[a_hit]
@@ -284,8 +287,15 @@ def test_tiny_run_solves() -> None:
     # the stored final weights do give the shortest greedy path
     env = MazeEnv(config=cfg.maze)
     env.reset(seed=layout_stream_seed(0))
-    learner = DQNLearner(cfg.hidden, init=cfg.init, optimizer=cfg.optimizer, learning_rate=0.01, gamma=0.9,
-                         terminal_mask=True, generator=torch.Generator())
+    learner = DQNLearner(
+        cfg.hidden,
+        init=cfg.init,
+        optimizer=cfg.optimizer,
+        learning_rate=0.01,
+        gamma=0.9,
+        terminal_mask=True,
+        generator=torch.Generator(),
+    )
     learner.eval_net.flat[:] = r.final_state["eval_net"]
     q_all = learner.eval_net.forward(env.obs_table.astype(np.float64))
     assert greedy_path_length(env.layout, q_all) == spl
@@ -361,7 +371,12 @@ def test_make_config_presets_and_methods(maze: str, size: int, n_obs: int, metho
     assert cfg.uses_norep == (method in ("norep", "combined"))
     # Table I defaults
     assert (cfg.learning_rate, cfg.gamma, cfg.epsilon, cfg.batch_size, cfg.memory_size) == (
-        0.01, 0.9, 0.1, 32, 5000)
+        0.01,
+        0.9,
+        0.1,
+        32,
+        5000,
+    )
     assert cfg.maze.reward_goal == 5.0 and cfg.maze.reward_obstacle == -1.0 and cfg.maze.reward_wall == -1.0
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
 

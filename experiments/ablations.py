@@ -1,0 +1,209 @@
+"""Sensitivity of the headline numbers to the choices the paper leaves open (issue 6).
+
+For each ambiguity that can move a headline, the three headline comparisons (Fig 6 lazy, Fig 7
+no repetition, Fig 8 both; mean over mazes of the per-seed relative change of wall seconds until
+solved) and the success rates are recomputed under the alternative choice, with T recalibrated on
+that variant's own traditional runs exactly as Fig 4 does. A11 needs no new runs: the
+fixed-budget reading of the baseline runs is reported beside the until-solved one.
+
+``python experiments/ablations.py [--scale quick|full] [--only A3,A7]``; ``nox -s ablations``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from paper_repro import stats
+from paper_repro.experiment import (
+    Context,
+    budget_time,
+    build_context,
+    calibrate_threshold,
+    column,
+    success,
+    time_to_solve,
+)
+from paper_repro.plotting import METHOD_COLORS, figure
+from paper_repro.runner import add_sweep_arguments
+from paper_repro.store import write_atomic
+
+NAME = "ablations"
+
+#: variant name -> (ambiguity, overrides for every arm, overrides for the lazy arms only)
+VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
+    "baseline": ("-", {}, {}),
+    "A1 high loss -> C2=6 (reversed)": ("A1", {}, {"lazy.reverse": True}),
+    "A2 signal net_diff": ("A2", {}, {"lazy.signal": "net_diff"}),
+    "A3 C3=32": ("A3", {"learning_starts": 32}, {}),
+    "A3 C3=1000": ("A3", {"learning_starts": 1000}, {}),
+    "A4 terminal walls": ("A4", {"maze.wall_terminal": True}, {}),
+    "A7 2-10-4 net": ("A7", {"hidden": (10,)}, {}),
+    "A12 K=1": ("A12", {"solved_k": 1}, {}),
+    "A12 K=10": ("A12", {"solved_k": 10}, {}),
+    "A20 2-64-64-4 net": ("A20", {"hidden": (64, 64)}, {}),
+}
+QUICK_VARIANTS = (
+    "baseline",
+    "A1 high loss -> C2=6 (reversed)",
+    "A2 signal net_diff",
+    "A4 terminal walls",
+    "A7 2-10-4 net",
+)
+METHODS = ("lazy", "norep", "combined")
+
+
+def _threshold(ctx: Context, maze: str, common: dict[str, Any], lazy: dict[str, Any]) -> dict[str, Any]:
+    signal = lazy.get("lazy.signal", "td_loss")
+    runs = [r for r in ctx.by_seed("traditional", maze, **common) if r is not None]
+    T = calibrate_threshold(runs, {"td_loss": "loss", "net_diff": "net_diff"}[signal])["T"]
+    return {**lazy, "lazy.threshold": round(T, 6)}
+
+
+def arm_overrides(ctx: Context, method: str, maze: str, variant: str) -> dict[str, Any]:
+    _, common, lazy = VARIANTS[variant]
+    if method in ("lazy", "combined"):
+        return {**common, **_threshold(ctx, maze, common, lazy)}
+    return dict(common)
+
+
+def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
+    _, common, _ = VARIANTS[variant]
+    mazes = list(ctx.protocol.mazes)
+    ctx.run(
+        [s for m in mazes for s in ctx.specs("traditional", [m], **common)], desc=f"{variant}: traditional"
+    )
+    lazy_specs = [
+        s
+        for m in mazes
+        for meth in METHODS
+        for s in ctx.specs(meth, [m], **arm_overrides(ctx, meth, m, variant))
+    ]
+    ctx.run(lazy_specs, desc=f"{variant}: methods")
+    row: dict[str, Any] = {"ambiguity": VARIANTS[variant][0], "overrides": {**common, **VARIANTS[variant][2]}}
+    base = {m: ctx.by_seed("traditional", m, **common) for m in mazes}
+    row["success"] = {"traditional": float(np.mean([success(r) for m in mazes for r in base[m] if r]))}
+    for meth in METHODS:
+        per_seed, per_seed_budget, succ = [], [], []
+        for m in mazes:
+            treat = ctx.by_seed(meth, m, **arm_overrides(ctx, meth, m, variant))
+            per_seed.append(
+                stats.relative_change(column(base[m], time_to_solve), column(treat, time_to_solve))
+            )
+            per_seed_budget.append(
+                stats.relative_change(column(base[m], budget_time), column(treat, budget_time))
+            )
+            succ += [success(r) for r in treat if r]
+        for key, arr in (("until_solved", per_seed), ("fixed_budget", per_seed_budget)):
+            values = np.nanmean(np.vstack(arr), axis=0)
+            values = values[~np.isnan(values)]
+            lo, hi = stats.bootstrap_ci(values, n_resamples=ctx.protocol.n_resamples, seed=0)
+            row.setdefault(meth, {})[key] = {
+                "mean": float(values.mean()) if values.size else None,
+                "ci": [lo, hi],
+                "n": int(values.size),
+            }
+        row["success"][meth] = float(np.mean(succ)) if succ else None
+    return row
+
+
+def markdown(rows: dict[str, dict[str, Any]]) -> str:
+    def cell(d: dict[str, Any]) -> str:
+        if d["mean"] is None:
+            return "–"
+        lo, hi = d["ci"]
+        return f"{100 * d['mean']:+.1f} % [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+
+    out = [
+        "| variant | fig6 lazy | fig7 norep | fig8 both | fig8 both, fixed budget | success trad / lazy / "
+        "norep / both |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in rows.items():
+        s = r["success"]
+        out.append(
+            f"| {name} | {cell(r['lazy']['until_solved'])} | {cell(r['norep']['until_solved'])} | "
+            f"{cell(r['combined']['until_solved'])} | {cell(r['combined']['fixed_budget'])} | "
+            f"{s['traditional']:.2f} / {s['lazy']:.2f} / {s['norep']:.2f} / {s['combined']:.2f} |"
+        )
+    return "\n".join(out)
+
+
+def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
+    fig, axes = figure(1, 1, width=6.0, height=0.35 * len(rows) + 1.2)
+    ax = axes[0, 0]
+    names = list(rows)
+    for j, meth in enumerate(METHODS):
+        for i, name in enumerate(names):
+            d = rows[name][meth]["until_solved"]
+            if d["mean"] is None:
+                continue
+            y = i + (j - 1) * 0.25
+            lo, hi = d["ci"]
+            ax.errorbar(
+                100 * d["mean"],
+                y,
+                xerr=[[100 * (d["mean"] - lo)], [100 * (hi - d["mean"])]],
+                fmt="o",
+                ms=3,
+                color=METHOD_COLORS[meth],
+                label=meth if i == 0 else None,
+                capsize=2,
+            )
+    for paper, meth in ((-46.91, "lazy"), (-8.13, "norep"), (-53.38, "combined")):
+        ax.axvline(paper, color=METHOD_COLORS[meth], ls=":", lw=0.8)
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_yticks(range(len(names)), names)
+    ax.invert_yaxis()
+    ax.set(
+        xlabel="mean change of wall s until solved vs traditional (%), 95 % CI; dotted: paper",
+        title="Sensitivity of the headline numbers",
+    )
+    ax.legend(loc="lower right")
+    return ctx.savefig(fig, NAME)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="experiments/ablations.py", description=__doc__.strip().splitlines()[0]
+    )
+    add_sweep_arguments(parser)
+    parser.add_argument("--only", default=None, help="comma-separated variant prefixes, e.g. A3,A7")
+    parser.add_argument("--figures-dir", type=Path, default=None)
+    parser.add_argument("--fresh", action="store_true", help="start from an empty results directory")
+    args = parser.parse_args(argv)
+    args.resume = not args.fresh
+    try:
+        ctx = build_context(args)
+    except (ValueError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {e}\n")
+    names = list(VARIANTS) if ctx.protocol.name == "full" else list(QUICK_VARIANTS)
+    if args.only:
+        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
+        names = ["baseline"] + [n for n in names if n != "baseline" and any(n.startswith(w) for w in wanted)]
+    rows = {name: variant_rows(ctx, name) for name in names}
+    table = markdown(rows)
+    out = Path(ctx.sweep["results_dir"])
+    write_atomic(
+        out / "ablations.json",
+        json.dumps(
+            {"scale": ctx.protocol.name, "seeds": list(ctx.protocol.seeds), "rows": rows},
+            indent=1,
+            default=str,
+        ),
+    )
+    path = ctx.figures_dir / "ablations.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"# Ablations ({ctx.protocol.name} scale, seeds {list(ctx.protocol.seeds)})\n\n{table}\n")
+    draw(ctx, rows)
+    print(table)
+    return 1 if ctx.failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Tests for paper_repro.bench: it runs end to end and validates its arguments (no speed asserted)."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from paper_repro import bench
+
+
+def test_bench_runs_and_ends_with_the_speedup_line(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("stable_baselines3")
+    assert bench.main(["--reps", "1", "--steps", "500"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert re.fullmatch(r"speedup_vs_sb3: [0-9.]+", lines[-1])
+    assert any(line.startswith("env-steps/s") for line in lines)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--reps", "0"], ["--reps", "x"], ["--steps", "-5"], ["--steps", "10"], ["--seed", "-1"], ["--bogus"]],
+)
+def test_bad_arguments_exit_2_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        bench.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "error" in err
+
+
+def test_full_repro_estimate_is_steps_over_rate() -> None:
+    assert bench.estimate_full_repro_hours(1000.0, total_env_steps=3_600_000) == pytest.approx(1.0)
+    assert bench.estimate_full_repro_hours(2000.0) == pytest.approx(bench.FULL_REPRO_ENV_STEPS / 2000 / 3600)
+    with pytest.raises(ValueError):
+        bench.estimate_full_repro_hours(0.0)
+
+
+def test_halves_of_a_flat_run() -> None:
+    # 1 ms per step throughout: both halves 1000 µs/step
+    steps = list(range(100, 2001, 100))
+    episodes = {"env_steps": steps, "wall_time_s": [s / 1000 for s in steps]}
+    h1, h2 = bench.halves(episodes, learning_starts=200)
+    assert h1 == pytest.approx(1000.0) and h2 == pytest.approx(1000.0)

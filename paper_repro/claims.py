@@ -6,8 +6,10 @@ Verdicts: ``reproduced``, ``partly``, ``not reproduced``, ``inconclusive`` (the 
 Rules (``Claim.rule``):
 
 ``effect``
-    A paired relative change (treatment vs traditional, a fraction: -0.4779 is a 47.79 % cut).
-    With m the mean over seeds, [lo, hi] its 95 % bootstrap CI, p the paper's value, tol the
+    A paired relative change (treatment vs traditional, a fraction: -0.4779 is a 47.79 % cut), the
+    paper's statistic: mean time of the treatment over mean time of the traditional method, minus 1
+    (for an average over mazes, the mean of the per-maze changes). With m that change, [lo, hi] its
+    95 % paired bootstrap CI over seeds, p the paper's value, tol the
     tolerance (absolute, in the same fraction units) and mde the smallest effect the paired
     design can detect (80 % power):
 
@@ -153,7 +155,10 @@ def _c(
     return Claim(id, what, paper, metric, rule, tol, text)
 
 
-_TIME = "per-seed relative change of wall seconds until solved (unsolved runs: at the budget)"
+_TIME = (
+    "relative change of the mean wall seconds until solved over seeds, vs traditional, paired by seed "
+    "(unsolved runs: at the budget)"
+)
 _MAZES = ("10", "15", "20")
 _LAZY = (-0.4779, -0.4748, -0.4546)
 _NOREP = (-0.0983, -0.0732, -0.0724)

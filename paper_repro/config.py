@@ -117,10 +117,11 @@ MAZE_PRESETS: dict[str, tuple[int, int]] = {"10x10": (10, 9), "15x15": (15, 27),
 class LazyConfig:
     """Algorithm 1: the lazy training schedule."""
 
-    threshold: float = 0.0075
-    """§4.2 / A2: T. The paper's 2500 is on its own Q-sum scale; ours is calibrated from the
-    traditional runs' loss signal by ``experiments/fig4_threshold_calibration.py`` (see
-    REPRODUCE.md for the value measured and how it was read)."""
+    threshold: float = 0.117
+    """§4.2 / A2: T, in units of the ``td_loss`` signal. The paper's 2500 is on its own Q-sum
+    scale. This default is the level our full-scale run calibrated for the 10×10 maze
+    (``experiments/fig4_threshold_calibration.py``: 0.117; 15×15: 0.080, 20×20: 0.088); the
+    experiments always calibrate T afresh from their own traditional runs, per maze."""
     c1: int = 2
     """§4.2: train every C1 steps while the loss signal is above T (A1: high loss -> train more)."""
     c2: int = 6

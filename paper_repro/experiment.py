@@ -155,33 +155,20 @@ class Context:
         return {"lazy.threshold": round(self.threshold(maze, signal), 6), **extra}
 
     # -- statistics ---------------------------------------------------------------------------
-    def compare(
-        self, claim: str, baseline: Sequence[float], treatment: Sequence[float], **details: Any
+    def compare_times(
+        self, claim: str, pairs: Sequence[tuple[Sequence[float], Sequence[float]]]
     ) -> Measurement:
-        c = stats.compare_paired(baseline, treatment, n_resamples=self.protocol.n_resamples, seed=0)
-        m = Measurement(
-            claim, c.mean_rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, details={**c.to_dict(), **details}
-        )
+        """The paper's statistic: change of the mean time (averaged over ``pairs``' mazes), paired CI."""
+        c = stats.compare_ratio_of_means(pairs, n_resamples=self.protocol.n_resamples, seed=0)
+        m = Measurement(claim, c.rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, details=c.to_dict())
         m.verdict = verdict(m)
         return m
 
     def mean_of(self, claim: str, parts: Sequence[Measurement]) -> Measurement:
-        """The average over mazes of per-maze measurements: mean of per-seed values pooled per seed."""
-        per_seed = np.array([p.details["per_seed"] for p in parts], dtype=float)  # mazes × seeds
-        values = np.nanmean(per_seed, axis=0)
-        lo, hi = stats.bootstrap_ci(values[~np.isnan(values)], n_resamples=self.protocol.n_resamples, seed=0)
-        sd = float(np.nanstd(values, ddof=1)) if np.sum(~np.isnan(values)) > 1 else float("nan")
-        n = int(np.sum(~np.isnan(values)))
-        m = Measurement(
-            claim,
-            float(np.nanmean(values)),
-            lo,
-            hi,
-            n,
-            stats.min_detectable_effect(sd, n) if n > 1 else None,
-            details={"per_maze": [p.ours for p in parts], "per_seed": values.tolist()},
-        )
-        m.verdict = verdict(m)
+        """The average over mazes of the per-maze changes of mean time (the paper's "average")."""
+        pairs = [(p.details["baseline_times"], p.details["treatment_times"]) for p in parts]
+        m = self.compare_times(claim, pairs)
+        m.details["per_maze"] = [p.ours for p in parts]
         return m
 
     def savefig(self, fig: Any, name: str) -> list[Path]:
@@ -240,33 +227,35 @@ def counts_summary(runs: Sequence[RunResult | None]) -> dict[str, Any]:
 
 
 def compare_arms(ctx: Context, claim: str, maze: str, method: str, **overrides: Any) -> Measurement:
-    """Training time of ``method`` vs traditional on one maze, paired by seed, both A11 readings."""
+    """Training time of ``method`` vs traditional on one maze, paired by seed, both A11 readings.
+
+    The claim's number is the paper's statistic, the relative change of the mean time over seeds
+    ("reduced from 464.639 to 242.567, about 47.79 %"); the mean and median of the per-seed
+    relative changes are in the details.
+    """
     base = ctx.by_seed("traditional", maze)
     treat = ctx.by_seed(method, maze, **overrides)
     b, t = column(base, time_to_solve), column(treat, time_to_solve)
-    m = ctx.compare(claim, b, t)
+    m = ctx.compare_times(claim, [(b, t)])
+    m.details["baseline_times"], m.details["treatment_times"] = b, t
     m.details["per_seed"] = stats.relative_change(b, t).tolist()
+    m.details["per_seed_rel_change"] = stats.compare_paired(
+        b, t, n_resamples=ctx.protocol.n_resamples, seed=0
+    ).to_dict()
     m.details["baseline"] = counts_summary(base)
     m.details["treatment"] = counts_summary(treat)
     bb, tb = column(base, budget_time), column(treat, budget_time)
-    fixed = stats.compare_paired(bb, tb, n_resamples=ctx.protocol.n_resamples, seed=0)
-    m.details["fixed_budget"] = fixed.to_dict()
-    m.details["updates_rel_change"] = float(
-        np.nanmean(
-            stats.relative_change(
-                column(base, lambda r: r.counters["solved_updates"] or r.counters["updates"]),
-                column(treat, lambda r: r.counters["solved_updates"] or r.counters["updates"]),
-            )
-        )
-    )
-    m.details["env_steps_rel_change"] = float(
-        np.nanmean(
-            stats.relative_change(
-                column(base, lambda r: r.counters["solved_step"] or r.counters["env_steps"]),
-                column(treat, lambda r: r.counters["solved_step"] or r.counters["env_steps"]),
-            )
-        )
-    )
+    m.details["fixed_budget"] = stats.compare_ratio_of_means(
+        [(bb, tb)], n_resamples=ctx.protocol.n_resamples, seed=0
+    ).to_dict()
+
+    def count(r: RunResult, solved_key: str, total_key: str) -> float:
+        return r.counters[solved_key] or r.counters[total_key]
+
+    for key, sk, tk in (("updates", "solved_updates", "updates"), ("env_steps", "solved_step", "env_steps")):
+        cb = np.array(column(base, lambda r, sk=sk, tk=tk: count(r, sk, tk)))
+        ct = np.array(column(treat, lambda r, sk=sk, tk=tk: count(r, sk, tk)))
+        m.details[f"{key}_change_of_mean"] = float(np.nanmean(ct) / np.nanmean(cb) - 1)
     return m
 
 

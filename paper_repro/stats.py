@@ -27,9 +27,11 @@ from scipy import optimize, stats
 
 __all__ = [
     "PairedComparison",
+    "RatioComparison",
     "TostResult",
     "bootstrap_ci",
     "compare_paired",
+    "compare_ratio_of_means",
     "mean_ci_over_runs",
     "min_detectable_effect",
     "relative_change",
@@ -543,3 +545,121 @@ def mean_ci_over_runs(
     sd = np.nanstd(sub, axis=0, ddof=1)
     half[ok] = stats.t.ppf(0.5 + confidence / 2.0, kk - 1) * sd / np.sqrt(kk)
     return mean, mean - half, mean + half
+
+
+# --------------------------------------------------------------------------- ratio of means
+
+
+@dataclass(frozen=True)
+class RatioComparison:
+    """Relative change of the mean over tasks of ratio-of-means, ``mean_k(mean(t_k) / mean(b_k)) - 1``.
+
+    With one task this is the paper's statistic: "the average training time is reduced from B to T,
+    about (B - T) / B". CI: paired BCa bootstrap over seeds (one resample of seed indices is applied
+    to every task and both arms, so the pairing by seed is kept). ``p_value``: two-sided Wilcoxon
+    signed-rank on the per-seed differences averaged over tasks; ``mde_rel``: the smallest mean
+    difference a paired t-test detects with 80 % power at the observed spread of those differences,
+    divided by the mean baseline (a relative change, the same units as ``rel_change``).
+    """
+
+    n: int
+    tasks: int
+    baseline_mean: float
+    treatment_mean: float
+    rel_change: float
+    ci_low: float
+    ci_high: float
+    per_task: tuple[float, ...]
+    p_value: float
+    mde_rel: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            k: _json_value(v) if not isinstance(v, tuple) else [_json_value(x) for x in v]
+            for k, v in asdict(self).items()
+        }
+
+
+def compare_ratio_of_means(
+    pairs: Sequence[tuple[ArrayLike, ArrayLike]],
+    *,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    seed: SeedLike = 0,
+    alpha: float = 0.05,
+    power: float = 0.8,
+) -> RatioComparison:
+    """``pairs`` = [(baseline, treatment)] per task, each a per-seed array in the same seed order.
+
+    A seed with a NaN in any task or arm is dropped from every task (n counts the seeds kept).
+    """
+    arrays = [(_as_1d(b, "baseline"), _as_1d(t, "treatment")) for b, t in pairs]
+    if not arrays:
+        raise ValueError("no tasks to compare")
+    n0 = arrays[0][0].size
+    for b, t in arrays:
+        if b.size != n0 or t.size != n0:
+            raise ValueError("every task needs the same number of seeds in both arms")
+    keep = np.ones(n0, dtype=bool)
+    for b, t in arrays:
+        keep &= ~(np.isnan(b) | np.isnan(t))
+    arrays = [(b[keep], t[keep]) for b, t in arrays]
+    n, k = int(keep.sum()), len(arrays)
+
+    def statistic(*samples: np.ndarray, axis: int = -1) -> np.ndarray:
+        ratios = [
+            np.mean(samples[2 * i + 1], axis=axis) / np.mean(samples[2 * i], axis=axis) for i in range(k)
+        ]
+        return np.mean(ratios, axis=0) - 1.0
+
+    flat = [x for b, t in arrays for x in (b, t)]
+    nan = math.nan
+    if n == 0 or any(np.mean(b) == 0 for b, _ in arrays):
+        return RatioComparison(n, k, nan, nan, nan, nan, nan, (), nan, nan)
+    point = float(statistic(*flat))
+    per_task = tuple(float(np.mean(t) / np.mean(b) - 1.0) for b, t in arrays)
+    lo = hi = nan
+    if n >= 2:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", category=stats.DegenerateDataWarning)
+            warnings.simplefilter("ignore", category=RuntimeWarning)
+            res = stats.bootstrap(
+                tuple(flat),
+                statistic,
+                paired=True,
+                vectorized=True,
+                n_resamples=n_resamples,
+                confidence_level=confidence,
+                method="BCa",
+                rng=_rng(seed),
+            )
+            lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+            if math.isnan(lo) or math.isnan(hi):
+                res = stats.bootstrap(
+                    tuple(flat),
+                    statistic,
+                    paired=True,
+                    vectorized=True,
+                    n_resamples=0,
+                    confidence_level=confidence,
+                    method="percentile",
+                    bootstrap_result=res,
+                    rng=_rng(seed),
+                )
+                lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    diffs = np.mean([t - b for b, t in arrays], axis=0)
+    base_mean = float(np.mean([np.mean(b) for b, _ in arrays]))
+    sd = float(np.std(diffs, ddof=1)) if n >= 2 else nan
+    mde = min_detectable_effect(sd, n, alpha=alpha, power=power) / base_mean if n >= 2 else nan
+    return RatioComparison(
+        n,
+        k,
+        base_mean,
+        float(np.mean([np.mean(t) for _, t in arrays])),
+        point,
+        lo,
+        hi,
+        per_task,
+        _wilcoxon_p(diffs),
+        mde,
+    )

@@ -435,7 +435,7 @@ def test_replace_and_hash() -> None:
     new = cfg.replace(**{"lazy.threshold": 0.5, "maze.n_obstacles": 10, "hidden": [20]})
     assert new.lazy == LazyConfig(threshold=0.5)
     assert new.maze.n_obstacles == 10 and new.hidden == (20,)
-    assert cfg.lazy.threshold == 0.0075  # the original is unchanged
+    assert cfg.lazy.threshold == LazyConfig().threshold  # the original is unchanged
     assert config_hash(cfg, 0) == config_hash(make_config("10x10", "lazy"), 0)
     assert config_hash(cfg, 0) != config_hash(cfg, 1) != config_hash(new, 1)
     assert len(config_hash(cfg, 0)) == 20

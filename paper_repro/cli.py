@@ -159,6 +159,13 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         default=Path("expectations/full.json"),
         help="committed expectations (expectations/full.json or quick.json)",
     )
+    p.add_argument(
+        "--timing",
+        choices=("strict", "counts"),
+        default="strict",
+        help="strict: every verdict must match; counts: for wall-time claims compare the "
+        "deterministic counts exactly and the time within a noise allowance (CI's quick check)",
+    )
     p.set_defaults(func=cmd_check)
 
 

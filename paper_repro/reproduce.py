@@ -204,9 +204,61 @@ def update_reproduce_md(table: str, path: Path = REPRODUCE_MD) -> None:
 
 
 # -- check ------------------------------------------------------------------------------------
-def check_summary(summary: dict[str, Any], expected: dict[str, Any]) -> list[tuple[str, bool, str]]:
-    """Per expected claim: (id, passed, reason). A claim passes when its verdict matches and its
-    number lies within the check tolerance of the expected number."""
+#: Claims whose number is a wall-clock time (everything else is computed from deterministic runs
+#: and is bit-identical on a re-run).
+TIMING_CLAIMS = frozenset(
+    {"fig5.step_sweep", "claim.scaling"}
+    | {f"{p}.{m}" for p in ("fig6.lazy", "fig7.norep", "fig8.combined") for m in ("10", "15", "20", "mean")}
+)
+#: ``--timing counts``: how far a timing claim's number may move (absolute, in fractions; relative
+#: for claim.scaling). Declared from two back-to-back quick runs on one idle 2-core machine, which
+#: differed by up to 0.23 on these claims (REPRODUCE.md).
+TIMING_NOISE = 0.5
+#: The deterministic counts behind a timing claim, compared exactly under ``--timing counts``.
+COUNT_KEYS = frozenset(
+    {
+        "success_rate",
+        "median_updates",
+        "median_env_steps",
+        "updates_change_of_mean",
+        "env_steps_change_of_mean",
+    }
+)
+
+
+def _counts(obj: Any, path: str = "") -> dict[str, Any]:
+    """Every COUNT_KEYS value anywhere in a claim's details, keyed by its path."""
+    out: dict[str, Any] = {}
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            p = f"{path}.{k}" if path else str(k)
+            if k in COUNT_KEYS and not isinstance(v, (dict, list)):
+                out[p] = v
+            else:
+                out.update(_counts(v, p))
+    return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    return a == b
+
+
+def check_summary(
+    summary: dict[str, Any], expected: dict[str, Any], *, timing: str = "strict"
+) -> list[tuple[str, bool, str]]:
+    """Per expected claim: (id, passed, reason).
+
+    ``timing="strict"``: every claim's verdict must match and its number lie within the check
+    tolerance of the expected number. ``timing="counts"`` (CI's quick check): the same for every
+    claim computed from deterministic runs; for a wall-time claim, the deterministic counts behind
+    it (success rates, updates, env steps) must match exactly and its number lie within
+    ``TIMING_NOISE``, and its verdict is not compared (wall time on a shared machine moves verdicts
+    near a tolerance boundary; see REPRODUCE.md).
+    """
+    if timing not in ("strict", "counts"):
+        raise ValueError(f"unknown timing mode {timing!r}")
     out = []
     got = summary.get("claims", {})
     for cid, exp in expected.get("claims", {}).items():
@@ -215,12 +267,18 @@ def check_summary(summary: dict[str, Any], expected: dict[str, Any]) -> list[tup
             out.append((cid, False, "missing from the summary"))
             continue
         reasons = []
-        if m["verdict"] != exp["verdict"]:
+        loose = timing == "counts" and cid in TIMING_CLAIMS
+        if loose:
+            mine, theirs = _counts(m.get("details")), _counts(exp.get("details"))
+            for key in sorted(set(mine) | set(theirs)):
+                if not _same(mine.get(key), theirs.get(key)):
+                    reasons.append(f"count {key}: {mine.get(key)!r} != expected {theirs.get(key)!r}")
+        elif m["verdict"] != exp["verdict"]:
             reasons.append(f"verdict {m['verdict']!r} != expected {exp['verdict']!r}")
         a, b = m["ours"], exp["ours"]
         rule = CLAIMS[cid].rule
         if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-            tol = CHECK_TOLERANCE.get(cid, CLAIMS[cid].tolerance)
+            tol = TIMING_NOISE if loose else CHECK_TOLERANCE.get(cid, CLAIMS[cid].tolerance)
             if rule == "ratio":
                 ok = b != 0 and a / b <= tol and b / a <= tol if a and b else a == b
             elif cid in RELATIVE_CHECK:
@@ -246,7 +304,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as e:
             raise ValueError(f"cannot read {p}: {e}") from None
 
-    rows = check_summary(load(args.summary), load(args.expected))
+    rows = check_summary(load(args.summary), load(args.expected), timing=args.timing)
     for cid, ok, reason in rows:
         print(f"{'PASS' if ok else 'FAIL'}  {cid:22s} {reason}")
     failed = sum(not ok for _, ok, _ in rows)

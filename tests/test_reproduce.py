@@ -203,3 +203,44 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
     )
     with pytest.raises(MissingRuns, match="not stored"):
         run_all(empty)
+
+
+def test_timing_counts_mode_compares_counts_exactly_and_times_loosely() -> None:
+    def claim(ours: float, verdict: str, updates: float) -> dict:
+        return {
+            "ours": ours,
+            "verdict": verdict,
+            "details": {
+                "baseline": {"success_rate": 1.0, "median_updates": 100.0, "median_time_s": 0.3},
+                "treatment": {"success_rate": 1.0, "median_updates": updates, "median_time_s": 0.1},
+                "updates_change_of_mean": updates / 100 - 1,
+            },
+        }
+
+    expected = {"claims": {"fig6.lazy.10": claim(-0.40, "reproduced", 40.0)}}
+    noisy = {"claims": {"fig6.lazy.10": claim(-0.25, "partly", 40.0)}}  # time moved, counts identical
+    assert not check_summary(noisy, expected)[0][1]  # strict: the verdict and the number differ
+    assert check_summary(noisy, expected, timing="counts")[0][1]
+    regressed = {"claims": {"fig6.lazy.10": claim(-0.40, "reproduced", 41.0)}}  # one update more
+    ok, why = check_summary(regressed, expected, timing="counts")[0][1:]
+    assert not ok and "median_updates" in why
+    far = {"claims": {"fig6.lazy.10": claim(+0.20, "not reproduced", 40.0)}}  # beyond the noise allowance
+    assert not check_summary(far, expected, timing="counts")[0][1]
+    # deterministic claims stay strict in counts mode
+    exp2 = {"claims": {"table2.pct.10": {"ours": 0.23, "verdict": "partly"}}}
+    got2 = {"claims": {"table2.pct.10": {"ours": 0.23, "verdict": "reproduced"}}}
+    assert not check_summary(got2, exp2, timing="counts")[0][1]
+    with pytest.raises(ValueError, match="timing"):
+        check_summary(got2, exp2, timing="loose")
+
+
+def test_committed_expectations_cover_every_claim() -> None:
+    from paper_repro.paths import EXPECTATIONS
+
+    for name in ("full.json", "quick.json"):
+        data = json.loads((EXPECTATIONS / name).read_text())
+        assert set(data["claims"]) == set(CLAIMS), name
+        assert all(
+            m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive")
+            for m in data["claims"].values()
+        )

@@ -89,24 +89,20 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
     base = {m: ctx.by_seed("traditional", m, **common) for m in mazes}
     row["success"] = {"traditional": float(np.mean([success(r) for m in mazes for r in base[m] if r]))}
     for meth in METHODS:
-        per_seed, per_seed_budget, succ = [], [], []
+        pairs, pairs_budget, succ = [], [], []
         for m in mazes:
             treat = ctx.by_seed(meth, m, **arm_overrides(ctx, meth, m, variant))
-            per_seed.append(
-                stats.relative_change(column(base[m], time_to_solve), column(treat, time_to_solve))
-            )
-            per_seed_budget.append(
-                stats.relative_change(column(base[m], budget_time), column(treat, budget_time))
-            )
+            pairs.append((column(base[m], time_to_solve), column(treat, time_to_solve)))
+            pairs_budget.append((column(base[m], budget_time), column(treat, budget_time)))
             succ += [success(r) for r in treat if r]
-        for key, arr in (("until_solved", per_seed), ("fixed_budget", per_seed_budget)):
-            values = np.nanmean(np.vstack(arr), axis=0)
-            values = values[~np.isnan(values)]
-            lo, hi = stats.bootstrap_ci(values, n_resamples=ctx.protocol.n_resamples, seed=0)
+        for key, p in (("until_solved", pairs), ("fixed_budget", pairs_budget)):
+            # the paper's statistic, as in the claims: mean over mazes of the change of mean time
+            c = stats.compare_ratio_of_means(p, n_resamples=ctx.protocol.n_resamples, seed=0)
             row.setdefault(meth, {})[key] = {
-                "mean": float(values.mean()) if values.size else None,
-                "ci": [lo, hi],
-                "n": int(values.size),
+                "mean": c.rel_change if np.isfinite(c.rel_change) else None,
+                "ci": [c.ci_low, c.ci_high],
+                "n": c.n,
+                "p_value": c.p_value,
             }
         row["success"][meth] = float(np.mean(succ)) if succ else None
     return row
@@ -135,7 +131,7 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
 
 
 def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
-    fig, axes = figure(1, 1, width=6.0, height=0.35 * len(rows) + 1.2)
+    fig, axes = figure(1, 1, width=7.0, height=0.45 * len(rows) + 1.4)
     ax = axes[0, 0]
     names = list(rows)
     for j, meth in enumerate(METHODS):
@@ -161,8 +157,8 @@ def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
     ax.set_yticks(range(len(names)), names)
     ax.invert_yaxis()
     ax.set(
-        xlabel="mean change of wall s until solved vs traditional (%), 95 % CI; dotted: paper",
-        title="Sensitivity of the headline numbers",
+        xlabel="change of mean wall s until solved vs traditional (%), 95 % CI; dotted: paper",
+        title=f"Sensitivity of the headline numbers ({ctx.protocol.name} scale, n = {len(ctx.protocol.seeds)})",
     )
     ax.legend(loc="lower right")
     return ctx.savefig(fig, NAME)
@@ -173,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         prog="experiments/ablations.py", description=__doc__.strip().splitlines()[0]
     )
     add_sweep_arguments(parser)
-    parser.add_argument("--only", default=None, help="comma-separated variant prefixes, e.g. A3,A7")
+    parser.add_argument("--only", default=None, help="comma-separated ambiguity ids, e.g. A3,A7")
     parser.add_argument("--figures-dir", type=Path, default=None)
     parser.add_argument("--fresh", action="store_true", help="start from an empty results directory")
     args = parser.parse_args(argv)
@@ -184,8 +180,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
     names = list(VARIANTS) if ctx.protocol.name == "full" else list(QUICK_VARIANTS)
     if args.only:
-        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
-        names = ["baseline"] + [n for n in names if n != "baseline" and any(n.startswith(w) for w in wanted)]
+        wanted = {w.strip() for w in args.only.split(",") if w.strip()}
+        unknown = wanted - {v[0] for v in VARIANTS.values()}
+        if unknown:
+            parser.exit(
+                2, f"{parser.prog}: error: unknown ambiguity in --only: {', '.join(sorted(unknown))}\n"
+            )
+        names = ["baseline"] + [n for n in names if n != "baseline" and VARIANTS[n][0] in wanted]
     rows = {name: variant_rows(ctx, name) for name in names}
     table = markdown(rows)
     out = Path(ctx.sweep["results_dir"])

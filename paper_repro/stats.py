@@ -152,29 +152,47 @@ def bootstrap_ci(
     if np.all(x == x[0]):
         s = float(statistic(x))
         return (s, s)
+    return _bootstrap_interval(
+        (x,), statistic, confidence=confidence, n_resamples=n_resamples, seed=seed, method=method
+    )
+
+
+def _bootstrap_interval(
+    data: tuple[np.ndarray, ...],
+    statistic: Callable[..., Any],
+    *,
+    confidence: float,
+    n_resamples: int,
+    seed: SeedLike,
+    method: str = "BCa",
+    **kwargs: Any,
+) -> tuple[float, float]:
+    """``scipy.stats.bootstrap``'s interval; if BCa is undefined (NaN), the percentile interval of
+    the same bootstrap distribution (no new resamples are drawn)."""
     with warnings.catch_warnings():
         # scipy warns (DegenerateDataWarning) when BCa is undefined; we fall back below.
         warnings.simplefilter("ignore", category=stats.DegenerateDataWarning)
         warnings.simplefilter("ignore", category=RuntimeWarning)
         res = stats.bootstrap(
-            (x,),
+            data,
             statistic,
             n_resamples=n_resamples,
             confidence_level=confidence,
             method=method,
             rng=_rng(seed),
+            **kwargs,
         )
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
         if method.lower() == "bca" and (math.isnan(low) or math.isnan(high)):
-            # Reuse the same bootstrap distribution: no new resamples are drawn.
             res = stats.bootstrap(
-                (x,),
+                data,
                 statistic,
                 n_resamples=0,
                 confidence_level=confidence,
                 method="percentile",
                 bootstrap_result=res,
                 rng=_rng(seed),
+                **kwargs,
             )
             low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return (low, high)
@@ -620,33 +638,15 @@ def compare_ratio_of_means(
     per_task = tuple(float(np.mean(t) / np.mean(b) - 1.0) for b, t in arrays)
     lo = hi = nan
     if n >= 2:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", category=stats.DegenerateDataWarning)
-            warnings.simplefilter("ignore", category=RuntimeWarning)
-            res = stats.bootstrap(
-                tuple(flat),
-                statistic,
-                paired=True,
-                vectorized=True,
-                n_resamples=n_resamples,
-                confidence_level=confidence,
-                method="BCa",
-                rng=_rng(seed),
-            )
-            lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-            if math.isnan(lo) or math.isnan(hi):
-                res = stats.bootstrap(
-                    tuple(flat),
-                    statistic,
-                    paired=True,
-                    vectorized=True,
-                    n_resamples=0,
-                    confidence_level=confidence,
-                    method="percentile",
-                    bootstrap_result=res,
-                    rng=_rng(seed),
-                )
-                lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        lo, hi = _bootstrap_interval(
+            tuple(flat),
+            statistic,
+            confidence=confidence,
+            n_resamples=n_resamples,
+            seed=seed,
+            paired=True,
+            vectorized=True,
+        )
     diffs = np.mean([t - b for b, t in arrays], axis=0)
     base_mean = float(np.mean([np.mean(b) for b, _ in arrays]))
     sd = float(np.std(diffs, ddof=1)) if n >= 2 else nan

@@ -28,6 +28,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.config import TrainConfig, make_config
 from paper_repro.maze import MazeEnv
 
@@ -201,49 +202,22 @@ def halves(episodes: dict[str, list], learning_starts: int = 200) -> tuple[float
 # ----------------------------------------------------------------------------------- the CLI
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse, but errors are one line (no usage dump) with exit code 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
 def _steps(text: str) -> int:
-    v = _positive_int(text)
+    v = positive_int(text)
     if v < 400:
         raise argparse.ArgumentTypeError(f"need at least 400 steps (200 before learning starts), got {v}")
     return v
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return v
-
-
-def _parser() -> _Parser:
-    p = _Parser(
+def _parser() -> OneLineParser:
+    p = OneLineParser(
         prog="python -m paper_repro.bench",
         description="Our trainer against Stable-Baselines3 DQN, same env steps, interleaved; "
         "the last line is `speedup_vs_sb3: X`.",
     )
-    p.add_argument("--reps", type=_positive_int, default=5, help="repetitions of each (default 5)")
+    p.add_argument("--reps", type=positive_int, default=5, help="repetitions of each (default 5)")
     p.add_argument("--steps", type=_steps, default=20_000, help="env steps per run (default 20000)")
-    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of every run (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every run (default 0)")
     return p
 
 

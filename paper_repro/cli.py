@@ -12,16 +12,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from paper_repro.argtypes import OneLineParser, nonneg_float, nonneg_int
 from paper_repro.config import METHODS, ConfigError, make_config
 
 __all__ = ["main"]
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse, but errors are one line (no usage dump) with exit code 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _parse_override(text: str) -> tuple[str, Any]:
@@ -37,26 +31,6 @@ def _parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return v
-
-
-def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not v >= 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return v
-
-
 def _add_train(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
@@ -67,9 +41,9 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--method", default="traditional", choices=METHODS, help="which method (default traditional)"
     )
-    p.add_argument("--seed", type=_nonneg_int, default=0, help="the run's seed (default 0)")
-    p.add_argument("--threshold", type=_nonneg_float, default=None, help="lazy threshold T (our units)")
-    p.add_argument("--max-episodes", type=_nonneg_int, default=None, help="episode budget")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="the run's seed (default 0)")
+    p.add_argument("--threshold", type=nonneg_float, default=None, help="lazy threshold T (our units)")
+    p.add_argument("--max-episodes", type=nonneg_int, default=None, help="episode budget")
     p.add_argument(
         "--set",
         dest="overrides",
@@ -170,11 +144,11 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="paper_repro",
         description="Reproduction of 'Effective Lazy Training Method for Deep Q-Network'.",
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     _add_train(sub)
     _add_reproduce(sub)
     return parser

@@ -336,9 +336,9 @@ def _fmt(x: Any) -> str:
 
 def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
     """``python experiments/<name>.py [--scale quick] ...``: measure, draw, print, save JSON."""
-    from paper_repro.cli import _Parser  # one-line argparse errors, exit code 2
+    from paper_repro.argtypes import OneLineParser  # one-line argparse errors, exit code 2
 
-    parser = _Parser(
+    parser = OneLineParser(
         prog=f"experiments/{module.NAME}.py", description=(module.__doc__ or "").strip().splitlines()[0]
     )
     add_sweep_arguments(parser)

@@ -30,6 +30,7 @@ from typing import Any
 import torch
 from tqdm.auto import tqdm
 
+from paper_repro.argtypes import integer_at_least
 from paper_repro.config import ConfigError, MazeConfig, TrainConfig, make_config, parse_maze
 from paper_repro.maze import MazeEnv
 from paper_repro.paths import DEFAULT_RESULTS
@@ -384,14 +385,7 @@ def _mazes_arg(text: str) -> list[str]:
     return names
 
 
-def _workers_arg(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"workers must be an integer >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"workers must be an integer >= 1, got {text!r}")
-    return n
+_workers_arg = integer_at_least(1, "workers must be an integer >= 1, got {text}")
 
 
 def _results_dir_arg(text: str) -> Path:

@@ -1,9 +1,10 @@
 """Sensitivity of the headline numbers to the choices the paper leaves open (issue 6).
 
 For each ambiguity that can move a headline, the three headline comparisons (Fig 6 lazy, Fig 7
-no repetition, Fig 8 both; mean over mazes of the per-seed relative change of wall seconds until
-solved) and the success rates are recomputed under the alternative choice, with T recalibrated on
-that variant's own traditional runs exactly as Fig 4 does. A11 needs no new runs: the
+no repetition, Fig 8 both; the paper's statistic: mean over mazes of the relative change of the
+mean wall seconds until solved, with a paired BCa bootstrap CI over seeds) and the success rates
+are recomputed under the alternative choice, with T recalibrated on that variant's own
+traditional runs exactly as Fig 4 does. A11 needs no new runs: the
 fixed-budget reading of the baseline runs is reported beside the until-solved one.
 
 ``python experiments/ablations.py [--scale quick|full] [--only A3,A7]``; ``nox -s ablations``.
@@ -11,7 +12,6 @@ fixed-budget reading of the baseline runs is reported beside the until-solved on
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from paper_repro import stats
+from paper_repro.argtypes import OneLineParser
 from paper_repro.experiment import (
     Context,
     budget_time,
@@ -30,6 +31,7 @@ from paper_repro.experiment import (
     time_to_solve,
 )
 from paper_repro.plotting import METHOD_COLORS, figure
+from paper_repro.provenance import code_version, provenance
 from paper_repro.runner import add_sweep_arguments
 from paper_repro.store import write_atomic
 
@@ -72,6 +74,11 @@ def arm_overrides(ctx: Context, method: str, maze: str, variant: str) -> dict[st
     return dict(common)
 
 
+def _finite(x: float) -> float | None:
+    """JSON has no NaN: a statistic that cannot be computed is ``None``."""
+    return float(x) if np.isfinite(x) else None
+
+
 def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
     _, common, _ = VARIANTS[variant]
     mazes = list(ctx.protocol.mazes)
@@ -99,10 +106,10 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
             # the paper's statistic, as in the claims: mean over mazes of the change of mean time
             c = stats.compare_ratio_of_means(p, n_resamples=ctx.protocol.n_resamples, seed=0)
             row.setdefault(meth, {})[key] = {
-                "mean": c.rel_change if np.isfinite(c.rel_change) else None,
-                "ci": [c.ci_low, c.ci_high],
+                "mean": _finite(c.rel_change),
+                "ci": [_finite(c.ci_low), _finite(c.ci_high)],
                 "n": c.n,
-                "p_value": c.p_value,
+                "p_value": _finite(c.p_value),
             }
         row["success"][meth] = float(np.mean(succ)) if succ else None
     return row
@@ -113,6 +120,8 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
         if d["mean"] is None:
             return "–"
         lo, hi = d["ci"]
+        if lo is None or hi is None:
+            return f"{100 * d['mean']:+.1f} % [no CI]"
         return f"{100 * d['mean']:+.1f} % [{100 * lo:+.1f}, {100 * hi:+.1f}]"
 
     out = [
@@ -125,7 +134,8 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
         out.append(
             f"| {name} | {cell(r['lazy']['until_solved'])} | {cell(r['norep']['until_solved'])} | "
             f"{cell(r['combined']['until_solved'])} | {cell(r['combined']['fixed_budget'])} | "
-            f"{s['traditional']:.2f} / {s['lazy']:.2f} / {s['norep']:.2f} / {s['combined']:.2f} |"
+            + " / ".join("–" if s[k] is None else f"{s[k]:.2f}" for k in ("traditional", *METHODS))
+            + " |"
         )
     return "\n".join(out)
 
@@ -140,7 +150,7 @@ def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
             if d["mean"] is None:
                 continue
             y = i + (j - 1) * 0.25
-            lo, hi = d["ci"]
+            lo, hi = (d["mean"] if v is None else v for v in d["ci"])
             ax.errorbar(
                 100 * d["mean"],
                 y,
@@ -165,9 +175,7 @@ def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="experiments/ablations.py", description=__doc__.strip().splitlines()[0]
-    )
+    parser = OneLineParser(prog="experiments/ablations.py", description=__doc__.strip().splitlines()[0])
     add_sweep_arguments(parser)
     parser.add_argument("--only", default=None, help="comma-separated ambiguity ids, e.g. A3,A7")
     parser.add_argument("--figures-dir", type=Path, default=None)
@@ -193,9 +201,18 @@ def main(argv: list[str] | None = None) -> int:
     write_atomic(
         out / "ablations.json",
         json.dumps(
-            {"scale": ctx.protocol.name, "seeds": list(ctx.protocol.seeds), "rows": rows},
+            {
+                "scale": ctx.protocol.name,
+                "seeds": list(ctx.protocol.seeds),
+                "mazes": list(ctx.protocol.mazes),
+                "protocol": {"overrides": dict(ctx.protocol.overrides)},
+                "failures": [s.label for s in ctx.failures],
+                "code_version": code_version(),
+                "provenance": provenance(),
+                "rows": rows,
+            },
             indent=1,
-            default=str,
+            allow_nan=False,
         ),
     )
     path = ctx.figures_dir / "ablations.md"

@@ -1,0 +1,90 @@
+"""The sensitivity-ablation script end to end at a tiny scale, and its input errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from paper_repro.experiment import load_experiment
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, int]:
+    out = tmp_path_factory.mktemp("ablations")
+    figs = out / "figs"
+    ablations = load_experiment("ablations")
+    rc = ablations.main(
+        [
+            "--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7",
+            "--workers", "1", "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs),
+        ]
+    )  # fmt: skip
+    return out, figs, rc
+
+
+def test_tiny_ablation_writes_table_figure_and_strict_json(tiny: tuple[Path, Path, int]) -> None:
+    out, figs, rc = tiny
+    assert rc == 0
+    doc = json.loads((out / "ablations.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert doc["scale"] == "quick" and doc["seeds"] == [0, 1] and doc["mazes"] == ["10x10"]
+    assert doc["provenance"]["packages"]["torch"] and doc["code_version"]
+    assert list(doc["rows"]) == ["baseline", "A7 2-10-4 net"]
+    a7 = doc["rows"]["A7 2-10-4 net"]
+    assert a7["ambiguity"] == "A7" and a7["overrides"] == {"hidden": [10]}
+    for row in doc["rows"].values():
+        for value in row["success"].values():
+            assert 0.0 <= value <= 1.0
+        for meth in ("lazy", "norep", "combined"):
+            for reading in ("until_solved", "fixed_budget"):
+                d = row[meth][reading]
+                assert d["n"] <= 2
+                if d["mean"] is not None and None not in d["ci"]:
+                    assert d["ci"][0] <= d["ci"][1] and math.isfinite(d["mean"])
+    table = (figs / "ablations.md").read_text().splitlines()
+    assert sum(line.startswith("| baseline |") for line in table) == 1
+    assert sum(line.startswith("| A7 2-10-4 net |") for line in table) == 1
+    assert (figs / "ablations.png").stat().st_size > 0 and (figs / "ablations.pdf").stat().st_size > 0
+
+
+def test_rerun_is_served_from_the_cache_with_identical_rows(tiny: tuple[Path, Path, int]) -> None:
+    out, figs, _ = tiny
+    before = json.loads((out / "ablations.json").read_text())["rows"]
+    runs = sorted(p.name for p in (out / "runs").glob("*.json"))
+    ablations = load_experiment("ablations")
+    rc = ablations.main(
+        [
+            "--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7",
+            "--workers", "1", "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs),
+        ]
+    )  # fmt: skip
+    assert rc == 0
+    assert sorted(p.name for p in (out / "runs").glob("*.json")) == runs  # nothing recomputed
+    assert json.loads((out / "ablations.json").read_text())["rows"] == before
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--only", "A99"], "unknown ambiguity in --only: A99"),
+        (["--seeds", "x"], "--seeds"),
+        (["--workers", "0"], "workers must be an integer >= 1"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(tmp_path: Path, args: list[str], message: str) -> None:
+    proc = subprocess.run(
+        [sys.executable, "experiments/ablations.py", "--results-dir", str(tmp_path / "r"), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("experiments/ablations.py: error:") and message in lines[0]
+    assert not (tmp_path / "r").exists()

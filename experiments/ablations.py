@@ -21,6 +21,7 @@ import numpy as np
 
 from paper_repro import stats
 from paper_repro.argtypes import OneLineParser
+from paper_repro.claims import CLAIMS
 from paper_repro.experiment import (
     Context,
     budget_time,
@@ -58,6 +59,10 @@ QUICK_VARIANTS = (
     "A7 2-10-4 net",
 )
 METHODS = ("lazy", "norep", "combined")
+#: the paper's headline of each method (claims registry): mean over mazes
+PAPER_CLAIM = {"lazy": "fig6.lazy.mean", "norep": "fig7.norep.mean", "combined": "fig8.combined.mean"}
+#: A11 needs no runs of its own: the baseline runs timed over a fixed budget of episodes
+A11_ROW = "A11 fixed budget (first 300 episodes)"
 
 
 def _threshold(ctx: Context, maze: str, common: dict[str, Any], lazy: dict[str, Any]) -> dict[str, Any]:
@@ -115,6 +120,20 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
     return row
 
 
+def display_rows(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The table's rows: each variant's until-solved reading, with the A11 row right after baseline.
+
+    Each value maps a method to its ``{"mean", "ci", "n", "p_value"}`` and ``"success"`` to the
+    success rates; the A11 row is the baseline runs' fixed-budget reading (same runs, same success).
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for name, r in rows.items():
+        out[name] = {**{m: r[m]["until_solved"] for m in METHODS}, "success": r["success"]}
+        if name == "baseline":
+            out[A11_ROW] = {**{m: r[m]["fixed_budget"] for m in METHODS}, "success": r["success"]}
+    return out
+
+
 def markdown(rows: dict[str, dict[str, Any]]) -> str:
     def cell(d: dict[str, Any]) -> str:
         if d["mean"] is None:
@@ -124,16 +143,18 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
             return f"{100 * d['mean']:+.1f} % [no CI]"
         return f"{100 * d['mean']:+.1f} % [{100 * lo:+.1f}, {100 * hi:+.1f}]"
 
+    paper = " | ".join(CLAIMS[PAPER_CLAIM[m]].paper_text for m in METHODS)
     out = [
-        "| variant | fig6 lazy | fig7 norep | fig8 both | fig8 both, fixed budget | success trad / lazy / "
-        "norep / both |",
-        "|---|---|---|---|---|---|",
+        "| variant | fig6 lazy | fig7 norep | fig8 both | success trad / lazy / norep / both |",
+        "|---|---|---|---|---|",
+        f"| paper | {paper} | not reported |",
     ]
-    for name, r in rows.items():
+    for name, r in display_rows(rows).items():
         s = r["success"]
         out.append(
-            f"| {name} | {cell(r['lazy']['until_solved'])} | {cell(r['norep']['until_solved'])} | "
-            f"{cell(r['combined']['until_solved'])} | {cell(r['combined']['fixed_budget'])} | "
+            f"| {name} | "
+            + " | ".join(cell(r[m]) for m in METHODS)
+            + " | "
             + " / ".join("–" if s[k] is None else f"{s[k]:.2f}" for k in ("traditional", *METHODS))
             + " |"
         )
@@ -141,12 +162,13 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
 
 
 def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
-    fig, axes = figure(1, 1, width=7.0, height=0.45 * len(rows) + 1.4)
+    shown = display_rows(rows)
+    names = list(shown)
+    fig, axes = figure(1, 1, width=7.0, height=0.45 * len(names) + 1.4)
     ax = axes[0, 0]
-    names = list(rows)
     for j, meth in enumerate(METHODS):
         for i, name in enumerate(names):
-            d = rows[name][meth]["until_solved"]
+            d = shown[name][meth]
             if d["mean"] is None:
                 continue
             y = i + (j - 1) * 0.25
@@ -161,13 +183,13 @@ def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
                 label=meth if i == 0 else None,
                 capsize=2,
             )
-    for paper, meth in ((-46.91, "lazy"), (-8.13, "norep"), (-53.38, "combined")):
-        ax.axvline(paper, color=METHOD_COLORS[meth], ls=":", lw=0.8)
+    for meth in METHODS:
+        ax.axvline(100 * CLAIMS[PAPER_CLAIM[meth]].paper, color=METHOD_COLORS[meth], ls=":", lw=0.8)
     ax.axvline(0, color="k", lw=0.6)
     ax.set_yticks(range(len(names)), names)
     ax.invert_yaxis()
     ax.set(
-        xlabel="change of mean wall s until solved vs traditional (%), 95 % CI; dotted: paper",
+        xlabel="change of mean wall s vs traditional (%), 95 % CI; dotted: paper",
         title=f"Sensitivity of the headline numbers ({ctx.protocol.name} scale, n = {len(ctx.protocol.seeds)})",
     )
     ax.legend(loc="lower right")

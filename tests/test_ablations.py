@@ -50,6 +50,13 @@ def test_tiny_ablation_writes_table_figure_and_strict_json(tiny: tuple[Path, Pat
     table = (figs / "ablations.md").read_text().splitlines()
     assert sum(line.startswith("| baseline |") for line in table) == 1
     assert sum(line.startswith("| A7 2-10-4 net |") for line in table) == 1
+    assert any(line.startswith("| paper | -46.91 % | -8.13 % | -53.38 % |") for line in table)
+    # A11 has no runs of its own: its row is the baseline's fixed-budget reading
+    shown = load_experiment("ablations").display_rows(doc["rows"])
+    a11 = shown["A11 fixed budget (first 300 episodes)"]
+    assert a11["lazy"] == doc["rows"]["baseline"]["lazy"]["fixed_budget"]
+    assert list(shown)[:2] == ["baseline", "A11 fixed budget (first 300 episodes)"]
+    assert sum(line.startswith("| A11 fixed budget") for line in table) == 1
     assert (figs / "ablations.png").stat().st_size > 0 and (figs / "ablations.pdf").stat().st_size > 0
 
 

@@ -34,7 +34,7 @@ from paper_repro.experiment import (
 from paper_repro.plotting import METHOD_COLORS, figure
 from paper_repro.provenance import code_version, provenance
 from paper_repro.runner import add_sweep_arguments
-from paper_repro.store import write_atomic
+from paper_repro.store import json_safe, write_atomic
 
 NAME = "ablations"
 
@@ -79,11 +79,6 @@ def arm_overrides(ctx: Context, method: str, maze: str, variant: str) -> dict[st
     return dict(common)
 
 
-def _finite(x: float) -> float | None:
-    """JSON has no NaN: a statistic that cannot be computed is ``None``."""
-    return float(x) if np.isfinite(x) else None
-
-
 def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
     _, common, _ = VARIANTS[variant]
     mazes = list(ctx.protocol.mazes)
@@ -111,10 +106,10 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
             # the paper's statistic, as in the claims: mean over mazes of the change of mean time
             c = stats.compare_ratio_of_means(p, n_resamples=ctx.protocol.n_resamples, seed=0)
             row.setdefault(meth, {})[key] = {
-                "mean": _finite(c.rel_change),
-                "ci": [_finite(c.ci_low), _finite(c.ci_high)],
+                "mean": c.rel_change,
+                "ci": [c.ci_low, c.ci_high],
                 "n": c.n,
-                "p_value": _finite(c.p_value),
+                "p_value": c.p_value,
             }
         row["success"][meth] = float(np.mean(succ)) if succ else None
     return row
@@ -207,17 +202,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         ctx = build_context(args)
     except (ValueError, OSError) as e:
-        parser.exit(2, f"{parser.prog}: error: {e}\n")
+        parser.error(str(e))
     names = list(VARIANTS) if ctx.protocol.name == "full" else list(QUICK_VARIANTS)
     if args.only:
         wanted = {w.strip() for w in args.only.split(",") if w.strip()}
         unknown = wanted - {v[0] for v in VARIANTS.values()}
         if unknown:
-            parser.exit(
-                2, f"{parser.prog}: error: unknown ambiguity in --only: {', '.join(sorted(unknown))}\n"
-            )
+            parser.error(f"unknown ambiguity in --only: {', '.join(sorted(unknown))}")
         names = ["baseline"] + [n for n in names if n != "baseline" and VARIANTS[n][0] in wanted]
-    rows = {name: variant_rows(ctx, name) for name in names}
+    rows = json_safe({name: variant_rows(ctx, name) for name in names})  # no NaN: "mean": None etc.
     table = markdown(rows)
     out = Path(ctx.sweep["results_dir"])
     write_atomic(

@@ -39,6 +39,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from paper_repro.store import json_safe
+
 __all__ = ["CLAIMS", "VERDICTS", "Claim", "Measurement", "verdict"]
 
 VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
@@ -80,24 +82,14 @@ class Measurement:
             "metric": c.metric,
             "rule": c.rule,
             "tolerance": c.tolerance,
-            "ours": _clean(self.ours),
-            "ci_low": _clean(self.ci_low),
-            "ci_high": _clean(self.ci_high),
+            "ours": json_safe(self.ours),
+            "ci_low": json_safe(self.ci_low),
+            "ci_high": json_safe(self.ci_high),
             "n": self.n,
-            "mde": _clean(self.mde),
+            "mde": json_safe(self.mde),
             "verdict": self.verdict,
-            "details": _clean(self.details),
+            "details": json_safe(self.details),
         }
-
-
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
 
 
 def _fin(x: Any) -> bool:

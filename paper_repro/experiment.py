@@ -380,7 +380,7 @@ def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
             ),
         )
     except (ValueError, OSError) as e:
-        parser.exit(2, f"{parser.prog}: error: {e}\n")
+        parser.error(str(e))
     print(f"wrote {out}")
     if ctx.failures:
         print(

@@ -71,14 +71,17 @@ def payload_checksum(payload: dict[str, Any]) -> str:
     return hashlib.sha256(_canonical(payload).encode()).hexdigest()
 
 
-def _finite(obj: Any) -> Any:
-    """NaN/inf are not JSON: store them as null (as ``RunResult.to_dict`` does for episodes)."""
+def json_safe(obj: Any) -> Any:
+    """NaN/inf are not JSON: null them (as ``RunResult.to_dict`` does for episodes), recursively.
+
+    Tuples become lists and mapping keys strings, as ``json.dumps`` would write them anyway.
+    """
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 
@@ -170,7 +173,7 @@ class ResultStore:
     def save(self, result: RunResult, code_version: str) -> Path:
         """Store a run atomically; returns its file."""
         key = run_key(result.config, result.seed, code_version)
-        payload = _finite(result.to_dict())
+        payload = json_safe(result.to_dict())
         record = {
             "schema": SCHEMA_VERSION,
             "key": key,

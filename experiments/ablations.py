@@ -20,21 +20,14 @@ from typing import Any
 import numpy as np
 
 from paper_repro import stats
-from paper_repro.argtypes import OneLineParser
 from paper_repro.claims import CLAIMS
-from paper_repro.experiment import (
-    Context,
-    budget_time,
-    build_context,
-    calibrate_threshold,
-    column,
-    success,
-    time_to_solve,
-)
+from paper_repro.context import Context
+from paper_repro.jsonsafe import json_safe
+from paper_repro.measures import budget_time, column, success, time_to_solve
 from paper_repro.plotting import METHOD_COLORS, figure
 from paper_repro.provenance import code_version, provenance
-from paper_repro.runner import add_sweep_arguments
-from paper_repro.store import json_safe, write_atomic
+from paper_repro.scripts import cli_main
+from paper_repro.store import write_atomic
 
 NAME = "ablations"
 
@@ -65,18 +58,10 @@ PAPER_CLAIM = {"lazy": "fig6.lazy.mean", "norep": "fig7.norep.mean", "combined":
 A11_ROW = "A11 fixed budget (first 300 episodes)"
 
 
-def _threshold(ctx: Context, maze: str, common: dict[str, Any], lazy: dict[str, Any]) -> dict[str, Any]:
-    signal = lazy.get("lazy.signal", "td_loss")
-    runs = [r for r in ctx.by_seed("traditional", maze, **common) if r is not None]
-    T = calibrate_threshold(runs, {"td_loss": "loss", "net_diff": "net_diff"}[signal])["T"]
-    return {**lazy, "lazy.threshold": round(T, 6)}
-
-
 def arm_overrides(ctx: Context, method: str, maze: str, variant: str) -> dict[str, Any]:
+    """The variant's overrides for one arm; the lazy arms get T recalibrated under the variant."""
     _, common, lazy = VARIANTS[variant]
-    if method in ("lazy", "combined"):
-        return {**common, **_threshold(ctx, maze, common, lazy)}
-    return dict(common)
+    return ctx.method_overrides(method, maze, **common, **lazy)
 
 
 def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
@@ -191,30 +176,22 @@ def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
     return ctx.savefig(fig, NAME)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="experiments/ablations.py", description=__doc__.strip().splitlines()[0])
-    add_sweep_arguments(parser)
+def add_arguments(parser: Any) -> None:
     parser.add_argument("--only", default=None, help="comma-separated ambiguity ids, e.g. A3,A7")
-    parser.add_argument("--figures-dir", type=Path, default=None)
-    parser.add_argument("--fresh", action="store_true", help="start from an empty results directory")
-    args = parser.parse_args(argv)
-    args.resume = not args.fresh
-    try:
-        ctx = build_context(args)
-    except (ValueError, OSError) as e:
-        parser.error(str(e))
+
+
+def run(ctx: Context, args: Any) -> int:
     names = list(VARIANTS) if ctx.protocol.name == "full" else list(QUICK_VARIANTS)
     if args.only:
         wanted = {w.strip() for w in args.only.split(",") if w.strip()}
         unknown = wanted - {v[0] for v in VARIANTS.values()}
         if unknown:
-            parser.error(f"unknown ambiguity in --only: {', '.join(sorted(unknown))}")
+            raise ValueError(f"unknown ambiguity in --only: {', '.join(sorted(unknown))}")
         names = ["baseline"] + [n for n in names if n != "baseline" and VARIANTS[n][0] in wanted]
     rows = json_safe({name: variant_rows(ctx, name) for name in names})  # no NaN: "mean": None etc.
     table = markdown(rows)
-    out = Path(ctx.sweep["results_dir"])
     write_atomic(
-        out / "ablations.json",
+        ctx.results_dir / "ablations.json",
         json.dumps(
             {
                 "scale": ctx.protocol.name,
@@ -230,13 +207,12 @@ def main(argv: list[str] | None = None) -> int:
             allow_nan=False,
         ),
     )
-    path = ctx.figures_dir / "ablations.md"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(f"# Ablations ({ctx.protocol.name} scale, seeds {list(ctx.protocol.seeds)})\n\n{table}\n")
+    title = f"# Ablations ({ctx.protocol.name} scale, seeds {list(ctx.protocol.seeds)})"
+    write_atomic(ctx.figures_dir / "ablations.md", f"{title}\n\n{table}\n")
     draw(ctx, rows)
     print(table)
-    return 1 if ctx.failures else 0
+    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli_main(sys.modules[__name__]))

@@ -4,11 +4,11 @@ The paper plots "the sum of the Q-value of four actions" per episode and reads T
 level where it settles. Our Q-sum is the sum over every free cell of the four Q-values at the end
 of each episode (A2). The lazy schedule compares T with a *loss* signal (Algorithm 1: "loss =
 Q evaluate - Q target"); we calibrate T on that signal the way §4.2 does: the level where the
-traditional runs settle (declared rule in ``paper_repro.experiment.calibrate_threshold``).
+traditional runs settle (declared rule in ``paper_repro.measures.calibrate_threshold``).
 
-Verdict of ``fig4.threshold``: a run's Q-sum curve *settles* when the median over its last quarter
-of episodes differs from the median over the quarter before by at most 10 % of the curve's
-5-95 % range; reproduced if >= 80 % of runs settle, partly if >= 50 %, else not reproduced.
+Measured for ``fig4.threshold``: the share of traditional runs whose Q-sum curve *settles*, i.e.
+whose median over the last quarter of episodes differs from the median over the quarter before by
+at most 10 % of the curve's 5-95 % range (the verdict's levels are in ``paper_repro.claims``).
 """
 
 from __future__ import annotations
@@ -19,8 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from paper_repro.claims import Measurement
-from paper_repro.experiment import Context, calibrate_threshold, cli_main
+from paper_repro.context import Context
+from paper_repro.measures import calibrate_threshold
 from paper_repro.plotting import MAZE_COLORS, band, figure
+from paper_repro.scripts import cli_main
 
 NAME = "fig4_threshold_calibration"
 CLAIMS = ["fig4.threshold"]
@@ -55,7 +57,6 @@ def measure(ctx: Context) -> list[Measurement]:
             "qsum_final_median": float(np.median([r.episodes["qsum"][-1] for r in runs])),
         }
     share = float(np.mean(settled)) if settled else float("nan")
-    v = "reproduced" if share >= 0.8 else "partly" if share >= 0.5 else "not reproduced"
     ts = [d["T"] for d in per_maze.values()]
     return [
         Measurement(
@@ -64,7 +65,6 @@ def measure(ctx: Context) -> list[Measurement]:
             float(min(ts)),
             float(max(ts)),
             len(settled),
-            verdict=v,
             details={
                 "share_settled": share,
                 "per_maze": per_maze,
@@ -78,7 +78,7 @@ def measure(ctx: Context) -> list[Measurement]:
 def draw(ctx: Context) -> list[Path]:
     fig, axes = figure(2, 1, width=3.6, height=2.6)
     for maze in ctx.protocol.mazes:
-        runs = [r for r in ctx.by_seed("traditional", maze) if r is not None]
+        runs = [r for r in ctx.arm("traditional", maze) if r is not None]
         col = MAZE_COLORS.get(maze, "k")
         band(axes[0, 0], [np.asarray(r.episodes["qsum"], float) for r in runs], col, maze, smooth=5)
         band(axes[0, 1], [np.asarray(r.episodes["loss"], float) for r in runs], col, maze, smooth=5)

@@ -7,7 +7,6 @@ verdict tests are declared in ``paper_repro.claims`` (``fig5.step_sweep``).
 
 from __future__ import annotations
 
-import itertools
 import sys
 from pathlib import Path
 
@@ -15,8 +14,11 @@ import numpy as np
 from scipy import stats as st
 
 from paper_repro.claims import Measurement
-from paper_repro.experiment import Context, cli_main, column, counts_summary, time_to_solve
+from paper_repro.context import Context
+from paper_repro.measures import column, counts_summary, time_to_solve, until_solved
 from paper_repro.plotting import MAZE_COLORS, figure
+from paper_repro.scripts import cli_main
+from paper_repro.stats import mean_t_interval
 
 NAME = "fig5_step_sweep"
 CLAIMS = ["fig5.step_sweep"]
@@ -45,29 +47,17 @@ def sweep_times(ctx: Context, maze: str) -> dict[int, list[float]]:
 def measure(ctx: Context) -> list[Measurement]:
     ns = ctx.protocol.sweep_n
     per_maze: dict[str, dict] = {}
-    first_ok = all_ok = True
     for maze in ctx.protocol.mazes:
         times = sweep_times(ctx, maze)
         means = {n: float(np.nanmean(v)) for n, v in times.items()}
         t1, t2 = np.asarray(times[1]), np.asarray(times.get(2, [np.nan]))
         p = float(st.wilcoxon(t2, t1).pvalue) if 2 in times and np.any(t2 != t1) else float("nan")
-        faster = bool(np.nanmean(t2) < np.nanmean(t1) and p < 0.05)
-        drops = {n_b: means[n_a] - means[n_b] for n_a, n_b in itertools.pairwise(ns)}
-        biggest = max(drops, key=drops.get) if drops else None
-        flat_ns = [n for n in ns if n >= 6]
-        flat = 6 in means and all(abs(means[n] - means[6]) <= 0.1 * means[6] for n in flat_ns)
-        first_ok &= faster
-        all_ok &= faster and biggest == 2 and flat
         per_maze[maze] = {
             "mean_time_s": means,
             "n2_vs_n1_p": p,
-            "n2_faster": faster,
-            "biggest_drop_at": biggest,
-            "flat_from_6": flat,
             "rel_to_n1": {n: means[n] / means[1] - 1 for n in ns},
             "counts": {n: counts_summary(arm(ctx, maze, n)) for n in ns},
         }
-    v = "reproduced" if all_ok else "partly" if first_ok else "not reproduced"
     rel2 = [d["rel_to_n1"].get(2, np.nan) for d in per_maze.values()]
     return [
         Measurement(
@@ -76,7 +66,6 @@ def measure(ctx: Context) -> list[Measurement]:
             None,
             None,
             len(ctx.protocol.seeds),
-            verdict=v,
             details={"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1", "per_maze": per_maze},
         )
     ]
@@ -87,23 +76,12 @@ def draw(ctx: Context) -> list[Path]:
     for maze in ctx.protocol.mazes:
         times = sweep_times(ctx, maze)
         ns = sorted(times)
-        mean = np.array([np.nanmean(times[n]) for n in ns])
-        sem = np.array([np.nanstd(times[n], ddof=1) / np.sqrt(np.sum(~np.isnan(times[n]))) for n in ns])
-        half = st.t.ppf(0.975, max(len(ctx.protocol.seeds) - 1, 1)) * sem
+        mean, lo, hi = np.array([mean_t_interval(times[n]) for n in ns]).T
         col = MAZE_COLORS.get(maze, "k")
-        axes[0, 0].errorbar(ns, mean, yerr=half, color=col, marker="o", ms=3, capsize=2, label=maze)
-        upd = [
-            np.nanmedian(
-                column(arm(ctx, maze, n), lambda r: r.counters["solved_updates"] or r.counters["updates"])
-            )
-            for n in ns
-        ]
-        steps = [
-            np.nanmedian(
-                column(arm(ctx, maze, n), lambda r: r.counters["solved_step"] or r.counters["env_steps"])
-            )
-            for n in ns
-        ]
+        yerr = np.nan_to_num([mean - lo, hi - mean])
+        axes[0, 0].errorbar(ns, mean, yerr=yerr, color=col, marker="o", ms=3, capsize=2, label=maze)
+        upd = [np.nanmedian(column(arm(ctx, maze, n), lambda r: until_solved(r, "updates"))) for n in ns]
+        steps = [np.nanmedian(column(arm(ctx, maze, n), lambda r: until_solved(r, "env_steps"))) for n in ns]
         axes[0, 1].plot(ns, upd, color=col, marker="o", ms=3, label=f"{maze} updates")
         axes[0, 1].plot(ns, steps, color=col, marker="s", ms=3, ls="--", label=f"{maze} env steps")
     axes[0, 0].set(

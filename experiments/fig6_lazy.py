@@ -1,9 +1,14 @@
 """Fig 6 / §4.2: lazy learning vs the traditional method, training time per maze and on average.
 
 Paper: 464.639 -> 242.567 s (-47.79 %), 828.339 -> 435.007 s (-47.48 %), 1295.928 -> 704.101 s
-(-45.46 %), mean -46.91 %. Ours: per-seed relative change of wall seconds until solved, paired by
-seed (same maze, same seed); the fixed-budget reading and the update / env-step counts are in
-each measurement's details. T is calibrated per maze from the traditional runs (Fig 4).
+(-45.46 %), mean -46.91 %. Ours, the paper's statistic: the relative change of the mean wall seconds
+until solved over seeds (mean lazy time / mean traditional time - 1), paired by seed (same maze,
+same seed), with a paired BCa bootstrap CI; the average over mazes is the mean of the per-maze
+changes. The per-seed relative changes, the fixed-budget reading and the update / env-step counts
+are in each measurement's details. T is calibrated per maze from the traditional runs (Fig 4).
+
+Fig 6 also shows that training time grows with maze size (``claim.scaling``): the traditional
+mean time per maze, in size order, with a Wilcoxon test of 20x20 against 10x10.
 """
 
 from __future__ import annotations
@@ -11,19 +16,45 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+from scipy import stats as st
+
 from paper_repro.claims import Measurement
-from paper_repro.experiment import Context, cli_main, draw_speedup, speedup_measurements
+from paper_repro.comparisons import speedup_columns, speedup_measurements
+from paper_repro.context import Context
+from paper_repro.measures import column, time_to_solve
+from paper_repro.plotting import speedup_figure
+from paper_repro.scales import PAPER_MAZES
+from paper_repro.scripts import cli_main
 
 NAME = "fig6_lazy"
-CLAIMS = ["fig6.lazy.10", "fig6.lazy.15", "fig6.lazy.20", "fig6.lazy.mean"]
+CLAIMS = ["fig6.lazy.10", "fig6.lazy.15", "fig6.lazy.20", "fig6.lazy.mean", "claim.scaling"]
+
+
+def scaling(ctx: Context) -> Measurement:
+    """claim.scaling: the traditional runs' mean time per paper maze, in size order."""
+    per = {
+        m: np.array(column(ctx.arm("traditional", m), time_to_solve))
+        for m in PAPER_MAZES
+        if m in ctx.protocol.mazes
+    }
+    means = {m: float(np.nanmean(v)) for m, v in per.items()}
+    p = ratio = float("nan")
+    if "10x10" in per and "20x20" in per:
+        d = per["20x20"] - per["10x10"]
+        p = float(st.wilcoxon(d).pvalue) if np.any(d != 0) else float("nan")
+        ratio = means["20x20"] / means["10x10"]
+    details = {"ours_is": "mean time 20x20 / mean time 10x10", "mean_time_s": means, "wilcoxon_p_20_vs_10": p}
+    return Measurement("claim.scaling", ratio, None, None, len(ctx.protocol.seeds), details=details)
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return speedup_measurements(ctx, "lazy", "fig6.lazy")
+    return [*speedup_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx)]
 
 
 def draw(ctx: Context) -> list[Path]:
-    return draw_speedup(ctx, "lazy", NAME, "Fig 6: lazy vs traditional")
+    columns = speedup_columns(ctx, "lazy")
+    return ctx.savefig(speedup_figure(ctx.protocol.mazes, columns, "Fig 6: lazy vs traditional"), NAME)
 
 
 if __name__ == "__main__":

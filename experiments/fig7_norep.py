@@ -11,7 +11,10 @@ import sys
 from pathlib import Path
 
 from paper_repro.claims import Measurement
-from paper_repro.experiment import Context, cli_main, draw_speedup, speedup_measurements
+from paper_repro.comparisons import speedup_columns, speedup_measurements
+from paper_repro.context import Context
+from paper_repro.plotting import speedup_figure
+from paper_repro.scripts import cli_main
 
 NAME = "fig7_norep"
 CLAIMS = ["fig7.norep.10", "fig7.norep.15", "fig7.norep.20", "fig7.norep.mean"]
@@ -22,7 +25,12 @@ def measure(ctx: Context) -> list[Measurement]:
 
 
 def draw(ctx: Context) -> list[Path]:
-    return draw_speedup(ctx, "norep", NAME, "Fig 7: no repetition vs traditional")
+    return ctx.savefig(
+        speedup_figure(
+            ctx.protocol.mazes, speedup_columns(ctx, "norep"), "Fig 7: no repetition vs traditional"
+        ),
+        NAME,
+    )
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
 """Fig 8 / §4.4 and the abstract: both methods together vs the traditional method.
 
 Paper: -55.77 % (10x10), -52.05 % (15x15), -52.32 % (20x20), mean -53.38 % (the headline), "with
-no performance loss". The no-loss claim is tested here too, as equivalence (paired TOST, margins
-declared below and restated in ``paper_repro.claims``) of success rate and path optimality,
-combined vs traditional, over the seeds of every maze.
+no performance loss". The no-loss claim is tested here too, as equivalence (paired TOST, with the
+margins declared in ``paper_repro.claims``) of success rate and path optimality, combined vs
+traditional, over the seeds of every maze.
 """
 
 from __future__ import annotations
@@ -14,53 +14,35 @@ from pathlib import Path
 import numpy as np
 
 from paper_repro import stats
+from paper_repro.claims import CLAIMS as REGISTRY
 from paper_repro.claims import Measurement
-from paper_repro.experiment import (
-    Context,
-    cli_main,
-    column,
-    draw_speedup,
-    method_overrides,
-    optimality,
-    speedup_measurements,
-    success,
-)
+from paper_repro.comparisons import speedup_columns, speedup_measurements
+from paper_repro.context import Context
+from paper_repro.measures import column, optimality, success
+from paper_repro.plotting import speedup_figure
+from paper_repro.scripts import cli_main
 
 NAME = "fig8_combined"
 CLAIMS = ["fig8.combined.10", "fig8.combined.15", "fig8.combined.20", "fig8.combined.mean", "claim.no_loss"]
-SUCCESS_MARGIN = 0.2  # declared before measuring: 2 of 10 seeds
-OPTIMALITY_MARGIN = 0.05  # declared before measuring: 5 % longer greedy path on average
 
 
 def no_loss(ctx: Context) -> Measurement:
+    claim = REGISTRY["claim.no_loss"]
     base_s, treat_s, base_o, treat_o = [], [], [], []
     for maze in ctx.protocol.mazes:
-        base = ctx.by_seed("traditional", maze)
-        treat = ctx.by_seed("combined", maze, **method_overrides(ctx, "combined", maze))
+        base, treat = ctx.arm("traditional", maze), ctx.arm("combined", maze)
         base_s += column(base, success)
         treat_s += column(treat, success)
         base_o += column(base, optimality)
         treat_o += column(treat, optimality)
-    t_success = stats.tost_proportions_paired(base_s, treat_s, SUCCESS_MARGIN)
-    t_opt = stats.tost_paired(base_o, treat_o, OPTIMALITY_MARGIN)
-    worse = t_success.ci_high < -SUCCESS_MARGIN if np.isfinite(t_success.ci_high) else False
-    both = t_success.equivalent and t_opt.equivalent
-    v = (
-        "reproduced"
-        if both
-        else "partly"
-        if (t_success.equivalent or t_opt.equivalent)
-        else "not reproduced"
-        if worse
-        else "inconclusive"
-    )
+    t_success = stats.tost_proportions_paired(base_s, treat_s, claim.param("success_margin"))
+    t_opt = stats.tost_paired(base_o, treat_o, claim.param("optimality_margin"))
     return Measurement(
         "claim.no_loss",
         float(np.nanmean(treat_s) - np.nanmean(base_s)),
         t_success.ci_low,
         t_success.ci_high,
         t_success.n,
-        verdict=v,
         details={
             "ours_is": "success rate difference combined - traditional (CI: 90 % TOST interval)",
             "success_tost": t_success.to_dict(),
@@ -78,7 +60,12 @@ def measure(ctx: Context) -> list[Measurement]:
 
 
 def draw(ctx: Context) -> list[Path]:
-    return draw_speedup(ctx, "combined", NAME, "Fig 8: proposed (both) vs traditional")
+    return ctx.savefig(
+        speedup_figure(
+            ctx.protocol.mazes, speedup_columns(ctx, "combined"), "Fig 8: proposed (both) vs traditional"
+        ),
+        NAME,
+    )
 
 
 if __name__ == "__main__":

@@ -15,8 +15,10 @@ import numpy as np
 
 from paper_repro import stats
 from paper_repro.claims import Measurement
-from paper_repro.experiment import Context, cli_main, column, method_overrides
+from paper_repro.context import Context
+from paper_repro.measures import column
 from paper_repro.plotting import METHOD_COLORS, band, figure
+from paper_repro.scripts import cli_main
 
 NAME = "fig9_stability"
 CLAIMS = ["fig9.stability"]
@@ -29,10 +31,9 @@ def tv(r) -> float:
 def measure(ctx: Context) -> list[Measurement]:
     base, treat = [], []
     for maze in ctx.protocol.mazes:
-        base += column(ctx.by_seed("traditional", maze), tv)
-        treat += column(ctx.by_seed("combined", maze, **method_overrides(ctx, "combined", maze)), tv)
+        base += column(ctx.arm("traditional", maze), tv)
+        treat += column(ctx.arm("combined", maze), tv)
     c = stats.compare_paired(base, treat, n_resamples=ctx.protocol.n_resamples, seed=0)
-    v = "reproduced" if c.ci_high < 0 else "not reproduced" if c.ci_low > 0 else "inconclusive"
     return [
         Measurement(
             "fig9.stability",
@@ -41,7 +42,6 @@ def measure(ctx: Context) -> list[Measurement]:
             c.ci_high,
             c.n,
             c.mde_rel,
-            verdict=v,
             details={**c.to_dict(), "metric": "normalised total variation of the Q-sum curve"},
         )
     ]
@@ -52,8 +52,8 @@ def draw(ctx: Context) -> list[Path]:
     fig, axes = figure(len(mazes), 1, width=3.0, height=2.5)
     for i, maze in enumerate(mazes):
         ax = axes[0, i]
-        for method, ov in (("traditional", {}), ("combined", method_overrides(ctx, "combined", maze))):
-            runs = [r for r in ctx.by_seed(method, maze, **ov) if r is not None]
+        for method in ("traditional", "combined"):
+            runs = [r for r in ctx.arm(method, maze) if r is not None]
             band(
                 ax,
                 [np.asarray(r.episodes["qsum"], float) for r in runs],

@@ -8,11 +8,11 @@ from pathlib import Path
 
 from paper_repro.claims import Measurement
 from paper_repro.config import TrainConfig, make_config
-from paper_repro.experiment import Context, cli_main
+from paper_repro.context import Context
 from paper_repro.maze import ACTION_NAMES
+from paper_repro.scripts import cli_main
 
 NAME = "table1"
-CLAIMS_MAZES = "10x10:9,15x15:27,20x20:52"
 CLAIMS = [
     "setup.mazes",
     "setup.actions",
@@ -28,7 +28,7 @@ CLAIMS = [
 
 
 def _config(ctx: Context) -> TrainConfig:
-    return ctx.spec(ctx.protocol.mazes[0], "traditional", 0).config()
+    return ctx.spec(ctx.protocol.mazes[0], "traditional", 0).config
 
 
 def measure(ctx: Context) -> list[Measurement]:
@@ -40,15 +40,7 @@ def measure(ctx: Context) -> list[Measurement]:
     )
     net = "-".join(str(x) for x in (2, *c.hidden, 4))
     out = [
-        Measurement(
-            "setup.mazes",
-            mazes,
-            verdict="reproduced"
-            if mazes == CLAIMS_MAZES
-            else "partly"
-            if set(mazes.split(",")) < set(CLAIMS_MAZES.split(","))
-            else "not reproduced",
-        ),
+        Measurement("setup.mazes", mazes),
         Measurement("setup.actions", ",".join(ACTION_NAMES)),
         Measurement(
             "setup.net", net, details={"reading": "2->10->10->4, ReLU (A7); Morvan's code has 2->10->4"}
@@ -59,14 +51,7 @@ def measure(ctx: Context) -> list[Measurement]:
         Measurement("table1.batch", c.batch_size),
         Measurement("table1.memory", c.memory_size),
         Measurement("table1.rewards", f"{m.reward_wall:g}/{m.reward_obstacle:g}/{m.reward_goal:g}"),
-        Measurement(
-            "setup.runs",
-            len(ctx.protocol.seeds),
-            verdict="reproduced" if len(ctx.protocol.seeds) == 10 else "partly",
-            details={"note": "fewer seeds than the paper's 10 at this scale"}
-            if len(ctx.protocol.seeds) != 10
-            else {},
-        ),
+        Measurement("setup.runs", len(ctx.protocol.seeds)),
     ]
     return out
 

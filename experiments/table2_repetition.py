@@ -16,7 +16,9 @@ import numpy as np
 
 from paper_repro import stats
 from paper_repro.claims import Measurement
-from paper_repro.experiment import Context, cli_main
+from paper_repro.context import Context
+from paper_repro.scales import MAZE_IDS
+from paper_repro.scripts import cli_main
 
 NAME = "table2_repetition"
 CLAIMS = [f"table2.{k}.{m}" for m in ("10", "15", "20") for k in ("random", "repeat", "pct")] + [
@@ -33,7 +35,7 @@ def _counts(ctx: Context, maze: str) -> dict[str, np.ndarray]:
 def measure(ctx: Context) -> list[Measurement]:
     out, pcts = [], []
     n_res = ctx.protocol.n_resamples
-    for maze, mz in (("10x10", "10"), ("15x15", "15"), ("20x20", "20")):
+    for maze, mz in MAZE_IDS.items():
         if maze not in ctx.protocol.mazes:
             continue
         c = _counts(ctx, maze)

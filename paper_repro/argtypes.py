@@ -1,4 +1,5 @@
-"""Shared argparse pieces: one-line errors and validated number types.
+"""Shared argparse pieces: one-line errors, validated argument types, and the sweep options every
+command that runs experiments shares (``--scale``, ``--seeds``, ``--mazes``, ``--workers``, ...).
 
 Every command of the package (``python -m paper_repro ...``, the experiment scripts, the
 benchmark) rejects bad input with one line on stderr and exit code 2, never a usage dump or a
@@ -9,9 +10,28 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
-__all__ = ["OneLineParser", "integer_at_least", "nonneg_float", "nonneg_int", "positive_int"]
+from paper_repro.config import ConfigError, parse_maze
+from paper_repro.paths import DEFAULT_RESULTS
+
+__all__ = [
+    "MAX_SEEDS",
+    "OneLineParser",
+    "add_sweep_arguments",
+    "integer_at_least",
+    "nonneg_float",
+    "nonneg_int",
+    "parse_seeds",
+    "positive_int",
+    "sweep_kwargs",
+]
+
+MAX_SEEDS = 100_000
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -49,3 +69,174 @@ def nonneg_float(text: str) -> float:
     if not (math.isfinite(v) and v >= 0):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
     return v
+
+
+# -- seeds and command-line options ---------------------------------------------------------
+_RANGE = re.compile(r"(\d+)(?:-(\d+))?")
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """``"10"`` -> seeds 0..9; ``"100-109"``; ``"3,7,11"``; ``"0-2,5"``.
+
+    A lone number is a count; inside a comma list numbers are seeds (one seed: ``"5-5"``).
+    """
+    text = spec.strip() if isinstance(spec, str) else ""
+    if not text:
+        raise ValueError("empty seed spec; use a count (10), a range (0-9) or a list (3,7,11)")
+    items = [t.strip() for t in text.split(",")]
+    if len(items) == 1 and items[0].isdigit():
+        count = int(items[0])
+        if count == 0:
+            raise ValueError("seed spec '0' asks for zero seeds; use a count >= 1, e.g. 10")
+        if count > MAX_SEEDS:
+            raise ValueError(f"seed spec {text!r} asks for {count} seeds (at most {MAX_SEEDS})")
+        return list(range(count))
+    seeds: list[int] = []
+    for item in items:
+        m = _RANGE.fullmatch(item)
+        if m is None:
+            if re.fullmatch(r"-\d+|\d*--\d+", item):
+                raise ValueError(f"seeds must be non-negative, got {item!r} in {text!r}")
+            raise ValueError(f"malformed seed spec {text!r}: {item!r} is not N or A-B")
+        lo = int(m.group(1))
+        hi = int(m.group(2)) if m.group(2) is not None else lo
+        if hi < lo:
+            raise ValueError(f"reversed seed range {item!r} in {text!r}; write {hi}-{lo}")
+        if len(seeds) + hi - lo + 1 > MAX_SEEDS:
+            raise ValueError(f"seed spec {text!r} asks for more than {MAX_SEEDS} seeds")
+        seeds.extend(range(lo, hi + 1))
+    seen: set[int] = set()
+    for s in seeds:
+        if s in seen:
+            raise ValueError(f"seed {s} appears twice in {text!r}")
+        seen.add(s)
+    return seeds
+
+
+def _seeds_arg(text: str) -> list[int]:
+    try:
+        return parse_seeds(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from e
+
+
+def _mazes_arg(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",")]
+    if not names or any(not n for n in names):
+        raise argparse.ArgumentTypeError(f"empty maze name in {text!r}; use e.g. 10x10,15x15,20x20")
+    for n in names:
+        try:
+            parse_maze(n)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from e
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a maze appears twice in {text!r}")
+    return names
+
+
+_workers_arg = integer_at_least(1, "workers must be an integer >= 1, got {text}")
+
+
+def _results_dir_arg(text: str) -> Path:
+    path = Path(text).expanduser()
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a directory")
+    ancestor = path.absolute().parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not path.exists() and not ancestor.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} cannot be created: {str(ancestor)!r} is not a directory")
+    return path
+
+
+def add_sweep_arguments(
+    parser: argparse.ArgumentParser, *, default_scale: str = "full", resume: bool | None = False
+) -> None:
+    """Add the options shared by every experiment script and ``reproduce``.
+
+    ``--seeds`` and ``--mazes`` default to None: the script applies its scale's defaults.
+    ``resume`` is the default of ``args.resume``: ``--resume`` keeps stored runs, ``--fresh``
+    clears the results directory first; the one not given is the default (None: a command that
+    only reads stored runs, without either option).
+    """
+    g = parser.add_argument_group("sweep")
+    g.add_argument(
+        "--scale",
+        choices=("quick", "full"),
+        default=default_scale,
+        help=f"experiment size (default: {default_scale})",
+    )
+    g.add_argument(
+        "--seeds",
+        type=_seeds_arg,
+        default=None,
+        metavar="SPEC",
+        help="seeds: a count (10 = 0..9), a range (100-109) or a list (3,7,11); default: the scale's",
+    )
+    g.add_argument(
+        "--mazes",
+        type=_mazes_arg,
+        default=None,
+        metavar="LIST",
+        help="comma-separated mazes, e.g. 10x10,15x15,20x20 or NxN:OBSTACLES",
+    )
+    g.add_argument(
+        "--workers",
+        type=_workers_arg,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="parallel runs (default: CPU count; 1 = in-process)",
+    )
+    g.add_argument(
+        "--results-dir",
+        type=_results_dir_arg,
+        default=DEFAULT_RESULTS,
+        metavar="PATH",
+        help=f"result cache directory (default: {DEFAULT_RESULTS})",
+    )
+    if resume is not None:
+        _add_resume_options(g, resume)
+    g.add_argument(
+        "--executor",
+        choices=("process", "dask"),
+        default=None,
+        help="where runs execute (default: process; dask with --scheduler)",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask scheduler address, e.g. tcp://10.0.0.1:8786 (implies --executor dask)",
+    )
+    g.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
+def _add_resume_options(g: Any, resume: bool) -> None:
+    keep = g.add_mutually_exclusive_group()
+    keep.add_argument(
+        "--resume",
+        dest="resume",
+        action="store_true",
+        default=resume,
+        help="keep stored runs and compute only the missing ones" + (" (default)" if resume else ""),
+    )
+    keep.add_argument(
+        "--fresh",
+        dest="resume",
+        action="store_false",
+        help="clear the results directory first, then compute every run" + ("" if resume else " (default)"),
+    )
+
+
+def sweep_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """``run_sweep`` keyword arguments from parsed :func:`add_sweep_arguments` options."""
+    kind = args.executor or ("dask" if args.scheduler else "process")
+    if kind == "process" and args.scheduler:
+        raise ValueError("--scheduler needs --executor dask")
+    return {
+        "results_dir": args.results_dir,
+        "workers": args.workers,
+        "executor": None if kind == "process" else kind,
+        "scheduler": args.scheduler,
+        "progress": args.progress,
+    }

@@ -1,17 +1,23 @@
-"""The claims registry: every number of ``shared/paper/claims.md``, its metric, tolerance and
-verdict rule — fixed in code *before* any measurement, never tuned afterwards.
+"""The claims registry: every number of ``shared/paper/claims.md``, its metric, its verdict rule and
+its check tolerance, fixed in code *before* any measurement and never tuned afterwards.
+
+This module is the one place where verdicts are decided. An experiment measures (a
+:class:`Measurement`: our number, its CI and, in ``details``, the quantities a rule reads); the
+claim's rule turns that into one of :data:`VERDICTS` (:func:`decide`); ``check`` compares a re-run
+with committed expectations within the claim's check tolerance (:func:`check_summary` in
+``paper_repro.check`` reads them from here).
 
 Verdicts: ``reproduced``, ``partly``, ``not reproduced``, ``inconclusive`` (the data cannot say).
 
-Rules (``Claim.rule``):
+Rules (``Claim.rule``; parameters in ``Claim.params``):
 
 ``effect``
     A paired relative change (treatment vs traditional, a fraction: -0.4779 is a 47.79 % cut), the
     paper's statistic: mean time of the treatment over mean time of the traditional method, minus 1
     (for an average over mazes, the mean of the per-maze changes). With m that change, [lo, hi] its
-    95 % paired bootstrap CI over seeds, p the paper's value, tol the
-    tolerance (absolute, in the same fraction units) and mde the smallest effect the paired
-    design can detect (80 % power):
+    95 % paired bootstrap CI over seeds, p the paper's value, tol the tolerance (absolute, in the
+    same fraction units) and mde the smallest change of the reported statistic the paired design
+    detects with 80 % power:
 
     * the CI excludes 0 on the paper's side: ``reproduced`` if |m - p| <= tol, else ``partly``
       (the direction holds, the size does not);
@@ -26,22 +32,53 @@ Rules (``Claim.rule``):
     A count whose absolute size depends on run length: ``reproduced`` if ours / paper lies in
     [1/tol, tol], ``partly`` within [1/tol², tol²], else ``not reproduced``.
 ``config``
-    A setting: ``reproduced`` if ours equals the paper's, ``partly`` if it is one reading of an
-    ambiguous text (noted), else ``not reproduced``.
-``boolean``
-    A qualitative claim an experiment turns into a pass/partial/fail test it documents;
-    the experiment supplies the verdict through ``Measurement.verdict``.
+    A setting: ``reproduced`` if ours equals the paper's, else ``not reproduced``.
+``subset``
+    A list setting (``a,b,c``): ``reproduced`` if equal, ``partly`` if ours is a proper subset of the
+    paper's, else ``not reproduced``.
+``count``
+    A count of repetitions: ``reproduced`` if equal to the paper's, else ``partly``.
+``share``
+    ``details["share_settled"]`` (a fraction of runs): ``reproduced`` if >= ``reproduced_at``,
+    ``partly`` if >= ``partly_at``, else ``not reproduced``.
+``step_sweep``
+    Per maze, from ``details["per_maze"][maze]`` (``mean_time_s`` per N and ``n2_vs_n1_p``) three
+    tests: (1) N = 2 is faster than N = 1 (lower mean and Wilcoxon p < ``alpha``); (2) the largest
+    drop of the mean between consecutive N is the one to N = 2; (3) every N >= 6 is within
+    ``flat_within`` of N = 6. All three on every maze: ``reproduced``; (1) on every maze: ``partly``;
+    else ``not reproduced``.
+``equivalence``
+    ``details["success_tost"]`` / ``["optimality_tost"]`` (paired TOST within the margins
+    ``success_margin`` / ``optimality_margin``): both equivalent ``reproduced``, one ``partly``,
+    success lower by more than its margin (upper TOST bound below -margin) ``not reproduced``, else
+    ``inconclusive``.
+``increasing``
+    ``details["mean_time_s"]`` per maze in size order and ``details["wilcoxon_p_20_vs_10"]``: strictly
+    increasing and p < ``alpha`` ``reproduced``; increasing only ``partly``; fewer than two mazes
+    ``inconclusive``; else ``not reproduced``.
+``ci_below_zero``
+    ``reproduced`` if the CI lies below 0, ``not reproduced`` if above, else ``inconclusive``.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from paper_repro.store import json_safe
+from paper_repro.jsonsafe import json_safe
 
-__all__ = ["CLAIMS", "VERDICTS", "Claim", "Measurement", "verdict"]
+__all__ = [
+    "CLAIMS",
+    "COUNT_KEYS",
+    "TIMING_NOISE",
+    "VERDICTS",
+    "Claim",
+    "Measurement",
+    "decide",
+]
 
 VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
 
@@ -57,11 +94,25 @@ class Claim:
     tolerance: float | None = None
     paper_text: str = ""
     """The paper's value as printed."""
+    params: tuple[tuple[str, float], ...] = ()
+    """The rule's parameters (margins, levels), declared with the claim."""
+    unit: str = ""
+    """``%``: the number is a fraction shown as a percentage."""
+    check_tol: float | None = None
+    """How far a re-run's number may move from the committed one before ``check`` fails; None:
+    the claim's ``tolerance`` (exact equality where that is None too)."""
+    check_relative: bool = False
+    """``check_tol`` is relative to the committed number."""
+    timing: bool = False
+    """The number is computed from wall-clock times (see :data:`TIMING_NOISE`)."""
+
+    def param(self, name: str) -> float:
+        return dict(self.params)[name]
 
 
 @dataclass
 class Measurement:
-    """Our number for one claim: the point estimate, its CI, n, and anything that explains it."""
+    """Our number for one claim: the point estimate, its CI, n, and what the rule reads."""
 
     claim: str
     ours: float | str | None
@@ -69,7 +120,7 @@ class Measurement:
     ci_high: float | None = None
     n: int | None = None
     mde: float | None = None
-    verdict: str | None = None  # set by `verdict()` unless the rule is ``boolean``
+    verdict: str | None = None  # set by decide()
     details: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -92,61 +143,167 @@ class Measurement:
         }
 
 
+# -- the rules --------------------------------------------------------------------------------------
 def _fin(x: Any) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def verdict(m: Measurement) -> str:
-    """Apply the claim's declared rule to a measurement (see the module docstring)."""
-    c = CLAIMS[m.claim]
-    if c.rule == "boolean":
-        if m.verdict not in VERDICTS:
-            raise ValueError(f"{m.claim}: a boolean claim needs the experiment's verdict")
-        return m.verdict
-    if c.rule == "config":
-        return (
-            m.verdict if m.verdict in VERDICTS else ("reproduced" if m.ours == c.paper else "not reproduced")
-        )
-    p, tol, x = c.paper, c.tolerance, m.ours
+def _effect(c: Claim, m: Measurement) -> str:
+    p, tol, x, lo, hi = c.paper, c.tolerance, m.ours, m.ci_low, m.ci_high
+    assert isinstance(p, (int, float)) and tol is not None
+    if not (_fin(x) and _fin(lo) and _fin(hi)):
+        return "inconclusive"
+    sign = 1.0 if p > 0 else -1.0
+    if sign * lo > 0 and sign * hi > 0:  # CI excludes 0 on the paper's side
+        return "reproduced" if abs(x - p) <= tol else "partly"
+    if sign * lo < 0 and sign * hi < 0:  # CI excludes 0 on the other side
+        return "not reproduced"
+    powered = _fin(m.mde) and m.mde <= abs(p)
+    rules_out_paper = hi < p - tol or lo > p + tol
+    return "not reproduced" if rules_out_paper and powered else "inconclusive"
+
+
+def _value(c: Claim, m: Measurement) -> str:
+    p, tol, x, lo, hi = c.paper, c.tolerance, m.ours, m.ci_low, m.ci_high
     assert isinstance(p, (int, float)) and tol is not None
     if not _fin(x):
         return "inconclusive"
-    if c.rule == "ratio":
-        if p == 0:
-            return "inconclusive"
-        r = x / p
-        if 1 / tol <= r <= tol:
-            return "reproduced"
-        return "partly" if 1 / tol**2 <= r <= tol**2 else "not reproduced"
-    lo, hi = m.ci_low, m.ci_high
-    if c.rule == "value":
-        if abs(x - p) <= tol:
-            return "reproduced"
-        if abs(x - p) <= 2 * tol:
-            return "partly"
-        if _fin(lo) and _fin(hi) and (hi < p - 2 * tol or lo > p + 2 * tol):
-            return "not reproduced"
+    if abs(x - p) <= tol:
+        return "reproduced"
+    if abs(x - p) <= 2 * tol:
+        return "partly"
+    if _fin(lo) and _fin(hi) and (hi < p - 2 * tol or lo > p + 2 * tol):
+        return "not reproduced"
+    return "inconclusive"
+
+
+def _ratio(c: Claim, m: Measurement) -> str:
+    p, tol, x = c.paper, c.tolerance, m.ours
+    assert isinstance(p, (int, float)) and tol is not None
+    if not _fin(x) or p == 0:
         return "inconclusive"
-    if c.rule == "effect":
-        if not (_fin(lo) and _fin(hi)):
-            return "inconclusive"
-        sign = 1.0 if p > 0 else -1.0
-        if sign * lo > 0 and sign * hi > 0:  # CI excludes 0 on the paper's side
-            return "reproduced" if abs(x - p) <= tol else "partly"
-        if sign * lo < 0 and sign * hi < 0:  # CI excludes 0 on the other side
-            return "not reproduced"
-        powered = _fin(m.mde) and m.mde <= abs(p)
-        rules_out_paper = hi < p - tol or lo > p + tol
-        return "not reproduced" if rules_out_paper and powered else "inconclusive"
-    raise ValueError(f"unknown rule {c.rule!r}")
+    r = x / p
+    if 1 / tol <= r <= tol:
+        return "reproduced"
+    return "partly" if 1 / tol**2 <= r <= tol**2 else "not reproduced"
 
 
-def _c(
-    id: str, what: str, paper: Any, metric: str, rule: str, tol: float | None = None, text: str = ""
-) -> Claim:
-    return Claim(id, what, paper, metric, rule, tol, text)
+def _config(c: Claim, m: Measurement) -> str:
+    return "reproduced" if m.ours == c.paper else "not reproduced"
 
 
+def _subset(c: Claim, m: Measurement) -> str:
+    ours, paper = set(str(m.ours).split(",")), set(str(c.paper).split(","))
+    return "reproduced" if ours == paper else "partly" if ours < paper else "not reproduced"
+
+
+def _count(c: Claim, m: Measurement) -> str:
+    return "reproduced" if m.ours == c.paper else "partly"
+
+
+def _share(c: Claim, m: Measurement) -> str:
+    share = m.details.get("share_settled")
+    if not _fin(share):
+        return "inconclusive"
+    return (
+        "reproduced"
+        if share >= c.param("reproduced_at")
+        else "partly"
+        if share >= c.param("partly_at")
+        else "not reproduced"
+    )
+
+
+def step_sweep_tests(per_maze: dict[str, Any], alpha: float, flat_within: float) -> dict[str, dict[str, Any]]:
+    """The three Fig 5 tests of every maze, from its mean times per N and the N = 2 vs 1 p-value."""
+    out = {}
+    for maze, d in per_maze.items():
+        means = {int(n): float(v) for n, v in d["mean_time_s"].items()}
+        ns = sorted(means)
+        p = d.get("n2_vs_n1_p")
+        faster = 1 in means and 2 in means and means[2] < means[1] and _fin(p) and p < alpha
+        drops = {b: means[a] - means[b] for a, b in itertools.pairwise(ns)}
+        biggest = max(drops, key=drops.__getitem__) if drops else None
+        flat = 6 in means and all(abs(means[n] - means[6]) <= flat_within * means[6] for n in ns if n >= 6)
+        out[maze] = {"n2_faster": bool(faster), "biggest_drop_at": biggest, "flat_from_6": bool(flat)}
+    return out
+
+
+def _step_sweep(c: Claim, m: Measurement) -> str:
+    tests = step_sweep_tests(m.details["per_maze"], c.param("alpha"), c.param("flat_within"))
+    m.details["tests"] = tests  # what the verdict was read from, kept in the summary
+    if not tests:
+        return "inconclusive"
+    if all(t["n2_faster"] and t["biggest_drop_at"] == 2 and t["flat_from_6"] for t in tests.values()):
+        return "reproduced"
+    return "partly" if all(t["n2_faster"] for t in tests.values()) else "not reproduced"
+
+
+def _equivalence(c: Claim, m: Measurement) -> str:
+    s, o = m.details["success_tost"], m.details["optimality_tost"]
+    if s["equivalent"] and o["equivalent"]:
+        return "reproduced"
+    if s["equivalent"] or o["equivalent"]:
+        return "partly"
+    if _fin(s["ci_high"]) and s["ci_high"] < -c.param("success_margin"):
+        return "not reproduced"
+    return "inconclusive"
+
+
+def _increasing(c: Claim, m: Measurement) -> str:
+    means = list(m.details["mean_time_s"].values())  # in maze-size order
+    if len(means) < 2:
+        return "inconclusive"
+    increasing = all(a < b for a, b in itertools.pairwise(means))
+    p = m.details.get("wilcoxon_p_20_vs_10")
+    if increasing and _fin(p) and p < c.param("alpha"):
+        return "reproduced"
+    return "partly" if increasing else "not reproduced"
+
+
+def _ci_below_zero(c: Claim, m: Measurement) -> str:
+    lo, hi = m.ci_low, m.ci_high
+    if _fin(hi) and hi < 0:
+        return "reproduced"
+    if _fin(lo) and lo > 0:
+        return "not reproduced"
+    return "inconclusive"
+
+
+RULES: dict[str, Callable[[Claim, Measurement], str]] = {
+    "effect": _effect,
+    "value": _value,
+    "ratio": _ratio,
+    "config": _config,
+    "subset": _subset,
+    "count": _count,
+    "share": _share,
+    "step_sweep": _step_sweep,
+    "equivalence": _equivalence,
+    "increasing": _increasing,
+    "ci_below_zero": _ci_below_zero,
+}
+
+
+def decide(m: Measurement) -> str:
+    """The verdict of ``m`` under its claim's declared rule; also stored in ``m.verdict``."""
+    c = CLAIMS[m.claim]
+    m.verdict = RULES[c.rule](c, m)
+    return m.verdict
+
+
+# -- check tolerances -------------------------------------------------------------------------------
+#: ``check --timing counts``: how far a timing claim's number may move (absolute, in fractions;
+#: relative for claims with ``check_relative``). Declared from two back-to-back quick runs on one
+#: idle 2-core machine, which differed by up to 0.23 on these claims (REPRODUCE.md).
+TIMING_NOISE = 0.5
+#: The deterministic counts behind a timing claim, compared exactly under ``--timing counts``.
+COUNT_KEYS = frozenset(
+    {"success_rate", "median_updates", "median_env_steps", "updates_change_of_mean", "env_steps_change_of_mean"}
+)
+
+
+# -- the registry -----------------------------------------------------------------------------------
 _TIME = (
     "relative change of the mean wall seconds until solved over seeds, vs traditional, paired by seed "
     "(unsolved runs: at the budget)"
@@ -159,89 +316,97 @@ _RANDOM = (13258, 24435, 36850)
 _REPEAT = (4027, 7763, 11839)
 _PCT = (0.3037, 0.3177, 0.3213)
 
+
+def _setting(id: str, what: str, paper: Any, metric: str = "config", rule: str = "config", text: str = "") -> Claim:
+    return Claim(id, what, paper, metric, rule, paper_text=text)
+
+
+def _time(id: str, what: str, paper: float, tol: float, mean: bool = False) -> Claim:
+    metric = _TIME + ("; mean over mazes" if mean else "")
+    return Claim(id, what, paper, metric, "effect", tol, f"{paper * 100:.2f} %", unit="%", timing=True)
+
+
 _claims: list[Claim] = [
-    _c(
+    _setting(
         "setup.mazes",
         "maze size / obstacles",
         "10x10:9,15x15:27,20x20:52",
         "mazes of the run set",
-        "config",
-        text="10×10 / 9, 15×15 / 27, 20×20 / 52",
+        "subset",
+        "10×10 / 9, 15×15 / 27, 20×20 / 52",
     ),
-    _c("setup.actions", "actions", "up,down,left,right", "action set", "config"),
-    _c(
-        "setup.net",
-        "network",
-        "2-10-10-4",
-        "layer sizes",
-        "config",
-        text="input 2×10, hidden 10×10, output 10×4",
-    ),
-    _c("table1.lr", "learning rate", 0.01, "config", "config"),
-    _c("table1.gamma", "discount", 0.9, "config", "config"),
-    _c("table1.eps", "ε-greedy exploration", 0.1, "probability of a random action", "config"),
-    _c("table1.batch", "mini-batch", 32, "config", "config"),
-    _c("table1.memory", "replay memory", 5000, "config", "config"),
-    _c("table1.rewards", "rewards wall / obstacle / goal", "-1/-1/5", "config", "config"),
-    _c("setup.runs", "repetitions", 10, "seeds per case", "config", text="every case 10 times"),
-    _c(
+    _setting("setup.actions", "actions", "up,down,left,right", "action set"),
+    _setting("setup.net", "network", "2-10-10-4", "layer sizes", text="input 2×10, hidden 10×10, output 10×4"),
+    _setting("table1.lr", "learning rate", 0.01),
+    _setting("table1.gamma", "discount", 0.9),
+    _setting("table1.eps", "ε-greedy exploration", 0.1, "probability of a random action"),
+    _setting("table1.batch", "mini-batch", 32),
+    _setting("table1.memory", "replay memory", 5000),
+    _setting("table1.rewards", "rewards wall / obstacle / goal", "-1/-1/5"),
+    _setting("setup.runs", "repetitions", 10, "seeds per case", "count", "every case 10 times"),
+    Claim(
         "fig4.threshold",
         "the traditional Q-sum signal levels off; T is set at that level",
         2500.0,
         "T in our units (TD-loss level where the traditional runs settle); verdict: share of runs whose "
-        "Q-sum curve settles (>= 80 % reproduced, >= 50 % partly)",
-        "boolean",
-        text="T = 2500 (paper's units)",
+        "Q-sum curve settles",
+        "share",
+        paper_text="T = 2500 (paper's units)",
+        params=(("reproduced_at", 0.8), ("partly_at", 0.5)),
+        check_tol=0.5,  # relative: T within ±50 % of the committed T
+        check_relative=True,
     ),
-    _c(
+    Claim(
         "fig5.step_sweep",
         "training time falls with N; biggest cut at N = 2; flat beyond N = 6",
         "C1=2,C2=6",
         "three tests per maze: N=2 faster than N=1 (Wilcoxon p < 0.05); the largest drop between consecutive N "
-        "is N=1->2; every N >= 6 within 10 % of N=6. All three on every maze: reproduced; the first on every "
-        "maze: partly; else not reproduced",
-        "boolean",
-        text="C1 = 2 (loss > T), C2 = 6 (loss ≤ T)",
+        "is N=1->2; every N >= 6 within 10 % of N=6; ours: mean over mazes of time(N=2)/time(N=1) - 1",
+        "step_sweep",
+        paper_text="C1 = 2 (loss > T), C2 = 6 (loss ≤ T)",
+        params=(("alpha", 0.05), ("flat_within", 0.10)),
+        unit="%",
+        check_tol=0.10,
+        timing=True,
     ),
-    _c(
+    Claim(
         "claim.no_loss",
         "no performance loss (shortest collision-free path as often as traditional)",
         "equivalent",
         "paired TOST over all mazes' seeds, combined vs traditional: success rate (margin 0.2) and "
-        "path optimality shortest/final (margin 0.05). Both equivalent: reproduced; one: partly; success "
-        "significantly lower by more than the margin: not reproduced; else inconclusive",
-        "boolean",
+        "path optimality shortest/final (margin 0.05); ours: success rate difference",
+        "equivalence",
+        params=(("success_margin", 0.2), ("optimality_margin", 0.05)),  # 2 of 10 seeds; 5 % longer path
+        check_tol=0.20,
     ),
-    _c(
+    Claim(
         "claim.scaling",
         "training time grows with maze size",
         "464<828<1296 s",
         "traditional mean wall seconds until solved per maze: strictly increasing and 20x20 > 10x10 with "
-        "Wilcoxon p < 0.05: reproduced; increasing only: partly; else not reproduced",
-        "boolean",
-        text="464 → 828 → 1296 s",
+        "Wilcoxon p < 0.05; ours: mean time 20x20 / mean time 10x10",
+        "increasing",
+        paper_text="464 → 828 → 1296 s",
+        params=(("alpha", 0.05),),
+        check_tol=0.5,  # relative: ratio 20x20 / 10x10 time
+        check_relative=True,
+        timing=True,
     ),
-    _c(
+    Claim(
         "fig9.stability",
         "the proposed method trains more stably (smoother Q-sum curve)",
         "more stable",
         "per-seed relative change of the Q-sum curve's normalised total variation after 20 % warm-up, combined "
-        "vs traditional: CI < 0 reproduced; CI > 0 not reproduced; else inconclusive",
-        "boolean",
+        "vs traditional",
+        "ci_below_zero",
+        unit="%",
+        check_tol=0.25,
     ),
 ]
 for i, mz in enumerate(_MAZES):
     _claims += [
-        _c(
-            f"fig6.lazy.{mz}",
-            f"lazy vs traditional training time, {mz}x{mz}",
-            _LAZY[i],
-            _TIME,
-            "effect",
-            0.10,
-            f"{_LAZY[i] * 100:.2f} %",
-        ),
-        _c(
+        _time(f"fig6.lazy.{mz}", f"lazy vs traditional training time, {mz}x{mz}", _LAZY[i], 0.10),
+        Claim(
             f"table2.random.{mz}",
             f"random actions, {mz}x{mz}",
             _RANDOM[i],
@@ -250,7 +415,7 @@ for i, mz in enumerate(_MAZES):
             2.0,
             str(_RANDOM[i]),
         ),
-        _c(
+        Claim(
             f"table2.repeat.{mz}",
             f"unnecessary repetitions, {mz}x{mz}",
             _REPEAT[i],
@@ -259,7 +424,7 @@ for i, mz in enumerate(_MAZES):
             2.0,
             str(_REPEAT[i]),
         ),
-        _c(
+        Claim(
             f"table2.pct.{mz}",
             f"percentage of repetitions, {mz}x{mz}",
             _PCT[i],
@@ -267,37 +432,14 @@ for i, mz in enumerate(_MAZES):
             "value",
             0.05,
             f"{_PCT[i] * 100:.2f} %",
+            unit="%",
         ),
-        _c(
-            f"fig7.norep.{mz}",
-            f"repetition removal vs traditional training time, {mz}x{mz}",
-            _NOREP[i],
-            _TIME,
-            "effect",
-            0.05,
-            f"{_NOREP[i] * 100:.2f} %",
-        ),
-        _c(
-            f"fig8.combined.{mz}",
-            f"both methods vs traditional training time, {mz}x{mz}",
-            _COMB[i],
-            _TIME,
-            "effect",
-            0.10,
-            f"{_COMB[i] * 100:.2f} %",
-        ),
+        _time(f"fig7.norep.{mz}", f"repetition removal vs traditional training time, {mz}x{mz}", _NOREP[i], 0.05),
+        _time(f"fig8.combined.{mz}", f"both methods vs traditional training time, {mz}x{mz}", _COMB[i], 0.10),
     ]
 _claims += [
-    _c(
-        "fig6.lazy.mean",
-        "lazy vs traditional, average over mazes",
-        -0.4691,
-        _TIME + "; mean over mazes",
-        "effect",
-        0.10,
-        "-46.91 %",
-    ),
-    _c(
+    _time("fig6.lazy.mean", "lazy vs traditional, average over mazes", -0.4691, 0.10, mean=True),
+    Claim(
         "table2.pct.mean",
         "percentage of repetitions, average",
         0.3142,
@@ -305,25 +447,10 @@ _claims += [
         "value",
         0.05,
         "31.42 %",
+        unit="%",
     ),
-    _c(
-        "fig7.norep.mean",
-        "repetition removal, average",
-        -0.0813,
-        _TIME + "; mean over mazes",
-        "effect",
-        0.05,
-        "-8.13 %",
-    ),
-    _c(
-        "fig8.combined.mean",
-        "both methods, average (the headline)",
-        -0.5338,
-        _TIME + "; mean over mazes",
-        "effect",
-        0.10,
-        "-53.38 %",
-    ),
+    _time("fig7.norep.mean", "repetition removal, average", -0.0813, 0.05, mean=True),
+    _time("fig8.combined.mean", "both methods, average (the headline)", -0.5338, 0.10, mean=True),
 ]
 
 #: claim id -> Claim, in the order of claims.md.

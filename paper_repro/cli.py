@@ -6,13 +6,14 @@ Bad input gets one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from paper_repro.argtypes import OneLineParser, nonneg_float, nonneg_int
+from paper_repro.argtypes import OneLineParser, add_sweep_arguments, nonneg_float, nonneg_int
 from paper_repro.config import METHODS, ConfigError, make_config
 
 __all__ = ["main"]
@@ -92,20 +93,28 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_reproduce(sub: argparse._SubParsersAction) -> None:
-    from paper_repro.reproduce import cmd_check, cmd_figures, cmd_reproduce
-    from paper_repro.runner import add_sweep_arguments
+def _cmd_check(args: argparse.Namespace) -> int:
+    from paper_repro.check import check_summary, load_summary
 
+    rows = check_summary(load_summary(args.summary), load_summary(args.expected), timing=args.timing)
+    for cid, ok, reason in rows:
+        print(f"{'PASS' if ok else 'FAIL'}  {cid:22s} {reason}")
+    failed = sum(not ok for _, ok, _ in rows)
+    print(f"{len(rows) - failed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     for name, func, text in (
         (
             "reproduce",
-            cmd_reproduce,
+            "cmd_reproduce",
             "every paper table and figure from an empty results directory (--resume keeps stored runs)",
         ),
-        ("figures", cmd_figures, "redraw every figure and the summary from stored runs, without training"),
+        ("figures", "cmd_figures", "redraw every figure and the summary from stored runs, without training"),
     ):
         p = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
-        add_sweep_arguments(p)
+        add_sweep_arguments(p, resume=None if name == "figures" else False)
         p.add_argument(
             "--figures-dir",
             type=Path,
@@ -119,7 +128,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             default=None,
             help="do not rewrite REPRODUCE.md's verdict table (only a full run does)",
         )
-        p.set_defaults(func=func)
+        p.set_defaults(func=("paper_repro.reproduce", func))  # imported when it runs: --help stays light
     p = sub.add_parser(
         "check",
         help="compare a summary with committed expectations",
@@ -140,7 +149,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         help="strict: every verdict must match; counts: for wall-time claims compare the "
         "deterministic counts exactly and the time within a noise allowance (CI's quick check)",
     )
-    p.set_defaults(func=cmd_check)
+    p.set_defaults(func=_cmd_check)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,8 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    func = args.func
+    if isinstance(func, tuple):  # (module, name): imported only for the command that runs
+        module, name = func
+        func = getattr(importlib.import_module(module), name)
     try:
-        return int(args.func(args) or 0)
+        return int(func(args) or 0)
     except (ConfigError, ValueError, OSError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2

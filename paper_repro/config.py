@@ -274,19 +274,21 @@ class TrainConfig:
         return cls(maze=MazeConfig(**maze), lazy=LazyConfig(**lazy), **d)
 
     def replace(self, **overrides: Any) -> TrainConfig:
-        """A copy with overrides; dotted keys reach nested configs: ``{"lazy.threshold": 0.1}``."""
-        d = self.to_dict()
+        """A copy with overrides; dotted keys reach nested configs: ``{"lazy.threshold": 0.1}``.
+
+        Works on the dataclasses themselves (``dataclasses.replace``), so every override is
+        validated by the constructors, as a config built by hand is."""
+        top: dict[str, Any] = {}
+        nested: dict[str, dict[str, Any]] = {"maze": {}, "lazy": {}}
         for key, value in overrides.items():
-            target = d
-            *parents, leaf = key.split(".")
-            for p in parents:
-                if p not in target or not isinstance(target[p], dict):
-                    raise ConfigError(f"unknown config key {key!r}")
-                target = target[p]
-            if leaf not in target or isinstance(target[leaf], dict):
+            head, dot, leaf = key.partition(".")
+            target, name = (nested.get(head), leaf) if dot else (top, key)
+            if target is None or name not in _FIELDS[head if dot else ""] or name in nested:
                 raise ConfigError(f"unknown config key {key!r}")
-            target[leaf] = value
-        return TrainConfig.from_dict(d)
+            target[name] = tuple(value) if name == "hidden" and isinstance(value, list) else value
+        maze = dataclasses.replace(self.maze, **nested["maze"]) if nested["maze"] else self.maze
+        lazy = dataclasses.replace(self.lazy, **nested["lazy"]) if nested["lazy"] else self.lazy
+        return dataclasses.replace(self, maze=maze, lazy=lazy, **top)
 
 
 def _reject_unknown(cls: type, d: dict[str, Any], prefix: str) -> None:
@@ -294,6 +296,13 @@ def _reject_unknown(cls: type, d: dict[str, Any], prefix: str) -> None:
     unknown = sorted(set(d) - known)
     if unknown:
         raise ConfigError(f"unknown config key {prefix}{unknown[0]!r}")
+
+
+_FIELDS: dict[str, frozenset[str]] = {
+    "": frozenset(f.name for f in dataclasses.fields(TrainConfig)),
+    "maze": frozenset(f.name for f in dataclasses.fields(MazeConfig)),
+    "lazy": frozenset(f.name for f in dataclasses.fields(LazyConfig)),
+}
 
 
 def make_config(maze: str = "10x10", method: str = "traditional", **overrides: Any) -> TrainConfig:

@@ -256,3 +256,6 @@ def _register() -> None:
                 entry_point="paper_repro.maze:MazeEnv",
                 kwargs={"size": size, "n_obstacles": n_obstacles},
             )
+
+
+_register()

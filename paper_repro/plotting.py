@@ -12,9 +12,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from paper_repro.stats import mean_ci_over_runs
+from paper_repro.stats import mean_ci_over_runs, mean_t_interval
 
-__all__ = ["MAZE_COLORS", "METHOD_COLORS", "band", "figure", "save"]
+__all__ = ["MAZE_COLORS", "METHOD_COLORS", "band", "figure", "paired_bars", "save", "speedup_figure"]
 
 METHOD_COLORS = {"traditional": "#4c72b0", "lazy": "#dd8452", "norep": "#55a868", "combined": "#c44e52"}
 MAZE_COLORS = {"10x10": "#4c72b0", "15x15": "#dd8452", "20x20": "#55a868"}
@@ -73,10 +73,8 @@ def save(fig: Any, stem: Path) -> list[Path]:
 
 
 def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]], ylabel: str) -> None:
-    """Per maze, one bar per arm (mean, 95 % t-interval) and the per-seed values as dots joined by
-    faint lines (seeds are paired). ``arms[method][maze_index]`` is the per-seed list."""
-    from scipy import stats as st
-
+    """Per maze, one bar per arm (mean, 95 % t-interval) and the per-seed values as dots.
+    ``arms[method][maze_index]`` is the per-seed list."""
     width = 0.8 / max(len(arms), 1)
     for j, (method, per_maze) in enumerate(arms.items()):
         for i, values in enumerate(per_maze):
@@ -85,17 +83,29 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
             if v.size == 0:
                 continue
             x = i + (j - (len(arms) - 1) / 2) * width
-            err = st.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0
+            mean, lo, hi = mean_t_interval(v)
             ax.bar(
                 x,
-                v.mean(),
+                mean,
                 width * 0.9,
                 color=METHOD_COLORS.get(method, "gray"),
                 label=METHOD_LABELS.get(method, method) if i == 0 else None,
                 alpha=0.85,
             )
-            ax.errorbar(x, v.mean(), yerr=err, color="k", lw=0.8, capsize=2)
+            if np.isfinite(lo):
+                ax.errorbar(x, mean, yerr=[[mean - lo], [hi - mean]], color="k", lw=0.8, capsize=2)
             ax.plot(np.full(v.size, x), v, ".", color="k", ms=2, alpha=0.5)
     ax.set_xticks(range(len(mazes)), mazes)
     ax.set_ylabel(ylabel)
     ax.legend()
+
+
+def speedup_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[float]]]], title: str) -> Any:
+    """Figs 6-8: time until solved and the updates behind it, per maze and arm (paired seeds).
+    ``columns`` is :func:`paper_repro.comparisons.speedup_columns`'s output."""
+    fig, axes = figure(2, 1, width=3.4, height=2.7)
+    paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved")
+    axes[0, 0].set_title(title)
+    paired_bars(axes[0, 1], mazes, columns["updates"], "gradient updates until solved")
+    axes[0, 1].set_title("the updates behind it")
+    return fig

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from paper_repro.config import TrainConfig
+from paper_repro.jsonsafe import json_safe
 
 __all__ = ["EPISODE_FIELDS", "SUMMARY_KEYS", "RunResult"]
 
@@ -106,9 +107,9 @@ class RunResult:
         return {
             "config": self.config.to_dict(),
             "seed": self.seed,
-            "counters": {k: _jsonable(v) for k, v in self.counters.items()},
-            "episodes": {k: [_jsonable(v) for v in vals] for k, vals in self.episodes.items()},
-            "final_state": {k: [_jsonable(v) for v in vals] for k, vals in self.final_state.items()},
+            "counters": json_safe(self.counters),
+            "episodes": json_safe(self.episodes),
+            "final_state": json_safe(self.final_state),
         }
 
     @classmethod
@@ -118,10 +119,3 @@ class RunResult:
             k: [math.nan if v is None else v for v in vals] for k, vals in d.get("final_state", {}).items()
         }
         return cls(TrainConfig.from_dict(d["config"]), int(d["seed"]), dict(d["counters"]), episodes, state)
-
-
-def _jsonable(v: Any) -> Any:
-    """NaN/inf are not JSON: store them as null."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v

@@ -25,6 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, stats
 
+from paper_repro.jsonsafe import json_safe
+
 __all__ = [
     "PairedComparison",
     "RatioComparison",
@@ -33,6 +35,7 @@ __all__ = [
     "compare_paired",
     "compare_ratio_of_means",
     "mean_ci_over_runs",
+    "mean_t_interval",
     "min_detectable_effect",
     "relative_change",
     "stability_metrics",
@@ -65,16 +68,6 @@ def _paired(baseline: ArrayLike, treatment: ArrayLike) -> tuple[np.ndarray, np.n
 
 def _rng(seed: SeedLike) -> np.random.Generator:
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-
-
-def _json_value(v: Any) -> Any:
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return None if math.isnan(v) else float(v)
-    return v
 
 
 def _check_alpha(alpha: float) -> None:
@@ -274,7 +267,7 @@ class PairedComparison:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict (ints, floats, str); NaN becomes None for JSON."""
-        return {k: _json_value(v) for k, v in asdict(self).items()}
+        return json_safe(asdict(self))
 
 
 def _wilcoxon_p(diffs: np.ndarray) -> float:
@@ -373,7 +366,7 @@ class TostResult:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict (ints, floats, bool); NaN becomes None for JSON."""
-        return {k: _json_value(v) for k, v in asdict(self).items()}
+        return json_safe(asdict(self))
 
 
 def tost_paired(
@@ -431,14 +424,13 @@ def tost_paired(
         )
     p_lower = float(stats.ttest_1samp(d, -margin, alternative="greater").pvalue)
     p_upper = float(stats.ttest_1samp(d, margin, alternative="less").pvalue)
-    sem = float(np.std(d, ddof=1)) / math.sqrt(n)
-    half = float(stats.t.ppf(1.0 - alpha, n - 1)) * sem
+    ci_low, ci_high = mean_t_interval(d, 1.0 - 2.0 * alpha)[1:]
     p_value = max(p_lower, p_upper)
     return TostResult(
         n=n,
         mean_diff=mean_diff,
-        ci_low=mean_diff - half,
-        ci_high=mean_diff + half,
+        ci_low=ci_low,
+        ci_high=ci_high,
         margin=margin,
         p_lower=p_lower,
         p_upper=p_upper,
@@ -556,13 +548,33 @@ def mean_ci_over_runs(
     k = np.sum(~np.isnan(mat), axis=0)
     ok = k >= 2
     mean = np.full(length, np.nan)
-    half = np.full(length, np.nan)
     sub = mat[:, ok]
     kk = k[ok]
     mean[ok] = np.nanmean(sub, axis=0)
-    sd = np.nanstd(sub, axis=0, ddof=1)
-    half[ok] = stats.t.ppf(0.5 + confidence / 2.0, kk - 1) * sd / np.sqrt(kk)
-    return mean, mean - half, mean + half
+    sem = np.nanstd(sub, axis=0, ddof=1) / np.sqrt(kk)
+    lo, hi = np.full(length, np.nan), np.full(length, np.nan)
+    with np.errstate(invalid="ignore"):  # zero spread: scipy gives nan, the interval is the mean
+        lo[ok], hi[ok] = stats.t.interval(confidence, kk - 1, loc=mean[ok], scale=sem)
+    flat = ok & (np.nan_to_num(hi - lo, nan=0.0) == 0)
+    lo[flat] = hi[flat] = mean[flat]
+    return mean, lo, hi
+
+
+def mean_t_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Mean and two-sided ``confidence`` t-interval of a sample (``scipy.stats.t.interval``);
+    NaNs dropped. Fewer than 2 values: (mean, nan, nan); no spread: (mean, mean, mean)."""
+    x = _as_1d(values, "values")
+    x = x[~np.isnan(x)]
+    if x.size == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(np.mean(x))
+    if x.size < 2:
+        return (mean, math.nan, math.nan)
+    sem = float(np.std(x, ddof=1)) / math.sqrt(x.size)
+    if sem == 0:
+        return (mean, mean, mean)
+    lo, hi = stats.t.interval(confidence, x.size - 1, loc=mean, scale=sem)
+    return (mean, float(lo), float(hi))
 
 
 # --------------------------------------------------------------------------- ratio of means
@@ -575,9 +587,10 @@ class RatioComparison:
     With one task this is the paper's statistic: "the average training time is reduced from B to T,
     about (B - T) / B". CI: paired BCa bootstrap over seeds (one resample of seed indices is applied
     to every task and both arms, so the pairing by seed is kept). ``p_value``: two-sided Wilcoxon
-    signed-rank on the per-seed differences averaged over tasks; ``mde_rel``: the smallest mean
-    difference a paired t-test detects with 80 % power at the observed spread of those differences,
-    divided by the mean baseline (a relative change, the same units as ``rel_change``).
+    signed-rank test, and ``mde_rel``: the smallest change a paired t-test detects with 80 % power,
+    both of the statistic that is reported. Holding each task's baseline mean fixed, ``rel_change``
+    is the mean over seeds of ``w_i = mean_k (t_ki - b_ki) / mean(b_k)``; p and MDE are those of w
+    (with one task, the per-seed differences in units of the baseline mean).
     """
 
     n: int
@@ -592,10 +605,7 @@ class RatioComparison:
     mde_rel: float
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            k: _json_value(v) if not isinstance(v, tuple) else [_json_value(x) for x in v]
-            for k, v in asdict(self).items()
-        }
+        return json_safe(asdict(self))
 
 
 def compare_ratio_of_means(
@@ -647,19 +657,21 @@ def compare_ratio_of_means(
             paired=True,
             vectorized=True,
         )
-    diffs = np.mean([t - b for b, t in arrays], axis=0)
-    base_mean = float(np.mean([np.mean(b) for b, _ in arrays]))
-    sd = float(np.std(diffs, ddof=1)) if n >= 2 else nan
-    mde = min_detectable_effect(sd, n, alpha=alpha, power=power) / base_mean if n >= 2 else nan
+    # The reported statistic is linear in the per-seed differences once each task's baseline mean is
+    # held fixed: rel_change = mean_i w_i with w_i = mean_k (t_ki - b_ki) / mean(b_k). The test and the
+    # MDE are those of w (for one task: the differences in units of the baseline mean).
+    w = np.mean([(t - b) / np.mean(b) for b, t in arrays], axis=0)
+    sd = float(np.std(w, ddof=1)) if n >= 2 else nan
+    mde = min_detectable_effect(sd, n, alpha=alpha, power=power) if n >= 2 else nan
     return RatioComparison(
         n,
         k,
-        base_mean,
+        float(np.mean([np.mean(b) for b, _ in arrays])),
         float(np.mean([np.mean(t) for _, t in arrays])),
         point,
         lo,
         hi,
         per_task,
-        _wilcoxon_p(diffs),
+        _wilcoxon_p(w),
         mde,
     )

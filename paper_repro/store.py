@@ -16,16 +16,15 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import math
 import os
 import shutil
 import tempfile
 import warnings
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from paper_repro.config import TrainConfig, config_hash
+from paper_repro.jsonsafe import json_safe
 from paper_repro.provenance import provenance
 from paper_repro.result import RunResult
 
@@ -69,20 +68,6 @@ def _canonical(obj: Any) -> str:
 def payload_checksum(payload: dict[str, Any]) -> str:
     """sha256 hex of the canonical JSON of a payload."""
     return hashlib.sha256(_canonical(payload).encode()).hexdigest()
-
-
-def json_safe(obj: Any) -> Any:
-    """NaN/inf are not JSON: null them (as ``RunResult.to_dict`` does for episodes), recursively.
-
-    Tuples become lists and mapping keys strings, as ``json.dumps`` would write them anyway.
-    """
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    return obj
 
 
 def _reject_constant(name: str) -> Any:
@@ -148,12 +133,13 @@ def _check_usable(root: Path, writable: bool) -> None:
 class ResultStore:
     """One JSON file per run under ``root``; directories are created on the first write.
 
-    ``writable=False`` skips the writability check (reading an archived, read-only results
-    directory); invalid files are then reported but cannot be quarantined.
+    ``writable=False`` reads an archived results directory and writes nothing to it: no
+    writability check, and an invalid file is reported but left where it is (not quarantined).
     """
 
     def __init__(self, root: Path | str, *, writable: bool = True) -> None:
         self.root = Path(root).expanduser()
+        self.writable = writable
         _check_usable(self.root, writable)
         self.runs_dir = self.root / "runs"
         self.quarantine_dir = self.root / "quarantine"
@@ -201,24 +187,6 @@ class ResultStore:
             self._reject(path, str(e))
             return None
 
-    def iter_runs(self, code_version: str | None = None) -> Iterator[RunResult]:
-        """Valid stored runs (of ``code_version`` only, if given), in file-name order.
-
-        Runs of other code versions are skipped silently: they are valid, just not current.
-        """
-        if not self.runs_dir.is_dir():
-            return
-        for path in sorted(self.runs_dir.glob("*.json")):
-            try:
-                result = self._read(
-                    path, code_version=code_version, expected={"key": path.stem}, skip_other_versions=True
-                )
-            except _Invalid as e:
-                self._reject(path, str(e))
-                continue
-            if result is not None:
-                yield result
-
     def clear(self) -> None:
         """Remove all stored runs, quarantined files and failure records."""
         for d in (self.runs_dir, self.quarantine_dir, self.failures_dir):
@@ -241,12 +209,6 @@ class ResultStore:
             self.failure_path(key).unlink(missing_ok=True)
         except OSError as e:
             raise StoreError(f"cannot remove {self.failure_path(key)}: {e.strerror or e}") from e
-
-    def failure_keys(self) -> list[str]:
-        """Keys of the runs with a recorded failure."""
-        if not self.failures_dir.is_dir():
-            return []
-        return sorted(p.stem for p in self.failures_dir.glob("*.txt"))
 
     # -- validation -------------------------------------------------------------------------
     def _parse(self, path: Path) -> dict[str, Any]:
@@ -286,12 +248,9 @@ class ResultStore:
         *,
         code_version: str | None,
         expected: dict[str, Any],
-        skip_other_versions: bool = False,
     ) -> RunResult | None:
         """Validate ``path``; ``code_version`` None accepts the record's own version."""
         record = self._parse(path)
-        if skip_other_versions and code_version is not None and record["code_version"] != code_version:
-            return None
         payload = record["payload"]
         try:
             checksum = payload_checksum(payload)
@@ -318,8 +277,11 @@ class ResultStore:
         return result
 
     def _reject(self, path: Path, reason: str) -> None:
-        """Warn once (pointing at the caller of load/iter_runs), then quarantine ``path``."""
+        """Warn once (pointing at the caller of load), then quarantine ``path`` (if writable)."""
         target: str | None = None
+        if not self.writable:
+            warnings.warn(f"ignoring stored run {path}: {reason}; left in place (read only)", CacheWarning, stacklevel=3)
+            return
         try:
             self.quarantine_dir.mkdir(parents=True, exist_ok=True)
             fd, target = tempfile.mkstemp(dir=self.quarantine_dir, prefix=f"{path.stem}.", suffix=".json")

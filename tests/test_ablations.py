@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from paper_repro.experiment import load_experiment
+from paper_repro.artefacts import load_experiment
+from paper_repro.scripts import cli_main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -20,7 +21,8 @@ def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, int]:
     out = tmp_path_factory.mktemp("ablations")
     figs = out / "figs"
     ablations = load_experiment("ablations")
-    rc = ablations.main(
+    rc = cli_main(
+        ablations,
         [
             "--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7",
             "--workers", "1", "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs),
@@ -65,7 +67,8 @@ def test_rerun_is_served_from_the_cache_with_identical_rows(tiny: tuple[Path, Pa
     before = json.loads((out / "ablations.json").read_text())["rows"]
     runs = sorted(p.name for p in (out / "runs").glob("*.json"))
     ablations = load_experiment("ablations")
-    rc = ablations.main(
+    rc = cli_main(
+        ablations,
         [
             "--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7",
             "--workers", "1", "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs),
@@ -95,3 +98,18 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path, args: list[str], message: 
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("experiments/ablations.py: error:") and message in lines[0]
     assert not (tmp_path / "r").exists()
+
+
+def test_fresh_clears_the_results_directory(tiny: tuple[Path, Path, int]) -> None:
+    """Defect 1: ``--fresh`` starts from an empty results directory (it used to do nothing)."""
+    out, figs, _ = tiny
+    planted = out / "runs" / "planted.json"
+    planted.write_text("{}")
+    argv = ["--scale", "quick", "--seeds", "0-0", "--mazes", "10x10", "--only", "A7", "--workers", "1"]
+    rc = cli_main(
+        load_experiment("ablations"),
+        [*argv, "--no-progress", "--fresh", "--results-dir", str(out), "--figures-dir", str(figs)],
+    )
+    assert rc == 0
+    assert not planted.exists()
+    assert json.loads((out / "ablations.json").read_text())["seeds"] == [0]

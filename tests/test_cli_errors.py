@@ -1,7 +1,7 @@
 """Bad input at every entry point: exit code 2, one line on stderr, no traceback, nothing written.
 
 Entry points: ``python -m paper_repro train|reproduce|figures|check``, every experiment script
-(``python experiments/<name>.py``, through :func:`paper_repro.experiment.cli_main`) and
+(``python experiments/<name>.py``, through :func:`paper_repro.scripts.cli_main`) and
 ``python -m paper_repro.bench``. Most cases call ``main`` in-process (fast); a few run the real
 commands as subprocesses, started together. Also: the config constructors reject bad values.
 """
@@ -17,9 +17,10 @@ from typing import Any
 
 import pytest
 
+from paper_repro.artefacts import load_experiment
 from paper_repro.cli import main
 from paper_repro.config import ConfigError, LazyConfig, MazeConfig, TrainConfig
-from paper_repro.experiment import cli_main, load_experiment
+from paper_repro.scripts import cli_main
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI_EXPERIMENTS = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if "cli_main(" in p.read_text())

@@ -70,18 +70,19 @@ def sweep(specs: list[RunSpec], results_dir: Path, **kw: Any):
 def write_driver(tmp_path: Path, specs: list[RunSpec], workers: int, prelude: str = "") -> Path:
     """A script that runs ``specs`` into ``argv[1]``, after ``prelude`` (fault injection)."""
     (tmp_path / "specs.json").write_text(
-        json.dumps([[s.maze, s.method, s.seed, dict(s.overrides)] for s in specs])
+        json.dumps([[s.config.to_dict(), s.seed, s.label] for s in specs])
     )
     driver = tmp_path / "driver.py"
     driver.write_text(
         textwrap.dedent(f"""\
         import json, os, sys
         import paper_repro.runner
-        from paper_repro.runner import run_sweep, spec
+        from paper_repro.config import TrainConfig
+        from paper_repro.runner import RunSpec, run_sweep
         paper_repro.runner.code_version = lambda: {VERSION!r}
         {textwrap.indent(textwrap.dedent(prelude), "        ").strip()}
-        specs = [spec(m, meth, seed, **ov)
-                 for m, meth, seed, ov in json.load(open({str(tmp_path / "specs.json")!r}))]
+        specs = [RunSpec(TrainConfig.from_dict(c), seed, label)
+                 for c, seed, label in json.load(open({str(tmp_path / "specs.json")!r}))]
         run_sweep(specs, results_dir=sys.argv[1], workers={workers}, resume=True, progress=False)
         """)
     )
@@ -97,7 +98,7 @@ def check_runs_dir(results: Path, specs: list[RunSpec]) -> list[RunSpec]:
     name cannot be taken for a result. Returns the specs whose run is stored."""
     store = ResultStore(results)
     version = VERSION
-    by_key = {run_key(s.config(), s.seed, version): s for s in specs}
+    by_key = {run_key(s.config, s.seed, version): s for s in specs}
     entries = sorted(store.runs_dir.iterdir()) if store.runs_dir.exists() else []
     stored = []
     with warnings.catch_warnings():
@@ -105,12 +106,12 @@ def check_runs_dir(results: Path, specs: list[RunSpec]) -> list[RunSpec]:
         for path in entries:
             if path.suffix == ".json":
                 s = by_key[path.stem]
-                assert store.load(s.config(), s.seed, version) is not None, path
+                assert store.load(s.config, s.seed, version) is not None, path
                 stored.append(s)
             else:
                 assert TEMP_NAME.fullmatch(path.name), path  # hidden, ends in .tmp, not .json
                 assert not path.name.endswith(".json")
-        assert len(list(store.iter_runs(version))) == len(stored)  # temp files are not listed
+        assert len(list(store.runs_dir.glob("*.json"))) == len(stored)  # temp files are not *.json
     assert not store.quarantine_dir.exists()
     return stored
 
@@ -221,11 +222,11 @@ def test_kill_mid_write_then_resume(tmp_path: Path, tiny_reference: dict[RunSpec
     with pytest.raises(ValueError):
         json.loads(temps[0].read_text())
     stored = check_runs_dir(results, TINY_SPECS)
-    assert stored == sorted(TINY_SPECS[:2], key=lambda s: run_key(s.config(), s.seed, VERSION))
+    assert stored == sorted(TINY_SPECS[:2], key=lambda s: run_key(s.config, s.seed, VERSION))
     store = ResultStore(results)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CacheWarning)
-        assert store.load(TINY_SPECS[2].config(), 2, VERSION) is None  # absent, not half-loaded
+        assert store.load(TINY_SPECS[2].config, 2, VERSION) is None  # absent, not half-loaded
 
     resumed = sweep(TINY_SPECS, results, resume=True)
     assert resumed.ok and (resumed.cached, resumed.computed) == (2, len(TINY_SPECS) - 2)
@@ -282,7 +283,7 @@ def test_disk_full_stops_the_sweep_and_keeps_earlier_runs(
     monkeypatch.undo()
     message = str(caught.value)
     assert "\n" not in message and "No space left on device" in message
-    paths = {str(store.path_for(run_key(s.config(), s.seed, VERSION))) for s in TINY_SPECS}
+    paths = {str(store.path_for(run_key(s.config, s.seed, VERSION))) for s in TINY_SPECS}
     failed_path = re.search(r"cannot write results to (\S+):", message)
     assert failed_path and failed_path.group(1) in paths  # names the run file it could not write
     assert sorted(p.suffix for p in store.runs_dir.iterdir()) == [".json", ".json"]  # no temp file left

@@ -8,9 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from paper_repro.claims import CLAIMS, Measurement, verdict
-from paper_repro.experiment import EXPERIMENT_ORDER, Context, Protocol, load_experiment
-from paper_repro.reproduce import BEGIN, END, check_summary, run_all, update_reproduce_md
+from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
+from paper_repro.check import check_summary
+from paper_repro.claims import CLAIMS, Measurement, decide
+from paper_repro.context import Context, MissingRuns
+from paper_repro.report import BEGIN, END, update_reproduce_md
+from paper_repro.reproduce import run_all
+from paper_repro.scales import Protocol
 
 CLAIM_IDS_IN_CLAIMS_MD = [
     "setup.mazes",
@@ -47,7 +51,7 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
     assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD)
-    declared = {cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS} | {"claim.scaling"}
+    declared = {cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS}
     assert declared == set(CLAIMS)
 
 
@@ -63,23 +67,100 @@ def test_registry_covers_every_claim_of_claims_md() -> None:
     ],
 )
 def test_effect_rule(ours: float, lo: float, hi: float, mde: float, expected: str) -> None:
-    assert verdict(Measurement("fig6.lazy.10", ours, lo, hi, 10, mde)) == expected
+    assert decide(Measurement("fig6.lazy.10", ours, lo, hi, 10, mde)) == expected
 
 
 def test_value_ratio_config_rules() -> None:
-    assert (
-        verdict(Measurement("table2.pct.10", 0.33, 0.30, 0.36, 10)) == "reproduced"
-    )  # |0.33-0.3037| <= 0.05
-    assert verdict(Measurement("table2.pct.10", 0.22, 0.20, 0.24, 10)) == "partly"  # within 2 x 0.05
-    assert verdict(Measurement("table2.pct.10", 0.10, 0.08, 0.12, 10)) == "not reproduced"
-    assert verdict(Measurement("table2.pct.10", 0.10, 0.0, 0.9, 10)) == "inconclusive"
-    assert verdict(Measurement("table2.random.10", 13258 * 1.9)) == "reproduced"  # within x2
-    assert verdict(Measurement("table2.random.10", 13258 / 3)) == "partly"  # within x4
-    assert verdict(Measurement("table2.random.10", 13258 / 10)) == "not reproduced"
-    assert verdict(Measurement("table1.lr", 0.01)) == "reproduced"
-    assert verdict(Measurement("table1.lr", 0.001)) == "not reproduced"
-    with pytest.raises(ValueError, match="boolean"):
-        verdict(Measurement("fig9.stability", 0.1))
+    assert decide(Measurement("table2.pct.10", 0.33, 0.30, 0.36, 10)) == "reproduced"  # |0.33-0.3037| <= 0.05
+    assert decide(Measurement("table2.pct.10", 0.22, 0.20, 0.24, 10)) == "partly"  # within 2 x 0.05
+    assert decide(Measurement("table2.pct.10", 0.10, 0.08, 0.12, 10)) == "not reproduced"
+    assert decide(Measurement("table2.pct.10", 0.10, 0.0, 0.9, 10)) == "inconclusive"
+    assert decide(Measurement("table2.random.10", 13258 * 1.9)) == "reproduced"  # within x2
+    assert decide(Measurement("table2.random.10", 13258 / 3)) == "partly"  # within x4
+    assert decide(Measurement("table2.random.10", 13258 / 10)) == "not reproduced"
+    assert decide(Measurement("table1.lr", 0.01)) == "reproduced"
+    assert decide(Measurement("table1.lr", 0.001)) == "not reproduced"
+    assert decide(Measurement("fig9.stability", -0.2, -0.3, -0.1, 10)) == "reproduced"
+    assert decide(Measurement("fig9.stability", 0.2, 0.1, 0.3, 10)) == "not reproduced"
+    assert decide(Measurement("fig9.stability", 0.1)) == "inconclusive"  # no CI
+
+
+def test_setting_rules() -> None:
+    assert decide(Measurement("setup.mazes", "10x10:9,15x15:27,20x20:52")) == "reproduced"
+    assert decide(Measurement("setup.mazes", "20x20:52,10x10:9")) == "partly"  # a subset
+    assert decide(Measurement("setup.mazes", "8x8:5")) == "not reproduced"
+    assert decide(Measurement("setup.runs", 10)) == "reproduced"
+    assert decide(Measurement("setup.runs", 3)) == "partly"
+
+
+def test_share_rule() -> None:
+    def m(share: float) -> Measurement:
+        return Measurement("fig4.threshold", 0.1, details={"share_settled": share})
+
+    assert [decide(m(x)) for x in (0.8, 0.79, 0.5, 0.49)] == [
+        "reproduced",
+        "partly",
+        "partly",
+        "not reproduced",
+    ]
+
+
+def _sweep(means: dict[int, float], p: float) -> dict:
+    return {"mean_time_s": means, "n2_vs_n1_p": p}
+
+
+def test_step_sweep_rule() -> None:
+    shape = {1: 10.0, 2: 5.0, 3: 4.0, 6: 3.0, 8: 2.9, 10: 3.2}  # biggest cut at 2, flat within 10 % from 6
+    m = Measurement("fig5.step_sweep", -0.5, details={"per_maze": {"a": _sweep(shape, 0.01)}})
+    assert decide(m) == "reproduced"
+    assert m.details["tests"]["a"] == {"n2_faster": True, "biggest_drop_at": 2, "flat_from_6": True}
+    not_flat = {**shape, 10: 4.0}
+    m = Measurement(
+        "fig5.step_sweep", -0.5, details={"per_maze": {"a": _sweep(shape, 0.01), "b": _sweep(not_flat, 0.01)}}
+    )
+    assert decide(m) == "partly"
+    m = Measurement("fig5.step_sweep", -0.5, details={"per_maze": {"a": _sweep(shape, 0.2)}})  # n.s.
+    assert decide(m) == "not reproduced"
+    # JSON round trip: N keys as strings
+    m = Measurement(
+        "fig5.step_sweep",
+        -0.5,
+        details={"per_maze": {"a": _sweep({str(k): v for k, v in shape.items()}, 0.01)}},
+    )
+    assert decide(m) == "reproduced"
+
+
+def test_equivalence_and_increasing_rules() -> None:
+    def eq(s: bool, o: bool, hi: float = 0.1) -> Measurement:
+        return Measurement(
+            "claim.no_loss",
+            0.0,
+            details={"success_tost": {"equivalent": s, "ci_high": hi}, "optimality_tost": {"equivalent": o}},
+        )
+
+    assert decide(eq(True, True)) == "reproduced"
+    assert decide(eq(True, False)) == "partly"
+    assert decide(eq(False, False, hi=-0.25)) == "not reproduced"  # lower by more than the 0.2 margin
+    assert decide(eq(False, False)) == "inconclusive"
+
+    def sc(means: list[float], p: float) -> Measurement:
+        return Measurement(
+            "claim.scaling",
+            2.0,
+            details={"mean_time_s": dict(zip("abc", means, strict=False)), "wilcoxon_p_20_vs_10": p},
+        )
+
+    assert decide(sc([1, 2, 3], 0.01)) == "reproduced"
+    assert decide(sc([1, 2, 3], 0.2)) == "partly"
+    assert decide(sc([1, 3, 2], 0.01)) == "not reproduced"
+    assert decide(sc([1], float("nan"))) == "inconclusive"
+
+
+def test_no_experiment_module_decides_a_verdict() -> None:
+    """Every verdict rule lives in the claims registry: no experiment sets a verdict itself."""
+    for path in sorted((Path(__file__).resolve().parents[1] / "experiments").glob("*.py")):
+        text = path.read_text()
+        assert "verdict=" not in text and ".verdict =" not in text, path.name
 
 
 def _summary() -> dict:
@@ -156,11 +237,10 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
         "workers": 1,
         "executor": None,
         "scheduler": None,
-        "resume": True,
         "progress": False,
     }
     ctx = Context(TINY, sweep, figures_dir=tmp_path / "figures")
-    summary = run_all(ctx, fresh=True)
+    summary = run_all(ctx)
     claims = summary["claims"]
     # every claim of a single-maze protocol is there, and every verdict is one of the four
     assert {
@@ -193,16 +273,18 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
     assert saved["claims"] == claims and saved["provenance"]["packages"]["numpy"]
     # figures only: the same numbers from the stored runs, nothing trained
     offline = Context(TINY, sweep, offline=True, figures_dir=tmp_path / "figures2")
+    before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "results").rglob("*"))
     again = run_all(offline)
     assert again["claims"] == claims
+    # offline is read only: the same files as before (summary and verdicts rewritten in place)
+    assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "results").rglob("*")) == before
     # and offline with nothing stored is an error naming the missing runs
-    from paper_repro.experiment import MissingRuns
-
     empty = Context(
         TINY, dict(sweep, results_dir=tmp_path / "empty"), offline=True, figures_dir=tmp_path / "f3"
     )
     with pytest.raises(MissingRuns, match="not stored"):
         run_all(empty)
+    assert not (tmp_path / "empty").exists() and not (tmp_path / "f3").exists()  # nothing written
 
 
 def test_timing_counts_mode_compares_counts_exactly_and_times_loosely() -> None:

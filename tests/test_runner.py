@@ -1,4 +1,5 @@
-"""Tests for paper_repro.runner: seed specs, options, cached and parallel sweeps."""
+"""Tests for paper_repro.runner (cached and parallel sweeps) and the sweep options of
+paper_repro.argtypes (seed specs, --resume / --fresh, ...)."""
 
 from __future__ import annotations
 
@@ -13,18 +14,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from paper_repro.argtypes import add_sweep_arguments, parse_seeds, sweep_kwargs
+from paper_repro.config import TrainConfig
 from paper_repro.paths import DEFAULT_RESULTS
 from paper_repro.result import RunResult
-from paper_repro.runner import (
-    RunSpec,
-    add_sweep_arguments,
-    parse_seeds,
-    run_one,
-    run_sweep,
-    spec,
-    sweep_kwargs,
-)
+from paper_repro.runner import RunSpec, run_sweep, spec
 from paper_repro.store import CacheWarning, ResultStore
+from paper_repro.trainer import train
 
 TINY = {"max_episodes": 30}
 
@@ -33,11 +29,11 @@ def tiny_specs(seeds=range(4)) -> list[RunSpec]:
     return [spec("5x5:2", "traditional", s, **TINY) for s in seeds]
 
 
-def fails_for_seed_2(config: dict[str, Any], seed: int) -> dict[str, Any]:
+def fails_for_seed_2(config: TrainConfig, seed: int) -> RunResult:
     """A worker function (module level, so process pools can import it) that fails one run."""
     if seed == 2:
         raise RuntimeError("boom at seed 2")
-    return run_one(config, seed)
+    return train(config, seed)
 
 
 def deterministic(r: RunResult) -> dict[str, Any]:
@@ -113,9 +109,9 @@ def test_sweep_arguments_defaults() -> None:
         "workers": args.workers,
         "executor": None,
         "scheduler": None,
-        "resume": False,
         "progress": True,
     }
+    assert args.resume is False  # reproduce's default: start afresh
 
 
 def test_sweep_arguments_values(tmp_path: Path) -> None:
@@ -144,9 +140,9 @@ def test_sweep_arguments_values(tmp_path: Path) -> None:
         "workers": 3,
         "executor": "dask",
         "scheduler": "tcp://h:8786",
-        "resume": True,
         "progress": False,
     }
+    assert args.resume is True
     args = make_parser().parse_args(["--executor", "process", "--scheduler", "tcp://h:8786"])
     with pytest.raises(ValueError, match="--executor dask"):
         sweep_kwargs(args)
@@ -186,9 +182,31 @@ def test_spec_sorts_overrides() -> None:
     a = spec("5x5:2", "lazy", 0, max_episodes=30, **{"lazy.threshold": 0.1})
     b = spec("5x5:2", "lazy", 0, **{"lazy.threshold": 0.1}, max_episodes=30)
     assert a == b and hash(a) == hash(b)
-    assert a.overrides == (("lazy.threshold", 0.1), ("max_episodes", 30))
-    assert a.config().lazy.threshold == 0.1
+    assert a.config.lazy.threshold == 0.1 and a.config.max_episodes == 30
     assert "seed=0" in a.label and "lazy.threshold=0.1" in a.label
+    # one form of the config: the spec holds the TrainConfig the worker trains
+    assert spec("5x5:2", "lazy", 0, gamma=0.9) == spec("5x5:2", "lazy", 0)  # the default, spelled out
+
+
+def test_resume_and_fresh_options() -> None:
+    """--resume and --fresh set one flag whose default the command chooses; neither overwrites
+    the other, and each help text names the right default (defect 2)."""
+
+    def parser(resume: bool) -> argparse.ArgumentParser:
+        p = argparse.ArgumentParser(prog="exp")
+        add_sweep_arguments(p, resume=resume)
+        return p
+
+    for default in (False, True):
+        p = parser(default)
+        assert p.parse_args([]).resume is default
+        assert p.parse_args(["--resume"]).resume is True
+        assert p.parse_args(["--fresh"]).resume is False
+        text = " ".join(p.format_help().split())
+        assert ("compute only the missing ones (default)" in text) is default
+        assert ("then compute every run (default)" in text) is not default
+    with pytest.raises(SystemExit):
+        parser(True).parse_args(["--resume", "--fresh"])
 
 
 def test_sweep_caches_and_resumes(tmp_path: Path) -> None:
@@ -211,7 +229,7 @@ def test_sweep_deduplicates(tmp_path: Path) -> None:
     specs = [*tiny_specs(range(2)), *tiny_specs(range(2)), spec("5x5:2", "traditional", 0, gamma=0.9, **TINY)]
     sweep = run_sweep(specs, results_dir=tmp_path, workers=1, progress=False)
     assert (sweep.computed, sweep.cached) == (2, 0)
-    assert len(sweep.results) == 3  # every distinct spec gets its result
+    assert len(sweep.results) == 2  # specs are their config and seed: gamma=0.9 is the default
     assert sweep.results[specs[-1]] is sweep.results[specs[0]]
 
 
@@ -235,13 +253,13 @@ def test_sweep_keeps_going_after_a_failure(tmp_path: Path) -> None:
     assert "RuntimeError: boom at seed 2" in sweep.failures[specs[2]]
     assert (sweep.computed, sweep.cached) == (3, 0)
     store = ResultStore(tmp_path)
-    [key] = store.failure_keys()
-    text = store.failure_path(key).read_text()
+    [path] = list(store.failures_dir.glob("*.txt"))
+    text = path.read_text()
     assert "seed=2" in text and "boom at seed 2" in text and "fails_for_seed_2" in text
 
     retry = run_sweep(specs, results_dir=tmp_path, workers=2, progress=False)
     assert (retry.computed, retry.cached, retry.failures) == (1, 3, {})
-    assert store.failure_keys() == []
+    assert not path.exists()
 
 
 def test_workers_1_and_2_agree(tmp_path: Path) -> None:

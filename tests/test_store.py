@@ -79,7 +79,6 @@ def test_absent_is_none_and_creates_nothing(tmp_path: Path) -> None:
     s = ResultStore(root)
     loaded, messages = load_warned(s, CONFIG, 0, VERSION)
     assert loaded is None and messages == []
-    assert list(s.iter_runs()) == []
     assert not (tmp_path / "not").exists()
 
 
@@ -90,26 +89,24 @@ def test_non_finite_counters_are_stored_as_null(store: ResultStore, result: RunR
     assert loaded is not None and loaded.counters["extra"] is None
 
 
-def test_iter_runs_and_clear(store: ResultStore, results: list[RunResult]) -> None:
+def test_clear(store: ResultStore, results: list[RunResult]) -> None:
     for r in results:
         store.save(r, VERSION)
     store.save(results[0], "otherversion")
-    assert sorted(r.seed for r in store.iter_runs(VERSION)) == [0, 1]
-    assert len(list(store.iter_runs())) == 3
+    assert len(list(store.runs_dir.glob("*.json"))) == 3
     store.save_failure("somekey", "a run", "Traceback: boom")
     store.clear()
     assert not store.runs_dir.exists() and not store.failures_dir.exists()
-    assert list(store.iter_runs()) == []
+    assert store.load(results[0].config, results[0].seed, VERSION) is None
 
 
 def test_failures(store: ResultStore) -> None:
     path = store.save_failure("abc", "5x5:2 traditional seed=0", "Traceback ...\nRuntimeError: boom")
     assert path == store.failures_dir / "abc.txt"
     assert "RuntimeError: boom" in path.read_text() and "seed=0" in path.read_text()
-    assert store.failure_keys() == ["abc"]
     store.clear_failure("abc")
     store.clear_failure("abc")  # absent: no error
-    assert not path.exists() and store.failure_keys() == []
+    assert not path.exists()
 
 
 # -- invalid files --------------------------------------------------------------------------
@@ -210,14 +207,15 @@ def test_quarantine_names_are_unique(store: ResultStore, result: RunResult) -> N
     assert len(list(store.quarantine_dir.iterdir())) == 3
 
 
-def test_iter_runs_quarantines_bad_files(store: ResultStore, results: list[RunResult]) -> None:
-    store.save(results[0], VERSION)
+def test_read_only_store_reports_but_moves_nothing(tmp_path: Path, results: list[RunResult]) -> None:
+    """An archive opened read only (``figures``) warns about a bad file and leaves it in place."""
+    store = ResultStore(tmp_path)
     bad = store.save(results[1], VERSION)
     bad.write_text("not json")
-    with pytest.warns(CacheWarning, match="not valid JSON"):
-        runs = list(store.iter_runs(VERSION))
-    assert [r.seed for r in runs] == [0]
-    assert not bad.exists()
+    archive = ResultStore(tmp_path, writable=False)
+    with pytest.warns(CacheWarning, match="left in place"):
+        assert archive.load(results[1].config, results[1].seed, VERSION) is None
+    assert bad.exists() and not archive.quarantine_dir.exists()
 
 
 # -- write failures and bad directories -----------------------------------------------------

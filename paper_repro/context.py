@@ -1,0 +1,142 @@
+"""The :class:`Context` an experiment module is handed: the runs of one invocation (computed once,
+cached on disk, shared between experiments), the calibrated lazy thresholds, and where figures go.
+
+Offline (``figures``), the context only reads the results directory: a run that is not stored is an
+error (:class:`MissingRuns`), and nothing is written there.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from paper_repro.measures import calibrate_threshold
+from paper_repro.paths import FIGURES
+from paper_repro.provenance import code_version
+from paper_repro.result import RunResult
+from paper_repro.runner import RunSpec, check_layouts, run_sweep, spec
+from paper_repro.scales import SCALES, Protocol
+from paper_repro.store import ResultStore
+
+__all__ = ["Context", "MissingRuns", "build_context"]
+
+
+class MissingRuns(RuntimeError):
+    """Offline mode (figures only) found runs that are not stored."""
+
+
+@dataclass
+class Context:
+    """Runs, thresholds and the figures directory shared by the experiments of one invocation.
+
+    ``sweep``: the keyword arguments of :func:`~paper_repro.runner.run_sweep` (``results_dir``,
+    ``workers``, ``executor``, ``scheduler``, ``progress``).
+    """
+
+    protocol: Protocol
+    sweep: dict[str, Any]
+    offline: bool = False
+    figures_dir: Path = FIGURES
+    _results: dict[RunSpec, RunResult] = field(default_factory=dict)
+    failures: dict[RunSpec, str] = field(default_factory=dict)
+    _thresholds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def results_dir(self) -> Path:
+        return Path(self.sweep["results_dir"])
+
+    # -- runs -------------------------------------------------------------------------------
+    def spec(self, maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:
+        return spec(maze, method, seed, **dict(self.protocol.overrides), **overrides)
+
+    def specs(self, method: str, mazes: Sequence[str] | None = None, **overrides: Any) -> list[RunSpec]:
+        mazes = self.protocol.mazes if mazes is None else mazes
+        return [self.spec(m, method, s, **overrides) for m in mazes for s in self.protocol.seeds]
+
+    def run(self, specs: Sequence[RunSpec], desc: str = "runs") -> dict[RunSpec, RunResult]:
+        """Results of ``specs``, computing the ones not stored (largest mazes first)."""
+        todo = [s for s in specs if s not in self._results]
+        if todo and self.offline:
+            self._results.update(self._load_stored(todo))
+        elif todo:
+            todo.sort(key=lambda s: -s.config.maze.size)
+            sweep = run_sweep(todo, **self.sweep, resume=True, desc=desc)
+            self._results.update(sweep.results)
+            self.failures.update(sweep.failures)
+        return {s: self._results[s] for s in specs if s in self._results}
+
+    def _load_stored(self, specs: Sequence[RunSpec]) -> dict[RunSpec, RunResult]:
+        store, version = ResultStore(self.results_dir, writable=False), code_version()
+        got = {s: store.load(s.config, s.seed, version) for s in specs}
+        missing = [s for s, r in got.items() if r is None]
+        if missing:
+            raise MissingRuns(
+                f"{len(missing)} runs are not stored in {self.results_dir} (first: {missing[0].label}); "
+                "run the experiment first"
+            )
+        return {s: r for s, r in got.items() if r is not None}
+
+    def by_seed(self, method: str, maze: str, **overrides: Any) -> list[RunResult | None]:
+        """Runs of one arm in seed order (None where a run failed): the pairing unit."""
+        specs = [self.spec(maze, method, s, **overrides) for s in self.protocol.seeds]
+        got = self.run(specs, desc=f"{maze} {method}")
+        return [got.get(s) for s in specs]
+
+    # -- the lazy threshold (Fig 4's calibration, §4.2) ---------------------------------------
+    def threshold(self, maze: str, signal: str = "td_loss", **overrides: Any) -> float:
+        """T for ``maze``, calibrated on the traditional runs' record of the lazy ``signal``
+        (with ``overrides`` applied to those runs, as an ablation variant needs)."""
+        key = repr((maze, signal, sorted(overrides.items())))
+        if key not in self._thresholds:
+            runs = [r for r in self.by_seed("traditional", maze, **overrides) if r is not None]
+            self._thresholds[key] = calibrate_threshold(runs, signal)["T"]
+        return self._thresholds[key]
+
+    def method_overrides(self, method: str, maze: str, **common: Any) -> dict[str, Any]:
+        """The overrides of ``method``'s arm on ``maze``: ``common`` (an ablation variant's; its
+        ``lazy.*`` keys reach the lazy methods only) plus, for the lazy methods, T calibrated on
+        this maze's traditional runs under the same overrides (Fig 4)."""
+        base = {k: v for k, v in common.items() if not k.startswith("lazy.")}
+        if method not in ("lazy", "combined"):
+            return base  # the lazy settings do not touch these arms, which keeps their runs shared
+        signal = common.get("lazy.signal", "td_loss")
+        return {**common, "lazy.threshold": round(self.threshold(maze, signal, **base), 6)}
+
+    def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
+        """``by_seed`` of ``method`` with its :meth:`method_overrides`."""
+        return self.by_seed(method, maze, **self.method_overrides(method, maze, **common))
+
+    def savefig(self, fig: Any, name: str) -> list[Path]:
+        from paper_repro.plotting import save
+
+        return save(fig, self.figures_dir / name)
+
+
+def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context:
+    """The context of parsed sweep options (:func:`paper_repro.argtypes.add_sweep_arguments`).
+
+    Fails before any run, and before anything is written, on an unusable results directory or a
+    maze that cannot be laid out for a seed (``StoreError`` / ``ConfigError``, one line each).
+    """
+    from paper_repro.argtypes import sweep_kwargs
+
+    protocol = SCALES[args.scale]
+    if args.seeds is not None:
+        protocol = replace(protocol, seeds=tuple(args.seeds))
+    if args.mazes is not None:
+        protocol = replace(protocol, mazes=tuple(args.mazes))
+    kwargs = sweep_kwargs(args)
+    ResultStore(kwargs["results_dir"], writable=not offline)
+    check_layouts(protocol.mazes, protocol.seeds)
+    figures_dir = getattr(args, "figures_dir", None)
+    if figures_dir is None:
+        figures_dir = FIGURES if is_full(protocol) else Path(kwargs["results_dir"]) / "figures"
+    return Context(protocol, kwargs, offline=offline, figures_dir=Path(figures_dir))
+
+
+def is_full(protocol: Protocol) -> bool:
+    """The paper's protocol on the committed seeds: its figures and verdicts are the committed ones."""
+    return protocol.name == "full" and protocol.seeds == SCALES["full"].seeds

@@ -1,0 +1,30 @@
+"""The one NaN-to-null conversion of the package: JSON has no NaN or infinity.
+
+Runs, claims, summaries and the ablation table all go through :func:`json_safe` before
+``json.dumps(..., allow_nan=False)``; readers map ``null`` back to NaN where a number is expected.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["json_safe"]
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with NaN/inf floats as None, numpy scalars as Python numbers, tuples as lists and
+    mapping keys as strings (as ``json.dumps`` would write them), recursively."""
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj

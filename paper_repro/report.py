@@ -1,0 +1,78 @@
+"""Rendering results for people: the console lines of measurements, the markdown verdict table,
+and REPRODUCE.md's generated block (between :data:`BEGIN` and :data:`END`)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from paper_repro.claims import CLAIMS, Claim, Measurement
+from paper_repro.paths import REPRODUCE_MD
+from paper_repro.store import write_atomic
+
+__all__ = ["BEGIN", "END", "format_value", "print_measurements", "update_reproduce_md", "verdict_table"]
+
+BEGIN = "<!-- BEGIN GENERATED VERDICTS (python -m paper_repro reproduce) -->"
+END = "<!-- END GENERATED VERDICTS -->"
+
+
+def format_value(claim: Claim, v: Any, digits: int = 4) -> str:
+    """A number in its claim's unit (fractions of ``%`` claims as percentages), '–' if missing."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        if claim.unit == "%":
+            return f"{100 * v:+.{max(digits - 3, 1)}f} %"
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _paper(claim: Claim) -> str:
+    if claim.unit == "%" and isinstance(claim.paper, (int, float)):
+        return format_value(claim, claim.paper, digits=5)
+    return claim.paper_text or str(claim.paper)
+
+
+def print_measurements(measurements: Sequence[Measurement], out: Any = sys.stdout) -> None:
+    """One line per claim: the paper's value and ours (with its CI) in the same unit, and the verdict."""
+    for m in measurements:
+        c = CLAIMS[m.claim]
+        ours = format_value(c, m.ours, digits=5)
+        ci = f" [{format_value(c, m.ci_low)}, {format_value(c, m.ci_high)}]" if m.ci_low is not None else ""
+        print(f"{m.claim:22s} paper {_paper(c):>14}  ours {ours}{ci}  n={m.n}  -> {m.verdict}", file=out)
+
+
+def verdict_table(summary: dict[str, Any]) -> str:
+    """The markdown verdict table of a ``reproduce`` summary, with its provenance line."""
+    rows = [
+        f"Scale `{summary['scale']}`, seeds {_seed_text(summary['seeds'])}, code `{summary['code_version']}`, "
+        f"git `{summary['provenance'].get('git_revision')}`, {summary['provenance'].get('date_utc', '')[:10]}, "
+        f"total {summary['total_wall_time_s'] / 60:.1f} min.",
+        "",
+        "| claim | paper | ours | 95 % CI | n | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for cid, m in summary["claims"].items():
+        c = CLAIMS[cid]
+        ci = f"[{format_value(c, m['ci_low'])}, {format_value(c, m['ci_high'])}]" if m["ci_low"] is not None else ""
+        paper = m["paper_text"] or str(m["paper"])
+        rows.append(f"| `{cid}` | {paper} | {format_value(c, m['ours'])} | {ci} | {m['n'] or ''} | {m['verdict']} |")
+    return "\n".join(rows)
+
+
+def _seed_text(seeds: Sequence[int]) -> str:
+    s = list(seeds)
+    return f"{s[0]}–{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else ",".join(map(str, s))
+
+
+def update_reproduce_md(table: str, path: Path = REPRODUCE_MD) -> None:
+    """Replace the generated block of REPRODUCE.md (the hand-written prose around it stays)."""
+    text = path.read_text() if path.exists() else f"# Reproduction\n\n{BEGIN}\n{END}\n"
+    if BEGIN not in text or END not in text:
+        text += f"\n{BEGIN}\n{END}\n"
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    write_atomic(path, f"{head}{BEGIN}\n{table}\n{END}{tail}")

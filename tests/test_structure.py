@@ -1,0 +1,133 @@
+"""The restructuring issue's defects and structure rules, each with a test that failed before the fix:
+the claims registry decides, offline figures write nothing, one statistic for the reported
+``.mean`` number, ``is None`` counts, one unit per console line, lazy imports, docs that match."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats as st
+
+from paper_repro.claims import Measurement
+from paper_repro.config import make_config
+from paper_repro.measures import counts_summary, until_solved
+from paper_repro.report import print_measurements
+from paper_repro.result import RunResult
+from paper_repro.stats import compare_ratio_of_means, min_detectable_effect
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_mean_claims_test_and_mde_are_those_of_the_reported_statistic() -> None:
+    """Defect 4: p and MDE of a mean-over-mazes claim belong to the mean of the per-maze changes,
+    not to seconds averaged over mazes (which the slow maze dominates)."""
+    rng = np.random.default_rng(1)
+    slow_b = 1000 + rng.normal(0, 50, 10)
+    slow_t = slow_b + rng.normal(0, 50, 10)  # no effect, large noise in seconds
+    fast_b = 1 + rng.uniform(0, 0.1, 10)
+    fast_t = 0.5 * fast_b  # a clean -50 % on the small maze
+    c = compare_ratio_of_means([(slow_b, slow_t), (fast_b, fast_t)], n_resamples=99, seed=0)
+    w = ((slow_t - slow_b) / slow_b.mean() + (fast_t - fast_b) / fast_b.mean()) / 2
+    assert c.rel_change == pytest.approx(np.mean(w))  # the statistic is the mean of w
+    assert c.p_value == pytest.approx(st.wilcoxon(w).pvalue)
+    assert c.mde_rel == pytest.approx(min_detectable_effect(float(np.std(w, ddof=1)), 10))
+    seconds = (slow_t - slow_b + fast_t - fast_b) / 2  # the old, wrong basis
+    assert c.p_value != pytest.approx(st.wilcoxon(seconds).pvalue)
+    # one task: unchanged (the per-seed differences in units of the baseline mean)
+    one = compare_ratio_of_means([(fast_b, fast_t)], n_resamples=99, seed=0)
+    d = fast_t - fast_b
+    assert one.p_value == pytest.approx(st.wilcoxon(d).pvalue)
+    assert one.mde_rel == pytest.approx(min_detectable_effect(float(np.std(d, ddof=1)), 10) / fast_b.mean())
+
+
+def _run(**counters: object) -> RunResult:
+    base = {"solved": True, "solved_updates": 0, "updates": 500, "solved_step": 40, "env_steps": 900}
+    base.update({"solved_time_s": 0.1, "wall_time_s": 2.0})
+    base.update(counters)
+    return RunResult(make_config("5x5:2"), 0, base)
+
+
+def test_a_run_solved_with_zero_updates_counts_zero() -> None:
+    """Defect 6: ``solved_updates or updates`` reported 500 for a run solved with 0 updates."""
+    r = _run()
+    assert until_solved(r, "updates") == 0
+    assert until_solved(r, "env_steps") == 40
+    assert counts_summary([r])["median_updates"] == 0
+    unsolved = _run(solved=False, solved_updates=None, solved_step=None, solved_time_s=None)
+    assert until_solved(unsolved, "updates") == 500 and until_solved(unsolved, "time_s") == 2.0
+
+
+def test_no_experiment_or_library_code_uses_or_for_counts() -> None:
+    for path in [*ROOT.glob("experiments/*.py"), *ROOT.glob("paper_repro/*.py")]:
+        text = path.read_text()
+        assert '["solved_updates"] or' not in text and '["solved_step"] or' not in text, path.name
+
+
+def test_console_line_shows_paper_and_ours_in_one_unit() -> None:
+    """Defect 8: ``paper -47.79 %  ours -0.5083`` mixed a percentage and a fraction."""
+    out = io.StringIO()
+    m = Measurement("fig6.lazy.10", -0.5083, -0.6, -0.4, 10, verdict="reproduced")
+    print_measurements([m, Measurement("table2.random.10", 784.0, verdict="not reproduced")], out)
+    first, second = (" ".join(line.split()) for line in out.getvalue().splitlines())
+    assert "paper -47.79 % ours -50.83 % [-60.0 %, -40.0 %]" in first
+    assert "paper 13258 ours 784" in second
+
+
+def test_reproduce_md_and_fig6_describe_the_statistic_that_is_used() -> None:
+    """Defect 5: the docs described the per-seed relative change; the code uses the change of
+    the mean time."""
+    text = (ROOT / "REPRODUCE.md").read_text()
+    measured = text.split("## What is measured", 1)[1].split("\n## ", 1)[0]
+    assert "change of the mean" in measured
+    assert "the per-seed relative change, its mean" not in measured
+    doc = (ROOT / "experiments" / "fig6_lazy.py").read_text().split('"""')[1]
+    assert "relative change of the mean" in doc and "Ours: per-seed relative change" not in doc
+
+
+def test_offline_figures_on_an_archive_without_runs_write_nothing(capsys: pytest.CaptureFixture[str]) -> None:
+    """Defect 3: ``figures --results-dir /proc`` tried to write failures/*.txt there."""
+    from paper_repro.cli import main
+
+    rc = main(["figures", "--scale", "quick", "--mazes", "10x10", "--seeds", "0-0", "--results-dir", "/proc"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "not stored in /proc" in err[0]
+
+
+def test_check_and_help_do_not_import_torch_or_gymnasium(tmp_path: Path) -> None:
+    summary = tmp_path / "s.json"
+    summary.write_text(json.dumps({"claims": {}}))
+    code = (
+        "import sys; from paper_repro.cli import main; "
+        f"main(['check', '--summary', {str(summary)!r}, '--expected', {str(summary)!r}]); "
+        "heavy = [m for m in ('torch', 'gymnasium', 'numba', 'paper_repro.trainer') if m in sys.modules]; "
+        "print(heavy)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import paper_repro, sys; print('torch' in sys.modules, paper_repro.make_config)",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    )
+    assert out.stdout.startswith("False")
+
+
+def test_experiment_modules_only_declare_measure_and_draw() -> None:
+    """No experiment sets a verdict or builds its own command line: the registry decides and
+    ``paper_repro.scripts.cli_main`` parses."""
+    for path in sorted((ROOT / "experiments").glob("*.py")):
+        text = path.read_text()
+        assert "verdict=" not in text and ".verdict =" not in text, path.name
+        assert "OneLineParser(" not in text and "argparse.ArgumentParser(" not in text, path.name

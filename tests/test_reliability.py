@@ -9,6 +9,7 @@ import json
 import multiprocessing
 import os
 import re
+import select
 import signal
 import stat
 import subprocess
@@ -34,8 +35,9 @@ VERSION = "reliabilitytest01"
 #: The name write_atomic gives its temp file: ``.<key>.json.<random>.tmp``.
 TEMP_NAME = re.compile(r"\.[0-9a-f]{20}\.json\.[^/]+\.tmp")
 
-# Slow runs for the kill test: a fixed budget of 6000 env steps, not stopping when solved
-# (about 0.7 s each on one core, so a 2-worker sweep of 12 takes about 4 s and can be killed midway).
+# Runs for the kill test: a fixed budget of 6000 env steps, not stopping when solved (about 0.7 s
+# each on one core), so that the pool workers are busy when they are killed. When the kill comes is
+# decided by the store (KILL_AFTER runs stored), not by time.
 SLOW = {"max_episodes": 100_000, "max_env_steps": 6000, "stop_when_solved": False}
 SLOW_SPECS = [spec("8x8:4", "traditional", s, **SLOW) for s in range(12)]
 TINY_SPECS = [spec("5x5:2", "traditional", s, max_episodes=40) for s in range(8)]
@@ -146,31 +148,56 @@ def tiny_reference(tmp_path_factory: pytest.TempPathFactory, pinned_version: str
 
 
 # -- kill -9 of the whole sweep (parent and workers) --------------------------------------
+#: The kill comes after this many runs are stored (of the 12), whatever the machine's load.
+KILL_AFTER = 3
+#: Fault injection in the driver, the sweep's parent process, which stores every run: the
+#: KILL_AFTER-th save says so on stdout, then blocks for good, so no further run is stored. Test-only
+#: (the driver's prelude); nothing in the package changes.
+BLOCK_AFTER_KTH_SAVE = f"""
+    import threading
+    import paper_repro.store as store_mod
+    _real_save = store_mod.ResultStore.save
+    _saved = [0]
+    def _save(self, result, code_version):
+        path = _real_save(self, result, code_version)
+        _saved[0] += 1
+        if _saved[0] == {KILL_AFTER}:
+            print("stored", _saved[0], flush=True)
+            threading.Event().wait()  # until killed
+        return path
+    store_mod.ResultStore.save = _save
+"""
+#: Only turns a hung driver into a failure; the kill point does not depend on it.
+HANG_GUARD_S = 900
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_sigkill_mid_sweep_then_resume(tmp_path: Path, slow_reference: dict[RunSpec, RunResult]) -> None:
     results = tmp_path / "results"
-    driver = write_driver(tmp_path, SLOW_SPECS, workers=2)
+    driver = write_driver(tmp_path, SLOW_SPECS, workers=2, prelude=BLOCK_AFTER_KTH_SAVE)
     proc = subprocess.Popen(
         [sys.executable, str(driver), str(results)],
         env=driver_env(),
         start_new_session=True,
-        stdout=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
-    runs = results / "runs"
     try:
-        deadline = time.monotonic() + 120
-        while len(list(runs.glob("*.json"))) < 3:
-            assert proc.poll() is None, f"the driver ended early: {proc.stderr.read().decode()}"
-            assert time.monotonic() < deadline, "no 3 runs stored within 120 s"
-            time.sleep(0.02)
+        ready, _, _ = select.select([proc.stdout], [], [], HANG_GUARD_S)
+        assert ready, f"the driver stored fewer than {KILL_AFTER} runs in {HANG_GUARD_S} s"
+        line = proc.stdout.readline()  # b"" if the driver ended without blocking
+        assert line == f"stored {KILL_AFTER}\n".encode(), (
+            f"the driver ended early: {proc.stderr.read().decode()}"
+        )
+        assert len(live_in_group(proc.pid)) >= 2  # the blocked driver and its pool workers
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and its pool workers
         assert proc.wait(timeout=30) == -signal.SIGKILL
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+        proc.stdout.close()
         proc.stderr.close()
     deadline = time.monotonic() + 10
     while live_in_group(proc.pid) and time.monotonic() < deadline:  # workers die with the driver
@@ -178,12 +205,12 @@ def test_sigkill_mid_sweep_then_resume(tmp_path: Path, slow_reference: dict[RunS
     assert live_in_group(proc.pid) == []
 
     stored = check_runs_dir(results, SLOW_SPECS)
-    assert 3 <= len(stored) < len(SLOW_SPECS), "kill came too late to test a resume"
+    assert len(stored) == KILL_AFTER  # exactly the runs stored before the kill, none half-written
     assert not (results / "failures").exists()  # a killed run is not recorded as a failure
 
     resumed = sweep(SLOW_SPECS, results, workers=2, resume=True)
     assert resumed.ok
-    assert (resumed.cached, resumed.computed) == (len(stored), len(SLOW_SPECS) - len(stored))
+    assert (resumed.cached, resumed.computed) == (KILL_AFTER, len(SLOW_SPECS) - KILL_AFTER)
     assert_same_runs(resumed.results, slow_reference, SLOW_SPECS)
     assert len(check_runs_dir(results, SLOW_SPECS)) == len(SLOW_SPECS)
 

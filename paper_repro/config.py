@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 __all__ = [
+    "MAX_MAZE_SIZE",
     "MAZE_PRESETS",
     "METHODS",
     "ConfigError",
@@ -51,12 +52,21 @@ def _is_real(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
+#: not in paper: the largest maze side accepted (§4.1 uses 10, 15 and 20). A layout's move tables,
+#: its BFS and the solved check (the greedy rollout over every cell at each episode end) grow with
+#: size²: at 100 the layout is drawn in about 0.1 s and its tables take 0.6 MB, and an episode may
+#: last 2 × 9,100 free cells = 18,200 steps, still inside the 300,000-step budget. Generating the
+#: layout alone grows quadratically (about 1.7 s at 400), and 100000x100000 would allocate 10^10
+#: cells, so larger specs are rejected before anything is allocated.
+MAX_MAZE_SIZE: int = 100
+
+
 @dataclass(frozen=True)
 class MazeConfig:
     """The grid world of §4.1 (Fig 2)."""
 
     size: int = 10
-    """Side of the square maze (§4.1: 10×10, 15×15, 20×20)."""
+    """Side of the square maze (§4.1: 10×10, 15×15, 20×20); 2 to :data:`MAX_MAZE_SIZE`."""
     n_obstacles: int = 9
     """Obstacle cells placed at random (§4.1: 9 / 27 / 52)."""
     reward_goal: float = 5.0
@@ -76,7 +86,10 @@ class MazeConfig:
     """not in paper (A14): an episode is truncated after ``factor × free cells`` steps."""
 
     def __post_init__(self) -> None:
-        _check(_is_int(self.size) and self.size >= 2, f"maze size must be an integer >= 2, got {self.size!r}")
+        _check(
+            _is_int(self.size) and 2 <= self.size <= MAX_MAZE_SIZE,
+            f"maze size must be an integer >= 2 and <= {MAX_MAZE_SIZE} (MAX_MAZE_SIZE), got {self.size!r}",
+        )
         cells = self.size * self.size
         _check(
             _is_int(self.n_obstacles) and self.n_obstacles >= 0,
@@ -312,7 +325,14 @@ def parse_maze(spec: str) -> tuple[int, int]:
     a, sep, b = head.partition("x")
     if not sep or not a.isdigit() or not b.isdigit() or a != b or (obs and not obs.isdigit()):
         raise ConfigError(f"unknown maze {spec!r}; use one of {', '.join(MAZE_PRESETS)} or NxN[:OBSTACLES]")
+    # Bound the side (and the obstacle count) on the digits, before any arithmetic on them.
+    if len(a.lstrip("0")) > len(str(MAX_MAZE_SIZE)) or int(a) > MAX_MAZE_SIZE:
+        raise ConfigError(
+            f"maze {spec!r} is too large: the side must be at most {MAX_MAZE_SIZE} (MAX_MAZE_SIZE)"
+        )
     size = int(a)
+    if len(obs.lstrip("0")) > len(str(size * size)):
+        raise ConfigError(f"maze {spec!r} has more obstacles than its {size * size} cells")
     n_obstacles = int(obs) if obs else round(0.09 * size * size)
     MazeConfig(size=size, n_obstacles=n_obstacles)  # validate
     return size, n_obstacles

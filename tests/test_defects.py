@@ -1,0 +1,80 @@
+"""Regression tests for defects 7, 9 and 10 of issue 10 (defect 11 is in test_reliability.py).
+
+* 7: a huge maze (``train --maze 100000x100000``) hung for minutes allocating its layout; sizes
+  above :data:`~paper_repro.config.MAX_MAZE_SIZE` are rejected before anything is allocated.
+* 9: after a non-editable ``pip install .`` there is no ``experiments/``; ``reproduce`` and
+  ``figures`` say so in one line (exit 2) before they compute or write anything.
+* 10: ``noxfile.py`` pinned Python 3.11; no session may name an interpreter, so nox runs each on
+  the interpreter it runs on, whichever of the supported ones that is.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import paper_repro.trainer as trainer_mod
+from paper_repro.cli import main
+from paper_repro.config import MAX_MAZE_SIZE, ConfigError, MazeConfig, TrainConfig, parse_maze
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    """Run the command line in-process; it must exit 2 with one line on stderr. Returns the line."""
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, (code, err)
+    return lines[0]
+
+
+# -- defect 7: maze size bound --------------------------------------------------------------------
+HUGE = "1" + "0" * 5000  # more digits than int() converts by default (4300)
+
+
+@pytest.mark.parametrize(
+    "maze", [f"{MAX_MAZE_SIZE + 1}x{MAX_MAZE_SIZE + 1}", "100000x100000", f"{HUGE}x{HUGE}"]
+)
+def test_parse_maze_rejects_sides_above_the_bound(maze: str) -> None:
+    with pytest.raises(ConfigError, match=f"at most {MAX_MAZE_SIZE}") as caught:
+        parse_maze(maze)
+    assert "\n" not in str(caught.value)
+
+
+def test_parse_maze_rejects_a_huge_obstacle_count_in_one_line() -> None:
+    with pytest.raises(ConfigError, match="more obstacles than its 100 cells"):
+        parse_maze(f"10x10:{HUGE}")
+
+
+def test_the_bound_itself_is_accepted() -> None:
+    assert parse_maze(f"{MAX_MAZE_SIZE}x{MAX_MAZE_SIZE}") == (MAX_MAZE_SIZE, round(0.09 * MAX_MAZE_SIZE**2))
+    assert parse_maze("0010x0010:5") == (10, 5)  # leading zeros are not "too large"
+    assert MazeConfig(size=MAX_MAZE_SIZE, n_obstacles=0).size == MAX_MAZE_SIZE
+
+
+@pytest.mark.parametrize("size", [MAX_MAZE_SIZE + 1, 100_000])
+def test_maze_config_rejects_sides_above_the_bound(size: int) -> None:
+    with pytest.raises(ConfigError, match=f"<= {MAX_MAZE_SIZE}"):
+        MazeConfig(size=size, n_obstacles=0)
+    with pytest.raises(ConfigError, match=f"<= {MAX_MAZE_SIZE}"):  # a stored or overridden config
+        TrainConfig().replace(**{"maze.size": size})
+
+
+@pytest.mark.parametrize(
+    "extra", [["--maze", "100000x100000"], ["--set", "maze.size=100000"]], ids=["--maze", "--set"]
+)
+def test_train_rejects_a_huge_maze_before_training(
+    extra: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def reached(*args: Any, **kwargs: Any) -> None:  # without the bound, train() would hang here
+        raise AssertionError("train() was reached with an unbounded maze")
+
+    monkeypatch.setattr(trainer_mod, "train", reached)
+    line = one_line_exit_2(["train", *extra], capsys)
+    assert str(MAX_MAZE_SIZE) in line and "maze" in line

@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import ast
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -78,3 +80,50 @@ def test_train_rejects_a_huge_maze_before_training(
     monkeypatch.setattr(trainer_mod, "train", reached)
     line = one_line_exit_2(["train", *extra], capsys)
     assert str(MAX_MAZE_SIZE) in line and "maze" in line
+
+
+# -- defect 10: nox sessions run on the interpreter that is there --------------------------------
+def _session_pythons(tree: ast.Module) -> dict[str, Any]:
+    """``{session name: its python= (or py=) value}`` of every ``@nox.session`` in a noxfile;
+    a module-level constant is resolved; no keyword means None (nox's own interpreter)."""
+    constants = {
+        t.id: node.value
+        for node in tree.body
+        if isinstance(node, ast.Assign)
+        for t in node.targets
+        if isinstance(t, ast.Name)
+    }
+    pythons: dict[str, Any] = {}
+    for node in tree.body:
+        if not isinstance(node, ast.FunctionDef):
+            continue
+        for dec in node.decorator_list:
+            call = dec if isinstance(dec, ast.Call) else None
+            if ast.unparse(call.func if call else dec) != "nox.session":
+                continue
+            value: ast.expr | None = None
+            for kw in call.keywords if call else []:
+                if kw.arg in ("python", "py"):
+                    value = kw.value
+            if isinstance(value, ast.Name):
+                value = constants.get(value.id, value)
+            pythons[node.name] = None if value is None else ast.literal_eval(value)
+    return pythons
+
+
+def test_session_pythons_finds_pins() -> None:
+    tree = ast.parse(
+        'import nox\nPY = "3.11"\n@nox.session(python=PY)\ndef a(s): ...\n'
+        '@nox.session(py=["3.12", "3.13"], default=False)\ndef b(s): ...\n@nox.session\ndef c(s): ...\n'
+    )
+    assert _session_pythons(tree) == {"a": "3.11", "b": ["3.12", "3.13"], "c": None}
+
+
+def test_no_nox_session_pins_an_interpreter() -> None:
+    requires = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["requires-python"]
+    pythons = _session_pythons(ast.parse((ROOT / "noxfile.py").read_text()))
+    assert {"tests", "lint", "reproduce", "figures", "check", "bench", "ablations"} <= set(pythons)
+    pinned = {name: py for name, py in pythons.items() if py is not None}
+    # A pin (even a list of versions) fails for a newcomer whose only interpreter, allowed by
+    # requires-python, is not in it; under CI=true nox makes the missing one an error.
+    assert pinned == {}, f"sessions pin interpreters {pinned}; requires-python is {requires!r}"

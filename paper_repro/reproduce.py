@@ -33,7 +33,7 @@ from paper_repro.experiment import (
     print_measurements,
     run_experiment,
 )
-from paper_repro.paths import REPRODUCE_MD
+from paper_repro.paths import REPRODUCE_MD, require_checkout
 from paper_repro.provenance import code_version, provenance
 from paper_repro.runner import RunSpec, run_sweep
 from paper_repro.store import write_atomic
@@ -114,6 +114,7 @@ def scaling(ctx: Context) -> Measurement:
 
 
 def reproduce(args: argparse.Namespace, *, offline: bool = False) -> dict[str, Any]:
+    require_checkout("figures" if offline else "reproduce", EXPERIMENT_ORDER)
     ctx = build_context(args, offline=offline)
     full = ctx.protocol.name == "full" and list(ctx.protocol.seeds) == list(SCALES["full"].seeds)
     return run_all(

@@ -17,9 +17,13 @@ from typing import Any
 
 import pytest
 
+import paper_repro.experiment as experiment_mod
+import paper_repro.paths as paths_mod
 import paper_repro.trainer as trainer_mod
 from paper_repro.cli import main
 from paper_repro.config import MAX_MAZE_SIZE, ConfigError, MazeConfig, TrainConfig, parse_maze
+from paper_repro.experiment import EXPERIMENT_ORDER
+from paper_repro.paths import CheckoutMissing, require_checkout
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,6 +84,43 @@ def test_train_rejects_a_huge_maze_before_training(
     monkeypatch.setattr(trainer_mod, "train", reached)
     line = one_line_exit_2(["train", *extra], capsys)
     assert str(MAX_MAZE_SIZE) in line and "maze" in line
+
+
+# -- defect 9: reproduce / figures without the checkout -------------------------------------------
+def test_require_checkout_passes_in_the_checkout() -> None:
+    require_checkout("reproduce", EXPERIMENT_ORDER)
+
+
+def test_require_checkout_names_the_missing_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(paths_mod, "EXPERIMENTS", tmp_path)
+    with pytest.raises(CheckoutMissing) as caught:
+        require_checkout("figures", EXPERIMENT_ORDER)
+    message = str(caught.value)
+    assert message.startswith("figures needs the repository checkout")
+    assert str(tmp_path / f"{EXPERIMENT_ORDER[0]}.py") in message and "pip install -e ." in message
+    assert "\n" not in message and isinstance(caught.value, OSError)
+
+
+@pytest.mark.parametrize("command", ["reproduce", "figures"])
+def test_reproduce_outside_the_checkout_is_one_line_and_exit_2(
+    command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    empty = tmp_path / "site-packages" / "experiments"
+    empty.mkdir(parents=True)
+    # what a non-editable install sees: the experiments path exists in name only
+    monkeypatch.setattr(paths_mod, "EXPERIMENTS", empty)
+    monkeypatch.setattr(experiment_mod, "EXPERIMENTS", empty, raising=False)
+    results = tmp_path / "results"
+    if command == "figures":
+        results.mkdir()  # figures reads an existing archive
+    argv = [command, "--scale", "quick", "--seeds", "0-0", "--mazes", "5x5:2", "--no-progress"]
+    line = one_line_exit_2([*argv, "--results-dir", str(results)], capsys)
+    assert line == (
+        f"paper_repro: error: {command} needs the repository checkout ({empty / EXPERIMENT_ORDER[0]}.py "
+        "not found: experiments/ is not installed with the package): clone the repository and run "
+        "pip install -e ."
+    )
+    assert not results.exists() or list(results.iterdir()) == []  # nothing computed, nothing written
 
 
 # -- defect 10: nox sessions run on the interpreter that is there --------------------------------

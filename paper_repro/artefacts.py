@@ -14,7 +14,7 @@ import importlib.util
 import sys
 from types import ModuleType
 
-from paper_repro.paths import EXPERIMENTS
+from paper_repro import paths
 
 __all__ = ["EXPERIMENT_ORDER", "load_experiment"]
 
@@ -36,7 +36,7 @@ def load_experiment(name: str) -> ModuleType:
     mod_name = f"paper_repro_experiments.{name}"
     if mod_name in sys.modules:
         return sys.modules[mod_name]
-    path = EXPERIMENTS / f"{name}.py"
+    path = paths.EXPERIMENTS / f"{name}.py"  # read at call time (tests point it elsewhere)
     spec_ = importlib.util.spec_from_file_location(mod_name, path)
     if spec_ is None or spec_.loader is None:
         raise FileNotFoundError(path)

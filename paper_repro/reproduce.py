@@ -21,6 +21,7 @@ from typing import Any
 from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.claims import CLAIMS, Measurement, decide
 from paper_repro.context import Context, MissingRuns, build_context, is_full
+from paper_repro.paths import require_checkout
 from paper_repro.provenance import code_version, provenance
 from paper_repro.report import print_measurements, update_reproduce_md, verdict_table
 from paper_repro.runner import RunSpec
@@ -91,6 +92,7 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    require_checkout("reproduce", EXPERIMENT_ORDER)  # before anything is written
     ctx = build_context(args)
     if not args.resume:
         ResultStore(ctx.results_dir).clear()  # start from an empty results directory
@@ -102,6 +104,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
+    require_checkout("figures", EXPERIMENT_ORDER)
     try:
         ctx = build_context(args, offline=True)
         run_all(ctx, update_docs=is_full(ctx.protocol) and args.update_docs is not False)

@@ -1,0 +1,168 @@
+"""Regression tests for defects 7, 9 and 10 of issue 10 (defect 11 is in test_reliability.py).
+
+* 7: a huge maze (``train --maze 100000x100000``) hung for minutes allocating its layout; sizes
+  above :data:`~paper_repro.config.MAX_MAZE_SIZE` are rejected before anything is allocated.
+* 9: after a non-editable ``pip install .`` there is no ``experiments/``; ``reproduce`` and
+  ``figures`` say so in one line (exit 2) before they compute or write anything.
+* 10: ``noxfile.py`` pinned Python 3.11; no session may name an interpreter, so nox runs each on
+  the interpreter it runs on, whichever of the supported ones that is.
+"""
+
+from __future__ import annotations
+
+import ast
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import paper_repro.paths as paths_mod
+import paper_repro.trainer as trainer_mod
+from paper_repro.artefacts import EXPERIMENT_ORDER
+from paper_repro.cli import main
+from paper_repro.config import MAX_MAZE_SIZE, ConfigError, MazeConfig, TrainConfig, parse_maze
+from paper_repro.paths import CheckoutMissing, require_checkout
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    """Run the command line in-process; it must exit 2 with one line on stderr. Returns the line."""
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, (code, err)
+    return lines[0]
+
+
+# -- defect 7: maze size bound --------------------------------------------------------------------
+HUGE = "1" + "0" * 5000  # more digits than int() converts by default (4300)
+
+
+@pytest.mark.parametrize(
+    "maze", [f"{MAX_MAZE_SIZE + 1}x{MAX_MAZE_SIZE + 1}", "100000x100000", f"{HUGE}x{HUGE}"]
+)
+def test_parse_maze_rejects_sides_above_the_bound(maze: str) -> None:
+    with pytest.raises(ConfigError, match=f"at most {MAX_MAZE_SIZE}") as caught:
+        parse_maze(maze)
+    assert "\n" not in str(caught.value)
+
+
+def test_parse_maze_rejects_a_huge_obstacle_count_in_one_line() -> None:
+    with pytest.raises(ConfigError, match="more obstacles than its 100 cells"):
+        parse_maze(f"10x10:{HUGE}")
+
+
+def test_the_bound_itself_is_accepted() -> None:
+    assert parse_maze(f"{MAX_MAZE_SIZE}x{MAX_MAZE_SIZE}") == (MAX_MAZE_SIZE, round(0.09 * MAX_MAZE_SIZE**2))
+    assert parse_maze("0010x0010:5") == (10, 5)  # leading zeros are not "too large"
+    assert MazeConfig(size=MAX_MAZE_SIZE, n_obstacles=0).size == MAX_MAZE_SIZE
+
+
+@pytest.mark.parametrize("size", [MAX_MAZE_SIZE + 1, 100_000])
+def test_maze_config_rejects_sides_above_the_bound(size: int) -> None:
+    with pytest.raises(ConfigError, match=f"<= {MAX_MAZE_SIZE}"):
+        MazeConfig(size=size, n_obstacles=0)
+    with pytest.raises(ConfigError, match=f"<= {MAX_MAZE_SIZE}"):  # a stored or overridden config
+        TrainConfig().replace(**{"maze.size": size})
+
+
+@pytest.mark.parametrize(
+    "extra", [["--maze", "100000x100000"], ["--set", "maze.size=100000"]], ids=["--maze", "--set"]
+)
+def test_train_rejects_a_huge_maze_before_training(
+    extra: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def reached(*args: Any, **kwargs: Any) -> None:  # without the bound, train() would hang here
+        raise AssertionError("train() was reached with an unbounded maze")
+
+    monkeypatch.setattr(trainer_mod, "train", reached)
+    line = one_line_exit_2(["train", *extra], capsys)
+    assert str(MAX_MAZE_SIZE) in line and "maze" in line
+
+
+# -- defect 9: reproduce / figures without the checkout -------------------------------------------
+def test_require_checkout_passes_in_the_checkout() -> None:
+    require_checkout("reproduce", EXPERIMENT_ORDER)
+
+
+def test_require_checkout_names_the_missing_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(paths_mod, "EXPERIMENTS", tmp_path)
+    with pytest.raises(CheckoutMissing) as caught:
+        require_checkout("figures", EXPERIMENT_ORDER)
+    message = str(caught.value)
+    assert message.startswith("figures needs the repository checkout")
+    assert str(tmp_path / f"{EXPERIMENT_ORDER[0]}.py") in message and "pip install -e ." in message
+    assert "\n" not in message and isinstance(caught.value, OSError)
+
+
+@pytest.mark.parametrize("command", ["reproduce", "figures"])
+def test_reproduce_outside_the_checkout_is_one_line_and_exit_2(
+    command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    empty = tmp_path / "site-packages" / "experiments"
+    empty.mkdir(parents=True)
+    # what a non-editable install sees: the experiments path exists in name only
+    monkeypatch.setattr(paths_mod, "EXPERIMENTS", empty)
+    results = tmp_path / "results"
+    if command == "figures":
+        results.mkdir()  # figures reads an existing archive
+    argv = [command, "--scale", "quick", "--seeds", "0-0", "--mazes", "5x5:2", "--no-progress"]
+    line = one_line_exit_2([*argv, "--results-dir", str(results)], capsys)
+    assert line == (
+        f"paper_repro: error: {command} needs the repository checkout ({empty / EXPERIMENT_ORDER[0]}.py "
+        "not found: experiments/ is not installed with the package): clone the repository and run "
+        "pip install -e ."
+    )
+    assert not results.exists() or list(results.iterdir()) == []  # nothing computed, nothing written
+
+
+# -- defect 10: nox sessions run on the interpreter that is there --------------------------------
+def _session_pythons(tree: ast.Module) -> dict[str, Any]:
+    """``{session name: its python= (or py=) value}`` of every ``@nox.session`` in a noxfile;
+    a module-level constant is resolved; no keyword means None (nox's own interpreter)."""
+    constants = {
+        t.id: node.value
+        for node in tree.body
+        if isinstance(node, ast.Assign)
+        for t in node.targets
+        if isinstance(t, ast.Name)
+    }
+    pythons: dict[str, Any] = {}
+    for node in tree.body:
+        if not isinstance(node, ast.FunctionDef):
+            continue
+        for dec in node.decorator_list:
+            call = dec if isinstance(dec, ast.Call) else None
+            if ast.unparse(call.func if call else dec) != "nox.session":
+                continue
+            value: ast.expr | None = None
+            for kw in call.keywords if call else []:
+                if kw.arg in ("python", "py"):
+                    value = kw.value
+            if isinstance(value, ast.Name):
+                value = constants.get(value.id, value)
+            pythons[node.name] = None if value is None else ast.literal_eval(value)
+    return pythons
+
+
+def test_session_pythons_finds_pins() -> None:
+    tree = ast.parse(
+        'import nox\nPY = "3.11"\n@nox.session(python=PY)\ndef a(s): ...\n'
+        '@nox.session(py=["3.12", "3.13"], default=False)\ndef b(s): ...\n@nox.session\ndef c(s): ...\n'
+    )
+    assert _session_pythons(tree) == {"a": "3.11", "b": ["3.12", "3.13"], "c": None}
+
+
+def test_no_nox_session_pins_an_interpreter() -> None:
+    requires = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["requires-python"]
+    pythons = _session_pythons(ast.parse((ROOT / "noxfile.py").read_text()))
+    assert {"tests", "lint", "reproduce", "figures", "check", "bench", "ablations"} <= set(pythons)
+    pinned = {name: py for name, py in pythons.items() if py is not None}
+    # A pin (even a list of versions) fails for a newcomer whose only interpreter, allowed by
+    # requires-python, is not in it; under CI=true nox makes the missing one an error.
+    assert pinned == {}, f"sessions pin interpreters {pinned}; requires-python is {requires!r}"

@@ -23,7 +23,7 @@ from gymnasium import spaces
 
 from paper_repro.config import MAZE_PRESETS, ConfigError, MazeConfig
 
-__all__ = ["ACTIONS", "Layout", "MazeEnv", "bfs_distances", "generate_layout"]
+__all__ = ["ACTIONS", "Layout", "MazeEnv", "bfs_distances", "generate_layout", "shortest_path"]
 
 #: (row, col) displacement of each action.
 ACTIONS: np.ndarray = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)], dtype=np.int64)
@@ -49,6 +49,29 @@ def bfs_distances(obstacles: np.ndarray, source: tuple[int, int]) -> np.ndarray:
                 dist[rr, cc] = dist[r, c] + 1
                 queue.append((rr, cc))
     return dist
+
+
+def shortest_path(
+    obstacles: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+) -> list[tuple[int, int]]:
+    """One BFS-shortest path as its cells, ``start`` first and ``goal`` last ([] if unreachable).
+
+    Walks from ``start`` to a neighbour one move closer to ``goal`` each step (distances from
+    :func:`bfs_distances` of the goal); ties go to the first action in ``ACTIONS`` order."""
+    n = obstacles.shape[0]
+    dist = bfs_distances(obstacles, goal)
+    if dist[start] < 0:
+        return []
+    path = [start]
+    r, c = start
+    while (r, c) != goal:
+        for dr, dc in ACTIONS:
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < n and 0 <= cc < n and dist[rr, cc] == dist[r, c] - 1:
+                r, c = int(rr), int(cc)
+                break
+        path.append((r, c))
+    return path
 
 
 @dataclass(frozen=True)

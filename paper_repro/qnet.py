@@ -305,3 +305,26 @@ class _Scratch:
         self.y = np.empty(n)
         self.err = np.empty(n)
         self.tmp = np.empty(n)
+
+
+def q_table(flat: np.ndarray | list[float], hidden: tuple[int, ...], obs: np.ndarray) -> np.ndarray:
+    """Q-values of ``obs`` (shape (n, 2)) from a stored flat parameter vector, pure numpy.
+
+    ``flat`` is ``RunResult.final_state["eval_net"]``: layer by layer (sizes ``(2, *hidden, 4)``)
+    the ``nn.Linear`` weight (out, in) row-major, then its bias; ReLU between layers."""
+    flat = np.asarray(flat, dtype=np.float64)
+    sizes = (2, *hidden, 4)
+    expected = sum(o * i + o for i, o in itertools.pairwise(sizes))
+    if flat.shape != (expected,):
+        raise ValueError(f"a {'-'.join(map(str, sizes))} net has {expected} parameters, got {flat.shape}")
+    h = np.asarray(obs, dtype=np.float64)
+    offset = 0
+    for k, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
+        w = flat[offset : offset + n_out * n_in].reshape(n_out, n_in)
+        offset += n_out * n_in
+        b = flat[offset : offset + n_out]
+        offset += n_out
+        h = h @ w.T + b
+        if k < len(sizes) - 2:
+            h = np.maximum(h, 0.0)
+    return h

@@ -136,6 +136,7 @@ def train(
     random_early, learning_starts = c.random_before_learning, c.learning_starts
     perf = time.perf_counter
     t_loop = perf()
+    record_every, policy_episodes, policy_greedy = c.record_policy_every, [], []  # animation only
 
     for episode in range(c.max_episodes):
         obs, _ = env.reset(options=reset_options)
@@ -189,6 +190,9 @@ def train(
         t3 = perf()
         q_all = net.forward_into(obs_all, all_buffers)
         path = greedy_path_length(layout, q_all)
+        if record_every and (episode + 1) % record_every == 0:
+            policy_episodes.append(episode + 1)
+            policy_greedy.append(q_all.argmax(axis=1).tolist())
         optimal = path == layout.shortest_path_length
         streak = streak + 1 if optimal else 0
         q_free = q_all[free]
@@ -244,4 +248,6 @@ def train(
         eval_time_s=t_eval,
     )
     result.final_state = {"eval_net": net.flat.tolist()}
+    if record_every:
+        result.final_state.update(policy_episodes=policy_episodes, policy_greedy=policy_greedy)
     return result

@@ -14,7 +14,17 @@ import numpy as np
 
 from paper_repro.stats import mean_ci_over_runs
 
-__all__ = ["MAZE_COLORS", "METHOD_COLORS", "band", "figure", "save"]
+__all__ = [
+    "MAZE_COLORS",
+    "METHOD_COLORS",
+    "band",
+    "describe_trace",
+    "draw_maze",
+    "draw_trace",
+    "figure",
+    "maze_extent",
+    "save",
+]
 
 METHOD_COLORS = {"traditional": "#4c72b0", "lazy": "#dd8452", "norep": "#55a868", "combined": "#c44e52"}
 MAZE_COLORS = {"10x10": "#4c72b0", "15x15": "#dd8452", "20x20": "#55a868"}
@@ -99,3 +109,57 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
     ax.set_xticks(range(len(mazes)), mazes)
     ax.set_ylabel(ylabel)
     ax.legend()
+
+
+# -- mazes and greedy paths (Figs 1-2, the policies figure, the training animation) -----------------
+def maze_extent(size: int) -> tuple[float, float, float, float]:
+    """imshow extent of :func:`paper_repro.maze.render_layout` (one border cell each side) that
+    puts the centre of cell (row, col) at data point (x=col, y=row)."""
+    return (-1.5, size + 0.5, size + 0.5, -1.5)
+
+
+def draw_maze(ax: Any, layout: Any, image: np.ndarray | None = None, agent_cell: int | None = None) -> None:
+    """The maze as the env renders it (``image`` from ``render()``, else ``render_layout``)."""
+    from paper_repro.maze import render_layout
+
+    img = render_layout(layout, agent_cell) if image is None else image
+    ax.imshow(img, extent=maze_extent(layout.size), interpolation="nearest")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.grid(False)
+    for spine in ax.spines.values():
+        spine.set_visible(False)
+
+
+def draw_trace(ax: Any, layout: Any, trace: Any, color: str) -> None:
+    """A :class:`paper_repro.policy.Trace` as arrows, one per move; a move that does not arrive
+    is marked where it fails: x on the border (bump), X on the obstacle, o on the revisited cell."""
+    from paper_repro.maze import ACTIONS
+
+    n = len(trace.actions)
+    if n == 0:
+        return
+    rows, cols = np.divmod(np.array(trace.cells[:n]), layout.size)
+    d = ACTIONS[list(trace.actions)].astype(float)
+    if trace.end == "wall":
+        d[-1] *= 0.45  # the last arrow stops at the border it bumps into
+    ax.quiver(cols, rows, d[:, 1], d[:, 0], color=color, angles="xy", scale_units="xy", scale=1,
+              width=0.012, headwidth=3.5, headlength=3.5, headaxislength=3.2, zorder=3)  # fmt: skip
+    er, ec = divmod(trace.end_cell, layout.size)
+    if trace.end == "wall":
+        ax.plot(cols[-1] + d[-1, 1], rows[-1] + d[-1, 0], "x", color="red", ms=9, mew=2.5, zorder=4)
+    elif trace.end == "obstacle":
+        ax.plot(ec, er, "X", color="red", ms=10, mec="white", zorder=4)
+    elif trace.end == "loop":
+        ax.plot(ec, er, "o", mfc="none", mec="red", ms=11, mew=2.2, zorder=4)
+
+
+def describe_trace(trace: Any, shortest: int) -> str:
+    """One line on how a greedy path ends, for a title."""
+    return {
+        "goal": f"arrives in {trace.moves} moves (shortest {shortest})",
+        "wall": f"bumps the wall at move {trace.moves}",
+        "obstacle": f"hits an obstacle at move {trace.moves}",
+        "loop": f"loops at move {trace.moves}",
+        "too long": f"no end after {trace.moves} moves",
+    }[trace.end]

@@ -28,6 +28,11 @@ EXPERIMENT_ORDER = (
     "fig7_norep",
     "fig8_combined",
     "fig9_stability",
+    "fig1_repetition_example",
+    "fig2_mazes",
+    "fig3_network",
+    "policies",
+    "training_animation",  # after policies: it uses policies.median_seed
 )
 
 

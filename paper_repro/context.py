@@ -43,6 +43,8 @@ class Context:
     _results: dict[RunSpec, RunResult] = field(default_factory=dict)
     failures: dict[RunSpec, str] = field(default_factory=dict)
     _thresholds: dict[str, float] = field(default_factory=dict)
+    options: dict[str, Any] = field(default_factory=dict)
+    """An experiment script's own command-line options (its ``add_arguments``), by name."""
 
     @property
     def results_dir(self) -> Path:

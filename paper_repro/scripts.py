@@ -3,8 +3,9 @@
 
 By default a script reuses the runs stored in the results directory (``--fresh`` clears it first).
 It measures, decides (the claims registry), draws, prints one line per claim and writes
-``<results>/<name>.json``. A module that needs more (the ablations) defines
-``add_arguments(parser)`` and ``run(ctx, args) -> int`` and keeps the same options and errors.
+``<results>/<name>.json``. A module with options of its own defines ``add_arguments(parser)``
+(their values reach it as ``ctx.options``); one that needs more than measure and draw (the
+ablations) also defines ``run(ctx, args) -> int``, keeping the same options and errors.
 """
 
 from __future__ import annotations
@@ -66,6 +67,7 @@ def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
     # Bad input or an unusable results directory (StoreError is an OSError): one line, exit 2.
     try:
         ctx = build_context(args)
+        ctx.options = vars(args)
         if not args.resume:
             ResultStore(ctx.results_dir).clear()
         status = run(module, ctx, args) if run is _measure_and_save else run(ctx, args)

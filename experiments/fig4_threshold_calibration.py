@@ -4,7 +4,9 @@ The paper plots "the sum of the Q-value of four actions" per episode and reads T
 level where it settles. Our Q-sum is the sum over every free cell of the four Q-values at the end
 of each episode (A2). The lazy schedule compares T with a *loss* signal (Algorithm 1: "loss =
 Q evaluate - Q target"); we calibrate T on that signal the way §4.2 does: the level where the
-traditional runs settle (declared rule in ``paper_repro.measures.calibrate_threshold``).
+traditional runs settle (declared rule in ``paper_repro.measures.calibrate_threshold``), on the
+traditional runs of the calibration seeds, which are disjoint from the evaluation seeds (register
+A30), so that T is never fitted on the runs it is then compared on.
 
 Measured for ``fig4.threshold``: the share of traditional runs whose Q-sum curve *settles*, i.e.
 whose median over the last quarter of episodes differs from the median over the quarter before by
@@ -42,7 +44,7 @@ def settles(curve: np.ndarray) -> bool:
 def measure(ctx: Context) -> list[Measurement]:
     per_maze, settled = {}, []
     for maze in ctx.protocol.mazes:
-        runs = [r for r in ctx.by_seed("traditional", maze) if r is not None]
+        runs = ctx.calibration_runs(maze)
         cal = calibrate_threshold(runs)
         cal_nd = calibrate_threshold(runs, "net_diff")
         flags = [settles(np.asarray(r.episodes["qsum"])) for r in runs]
@@ -78,7 +80,7 @@ def measure(ctx: Context) -> list[Measurement]:
 def draw(ctx: Context) -> list[Path]:
     fig, axes = figure(2, 1, width=3.6, height=2.6)
     for maze in ctx.protocol.mazes:
-        runs = [r for r in ctx.arm("traditional", maze) if r is not None]
+        runs = ctx.calibration_runs(maze)
         col = MAZE_COLORS.get(maze, "k")
         band(axes[0, 0], [np.asarray(r.episodes["qsum"], float) for r in runs], col, maze, smooth=5)
         band(axes[0, 1], [np.asarray(r.episodes["loss"], float) for r in runs], col, maze, smooth=5)

@@ -174,6 +174,13 @@ def add_sweep_arguments(
         help="seeds: a count (10 = 0..9), a range (100-109) or a list (3,7,11); default: the scale's",
     )
     g.add_argument(
+        "--calibration-seeds",
+        type=_seeds_arg,
+        default=None,
+        metavar="SPEC",
+        help="seeds T is calibrated on, disjoint from --seeds; default: the scale's (10000-...)",
+    )
+    g.add_argument(
         "--mazes",
         type=_mazes_arg,
         default=None,

@@ -71,6 +71,7 @@ from typing import Any
 from paper_repro.jsonsafe import json_safe
 
 __all__ = [
+    "CALIBRATION_SEEDS",
     "CLAIMS",
     "COUNT_KEYS",
     "TIMING_NOISE",
@@ -292,6 +293,13 @@ def decide(m: Measurement) -> str:
     return m.verdict
 
 
+# -- declared with the claims: what T is calibrated on ------------------------------------------------
+#: The seeds T is calibrated on (Fig 4, §4.2): disjoint from every scale's evaluation seeds, so that
+#: the threshold is never fitted on the runs it is then compared on (register A30). A scale that
+#: calibrates on n seeds uses the first n.
+CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
+
+
 # -- check tolerances -------------------------------------------------------------------------------
 #: ``check --timing counts``: how far a timing claim's number may move (absolute, in fractions;
 #: relative for claims with ``check_relative``). Declared from two back-to-back quick runs on one
@@ -348,8 +356,9 @@ _claims: list[Claim] = [
         "fig4.threshold",
         "the traditional Q-sum signal levels off; T is set at that level",
         2500.0,
-        "T in our units (TD-loss level where the traditional runs settle); verdict: share of runs whose "
-        "Q-sum curve settles",
+        "T in our units (TD-loss level where the traditional runs of the calibration seeds settle, "
+        "CALIBRATION_SEEDS, disjoint from the evaluation seeds); verdict: share of those runs whose Q-sum "
+        "curve settles",
         "share",
         paper_text="T = 2500 (paper's units)",
         params=(("reproduced_at", 0.8), ("partly_at", 0.5)),

@@ -59,12 +59,11 @@ class Context:
         return [self.spec(m, method, s, **overrides) for m in mazes for s in self.protocol.seeds]
 
     def run(self, specs: Sequence[RunSpec], desc: str = "runs") -> dict[RunSpec, RunResult]:
-        """Results of ``specs``, computing the ones not stored (largest mazes first)."""
+        """Results of ``specs``, computing the ones not stored, in the order given."""
         todo = [s for s in specs if s not in self._results]
         if todo and self.offline:
             self._results.update(self._load_stored(todo))
         elif todo:
-            todo.sort(key=lambda s: -s.config.maze.size)
             sweep = run_sweep(todo, **self.sweep, resume=True, desc=desc)
             self._results.update(sweep.results)
             self.failures.update(sweep.failures)
@@ -81,20 +80,28 @@ class Context:
             )
         return {s: r for s, r in got.items() if r is not None}
 
-    def by_seed(self, method: str, maze: str, **overrides: Any) -> list[RunResult | None]:
-        """Runs of one arm in seed order (None where a run failed): the pairing unit."""
-        specs = [self.spec(maze, method, s, **overrides) for s in self.protocol.seeds]
+    def by_seed(
+        self, method: str, maze: str, *, seeds: Sequence[int] | None = None, **overrides: Any
+    ) -> list[RunResult | None]:
+        """Runs of one arm in seed order (None where a run failed): the pairing unit. ``seeds``:
+        the evaluation seeds of the protocol unless given."""
+        seeds = self.protocol.seeds if seeds is None else seeds
+        specs = [self.spec(maze, method, s, **overrides) for s in seeds]
         got = self.run(specs, desc=f"{maze} {method}")
         return [got.get(s) for s in specs]
 
+    def calibration_runs(self, maze: str, **overrides: Any) -> list[RunResult]:
+        """The traditional runs of the calibration seeds, which T is read from (Fig 4)."""
+        runs = self.by_seed("traditional", maze, seeds=self.protocol.calibration_seeds, **overrides)
+        return [r for r in runs if r is not None]
+
     # -- the lazy threshold (Fig 4's calibration, §4.2) ---------------------------------------
     def threshold(self, maze: str, signal: str = "td_loss", **overrides: Any) -> float:
-        """T for ``maze``, calibrated on the traditional runs' record of the lazy ``signal``
-        (with ``overrides`` applied to those runs, as an ablation variant needs)."""
+        """T for ``maze``, calibrated on the calibration seeds' traditional runs' record of the lazy
+        ``signal`` (with ``overrides`` applied to those runs, as an ablation variant needs)."""
         key = repr((maze, signal, sorted(overrides.items())))
         if key not in self._thresholds:
-            runs = [r for r in self.by_seed("traditional", maze, **overrides) if r is not None]
-            self._thresholds[key] = calibrate_threshold(runs, signal)["T"]
+            self._thresholds[key] = calibrate_threshold(self.calibration_runs(maze, **overrides), signal)["T"]
         return self._thresholds[key]
 
     def method_overrides(self, method: str, maze: str, **common: Any) -> dict[str, Any]:
@@ -128,11 +135,19 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
     protocol = SCALES[args.scale]
     if args.seeds is not None:
         protocol = replace(protocol, seeds=tuple(args.seeds))
+    if getattr(args, "calibration_seeds", None) is not None:
+        protocol = replace(protocol, calibration_seeds=tuple(args.calibration_seeds))
+    overlap = sorted(set(protocol.seeds) & set(protocol.calibration_seeds))
+    if overlap:
+        raise ValueError(
+            f"calibration seeds overlap the evaluation seeds (e.g. {overlap[0]}): T would be fitted on the "
+            "runs it is compared on; choose disjoint --seeds and --calibration-seeds"
+        )
     if args.mazes is not None:
         protocol = replace(protocol, mazes=tuple(args.mazes))
     kwargs = sweep_kwargs(args)
     ResultStore(kwargs["results_dir"], writable=not offline)
-    check_layouts(protocol.mazes, protocol.seeds)
+    check_layouts(protocol.mazes, (*protocol.seeds, *protocol.calibration_seeds))
     figures_dir = getattr(args, "figures_dir", None)
     if figures_dir is None:
         figures_dir = FIGURES if is_full(protocol) else Path(kwargs["results_dir"]) / "figures"

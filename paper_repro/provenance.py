@@ -16,11 +16,13 @@ from paper_repro.paths import REPO_ROOT
 
 __all__ = [
     "COMPUTE_MODULES",
+    "REGISTRY_MODULES",
     "code_version",
     "git_revision",
     "machine_info",
     "package_versions",
     "provenance",
+    "registry_hash",
 ]
 
 #: Source files that determine what a training run computes. Editing anything else (stats,
@@ -39,12 +41,15 @@ COMPUTE_MODULES: tuple[str, ...] = (
 _PACKAGES: tuple[str, ...] = ("numpy", "scipy", "torch", "gymnasium", "matplotlib", "paper_repro")
 
 
-@lru_cache(maxsize=1)
-def code_version() -> str:
-    """First 16 hex digits of a sha256 over the bytes of :data:`COMPUTE_MODULES`."""
+#: The files that declare what is claimed, how it is decided and what each scale runs: their hash is
+#: recorded in every summary, so a verdict can be traced to the rules that were declared before it.
+REGISTRY_MODULES: tuple[str, ...] = ("claims.py", "scales.py")
+
+
+def _hash_files(names: tuple[str, ...]) -> str:
     package_dir = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for name in COMPUTE_MODULES:
+    for name in names:
         h.update(name.encode() + b"\0")
         try:
             h.update((package_dir / name).read_bytes())
@@ -52,6 +57,18 @@ def code_version() -> str:
             h.update(b"<missing>")
         h.update(b"\0")
     return h.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
+def registry_hash() -> str:
+    """First 16 hex digits of a sha256 over the bytes of :data:`REGISTRY_MODULES`."""
+    return _hash_files(REGISTRY_MODULES)
+
+
+@lru_cache(maxsize=1)
+def code_version() -> str:
+    """First 16 hex digits of a sha256 over the bytes of :data:`COMPUTE_MODULES`."""
+    return _hash_files(COMPUTE_MODULES)
 
 
 def _git(*args: str) -> str | None:

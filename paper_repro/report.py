@@ -49,6 +49,7 @@ def verdict_table(summary: dict[str, Any]) -> str:
     """The markdown verdict table of a ``reproduce`` summary, with its provenance line."""
     rows = [
         f"Scale `{summary['scale']}`, seeds {_seed_text(summary['seeds'])}, code `{summary['code_version']}`, "
+        f"claims registry `{summary.get('claims_registry')}`, "
         f"git `{summary['provenance'].get('git_revision')}`, {summary['provenance'].get('date_utc', '')[:10]}, "
         f"total {summary['total_wall_time_s'] / 60:.1f} min.",
         "",

@@ -1,8 +1,9 @@
 """``reproduce`` and ``figures``: run every experiment of :data:`~paper_repro.artefacts.EXPERIMENT_ORDER`
 on one context, and write ``<results>/summary.json`` and ``<results>/verdicts.md``.
 
-* ``reproduce`` computes every run (in two pooled sweeps: the runs that need no threshold, then the
-  lazy ones with T from Fig 4), then measures, decides (the claims registry) and draws. At full
+* ``reproduce`` computes every run: first the traditional runs of the calibration seeds, which T is
+  read from (Fig 4), then every evaluation run in one sweep of seeded random order
+  (:func:`sweep_order`); then it measures, decides (the claims registry) and draws. At full
   scale on the committed seeds it writes the figures to ``figures/`` and REPRODUCE.md's verdict
   table; other scales write both under the results directory, so a quick run never overwrites the
   committed full-run artefacts.
@@ -18,33 +19,54 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
+
 from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.claims import CLAIMS, Measurement, decide
 from paper_repro.context import Context, MissingRuns, build_context, is_full
 from paper_repro.paths import require_checkout
-from paper_repro.provenance import code_version, provenance
+from paper_repro.provenance import code_version, provenance, registry_hash
 from paper_repro.report import print_measurements, update_reproduce_md, verdict_table
 from paper_repro.runner import RunSpec
+from paper_repro.scales import SWEEP_ORDER_SEED
 from paper_repro.store import ResultStore, write_atomic
 
-__all__ = ["cmd_figures", "cmd_reproduce", "planned_runs", "run_all", "run_experiment"]
+__all__ = [
+    "arms",
+    "calibration_runs",
+    "cmd_figures",
+    "cmd_reproduce",
+    "run_all",
+    "run_experiment",
+    "sweep_order",
+]
 
 
-def planned_runs(ctx: Context) -> tuple[list[RunSpec], list[RunSpec]]:
-    """Every run of a reproduction: those that need no threshold (traditional, the step sweep,
-    no repetition), and the lazy ones, whose T is calibrated on the first."""
-    p = ctx.protocol
-    first: list[RunSpec] = []
-    for maze in p.mazes:
-        first += ctx.specs("traditional", [maze]) + ctx.specs("norep", [maze])
-        first += [s for n in p.sweep_n if n > 1 for s in ctx.specs("traditional", [maze], train_every=n)]
-    lazy = [
-        s
-        for maze in p.mazes
-        for method in ("lazy", "combined")
-        for s in ctx.specs(method, [maze], **ctx.method_overrides(method, maze))
-    ]
-    return first, lazy
+def calibration_runs(ctx: Context) -> list[RunSpec]:
+    """The traditional runs of the calibration seeds, per maze: T is read from them (Fig 4)."""
+    return [ctx.spec(m, "traditional", s) for m in ctx.protocol.mazes for s in ctx.protocol.calibration_seeds]
+
+
+def arms(ctx: Context, maze: str) -> list[tuple[str, dict[str, Any]]]:
+    """Every arm a reproduction runs on ``maze``: (method, overrides). The lazy arms carry T,
+    calibrated on the calibration runs."""
+    sweep = [("traditional", {"train_every": n}) for n in ctx.protocol.sweep_n if n > 1]
+    lazy = [(m, ctx.method_overrides(m, maze)) for m in ("lazy", "combined")]
+    return [("traditional", {}), ("norep", {}), *sweep, *lazy]
+
+
+def sweep_order(ctx: Context) -> list[RunSpec]:
+    """Every evaluation run of a reproduction, in one seeded random order: the (maze, seed) blocks
+    are shuffled, and so are the arms inside each block, so that no arm and no maze runs as a
+    group and machine drift falls on every arm alike (the runs of one block stay together)."""
+    rng = np.random.default_rng(SWEEP_ORDER_SEED)
+    blocks = [(maze, seed) for maze in ctx.protocol.mazes for seed in ctx.protocol.seeds]
+    order: list[RunSpec] = []
+    for i in rng.permutation(len(blocks)):
+        maze, seed = blocks[i]
+        block = arms(ctx, maze)
+        order += [ctx.spec(maze, block[j][0], seed, **block[j][1]) for j in rng.permutation(len(block))]
+    return order
 
 
 def run_experiment(name: str, ctx: Context) -> list[Measurement]:
@@ -60,10 +82,10 @@ def run_experiment(name: str, ctx: Context) -> list[Measurement]:
 def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     """Every experiment on one context; writes summary.json and verdicts.md in the results dir."""
     t0 = time.perf_counter()
-    # Every run first (offline: loaded, or MissingRuns before anything is drawn); the lazy specs
-    # need the thresholds calibrated on the first batch.
-    ctx.run(planned_runs(ctx)[0], desc="runs (1/2)")
-    ctx.run(planned_runs(ctx)[1], desc="runs (2/2, lazy)")
+    # Every run first (offline: loaded, or MissingRuns before anything is drawn): the calibration
+    # runs, which T comes from, then every evaluation run in one randomised sweep.
+    ctx.run(calibration_runs(ctx), desc="calibration runs")
+    ctx.run(sweep_order(ctx), desc="runs")
     measurements = [m for name in EXPERIMENT_ORDER for m in run_experiment(name, ctx)]
     order = {cid: i for i, cid in enumerate(CLAIMS)}
     measurements.sort(key=lambda m: order[m.claim])
@@ -77,6 +99,8 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "total_wall_time_s": elapsed,
         "offline": ctx.offline,
         "code_version": code_version(),
+        "claims_registry": registry_hash(),
+        "calibration_seeds": list(ctx.protocol.calibration_seeds),
         "provenance": provenance(),
         "failures": [s.label for s in ctx.failures],
         "claims": {m.claim: m.to_dict() for m in measurements},
@@ -112,5 +136,3 @@ def cmd_figures(args: argparse.Namespace) -> int:
         print(f"paper_repro figures: error: {e}", file=sys.stderr)
         return 2
     return 0
-
-

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import itertools
 import json
 from pathlib import Path
 
@@ -326,3 +327,41 @@ def test_committed_expectations_cover_every_claim() -> None:
             m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive")
             for m in data["claims"].values()
         )
+
+
+def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_path: Path) -> None:
+    """Issue 12: one sweep in a seeded random order; a (maze, seed) block stays together, its arms
+    are shuffled; neither arms nor mazes run as a group; the results do not depend on the order."""
+    from paper_repro.reproduce import arms, calibration_runs, sweep_order
+    from paper_repro.runner import run_sweep
+    from paper_repro.scales import SCALES
+
+    sweep = {"results_dir": tmp_path, "workers": 1, "executor": None, "scheduler": None, "progress": False}
+    quick = Context(SCALES["quick"], sweep)
+    quick._thresholds.update({repr((m, "td_loss", [])): 0.1 for m in quick.protocol.mazes})  # no runs needed
+    order = sweep_order(quick)
+    n_arms = len(arms(quick, "10x10"))
+    assert len(order) == len(set(order)) == 3 * 3 * n_arms and order == sweep_order(quick)  # seeded
+    blocks = [(s.config.maze.size, s.seed) for s in order]
+    for k in range(0, len(order), n_arms):  # consecutive blocks of one (maze, seed)
+        assert len(set(blocks[k : k + n_arms])) == 1
+    labels = [s.config.method + str(s.config.train_every) for s in order]
+    arm_orders = {tuple(labels[k : k + n_arms]) for k in range(0, len(order), n_arms)}
+    assert len(arm_orders) > 1  # arms shuffled inside blocks, not one fixed order
+    sizes = [s.config.maze.size for s in order]
+    changes = sum(a != b for a, b in itertools.pairwise(sizes))
+    assert changes > 2  # the mazes are interleaved, not three contiguous stretches
+    assert not set(s.seed for s in calibration_runs(quick)) & set(quick.protocol.seeds)
+    # the results do not depend on the order: a shuffled and a reversed tiny sweep agree
+    tiny = [ctx_spec(m, seed) for m in ("traditional", "norep") for seed in (0, 1)]
+    a = run_sweep(tiny, results_dir=tmp_path / "a", workers=1, progress=False)
+    b = run_sweep(tiny[::-1], results_dir=tmp_path / "b", workers=1, progress=False)
+    for s in tiny:
+        assert a.results[s].final_state == b.results[s].final_state
+        assert a.results[s].episodes["steps"] == b.results[s].episodes["steps"]
+
+
+def ctx_spec(method: str, seed: int):
+    from paper_repro.runner import spec
+
+    return spec("5x5:2", method, seed, max_episodes=20)

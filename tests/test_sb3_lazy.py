@@ -28,8 +28,8 @@ ENV_ID = "CartPole-v1"
 BUDGET = 5_000  # env steps; ~5 s on one core
 SEED = 0
 EVAL_SEED = 10_000  # evaluation episodes i = 0..9 reset with seed EVAL_SEED + i
-# T near the median Huber loss of pilot runs (medians 0.20-0.27 on seeds 1-4 with these settings),
-# so that the run spends time on both sides of the threshold.
+# T near the median Huber loss of pilot runs (medians 0.20-0.27 on seeds 1-4 with T = 0.15), so that
+# the run spends time on both sides of it (seed 0 with T = 0.2: 70 % of the updates above T).
 THRESHOLD = 0.2
 KWARGS: dict[str, Any] = {
     "learning_rate": 1e-3,

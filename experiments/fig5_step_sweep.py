@@ -14,41 +14,31 @@ import numpy as np
 from scipy import stats as st
 
 from paper_repro.claims import Measurement
+from paper_repro.comparisons import time_functions
 from paper_repro.context import Context
-from paper_repro.measures import column, counts_summary, time_to_solve, until_solved
+from paper_repro.measures import column, counts_summary, until_solved
 from paper_repro.plotting import MAZE_COLORS, figure
 from paper_repro.scripts import cli_main
 from paper_repro.stats import mean_t_interval
 
 NAME = "fig5_step_sweep"
-CLAIMS = ["fig5.step_sweep"]
+CLAIMS = ["fig5.step_sweep", "fig5.step_sweep.modelled"]
 
 
 def arm(ctx: Context, maze: str, n: int):
     return ctx.by_seed("traditional", maze) if n == 1 else ctx.by_seed("traditional", maze, train_every=n)
 
 
-def sweep_times(ctx: Context, maze: str) -> dict[int, list[float]]:
-    ctx.run(
-        [
-            s
-            for n in ctx.protocol.sweep_n
-            for s in (
-                ctx.specs("traditional", [maze])
-                if n == 1
-                else ctx.specs("traditional", [maze], train_every=n)
-            )
-        ],
-        desc=f"{maze} step sweep",
-    )
-    return {n: column(arm(ctx, maze, n), time_to_solve) for n in ctx.protocol.sweep_n}
+def sweep_times(ctx: Context, maze: str, reading: str = "") -> dict[int, list[float]]:
+    until = time_functions(ctx, reading)[0]
+    return {n: column(arm(ctx, maze, n), until) for n in ctx.protocol.sweep_n}
 
 
-def measure(ctx: Context) -> list[Measurement]:
+def step_sweep(ctx: Context, reading: str = "") -> Measurement:
     ns = ctx.protocol.sweep_n
     per_maze: dict[str, dict] = {}
     for maze in ctx.protocol.mazes:
-        times = sweep_times(ctx, maze)
+        times = sweep_times(ctx, maze, reading)
         means = {n: float(np.nanmean(v)) for n, v in times.items()}
         t1, t2 = np.asarray(times[1]), np.asarray(times.get(2, [np.nan]))
         p = float(st.wilcoxon(t2, t1).pvalue) if 2 in times and np.any(t2 != t1) else float("nan")
@@ -59,16 +49,19 @@ def measure(ctx: Context) -> list[Measurement]:
             "counts": {n: counts_summary(arm(ctx, maze, n)) for n in ns},
         }
     rel2 = [d["rel_to_n1"].get(2, np.nan) for d in per_maze.values()]
-    return [
-        Measurement(
-            "fig5.step_sweep",
-            float(np.nanmean(rel2)),
-            None,
-            None,
-            len(ctx.protocol.seeds),
-            details={"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1", "per_maze": per_maze},
-        )
-    ]
+    details = {"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1", "per_maze": per_maze}
+    return Measurement(
+        "fig5.step_sweep" + reading,
+        float(np.nanmean(rel2)),
+        None,
+        None,
+        len(ctx.protocol.seeds),
+        details=details,
+    )
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    return [step_sweep(ctx), step_sweep(ctx, ".modelled")]
 
 
 def draw(ctx: Context) -> list[Path]:

@@ -19,22 +19,27 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as st
 
-from paper_repro.claims import Measurement
-from paper_repro.comparisons import speedup_columns, speedup_measurements
+from paper_repro.claims import READINGS, Measurement
+from paper_repro.comparisons import speedup_columns, speedup_measurements, time_functions
 from paper_repro.context import Context
-from paper_repro.measures import column, time_to_solve
+from paper_repro.measures import column
 from paper_repro.plotting import speedup_figure
 from paper_repro.scales import PAPER_MAZES
 from paper_repro.scripts import cli_main
 
 NAME = "fig6_lazy"
-CLAIMS = ["fig6.lazy.10", "fig6.lazy.15", "fig6.lazy.20", "fig6.lazy.mean", "claim.scaling"]
+CLAIMS = [
+    *(f"fig6.lazy.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean")),
+    "claim.scaling",
+    "claim.scaling.modelled",
+]
 
 
-def scaling(ctx: Context) -> Measurement:
+def scaling(ctx: Context, reading: str = "") -> Measurement:
     """claim.scaling: the traditional runs' mean time per paper maze, in size order."""
+    until = time_functions(ctx, reading)[0]
     per = {
-        m: np.array(column(ctx.arm("traditional", m), time_to_solve))
+        m: np.array(column(ctx.arm("traditional", m), until))
         for m in PAPER_MAZES
         if m in ctx.protocol.mazes
     }
@@ -45,11 +50,11 @@ def scaling(ctx: Context) -> Measurement:
         p = float(st.wilcoxon(d).pvalue) if np.any(d != 0) else float("nan")
         ratio = means["20x20"] / means["10x10"]
     details = {"ours_is": "mean time 20x20 / mean time 10x10", "mean_time_s": means, "wilcoxon_p_20_vs_10": p}
-    return Measurement("claim.scaling", ratio, None, None, len(ctx.protocol.seeds), details=details)
+    return Measurement("claim.scaling" + reading, ratio, None, None, len(ctx.protocol.seeds), details=details)
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return [*speedup_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx)]
+    return [*speedup_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx), scaling(ctx, ".modelled")]
 
 
 def draw(ctx: Context) -> list[Path]:

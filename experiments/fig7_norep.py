@@ -10,14 +10,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from paper_repro.claims import Measurement
+from paper_repro.claims import READINGS, Measurement
 from paper_repro.comparisons import speedup_columns, speedup_measurements
 from paper_repro.context import Context
 from paper_repro.plotting import speedup_figure
 from paper_repro.scripts import cli_main
 
 NAME = "fig7_norep"
-CLAIMS = ["fig7.norep.10", "fig7.norep.15", "fig7.norep.20", "fig7.norep.mean"]
+CLAIMS = [*(f"fig7.norep.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean"))]
 
 
 def measure(ctx: Context) -> list[Measurement]:

@@ -15,7 +15,7 @@ import numpy as np
 
 from paper_repro import stats
 from paper_repro.claims import CLAIMS as REGISTRY
-from paper_repro.claims import Measurement
+from paper_repro.claims import READINGS, Measurement
 from paper_repro.comparisons import speedup_columns, speedup_measurements
 from paper_repro.context import Context
 from paper_repro.measures import column, optimality, success
@@ -23,7 +23,7 @@ from paper_repro.plotting import speedup_figure
 from paper_repro.scripts import cli_main
 
 NAME = "fig8_combined"
-CLAIMS = ["fig8.combined.10", "fig8.combined.15", "fig8.combined.20", "fig8.combined.mean", "claim.no_loss"]
+CLAIMS = [*(f"fig8.combined.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean")), "claim.no_loss"]
 
 
 def no_loss(ctx: Context) -> Measurement:

@@ -58,6 +58,15 @@ Rules (``Claim.rule``; parameters in ``Claim.params``):
     ``inconclusive``; else ``not reproduced``.
 ``ci_below_zero``
     ``reproduced`` if the CI lies below 0, ``not reproduced`` if above, else ``inconclusive``.
+``superiority``
+    A claim the paper implies but does not measure (the matched controls): ``reproduced`` if the CI
+    lies below 0; ``not reproduced`` if it lies above 0 or inside [-tol, tol] (equivalence: no
+    difference worth the name); else ``inconclusive``.
+
+Every training-time claim is read three ways (:data:`READINGS`): wall seconds (the paper's
+reading, machine-dependent), modelled seconds (``<id>.modelled``: Σ count × unit cost with the
+committed unit costs, deterministic, checked strictly by CI) and the restricted mean modelled time
+to solve under censoring (``<id>.rmst``).
 """
 
 from __future__ import annotations
@@ -65,7 +74,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from paper_repro.jsonsafe import json_safe
@@ -271,6 +280,18 @@ def _ci_below_zero(c: Claim, m: Measurement) -> str:
     return "inconclusive"
 
 
+def _superiority(c: Claim, m: Measurement) -> str:
+    lo, hi, tol = m.ci_low, m.ci_high, c.tolerance
+    assert tol is not None
+    if not (_fin(lo) and _fin(hi)):
+        return "inconclusive"
+    if hi < 0:
+        return "reproduced"
+    if lo > 0 or (-tol <= lo and hi <= tol):
+        return "not reproduced"
+    return "inconclusive"
+
+
 RULES: dict[str, Callable[[Claim, Measurement], str]] = {
     "effect": _effect,
     "value": _value,
@@ -283,6 +304,7 @@ RULES: dict[str, Callable[[Claim, Measurement], str]] = {
     "equivalence": _equivalence,
     "increasing": _increasing,
     "ci_below_zero": _ci_below_zero,
+    "superiority": _superiority,
 }
 
 
@@ -307,7 +329,13 @@ CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
 TIMING_NOISE = 0.5
 #: The deterministic counts behind a timing claim, compared exactly under ``--timing counts``.
 COUNT_KEYS = frozenset(
-    {"success_rate", "median_updates", "median_env_steps", "updates_change_of_mean", "env_steps_change_of_mean"}
+    {
+        "success_rate",
+        "median_updates",
+        "median_env_steps",
+        "updates_change_of_mean",
+        "env_steps_change_of_mean",
+    }
 )
 
 
@@ -325,7 +353,9 @@ _REPEAT = (4027, 7763, 11839)
 _PCT = (0.3037, 0.3177, 0.3213)
 
 
-def _setting(id: str, what: str, paper: Any, metric: str = "config", rule: str = "config", text: str = "") -> Claim:
+def _setting(
+    id: str, what: str, paper: Any, metric: str = "config", rule: str = "config", text: str = ""
+) -> Claim:
     return Claim(id, what, paper, metric, rule, paper_text=text)
 
 
@@ -344,7 +374,9 @@ _claims: list[Claim] = [
         "10×10 / 9, 15×15 / 27, 20×20 / 52",
     ),
     _setting("setup.actions", "actions", "up,down,left,right", "action set"),
-    _setting("setup.net", "network", "2-10-10-4", "layer sizes", text="input 2×10, hidden 10×10, output 10×4"),
+    _setting(
+        "setup.net", "network", "2-10-10-4", "layer sizes", text="input 2×10, hidden 10×10, output 10×4"
+    ),
     _setting("table1.lr", "learning rate", 0.01),
     _setting("table1.gamma", "discount", 0.9),
     _setting("table1.eps", "ε-greedy exploration", 0.1, "probability of a random action"),
@@ -443,7 +475,9 @@ for i, mz in enumerate(_MAZES):
             f"{_PCT[i] * 100:.2f} %",
             unit="%",
         ),
-        _time(f"fig7.norep.{mz}", f"repetition removal vs traditional training time, {mz}x{mz}", _NOREP[i], 0.05),
+        _time(
+            f"fig7.norep.{mz}", f"repetition removal vs traditional training time, {mz}x{mz}", _NOREP[i], 0.05
+        ),
         _time(f"fig8.combined.{mz}", f"both methods vs traditional training time, {mz}x{mz}", _COMB[i], 0.10),
     ]
 _claims += [
@@ -462,5 +496,83 @@ _claims += [
     _time("fig8.combined.mean", "both methods, average (the headline)", -0.5338, 0.10, mean=True),
 ]
 
-#: claim id -> Claim, in the order of claims.md.
+# -- the other readings of every training-time claim (deconfounding and survival issues) ---------------
+#: Reading suffix -> what the claim's number is computed from. The wall-clock reading (no suffix) is
+#: the paper's; ``.modelled`` is Σ count × unit cost with the committed unit costs (deterministic, so
+#: CI checks it strictly); ``.rmst`` is the restricted mean of the modelled time to solve under
+#: right-censoring (Kaplan-Meier; capped runs are censored at the budget).
+READINGS: dict[str, str] = {
+    "": "wall",
+    ".modelled": "modelled training seconds (Σ count × unit cost, expectations/unit_costs.json; the "
+    "episode-end check excluded)",
+    ".rmst": "restricted mean modelled seconds to solve (area under the Kaplan-Meier curve of P(not yet "
+    "solved) up to tau = the longest modelled time both arms' runs reach on that maze; capped runs censored)",
+}
+
+
+def _reading(c: Claim, suffix: str) -> Claim:
+    metric = c.metric.replace("wall seconds until solved", READINGS[suffix])
+    if suffix == ".rmst":
+        metric = (
+            "relative change of the " + READINGS[suffix] + ", vs traditional, paired bootstrap over seeds"
+        )
+        metric += "; mean over mazes" if c.id.endswith(".mean") else ""
+    return replace(
+        c, id=c.id + suffix, what=f"{c.what} ({READINGS[suffix].split(' (')[0]})", metric=metric, timing=False
+    )
+
+
+#: The Fig 6/7/8 claims, each read three ways.
+TIME_CLAIMS = tuple(c.id for c in _claims if c.rule == "effect" and c.timing)
+_claims += [_reading(c, suffix) for c in _claims if c.id in TIME_CLAIMS for suffix in (".modelled", ".rmst")]
+_claims += [
+    replace(
+        c,
+        id=c.id + ".modelled",
+        what=f"{c.what} (modelled seconds)",
+        metric=c.metric + "; on the modelled training seconds",
+        timing=False,
+        check_tol=c.check_tol,
+    )
+    for c in list(_claims)
+    if c.id in ("fig5.step_sweep", "claim.scaling")
+]
+
+# -- matched controls: is it the adaptivity, or just fewer updates? -------------------------------------
+#: Control arm -> (what it is, the method it is compared with, its fixed-N arm). ``matched`` trains every
+#: N steps with N = the realised mean interval (env steps / updates) of the compared lazy method on the
+#: calibration seeds, per maze, rounded (register A33).
+CONTROLS: dict[str, tuple[str, str, str]] = {
+    "matched": ("lazy vs fixed N matched to lazy's realised interval", "lazy", "matched"),
+    "fixed6": ("lazy vs fixed N = C2 = 6", "lazy", "6"),
+    "fixed2": ("lazy vs fixed N = C1 = 2", "lazy", "2"),
+    "combined_matched": (
+        "combined vs no repetition at a fixed N matched to combined's interval",
+        "combined",
+        "matched",
+    ),
+    "combined_fixed6": ("combined vs no repetition at fixed N = 6", "combined", "6"),
+}
+_CTRL = (
+    "relative change of the mean modelled training seconds until solved, {method} vs the control arm, paired "
+    "by seed; updates to solve and success rates in the details. reproduced: the adaptive schedule is faster "
+    "(CI below 0); not reproduced: the control is faster (CI above 0) or the two are equivalent (CI inside "
+    "±tolerance: the adaptivity buys nothing at that replay ratio); else inconclusive"
+)
+for name, (what, method, _) in CONTROLS.items():
+    for mz in (*_MAZES, "mean"):
+        _claims.append(
+            Claim(
+                f"ctrl.{name}.{mz}",
+                f"{what}, {mz + 'x' + mz if mz != 'mean' else 'average over mazes'}",
+                "adaptive faster",
+                _CTRL.format(method=method),
+                "superiority",
+                0.10,
+                "not in paper: Algorithm 1's adaptivity, not the fewer updates, saves the time",
+                unit="%",
+            )
+        )
+
+#: claim id -> Claim, in the order of claims.md (then the other readings and the controls).
 CLAIMS: dict[str, Claim] = {c.id: c for c in _claims}

@@ -1,43 +1,93 @@
-"""The training-time comparisons of Figs 6, 7 and 8: one method against the traditional one, paired
-by seed, per maze and averaged over the mazes, in the paper's statistic (the relative change of the
-mean time), with the counts that explain each time."""
+"""The training-time comparisons of Figs 6, 7 and 8 and of the matched controls: one arm against
+another, paired by seed, per maze and averaged over the mazes, in the paper's statistic (the
+relative change of the mean time), read three ways (``claims.READINGS``): wall seconds, modelled
+seconds (Σ count × unit cost) and the restricted mean modelled time to solve under censoring.
+Each measurement carries the counts that explain it."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
 
-from paper_repro import stats
+from paper_repro import stats, survival
 from paper_repro.claims import Measurement
 from paper_repro.context import Context
 from paper_repro.measures import budget_time, column, counts_summary, time_to_solve, until_solved
+from paper_repro.result import RunResult
 from paper_repro.scales import MAZE_IDS
 
-__all__ = ["compare_arms", "speedup_columns", "speedup_measurements"]
+__all__ = ["Runs", "claim_family", "compare", "paired_runs", "speedup_columns", "speedup_measurements", "time_functions"]
+
+#: Per maze: (baseline runs, treatment runs), each in seed order.
+Runs = dict[str, tuple[list[RunResult | None], list[RunResult | None]]]
 
 
-def _time_measurement(ctx: Context, claim: str, pairs: list[tuple[list[float], list[float]]]) -> Measurement:
+def time_functions(
+    ctx: Context, reading: str
+) -> tuple[Callable[[RunResult], float], Callable[[RunResult], float]]:
+    """(time until solved, time of the fixed episode budget) of a run under ``reading``."""
+    if reading == "":
+        return time_to_solve, budget_time
+    return (lambda r: ctx.modelled(r, "solved")), (
+        lambda r: ctx.modelled(r, "budget") if _has_budget(r) else np.nan
+    )
+
+
+def _has_budget(r: RunResult) -> bool:
+    return bool(r.config.min_episodes) and r.counters["episodes"] >= r.config.min_episodes
+
+
+def _ratio_measurement(
+    ctx: Context, claim: str, pairs: Sequence[tuple[list[float], list[float]]]
+) -> Measurement:
     c = stats.compare_ratio_of_means(pairs, n_resamples=ctx.protocol.n_resamples, seed=0)
-    return Measurement(claim, c.rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, details=c.to_dict())
+    m = Measurement(claim, c.rel_change, c.ci_low, c.ci_high, c.n, c.mde_rel, details=c.to_dict())
+    m.details["baseline_times"] = [b for b, _ in pairs] if len(pairs) > 1 else list(pairs[0][0])
+    m.details["treatment_times"] = [t for _, t in pairs] if len(pairs) > 1 else list(pairs[0][1])
+    return m
 
 
-def compare_arms(ctx: Context, claim: str, maze: str, method: str) -> Measurement:
-    """Training time of ``method`` vs traditional on one maze, paired by seed, both A11 readings.
+def _censored_arm(ctx: Context, runs: list[RunResult | None]) -> tuple[np.ndarray, np.ndarray]:
+    t = np.array(column(runs, lambda r: ctx.modelled(r, "solved")))
+    return t, np.array([r is not None and not r.counters["solved"] for r in runs])
 
-    The claim's number is the paper's statistic, the relative change of the mean time over seeds
-    ("reduced from 464.639 to 242.567, about 47.79 %"); the mean and median of the per-seed
-    relative changes are in the details.
+
+def _rmst_measurement(ctx: Context, claim: str, runs: Runs) -> Measurement:
+    tasks, taus = [], []
+    for base, treat in runs.values():
+        (b, cb), (t, ct) = _censored_arm(ctx, base), _censored_arm(ctx, treat)
+        tasks.append((b, cb, t, ct))
+        taus.append(float(min(np.nanmax(b), np.nanmax(t))))  # the longest time both arms reach
+    c = survival.compare_rmst_over_tasks(tasks, taus, n_resamples=ctx.protocol.n_resamples, seed=0)
+    return Measurement(claim, c.rel_change, c.ci_low, c.ci_high, c.n, details=c.to_dict())
+
+
+def compare(ctx: Context, claim: str, runs: Runs, reading: str = "") -> Measurement:
+    """``claim`` (one maze, or the mean over several) of the treatment against the baseline runs,
+    paired by seed, under ``reading`` ("" wall, ".modelled", ".rmst").
+
+    The number is the paper's statistic, the relative change of the mean time over seeds ("reduced
+    from 464.639 to 242.567, about 47.79 %"), averaged over the mazes for a ``.mean`` claim; the
+    fixed-budget reading (A11), the per-seed relative changes and the counts are in the details.
     """
-    base, treat = ctx.arm("traditional", maze), ctx.arm(method, maze)
-    b, t = column(base, time_to_solve), column(treat, time_to_solve)
-    m = _time_measurement(ctx, claim, [(b, t)])
-    m.details["baseline_times"], m.details["treatment_times"] = b, t
+    if reading == ".rmst":
+        return _rmst_measurement(ctx, claim, runs)
+    until, budget = time_functions(ctx, reading)
+    pairs = [(column(b, until), column(t, until)) for b, t in runs.values()]
+    m = _ratio_measurement(ctx, claim, pairs)
+    if len(runs) > 1:
+        return m
+    [(base, treat)] = runs.values()
+    [(b, t)] = pairs
     m.details["per_seed"] = stats.relative_change(b, t).tolist()
     m.details["per_seed_rel_change"] = stats.compare_paired(
         b, t, n_resamples=ctx.protocol.n_resamples, seed=0
     ).to_dict()
     m.details["baseline"] = counts_summary(base)
     m.details["treatment"] = counts_summary(treat)
-    bb, tb = column(base, budget_time), column(treat, budget_time)
+    bb, tb = column(base, budget), column(treat, budget)
     m.details["fixed_budget"] = stats.compare_ratio_of_means(
         [(bb, tb)], n_resamples=ctx.protocol.n_resamples, seed=0
     ).to_dict()
@@ -48,34 +98,44 @@ def compare_arms(ctx: Context, claim: str, maze: str, method: str) -> Measuremen
     return m
 
 
-def speedup_measurements(ctx: Context, method: str, prefix: str) -> list[Measurement]:
-    """``<prefix>.<size>`` per paper maze and ``<prefix>.mean`` for ``method`` vs traditional."""
-    for maze in ctx.protocol.mazes:  # one sweep for both arms of every maze keeps the pool full
-        ctx.run(
-            ctx.specs("traditional", [maze]) + ctx.specs(method, [maze], **ctx.method_overrides(method, maze)),
-            desc=f"{maze} {method}",
-        )
-    out = [
-        compare_arms(ctx, f"{prefix}.{MAZE_IDS[maze]}", maze, method)
-        for maze in ctx.protocol.mazes
-        if maze in MAZE_IDS
-    ]
-    if len(out) == len(MAZE_IDS):
-        pairs = [(p.details["baseline_times"], p.details["treatment_times"]) for p in out]
-        mean = _time_measurement(ctx, f"{prefix}.mean", pairs)
-        mean.details["per_maze"] = [p.ours for p in out]
-        out.append(mean)
+def paired_runs(
+    ctx: Context, treatment: tuple[str, dict[str, Any]], baseline: Callable[[str], tuple[str, dict[str, Any]]]
+) -> Runs:
+    """Per paper maze of the protocol: (baseline runs, treatment runs); ``baseline(maze)`` gives the
+    baseline arm (method, overrides) of that maze."""
+    out: Runs = {}
+    for maze in ctx.protocol.mazes:
+        if maze in MAZE_IDS:
+            method, ov = baseline(maze)
+            out[maze] = (ctx.by_seed(method, maze, **ov), ctx.arm(treatment[0], maze, **treatment[1]))
     return out
+
+
+def claim_family(ctx: Context, prefix: str, runs: Runs, readings: Sequence[str]) -> list[Measurement]:
+    """``<prefix>.<maze>`` per maze and ``<prefix>.mean`` (when every paper maze is there), per reading."""
+    out = []
+    for reading in readings:
+        out += [
+            compare(ctx, f"{prefix}.{MAZE_IDS[maze]}{reading}", {maze: pair}) for maze, pair in runs.items()
+        ]
+        if len(runs) == len(MAZE_IDS):
+            out.append(compare(ctx, f"{prefix}.mean{reading}", runs, reading))
+    return out
+
+
+def speedup_measurements(ctx: Context, method: str, prefix: str) -> list[Measurement]:
+    """``<prefix>.<size>[reading]`` and ``<prefix>.mean[reading]`` for ``method`` vs traditional."""
+    runs = paired_runs(ctx, (method, {}), lambda maze: ("traditional", {}))
+    return claim_family(ctx, prefix, runs, ("", ".modelled", ".rmst"))
 
 
 def speedup_columns(ctx: Context, method: str) -> dict[str, dict[str, list[list[float]]]]:
     """Per arm and maze, the per-seed times and updates until solved (what Figs 6-8 draw):
-    ``{"time": {arm: [per maze: per seed]}, "updates": {...}}``."""
-    out: dict[str, dict[str, list[list[float]]]] = {"time": {}, "updates": {}}
+    ``{"time": {arm: [per maze: per seed]}, "modelled": {...}, "updates": {...}}``."""
+    out: dict[str, dict[str, list[list[float]]]] = {"time": {}, "modelled": {}, "updates": {}}
     for arm in ("traditional", method):
         runs = [ctx.arm(arm, maze) for maze in ctx.protocol.mazes]
         out["time"][arm] = [column(r, time_to_solve) for r in runs]
+        out["modelled"][arm] = [column(r, lambda x: ctx.modelled(x, "solved")) for r in runs]
         out["updates"][arm] = [column(r, lambda x: until_solved(x, "updates")) for r in runs]
     return out
-
-

@@ -42,7 +42,7 @@ class Context:
     figures_dir: Path = FIGURES
     _results: dict[RunSpec, RunResult] = field(default_factory=dict)
     failures: dict[RunSpec, str] = field(default_factory=dict)
-    _thresholds: dict[str, float] = field(default_factory=dict)
+    _calibrated: dict[str, float] = field(default_factory=dict)
     options: dict[str, Any] = field(default_factory=dict)
     """An experiment script's own command-line options (its ``add_arguments``), by name."""
 
@@ -100,9 +100,9 @@ class Context:
         """T for ``maze``, calibrated on the calibration seeds' traditional runs' record of the lazy
         ``signal`` (with ``overrides`` applied to those runs, as an ablation variant needs)."""
         key = repr((maze, signal, sorted(overrides.items())))
-        if key not in self._thresholds:
-            self._thresholds[key] = calibrate_threshold(self.calibration_runs(maze, **overrides), signal)["T"]
-        return self._thresholds[key]
+        if key not in self._calibrated:
+            self._calibrated[key] = calibrate_threshold(self.calibration_runs(maze, **overrides), signal)["T"]
+        return self._calibrated[key]
 
     def method_overrides(self, method: str, maze: str, **common: Any) -> dict[str, Any]:
         """The overrides of ``method``'s arm on ``maze``: ``common`` (an ablation variant's; its
@@ -113,6 +113,44 @@ class Context:
             return base  # the lazy settings do not touch these arms, which keeps their runs shared
         signal = common.get("lazy.signal", "td_loss")
         return {**common, "lazy.threshold": round(self.threshold(maze, signal, **base), 6)}
+
+    def matched_interval(self, method: str, maze: str) -> int:
+        """The control arm's N for ``method`` (lazy or combined) on ``maze``: the method's realised
+        mean training interval on the calibration seeds, Σ env steps / Σ updates, rounded (A33)."""
+        key = repr(("matched", method, maze))
+        if key not in self._calibrated:
+            runs = self.by_seed(
+                method, maze, seeds=self.protocol.calibration_seeds, **self.method_overrides(method, maze)
+            )
+            steps = sum(r.counters["env_steps"] for r in runs if r is not None)
+            updates = sum(r.counters["updates"] for r in runs if r is not None)
+            self._calibrated[key] = max(1, round(steps / updates)) if updates else 1
+        return int(self._calibrated[key])
+
+    def control_arm(self, control: str, maze: str) -> tuple[str, dict[str, Any]]:
+        """(method, overrides) of a control arm of ``claims.CONTROLS``: the fixed-N schedule, with
+        no repetition removal for the lazy method's controls and with it for the combined one's."""
+        from paper_repro.claims import CONTROLS
+
+        _, method, n = CONTROLS[control]
+        every = self.matched_interval(method, maze) if n == "matched" else int(n)
+        return ("traditional" if method == "lazy" else "norep", {"train_every": every} if every != 1 else {})
+
+    def control_runs(self, control: str, maze: str) -> list[RunResult | None]:
+        method, overrides = self.control_arm(control, maze)
+        return self.by_seed(method, maze, **overrides)
+
+    @property
+    def unit_costs(self) -> Any:
+        from paper_repro.cost_model import load_unit_costs
+
+        return load_unit_costs()
+
+    def modelled(self, r: RunResult, point: str = "solved", *, with_eval: bool = False) -> float:
+        """Modelled seconds of ``r`` up to ``point`` with the committed unit costs (cost_model)."""
+        from paper_repro.cost_model import modelled_seconds
+
+        return modelled_seconds(r, self.unit_costs, point, with_eval=with_eval)
 
     def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
         """``by_seed`` of ``method`` with its :meth:`method_overrides`."""

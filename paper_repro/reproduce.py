@@ -47,12 +47,31 @@ def calibration_runs(ctx: Context) -> list[RunSpec]:
     return [ctx.spec(m, "traditional", s) for m in ctx.protocol.mazes for s in ctx.protocol.calibration_seeds]
 
 
+def matching_runs(ctx: Context) -> list[RunSpec]:
+    """The lazy and combined runs of the calibration seeds (with T): the matched controls' N is
+    their realised interval (A33)."""
+    p = ctx.protocol
+    return [
+        ctx.spec(m, method, s, **ctx.method_overrides(method, m))
+        for m in p.mazes
+        for method in ("lazy", "combined")
+        for s in p.calibration_seeds
+    ]
+
+
 def arms(ctx: Context, maze: str) -> list[tuple[str, dict[str, Any]]]:
     """Every arm a reproduction runs on ``maze``: (method, overrides). The lazy arms carry T,
     calibrated on the calibration runs."""
+    from paper_repro.claims import CONTROLS
+
     sweep = [("traditional", {"train_every": n}) for n in ctx.protocol.sweep_n if n > 1]
     lazy = [(m, ctx.method_overrides(m, maze)) for m in ("lazy", "combined")]
-    return [("traditional", {}), ("norep", {}), *sweep, *lazy]
+    controls = [ctx.control_arm(c, maze) for c in CONTROLS]
+    out: list[tuple[str, dict[str, Any]]] = []
+    for a in [("traditional", {}), ("norep", {}), *sweep, *lazy, *controls]:
+        if a not in out:  # a control may coincide with a step-sweep arm
+            out.append(a)
+    return out
 
 
 def sweep_order(ctx: Context) -> list[RunSpec]:
@@ -85,6 +104,7 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     # Every run first (offline: loaded, or MissingRuns before anything is drawn): the calibration
     # runs, which T comes from, then every evaluation run in one randomised sweep.
     ctx.run(calibration_runs(ctx), desc="calibration runs")
+    ctx.run(matching_runs(ctx), desc="matching runs")
     ctx.run(sweep_order(ctx), desc="runs")
     measurements = [m for name in EXPERIMENT_ORDER for m in run_experiment(name, ctx)]
     order = {cid: i for i, cid in enumerate(CLAIMS)}

@@ -338,7 +338,7 @@ def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_
 
     sweep = {"results_dir": tmp_path, "workers": 1, "executor": None, "scheduler": None, "progress": False}
     quick = Context(SCALES["quick"], sweep)
-    quick._thresholds.update({repr((m, "td_loss", [])): 0.1 for m in quick.protocol.mazes})  # no runs needed
+    quick._calibrated.update({repr((m, "td_loss", [])): 0.1 for m in quick.protocol.mazes})  # no runs needed
     order = sweep_order(quick)
     n_arms = len(arms(quick, "10x10"))
     assert len(order) == len(set(order)) == 3 * 3 * n_arms and order == sweep_order(quick)  # seeded

@@ -1,0 +1,68 @@
+"""Is it the adaptivity or just fewer updates? Lazy learning (and the combined method) against
+fixed-interval schedules that make about as many updates (not in the paper).
+
+On 20×20 the lazy schedule trains at N = C2 = 6 for most steps, so a large part of its saving could
+come from a lower replay ratio alone (Fedus et al. 2020), without the loss-adaptive switch of
+Algorithm 1. The control arms train every N steps with N fixed: N = C2 = 6, N = C1 = 2, and N
+*matched* to the lazy method's realised mean interval (env steps / updates) on the calibration seeds,
+per maze (register A33). The combined method is compared with no repetition at a fixed N the same
+way. The claims (``ctrl.*``, rules in ``paper_repro.claims``) read the modelled training time; the
+updates to solve and the success rates of both arms are in each measurement's details.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from paper_repro.claims import CONTROLS, Measurement
+from paper_repro.comparisons import compare, paired_runs
+from paper_repro.context import Context
+from paper_repro.measures import column, until_solved
+from paper_repro.plotting import figure, paired_bars
+from paper_repro.scales import MAZE_IDS
+from paper_repro.scripts import cli_main
+
+NAME = "controls"
+CLAIMS = [f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")]
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    out = []
+    for name, (_, method, _) in CONTROLS.items():
+        runs = paired_runs(ctx, (method, {}), lambda maze, name=name: ctx.control_arm(name, maze))
+        for maze, pair in runs.items():
+            m = compare(ctx, f"ctrl.{name}.{MAZE_IDS[maze]}", {maze: pair}, ".modelled")
+            m.details["control_arm"] = dict(
+                zip(("method", "overrides"), ctx.control_arm(name, maze), strict=True)
+            )
+            out.append(m)
+        if len(runs) == len(MAZE_IDS):
+            out.append(compare(ctx, f"ctrl.{name}.mean", runs, ".modelled"))
+    return out
+
+
+def draw(ctx: Context) -> list[Path]:
+    mazes = [m for m in ctx.protocol.mazes if m in MAZE_IDS]
+    fig, axes = figure(2, 2, width=4.6, height=2.6)
+    for row, method in enumerate(("lazy", "combined")):
+        names = [n for n, (_, meth, _) in CONTROLS.items() if meth == method]
+        arms = {method: [ctx.arm(method, m) for m in mazes]}
+        for n in names:
+            label = n.replace("combined_", "")
+            arms[label] = [
+                ctx.by_seed(*ctx.control_arm(n, m)[:1], m, **ctx.control_arm(n, m)[1]) for m in mazes
+            ]
+        base = "traditional" if method == "lazy" else "norep"
+        arms = {base: [ctx.arm(base, m) for m in mazes], **arms}
+        times = {k: [column(r, lambda x: ctx.modelled(x, "solved")) for r in v] for k, v in arms.items()}
+        updates = {k: [column(r, lambda x: until_solved(x, "updates")) for r in v] for k, v in arms.items()}
+        paired_bars(axes[row, 0], mazes, times, "modelled s until solved")
+        paired_bars(axes[row, 1], mazes, updates, "updates until solved")
+        axes[row, 0].set_title(f"{method} vs fixed-N controls")
+        axes[row, 1].set_yscale("log")
+    return ctx.savefig(fig, NAME)
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

@@ -1,38 +1,66 @@
-"""``python -m paper_repro.bench``: our trainer against Stable-Baselines3 DQN, same env steps.
+"""``python -m paper_repro.bench``: the compiled trainer, the numpy oracle and Stable-Baselines3 DQN.
 
-Both train the traditional method (one gradient step per env step after 200 stored transitions,
-batch 32, memory 5000, 2-10-10-4 ReLU net, RMSprop lr 0.01, gamma 0.9, ε = 0.1, target copy every
-200 updates) on the 10×10 maze with exploring starts, for the same number of env steps, one
-torch thread each, interleaved (ours, SB3, ours, SB3, ...) so that a shared machine's load falls
-on both alike. Reported rates are medians (and min–max) over the repetitions. An untimed warm-up
-run of each comes first, so one-time imports and lazy initialisation are not in any timing.
+All three train the traditional method (one gradient step per env step after 200 stored
+transitions, batch 32, memory 5000, 2-10-10-4 ReLU net, RMSprop lr 0.01, gamma 0.9, ε = 0.1,
+target copy every 200 updates) on the 10×10 maze with exploring starts, for the same number of
+env steps, one thread each, interleaved (compiled, numpy, SB3, compiled, ...) so that a shared
+machine's load falls on all alike. Rates are medians (and min–max) over the repetitions. An
+untimed warm-up run of each comes first (for the compiled trainer that is also where numba
+compiles or loads its cache).
 
-* ours: ``train()``'s own ``wall_time_s`` (the training loop, episode-end evaluation included;
-  building the env, layout and networks excluded).
+* compiled: ``train()``'s ``wall_time_s``, the training clock (episode-end checks excluded) and,
+  next to it, training + checks.
+* numpy: the numpy trainer this package used before the compiled one (``tests/oracle_numpy_trainer.py``),
+  its ``wall_time_s`` (its loop, checks included, as it always measured).
 * SB3: ``time.perf_counter`` around ``model.learn`` (construction excluded).
 
-The last line printed is ``speedup_vs_sb3: X`` (median ours env-steps/s over median SB3's).
+Unit costs (µs per update, greedy action, random action, env step, episode-end check) are each
+measured in isolation: a compiled loop repeating only that piece (:func:`unit_costs`);
+``--calibrate`` measures them at more repetitions, for each maze, and writes them as JSON with
+provenance (default ``expectations/unit_costs.json``) for the modelled time Σ count × unit cost.
+The first-call compile time is measured in fresh processes: with an empty numba cache (a new
+machine) and with the cache filled (every later process).
+
+The last line printed is ``speedup_vs_sb3: X`` (median compiled env-steps/s over median SB3's).
 Bad arguments get one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
+import torch
+from numba import njit
 
+from paper_repro import exploration, qnet, replay, schedules, trainer
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
-from paper_repro.config import TrainConfig, make_config
+from paper_repro.config import MAZE_PRESETS, TrainConfig, make_config
 from paper_repro.maze import MazeEnv
+from paper_repro.paths import EXPECTATIONS, REPO_ROOT
 
-__all__ = ["FULL_REPRO_ENV_STEPS", "estimate_full_repro_hours", "main", "run_ours", "run_sb3"]
+__all__ = [
+    "FULL_REPRO_ENV_STEPS",
+    "compile_seconds",
+    "estimate_full_repro_hours",
+    "main",
+    "run_numpy",
+    "run_ours",
+    "run_sb3",
+    "unit_costs",
+]
 
 #: Rough env steps of a full reproduction (``reproduce`` at full scale), for planning only: 390
 #: runs (10 seeds × 3 mazes × 13 configurations: traditional, no-repetition, the step sweep
@@ -68,19 +96,41 @@ def _our_config(steps: int) -> TrainConfig:
 
 
 def run_ours(steps: int, seed: int = 0) -> dict[str, Any]:
-    """One run of our trainer; rates and the per-piece times from its counters."""
-    from paper_repro.trainer import train
-
-    r = train(_our_config(steps), seed)
+    """One run of the compiled trainer: rates from its training clock, and with the checks."""
+    r = trainer.train(_our_config(steps), seed)
     c = r.counters
     return {
         "env_steps": c["env_steps"],
         "seconds": c["wall_time_s"],
         "steps_per_s": c["env_steps"] / c["wall_time_s"],
-        "us_per_update": 1e6 * c["learn_time_s"] / max(c["updates"], 1),
-        "us_per_greedy_action": 1e6 * c["act_time_s"] / max(c["greedy_forwards"], 1),
-        "us_per_env_step": 1e6 * c["env_time_s"] / max(c["env_steps"], 1),
+        "steps_per_s_with_checks": c["env_steps"] / (c["wall_time_s"] + c["eval_time_s"]),
+        "counters": c,
         "episodes": r.episodes,
+    }
+
+
+def _oracle():
+    """``tests/oracle_numpy_trainer.py``: the numpy trainer, kept as the test oracle."""
+    path = REPO_ROOT / "tests" / "oracle_numpy_trainer.py"
+    spec = importlib.util.spec_from_file_location("oracle_numpy_trainer", path)
+    if spec is None or spec.loader is None:
+        raise RuntimeError(f"cannot load {path}")
+    module = sys.modules.get(spec.name)
+    if module is None:
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+    return module
+
+
+def run_numpy(steps: int, seed: int = 0) -> dict[str, Any]:
+    """One run of the numpy trainer (the oracle), same config and seed."""
+    r = _oracle().train_oracle(_our_config(steps), seed)
+    c = r.counters
+    return {
+        "env_steps": c["env_steps"],
+        "seconds": c["wall_time_s"],
+        "steps_per_s": c["env_steps"] / c["wall_time_s"],
     }
 
 
@@ -142,6 +192,8 @@ _RSS_CHILD = """
 import sys, torch
 torch.set_num_threads(1)
 from paper_repro import bench
+from paper_repro.trainer import warm_up
+warm_up()
 if sys.argv[1] != "imports_only":
     getattr(bench, sys.argv[1])(int(sys.argv[2]))
 print(bench.own_peak_rss_kib())
@@ -167,7 +219,8 @@ def own_peak_rss_kib() -> int:
 
 def peak_rss_mib(jobs: Sequence[tuple[str, int]]) -> list[float]:
     """Peak RSS of fresh Python processes, one per ``(which, steps)``, each doing one
-    ``run_ours``/``run_sb3`` of ``steps`` (interpreter, imports, torch and the run itself;
+    ``run_ours``/``run_numpy``/``run_sb3`` of ``steps`` (interpreter, imports, torch, the compiled
+    kernels loaded from numba's cache, and the run itself;
     ``imports_only`` runs nothing). The processes run side by side: memory does not mind."""
     procs = [
         subprocess.Popen(
@@ -199,6 +252,155 @@ def halves(episodes: dict[str, list], learning_starts: int = 200) -> tuple[float
     return rate(first, mid), rate(mid, len(steps) - 1)
 
 
+# ------------------------------------------------------------------------------ unit costs
+
+
+@njit(cache=True)
+def _loop_updates(n, net, target, sizes, table, actions, size, rows, batch_actions, opt, scratch, rng):
+    """n mini-batch updates (sample + step + the target-copy test), as run_episode does them."""
+    for k in range(n):
+        replay.sample(rng, table, actions, size, rows, batch_actions)
+        qnet.dqn_update(
+            net, target, sizes, rows, batch_actions, 0.9, True, qnet.RMSPROP, 0.01, opt, k + 1, scratch
+        )
+        if (k + 1) % 200 == 0:
+            target[:] = net
+
+
+@njit(cache=True)
+def _loop_greedy(n, net, sizes, obs_table, work):
+    """n greedy actions (one forward pass + argmax) over the cells in turn."""
+    total = 0
+    for k in range(n):
+        c = k % obs_table.shape[0]
+        total += qnet.column_argmax(qnet.forward(net, sizes, obs_table[c : c + 1], work), 0)
+    return total
+
+
+@njit(cache=True)
+def _loop_random(n, rng, next_cell, rule, counts):
+    """n random actions (uniform draws, or Algorithm 2's with its redraws)."""
+    total, cell, prev = 0, 0, -1
+    for _ in range(n):
+        a = exploration.draw_random_action(rng, next_cell, rule, cell, prev, counts)
+        prev, cell = cell, next_cell[cell, a]
+        total += a
+    return total
+
+
+@njit(cache=True)
+def _loop_env(n, rng, next_cell, outcome, reward_of, terminal_of, obs_table, table, actions, memory, params):
+    """n env steps as run_episode does them apart from choosing the action: the ε coin, the move,
+    storing the transition and asking the schedule."""
+    cell, total = 0, 0
+    for k in range(n):
+        coin = rng.random() < 0.1
+        a = (k * 7 + coin) % 4
+        new_cell, reward, terminated = trainer.maze_step(next_cell, outcome, reward_of, terminal_of, cell, a)
+        replay.store(table, actions, memory, obs_table[cell], a, reward, obs_table[new_cell], terminated)
+        total += schedules.should_train(schedules.EVERY_N, params, k + 1, np.inf)
+        cell = 0 if terminated else new_cell
+    return total
+
+
+def _maze_arrays(maze: str, seed: int = 0) -> dict[str, Any]:
+    cfg = make_config(maze)
+    env = MazeEnv(config=cfg.maze)
+    env.reset(seed=int(trainer.seed_streams(seed)["layout"].generate_state(1)[0]))
+    lay, m = env.layout, cfg.maze
+    return {
+        "layout": lay,
+        "obs": env.obs_table.astype(np.float64),
+        "next_cell": np.ascontiguousarray(lay.next_cell),
+        "outcome": np.ascontiguousarray(lay.outcome),
+        "reward_of": np.array([m.reward_step, m.reward_wall, m.reward_obstacle, m.reward_goal]),
+        "terminal_of": np.array([False, m.wall_terminal, m.obstacle_terminal, True]),
+    }
+
+
+def _timed(fn, *args) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0) -> dict[str, float]:
+    """µs per unit, each piece of the compiled loop repeated alone ``n`` times (the episode-end
+    check n / 20 times per maze); every loop runs once untimed first (compilation, caches)."""
+    trainer.warm_up()
+    arrays = _maze_arrays("10x10", seed)
+    hidden = (10, 10)
+    sizes = qnet.layer_sizes(hidden)
+    net = qnet.init_params(hidden, "morvan", torch.Generator().manual_seed(seed))
+    target, opt = net.copy(), qnet.new_optimizer_state(net.size)
+    memory = replay.ReplayMemory(5000)
+    rng = np.random.default_rng(seed)
+    arr = arrays
+    env_args = (arr["next_cell"], arr["outcome"], arr["reward_of"], arr["terminal_of"], arr["obs"])
+    params = schedules.EveryN(1, 200).params()
+    _loop_env(6000, rng, *env_args, memory.table, memory.actions, memory.state, params)  # fills D
+    upd = (net, target, sizes, memory.table, memory.actions, memory.size, np.empty((32, replay.ROW)),
+           np.empty(32, dtype=np.int64), opt, np.empty((3, qnet.work_size(sizes, 32))), rng)  # fmt: skip
+    work1 = np.empty(qnet.work_size(sizes, 1))
+    counts = np.zeros(2, dtype=np.int64)
+    pieces = {
+        "update": (_loop_updates, upd),
+        "greedy_action": (_loop_greedy, (net, sizes, arr["obs"], work1)),
+        "random_action": (_loop_random, (rng, arr["next_cell"], exploration.UNIFORM, counts)),
+        "random_action_norep": (_loop_random, (rng, arr["next_cell"], exploration.BACK, counts)),
+        "env_step": (_loop_env, (rng, *env_args, memory.table, memory.actions, memory.state, params)),
+    }
+    out: dict[str, float] = {}
+    for name, (fn, args) in pieces.items():
+        fn(10, *args)
+        out[f"us_per_{name}"] = 1e6 * _timed(fn, n, *args) / n
+    for maze in mazes:
+        a = _maze_arrays(maze, seed)
+        lay = a["layout"]
+        free = lay.free_cells
+        obs_free = np.ascontiguousarray(a["obs"][free])
+        buf = np.empty((2, qnet.work_size(sizes, len(a["obs"]))))
+        greedy = np.zeros(len(a["obs"]), dtype=np.int64)
+        obstacles = np.ascontiguousarray(lay.obstacles.ravel())
+        args = (net, target, sizes, a["obs"], obs_free, free, a["next_cell"], obstacles, lay.start_cell,
+                lay.goal_cell, buf, greedy)  # fmt: skip
+        trainer.evaluate(*args)
+        reps = max(n // 20, 10)
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            trainer.evaluate(*args)
+        out[f"us_per_episode_end_check_{maze}"] = 1e6 * (time.perf_counter() - t0) / reps
+    return out
+
+
+def modelled_seconds(counters: dict[str, Any], costs: dict[str, float], maze: str = "10x10") -> float:
+    """Σ count × unit cost for one run's counters (random actions at the uniform cost)."""
+    us = (
+        counters["updates"] * costs["us_per_update"]
+        + counters["greedy_forwards"] * costs["us_per_greedy_action"]
+        + counters["random_actions"] * costs["us_per_random_action"]
+        + counters["env_steps"] * costs["us_per_env_step"]
+    )
+    return us / 1e6
+
+
+_COMPILE_CHILD = "from paper_repro.trainer import warm_up; print(warm_up())"
+
+
+def compile_seconds() -> dict[str, float]:
+    """First-call seconds of the kernels in fresh processes: ``cold`` with an empty numba cache
+    (what a new machine pays once), ``cached`` with the package's cache (every later process)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, env in (("cold", {"NUMBA_CACHE_DIR": tmp}), ("cached", {})):
+            proc = subprocess.run(
+                [sys.executable, "-c", _COMPILE_CHILD], capture_output=True, text=True,
+                env={**os.environ, **env}, cwd=REPO_ROOT, check=True,
+            )  # fmt: skip
+            out[name] = float(proc.stdout.split()[-1])
+    return out
+
+
 # ----------------------------------------------------------------------------------- the CLI
 
 
@@ -212,12 +414,19 @@ def _steps(text: str) -> int:
 def _parser() -> OneLineParser:
     p = OneLineParser(
         prog="python -m paper_repro.bench",
-        description="Our trainer against Stable-Baselines3 DQN, same env steps, interleaved; "
-        "the last line is `speedup_vs_sb3: X`.",
+        description="The compiled trainer, the numpy trainer and Stable-Baselines3 DQN, same env steps, "
+        "interleaved; the last line is `speedup_vs_sb3: X`. --calibrate measures the unit costs only.",
     )
     p.add_argument("--reps", type=positive_int, default=5, help="repetitions of each (default 5)")
     p.add_argument("--steps", type=_steps, default=20_000, help="env steps per run (default 20000)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every run (default 0)")
+    p.add_argument("--calibrate", action="store_true", help="measure the unit costs and write them as JSON")
+    p.add_argument(
+        "--units", type=positive_int, default=200_000, help="repetitions per unit cost with --calibrate"
+    )
+    p.add_argument(
+        "--out", type=Path, default=EXPECTATIONS / "unit_costs.json", help="--calibrate's JSON file"
+    )
     return p
 
 
@@ -225,95 +434,140 @@ def _spread(xs: Sequence[float], fmt: str = ",.0f") -> str:
     return f"{statistics.median(xs):{fmt}} ({min(xs):{fmt}}–{max(xs):{fmt}})"
 
 
+def calibrate(out: Path, n: int, seed: int = 0) -> dict[str, Any]:
+    """Unit costs on this machine, each piece alone, for every maze; written atomically as JSON."""
+    from paper_repro.provenance import provenance
+
+    torch.set_num_threads(1)
+    costs = unit_costs(n, tuple(MAZE_PRESETS), seed)
+    doc = {
+        "what": "µs per unit of the compiled trainer, each piece repeated alone in a compiled loop "
+        "(paper_repro.bench.unit_costs); modelled time = Σ count × unit cost",
+        "units": {
+            "us_per_update": "one mini-batch sample + gradient step (batch 32, 2-10-10-4, RMSprop)",
+            "us_per_greedy_action": "one forward pass of one observation + argmax",
+            "us_per_random_action": "one uniform random action",
+            "us_per_random_action_norep": "one random action under Algorithm 2 (rule back), redraws included",
+            "us_per_env_step": "ε coin + move + store the transition + ask the schedule",
+            "us_per_episode_end_check_<maze>": "trainer.evaluate: Q of every cell, greedy rollout, Fig 4/9 signals",
+        },
+        "repetitions": n,
+        "costs": {k: round(v, 4) for k, v in costs.items()},
+        "provenance": provenance(),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(out.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    tmp.replace(out)
+    return doc
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.calibrate:
+        doc = calibrate(args.out, args.units, args.seed)
+        for k, v in doc["costs"].items():
+            print(f"{k}: {v:.3f}")
+        print(f"wrote {args.out}")
+        return 0
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
         print("bench: needs stable-baselines3 (pip install '.[bench]')", file=sys.stderr)
         return 2
-    import torch
 
     torch.set_num_threads(1)
     steps, reps, seed = args.steps, args.reps, args.seed
     print(
         f"bench: traditional DQN on the {MAZE} maze, {steps:,} env steps a run, {reps} reps, "
-        f"interleaved, 1 torch thread",
+        f"interleaved, 1 thread",
         flush=True,
     )
+    compile_s = compile_seconds()
     run_ours(min(steps, 1000), seed)  # warm-up, untimed
+    run_numpy(min(steps, 1000), seed)
     run_sb3(min(steps, 300), seed)
-    ours: list[dict[str, Any]] = []
-    sb3: list[dict[str, Any]] = []
+    runs: dict[str, list[dict[str, Any]]] = {"compiled": [], "numpy": [], "sb3": []}
     for k in range(reps):
-        ours.append(run_ours(steps, seed))
-        sb3.append(run_sb3(steps, seed))
+        for name, fn in (("compiled", run_ours), ("numpy", run_numpy), ("sb3", run_sb3)):
+            runs[name].append(fn(steps, seed))
         print(
-            f"  rep {k + 1}/{reps}: ours {ours[-1]['steps_per_s']:,.0f} env-steps/s, "
-            f"SB3 {sb3[-1]['steps_per_s']:,.0f} env-steps/s",
+            f"  rep {k + 1}/{reps}: "
+            + ", ".join(f"{name} {rs[-1]['steps_per_s']:,.0f}" for name, rs in runs.items())
+            + " env-steps/s",
             flush=True,
         )
-
+    costs = unit_costs(min(20_000, 4 * steps), (MAZE,), seed)
     rss_steps = min(steps, RSS_STEPS_CAP)
-    rss_ours, rss_sb3, rss_base = peak_rss_mib(
-        [("run_ours", rss_steps), ("run_sb3", rss_steps), ("imports_only", 0)]
+    rss = dict(
+        zip(
+            ("compiled", "numpy", "sb3", "imports"),
+            peak_rss_mib(
+                [
+                    ("run_ours", rss_steps),
+                    ("run_numpy", rss_steps),
+                    ("run_sb3", rss_steps),
+                    ("imports_only", 0),
+                ]
+            ),
+            strict=True,
+        )
     )
     long = run_ours(2 * steps, seed)
     h1, h2 = halves(long["episodes"])
 
-    r_ours = [r["steps_per_s"] for r in ours]
-    r_sb3 = [r["steps_per_s"] for r in sb3]
-    med_ours, med_sb3 = statistics.median(r_ours), statistics.median(r_sb3)
+    rates = {name: [r["steps_per_s"] for r in rs] for name, rs in runs.items()}
+    med = {name: statistics.median(v) for name, v in rates.items()}
+    with_checks = [r["steps_per_s_with_checks"] for r in runs["compiled"]]
+    last = runs["compiled"][-1]["counters"]
+    modelled = modelled_seconds(last, costs)
+    checks = last["eval_checks"] * costs[f"us_per_episode_end_check_{MAZE}"] / 1e6
     rows = [
-        ("env-steps/s, median (min–max)", _spread(r_ours), _spread(r_sb3)),
-        ("µs per update (learn_time / updates)", _spread([r["us_per_update"] for r in ours], ".1f"), "-"),
-        (
-            "µs per greedy action (act_time / greedy)",
-            _spread([r["us_per_greedy_action"] for r in ours], ".1f"),
-            "-",
-        ),
-        ("µs per env step (env_time / env steps)", _spread([r["us_per_env_step"] for r in ours], ".2f"), "-"),
-        (f"peak RSS, MiB (fresh process, {rss_steps:,}-step run)", f"{rss_ours:.0f}", f"{rss_sb3:.0f}"),
-        (
-            "full reproduction, hours (estimate)",
-            f"{estimate_full_repro_hours(med_ours):.1f}",
-            f"{estimate_full_repro_hours(med_sb3):.1f}",
-        ),
-    ]
-    w0 = max(len(r[0]) for r in rows)
-    w1 = max(len(r[1]) for r in rows)
+        ("env-steps/s, median (min–max)", _spread(rates["compiled"]), _spread(rates["numpy"]), _spread(rates["sb3"])),
+        ("  compiled incl. episode-end checks", _spread(with_checks), "-", "-"),
+        ("speedup of compiled over it", "1", f"{med['compiled'] / med['numpy']:.1f}", f"{med['compiled'] / med['sb3']:.0f}"),
+        (f"peak RSS, MiB (fresh process, {rss_steps:,}-step run)", f"{rss['compiled']:.0f}", f"{rss['numpy']:.0f}", f"{rss['sb3']:.0f}"),
+        ("full reproduction, hours (estimate)", *(f"{estimate_full_repro_hours(med[n]):.2f}" for n in runs)),
+    ]  # fmt: skip
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
     print()
-    print(f"{'':{w0}}  {'ours':>{w1}}  SB3")
-    for name, a, b in rows:
-        print(f"{name:{w0}}  {a:>{w1}}  {b}")
+    print(f"{'':{widths[0]}}  {'compiled':>{widths[1]}}  {'numpy':>{widths[2]}}  SB3")
+    for r in rows:
+        print(f"{r[0]:{widths[0]}}  {r[1]:>{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}")
     print()
+    print("Unit costs of the compiled trainer, µs (each piece alone in a compiled loop):")
+    for k, v in costs.items():
+        print(f"  {k}: {v:.3f}")
     print(
-        "Times: ours = train()'s wall_time_s (loop + episode-end evaluation, setup excluded); SB3 = "
+        f"First-call compile time (fresh process): {compile_s['cold']:.1f} s with an empty numba cache, "
+        f"{compile_s['cached']:.2f} s from the cache; never inside a run's clock (trainer.warm_up)."
+    )
+    print(
+        f"Model check, last compiled run: Σ count × unit cost = {modelled:.3f} s of training "
+        f"(measured {last['wall_time_s']:.3f} s) and {checks:.3f} s of episode-end checks "
+        f"(measured {last['eval_time_s']:.3f} s, {last['eval_checks']} checks)."
+    )
+    print(
+        "Times: compiled = train()'s wall_time_s (training clock, episode-end checks excluded; the "
+        "'incl.' row adds eval_time_s); numpy = the old trainer's wall_time_s (checks included); SB3 = "
         "perf_counter around model.learn (construction excluded)."
     )
     print(
-        f"Peak RSS: VmHWM (peak resident set) of a fresh python process importing torch and running one "
-        f"{rss_steps:,}-step run; the same process with the imports only: {rss_base:.0f} MiB."
+        f"Peak RSS: VmHWM of a fresh python process importing torch and running one {rss_steps:,}-step "
+        f"run; the same process with the imports only: {rss['imports']:.0f} MiB."
     )
     print(
         f"Full reproduction: an estimate from the measured median rates, not a measurement: "
         f"{FULL_REPRO_ENV_STEPS:,} env steps (390 runs x ~100k), one process, training every step."
     )
     print(
-        f"Per-step cost over one {2 * steps:,}-step run of ours (from its episode records, after learning "
-        f"starts): first half {h1:.1f} µs/step, second half {h2:.1f} µs/step "
+        f"Per-step cost over one {2 * steps:,}-step compiled run (from its episode records, after "
+        f"learning starts): first half {h1:.2f} µs/step, second half {h2:.2f} µs/step "
         f"(ratio {h2 / h1:.2f}; ~1 = flat)."
     )
     print(SB3_REMAINING_DIFFERENCES)
-    print(
-        json.dumps(
-            {
-                "ours_steps_per_s": [round(x, 1) for x in r_ours],
-                "sb3_steps_per_s": [round(x, 1) for x in r_sb3],
-            }
-        )
-    )
-    print(f"speedup_vs_sb3: {med_ours / med_sb3:.3f}")
+    print(json.dumps({f"{n}_steps_per_s": [round(x, 1) for x in v] for n, v in rates.items()}))
+    print(f"speedup_vs_sb3: {med['compiled'] / med['sb3']:.3f}")
     return 0
 
 

@@ -86,8 +86,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         f"bumps {s['repetitions_stay']}, resamples rejected {s['resamples_rejected']}"
     )
     print(
-        f"  wall {s['wall_time_s']:.2f} s = act {s['act_time_s']:.2f} + env {s['env_time_s']:.2f} + "
-        f"learn {s['learn_time_s']:.2f} + check {s['eval_time_s']:.2f} + loop rest"
+        f"  training {s['wall_time_s']:.2f} s + episode-end checks {s['eval_time_s']:.2f} s "
+        f"({s['eval_checks']} checks); compile {s['compile_time_s']:.2f} s"
     )
     return 0
 

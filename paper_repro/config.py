@@ -206,6 +206,8 @@ class TrainConfig:
     """not in paper (A11): keep training at least this many episodes even when solved, so that
     the fixed-budget time (wall time at this episode) exists for every run that does not hit
     ``max_env_steps`` first; 0 disables."""
+    record_policy_every: int = 0
+    """not in paper: record the greedy policy every K episodes for the training animation; 0 = off."""
 
     def __post_init__(self) -> None:
         _check(isinstance(self.maze, MazeConfig), "maze must be a MazeConfig")
@@ -222,7 +224,7 @@ class TrainConfig:
         ):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
-        for name in ("learning_starts", "min_episodes"):
+        for name in ("learning_starts", "min_episodes", "record_policy_every"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"{name} must be an integer >= 0, got {v!r}")
         _check(self.batch_size <= self.memory_size, "batch_size must not exceed memory_size")

@@ -1,46 +1,47 @@
-"""Replay memory D of Algorithm 1: a preallocated ring buffer of transitions."""
+"""Replay memory D of Algorithm 1: a preallocated ring buffer of transitions.
+
+The memory is two arrays and a two-slot counter, so the compiled loop can own it: ``table`` holds
+one row per transition, [obs | next_obs | reward | terminated] (so a mini-batch of the float
+fields is one gather), ``actions`` the actions, and ``state`` = [next slot, stored count]. The
+oldest transition is overwritten first. Only ``terminated`` is stored as the done flag (A14): a
+truncated episode still bootstraps.
+"""
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
+from numba import njit
 
-__all__ = ["ReplayMemory", "ReplaySamples"]
+__all__ = ["ROW", "ReplayMemory", "sample", "store"]
 
-
-class ReplaySamples(NamedTuple):
-    """A mini-batch, as SB3's ``ReplayBufferSamples``."""
-
-    obs: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    next_obs: np.ndarray
-    terminated: np.ndarray
+ROW = 6  # obs (2) | next_obs (2) | reward | terminated
 
 
 class ReplayMemory:
-    """Fixed-capacity FIFO memory (Table I: 5000). The oldest transition is overwritten first.
+    """Fixed-capacity FIFO memory (Table I: 5000): the arrays :func:`store` and :func:`sample`
+    work on, with a Python face for tests and inspection."""
 
-    Only ``terminated`` is stored as the done flag (A14): a truncated episode still bootstraps.
-    """
-
-    def __init__(self, capacity: int, obs_dim: int = 2) -> None:
+    def __init__(self, capacity: int) -> None:
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = capacity
-        # One row per transition, [obs | next_obs | reward | terminated], so that a mini-batch of
-        # the float fields is one gather (``gather``); the named fields are views of its columns.
-        self._table = np.zeros((capacity, 2 * obs_dim + 2), dtype=np.float64)
-        self.obs = self._table[:, :obs_dim]
-        self.next_obs = self._table[:, obs_dim : 2 * obs_dim]
-        self.rewards = self._table[:, 2 * obs_dim]
-        self.terminated = self._table[:, 2 * obs_dim + 1]
+        self.table = np.zeros((capacity, ROW))
         self.actions = np.zeros(capacity, dtype=np.int64)
-        self._batch: dict[int, tuple[np.ndarray, ReplaySamples]] = {}  # gather's buffers, by batch size
-        self.pos = 0  # where the next transition goes
-        self.size = 0  # how many are stored
-        self.stored = 0  # how many were ever added
+        self.state = np.zeros(2, dtype=np.int64)  # [pos, size]
+        self.obs = self.table[:, 0:2]
+        self.next_obs = self.table[:, 2:4]
+        self.rewards = self.table[:, 4]
+        self.terminated = self.table[:, 5]
+
+    @property
+    def pos(self) -> int:
+        """Where the next transition goes."""
+        return int(self.state[0])
+
+    @property
+    def size(self) -> int:
+        """How many transitions are stored."""
+        return int(self.state[1])
 
     def __len__(self) -> int:
         return self.size
@@ -48,44 +49,38 @@ class ReplayMemory:
     def add(
         self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, terminated: bool
     ) -> None:
-        i = self.pos
-        self.obs[i] = obs
-        self.next_obs[i] = next_obs
-        self.actions[i] = action
-        self.rewards[i] = reward
-        self.terminated[i] = terminated
-        self.pos = (i + 1) % self.capacity
-        if self.size < self.capacity:
-            self.size += 1
-        self.stored += 1
+        store(self.table, self.actions, self.state, obs, action, reward, next_obs, terminated)
 
-    def sample_indices(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
-        """Uniform with replacement over the stored transitions (Morvan's np.random.choice)."""
+    def sample(self, rng: np.random.Generator, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+        """A mini-batch (rows, actions), as the compiled loop draws it."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty memory")
-        return rng.integers(0, self.size, size=batch_size)
+        rows, actions = np.empty((batch_size, ROW)), np.empty(batch_size, dtype=np.int64)
+        sample(rng, self.table, self.actions, self.size, rows, actions)
+        return rows, actions
 
-    def sample(self, rng: np.random.Generator, batch_size: int) -> ReplaySamples:
-        idx = self.sample_indices(rng, batch_size)
-        return ReplaySamples(
-            self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.terminated[idx]
-        )
 
-    def gather(self, idx: np.ndarray) -> ReplaySamples:
-        """The transitions at ``idx``, as ``sample`` returns them, but written into buffers that
-        are reused by the next call with as many indices (copy a batch to keep it)."""
-        n = len(idx)
-        if n not in self._batch:
-            rows, actions, d = (
-                np.empty((n, self._table.shape[1])),
-                np.empty(n, dtype=np.int64),
-                self.obs.shape[1],
-            )
-            views = ReplaySamples(
-                rows[:, :d], actions, rows[:, 2 * d], rows[:, d : 2 * d], rows[:, 2 * d + 1]
-            )
-            self._batch[n] = (rows, views)
-        rows, views = self._batch[n]
-        self._table.take(idx, axis=0, out=rows)
-        self.actions.take(idx, out=views.actions)
-        return views
+@njit(cache=True)
+def store(table, actions, state, obs, action, reward, next_obs, terminated):  # pragma: no cover
+    """Write one transition into the next slot of the ring."""
+    i = state[0]
+    table[i, 0] = obs[0]
+    table[i, 1] = obs[1]
+    table[i, 2] = next_obs[0]
+    table[i, 3] = next_obs[1]
+    table[i, 4] = reward
+    table[i, 5] = 1.0 if terminated else 0.0
+    actions[i] = action
+    state[0] = (i + 1) % table.shape[0]
+    if state[1] < table.shape[0]:
+        state[1] += 1
+
+
+@njit(cache=True)
+def sample(rng, table, actions, size, rows, batch_actions):  # pragma: no cover
+    """Uniform with replacement over the ``size`` stored transitions (Morvan's np.random.choice):
+    one ``rng.integers(0, size, size=B)`` call, the same stream numpy draws."""
+    idx = rng.integers(0, size, size=rows.shape[0])
+    for k in range(rows.shape[0]):
+        rows[k, :] = table[idx[k], :]
+        batch_actions[k] = actions[idx[k]]

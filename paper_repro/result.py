@@ -1,4 +1,12 @@
-"""What a run records: ``RunResult``, JSON-serialisable (no pickle)."""
+"""What a run records: ``RunResult``, JSON-serialisable (no pickle).
+
+Times: ``wall_time_s``, ``solved_time_s``, ``budget_time_s`` and the per-episode ``wall_time_s``
+are the TRAINING clock (the episode loop; compilation and the episode-end evaluation excluded).
+``eval_time_s`` (total and per episode, cumulative), ``solved_eval_time_s`` and
+``budget_eval_time_s`` are the episode-end evaluation's seconds up to the same points, so the
+evaluation-included time is the sum. ``compile_time_s`` is the one-off warm-up this run paid (0
+unless it was the process's first run); ``setup_time_s`` builds the maze and the arrays.
+"""
 
 from __future__ import annotations
 
@@ -21,7 +29,8 @@ EPISODE_FIELDS: tuple[str, ...] = (
     "path_length",  # greedy path length from the start (-1: does not reach the goal)
     "updates",  # gradient updates so far
     "env_steps",  # env steps so far
-    "wall_time_s",  # wall seconds so far
+    "wall_time_s",  # training seconds so far (the episode loop, episode-end evaluation excluded)
+    "eval_time_s",  # episode-end evaluation seconds so far (solved check + Fig 4/9 diagnostics)
 )
 
 #: Keys of ``RunResult.summary()``; ``--json`` prints these.
@@ -45,17 +54,18 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "solved_step",
     "solved_updates",
     "solved_time_s",
+    "solved_eval_time_s",
     "budget_time_s",
+    "budget_eval_time_s",
     "budget_updates",
     "budget_env_steps",
     "final_path_length",
     "shortest_path_length",
+    "eval_checks",
     "wall_time_s",
-    "setup_time_s",
-    "act_time_s",
-    "env_time_s",
-    "learn_time_s",
     "eval_time_s",
+    "setup_time_s",
+    "compile_time_s",
 )
 
 
@@ -77,7 +87,9 @@ class RunResult:
             "solved_step": None,
             "solved_updates": None,
             "solved_time_s": None,
+            "solved_eval_time_s": None,
             "budget_time_s": None,
+            "budget_eval_time_s": None,
             "budget_updates": None,
             "budget_env_steps": None,
             "shortest_path_length": shortest_path_length,

@@ -3,6 +3,15 @@
 A schedule is asked one question per stored transition, ``should_train(step, signal)``, where
 ``step`` counts stored transitions (Algorithm 1's ``step``) and ``signal`` is the current loss
 signal. Nothing trains until more than C3 transitions are stored (``learning_starts``).
+
+The compiled loop takes a schedule as plain numbers: a kind code and a parameter vector
+(:meth:`EveryN.params`), and asks the compiled :func:`should_train`, which is also what the
+Python method :meth:`EveryN.should_train` calls (one source).
+
+Adding a third schedule: (1) write a dataclass with a new ``KIND`` code whose ``params()`` packs
+its numbers into the float vector; (2) add a branch for that code to :func:`interval` (the
+training interval N as a function of the parameters and the signal); (3) make ``train`` build it
+from a config field. Nothing else in the loop changes.
 """
 
 from __future__ import annotations
@@ -10,21 +19,32 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["EveryN", "Lazy", "Schedule"]
+import numpy as np
+from numba import njit
+
+__all__ = ["EVERY_N", "LAZY", "EveryN", "Lazy", "interval", "should_train"]
+
+EVERY_N, LAZY = 0, 1
+# parameter vector slots
+N, LEARNING_STARTS, THRESHOLD, C1, C2, REVERSE = range(6)
 
 
 @dataclass
 class EveryN:
     """Train every ``n`` steps once ``step > learning_starts`` (the traditional method is n = 1)."""
 
+    KIND = EVERY_N
     n: int = 1
     learning_starts: int = 0
 
+    def params(self) -> np.ndarray:
+        return np.array([self.n, self.learning_starts, 0.0, 1, 1, 0], dtype=np.float64)
+
     def interval(self, signal: float) -> int:
-        return self.n
+        return int(interval(self.KIND, self.params(), signal))
 
     def should_train(self, step: int, signal: float = math.inf) -> bool:
-        return step > self.learning_starts and step % self.interval(signal) == 0
+        return bool(should_train(self.KIND, self.params(), step, signal))
 
 
 @dataclass
@@ -35,16 +55,31 @@ class Lazy(EveryN):
     that does not exist yet (no update so far) is ``inf``: the high-loss side.
     """
 
+    KIND = LAZY
     threshold: float = 0.0
     c1: int = 2
     c2: int = 6
     reverse: bool = False
 
-    def interval(self, signal: float) -> int:
-        high = signal > self.threshold
-        if self.reverse:
+    def params(self) -> np.ndarray:
+        return np.array(
+            [self.n, self.learning_starts, self.threshold, self.c1, self.c2, float(self.reverse)],
+            dtype=np.float64,
+        )
+
+
+@njit(cache=True)
+def interval(kind, params, signal):  # pragma: no cover - compiled
+    """The training interval N of a schedule (kind code, parameter vector) at this signal."""
+    if kind == LAZY:
+        high = signal > params[THRESHOLD]
+        if params[REVERSE] != 0.0:
             high = not high
-        return self.c1 if high else self.c2
+        return np.int64(params[C1]) if high else np.int64(params[C2])
+    return np.int64(params[N])
 
 
-Schedule = EveryN
+@njit(cache=True)
+def should_train(kind, params, step, signal):  # pragma: no cover - compiled
+    """Algorithm 1's test: more than C3 transitions stored and ``step % N == 0``."""
+    return step > params[LEARNING_STARTS] and step % interval(kind, params, signal) == 0

@@ -2,25 +2,69 @@
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 
 import pytest
 
 from paper_repro import bench
 
 
-def test_bench_runs_and_ends_with_the_speedup_line(capsys: pytest.CaptureFixture[str]) -> None:
+def test_bench_runs_and_ends_with_the_speedup_line(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     pytest.importorskip("stable_baselines3")
+    # the cold compile (a fresh process with an empty numba cache) takes ~15 s: not here
+    monkeypatch.setattr(bench, "compile_seconds", lambda: {"cold": 1.0, "cached": 0.5})
     assert bench.main(["--reps", "1", "--steps", "500"]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
+    out = capsys.readouterr().out
+    lines = out.strip().splitlines()
     assert re.fullmatch(r"speedup_vs_sb3: [0-9.]+", lines[-1])
-    assert any(line.startswith("env-steps/s") for line in lines)
+    table = next(line for line in lines if line.startswith("env-steps/s"))
+    assert len(re.findall(r"[0-9,]+ \(", table)) == 3  # compiled, numpy and SB3 side by side
+    for unit in ("update", "greedy_action", "env_step", "episode_end_check_10x10"):
+        assert re.search(rf"us_per_{unit}: [0-9.]+", out), unit
+    assert "compile time" in out and "peak RSS" in out
+
+
+def test_unit_costs_and_calibrate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "costs.json"
+    assert bench.main(["--calibrate", "--units", "200", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    costs = doc["costs"]
+    assert set(costs) == {
+        "us_per_update",
+        "us_per_greedy_action",
+        "us_per_random_action",
+        "us_per_random_action_norep",
+        "us_per_env_step",
+        "us_per_episode_end_check_10x10",
+        "us_per_episode_end_check_15x15",
+        "us_per_episode_end_check_20x20",
+    }
+    assert all(v > 0 for v in costs.values())
+    assert doc["repetitions"] == 200
+    assert {"git_revision", "packages", "machine", "date_utc"} <= set(doc["provenance"])
+    assert f"wrote {out}" in capsys.readouterr().out
+
+
+def test_modelled_seconds_is_counts_times_costs() -> None:
+    counters = {"updates": 10, "greedy_forwards": 100, "random_actions": 20, "env_steps": 120}
+    costs = {
+        "us_per_update": 5.0,
+        "us_per_greedy_action": 1.0,
+        "us_per_random_action": 0.5,
+        "us_per_env_step": 0.1,
+    }
+    assert bench.modelled_seconds(counters, costs) == pytest.approx((50 + 100 + 10 + 12) / 1e6)
 
 
 @pytest.mark.parametrize(
     "argv",
-    [["--reps", "0"], ["--reps", "x"], ["--steps", "-5"], ["--steps", "10"], ["--seed", "-1"], ["--bogus"]],
-)
+    [["--reps", "0"], ["--reps", "x"], ["--steps", "-5"], ["--steps", "10"], ["--seed", "-1"], ["--bogus"],
+     ["--units", "0"]],
+)  # fmt: skip
 def test_bad_arguments_exit_2_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         bench.main(argv)

@@ -14,29 +14,18 @@ from paper_repro.maze import MazeEnv
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 
 
-class CountingRng:
-    """Wraps a Generator and counts ``integers`` calls (one per drawn action)."""
-
-    def __init__(self, seed: int) -> None:
-        self.rng = np.random.default_rng(seed)
-        self.calls = 0
-
-    def integers(self, *args, **kwargs):
-        self.calls += 1
-        return self.rng.integers(*args, **kwargs)
-
-
-class ScriptedRng:
-    """Returns the given actions in order from ``integers(4)``."""
-
-    def __init__(self, actions: list[int]) -> None:
-        self.actions = list(actions)
-        self.calls = 0
-
-    def integers(self, high):
-        assert high == 4
-        self.calls += 1
-        return self.actions.pop(0)
+def replay_draws(
+    rng: np.random.Generator, policy: NoRepetition, cell: int, prev_cell: int
+) -> tuple[int, int]:
+    """Algorithm 2 by hand on a copy of ``rng``: (the action, how many draws it took)."""
+    a, calls = int(rng.integers(0, 4)), 1
+    if not policy.forbidden(cell, prev_cell, a) or all(
+        policy.forbidden(cell, prev_cell, b) for b in range(4)
+    ):
+        return a, calls
+    while policy.forbidden(cell, prev_cell, a):
+        a, calls = int(rng.integers(0, 4)), calls + 1
+    return a, calls
 
 
 def seeded_layout(seed: int = 0):
@@ -59,8 +48,8 @@ CORRIDOR = np.array(
 def test_never_goes_back_on_a_real_layout() -> None:
     lay = seeded_layout(0)
     policy = NoRepetition(lay.next_cell, "back")
-    rng = CountingRng(1)
-    draws = 0
+    rng, ref = np.random.default_rng(1), np.random.default_rng(1)
+    draws = calls = 0
     for cell in lay.free_cells:
         cell = int(cell)
         if cell == lay.goal_cell:
@@ -71,13 +60,16 @@ def test_never_goes_back_on_a_real_layout() -> None:
                 continue
             for _ in range(30):
                 a = policy.draw(rng, cell, prev)
+                expected, n_calls = replay_draws(ref, policy, cell, prev)
+                assert a == expected  # the compiled draw is the hand replay of the same stream
                 draws += 1
+                calls += n_calls
                 assert 0 <= a < 4
                 assert lay.next_cell[cell, a] != prev
     assert draws > 1000
     assert policy.dead_ends == 0
     # every rejected draw costs exactly one extra call of rng.integers
-    assert policy.rejected == rng.calls - draws
+    assert policy.rejected == calls - draws
     assert policy.rejected > 0
 
 
@@ -94,15 +86,16 @@ def test_allowed_actions_are_uniform() -> None:
     assert 1700 < policy.rejected < 2300
 
 
-def test_rejected_counts_redraws_with_scripted_draws() -> None:
+def test_rejected_counts_redraws() -> None:
     policy = NoRepetition(CORRIDOR, "back")
-    # at cell 1 coming from cell 2: "right" (3) is forbidden
-    rng = ScriptedRng([RIGHT, RIGHT, UP])
-    assert policy.draw(rng, 1, 2) == UP
-    assert (policy.rejected, policy.dead_ends, rng.calls) == (2, 0, 3)
-    rng = ScriptedRng([LEFT])
-    assert policy.draw(rng, 1, 2) == LEFT  # allowed at once: nothing rejected
-    assert (policy.rejected, rng.calls) == (2, 1)
+    # at cell 1 coming from cell 2: "right" (3) is forbidden; find a seed whose stream starts
+    # right, right, then something else, and one that starts with an allowed action
+    seed = next(s for s in range(1000) if list(np.random.default_rng(s).integers(0, 4, 3)) == [3, 3, 0])
+    assert policy.draw(np.random.default_rng(seed), 1, 2) == UP
+    assert (policy.rejected, policy.dead_ends) == (2, 0)
+    seed = next(s for s in range(1000) if np.random.default_rng(s).integers(0, 4) == LEFT)
+    assert policy.draw(np.random.default_rng(seed), 1, 2) == LEFT  # allowed at once: nothing rejected
+    assert policy.rejected == 2
 
 
 def test_back_or_stay_forbids_bumps() -> None:
@@ -128,13 +121,14 @@ def test_dead_end_returns_first_draw_and_counts() -> None:
     policy = NoRepetition(CORRIDOR, "back_or_stay")
     # cell 0 came from cell 1: "right" goes back, the other three bump -> all forbidden
     assert all(policy.forbidden(0, 1, a) for a in range(4))
-    rng = ScriptedRng([LEFT])
-    assert policy.draw(rng, 0, 1) == LEFT  # the first draw is kept, no loop
-    assert (policy.dead_ends, policy.rejected, rng.calls) == (1, 0, 1)
-    rng = CountingRng(0)
+    rng, ref = np.random.default_rng(4), np.random.default_rng(4)
+    assert policy.draw(rng, 0, 1) == ref.integers(0, 4)  # the first draw is kept, no loop
+    assert (policy.dead_ends, policy.rejected) == (1, 0)
     for _ in range(100):
         policy.draw(rng, 2, 1)  # the other end of the corridor
-    assert (policy.dead_ends, policy.rejected, rng.calls) == (101, 0, 100)
+    assert (policy.dead_ends, policy.rejected) == (101, 0)
+    ref.integers(0, 4, size=100)
+    assert rng.random() == ref.random()  # exactly one draw per call
 
 
 def test_rule_back_allows_bump_in_corridor_end() -> None:
@@ -155,7 +149,7 @@ def test_unknown_rule_rejected() -> None:
 def test_random_action_policy_is_one_uniform_draw() -> None:
     policy = RandomActionPolicy()
     got = [policy.draw(np.random.default_rng(9), 0, 1) for _ in range(3)]
-    assert got == [int(np.random.default_rng(9).integers(4))] * 3
+    assert got == [int(np.random.default_rng(9).integers(4))] * 3  # numba draws numpy's stream
     rng = np.random.default_rng(1)
     counts = Counter(policy.draw(rng, 5, 4) for _ in range(4000))
     assert set(counts) == {0, 1, 2, 3}

@@ -1,38 +1,26 @@
-"""Tests for paper_repro.qnet: the numpy DQN step against hand values and against torch autograd."""
+"""Tests for paper_repro.qnet: the compiled DQN step against hand values, torch autograd + torch.optim,
+and the numpy oracle (bit for bit)."""
 
 from __future__ import annotations
 
-import copy
 import itertools
 import math
 
 import numpy as np
 import pytest
 import torch
+from oracle_numpy_trainer import DQNLearner
 from torch import nn
 
-from paper_repro.qnet import DQNLearner, build_mlp
+from paper_repro import qnet
+from paper_repro.qnet import build_mlp
 
 GAMMA = 0.9
 LR = 0.01
 
 
-def make_learner(
-    hidden=(10, 10), optimizer="rmsprop", init="torch", terminal_mask=True, seed=0
-) -> DQNLearner:
-    return DQNLearner(
-        hidden,
-        init=init,
-        optimizer=optimizer,
-        learning_rate=LR,
-        gamma=GAMMA,
-        terminal_mask=terminal_mask,
-        generator=torch.Generator().manual_seed(seed),
-    )
-
-
 def flatten(module: nn.Sequential) -> np.ndarray:
-    """weight (out, in) row-major then bias, layer by layer: the QNetwork.flat order."""
+    """weight (out, in) row-major then bias, layer by layer: the flat parameter order."""
     parts = []
     for m in module:
         if isinstance(m, nn.Linear):
@@ -40,139 +28,160 @@ def flatten(module: nn.Sequential) -> np.ndarray:
     return np.concatenate(parts)
 
 
+class Learner:
+    """The compiled learner's arrays, as trainer.train holds them."""
+
+    def __init__(self, hidden=(10, 10), optimizer="rmsprop", init="torch", terminal_mask=True, seed=0):
+        self.sizes = qnet.layer_sizes(hidden)
+        self.eval = qnet.init_params(hidden, init, torch.Generator().manual_seed(seed))
+        self.target = self.eval.copy()
+        self.opt = qnet.new_optimizer_state(self.eval.size)
+        self.optimizer = qnet.OPTIMIZERS[optimizer]
+        self.terminal_mask = terminal_mask
+        self.steps = 0
+        self.scratch: dict[int, np.ndarray] = {}
+
+    def update(self, obs, actions, rewards, next_obs, terminated) -> float:
+        rows = np.column_stack([obs, next_obs, rewards, terminated]).astype(np.float64)
+        n = len(rows)
+        if n not in self.scratch:
+            self.scratch[n] = np.empty((3, qnet.work_size(self.sizes, n)))
+        self.steps += 1
+        return qnet.dqn_update(
+            self.eval, self.target, self.sizes, rows, np.asarray(actions, dtype=np.int64), GAMMA,
+            self.terminal_mask, self.optimizer, LR, self.opt, self.steps, self.scratch[n],
+        )  # fmt: skip
+
+    def q(self, x: np.ndarray, params: np.ndarray | None = None) -> np.ndarray:
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        work = np.empty(qnet.work_size(self.sizes, len(x)))
+        return qnet.forward(self.eval if params is None else params, self.sizes, x, work).T.copy()
+
+
 # --------------------------------------------------------------------------- construction
 
 
 @pytest.mark.parametrize("hidden", [(10, 10), (10,), (3, 5, 7)])
-def test_shapes_and_flat_layout(hidden) -> None:
-    learner = make_learner(hidden)
+def test_flat_layout_is_torch_linear_order(hidden) -> None:
+    gen_a, gen_b = torch.Generator().manual_seed(4), torch.Generator().manual_seed(4)
+    flat = qnet.init_params(hidden, "torch", gen_a)
+    module = build_mlp(hidden, "torch", gen_b)
+    np.testing.assert_array_equal(flat, flatten(module))
     sizes = (2, *hidden, 4)
-    n_params = sum(i * o + o for i, o in itertools.pairwise(sizes))
-    assert learner.eval_net.flat.shape == (n_params,)
-    assert [w.shape for w in learner.eval_net.W] == list(itertools.pairwise(sizes))
-    np.testing.assert_array_equal(flatten(learner.eval_net.module), learner.eval_net.flat)
-    np.testing.assert_array_equal(learner.target_net.flat, learner.eval_net.flat)  # synced at start
-    assert learner.eval_net.forward(np.zeros((5, 2))).shape == (5, 4)
-    assert learner.eval_net.forward(np.zeros(2)).shape == (4,)
+    assert flat.shape == (sum(i * o + o for i, o in itertools.pairwise(sizes)),)
+    x = np.random.default_rng(0).uniform(-1, 0, size=(7, 2))
+    with torch.no_grad():
+        expected = module(torch.from_numpy(x)).numpy()
+    learner = Learner(hidden)
+    np.testing.assert_allclose(learner.q(x, flat), expected, rtol=1e-13, atol=1e-14)
+    assert learner.q(np.zeros(2), flat).shape == (1, 4)
 
 
 def test_torch_init_bounds_and_morvan_init() -> None:
-    learner = make_learner((10, 10), init="torch")
-    for w, b in zip(learner.eval_net.W, learner.eval_net.b, strict=True):
-        bound = 1.0 / math.sqrt(w.shape[0])  # fan_in
-        assert np.all(np.abs(w) <= bound) and np.all(np.abs(b) <= bound)
-        assert np.abs(w).max() > 0.5 * bound  # actually spread over the range
-    learner = make_learner((10, 10), init="morvan")
-    for b in learner.eval_net.b:
-        # nn.Linear is built directly in float64: the bias is exactly 0.1
-        np.testing.assert_array_equal(b, 0.1)
-    w_all = np.concatenate([w.ravel() for w in learner.eval_net.W])
-    assert 0.2 < w_all.std() < 0.4  # N(0, 0.3), 160 draws
+    flat = qnet.init_params((10, 10), "torch", torch.Generator().manual_seed(0))
+    off = 0
+    for fan_in, fan_out in itertools.pairwise((2, 10, 10, 4)):
+        block = flat[off : off + fan_in * fan_out + fan_out]
+        off += block.size
+        bound = 1.0 / math.sqrt(fan_in)
+        assert np.all(np.abs(block) <= bound) and np.abs(block).max() > 0.5 * bound
+    flat = qnet.init_params((10, 10), "morvan", torch.Generator().manual_seed(0))
+    biases = np.concatenate([flat[20:30], flat[130:140], flat[180:184]])
+    np.testing.assert_array_equal(biases, 0.1)  # built directly in float64: exactly 0.1
+    weights = np.concatenate([flat[:20], flat[30:130], flat[140:180]])
+    assert 0.2 < weights.std() < 0.4  # N(0, 0.3), 160 draws
     with pytest.raises(ValueError):
         build_mlp((10,), "xavier", torch.Generator())
 
 
 def test_init_is_a_function_of_the_generator_seed() -> None:
-    a, b, c = make_learner(seed=3), make_learner(seed=3), make_learner(seed=4)
-    np.testing.assert_array_equal(a.eval_net.flat, b.eval_net.flat)
-    assert not np.array_equal(a.eval_net.flat, c.eval_net.flat)
+    a, b, c = (qnet.init_params((10, 10), "morvan", torch.Generator().manual_seed(s)) for s in (3, 3, 4))
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
 
 
 def test_forward_matches_hand_computation() -> None:
-    learner = make_learner((2,))
-    net = learner.eval_net
-    net.flat[:] = 0.0
-    net.W[0][:] = [[1.0, -1.0], [2.0, 0.5]]  # (in, out)
-    net.b[0][:] = [0.0, -1.0]
-    net.W[1][:] = [[1.0, 0.0, -1.0, 2.0], [0.0, 1.0, 1.0, 0.0]]
-    net.b[1][:] = [0.5, 0.0, 0.0, 0.0]
+    learner = Learner((2,))
+    p = np.zeros(learner.eval.size)
+    p[0:4] = [1.0, 2.0, -1.0, 0.5]  # W0 (out, in) = [[1, 2], [-1, 0.5]]
+    p[4:6] = [0.0, -1.0]  # b0
+    p[6:14] = [1.0, 0.0, 0.0, 1.0, -1.0, 1.0, 2.0, 0.0]  # W1 (4, 2)
+    p[14:18] = [0.5, 0.0, 0.0, 0.0]
     x = np.array([[1.0, 1.0], [0.0, -1.0]])
     # row 0: h = relu([1 + 2, -1 + 0.5 - 1]) = [3, 0]; q = [3.5, 0, -3, 6]
     # row 1: h = relu([-2, -0.5 - 1]) = [0, 0]; q = [0.5, 0, 0, 0]
-    np.testing.assert_allclose(net.forward(x), [[3.5, 0, -3, 6], [0.5, 0, 0, 0]])
-    # the torch module reads the same memory
-    with torch.no_grad():
-        np.testing.assert_allclose(net.module(torch.from_numpy(x)).numpy(), net.forward(x))
+    np.testing.assert_allclose(learner.q(x, p), [[3.5, 0, -3, 6], [0.5, 0, 0, 0]])
 
 
-# --------------------------------------------------------------------------- TD target
-
-
-def hand_target_learner(terminal_mask: bool, optimizer: str = "rmsprop") -> DQNLearner:
-    learner = make_learner(terminal_mask=terminal_mask, optimizer=optimizer)
-    learner.target_net.flat[:] = 0.0
-    learner.target_net.b[-1][:] = [1.0, 2.0, 3.0, 4.0]  # Q_target(s', .) = [1, 2, 3, 4] for every s'
-    return learner
-
+# --------------------------------------------------------------------------- the update by hand
 
 REWARD = np.array([0.0, -1.0, 5.0, 0.0])
 TERMINATED = np.array([0.0, 1.0, 1.0, 0.0])
 NEXT_OBS = np.array([[-0.5, -0.3], [0.0, -0.1], [0.0, 0.0], [-0.9, -0.9]])
+OBS = np.array([[-0.5, -0.5], [-0.2, -0.8], [-0.1, 0.0], [-1.0, -0.3]])
 
 
-def test_td_target_masked() -> None:
-    learner = hand_target_learner(terminal_mask=True)
-    y = learner.td_target(REWARD, NEXT_OBS, TERMINATED)
-    np.testing.assert_allclose(y, [0.0 + 0.9 * 4, -1.0, 5.0, 0.0 + 0.9 * 4], rtol=0, atol=1e-12)
-
-
-def test_td_target_unmasked() -> None:
-    learner = hand_target_learner(terminal_mask=False)
-    y = learner.td_target(REWARD, NEXT_OBS, TERMINATED)
-    np.testing.assert_allclose(y, [3.6, -1.0 + 3.6, 5.0 + 3.6, 3.6], rtol=0, atol=1e-12)
+def hand_learner(terminal_mask: bool, optimizer: str = "rmsprop") -> Learner:
+    learner = Learner(terminal_mask=terminal_mask, optimizer=optimizer)
+    learner.target[:] = 0.0
+    learner.target[-4:] = [1.0, 2.0, 3.0, 4.0]  # Q_target(s', .) = [1, 2, 3, 4] for every s'
+    learner.eval[:] = 0.0  # Q_eval = 0 everywhere
+    return learner
 
 
 @pytest.mark.parametrize(
-    ("optimizer", "step"),
-    [("rmsprop", 0.1), ("adam", 0.01)],  # first step: RMSProp lr/sqrt(1-alpha), Adam lr (x sign g)
+    ("terminal_mask", "y"), [(True, [3.6, -1.0, 5.0, 3.6]), (False, [3.6, 2.6, 8.6, 3.6])]
 )
+def test_td_target_through_the_loss(terminal_mask: bool, y: list[float]) -> None:
+    learner = hand_learner(terminal_mask)
+    loss = learner.update(OBS, [0, 1, 2, 3], REWARD, NEXT_OBS, TERMINATED)
+    assert loss == pytest.approx(float(np.mean(np.square(y))), rel=1e-12)  # Q_eval = 0: loss = mean y^2
+
+
+@pytest.mark.parametrize(("optimizer", "step"), [("rmsprop", 0.1), ("adam", 0.01)])
 def test_first_update_hand_computed(optimizer: str, step: float) -> None:
-    learner = hand_target_learner(terminal_mask=True, optimizer=optimizer)
-    learner.eval_net.flat[:] = 0.0  # Q_eval = 0 everywhere
-    obs = np.array([[-0.5, -0.5], [-0.2, -0.8], [-0.1, 0.0], [-1.0, -0.3]])
-    actions = np.array([0, 1, 2, 3])
-    y = np.array([3.6, -1.0, 5.0, 3.6])
-    loss = learner.update(obs, actions, REWARD, NEXT_OBS, TERMINATED)
-    assert loss == pytest.approx(float(np.mean(y**2)), rel=1e-12)  # (2 * 12.96 + 1 + 25) / 4 = 12.98
-    assert loss == pytest.approx(12.98, rel=1e-12)
+    learner = hand_learner(True, optimizer)
+    loss = learner.update(OBS, [0, 1, 2, 3], REWARD, NEXT_OBS, TERMINATED)
+    assert loss == pytest.approx(12.98, rel=1e-12)  # (2 * 12.96 + 1 + 25) / 4
     # only the last bias has a gradient: dL/db_a = 2 (0 - y_a) / 4 = [-1.8, 0.5, -2.5, -1.8]
-    np.testing.assert_allclose(learner.grad[-4:], [-1.8, 0.5, -2.5, -1.8], rtol=1e-12)
-    np.testing.assert_array_equal(learner.grad[:-4], 0.0)
-    # RMSProp: v = 0.01 g^2, step lr * g / (0.1 |g|) = 0.1 sign g; Adam: lr * m_hat / sqrt(v_hat) = 0.01
-    np.testing.assert_allclose(learner.eval_net.b[-1], [step, -step, step, step], rtol=1e-6)
-    np.testing.assert_array_equal(learner.eval_net.flat[:-4], 0.0)
-    assert learner.steps == 1
-    # the target net is untouched until sync_target
-    np.testing.assert_array_equal(learner.target_net.b[-1], [1.0, 2.0, 3.0, 4.0])
-    learner.sync_target()
-    np.testing.assert_array_equal(learner.target_net.flat, learner.eval_net.flat)
+    np.testing.assert_allclose(learner.opt[0][-4:], [-1.8, 0.5, -2.5, -1.8], rtol=1e-12)
+    np.testing.assert_array_equal(learner.opt[0][:-4], 0.0)
+    # RMSProp: v = 0.01 g^2, step lr g / (0.1 |g|) = 0.1 sign g; Adam: lr m_hat / sqrt(v_hat) = 0.01
+    np.testing.assert_allclose(learner.eval[-4:], [step, -step, step, step], rtol=1e-6)
+    np.testing.assert_array_equal(learner.eval[:-4], 0.0)
+    np.testing.assert_array_equal(learner.target[-4:], [1.0, 2.0, 3.0, 4.0])  # untouched
 
 
 # --------------------------------------------------------------------------- torch equivalence
 
 
+def random_batches(n_updates: int, batch: int = 32):
+    rng = np.random.default_rng(2024)
+    for _ in range(n_updates):
+        yield (
+            rng.uniform(-1.0, 0.0, size=(batch, 2)),
+            rng.integers(0, 4, size=batch),
+            rng.choice([-1.0, 0.0, 5.0], size=batch),
+            rng.uniform(-1.0, 0.0, size=(batch, 2)),
+            (rng.random(batch) < 0.3).astype(np.float64),
+        )
+
+
 def run_equivalence(hidden, optimizer: str, init: str, terminal_mask: bool = True, n_updates: int = 300):
-    learner = make_learner(hidden, optimizer=optimizer, init=init, terminal_mask=terminal_mask, seed=11)
-    ref_eval = copy.deepcopy(learner.eval_net.module).to(torch.float64)
-    ref_target = copy.deepcopy(learner.target_net.module).to(torch.float64)
-    np.testing.assert_array_equal(flatten(ref_eval), learner.eval_net.flat)
+    learner = Learner(hidden, optimizer=optimizer, init=init, terminal_mask=terminal_mask, seed=11)
+    ref_eval = build_mlp(hidden, init, torch.Generator().manual_seed(11))
+    ref_target = build_mlp(hidden, init, torch.Generator())
+    ref_target.load_state_dict(ref_eval.state_dict())
+    np.testing.assert_array_equal(flatten(ref_eval), learner.eval)
     opt: torch.optim.Optimizer
     if optimizer == "rmsprop":
         opt = torch.optim.RMSprop(ref_eval.parameters(), lr=LR)
     else:
         opt = torch.optim.Adam(ref_eval.parameters(), lr=LR)
-    rng = np.random.default_rng(2024)
-    losses_np, losses_ref = [], []
-    for k in range(1, n_updates + 1):
-        obs = rng.uniform(-1.0, 0.0, size=(32, 2))
-        actions = rng.integers(0, 4, size=32)
-        rewards = rng.choice([-1.0, 0.0, 5.0], size=32)
-        next_obs = rng.uniform(-1.0, 0.0, size=(32, 2))
-        terminated = (rng.random(32) < 0.3).astype(np.float64)
-        losses_np.append(learner.update(obs, actions, rewards, next_obs, terminated))
-
+    losses, losses_ref = [], []
+    for k, (obs, actions, rewards, next_obs, terminated) in enumerate(random_batches(n_updates), start=1):
+        losses.append(learner.update(obs, actions, rewards, next_obs, terminated))
         with torch.no_grad():
-            # amax, not max(dim=1): the latter (values + indices) is ~8 ms a call with 2 threads here
             q_next = ref_target(torch.from_numpy(next_obs)).amax(dim=1)
             if terminal_mask:
                 q_next = q_next * (1.0 - torch.from_numpy(terminated))
@@ -183,42 +192,48 @@ def run_equivalence(hidden, optimizer: str, init: str, terminal_mask: bool = Tru
         loss.backward()
         opt.step()
         losses_ref.append(loss.item())
-
         if k % 50 == 0:
-            learner.sync_target()
+            learner.target[:] = learner.eval
             ref_target.load_state_dict(ref_eval.state_dict())
-    return learner, ref_eval, ref_target, np.array(losses_np), np.array(losses_ref)
+    return learner, ref_eval, np.array(losses), np.array(losses_ref)
 
 
 @pytest.mark.parametrize("hidden", [(10, 10), (10,)])
 @pytest.mark.parametrize("init", ["torch", "morvan"])
 @pytest.mark.parametrize("optimizer", ["rmsprop", "adam"])
-def test_numpy_update_equals_torch_autograd(hidden, optimizer: str, init: str) -> None:
-    learner, ref_eval, ref_target, l_np, l_ref = run_equivalence(hidden, optimizer, init)
-    start = make_learner(hidden, optimizer=optimizer, init=init, seed=11).eval_net.flat
-    assert not np.allclose(learner.eval_net.flat, start)  # the weights did move
-    np.testing.assert_allclose(l_np, l_ref, rtol=1e-7, atol=1e-9)
-    np.testing.assert_allclose(learner.eval_net.flat, flatten(ref_eval), rtol=1e-7, atol=1e-9)
-    np.testing.assert_allclose(learner.target_net.flat, flatten(ref_target), rtol=1e-7, atol=1e-9)
+def test_compiled_update_equals_torch_autograd(hidden, optimizer: str, init: str) -> None:
+    learner, ref_eval, losses, losses_ref = run_equivalence(hidden, optimizer, init)
+    start = qnet.init_params(hidden, init, torch.Generator().manual_seed(11))
+    assert np.abs(learner.eval - start).max() > 0.05  # the weights did move
+    np.testing.assert_allclose(losses, losses_ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(learner.eval, flatten(ref_eval), rtol=1e-12, atol=1e-12)
     assert learner.steps == 300
 
 
-def test_numpy_update_equals_torch_autograd_unmasked() -> None:
-    learner, ref_eval, _, l_np, l_ref = run_equivalence((10, 10), "rmsprop", "torch", terminal_mask=False)
-    np.testing.assert_allclose(l_np, l_ref, rtol=1e-7, atol=1e-9)
-    np.testing.assert_allclose(learner.eval_net.flat, flatten(ref_eval), rtol=1e-7, atol=1e-9)
+def test_compiled_update_equals_torch_autograd_unmasked() -> None:
+    learner, ref_eval, losses, losses_ref = run_equivalence((10, 10), "rmsprop", "torch", terminal_mask=False)
+    np.testing.assert_allclose(losses, losses_ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(learner.eval, flatten(ref_eval), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("hidden", [(10, 10), (10,)])
-def test_torch_module_view_sees_numpy_updates(hidden) -> None:
-    learner, *_ = run_equivalence(hidden, "adam", "torch", n_updates=20)
-    x = np.random.default_rng(0).uniform(-1, 0, size=(64, 2))
-    with torch.no_grad():
-        out = learner.eval_net.module(torch.from_numpy(x)).numpy()
-    np.testing.assert_allclose(out, learner.eval_net.forward(x), rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(flatten(learner.eval_net.module), learner.eval_net.flat)
-    # and a write through the numpy view is seen by the module at once
-    learner.eval_net.b[-1][:] += 1.0
-    with torch.no_grad():
-        out2 = learner.eval_net.module(torch.from_numpy(x)).numpy()
-    np.testing.assert_allclose(out2, out + 1.0, rtol=1e-12, atol=1e-12)
+@pytest.mark.parametrize("optimizer", ["rmsprop", "adam", "sgd"])
+@pytest.mark.parametrize("hidden", [(10, 10), (3, 5, 7)])
+def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hidden) -> None:
+    """Same weights after 300 updates, to the last bit: the kernel's matrix products are the FMA
+    chains of OpenBLAS's gemm and every other operation is rounded in numpy's order."""
+    learner = Learner(hidden, optimizer=optimizer, init="morvan", seed=5)
+    oracle = DQNLearner(
+        hidden, init="morvan", optimizer=optimizer, learning_rate=LR, gamma=GAMMA, terminal_mask=True,
+        generator=torch.Generator().manual_seed(5),
+    )  # fmt: skip
+    np.testing.assert_array_equal(oracle.eval_net.flat, learner.eval)
+    x = np.random.default_rng(1).uniform(-1, 0, size=(100, 2))
+    for k, batch in enumerate(random_batches(300), start=1):
+        loss = learner.update(*batch)
+        loss_oracle = oracle.update(*batch)
+        assert loss == pytest.approx(loss_oracle, rel=1e-14)  # the dot product's order differs
+        if k % 50 == 0:
+            learner.target[:] = learner.eval
+            oracle.sync_target()
+    np.testing.assert_array_equal(learner.eval, oracle.eval_net.flat)
+    np.testing.assert_array_equal(learner.q(x), oracle.eval_net.forward(x))

@@ -45,7 +45,7 @@ def deterministic(r: RunResult) -> dict[str, Any]:
     """A run without its timings."""
     return {
         "counters": {k: v for k, v in r.counters.items() if not k.endswith("_time_s")},
-        "episodes": {k: v for k, v in r.to_dict()["episodes"].items() if k != "wall_time_s"},
+        "episodes": {k: v for k, v in r.to_dict()["episodes"].items() if not k.endswith("_time_s")},
         "final_state": r.final_state,
     }
 

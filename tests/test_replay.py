@@ -16,12 +16,12 @@ def transition(i: int) -> tuple[np.ndarray, int, float, np.ndarray, bool]:
 
 def test_ring_wraps_around_and_overwrites_oldest() -> None:
     mem = ReplayMemory(3)
-    assert (len(mem), mem.pos, mem.stored) == (0, 0, 0)
+    assert (len(mem), mem.pos) == (0, 0)
     for i in range(5):
         mem.add(*transition(i))
         assert len(mem) == min(i + 1, 3)
         assert mem.pos == (i + 1) % 3
-    assert (mem.size, mem.pos, mem.stored) == (3, 2, 5)
+    assert (mem.size, mem.pos) == (3, 2)
     # slot 0 <- 3, slot 1 <- 4, slot 2 still holds 2; 0 and 1 are gone
     for slot, i in ((0, 3), (1, 4), (2, 2)):
         obs, a, r, nxt, term = transition(i)
@@ -41,54 +41,51 @@ def test_terminated_stored_as_given() -> None:
     assert mem.terminated.dtype == np.float64
 
 
-def test_sample_indices_below_size_before_and_after_full() -> None:
+def test_sample_below_size_before_and_after_full() -> None:
     rng = np.random.default_rng(0)
     mem = ReplayMemory(10)
     for i in range(2):
         mem.add(*transition(i))
-    idx = mem.sample_indices(rng, 2000)
-    assert idx.shape == (2000,)
-    assert idx.min() == 0 and idx.max() == 1  # only the two stored slots, both drawn
+    rows, _ = mem.sample(rng, 2000)
+    assert rows.shape == (2000, 6)
+    assert set(rows[:, 0].tolist()) == {0.0, 1.0}  # only the two stored slots, both drawn
     for i in range(2, 25):
-        mem.add(*transition(i))
-    idx = mem.sample_indices(rng, 5000)
-    assert idx.min() == 0 and idx.max() == 9
-    assert set(idx.tolist()) == set(range(10))
+        mem.add(*transition(i))  # holds 20..24 in slots 0..4 and 15..19 in slots 5..9
+    rows, _ = mem.sample(rng, 5000)
+    assert set(rows[:, 0].tolist()) == set(map(float, range(15, 25)))
 
 
-def test_sample_indices_reproducible_from_rng() -> None:
+def test_sample_is_numpys_integers_stream() -> None:
+    """One ``rng.integers(0, size, size=B)`` call, bit for bit what numpy draws, and the
+    generator's state moves on as numpy's does."""
     mem = ReplayMemory(50)
     for i in range(30):
         mem.add(*transition(i))
-    a = mem.sample_indices(np.random.default_rng(7), 32)
-    b = mem.sample_indices(np.random.default_rng(7), 32)
-    np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(a, np.random.default_rng(7).integers(0, 30, size=32))
+    rng = np.random.default_rng(7)
+    rows, actions = mem.sample(rng, 32)
+    ref = np.random.default_rng(7)
+    idx = ref.integers(0, 30, size=32)
+    np.testing.assert_array_equal(rows, mem.table[idx])
+    np.testing.assert_array_equal(actions, mem.actions[idx])
+    assert rng.random() == ref.random()
 
 
 def test_sampled_rows_match_stored_transitions() -> None:
     mem = ReplayMemory(7)
     for i in range(19):  # holds transitions 12..18
         mem.add(*transition(i))
-    batch = mem.sample(np.random.default_rng(3), 256)
-    ids = batch.obs[:, 0].astype(int)
-    assert set(ids.tolist()) <= set(range(12, 19))
-    assert len(set(ids.tolist())) == 7
+    rows, actions = mem.sample(np.random.default_rng(3), 256)
+    ids = rows[:, 0].astype(int)
+    assert set(ids.tolist()) == set(range(12, 19))
     for k, i in enumerate(ids):
         obs, a, r, nxt, term = transition(int(i))
-        np.testing.assert_array_equal(batch.obs[k], obs)
-        assert batch.actions[k] == a
-        assert batch.rewards[k] == r
-        np.testing.assert_array_equal(batch.next_obs[k], nxt)
-        assert batch.terminated[k] == float(term)
-    # sample() uses exactly the indices sample_indices() draws from the same stream
-    idx = mem.sample_indices(np.random.default_rng(3), 256)
-    np.testing.assert_array_equal(batch.obs, mem.obs[idx])
-    np.testing.assert_array_equal(batch.actions, mem.actions[idx])
+        np.testing.assert_array_equal(rows[k, 0:2], obs)
+        np.testing.assert_array_equal(rows[k, 2:4], nxt)
+        assert (actions[k], rows[k, 4], rows[k, 5]) == (a, r, float(term))
 
 
 def test_empty_and_bad_capacity() -> None:
     with pytest.raises(ValueError):
         ReplayMemory(0)
     with pytest.raises(ValueError):
-        ReplayMemory(5).sample_indices(np.random.default_rng(0), 1)
+        ReplayMemory(5).sample(np.random.default_rng(0), 1)

@@ -8,10 +8,11 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
-import torch
 from gymnasium.utils import seeding
+from oracle_numpy_trainer import train_oracle
 
 import paper_repro.trainer as trainer_mod
+from paper_repro import qnet
 from paper_repro.config import (
     METHODS,
     ConfigError,
@@ -23,9 +24,8 @@ from paper_repro.config import (
     parse_maze,
 )
 from paper_repro.maze import MazeEnv, bfs_distances, generate_layout
-from paper_repro.qnet import DQNLearner
 from paper_repro.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
-from paper_repro.trainer import greedy_path_length, seed_streams, train
+from paper_repro.trainer import _pairwise_sum, greedy_path_length, maze_step, seed_streams, train
 
 SMALL = "5x5:2"
 LS = 200  # default learning_starts (C3)
@@ -61,7 +61,7 @@ def test_same_config_and_seed_is_deterministic(method: str) -> None:
     assert without_times(a.counters) == without_times(b.counters)
     assert set(a.episodes) == set(EPISODE_FIELDS)
     for k in EPISODE_FIELDS:
-        if k != "wall_time_s":
+        if not k.endswith("_time_s"):
             assert nan_equal(a.episodes[k], b.episodes[k]), k
     assert a.final_state["eval_net"] == b.final_state["eval_net"]
     assert a.updates > 0  # the run did learn something
@@ -120,7 +120,9 @@ def test_seed_streams_validation_and_independence() -> None:
 
 def check_consistency(r: RunResult, cfg: TrainConfig) -> None:
     c, ep = r.counters, r.episodes
-    assert c["episodes"] == len(ep["steps"])
+    assert c["episodes"] == len(ep["steps"]) == c["eval_checks"]
+    assert ep["eval_time_s"] == sorted(ep["eval_time_s"]) and ep["eval_time_s"][-1] == c["eval_time_s"]
+    assert ep["wall_time_s"] == sorted(ep["wall_time_s"]) and ep["wall_time_s"][-1] <= c["wall_time_s"]
     assert sum(ep["steps"]) == c["env_steps"] == ep["env_steps"][-1]
     assert ep["updates"][-1] == c["updates"]
     assert c["greedy_forwards"] + c["random_actions"] == c["env_steps"]
@@ -273,33 +275,27 @@ def test_greedy_path_length_hand_cases() -> None:
 
 def test_tiny_run_solves() -> None:
     cfg = make_config(SMALL, "traditional", max_episodes=500)
-    calls: list[int] = []
-    r = train(cfg, 0, on_episode=lambda ep, res: calls.append(ep))
+    r = train(cfg, 0)
+    check_consistency(r, cfg)
     assert r.solved is True
     assert r.solved_episode is not None
     assert r.counters["episodes"] == r.solved_episode  # stop_when_solved
-    assert calls == list(range(1, r.solved_episode + 1))
     spl = r.shortest_path_length
     assert spl >= 8  # Manhattan distance of the 5x5 corners
     assert r.final_path_length == spl
     assert r.episodes["path_length"][-cfg.solved_k :] == [spl] * cfg.solved_k
     assert r.solved_step == r.env_steps and r.solved_updates == r.updates
+    assert r.solved_time_s == r.episodes["wall_time_s"][-1]
+    assert r.solved_eval_time_s == r.episodes["eval_time_s"][-1] == r.eval_time_s
     # the stored final weights do give the shortest greedy path
     env = MazeEnv(config=cfg.maze)
     env.reset(seed=layout_stream_seed(0))
-    learner = DQNLearner(
-        cfg.hidden,
-        init=cfg.init,
-        optimizer=cfg.optimizer,
-        learning_rate=0.01,
-        gamma=0.9,
-        terminal_mask=True,
-        generator=torch.Generator(),
+    obs = env.obs_table.astype(np.float64)
+    sizes = qnet.layer_sizes(cfg.hidden)
+    q_all = qnet.forward(
+        np.array(r.final_state["eval_net"]), sizes, obs, np.empty(qnet.work_size(sizes, len(obs)))
     )
-    learner.eval_net.flat[:] = r.final_state["eval_net"]
-    q_all = learner.eval_net.forward(env.obs_table.astype(np.float64))
-    assert greedy_path_length(env.layout, q_all) == spl
-    assert env.layout.shortest_path_length == spl
+    assert greedy_path_length(env.layout, q_all.T) == spl
 
 
 def test_min_episodes_keeps_training_after_solved() -> None:
@@ -309,6 +305,8 @@ def test_min_episodes_keeps_training_after_solved() -> None:
     assert r.counters["episodes"] == 70
     assert r.budget_updates == r.episodes["updates"][69] == r.updates
     assert r.budget_env_steps == r.env_steps
+    assert r.budget_time_s == r.episodes["wall_time_s"][69]
+    assert r.budget_eval_time_s == r.episodes["eval_time_s"][69]
 
 
 # --------------------------------------------------------------------------- RunResult
@@ -439,3 +437,108 @@ def test_replace_and_hash() -> None:
     assert config_hash(cfg, 0) == config_hash(make_config("10x10", "lazy"), 0)
     assert config_hash(cfg, 0) != config_hash(cfg, 1) != config_hash(new, 1)
     assert len(config_hash(cfg, 0)) == 20
+
+
+# --------------------------------------------------------------------------- the compiled pieces
+
+
+def test_numba_generator_draws_numpys_streams() -> None:
+    """The identity the kernels rely on: numba's Generator.random / integers are NumPy's, bit for
+    bit, and they advance the caller's generator."""
+    from numba import njit
+
+    @njit
+    def draws(rng, n, high):
+        out = np.empty((n, 3))
+        for i in range(n):
+            out[i, 0] = rng.random()
+            out[i, 1] = rng.integers(0, 4)
+            out[i, 2] = rng.integers(0, high)
+        return out
+
+    for high in (1, 7, 91, 5000):
+        got = draws(np.random.default_rng(5), 2000, high)
+        ref = np.random.default_rng(5)
+        want = [[ref.random(), ref.integers(0, 4), ref.integers(0, high)] for _ in range(2000)]
+        np.testing.assert_array_equal(got, want)
+    g = np.random.default_rng(9)
+    draws(g, 10, 5)
+    ref = np.random.default_rng(9)
+    draws.py_func(ref, 10, 5)
+    assert g.random() == ref.random()
+
+
+def test_maze_step_is_maze_env_step() -> None:
+    env = MazeEnv(config=MazeConfig(size=6, n_obstacles=5))
+    env.reset(seed=3)
+    lay, m = env.layout, env.config
+    reward_of = np.array([m.reward_step, m.reward_wall, m.reward_obstacle, m.reward_goal])
+    terminal_of = np.array([False, m.wall_terminal, m.obstacle_terminal, True])
+    for cell in lay.free_cells:
+        for a in range(4):
+            env.reset(options={"random_start": False})
+            env.cell = int(cell)
+            _, reward, terminated, _, info = env.step(a)
+            got = maze_step(lay.next_cell, lay.outcome, reward_of, terminal_of, int(cell), a)
+            assert got == (info["cell"], reward, terminated)
+
+
+def test_pairwise_sum_is_numpys_sum() -> None:
+    rng = np.random.default_rng(0)
+    for n in (1, 7, 8, 100, 128, 129, 364, 1392, 5000):
+        x = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 3, n)
+        assert _pairwise_sum(x) == x.sum()
+
+
+ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions",
+               "repetitions_stay", "resamples_rejected", "solved", "solved_step", "solved_updates")  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("maze", "method", "seed", "overrides"),
+    [
+        ("10x10", "traditional", 0, {}),
+        ("10x10", "lazy", 1, {}),
+        ("15x15", "norep", 2, {}),
+        ("10x10", "combined", 3, {}),
+        ("6x6:3", "lazy", 0, {"lazy.signal": "net_diff", "optimizer": "adam", "init": "torch"}),
+        ("6x6:3", "norep", 1, {"norep_rule": "back_or_stay", "terminal_mask": False, "train_every": 3}),
+    ],
+)
+def test_compiled_run_is_the_numpy_oracles_run(maze: str, method: str, seed: int, overrides: dict) -> None:
+    """Same counts, same per-episode records and the same final weights, to the last bit, as the
+    numpy trainer the compiled one replaced (``tests/oracle_numpy_trainer.py``)."""
+    cfg = make_config(maze, method, max_env_steps=3000, **overrides)
+    got, want = train(cfg, seed), train_oracle(cfg, seed)
+    assert {k: got.counters[k] for k in ORACLE_KEYS} == {k: want.counters[k] for k in ORACLE_KEYS}
+    for k in ("steps", "return", "qsum", "net_diff", "path_length", "updates", "env_steps"):
+        assert nan_equal(got.episodes[k], want.episodes[k]), k
+    # the batch loss is a 32-term dot product: OpenBLAS's ddot sums it in SIMD lanes, the kernel in
+    # order, so the loss (and the td_loss signal) may differ in the last bits; nothing else does
+    for k in ("loss", "signal"):
+        np.testing.assert_allclose(got.episodes[k], want.episodes[k], rtol=1e-13, atol=0)
+    assert got.final_state["eval_net"] == want.final_state["eval_net"]
+    assert got.updates > 50
+
+
+def test_record_policy_every() -> None:
+    cfg = small("traditional", max_episodes=23, record_policy_every=5)
+    r = train(cfg, 0)
+    eps = r.final_state["policy_episodes"]
+    assert eps == [5, 10, 15, 20]
+    greedy = r.final_state["policy_greedy"]
+    assert len(greedy) == 4 and all(len(g) == 25 for g in greedy)
+    assert all(a in (0, 1, 2, 3) for g in greedy for a in g)
+    # the last record is the final network's greedy action in every cell when the run ends there
+    r = train(small("traditional", max_episodes=20, record_policy_every=10), 0)
+    env = MazeEnv(config=r.config.maze)
+    env.reset(seed=layout_stream_seed(0))
+    obs = env.obs_table.astype(np.float64)
+    sizes = qnet.layer_sizes(r.config.hidden)
+    q = qnet.forward(
+        np.array(r.final_state["eval_net"]), sizes, obs, np.empty(qnet.work_size(sizes, len(obs)))
+    )
+    assert r.final_state["policy_greedy"][-1] == q.argmax(axis=0).tolist()
+    assert "policy_greedy" not in train(small(max_episodes=5), 0).final_state  # 0 = off
+    with pytest.raises(ConfigError):
+        small(record_policy_every=-1)

@@ -60,7 +60,9 @@ def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
 
 
 class Hyper(NamedTuple):
-    """The scalars of Algorithm 3 the episode kernel reads (from :class:`TrainConfig`)."""
+    """The scalars of Algorithm 3 the episode kernel reads (from :class:`TrainConfig`), in the
+    order of :func:`run_episode`'s first parameters (passed as ``*hyper``: plain scalars cost the
+    dispatcher far less than a tuple)."""
 
     epsilon: float
     gamma: float
@@ -73,7 +75,7 @@ class Hyper(NamedTuple):
     random_before_learning: bool
     terminal_mask: bool
     optimizer: int  # qnet.SGD / RMSPROP / ADAM
-    signal: int  # NO_SIGNAL (not lazy), TD_LOSS or NET_DIFF (A2)
+    signal_kind: int  # NO_SIGNAL (not lazy), TD_LOSS or NET_DIFF (A2)
     schedule: int  # schedules.EVERY_N / LAZY
     explore_rule: int  # exploration.UNIFORM / BACK / BACK_OR_STAY
 
@@ -92,7 +94,10 @@ def maze_step(next_cell, outcome, reward_of, terminal_of, cell, action):  # prag
 
 @njit(cache=True)
 def run_episode(
-    h, cell, counts, episode, signal,  # run state
+    epsilon, gamma, learning_rate, batch_size, target_update, max_env_steps, max_episode_steps,
+    learning_starts, random_before_learning, terminal_mask, optimizer, signal_kind, schedule,
+    explore_rule,  # the Hyper scalars
+    cell, counts, episode, signal,  # run state
     obs_table, next_cell, outcome, reward_of, terminal_of,  # the maze
     eval_net, target_net, sizes, opt, scratch, act_buf,  # the learner
     table, actions, memory,  # replay memory D
@@ -106,16 +111,16 @@ def run_episode(
     first update)."""
     prev_cell = -1
     elapsed = 0
-    rows = np.empty((h.batch_size, replay.ROW))  # the mini-batch, as replay.sample writes it
-    batch_actions = np.empty(h.batch_size, dtype=np.int64)
+    rows = np.empty((batch_size, replay.ROW))  # the mini-batch, as replay.sample writes it
+    batch_actions = np.empty(batch_size, dtype=np.int64)
     while True:
         step = counts[STEP]
         obs = obs_table[cell]
         # -- act: ε-greedy; a random action may be redrawn by the explorer (Alg. 2) ----------
-        explore = rng.random() < h.epsilon or (h.random_before_learning and step < h.learning_starts)
+        explore = rng.random() < epsilon or (random_before_learning and step < learning_starts)
         if explore:
             action = exploration.draw_random_action(
-                rng, next_cell, h.explore_rule, cell, prev_cell, explore_counts
+                rng, next_cell, explore_rule, cell, prev_cell, explore_counts
             )
             counts[RANDOM] += 1
         else:
@@ -124,7 +129,7 @@ def run_episode(
             counts[GREEDY] += 1
         new_cell, reward, terminated = maze_step(next_cell, outcome, reward_of, terminal_of, cell, action)
         elapsed += 1
-        truncated = (not terminated) and elapsed >= h.max_episode_steps
+        truncated = (not terminated) and elapsed >= max_episode_steps
         if explore:
             counts[REP_BACK] += new_cell == prev_cell  # A13 definition 1: straight back
             counts[REP_STAY] += new_cell == cell  # A13 definition 2: bumped, stayed put
@@ -135,24 +140,24 @@ def run_episode(
         episode[EP_RETURN] += reward
         episode[EP_STEPS] += 1
         # -- learn when the schedule says so (Alg. 1) ------------------------------------------
-        if schedules.should_train(h.schedule, schedule_params, step, signal):
+        if schedules.should_train(schedule, schedule_params, step, signal):
             replay.sample(replay_rng, table, actions, memory[1], rows, batch_actions)
             counts[UPDATES] += 1
             loss = qnet.dqn_update(
-                eval_net, target_net, sizes, rows, batch_actions, h.gamma, h.terminal_mask,
-                h.optimizer, h.learning_rate, opt, counts[UPDATES], scratch,
+                eval_net, target_net, sizes, rows, batch_actions, gamma, terminal_mask,
+                optimizer, learning_rate, opt, counts[UPDATES], scratch,
             )  # fmt: skip
             episode[EP_UPDATES] += 1
             episode[EP_LOSS_SUM] += loss
-            if counts[UPDATES] % h.target_update == 0:
+            if counts[UPDATES] % target_update == 0:
                 target_net[:] = eval_net
-            if h.signal == TD_LOSS:
+            if signal_kind == TD_LOSS:
                 signal = loss
-            elif h.signal == NET_DIFF:
+            elif signal_kind == NET_DIFF:
                 signal = _net_diff(eval_net, target_net, sizes, obs_free, diff_buf)
                 counts[SIGNAL_FORWARDS] += 2
         prev_cell, cell = cell, new_cell
-        if terminated or truncated or step >= h.max_env_steps:
+        if terminated or truncated or step >= max_env_steps:
             return signal
 
 
@@ -310,7 +315,7 @@ def _hyper(c: TrainConfig, schedule: schedules.EveryN, explore_rule: int) -> Hyp
         random_before_learning=c.random_before_learning,
         terminal_mask=c.terminal_mask,
         optimizer=qnet.OPTIMIZERS[c.optimizer],
-        signal=signal,
+        signal_kind=signal,
         schedule=schedule.KIND,
         explore_rule=explore_rule,
     )
@@ -352,7 +357,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
         if c.uses_norep
         else exploration.RandomActionPolicy()
     )
-    h = _hyper(c, schedule, explorer.rule)
+    hyper = _hyper(c, schedule, explorer.rule)
     sched_params = schedule.params()
     next_cell, outcome = np.ascontiguousarray(layout.next_cell), np.ascontiguousarray(layout.outcome)
     obstacles = np.ascontiguousarray(layout.obstacles.ravel())
@@ -378,7 +383,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
         env.reset(options=reset_options)
         episode_out[:] = 0.0
         signal = run_episode(
-            h, env.cell, counts, episode_out, signal,
+            *hyper, env.cell, counts, episode_out, signal,
             obs_all, next_cell, outcome, reward_of, terminal_of,
             eval_net, target_net, sizes, opt, scratch, act_buf,
             memory.table, memory.actions, memory.state,

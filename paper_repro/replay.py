@@ -19,7 +19,7 @@ ROW = 6  # obs (2) | next_obs (2) | reward | terminated
 
 class ReplayMemory:
     """Fixed-capacity FIFO memory (Table I: 5000): the arrays :func:`store` and :func:`sample`
-    work on, with a Python face for tests and inspection."""
+    work on, and named views of the table's columns."""
 
     def __init__(self, capacity: int) -> None:
         if capacity < 1:
@@ -45,19 +45,6 @@ class ReplayMemory:
 
     def __len__(self) -> int:
         return self.size
-
-    def add(
-        self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, terminated: bool
-    ) -> None:
-        store(self.table, self.actions, self.state, obs, action, reward, next_obs, terminated)
-
-    def sample(self, rng: np.random.Generator, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
-        """A mini-batch (rows, actions), as the compiled loop draws it."""
-        if self.size == 0:
-            raise ValueError("cannot sample from an empty memory")
-        rows, actions = np.empty((batch_size, ROW)), np.empty(batch_size, dtype=np.int64)
-        sample(rng, self.table, self.actions, self.size, rows, actions)
-        return rows, actions
 
 
 @njit(cache=True)

@@ -5,7 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from paper_repro.replay import ReplayMemory
+from paper_repro.replay import ROW, ReplayMemory, sample, store
+
+
+def add(mem: ReplayMemory, obs, action, reward, next_obs, terminated) -> None:
+    store(mem.table, mem.actions, mem.state, obs, action, reward, next_obs, terminated)
+
+
+def draw(mem: ReplayMemory, rng: np.random.Generator, batch: int) -> tuple[np.ndarray, np.ndarray]:
+    rows, actions = np.empty((batch, ROW)), np.empty(batch, dtype=np.int64)
+    sample(rng, mem.table, mem.actions, mem.size, rows, actions)
+    return rows, actions
 
 
 def transition(i: int) -> tuple[np.ndarray, int, float, np.ndarray, bool]:
@@ -18,7 +28,7 @@ def test_ring_wraps_around_and_overwrites_oldest() -> None:
     mem = ReplayMemory(3)
     assert (len(mem), mem.pos) == (0, 0)
     for i in range(5):
-        mem.add(*transition(i))
+        add(mem, *transition(i))
         assert len(mem) == min(i + 1, 3)
         assert mem.pos == (i + 1) % 3
     assert (mem.size, mem.pos) == (3, 2)
@@ -36,7 +46,7 @@ def test_ring_wraps_around_and_overwrites_oldest() -> None:
 def test_terminated_stored_as_given() -> None:
     mem = ReplayMemory(4)
     for term in (True, False, False, True):
-        mem.add(np.zeros(2), 0, 0.0, np.zeros(2), term)
+        add(mem, np.zeros(2), 0, 0.0, np.zeros(2), term)
     np.testing.assert_array_equal(mem.terminated, [1.0, 0.0, 0.0, 1.0])
     assert mem.terminated.dtype == np.float64
 
@@ -45,13 +55,13 @@ def test_sample_below_size_before_and_after_full() -> None:
     rng = np.random.default_rng(0)
     mem = ReplayMemory(10)
     for i in range(2):
-        mem.add(*transition(i))
-    rows, _ = mem.sample(rng, 2000)
+        add(mem, *transition(i))
+    rows, _ = draw(mem, rng, 2000)
     assert rows.shape == (2000, 6)
     assert set(rows[:, 0].tolist()) == {0.0, 1.0}  # only the two stored slots, both drawn
     for i in range(2, 25):
-        mem.add(*transition(i))  # holds 20..24 in slots 0..4 and 15..19 in slots 5..9
-    rows, _ = mem.sample(rng, 5000)
+        add(mem, *transition(i))  # holds 20..24 in slots 0..4 and 15..19 in slots 5..9
+    rows, _ = draw(mem, rng, 5000)
     assert set(rows[:, 0].tolist()) == set(map(float, range(15, 25)))
 
 
@@ -60,9 +70,9 @@ def test_sample_is_numpys_integers_stream() -> None:
     generator's state moves on as numpy's does."""
     mem = ReplayMemory(50)
     for i in range(30):
-        mem.add(*transition(i))
+        add(mem, *transition(i))
     rng = np.random.default_rng(7)
-    rows, actions = mem.sample(rng, 32)
+    rows, actions = draw(mem, rng, 32)
     ref = np.random.default_rng(7)
     idx = ref.integers(0, 30, size=32)
     np.testing.assert_array_equal(rows, mem.table[idx])
@@ -73,8 +83,8 @@ def test_sample_is_numpys_integers_stream() -> None:
 def test_sampled_rows_match_stored_transitions() -> None:
     mem = ReplayMemory(7)
     for i in range(19):  # holds transitions 12..18
-        mem.add(*transition(i))
-    rows, actions = mem.sample(np.random.default_rng(3), 256)
+        add(mem, *transition(i))
+    rows, actions = draw(mem, np.random.default_rng(3), 256)
     ids = rows[:, 0].astype(int)
     assert set(ids.tolist()) == set(range(12, 19))
     for k, i in enumerate(ids):
@@ -87,5 +97,3 @@ def test_sampled_rows_match_stored_transitions() -> None:
 def test_empty_and_bad_capacity() -> None:
     with pytest.raises(ValueError):
         ReplayMemory(0)
-    with pytest.raises(ValueError):
-        ReplayMemory(5).sample(np.random.default_rng(0), 1)

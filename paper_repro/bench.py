@@ -273,7 +273,7 @@ def _loop_greedy(n, net, sizes, obs_table, work):
     total = 0
     for k in range(n):
         c = k % obs_table.shape[0]
-        total += qnet.column_argmax(qnet.forward(net, sizes, obs_table[c : c + 1], work), 0)
+        total += trainer._argmax(qnet.forward_one(net, sizes, obs_table[c], work))
     return total
 
 
@@ -341,7 +341,7 @@ def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0
     _loop_env(6000, rng, *env_args, memory.table, memory.actions, memory.state, params)  # fills D
     upd = (net, target, sizes, memory.table, memory.actions, memory.size, np.empty((32, replay.ROW)),
            np.empty(32, dtype=np.int64), opt, np.empty((3, qnet.work_size(sizes, 32))), rng)  # fmt: skip
-    work1 = np.empty(qnet.work_size(sizes, 1))
+    work1 = np.empty((2, int(sizes.max())))
     counts = np.zeros(2, dtype=np.int64)
     pieces = {
         "update": (_loop_updates, upd),

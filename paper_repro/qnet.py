@@ -34,6 +34,7 @@ __all__ = [
     "column_max",
     "dqn_update",
     "forward",
+    "forward_one",
     "init_params",
     "layer_sizes",
     "new_optimizer_state",
@@ -134,6 +135,32 @@ def _row_dots(a, b, out):  # pragma: no cover - compiled
                 s += a[o, r] * b[i, r]
             out[o, i] = s
             i += 1
+
+
+@njit(cache=True, fastmath={"contract"})
+def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
+    """Q-values of one observation ``x`` (2,), the same numbers as :func:`forward` on one row,
+    without its workspace views (the greedy action's forward pass, most env steps); ``buf`` is
+    (2, >= max width). Returns a (4,) view of ``buf``."""
+    n_layers = sizes.shape[0] - 1
+    buf[0, : x.shape[0]] = x
+    src, offset = 0, 0
+    for k in range(n_layers):
+        n_in, n_out = sizes[k], sizes[k + 1]
+        inp, out = buf[src], buf[1 - src]
+        bias = offset + n_out * n_in
+        for o in range(n_out):
+            s = 0.0
+            w = offset + o * n_in
+            for i in range(n_in):
+                s += params[w + i] * inp[i]
+            v = s + params[bias + o]
+            if k < n_layers - 1 and v < 0.0:
+                v = 0.0
+            out[o] = v
+        offset = bias + n_out
+        src = 1 - src
+    return buf[src, : sizes[n_layers]]
 
 
 @njit(cache=True)

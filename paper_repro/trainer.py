@@ -1,11 +1,13 @@
 """``train(config, seed) -> RunResult``: DQN on the maze with the paper's two ideas (Algorithm 3).
 
 ``train`` prepares everything in plain Python (validate, build the maze, draw the seeds, allocate
-arrays), then runs Algorithm 3 one episode at a time: the compiled :func:`run_episode` *is* the
-algorithm's inner loop (ε-greedy act, env step, store, train when the schedule says so, copy the
-target net), and the compiled :func:`evaluate` is the episode-end solved check (A12) with the
-Fig 4/9 diagnostics. Both are numba ``@njit(cache=True)`` kernels over arrays and scalars, serial
-per run: a skipped update really is skipped (lazy learning's saving).
+arrays), hands the compiled :func:`run_episodes` the arrays, and reads the counts and records
+back (up to ``CHUNK`` episodes a call). That kernel *is* Algorithm 3's loop over episodes: each
+episode is :func:`run_episode` (ε-greedy act, env step, store, train when the schedule says so,
+copy the target net), then the episode-end solved check (A12) with the Fig 4/9 diagnostics,
+:func:`evaluate`, then the bookkeeping of the solved and fixed-budget points. All are numba
+``@njit(cache=True)`` kernels over arrays and scalars, serial per run: a skipped update really is
+skipped (lazy learning's saving).
 
 The two ideas are pieces the loop asks a question of: the *schedule* (``schedules.should_train``
 with the ``EveryN`` / ``Lazy`` kind code and parameters) says whether this step trains, and the
@@ -20,7 +22,9 @@ bit for bit (``tests/test_trainer.py``), so the compiled run is the numpy oracle
 (``tests/oracle_numpy_trainer.py``). The layout stream is the same for every method, so runs with
 one seed are paired on one maze.
 
-Clocks: compilation happens once per process in an untimed warm-up (:func:`warm_up`); a run's
+Clocks: compilation happens once per process in an untimed warm-up (:func:`warm_up`). numba has
+no clock in nopython mode, so :func:`_clock` reads ``time.perf_counter`` in an ``objmode`` block
+(about 0.5 µs) right before and after each episode-end check. A run's
 ``wall_time_s`` (and ``solved_time_s``, ``budget_time_s``, the per-episode ``wall_time_s``) is the
 TRAINING clock, the episode loop without the episode-end evaluation, whose seconds are kept apart
 in ``eval_time_s`` (and ``solved_eval_time_s``, ``budget_eval_time_s``, per-episode
@@ -35,17 +39,37 @@ from typing import NamedTuple
 
 import numpy as np
 import torch
-from numba import njit
+from numba import njit, objmode
 
 from paper_repro import exploration, qnet, replay, schedules
 from paper_repro.config import TrainConfig
 from paper_repro.maze import GOAL, MOVE, OBSTACLE, Layout, MazeEnv
 from paper_repro.result import EPISODE_FIELDS, RunResult
 
-__all__ = ["Hyper", "evaluate", "greedy_path_length", "run_episode", "seed_streams", "train", "warm_up"]
+__all__ = [
+    "Hyper",
+    "evaluate",
+    "greedy_path_length",
+    "run_episode",
+    "run_episodes",
+    "seed_streams",
+    "train",
+    "warm_up",
+]
 
 # slots of the run's integer counters (one int64 array the kernels update)
-STEP, UPDATES, GREEDY, RANDOM, REP_BACK, REP_STAY, SIGNAL_FORWARDS = range(7)
+STEP, UPDATES, GREEDY, RANDOM, REP_BACK, REP_STAY, SIGNAL_FORWARDS, EPISODES, STREAK, DONE = range(10)
+# slots of the run's clocks and loss signal (one float64 array)
+T_LOOP, T_EVAL, SIGNAL = range(3)
+# columns of the per-episode records a chunk of episodes writes (result.EPISODE_FIELDS' order)
+RECORD_FIELDS = EPISODE_FIELDS
+R_STEPS, R_RETURN, R_LOSS, R_SIGNAL, R_QSUM, R_NET_DIFF, R_PATH, R_UPDATES, R_ENV_STEPS, R_WALL, R_EVAL = (
+    range(11)
+)
+INT_FIELDS = frozenset({"steps", "path_length", "updates", "env_steps"})
+# the solved point and the fixed-budget point (A11, A12): episode, env steps, updates, wall, eval
+P_EPISODE, P_STEP, P_UPDATES, P_WALL, P_EVAL = range(5)
+CHUNK = 1024  # episodes per kernel call
 # slots of one episode's outputs
 EP_STEPS, EP_RETURN, EP_LOSS_SUM, EP_UPDATES = range(4)
 NO_SIGNAL, TD_LOSS, NET_DIFF = 0, 1, 2
@@ -60,9 +84,7 @@ def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
 
 
 class Hyper(NamedTuple):
-    """The scalars of Algorithm 3 the episode kernel reads (from :class:`TrainConfig`), in the
-    order of :func:`run_episode`'s first parameters (passed as ``*hyper``: plain scalars cost the
-    dispatcher far less than a tuple)."""
+    """The scalars of Algorithm 3 the episode kernel reads (from :class:`TrainConfig`)."""
 
     epsilon: float
     gamma: float
@@ -93,10 +115,20 @@ def maze_step(next_cell, outcome, reward_of, terminal_of, cell, action):  # prag
 
 
 @njit(cache=True)
+def _argmax(q):  # pragma: no cover - compiled
+    """np.argmax of a vector: the first maximum (the first NaN if there is one)."""
+    best = 0
+    for j in range(q.shape[0]):
+        if q[j] != q[j]:
+            return j
+        if q[j] > q[best]:
+            best = j
+    return best
+
+
+@njit(cache=True)
 def run_episode(
-    epsilon, gamma, learning_rate, batch_size, target_update, max_env_steps, max_episode_steps,
-    learning_starts, random_before_learning, terminal_mask, optimizer, signal_kind, schedule,
-    explore_rule,  # the Hyper scalars
+    hyper,
     cell, counts, episode, signal,  # run state
     obs_table, next_cell, outcome, reward_of, terminal_of,  # the maze
     eval_net, target_net, sizes, opt, scratch, act_buf,  # the learner
@@ -109,6 +141,9 @@ def run_episode(
     ``counts`` (run totals, slots STEP...) and ``episode`` (this episode's steps, return, loss sum,
     updates) are updated in place; ``signal`` is the lazy schedule's loss signal (inf until the
     first update)."""
+    (epsilon, gamma, learning_rate, batch_size, target_update, max_env_steps, max_episode_steps,
+     learning_starts, random_before_learning, terminal_mask, optimizer, signal_kind, schedule,
+     explore_rule) = hyper  # fmt: skip
     prev_cell = -1
     elapsed = 0
     rows = np.empty((batch_size, replay.ROW))  # the mini-batch, as replay.sample writes it
@@ -124,8 +159,8 @@ def run_episode(
             )
             counts[RANDOM] += 1
         else:
-            q = qnet.forward(eval_net, sizes, obs_table[cell : cell + 1], act_buf)
-            action = qnet.column_argmax(q, 0)
+            q = qnet.forward_one(eval_net, sizes, obs, act_buf)
+            action = _argmax(q)
             counts[GREEDY] += 1
         new_cell, reward, terminated = maze_step(next_cell, outcome, reward_of, terminal_of, cell, action)
         elapsed += 1
@@ -266,6 +301,82 @@ def evaluate(
     return path, _pairwise_sum(q_free), _pairwise_sum(diff) / diff.size
 
 
+@njit(cache=True)
+def _clock():  # pragma: no cover - compiled
+    """time.perf_counter from compiled code (numba has no clock in nopython mode)."""
+    with objmode(t="float64"):
+        t = time.perf_counter()
+    return t
+
+
+@njit(cache=True)
+def run_episodes(
+    hyper, solved_k, min_episodes, stop_when_solved, max_episodes, record_every, shortest,
+    starts, start_cell, goal_cell, exploring_starts,  # the protocol
+    counts, clocks, records, policy_episodes, policy_greedy, solved_at, budget_at,  # run state, outputs
+    obs_table, obs_free, free, next_cell, outcome, reward_of, terminal_of, obstacles,  # the maze
+    eval_net, target_net, sizes, opt, scratch, act_buf, all_buf, diff_buf,  # the learner
+    table, actions, memory, schedule_params, explore_counts,  # replay memory D, schedule, explorer
+    rng, replay_rng, env_rng,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Algorithm 3's episodes, up to ``records.shape[0]`` of them: each one a :func:`run_episode`
+    then the episode-end check :func:`evaluate` on its own clock, and the bookkeeping of the solved
+    (A12) and fixed-budget (A11) points. Returns (episodes recorded, policies recorded); sets
+    ``counts[DONE]`` when the run stops."""
+    episode_out = np.zeros(4)
+    greedy = np.zeros(obs_table.shape[0], dtype=np.int64)
+    n = n_policy = 0
+    while n < records.shape[0] and counts[EPISODES] < max_episodes:
+        # exploring starts (A18): MazeEnv.reset's draw, from the env's own generator
+        cell = starts[env_rng.integers(0, starts.shape[0])] if exploring_starts else start_cell
+        episode_out[:] = 0.0
+        clocks[SIGNAL] = run_episode(
+            hyper, cell, counts, episode_out, clocks[SIGNAL], obs_table, next_cell, outcome, reward_of,
+            terminal_of, eval_net, target_net, sizes, opt, scratch, act_buf, table, actions, memory,
+            schedule_params, explore_counts, obs_free, diff_buf, rng, replay_rng,
+        )  # fmt: skip
+        # -- episode end: the solved check (A12) and the Fig 4/9 signals, on their own clock -----
+        t0 = _clock()
+        path, qsum, net_diff = evaluate(
+            eval_net, target_net, sizes, obs_table, obs_free, free, next_cell, obstacles, start_cell,
+            goal_cell, all_buf, greedy,
+        )  # fmt: skip
+        t1 = _clock()
+        clocks[T_EVAL] += t1 - t0
+        wall = t1 - clocks[T_LOOP] - clocks[T_EVAL]
+        counts[EPISODES] += 1
+        counts[STREAK] = counts[STREAK] + 1 if path == shortest else 0
+        episode = counts[EPISODES]
+        r = records[n]
+        r[R_STEPS], r[R_RETURN] = episode_out[EP_STEPS], episode_out[EP_RETURN]
+        n_updates = episode_out[EP_UPDATES]
+        r[R_LOSS] = episode_out[EP_LOSS_SUM] / n_updates if n_updates > 0 else np.nan
+        r[R_SIGNAL] = clocks[SIGNAL] if hyper.signal_kind != NO_SIGNAL else np.nan
+        r[R_QSUM], r[R_NET_DIFF], r[R_PATH] = qsum, net_diff, path
+        r[R_UPDATES], r[R_ENV_STEPS] = counts[UPDATES], counts[STEP]
+        r[R_WALL], r[R_EVAL] = wall, clocks[T_EVAL]
+        n += 1
+        if record_every > 0 and episode % record_every == 0:
+            policy_episodes[n_policy] = episode
+            policy_greedy[n_policy, :] = greedy
+            n_policy += 1
+        if solved_at[P_EPISODE] < 0 and counts[STREAK] >= solved_k:
+            _mark(solved_at, episode, counts, wall, clocks[T_EVAL])
+        if min_episodes > 0 and episode == min_episodes:
+            _mark(budget_at, episode, counts, wall, clocks[T_EVAL])
+        solved = solved_at[P_EPISODE] >= 0
+        if (solved and stop_when_solved and episode >= min_episodes) or counts[STEP] >= hyper.max_env_steps:
+            counts[DONE] = 1
+            break
+    return n, n_policy
+
+
+@njit(cache=True)
+def _mark(point, episode, counts, wall, eval_s):  # pragma: no cover - compiled
+    point[P_EPISODE], point[P_STEP], point[P_UPDATES] = episode, counts[STEP], counts[UPDATES]
+    point[P_WALL], point[P_EVAL] = wall, eval_s
+
+
 # ----------------------------------------------------------------------------- the Python side
 
 _WARM = False
@@ -337,7 +448,6 @@ def train(config: TrainConfig, seed: int) -> RunResult:
     m = c.maze
     reward_of = np.array([m.reward_step, m.reward_wall, m.reward_obstacle, m.reward_goal])
     terminal_of = np.array([False, m.wall_terminal, m.obstacle_terminal, True])
-    reset_options = {"random_start": c.exploring_starts}
 
     # -- learner, memory, schedule, explorer -----------------------------------------------
     gen = torch.Generator().manual_seed(int(streams["init"].generate_state(1)[0]))
@@ -347,7 +457,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
     sizes = qnet.layer_sizes(c.hidden)
     opt = qnet.new_optimizer_state(eval_net.size)
     scratch = np.empty((3, qnet.work_size(sizes, c.batch_size)))  # the update's workspaces
-    act_buf = np.empty(qnet.work_size(sizes, 1))  # the greedy action's
+    act_buf = np.empty((2, int(sizes.max())))  # the greedy action's
     all_buf = np.empty((2, qnet.work_size(sizes, len(obs_all))))  # the episode-end check's
     diff_buf = np.empty((2, qnet.work_size(sizes, len(free))))  # the net_diff signal's
     memory = replay.ReplayMemory(c.memory_size)
@@ -368,55 +478,35 @@ def train(config: TrainConfig, seed: int) -> RunResult:
     result = RunResult.empty(c, seed, layout.shortest_path_length)
     ep_rec: dict[str, list] = {k: [] for k in EPISODE_FIELDS}
     result.episodes = ep_rec
-    policy_episodes: list[int] = []
-    policy_greedy: list[list[int]] = []
-    counts = np.zeros(7, dtype=np.int64)
-    episode_out = np.zeros(4)
-    greedy = np.zeros(len(obs_all), dtype=np.int64)
-    signal = math.inf  # the lazy schedule's loss signal; inf until the first update
-    streak = 0
-    t_eval = 0.0
-    perf = time.perf_counter
-    t_loop = perf()
+    counts = np.zeros(10, dtype=np.int64)
+    clocks = np.array([0.0, 0.0, math.inf])  # loop start, evaluation seconds, loss signal (inf: none yet)
+    records = np.empty((min(CHUNK, c.max_episodes), len(RECORD_FIELDS)))
+    k = c.record_policy_every
+    policy_episodes = np.zeros(len(records) // k + 1 if k else 1, dtype=np.int64)
+    policy_greedy = np.zeros((len(policy_episodes) if k else 1, len(obs_all)), dtype=np.int64)
+    solved_at, budget_at = np.full(5, -1.0), np.full(5, -1.0)
+    starts = np.setdiff1d(free, [layout.goal_cell])  # MazeEnv's exploring-start cells
+    policies: tuple[list[int], list[list[int]]] = ([], [])
+    clocks[T_LOOP] = t_loop = time.perf_counter()
 
-    for episode in range(c.max_episodes):
-        env.reset(options=reset_options)
-        episode_out[:] = 0.0
-        signal = run_episode(
-            *hyper, env.cell, counts, episode_out, signal,
-            obs_all, next_cell, outcome, reward_of, terminal_of,
-            eval_net, target_net, sizes, opt, scratch, act_buf,
-            memory.table, memory.actions, memory.state,
-            sched_params, explorer.counts, obs_free, diff_buf,
-            rng, replay_rng,
+    while not counts[DONE] and counts[EPISODES] < c.max_episodes:
+        n, n_policy = run_episodes(
+            hyper, c.solved_k, c.min_episodes, c.stop_when_solved, c.max_episodes, k,
+            layout.shortest_path_length, starts, layout.start_cell, layout.goal_cell, c.exploring_starts,
+            counts, clocks, records, policy_episodes, policy_greedy, solved_at, budget_at,
+            obs_all, obs_free, free, next_cell, outcome, reward_of, terminal_of, obstacles,
+            eval_net, target_net, sizes, opt, scratch, act_buf, all_buf, diff_buf,
+            memory.table, memory.actions, memory.state, sched_params, explorer.counts,
+            rng, replay_rng, env.np_random,
         )  # fmt: skip
-        # -- episode end: the solved check (A12) and the Fig 4/9 signals, on their own clock ---
-        t0 = perf()
-        path, qsum, net_diff = evaluate(
-            eval_net, target_net, sizes, obs_all, obs_free, free, next_cell, obstacles,
-            layout.start_cell, layout.goal_cell, all_buf, greedy,
-        )  # fmt: skip
-        t_eval += perf() - t0
-        wall = perf() - t_loop - t_eval
-        streak = streak + 1 if path == layout.shortest_path_length else 0
-        steps, ep_updates = int(episode_out[EP_STEPS]), int(episode_out[EP_UPDATES])
-        ep_rec["steps"].append(steps)
-        ep_rec["return"].append(float(episode_out[EP_RETURN]))
-        ep_rec["loss"].append(float(episode_out[EP_LOSS_SUM]) / ep_updates if ep_updates else math.nan)
-        ep_rec["signal"].append(signal if c.uses_lazy else math.nan)
-        ep_rec["qsum"].append(float(qsum))
-        ep_rec["net_diff"].append(float(net_diff))
-        ep_rec["path_length"].append(int(path))
-        ep_rec["updates"].append(int(counts[UPDATES]))
-        ep_rec["env_steps"].append(int(counts[STEP]))
-        ep_rec["wall_time_s"].append(wall)
-        ep_rec["eval_time_s"].append(t_eval)
-        if c.record_policy_every and (episode + 1) % c.record_policy_every == 0:
-            policy_episodes.append(episode + 1)
-            policy_greedy.append(greedy.tolist())
-        if _end_episode(result, c, episode + 1, streak, wall, t_eval):
-            break
+        for j, name in enumerate(RECORD_FIELDS):
+            column = records[:n, j]
+            ep_rec[name].extend(column.astype(np.int64).tolist() if name in INT_FIELDS else column.tolist())
+        policies[0].extend(policy_episodes[:n_policy].tolist())
+        policies[1].extend(policy_greedy[:n_policy].tolist())
 
+    t_eval = float(clocks[T_EVAL])
+    _set_points(result.counters, solved_at, budget_at)
     step, updates = int(counts[STEP]), int(counts[UPDATES])
     n_episodes = len(ep_rec["steps"])
     result.counters.update(
@@ -433,38 +523,32 @@ def train(config: TrainConfig, seed: int) -> RunResult:
         dead_ends=explorer.dead_ends,
         eval_checks=n_episodes,
         final_path_length=ep_rec["path_length"][-1] if n_episodes else -1,
-        wall_time_s=perf() - t_loop - t_eval,
+        wall_time_s=time.perf_counter() - t_loop - t_eval,
         eval_time_s=t_eval,
         setup_time_s=t_loop - t_start,
         compile_time_s=compile_s,
     )
     result.final_state = {"eval_net": eval_net.tolist()}
     if c.record_policy_every:
-        result.final_state["policy_episodes"] = policy_episodes
-        result.final_state["policy_greedy"] = policy_greedy
+        result.final_state["policy_episodes"], result.final_state["policy_greedy"] = policies
     return result
 
 
-def _end_episode(
-    result: RunResult, c: TrainConfig, episode: int, streak: int, wall: float, t_eval: float
-) -> bool:
-    """Episode-end bookkeeping: the solved point (A12), the fixed-budget point (A11); returns
-    whether the run stops here."""
-    counters, ep = result.counters, result.episodes
-    step, updates = ep["env_steps"][-1], ep["updates"][-1]
-    if not counters["solved"] and streak >= c.solved_k:
+def _set_points(counters: dict, solved_at: np.ndarray, budget_at: np.ndarray) -> None:
+    """The solved point (A12) and the fixed-budget point (A11) into the run's counters."""
+    if solved_at[P_EPISODE] >= 0:
         counters.update(
             solved=True,
-            solved_episode=episode,
-            solved_step=step,
-            solved_updates=updates,
-            solved_time_s=wall,
-            solved_eval_time_s=t_eval,
+            solved_episode=int(solved_at[P_EPISODE]),
+            solved_step=int(solved_at[P_STEP]),
+            solved_updates=int(solved_at[P_UPDATES]),
+            solved_time_s=float(solved_at[P_WALL]),
+            solved_eval_time_s=float(solved_at[P_EVAL]),
         )
-    if c.min_episodes and episode == c.min_episodes:
+    if budget_at[P_EPISODE] >= 0:
         counters.update(
-            budget_time_s=wall, budget_eval_time_s=t_eval, budget_updates=updates, budget_env_steps=step
+            budget_time_s=float(budget_at[P_WALL]),
+            budget_eval_time_s=float(budget_at[P_EVAL]),
+            budget_updates=int(budget_at[P_UPDATES]),
+            budget_env_steps=int(budget_at[P_STEP]),
         )
-    if counters["solved"] and c.stop_when_solved and episode >= c.min_episodes:
-        return True
-    return step >= c.max_env_steps

@@ -237,3 +237,15 @@ def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hid
             oracle.sync_target()
     np.testing.assert_array_equal(learner.eval, oracle.eval_net.flat)
     np.testing.assert_array_equal(learner.q(x), oracle.eval_net.forward(x))
+
+
+def test_forward_one_is_forward_on_one_row() -> None:
+    for hidden in ((10, 10), (3, 5, 7)):
+        learner = Learner(hidden, init="morvan", seed=2)
+        for _ in range(5):
+            learner.update(*next(random_batches(1)))
+        buf = np.empty((2, int(learner.sizes.max())))
+        for x in np.random.default_rng(3).uniform(-1, 0, size=(50, 2)):
+            np.testing.assert_array_equal(
+                qnet.forward_one(learner.eval, learner.sizes, x, buf), learner.q(x)[0]
+            )

@@ -422,7 +422,7 @@ def _parser() -> OneLineParser:
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every run (default 0)")
     p.add_argument("--calibrate", action="store_true", help="measure the unit costs and write them as JSON")
     p.add_argument(
-        "--units", type=positive_int, default=200_000, help="repetitions per unit cost with --calibrate"
+        "--units", type=positive_int, default=20_000, help="repetitions per unit cost with --calibrate"
     )
     p.add_argument(
         "--out", type=Path, default=EXPECTATIONS / "unit_costs.json", help="--calibrate's JSON file"
@@ -452,6 +452,10 @@ def calibrate(out: Path, n: int, seed: int = 0) -> dict[str, Any]:
             "us_per_episode_end_check_<maze>": "trainer.evaluate: Q of every cell, greedy rollout, Fig 4/9 signals",
         },
         "repetitions": n,
+        "notes": "Updates start from a fresh network on a memory of 6000 transitions. Repeated far "
+        "longer (200,000 updates on that one memory) an update slows to ~13-15 µs: parameters whose "
+        "gradient stays 0 (dead ReLU units) let RMSprop's square average decay into subnormal "
+        "floats. The numpy trainer computes the same numbers, so it pays the same.",
         "costs": {k: round(v, 4) for k, v in costs.items()},
         "provenance": provenance(),
     }

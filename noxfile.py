@@ -54,14 +54,14 @@ def lint(session: nox.Session) -> None:
 @nox.session(default=False)
 def reproduce(session: nox.Session) -> None:
     """Every paper artefact from an empty results directory (full scale unless --scale quick)."""
-    _install(session)
+    _install(session, "stats")
     session.run("python", "-m", "paper_repro", "reproduce", *session.posargs)
 
 
 @nox.session(default=False)
 def figures(session: nox.Session) -> None:
     """Redraw every figure and the summary from stored results, without training."""
-    _install(session)
+    _install(session, "stats")
     session.run("python", "-m", "paper_repro", "figures", *session.posargs)
 
 
@@ -82,5 +82,5 @@ def bench(session: nox.Session) -> None:
 @nox.session(default=False)
 def ablations(session: nox.Session) -> None:
     """Sensitivity of the headline numbers to the ambiguities the paper leaves open."""
-    _install(session)
+    _install(session, "stats")
     session.run("python", "experiments/ablations.py", *session.posargs)

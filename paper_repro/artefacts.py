@@ -33,6 +33,11 @@ EXPERIMENT_ORDER = (
     "fig3_network",
     "policies",
     "training_animation",  # after policies: it uses policies.median_seed
+    "controls",
+    "survival_curves",
+    "aggregate_metrics",
+    "cost_model",
+    "cost_ratio",
 )
 
 

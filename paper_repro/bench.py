@@ -142,7 +142,7 @@ class RandomStarts(gym.Wrapper):
         return self.env.reset(options={"random_start": True})
 
 
-def make_sb3(seed: int = 0):
+def make_sb3(seed: int = 0, learning_starts: int = 200):
     """SB3's DQN with our hyperparameters on our env (through the Gymnasium API)."""
     import torch
     from stable_baselines3 import DQN
@@ -159,7 +159,7 @@ def make_sb3(seed: int = 0):
         gamma=0.9,
         batch_size=32,
         buffer_size=5000,
-        learning_starts=200,
+        learning_starts=learning_starts,
         target_update_interval=200,  # env steps; = 200 updates with train_freq 1, 1 gradient step
         train_freq=1,
         gradient_steps=1,
@@ -174,6 +174,21 @@ def make_sb3(seed: int = 0):
         seed=seed,
         verbose=0,
     )
+
+
+def sb3_unit_costs(steps: int = 4000, seed: int = 0) -> dict[str, float]:
+    """µs per env step (acting included) and per update of SB3's DQN on the 10×10 maze: a run that
+    never trains (``learning_starts`` past the budget) gives the step, one that trains every step
+    the step plus an update; medians of three interleaved pairs, after an untimed warm-up."""
+    run_sb3(300, seed)
+    no_train, train = [], []
+    for _ in range(3):
+        model = make_sb3(seed, learning_starts=steps + 1)
+        no_train.append(_timed(model.learn, steps) / steps)
+        model = make_sb3(seed, learning_starts=0)
+        train.append(_timed(model.learn, steps) / steps)
+    step = statistics.median(no_train)
+    return {"us_per_env_step": 1e6 * step, "us_per_update": 1e6 * (statistics.median(train) - step)}
 
 
 def run_sb3(steps: int, seed: int = 0) -> dict[str, Any]:
@@ -370,7 +385,21 @@ def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0
         for _ in range(reps):
             trainer.evaluate(*args)
         out[f"us_per_episode_end_check_{maze}"] = 1e6 * (time.perf_counter() - t0) / reps
+    out["us_per_episode"] = max(0.0, episode_cost(seed=seed) - out["us_per_env_step"] - out["us_per_random_action"])
     return out
+
+
+def episode_cost(n: int = 200_000, seed: int = 0) -> float:
+    """µs of one episode boundary (start cell, records, clock reads; the check excluded): a real
+    training run whose episodes last one random step and which never trains, per episode, minus the
+    step's own unit costs (measured alone, :func:`unit_costs`)."""
+    cfg = make_config(
+        "10x10", "traditional", epsilon=1.0, learning_starts=10**9, max_env_steps=n, stop_when_solved=False,
+        max_episodes=10**9, **{"maze.max_steps_factor": 1e-3},
+    )  # fmt: skip
+    trainer.train(cfg, seed)  # warm
+    c = trainer.train(cfg, seed).counters
+    return 1e6 * c["wall_time_s"] / c["episodes"]
 
 
 def modelled_seconds(counters: dict[str, Any], costs: dict[str, float], maze: str = "10x10") -> float:
@@ -450,6 +479,8 @@ def calibrate(out: Path, n: int, seed: int = 0) -> dict[str, Any]:
             "us_per_random_action_norep": "one random action under Algorithm 2 (rule back), redraws included",
             "us_per_env_step": "ε coin + move + store the transition + ask the schedule",
             "us_per_episode_end_check_<maze>": "trainer.evaluate: Q of every cell, greedy rollout, Fig 4/9 signals",
+            "us_per_episode": "one episode boundary in the training clock (start cell, records, clock reads), "
+            "from a run of one-step episodes minus that step's costs",
         },
         "repetitions": n,
         "notes": "Updates start from a fresh network on a memory of 6000 transitions. Repeated far "
@@ -459,6 +490,12 @@ def calibrate(out: Path, n: int, seed: int = 0) -> dict[str, Any]:
         "costs": {k: round(v, 4) for k, v in costs.items()},
         "provenance": provenance(),
     }
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        pass
+    else:  # SB3's own step and update costs, for the cost-ratio figure
+        doc["sb3"] = {k: round(v, 2) for k, v in sb3_unit_costs(seed=seed).items()}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2) + "\n")

@@ -569,7 +569,7 @@ for name, (what, method, _) in CONTROLS.items():
                 _CTRL.format(method=method),
                 "superiority",
                 0.10,
-                "not in paper: Algorithm 1's adaptivity, not the fewer updates, saves the time",
+                "adaptive faster (implied)",
                 unit="%",
             )
         )

@@ -30,15 +30,19 @@ UNIT_COSTS: Path = EXPECTATIONS / "unit_costs.json"
 @dataclass(frozen=True)
 class UnitCosts:
     """µs per unit: a gradient update, a greedy action, a random action (uniform, and redrawn by the
-    no-repetition rule), an env step, and the episode-end check of each maze size."""
+    no-repetition rule), an env step, an episode boundary, and the episode-end check of each maze
+    size."""
 
     update: float
     greedy_action: float
     random_action: float
     random_action_norep: float
     env_step: float
+    episode: float
     episode_end_check: dict[int, float]
     source: str = ""
+    sb3: dict[str, float] | None = None
+    """Stable-Baselines3's µs per env step and per update, if the calibration measured them."""
 
     def check(self, size: int) -> float:
         """The episode-end check's cost on a ``size``×``size`` maze (nearest measured size, scaled
@@ -50,7 +54,7 @@ class UnitCosts:
 
 
 def _parse(d: dict[str, Any], source: str) -> UnitCosts:
-    c = d["unit_costs_us"] if "unit_costs_us" in d else d
+    c = d["costs"]
     checks = {
         int(k.rsplit("_", 1)[-1].split("x")[0]): float(v) for k, v in c.items() if "episode_end_check_" in k
     }
@@ -60,8 +64,10 @@ def _parse(d: dict[str, Any], source: str) -> UnitCosts:
         random_action=float(c["us_per_random_action"]),
         random_action_norep=float(c["us_per_random_action_norep"]),
         env_step=float(c["us_per_env_step"]),
+        episode=float(c.get("us_per_episode", 0.0)),
         episode_end_check=checks,
         source=source,
+        sb3=d.get("sb3"),
     )
 
 
@@ -104,6 +110,7 @@ def modelled_seconds(
         + n["greedy_actions"] * costs.greedy_action
         + n["random_actions"] * random_cost
         + n["env_steps"] * costs.env_step
+        + n["checks"] * costs.episode  # one episode boundary per episode
     )
     if with_eval:
         us += n["checks"] * costs.check(r.config.maze.size)

@@ -17,6 +17,7 @@ import argparse
 import json
 import sys
 import time
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ import numpy as np
 from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.claims import CLAIMS, Measurement, decide
 from paper_repro.context import Context, MissingRuns, build_context, is_full
+from paper_repro.jsonsafe import json_safe
 from paper_repro.paths import require_checkout
 from paper_repro.provenance import code_version, provenance, registry_hash
 from paper_repro.report import print_measurements, update_reproduce_md, verdict_table
@@ -88,14 +90,15 @@ def sweep_order(ctx: Context) -> list[RunSpec]:
     return order
 
 
-def run_experiment(name: str, ctx: Context) -> list[Measurement]:
-    """Measure, decide and draw one experiment module."""
-    module = load_experiment(name)
+def run_experiment(module: ModuleType, ctx: Context) -> tuple[list[Measurement], dict[str, Any] | None]:
+    """Measure, decide and draw one experiment module; also its ``report(ctx)`` (numbers that are
+    no claim, e.g. the cost model's fit), if it has one."""
     measurements = module.measure(ctx)
     for m in measurements:
         decide(m)
+    report = module.report(ctx) if hasattr(module, "report") else None
     module.draw(ctx)
-    return measurements
+    return measurements, report
 
 
 def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
@@ -106,7 +109,13 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     ctx.run(calibration_runs(ctx), desc="calibration runs")
     ctx.run(matching_runs(ctx), desc="matching runs")
     ctx.run(sweep_order(ctx), desc="runs")
-    measurements = [m for name in EXPERIMENT_ORDER for m in run_experiment(name, ctx)]
+    measurements: list[Measurement] = []
+    reports: dict[str, Any] = {}
+    for name in EXPERIMENT_ORDER:
+        got, report = run_experiment(load_experiment(name), ctx)
+        measurements += got
+        if report is not None:
+            reports[name] = report
     order = {cid: i for i, cid in enumerate(CLAIMS)}
     measurements.sort(key=lambda m: order[m.claim])
     elapsed = time.perf_counter() - t0
@@ -124,6 +133,7 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "provenance": provenance(),
         "failures": [s.label for s in ctx.failures],
         "claims": {m.claim: m.to_dict() for m in measurements},
+        "reports": json_safe(reports),
     }
     write_atomic(ctx.results_dir / "summary.json", json.dumps(summary, indent=1, allow_nan=False))
     table = verdict_table(summary)

@@ -20,20 +20,18 @@ from typing import Any
 
 from paper_repro.argtypes import OneLineParser, add_sweep_arguments
 from paper_repro.context import Context, build_context
+from paper_repro.jsonsafe import json_safe
 from paper_repro.store import ResultStore, write_atomic
 
 __all__ = ["cli_main"]
 
 
 def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
-    from paper_repro.claims import decide
     from paper_repro.report import print_measurements
+    from paper_repro.reproduce import run_experiment
 
     t0 = time.perf_counter()
-    measurements = module.measure(ctx)
-    for m in measurements:
-        decide(m)
-    module.draw(ctx)
+    measurements, report = run_experiment(module, ctx)
     print_measurements(measurements)
     out = ctx.results_dir / f"{module.NAME}.json"
     record = {
@@ -42,6 +40,7 @@ def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
         "seeds": list(ctx.protocol.seeds),
         "wall_time_s": time.perf_counter() - t0,
         "claims": [m.to_dict() for m in measurements],
+        "report": json_safe(report),
     }
     write_atomic(out, json.dumps(record, indent=1, allow_nan=False))
     print(f"wrote {out}")

@@ -19,7 +19,7 @@ from paper_repro.exploration import NoRepetition
 from paper_repro.maze import bfs_distances, generate_layout, render_layout, shortest_path
 from paper_repro.measures import time_to_solve
 from paper_repro.policy import greedy_actions, greedy_trace, run_layout
-from paper_repro.qnet import QNetwork, build_mlp, q_table
+from paper_repro.qnet import build_mlp, init_params, q_table
 from paper_repro.result import RunResult
 from paper_repro.scales import Protocol
 from paper_repro.trainer import greedy_path_length, train
@@ -76,13 +76,13 @@ def test_shortest_path_is_a_free_path_of_bfs_length(maze: str, seed: int) -> Non
 @pytest.mark.parametrize("hidden", [(10, 10), (10,), (64, 64)])
 def test_q_table_matches_the_torch_module(hidden: tuple[int, ...]) -> None:
     module = build_mlp(hidden, "morvan", torch.Generator().manual_seed(3))
-    net = QNetwork(module)  # net.flat: the trainer's final_state["eval_net"] layout
+    flat = init_params(hidden, "morvan", torch.Generator().manual_seed(3))  # final_state["eval_net"] layout
     obs = np.random.default_rng(0).uniform(-1, 1, size=(50, 2))
     with torch.no_grad():
         expected = module(torch.from_numpy(obs)).numpy()
-    np.testing.assert_allclose(q_table(net.flat.tolist(), hidden, obs), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(q_table(flat.tolist(), hidden, obs), expected, rtol=1e-12, atol=1e-12)
     with pytest.raises(ValueError, match="parameters"):
-        q_table(net.flat[:-1], hidden, obs)
+        q_table(flat[:-1], hidden, obs)
 
 
 # -- greedy_trace -------------------------------------------------------------------------------------
@@ -130,7 +130,7 @@ def test_recording_the_policy_does_not_change_the_run() -> None:
     assert "policy_episodes" not in plain.final_state
     assert rec.final_state["eval_net"] == plain.final_state["eval_net"]
     for k, v in plain.episodes.items():
-        if k != "wall_time_s":
+        if k not in ("wall_time_s", "eval_time_s"):
             assert rec.episodes[k] == pytest.approx(v, nan_ok=True), k
     eps = rec.final_state["policy_episodes"]
     n = rec.counters["episodes"]

@@ -51,9 +51,16 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
-    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD)
-    declared = {cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS}
-    assert declared == set(CLAIMS)
+    from paper_repro.claims import CONTROLS, TIME_CLAIMS
+
+    assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
+    readings = {f"{c}{r}" for c in TIME_CLAIMS for r in (".modelled", ".rmst")}
+    readings |= {"fig5.step_sweep.modelled", "claim.scaling.modelled"}
+    controls = {f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")}
+    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls
+    assert len(TIME_CLAIMS) == 12
+    declared = [cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS]
+    assert sorted(declared) == sorted(CLAIMS)  # every claim measured by exactly one experiment
 
 
 @pytest.mark.parametrize(

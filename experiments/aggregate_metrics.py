@@ -1,0 +1,84 @@
+"""Aggregate metrics the field reports (rliable; not in the paper): the probability that a run of a
+method is faster than a run of the traditional method, and the interquartile mean of its
+normalised modelled training time, each with a stratified-bootstrap 95 % CI over seeds, the mazes
+being the tasks.
+
+Data contract (rliable's): ``{method: array(seeds × mazes)}`` of modelled seconds until solved
+(unsolved runs at their budget-capped time); normalised time = time / the traditional method's mean
+time on that maze.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from paper_repro import aggregate
+from paper_repro.claims import Measurement
+from paper_repro.context import Context
+from paper_repro.measures import column
+from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
+from paper_repro.scripts import cli_main
+
+NAME = "aggregate_metrics"
+CLAIMS: list[str] = []
+METHODS = ("traditional", "lazy", "norep", "combined")
+REPS = 2000  # bootstrap replications (declared with the metric)
+
+
+def scores(ctx: Context) -> dict[str, np.ndarray]:
+    """``{method: array(seeds × mazes)}`` of modelled seconds until solved."""
+    return {
+        m: np.array(
+            [column(ctx.arm(m, maze), lambda r: ctx.modelled(r, "solved")) for maze in ctx.protocol.mazes]
+        ).T
+        for m in METHODS
+    }
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    return []
+
+
+def report(ctx: Context) -> dict[str, Any]:
+    s = scores(ctx)
+    iqm = aggregate.iqm(s, normalise_by="traditional", reps=REPS, seed=0)
+    poi = {
+        m: aggregate.probability_of_improvement(
+            s[m], s["traditional"], lower_is_better=True, reps=REPS, seed=0
+        )
+        for m in METHODS[1:]
+    }
+    return {
+        "iqm_normalised_time": {m: v.to_dict() for m, v in iqm.items()},
+        "p_faster_than_traditional": {m: v.to_dict() for m, v in poi.items()},
+    }
+
+
+def draw(ctx: Context) -> list[Path]:
+    r = report(ctx)
+    fig, axes = figure(2, 1, width=3.4, height=2.4)
+    for i, m in enumerate(METHODS):
+        e = r["iqm_normalised_time"][m]
+        axes[0, 0].errorbar(e["point"], i, xerr=[[e["point"] - e["ci_low"]], [e["ci_high"] - e["point"]]],
+                            fmt="o", color=METHOD_COLORS[m], capsize=2)  # fmt: skip
+    axes[0, 0].set_yticks(range(len(METHODS)), [METHOD_LABELS[m] for m in METHODS])
+    axes[0, 0].axvline(1.0, color="k", lw=0.6)
+    axes[0, 0].set(xlabel="IQM of time / traditional mean (95 % CI)", title="normalised modelled time")
+    for i, m in enumerate(METHODS[1:]):
+        e = r["p_faster_than_traditional"][m]
+        axes[0, 1].errorbar(e["point"], i, xerr=[[e["point"] - e["ci_low"]], [e["ci_high"] - e["point"]]],
+                            fmt="o", color=METHOD_COLORS[m], capsize=2)  # fmt: skip
+    axes[0, 1].set_yticks(range(len(METHODS) - 1), [METHOD_LABELS[m] for m in METHODS[1:]])
+    axes[0, 1].axvline(0.5, color="k", lw=0.6)
+    axes[0, 1].set(
+        xlabel="P(faster than traditional) (95 % CI)", xlim=(0, 1), title="probability of improvement"
+    )
+    return ctx.savefig(fig, "aggregate")
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

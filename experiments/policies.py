@@ -16,6 +16,7 @@ Per maze, from stored runs only:
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -36,10 +37,10 @@ CLAIMS: list[str] = []
 PATH_METHODS = ("traditional", "combined")
 
 
-def median_seed(runs: list[RunResult | None]) -> int:
-    """The seed whose time to solve is the (lower) median over the runs that exist; ties go to
-    the first seed."""
-    ok = sorted((time_to_solve(r), r.seed) for r in runs if r is not None)
+def median_seed(runs: list[RunResult | None], time: Callable[[RunResult], float] = time_to_solve) -> int:
+    """The seed whose ``time`` to solve is the (lower) median over the runs that exist; ties go to
+    the first seed. The figures pass the modelled time, which does not move between reruns."""
+    ok = sorted((time(r), r.seed) for r in runs if r is not None)
     if not ok:
         raise ValueError("no stored run to pick a median seed from")
     return ok[(len(ok) - 1) // 2][1]
@@ -63,7 +64,7 @@ def runs_of(ctx: Context, maze: str) -> dict[str, list[RunResult | None]]:
 def maze_data(ctx: Context, maze: str) -> dict[str, Any]:
     """What one row of the figure draws: the median seed's layout and traces, and the grid."""
     runs = runs_of(ctx, maze)
-    seed = median_seed(runs["traditional"])
+    seed = median_seed(runs["traditional"], lambda r: ctx.modelled(r, "solved"))
     row = list(ctx.protocol.seeds).index(seed)
     paths = {}
     for m in PATH_METHODS:

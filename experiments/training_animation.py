@@ -62,7 +62,7 @@ def animation_seed(ctx: Context, maze: str) -> tuple[int, str]:
     if solved:
         return solved[0], f"first seed the {METHOD} method solves"
     return load_experiment("policies").median_seed(
-        ctx.by_seed("traditional", maze)
+        ctx.by_seed("traditional", maze), lambda r: ctx.modelled(r, "solved")
     ), "median seed, none solves"
 
 

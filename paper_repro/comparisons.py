@@ -116,7 +116,7 @@ def claim_family(ctx: Context, prefix: str, runs: Runs, readings: Sequence[str])
     out = []
     for reading in readings:
         out += [
-            compare(ctx, f"{prefix}.{MAZE_IDS[maze]}{reading}", {maze: pair}) for maze, pair in runs.items()
+            compare(ctx, f"{prefix}.{MAZE_IDS[maze]}{reading}", {maze: pair}, reading) for maze, pair in runs.items()
         ]
         if len(runs) == len(MAZE_IDS):
             out.append(compare(ctx, f"{prefix}.mean{reading}", runs, reading))

@@ -17,7 +17,6 @@ from paper_repro.config import ConfigError, MazeConfig, make_config
 from paper_repro.context import Context
 from paper_repro.exploration import NoRepetition
 from paper_repro.maze import bfs_distances, generate_layout, render_layout, shortest_path
-from paper_repro.measures import time_to_solve
 from paper_repro.policy import greedy_actions, greedy_trace, run_layout
 from paper_repro.qnet import build_mlp, init_params, q_table
 from paper_repro.result import RunResult
@@ -230,7 +229,7 @@ def test_policies_data_from_stored_runs(tiny_ctx: Context) -> None:
     pol = load_experiment("policies")
     d = pol.maze_data(tiny_ctx, "10x10")
     trad = tiny_ctx.by_seed("traditional", "10x10")
-    times = [time_to_solve(r) for r in trad]
+    times = [tiny_ctx.modelled(r, "solved") for r in trad]
     assert times[list(TINY.seeds).index(d["seed"])] == sorted(times)[1]  # the median of three
     for m in pol.PATH_METHODS:
         r = tiny_ctx.arm(m, "10x10")[
@@ -261,7 +260,7 @@ def test_animation_frames_come_from_the_recorded_run(
     same = plain[TINY.seeds.index(r.seed)]
     solved = [p.seed for p in plain if p.counters["solved"]]
     assert r.seed == (solved[0] if solved else load_experiment("policies").median_seed(
-        tiny_ctx.by_seed("traditional", "10x10")))  # fmt: skip
+        tiny_ctx.by_seed("traditional", "10x10"), lambda x: tiny_ctx.modelled(x, "solved")))  # fmt: skip
     assert r.final_state["eval_net"] == same.final_state["eval_net"]  # recording changes nothing
     fr = anim.frames(r)
     eps = [f["episode"] for f in fr]

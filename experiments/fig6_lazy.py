@@ -46,7 +46,8 @@ def scaling(ctx: Context, reading: str = "") -> Measurement:
     means = {m: float(np.nanmean(v)) for m, v in per.items()}
     p = ratio = float("nan")
     if "10x10" in per and "20x20" in per:
-        d = per["20x20"] - per["10x10"]
+        n = min(len(per["20x20"]), len(per["10x10"]))  # paired by the seeds both mazes have
+        d = per["20x20"][:n] - per["10x10"][:n]
         p = float(st.wilcoxon(d).pvalue) if np.any(d != 0) else float("nan")
         ratio = means["20x20"] / means["10x10"]
     details = {"ours_is": "mean time 20x20 / mean time 10x10", "mean_time_s": means, "wilcoxon_p_20_vs_10": p}

@@ -65,12 +65,12 @@ def maze_data(ctx: Context, maze: str) -> dict[str, Any]:
     """What one row of the figure draws: the median seed's layout and traces, and the grid."""
     runs = runs_of(ctx, maze)
     seed = median_seed(runs["traditional"], lambda r: ctx.modelled(r, "solved"))
-    row = list(ctx.protocol.seeds).index(seed)
+    row = list(ctx.protocol.seeds_for(maze)).index(seed)
     paths = {}
     for m in PATH_METHODS:
         r = runs[m][row]
         paths[m] = None if r is None else final_trace(r)
-    shape = (len(ctx.protocol.seeds), len(METHODS))
+    shape = (len(ctx.protocol.seeds_for(maze)), len(METHODS))
     solved, updates = np.zeros(shape, dtype=bool), np.full(shape, np.nan)
     for j, m in enumerate(METHODS):
         for i, r in enumerate(runs[m]):
@@ -97,10 +97,10 @@ def draw(ctx: Context) -> list[Path]:
     from matplotlib.patches import Rectangle
 
     mazes = list(ctx.protocol.mazes)
-    seeds = list(ctx.protocol.seeds)
     fig, axes = figure(3, len(mazes), width=3.3, height=3.4)
     for k, maze in enumerate(mazes):
         d = maze_data(ctx, maze)
+        seeds = list(ctx.protocol.seeds_for(maze))
         layout = d["layout"]
         for j, m in enumerate(PATH_METHODS):
             ax = axes[k, j]
@@ -127,7 +127,8 @@ def draw(ctx: Context) -> list[Path]:
             Rectangle((-0.5, seeds.index(d["seed"]) - 0.5), len(METHODS), 1, fill=False, ec="k", lw=1.5)
         )
         ax.set_xticks(range(len(METHODS)), [METHOD_LABELS[m].replace(" ", "\n", 1) for m in METHODS])
-        ax.set_yticks(range(len(seeds)), [f"seed {s}" for s in seeds])
+        ticks = range(0, len(seeds), 1 if len(seeds) <= 12 else 10)
+        ax.set_yticks(list(ticks), [f"seed {seeds[i]}" for i in ticks])
         ax.tick_params(labelsize=7)
         ax.grid(False)
         ax.set_title(f"{maze}: solved ✓ / not ✗ (box: median seed)", fontsize=8.5)

@@ -162,7 +162,7 @@ def add_sweep_arguments(
     g = parser.add_argument_group("sweep")
     g.add_argument(
         "--scale",
-        choices=("quick", "full"),
+        choices=("quick", "full", "powered"),
         default=default_scale,
         help=f"experiment size (default: {default_scale})",
     )

@@ -56,8 +56,9 @@ def _censored_arm(ctx: Context, runs: list[RunResult | None]) -> tuple[np.ndarra
 
 def _rmst_measurement(ctx: Context, claim: str, runs: Runs) -> Measurement:
     tasks, taus = [], []
+    common = min(len(b) for b, _ in runs.values())  # a mean over mazes pairs the seeds they share
     for base, treat in runs.values():
-        (b, cb), (t, ct) = _censored_arm(ctx, base), _censored_arm(ctx, treat)
+        (b, cb), (t, ct) = _censored_arm(ctx, base[:common]), _censored_arm(ctx, treat[:common])
         tasks.append((b, cb, t, ct))
         taus.append(float(min(np.nanmax(b), np.nanmax(t))))  # the longest time both arms reach
     c = survival.compare_rmst_over_tasks(tasks, taus, n_resamples=ctx.protocol.n_resamples, seed=0)
@@ -75,7 +76,8 @@ def compare(ctx: Context, claim: str, runs: Runs, reading: str = "") -> Measurem
     if reading == ".rmst":
         return _rmst_measurement(ctx, claim, runs)
     until, budget = time_functions(ctx, reading)
-    pairs = [(column(b, until), column(t, until)) for b, t in runs.values()]
+    common = min(len(b) for b, _ in runs.values())  # a mean over mazes pairs the seeds they share
+    pairs = [(column(b[:common], until), column(t[:common], until)) for b, t in runs.values()]
     m = _ratio_measurement(ctx, claim, pairs)
     if len(runs) > 1:
         return m

@@ -56,7 +56,7 @@ class Context:
 
     def specs(self, method: str, mazes: Sequence[str] | None = None, **overrides: Any) -> list[RunSpec]:
         mazes = self.protocol.mazes if mazes is None else mazes
-        return [self.spec(m, method, s, **overrides) for m in mazes for s in self.protocol.seeds]
+        return [self.spec(m, method, s, **overrides) for m in mazes for s in self.protocol.seeds_for(m)]
 
     def run(self, specs: Sequence[RunSpec], desc: str = "runs") -> dict[RunSpec, RunResult]:
         """Results of ``specs``, computing the ones not stored, in the order given."""
@@ -88,8 +88,8 @@ class Context:
         self, method: str, maze: str, *, seeds: Sequence[int] | None = None, **overrides: Any
     ) -> list[RunResult | None]:
         """Runs of one arm in seed order (None where a run failed): the pairing unit. ``seeds``:
-        the evaluation seeds of the protocol unless given."""
-        seeds = self.protocol.seeds if seeds is None else seeds
+        the evaluation seeds of the protocol for that maze unless given."""
+        seeds = self.protocol.seeds_for(maze) if seeds is None else seeds
         specs = [self.spec(maze, method, s, **overrides) for s in seeds]
         got = self.run(specs, desc=f"{maze} {method}")
         return [got.get(s) for s in specs]

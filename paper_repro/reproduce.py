@@ -81,7 +81,7 @@ def sweep_order(ctx: Context) -> list[RunSpec]:
     are shuffled, and so are the arms inside each block, so that no arm and no maze runs as a
     group and machine drift falls on every arm alike (the runs of one block stay together)."""
     rng = np.random.default_rng(SWEEP_ORDER_SEED)
-    blocks = [(maze, seed) for maze in ctx.protocol.mazes for seed in ctx.protocol.seeds]
+    blocks = [(maze, seed) for maze in ctx.protocol.mazes for seed in ctx.protocol.seeds_for(maze)]
     order: list[RunSpec] = []
     for i in rng.permutation(len(blocks)):
         maze, seed = blocks[i]

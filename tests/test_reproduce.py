@@ -346,18 +346,18 @@ def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_
     sweep = {"results_dir": tmp_path, "workers": 1, "executor": None, "scheduler": None, "progress": False}
     quick = Context(SCALES["quick"], sweep)
     quick._calibrated.update({repr((m, "td_loss", [])): 0.1 for m in quick.protocol.mazes})  # no runs needed
+    quick._calibrated.update({repr(("matched", meth, m)): 5 for m in quick.protocol.mazes for meth in ("lazy", "combined")})
     order = sweep_order(quick)
-    n_arms = len(arms(quick, "10x10"))
-    assert len(order) == len(set(order)) == 3 * 3 * n_arms and order == sweep_order(quick)  # seeded
-    blocks = [(s.config.maze.size, s.seed) for s in order]
-    for k in range(0, len(order), n_arms):  # consecutive blocks of one (maze, seed)
-        assert len(set(blocks[k : k + n_arms])) == 1
-    labels = [s.config.method + str(s.config.train_every) for s in order]
-    arm_orders = {tuple(labels[k : k + n_arms]) for k in range(0, len(order), n_arms)}
+    n_arms = {m: len(arms(quick, m)) for m in quick.protocol.mazes}
+    assert len(order) == len(set(order)) == 3 * sum(n_arms.values()) and order == sweep_order(quick)  # seeded
+    groups = [(k, list(g)) for k, g in itertools.groupby(order, key=lambda s: (s.config.maze.size, s.seed))]
+    assert len(groups) == len({k for k, _ in groups}) == 9  # each (maze, seed) block runs together, once
+    for (size, _), g in groups:
+        assert len(g) == n_arms[f"{size}x{size}"]
+    arm_orders = {tuple(s.config.method + str(s.config.train_every) for s in g) for _, g in groups}
     assert len(arm_orders) > 1  # arms shuffled inside blocks, not one fixed order
-    sizes = [s.config.maze.size for s in order]
-    changes = sum(a != b for a, b in itertools.pairwise(sizes))
-    assert changes > 2  # the mazes are interleaved, not three contiguous stretches
+    sizes = [size for (size, _), _ in groups]
+    assert sum(a != b for a, b in itertools.pairwise(sizes)) > 2  # mazes interleaved, not grouped
     assert not set(s.seed for s in calibration_runs(quick)) & set(quick.protocol.seeds)
     # the results do not depend on the order: a shuffled and a reversed tiny sweep agree
     tiny = [ctx_spec(m, seed) for m in ("traditional", "norep") for seed in (0, 1)]

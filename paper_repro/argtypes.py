@@ -181,6 +181,11 @@ def add_sweep_arguments(
         help="seeds T is calibrated on, disjoint from --seeds; default: the scale's (10000-...)",
     )
     g.add_argument(
+        "--double-dip",
+        action="store_true",
+        help="allow calibration seeds that overlap --seeds (the old protocol, for comparison only)",
+    )
+    g.add_argument(
         "--mazes",
         type=_mazes_arg,
         default=None,

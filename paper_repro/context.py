@@ -180,7 +180,7 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
     if getattr(args, "calibration_seeds", None) is not None:
         protocol = replace(protocol, calibration_seeds=tuple(args.calibration_seeds))
     overlap = sorted(set(protocol.seeds) & set(protocol.calibration_seeds))
-    if overlap:
+    if overlap and not getattr(args, "double_dip", False):
         raise ValueError(
             f"calibration seeds overlap the evaluation seeds (e.g. {overlap[0]}): T would be fitted on the "
             "runs it is compared on; choose disjoint --seeds and --calibration-seeds"

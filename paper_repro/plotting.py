@@ -15,6 +15,7 @@ import numpy as np
 from paper_repro.stats import mean_ci_over_runs, mean_t_interval
 
 __all__ = [
+    "CONTROL_COLORS",
     "MAZE_COLORS",
     "METHOD_COLORS",
     "band",
@@ -29,6 +30,8 @@ __all__ = [
 ]
 
 METHOD_COLORS = {"traditional": "#4c72b0", "lazy": "#dd8452", "norep": "#55a868", "combined": "#c44e52"}
+#: the fixed-N control arms (experiments/controls.py), beside the methods
+CONTROL_COLORS = {"matched": "#8172b3", "fixed6": "#937860", "fixed2": "#8c8c8c"}
 MAZE_COLORS = {"10x10": "#4c72b0", "15x15": "#dd8452", "20x20": "#55a868"}
 METHOD_LABELS = {
     "traditional": "traditional",
@@ -100,7 +103,7 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
                 x,
                 mean,
                 width * 0.9,
-                color=METHOD_COLORS.get(method, "gray"),
+                color=METHOD_COLORS.get(method, CONTROL_COLORS.get(method, "gray")),
                 label=METHOD_LABELS.get(method, method) if i == 0 else None,
                 alpha=0.85,
             )

@@ -38,6 +38,7 @@ EXPERIMENT_ORDER = (
     "aggregate_metrics",
     "cost_model",
     "cost_ratio",
+    "claims_forest",  # from the committed summaries (expectations/)
 )
 
 

@@ -1,7 +1,8 @@
 """The evaluate and target Q-networks (Fig 3) and their gradient step, compiled with numba.
 
 A network is one flat float64 vector of parameters in ``torch.nn.Linear`` order (layer by layer:
-weight (out, in) row-major, then bias) plus its layer sizes ``(2, *hidden, 4)``. The initial
+weight (out, in) row-major, then bias) plus its layer sizes ``(2, *hidden, 4)`` on the maze
+(``(obs size, *hidden, actions)`` on a Gymnasium env). The initial
 weights come from a torch ``nn.Sequential`` drawn from a ``torch.Generator`` (:func:`build_mlp`,
 :func:`init_params`); everything after that is numba: :func:`forward` and :func:`dqn_update`
 (hand-written back-propagation and torch's RMSprop / Adam / SGD in place).
@@ -49,9 +50,12 @@ OPTIMIZERS: dict[str, int] = {"sgd": SGD, "rmsprop": RMSPROP, "adam": ADAM}
 _ALPHA, _EPS, _BETA1, _BETA2 = 0.99, 1e-8, 0.9, 0.999
 
 
-def build_mlp(hidden: tuple[int, ...], init: str, generator: torch.Generator) -> nn.Sequential:
-    """2 -> hidden... -> 4 with ReLU; ``init`` is ``torch`` (Linear default) or ``morvan``."""
-    sizes = (2, *hidden, 4)
+def build_mlp(
+    hidden: tuple[int, ...], init: str, generator: torch.Generator, n_in: int = 2, n_out: int = 4
+) -> nn.Sequential:
+    """n_in -> hidden... -> n_out with ReLU (the maze: 2 -> ... -> 4); ``init`` is ``torch``
+    (Linear default) or ``morvan``."""
+    sizes = (n_in, *hidden, n_out)
     layers: list[nn.Module] = []
     for i, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
         lin = nn.Linear(fan_in, fan_out, dtype=torch.float64)
@@ -71,14 +75,17 @@ def build_mlp(hidden: tuple[int, ...], init: str, generator: torch.Generator) ->
     return nn.Sequential(*layers)
 
 
-def layer_sizes(hidden: tuple[int, ...]) -> np.ndarray:
-    """``(2, *hidden, 4)`` as the int64 array the kernels take."""
-    return np.array((2, *hidden, 4), dtype=np.int64)
+def layer_sizes(hidden: tuple[int, ...], n_in: int = 2, n_out: int = 4) -> np.ndarray:
+    """``(n_in, *hidden, n_out)`` as the int64 array the kernels take (the maze: 2 inputs, 4
+    actions; a Gymnasium env: its observation size and action count)."""
+    return np.array((n_in, *hidden, n_out), dtype=np.int64)
 
 
-def init_params(hidden: tuple[int, ...], init: str, generator: torch.Generator) -> np.ndarray:
+def init_params(
+    hidden: tuple[int, ...], init: str, generator: torch.Generator, n_in: int = 2, n_out: int = 4
+) -> np.ndarray:
     """A fresh network's parameters as one flat float64 vector in ``nn.Linear`` order."""
-    module = build_mlp(hidden, init, generator)
+    module = build_mlp(hidden, init, generator, n_in, n_out)
     parts = []
     for m in module:
         if isinstance(m, nn.Linear):
@@ -140,7 +147,7 @@ def _row_dots(a, b, out):  # pragma: no cover - compiled
 
 @njit(cache=True, fastmath={"contract"})
 def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
-    """Q-values of one observation ``x`` (2,), the same numbers as :func:`forward` on one row,
+    """Q-values of one observation ``x`` (d,), the same numbers as :func:`forward` on one row,
     without its workspace views (the greedy action's forward pass, most env steps); ``buf`` is
     (2, >= max width). Returns a (4,) view of ``buf``."""
     n_layers = sizes.shape[0] - 1
@@ -186,7 +193,7 @@ def _layer(work, sizes, m, j):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def forward(params, sizes, x, work):  # pragma: no cover - compiled
-    """Q-values of the rows of ``x`` (m, 2): returns them feature-major, shape (4, m), a view of
+    """Q-values of the rows of ``x`` (m, d): returns them feature-major, shape (actions, m), a view of
     the 1-D ``work`` (length :func:`work_size`) that keeps every layer's output."""
     m = x.shape[0]
     h = _layer(work, sizes, m, 0)
@@ -243,8 +250,8 @@ def dqn_update(
 ):  # pragma: no cover - compiled
     """One gradient step of Algorithm 3 on a mini-batch; returns the batch loss before the step.
 
-    ``rows`` (B, 6) holds the batch as the replay memory stores it: [obs | next_obs | reward |
-    terminated]. Loss: mean over the batch of (y - Q(s, a))^2, y = r + gamma max_a' Q_target(s', a')
+    ``rows`` (B, 2d + 2) holds the batch as the replay memory stores it: [obs | next_obs | reward |
+    terminated], d = ``sizes[0]`` the observation size (2 on the maze). Loss: mean over the batch of (y - Q(s, a))^2, y = r + gamma max_a' Q_target(s', a')
     (times 1 - terminated when ``terminal_mask``). ``opt`` is :func:`new_optimizer_state`, ``step``
     the 1-based optimiser step (Adam's bias correction), ``scratch`` three workspaces of
     :func:`work_size` (B) as rows of one array.
@@ -252,8 +259,9 @@ def dqn_update(
     n = rows.shape[0]
     n_layers = sizes.shape[0] - 1
     acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]
-    q = forward(eval_params, sizes, rows[:, 0:2], acts)
-    q_next = forward(target_params, sizes, rows[:, 2:4], target_acts)
+    d = sizes[0]  # observation size
+    q = forward(eval_params, sizes, rows[:, 0:d], acts)
+    q_next = forward(target_params, sizes, rows[:, d : 2 * d], target_acts)
     # TD error at the taken actions, rounded as numpy does it: y = ((max q' [* (1 - t)]) * gamma) + r
     delta = _layer(deltas, sizes, n, n_layers)
     delta[:] = 0.0
@@ -262,9 +270,9 @@ def dqn_update(
     for b in range(n):
         y = column_max(q_next, b)
         if terminal_mask:
-            y *= 1.0 - rows[b, 5]
+            y *= 1.0 - rows[b, 2 * d + 1]
         y *= gamma
-        y += rows[b, 4]
+        y += rows[b, 2 * d]
         err = q[actions[b], b] - y
         loss += err * err
         delta[actions[b], b] = err * scale  # dL/dq: 2 err / B at the taken action

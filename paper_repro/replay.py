@@ -14,24 +14,27 @@ from numba import njit
 
 __all__ = ["ROW", "ReplayMemory", "sample", "store"]
 
-ROW = 6  # obs (2) | next_obs (2) | reward | terminated
+ROW = 6  # the maze's row: obs (2) | next_obs (2) | reward | terminated; a d-dim obs takes 2d + 2
 
 
 class ReplayMemory:
     """Fixed-capacity FIFO memory (Table I: 5000): the arrays :func:`store` and :func:`sample`
     work on, and named views of the table's columns."""
 
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, obs_dim: int = 2) -> None:
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
+        if obs_dim < 1:
+            raise ValueError("obs_dim must be >= 1")
+        d = obs_dim
         self.capacity = capacity
-        self.table = np.zeros((capacity, ROW))
+        self.table = np.zeros((capacity, 2 * d + 2))
         self.actions = np.zeros(capacity, dtype=np.int64)
         self.state = np.zeros(2, dtype=np.int64)  # [pos, size]
-        self.obs = self.table[:, 0:2]
-        self.next_obs = self.table[:, 2:4]
-        self.rewards = self.table[:, 4]
-        self.terminated = self.table[:, 5]
+        self.obs = self.table[:, 0:d]
+        self.next_obs = self.table[:, d : 2 * d]
+        self.rewards = self.table[:, 2 * d]
+        self.terminated = self.table[:, 2 * d + 1]
 
     @property
     def pos(self) -> int:
@@ -49,14 +52,14 @@ class ReplayMemory:
 
 @njit(cache=True)
 def store(table, actions, state, obs, action, reward, next_obs, terminated):  # pragma: no cover
-    """Write one transition into the next slot of the ring."""
+    """Write one transition into the next slot of the ring (``obs``: d = ``obs.shape[0]`` values)."""
     i = state[0]
-    table[i, 0] = obs[0]
-    table[i, 1] = obs[1]
-    table[i, 2] = next_obs[0]
-    table[i, 3] = next_obs[1]
-    table[i, 4] = reward
-    table[i, 5] = 1.0 if terminated else 0.0
+    d = obs.shape[0]
+    for j in range(d):
+        table[i, j] = obs[j]
+        table[i, d + j] = next_obs[j]
+    table[i, 2 * d] = reward
+    table[i, 2 * d + 1] = 1.0 if terminated else 0.0
     actions[i] = action
     state[0] = (i + 1) % table.shape[0]
     if state[1] < table.shape[0]:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.argtypes import OneLineParser, add_sweep_arguments, nonneg_float, nonneg_int
-from paper_repro.config import METHODS, ConfigError, make_config
+from paper_repro.config import METHODS, ConfigError, make_config, make_env_config
 
 __all__ = ["main"]
 
@@ -40,6 +40,13 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--maze", default="10x10", help="10x10, 15x15, 20x20 (the paper's) or NxN[:OBSTACLES]")
     p.add_argument(
+        "--env",
+        default=None,
+        metavar="ID",
+        help="a Gymnasium id (Box observation, Discrete action) instead of a maze, e.g. CartPole-v1: "
+        "RL Baselines3 Zoo's tuned DQN values; methods traditional (the zoo's schedule) and lazy",
+    )
+    p.add_argument(
         "--method", default="traditional", choices=METHODS, help="which method (default traditional)"
     )
     p.add_argument("--seed", type=nonneg_int, default=0, help="the run's seed (default 0)")
@@ -59,38 +66,66 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from paper_repro.trainer import train
-
     overrides = dict(args.overrides)
     if args.threshold is not None:
         overrides["lazy.threshold"] = args.threshold
     if args.max_episodes is not None:
         overrides["max_episodes"] = args.max_episodes
+    summary, lines = (_train_maze if args.env is None else _train_env)(args, overrides)
+    print(json.dumps(summary) if args.json else "\n".join(lines))
+    return 0
+
+
+def _train_maze(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    from paper_repro.trainer import train
+
     config = make_config(args.maze, args.method, **overrides)
-    result = train(config, args.seed)
-    s = result.summary()
-    if args.json:
-        print(json.dumps(s))
-        return 0
+    s = train(config, args.seed).summary()
     verdict = (
         f"solved at episode {s['solved_episode']} (env step {s['solved_step']}, {s['solved_time_s']:.2f} s)"
         if s["solved"]
         else f"not solved within {config.max_episodes} episodes"
     )
-    print(f"maze {s['maze']}  method {s['method']}  seed {s['seed']}: {verdict}")
-    print(
+    return s, [
+        f"maze {s['maze']}  method {s['method']}  seed {s['seed']}: {verdict}",
         f"  greedy path {s['final_path_length']} steps (shortest {s['shortest_path_length']}); "
-        f"{s['episodes']} episodes, {s['env_steps']} env steps, {s['updates']} gradient updates"
-    )
-    print(
+        f"{s['episodes']} episodes, {s['env_steps']} env steps, {s['updates']} gradient updates",
         f"  random actions {s['random_actions']}, straight back {s['repetitions_back']}, "
-        f"bumps {s['repetitions_stay']}, resamples rejected {s['resamples_rejected']}"
-    )
-    print(
+        f"bumps {s['repetitions_stay']}, resamples rejected {s['resamples_rejected']}",
         f"  training {s['wall_time_s']:.2f} s + episode-end checks {s['eval_time_s']:.2f} s "
-        f"({s['eval_checks']} checks); compile {s['compile_time_s']:.2f} s"
+        f"({s['eval_checks']} checks); compile {s['compile_time_s']:.2f} s",
+    ]
+
+
+def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    """``train --env ID``: a Gymnasium task on the zoo's values (issue 15)."""
+    from paper_repro.gym_trainer import make_env
+    from paper_repro.trainer import train
+
+    if args.method in ("norep", "combined"):
+        raise ConfigError(
+            f"--method {args.method} removes repetitions with the maze's transition model (§3.2); "
+            f"{args.env} has none: use --method traditional or lazy"
+        )
+    make_env(args.env).close()  # an unknown id or unsupported spaces: one line, before any work
+    config = make_env_config(args.env, args.method, **overrides)
+    result = train(config, args.seed)
+    s = {"env": args.env, **result.summary()}
+    del s["maze"]
+    for k in ("reward_threshold", "final_eval_return"):
+        s[k] = result.counters[k]
+    verdict = (
+        f"reached {s['reward_threshold']:g} at env step {s['solved_step']} ({s['solved_time_s']:.2f} s)"
+        if s["solved"]
+        else f"did not reach {s['reward_threshold']:g} within {config.max_env_steps} env steps"
     )
-    return 0
+    return s, [
+        f"env {args.env}  method {s['method']}  seed {s['seed']}: {verdict}",
+        f"  final greedy eval return {s['final_eval_return']:.1f} ({config.env.eval_episodes} episodes); "
+        f"{s['episodes']} episodes, {s['env_steps']} env steps, {s['updates']} gradient updates",
+        f"  training {s['wall_time_s']:.2f} s + evaluations {s['eval_time_s']:.2f} s "
+        f"({s['eval_checks']} evaluations); compile {s['compile_time_s']:.2f} s",
+    ]
 
 
 def _cmd_check(args: argparse.Namespace) -> int:

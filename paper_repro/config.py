@@ -20,12 +20,15 @@ __all__ = [
     "MAX_MAZE_SIZE",
     "MAZE_PRESETS",
     "METHODS",
+    "ZOO_DQN",
     "ConfigError",
+    "EnvConfig",
     "LazyConfig",
     "MazeConfig",
     "TrainConfig",
     "config_hash",
     "make_config",
+    "make_env_config",
 ]
 
 
@@ -157,6 +160,95 @@ class LazyConfig:
         _check_bools(self, "reverse")
 
 
+#: Where the zoo's values come from: transcribed by hand (not read at run time, so the core does not
+#: need rl-zoo3) from this file of this release (``pip download --no-deps rl-zoo3==2.9.2``).
+ZOO_SOURCE = "RL Baselines3 Zoo 2.9.2, rl_zoo3/hyperparams/dqn.yml (transcribed)"
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """A Gymnasium task with a ``Box`` observation and a ``Discrete`` action space (issue 15), and
+    the parts of the zoo's DQN protocol the maze has no field for. The zoo's other values land in
+    :class:`TrainConfig`'s own fields (``make_env_config``, :data:`ZOO_DQN`). The defaults are the
+    zoo's CartPole-v1 entry (``ZOO_SOURCE``)."""
+
+    id: str = "CartPole-v1"
+    """Any registered Gymnasium id (issue 15: CartPole-v1, Acrobot-v1, MountainCar-v0)."""
+    reward_threshold: float | None = None
+    """solved = mean greedy eval return >= this; None = ``gymnasium.spec(id).reward_threshold``
+    (issue 15; MountainCar-v0's spec carries the documented -110), A42."""
+    train_freq: int = 256
+    """ZOO_SOURCE ``train_freq``: the traditional (zoo) arm trains every this many env steps
+    (CartPole-v1 256, Acrobot-v1 4, MountainCar-v0 16). The lazy arm ignores it (A40)."""
+    gradient_steps: int = 128
+    """ZOO_SOURCE ``gradient_steps``: gradient steps per training round of the zoo arm (CartPole-v1
+    128, Acrobot-v1 -1 = as many as env steps collected, i.e. 4, MountainCar-v0 8)."""
+    target_update_interval: int = 10
+    """ZOO_SOURCE ``target_update_interval``, in ENV STEPS as SB3 counts it (CartPole-v1 10,
+    Acrobot-v1 250, MountainCar-v0 600); :attr:`TrainConfig.target_update` (in updates) is the
+    maze's and is ignored here."""
+    exploration_initial_eps: float = 1.0
+    """SB3 DQN's default (the zoo does not set it): ε at step 0."""
+    exploration_final_eps: float = 0.04
+    """ZOO_SOURCE ``exploration_final_eps`` (CartPole-v1 0.04, Acrobot-v1 0.1, MountainCar-v0 0.07)."""
+    exploration_fraction: float = 0.16
+    """ZOO_SOURCE ``exploration_fraction``: ε falls linearly from the initial to the final value
+    over this fraction of the budget (CartPole-v1 0.16, Acrobot-v1 0.12, MountainCar-v0 0.2)."""
+    eval_every: int = 1000
+    """not in paper or zoo (A42): evaluate the greedy policy every this many env steps (and at step
+    0), off the training clock: the budget / 50 (CartPole-v1 1000, Acrobot-v1 2000, MountainCar-v0
+    2400)."""
+    eval_episodes: int = 10
+    """issue 15: episodes per evaluation (the greedy policy's mean return), on its own seeded env."""
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.id, str) and bool(self.id), f"env id must be a non-empty string, got {self.id!r}")
+        _check(
+            self.reward_threshold is None
+            or (_is_real(self.reward_threshold) and math.isfinite(self.reward_threshold)),
+            f"reward_threshold must be a finite number or null, got {self.reward_threshold!r}",
+        )
+        for name in ("train_freq", "gradient_steps", "target_update_interval", "eval_every", "eval_episodes"):
+            v = getattr(self, name)
+            _check(_is_int(v) and v >= 1, f"env.{name} must be an integer >= 1, got {v!r}")
+        for name in ("exploration_initial_eps", "exploration_final_eps", "exploration_fraction"):
+            v = getattr(self, name)
+            _check(_is_real(v) and 0 <= v <= 1, f"env.{name} must be in [0, 1], got {v!r}")
+
+    def epsilon(self, step: int, budget: int) -> float:
+        """SB3's linear schedule: ε after ``step`` of ``budget`` env steps."""
+        end = self.exploration_fraction * budget
+        frac = 1.0 if end <= 0 else min(1.0, step / end)
+        return self.exploration_initial_eps + frac * (self.exploration_final_eps - self.exploration_initial_eps)
+
+
+#: RL Baselines3 Zoo's tuned DQN entries (ZOO_SOURCE), transcribed: the zoo key -> our field
+#: (``env.*`` = :class:`EnvConfig`). Every entry: policy 'MlpPolicy', policy_kwargs
+#: "dict(net_arch=[256, 256])" -> hidden (256, 256). ``n_timesteps`` -> max_env_steps,
+#: ``buffer_size`` -> memory_size. Acrobot-v1's ``gradient_steps: -1`` is written out as its
+#: train_freq (SB3: -1 = as many gradient steps as env steps collected). ``lazy.c1`` / ``lazy.c2``
+#: are not the zoo's: A40 maps them to the zoo's ratio gradient_steps / train_freq.
+ZOO_DQN: dict[str, dict[str, Any]] = {
+    "CartPole-v1": {
+        "max_env_steps": 50_000, "learning_rate": 2.3e-3, "batch_size": 64, "memory_size": 100_000,
+        "learning_starts": 1000, "gamma": 0.99, "env.target_update_interval": 10, "env.train_freq": 256,
+        "env.gradient_steps": 128, "env.exploration_fraction": 0.16, "env.exploration_final_eps": 0.04,
+        "env.eval_every": 1000, "lazy.c1": 2, "lazy.c2": 6,
+    },
+    "Acrobot-v1": {
+        "max_env_steps": 100_000, "learning_rate": 6.3e-4, "batch_size": 128, "memory_size": 50_000,
+        "learning_starts": 0, "gamma": 0.99, "env.target_update_interval": 250, "env.train_freq": 4,
+        "env.gradient_steps": 4, "env.exploration_fraction": 0.12, "env.exploration_final_eps": 0.1,
+        "env.eval_every": 2000, "lazy.c1": 1, "lazy.c2": 3,
+    },
+    "MountainCar-v0": {
+        "max_env_steps": 120_000, "learning_rate": 4e-3, "batch_size": 128, "memory_size": 10_000,
+        "learning_starts": 1000, "gamma": 0.98, "env.target_update_interval": 600, "env.train_freq": 16,
+        "env.gradient_steps": 8, "env.exploration_fraction": 0.2, "env.exploration_final_eps": 0.07,
+        "env.eval_every": 2400, "lazy.c1": 2, "lazy.c2": 6,
+    },
+}  # fmt: skip
+
 #: The four methods of the paper: traditional DQN, §3.1, §3.2 and §3.3.
 METHODS: tuple[str, ...] = ("traditional", "lazy", "norep", "combined")
 
@@ -221,9 +313,21 @@ class TrainConfig:
     ``max_env_steps`` first; 0 disables."""
     record_policy_every: int = 0
     """not in paper: record the greedy policy every K episodes for the training animation; 0 = off."""
+    env: EnvConfig | None = None
+    """issue 15: None = the maze; an :class:`EnvConfig` = that Gymnasium task (``maze`` and the
+    maze-only fields are then ignored: ``epsilon``, ``train_every``, ``target_update``,
+    ``exploring_starts``, ``norep_rule``, ``solved_k``, ``min_episodes``, ``record_policy_every``).
+    Hashed into the run key only when set (``to_dict`` leaves a None out), so every maze run keeps
+    its key."""
 
     def __post_init__(self) -> None:
         _check(isinstance(self.maze, MazeConfig), "maze must be a MazeConfig")
+        _check(self.env is None or isinstance(self.env, EnvConfig), "env must be an EnvConfig or None")
+        _check(
+            self.env is None or not self.uses_norep,
+            f"method {self.method!r} needs a transition model (repetition removal, §3.2): "
+            f"it applies to the maze only, not to {self.env.id if self.env else ''}; use traditional or lazy",
+        )
         _check(isinstance(self.lazy, LazyConfig), "lazy must be a LazyConfig")
         _check(self.method in METHODS, f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         for name in (
@@ -274,6 +378,8 @@ class TrainConfig:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["hidden"] = list(self.hidden)
+        if self.env is None:
+            del d["env"]  # maze runs keep the keys they had before the env field existed
         return d
 
     @classmethod
@@ -282,11 +388,16 @@ class TrainConfig:
         _reject_unknown(cls, d, "")
         maze = d.pop("maze", {})
         lazy = d.pop("lazy", {})
+        env = d.pop("env", None)
         _reject_unknown(MazeConfig, maze, "maze.")
         _reject_unknown(LazyConfig, lazy, "lazy.")
+        if env is not None:
+            _reject_unknown(EnvConfig, env, "env.")
         if "hidden" in d:
             d["hidden"] = tuple(d["hidden"])
-        return cls(maze=MazeConfig(**maze), lazy=LazyConfig(**lazy), **d)
+        return cls(
+            maze=MazeConfig(**maze), lazy=LazyConfig(**lazy), env=None if env is None else EnvConfig(**env), **d
+        )
 
     def replace(self, **overrides: Any) -> TrainConfig:
         """A copy with overrides; dotted keys reach nested configs: ``{"lazy.threshold": 0.1}``.
@@ -294,7 +405,7 @@ class TrainConfig:
         Works on the dataclasses themselves (``dataclasses.replace``), so every override is
         validated by the constructors, as a config built by hand is."""
         top: dict[str, Any] = {}
-        nested: dict[str, dict[str, Any]] = {"maze": {}, "lazy": {}}
+        nested: dict[str, dict[str, Any]] = {"maze": {}, "lazy": {}, "env": {}}
         for key, value in overrides.items():
             head, dot, leaf = key.partition(".")
             target, name = (nested.get(head), leaf) if dot else (top, key)
@@ -303,7 +414,11 @@ class TrainConfig:
             target[name] = tuple(value) if name == "hidden" and isinstance(value, list) else value
         maze = dataclasses.replace(self.maze, **nested["maze"]) if nested["maze"] else self.maze
         lazy = dataclasses.replace(self.lazy, **nested["lazy"]) if nested["lazy"] else self.lazy
-        return dataclasses.replace(self, maze=maze, lazy=lazy, **top)
+        env = top.pop("env", self.env)
+        if nested["env"]:
+            _check(env is not None, "env.* overrides need a Gymnasium env (make_env_config)")
+            env = dataclasses.replace(env, **nested["env"])
+        return dataclasses.replace(self, maze=maze, lazy=lazy, env=env, **top)
 
 
 def _reject_unknown(cls: type, d: dict[str, Any], prefix: str) -> None:
@@ -317,6 +432,7 @@ _FIELDS: dict[str, frozenset[str]] = {
     "": frozenset(f.name for f in dataclasses.fields(TrainConfig)),
     "maze": frozenset(f.name for f in dataclasses.fields(MazeConfig)),
     "lazy": frozenset(f.name for f in dataclasses.fields(LazyConfig)),
+    "env": frozenset(f.name for f in dataclasses.fields(EnvConfig)),
 }
 
 
@@ -326,6 +442,26 @@ def make_config(maze: str = "10x10", method: str = "traditional", **overrides: A
     size, n_obstacles = parse_maze(maze)
     base = TrainConfig(maze=MazeConfig(size=size, n_obstacles=n_obstacles), method=method)
     return base.replace(**overrides) if overrides else base
+
+
+def make_env_config(env_id: str, method: str = "traditional", **overrides: Any) -> TrainConfig:
+    """The configuration of Gymnasium task ``env_id`` for ``traditional`` (the zoo's own schedule)
+    or ``lazy``: the zoo's tuned DQN values (:data:`ZOO_DQN`) where it has an entry, its CartPole
+    values otherwise, Adam and PyTorch's init as SB3's DQN, random actions before learning starts
+    (SB3), no stop when solved (the zoo's fixed budget)."""
+    env = EnvConfig(id=env_id)
+    base = TrainConfig(
+        env=env,
+        method=method,
+        hidden=(256, 256),
+        optimizer="adam",
+        init="torch",
+        random_before_learning=True,
+        stop_when_solved=False,
+        max_episodes=10**9,
+    )
+    zoo = ZOO_DQN.get(env_id, ZOO_DQN["CartPole-v1"])
+    return base.replace(**{**zoo, **overrides})
 
 
 def parse_maze(spec: str) -> tuple[int, int]:

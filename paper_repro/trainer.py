@@ -432,7 +432,12 @@ def _hyper(c: TrainConfig, schedule: schedules.EveryN, explore_rule: int) -> Hyp
 
 
 def train(config: TrainConfig, seed: int) -> RunResult:
-    """Train one DQN run; stop when solved (``config.stop_when_solved``) or at the budget."""
+    """Train one DQN run; stop when solved (``config.stop_when_solved``) or at the budget. A config
+    with ``env`` set is a Gymnasium task: :func:`paper_repro.gym_trainer.train_gym` runs it."""
+    if config.env is not None:
+        from paper_repro.gym_trainer import train_gym
+
+        return train_gym(config, seed)
     compile_s = warm_up()
     streams = seed_streams(seed)
     c = config

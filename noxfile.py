@@ -84,3 +84,11 @@ def ablations(session: nox.Session) -> None:
     """Sensitivity of the headline numbers to the ambiguities the paper leaves open."""
     _install(session, "stats")
     session.run("python", "experiments/ablations.py", *session.posargs)
+
+
+@nox.session(default=False)
+def beyond(session: nox.Session) -> None:
+    """Issue 15: lazy learning on CartPole-v1, Acrobot-v1, MountainCar-v0 against the zoo's tuned DQN
+    (full scale unless ``-- --scale quick``); not part of the paper's reproduction."""
+    _install(session, "stats")
+    session.run("python", "experiments/beyond_classic_control.py", *session.posargs)

@@ -1,0 +1,375 @@
+"""Beyond the maze: does lazy learning transfer to CartPole-v1, Acrobot-v1 and MountainCar-v0
+against RL Baselines3 Zoo's tuned DQN (issue 15)? Not in the paper; not part of the reproduction.
+
+Arms, per env (``paper_repro.gym_trainer``; the zoo's values in ``config.ZOO_DQN``):
+
+- ``zoo``: the zoo's own schedule (``env.gradient_steps`` every ``env.train_freq`` env steps);
+- ``lazy``: Algorithm 1, one gradient step every C1 env steps while the latest TD loss is above T,
+  every C2 at or below it (A40: C1 = train_freq / gradient_steps, C2 = 3 C1). T is calibrated per
+  env on the zoo arm's runs of the calibration seeds (``measures.calibrate_threshold``, the maze's
+  rule, A30);
+- ``fixed``: one gradient step every N env steps, N = the lazy arm's realised interval over the
+  learning phase (Σ (env steps - learning_starts) / Σ updates) on the calibration seeds (the maze
+  controls' rule, A33, without the warm-up the zoo's 1,000 steps would add; A40): about as many
+  updates as lazy, without the loss-adaptive switch.
+
+Every arm runs the zoo's budget and is evaluated (greedy, 10 episodes, own seeded env, off the
+training clock) every ``env.eval_every`` env steps. Declared readings (A43), per env:
+
+- *time saved*: the lazy arm's training seconds over the whole budget relative to the zoo arm's,
+  paired by seed (``stats.compare_paired``: mean per-seed relative change, BCa CI); also against
+  ``fixed``;
+- *final return*: the last evaluation's mean return; IQM per arm with rliable's stratified
+  bootstrap CI; P(lazy > zoo), P(lazy > fixed) (rliable's probability of improvement, CI);
+- *performance kept*: the CI of P(lazy > zoo) reaches 0.5 or above (lazy not shown worse);
+- *the claim transfers* on an env when the time saved's CI lies above 0 and performance is kept;
+- time to threshold: Kaplan–Meier over seeds (unsolved runs censored at the budget), in env steps
+  and in training seconds.
+
+Scales: ``full`` = 10 seeds per (env, arm), 3 calibration seeds, the zoo budget; ``quick`` = 2 seeds,
+1 calibration seed, 4,000 env steps and a 32-32 network (plumbing for CI, not an answer).
+Outputs: ``figures/beyond_{curves,survival,final}.png`` (+ PDF) at full scale (else under the results
+directory), and ``<results>/beyond_classic_control.{json,md}`` (the verdict table).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from paper_repro.claims import CALIBRATION_SEEDS
+from paper_repro.config import make_env_config
+from paper_repro.context import Context
+from paper_repro.jsonsafe import json_safe
+from paper_repro.measures import calibrate_threshold
+from paper_repro.plotting import figure
+from paper_repro.result import RunResult
+from paper_repro.runner import RunSpec
+from paper_repro.scripts import cli_main
+from paper_repro.store import write_atomic
+
+NAME = "beyond_classic_control"
+CLAIMS: list[str] = []  # not a claim of the paper: a verdict table of its own
+ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0")
+ARMS = ("zoo", "lazy", "fixed")
+COLORS = {"zoo": "#4c72b0", "lazy": "#dd8452", "fixed": "#55a868"}
+#: The sanity bar of issue 15: the zoo arm must reach CartPole-v1's threshold in >= 7 of 10 seeds.
+SANITY_ENV, SANITY_MIN_SHARE = "CartPole-v1", 0.7
+
+
+@dataclass(frozen=True)
+class Scale:
+    """What one scale of this experiment runs (declared before any run)."""
+
+    seeds: tuple[int, ...]
+    calibration_seeds: tuple[int, ...]
+    envs: tuple[str, ...] = ENVS
+    overrides: dict[str, Any] = field(default_factory=dict)
+    reps: int = 2000  # rliable bootstrap replications
+    grid: int = 40  # points of the curves against updates and seconds
+
+
+SCALES: dict[str, Scale] = {
+    "full": Scale(tuple(range(10)), CALIBRATION_SEEDS[:3]),
+    "quick": Scale(
+        (0, 1),
+        CALIBRATION_SEEDS[:1],
+        overrides={"max_env_steps": 4000, "hidden": (32, 32), "env.eval_every": 500},
+        reps=200,
+        grid=12,
+    ),
+}
+
+
+def add_arguments(parser: Any) -> None:
+    parser.add_argument(
+        "--envs", default=None, help=f"comma-separated Gymnasium ids (default: {','.join(ENVS)})"
+    )
+
+
+def scale_of(ctx: Context, args: Any) -> Scale:
+    """This experiment's scale from the shared options (``--seeds`` / ``--calibration-seeds`` /
+    ``--envs`` replace its seeds and envs)."""
+    s = SCALES[ctx.protocol.name]
+    envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
+    seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
+    calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
+    if set(seeds) & set(calib):
+        raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
+    return Scale(seeds, calib, envs, s.overrides, s.reps, s.grid)
+
+
+# ------------------------------------------------------------------------------------ runs
+
+
+def arm_spec(env: str, arm: str, seed: int, scale: Scale, **extra: Any) -> RunSpec:
+    method = "lazy" if arm == "lazy" else "traditional"
+    overrides = {**scale.overrides, **extra}
+    label = f"{env} {arm} seed={seed}" + "".join(f" {k}={v}" for k, v in sorted(extra.items()))
+    return RunSpec(make_env_config(env, method, **overrides), seed, label)
+
+
+def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
+    """Calibrate T and N per env, then every evaluation run in one sweep: ``{env: {"T", "N",
+    "runs": {arm: [RunResult | None, ...]}}}``."""
+    zoo_cal = {e: [arm_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
+    got = ctx.run([s for v in zoo_cal.values() for s in v], desc="calibration (zoo)")
+    thresholds = {e: round(calibrate_threshold([got[s] for s in v if s in got])["T"], 6) for e, v in zoo_cal.items()}
+    lazy_cal = {
+        e: [arm_spec(e, "lazy", s, scale, **{"lazy.threshold": thresholds[e]}) for s in scale.calibration_seeds]
+        for e in scale.envs
+    }
+    got = ctx.run([s for v in lazy_cal.values() for s in v], desc="matching (lazy)")
+    matched = {}
+    for e, v in lazy_cal.items():
+        runs = [got[s] for s in v if s in got]
+        # A40: the interval over the learning phase (no update can happen before learning_starts)
+        steps = sum(r.counters["env_steps"] - r.config.learning_starts for r in runs)
+        updates = sum(r.counters["updates"] for r in runs)
+        matched[e] = max(1, round(steps / updates)) if updates else 1
+    extra = {
+        "zoo": lambda e: {},
+        "lazy": lambda e: {"lazy.threshold": thresholds[e]},
+        "fixed": lambda e: {"env.train_freq": matched[e], "env.gradient_steps": 1},
+    }
+    specs = {(e, a): [arm_spec(e, a, s, scale, **extra[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
+    rng = np.random.default_rng(20_261_215)  # one randomised order over every arm (A31)
+    flat = [s for v in specs.values() for s in v]
+    got = ctx.run([flat[i] for i in rng.permutation(len(flat))], desc="beyond runs")
+    return {
+        e: {"T": thresholds[e], "N": matched[e], "runs": {a: [got.get(s) for s in specs[e, a]] for a in ARMS}}
+        for e in scale.envs
+    }
+
+
+# ------------------------------------------------------------------------------- measures
+
+
+def eval_curve(r: RunResult, x: str) -> tuple[np.ndarray, np.ndarray]:
+    """(x, mean eval return) of a run; ``x`` is ``eval_step``, ``eval_updates`` or ``eval_wall_s``."""
+    return np.asarray(r.final_state[x], dtype=float), np.asarray(r.final_state["eval_return"], dtype=float)
+
+
+def on_grid(runs: Sequence[RunResult], x: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every run's eval return as a step function of ``x`` on a common grid up to the smallest
+    final ``x`` of the runs (no extrapolation): (grid, runs × grid)."""
+    curves = [eval_curve(r, x) for r in runs]
+    end = min(c[0][-1] for c in curves)
+    grid = np.linspace(0.0, end, n) if x != "eval_step" else curves[0][0][curves[0][0] <= end]
+    values = np.array([yv[np.searchsorted(xv, grid, side="right") - 1] for xv, yv in curves])
+    return grid, values
+
+
+def iqm_band(values: np.ndarray, reps: int, seed: int = 0) -> np.ndarray:
+    """IQM and its 95 % stratified-bootstrap CI (rliable) at every grid point: (3, grid)."""
+    from paper_repro.aggregate import iqm
+
+    out = np.empty((3, values.shape[1]))
+    for j in range(values.shape[1]):
+        e = iqm({"x": values[:, j]}, reps=reps, seed=seed)["x"]
+        out[:, j] = (e.point, e.ci_low, e.ci_high)
+    return out
+
+
+def time_to_threshold(runs: Sequence[RunResult], clock: str) -> tuple[np.ndarray, np.ndarray]:
+    """(value at the first evaluation at the threshold, or at the budget; censored) per run, on the
+    ``steps`` or ``seconds`` (training clock) axis."""
+    key_solved, key_end = ("solved_step", "env_steps") if clock == "steps" else ("solved_time_s", "wall_time_s")
+    solved = np.array([bool(r.counters.get("solved")) for r in runs])
+    values = np.array([r.counters[key_solved] if s else r.counters[key_end] for r, s in zip(runs, solved, strict=True)])
+    return values.astype(float), ~solved
+
+
+def measure_env(env: str, block: dict[str, Any], reps: int) -> dict[str, Any]:
+    """The numbers of one env: per arm counts, final IQM, times; lazy vs zoo and vs fixed."""
+    from paper_repro.aggregate import iqm, probability_of_improvement
+    from paper_repro.stats import compare_paired
+
+    runs = block["runs"]
+    complete = [i for i in range(len(runs["zoo"])) if all(runs[a][i] is not None for a in ARMS)]
+    arm_runs = {a: [runs[a][i] for i in complete] for a in ARMS}
+    final = {a: np.array([r.counters["final_eval_return"] for r in v]) for a, v in arm_runs.items()}
+    wall = {a: np.array([r.counters["wall_time_s"] for r in v]) for a, v in arm_runs.items()}
+    out: dict[str, Any] = {"env": env, "T": block["T"], "N": block["N"], "seeds": len(complete), "arms": {}}
+    final_iqm = iqm(final, reps=reps)
+    for a, v in arm_runs.items():
+        out["arms"][a] = {
+            "updates_mean": float(np.mean([r.counters["updates"] for r in v])),
+            "train_s_mean": float(np.mean(wall[a])),
+            "solved": int(sum(bool(r.counters.get("solved")) for r in v)),
+            "final_return": final[a].tolist(),
+            "final_iqm": final_iqm[a].to_dict(),
+            "reward_threshold": v[0].counters["reward_threshold"] if v else None,
+        }
+    for base in ("zoo", "fixed"):
+        if len(complete) < 2:
+            continue
+        t = compare_paired(wall[base], wall["lazy"], n_resamples=9999, seed=0)
+        poi = probability_of_improvement(final["lazy"], final[base], reps=reps)
+        out[f"lazy_vs_{base}"] = {
+            "time_saved": -t.mean_rel_change,
+            "time_saved_ci": [-t.ci_high, -t.ci_low],
+            "time_p_value": t.p_value,
+            "p_improvement": poi.point,
+            "p_improvement_ci": [poi.ci_low, poi.ci_high],
+        }
+    vz = out.get("lazy_vs_zoo")
+    if vz:
+        saved = bool(vz["time_saved_ci"][0] > 0)
+        kept = bool(vz["p_improvement_ci"][1] >= 0.5)
+        out["verdict"] = {"time_saved": saved, "performance_kept": kept, "transfers": saved and kept}
+    return out
+
+
+def sanity(measured: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """Issue 15's bar: the zoo arm reaches CartPole-v1's threshold in >= 70 % of its seeds."""
+    m = measured.get(SANITY_ENV)
+    if not m or not m["seeds"]:
+        return None
+    share = m["arms"]["zoo"]["solved"] / m["seeds"]
+    return {"env": SANITY_ENV, "solved": m["arms"]["zoo"]["solved"], "seeds": m["seeds"], "passed": share >= SANITY_MIN_SHARE}
+
+
+def _ci(x: float, lo: float, hi: float, fmt: str = "{:.2f}") -> str:
+    return f"{fmt.format(x)} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
+    """The markdown table "does the paper's claim transfer?"."""
+    lines = [
+        "| env | T | N | updates zoo / lazy / fixed | time saved vs zoo [95 % CI] | final IQM return zoo | lazy | "
+        "fixed | P(lazy > zoo) | solved zoo / lazy / fixed | transfers? |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env, m in measured.items():
+        a = m["arms"]
+        q = {k: a[k]["final_iqm"] for k in ARMS}
+        vz = m.get("lazy_vs_zoo")
+        saved = _ci(vz["time_saved"] * 100, *(v * 100 for v in vz["time_saved_ci"]), "{:.0f}") + " %" if vz else "n/a"
+        poi = _ci(vz["p_improvement"], *vz["p_improvement_ci"]) if vz else "n/a"
+        v = m.get("verdict")
+        verdict = "n/a" if not v else ("yes" if v["transfers"] else "no" + ("" if v["time_saved"] else ": no time saved")
+                                        + ("" if v["performance_kept"] else ": performance lost"))  # fmt: skip
+        lines.append(
+            f"| {env} | {m['T']:.4g} | {m['N']} | "
+            + " / ".join(f"{a[k]['updates_mean']:.0f}" for k in ARMS)
+            + f" | {saved} | "
+            + " | ".join(_ci(q[k]["point"], q[k]["ci_low"], q[k]["ci_high"], "{:.1f}") for k in ARMS)
+            + f" | {poi} | "
+            + " / ".join(f"{a[k]['solved']}/{m['seeds']}" for k in ARMS)
+            + f" | {verdict} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------- figures
+
+
+def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: Scale) -> list[Path]:
+    from paper_repro.survival import km
+
+    envs = [e for e in blocks if measured[e]["seeds"]]
+    paths: list[Path] = []
+    if not envs:
+        return paths
+    fig, axes = figure(3, len(envs), width=3.3, height=2.4)
+    for row, env in enumerate(envs):
+        runs = {a: [r for r in blocks[env]["runs"][a] if r is not None] for a in ARMS}
+        for col, (x, label) in enumerate(
+            (("eval_step", "env steps"), ("eval_updates", "gradient updates"), ("eval_wall_s", "training s"))
+        ):
+            ax = axes[row, col]
+            for arm, rs in runs.items():
+                grid, values = on_grid(rs, x, scale.grid)
+                band = iqm_band(values, scale.reps)
+                ax.plot(grid, band[0], color=COLORS[arm], lw=1.2, label=arm)
+                ax.fill_between(grid, band[1], band[2], color=COLORS[arm], alpha=0.2, lw=0)
+            ax.axhline(measured[env]["arms"]["zoo"]["reward_threshold"], color="0.4", lw=0.8, ls=":")
+            ax.set_xlabel(label)
+            ax.set_ylabel(f"{env}\nIQM eval return" if col == 0 else "")
+        axes[row, 0].legend(fontsize=7)
+    axes[0, 1].set_title("IQM greedy return, 95 % stratified-bootstrap band (rliable)")
+    paths += ctx.savefig(fig, "beyond_curves")
+
+    fig, axes = figure(2, len(envs), width=3.3, height=2.4)
+    for row, env in enumerate(envs):
+        for col, (clock, label) in enumerate((("steps", "env steps"), ("seconds", "training s"))):
+            ax = axes[row, col]
+            for arm in ARMS:
+                rs = [r for r in blocks[env]["runs"][arm] if r is not None]
+                k = km(*time_to_threshold(rs, clock))
+                t, p = k.steps()
+                ax.plot(t, p, drawstyle="steps-post", color=COLORS[arm], label=arm)
+                ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=COLORS[arm], alpha=0.15, lw=0)
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel(f"{label} to threshold")
+            ax.set_ylabel(f"{env}\nP(reached)" if col == 0 else "")
+        axes[row, 0].legend(fontsize=7)
+    axes[0, 0].set_title("Kaplan–Meier time to threshold")
+    paths += ctx.savefig(fig, "beyond_survival")
+
+    fig, axes = figure(2, 1, width=4.2, height=2.8)
+    width = 0.25
+    for i, arm in enumerate(ARMS):
+        q = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
+        pts = np.array([v["point"] for v in q])
+        err = np.array([[v["point"] - v["ci_low"] for v in q], [v["ci_high"] - v["point"] for v in q]])
+        axes[0, 0].bar(np.arange(len(envs)) + (i - 1) * width, pts, width, yerr=err, color=COLORS[arm], label=arm)
+    axes[0, 0].set_xticks(range(len(envs)), envs, fontsize=7)
+    axes[0, 0].set_ylabel("final IQM eval return")
+    axes[0, 0].legend(fontsize=7)
+    for i, base in enumerate(("zoo", "fixed")):
+        vs = [measured[e].get(f"lazy_vs_{base}") for e in envs]
+        ys = [v["p_improvement"] if v else np.nan for v in vs]
+        lo = [v["p_improvement"] - v["p_improvement_ci"][0] if v else 0 for v in vs]
+        hi = [v["p_improvement_ci"][1] - v["p_improvement"] if v else 0 for v in vs]
+        axes[0, 1].errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=COLORS[base],
+                            label=f"P(lazy > {base})")  # fmt: skip
+    axes[0, 1].axhline(0.5, color="0.4", lw=0.8, ls=":")
+    axes[0, 1].set_xticks(range(len(envs)), envs, fontsize=7)
+    axes[0, 1].set_ylim(0, 1)
+    axes[0, 1].set_ylabel("probability of improvement")
+    axes[0, 1].legend(fontsize=7)
+    paths += ctx.savefig(fig, "beyond_final")
+    return paths
+
+
+# --------------------------------------------------------------------------------- command
+
+
+def run(ctx: Context, args: Any) -> int:
+    scale = scale_of(ctx, args)
+    blocks = run_arms(ctx, scale)
+    measured = {e: measure_env(e, b, scale.reps) for e, b in blocks.items()}
+    figures = draw(ctx, blocks, measured, scale)
+    table = verdict_table(measured)
+    check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
+    record = {
+        "experiment": NAME,
+        "scale": ctx.protocol.name,
+        "seeds": list(scale.seeds),
+        "calibration_seeds": list(scale.calibration_seeds),
+        "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in scale.overrides.items()},
+        "sanity": check,
+        "envs": measured,
+        "figures": [str(p) for p in figures],
+    }
+    out = ctx.results_dir / f"{NAME}.json"
+    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
+    write_atomic(out.with_suffix(".md"), table)
+    print(table, end="")
+    if check is not None:
+        print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
+              f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
+    print(f"wrote {out} and {out.with_suffix('.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

@@ -1,0 +1,56 @@
+"""A tiny end-to-end run of experiments/beyond_classic_control.py (issue 15)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rliable")
+
+beyond = importlib.import_module("experiments.beyond_classic_control")
+TINY = beyond.Scale(
+    (0, 1),
+    (10_000,),
+    ("CartPole-v1",),
+    {"max_env_steps": 600, "hidden": (8, 8), "learning_starts": 100, "env.eval_every": 200,
+     "env.eval_episodes": 2, "env.train_freq": 50, "env.gradient_steps": 25},
+    reps=50,
+    grid=5,
+)  # fmt: skip
+
+
+def test_tiny_end_to_end(tmp_path, monkeypatch):
+    monkeypatch.setitem(beyond.SCALES, "quick", TINY)
+    results = tmp_path / "results"
+    argv = ["--scale", "quick", "--workers", "1", "--results-dir", str(results), "--no-progress"]
+    assert beyond.cli_main(beyond, argv) == 0
+    record = json.loads((results / f"{beyond.NAME}.json").read_text())
+    m = record["envs"]["CartPole-v1"]
+    assert m["seeds"] == 2 and set(m["arms"]) == {"zoo", "lazy", "fixed"}
+    # the zoo arm: rounds at steps 150, 200, ..., 600 of 25 gradient steps each
+    assert m["arms"]["zoo"]["updates_mean"] == 10 * 25
+    # the fixed arm: one step every N env steps after learning starts
+    n = m["N"]
+    assert m["arms"]["fixed"]["updates_mean"] == len([s for s in range(101, 601) if s % n == 0])
+    assert m["T"] > 0 and np.isfinite(m["lazy_vs_zoo"]["time_saved"])
+    assert 0 <= m["lazy_vs_zoo"]["p_improvement"] <= 1
+    assert "CartPole-v1" in (results / f"{beyond.NAME}.md").read_text()
+    for stem in ("beyond_curves", "beyond_survival", "beyond_final"):
+        assert (results / "figures" / f"{stem}.png").stat().st_size > 0
+    # a second invocation reuses the stored runs (the same numbers)
+    assert beyond.cli_main(beyond, argv) == 0
+    again = json.loads((results / f"{beyond.NAME}.json").read_text())["envs"]["CartPole-v1"]
+    assert again["arms"]["lazy"]["final_return"] == m["arms"]["lazy"]["final_return"]
+
+
+def test_on_grid_is_a_step_function():
+    class R:  # the two fields on_grid reads
+        def __init__(self, x, y):
+            self.final_state = {"eval_updates": x, "eval_return": y}
+
+    grid, values = beyond.on_grid([R([0, 10, 20], [1.0, 2.0, 3.0]), R([0, 5, 15], [0.0, 4.0, 5.0])], "eval_updates", 4)
+    assert grid.tolist() == [0.0, 5.0, 10.0, 15.0]
+    assert values.tolist() == [[1.0, 1.0, 2.0, 2.0], [0.0, 4.0, 4.0, 5.0]]

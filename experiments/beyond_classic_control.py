@@ -16,9 +16,12 @@ Arms, per env (``paper_repro.gym_trainer``; the zoo's values in ``config.ZOO_DQN
 Every arm runs the zoo's budget and is evaluated (greedy, 10 episodes, own seeded env, off the
 training clock) every ``env.eval_every`` env steps. Declared readings (A43), per env:
 
-- *time saved*: the lazy arm's training seconds over the whole budget relative to the zoo arm's,
-  paired by seed (``stats.compare_paired``: mean per-seed relative change, BCa CI); also against
-  ``fixed``;
+- *time saved*: the lazy arm's MODELLED training seconds over the whole budget relative to the zoo
+  arm's, paired by seed (``stats.compare_paired``: mean per-seed relative change, BCa CI); also
+  against ``fixed``. Modelled = updates × the unit cost of a gradient step + env steps × that of an
+  env step + greedy forwards × that of a forward pass, the unit costs timed in this invocation per
+  env (:func:`unit_costs`): on a shared machine a run's wall time carries the load of its
+  neighbours (the measured training seconds are reported beside it);
 - *final return*: the last evaluation's mean return; IQM per arm with rliable's stratified
   bootstrap CI; P(lazy > zoo), P(lazy > fixed) (rliable's probability of improvement, CI);
 - *performance kept*: the CI of P(lazy > zoo) reaches 0.5 or above (lazy not shown worse);
@@ -35,6 +38,7 @@ directory), and ``<results>/beyond_classic_control.{json,md}`` (the verdict tabl
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -91,6 +95,58 @@ def add_arguments(parser: Any) -> None:
     parser.add_argument(
         "--envs", default=None, help=f"comma-separated Gymnasium ids (default: {','.join(ENVS)})"
     )
+    parser.add_argument(
+        "--expect",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="compare with committed expectations (e.g. expectations/beyond_quick.json) within "
+        "their tolerances; exit 1 on a mismatch",
+    )
+    parser.add_argument(
+        "--write-expect", type=Path, default=None, metavar="JSON", help="write this run's expectations"
+    )
+
+
+#: Tolerances of ``--expect``: counts are deterministic given the numerics, returns and T may move
+#: with the floating-point rounding of another CPU (a different lazy switch point changes them).
+TOLERANCE = {"updates_rel": 0.05, "T_rel": 0.25, "return_abs": 0.25}  # return_abs: x |threshold|
+
+
+def expectations(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The numbers ``--expect`` compares: per env T, N, and per arm mean updates and final IQM."""
+    return {
+        "tolerance": TOLERANCE,
+        "envs": {
+            e: {
+                "T": m["T"],
+                "N": m["N"],
+                "threshold": m["arms"]["zoo"]["reward_threshold"],
+                "arms": {a: {"updates_mean": v["updates_mean"], "final_iqm": v["final_iqm"]["point"]}
+                         for a, v in m["arms"].items()},
+            }
+            for e, m in measured.items()
+        },
+    }
+
+
+def check_expectations(got: dict[str, Any], expected: dict[str, Any]) -> list[str]:
+    """One line per mismatch between two :func:`expectations` (empty: within tolerance)."""
+    tol, bad = expected["tolerance"], []
+    for env, x in expected["envs"].items():
+        g = got["envs"].get(env)
+        if g is None:
+            bad.append(f"{env}: not run")
+            continue
+        if abs(g["T"] - x["T"]) > tol["T_rel"] * abs(x["T"]):
+            bad.append(f"{env}: T {g['T']:.4g}, expected {x['T']:.4g} ± {tol['T_rel']:.0%}")
+        for arm, xa in x["arms"].items():
+            ga = g["arms"][arm]
+            if abs(ga["updates_mean"] - xa["updates_mean"]) > tol["updates_rel"] * xa["updates_mean"]:
+                bad.append(f"{env} {arm}: {ga['updates_mean']:.0f} updates, expected {xa['updates_mean']:.0f}")
+            if abs(ga["final_iqm"] - xa["final_iqm"]) > tol["return_abs"] * abs(x["threshold"]):
+                bad.append(f"{env} {arm}: final IQM {ga['final_iqm']:.1f}, expected {xa['final_iqm']:.1f}")
+    return bad
 
 
 def scale_of(ctx: Context, args: Any) -> Scale:
@@ -148,6 +204,80 @@ def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
     }
 
 
+# ---------------------------------------------------------------------------- cost model
+
+
+def unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, float]:
+    """Seconds of one gradient step (sample + update), one env step (+ store, the ε coin and the
+    schedule's question) and one greedy forward pass at ``config``'s sizes, each the best of ``repeats`` timings of ``n`` calls, on this
+    machine now (A43: the modelled time's unit costs, measured per invocation)."""
+    import time
+
+    import torch
+
+    from paper_repro import qnet, replay, schedules
+    from paper_repro.gym_trainer import make_env
+    from paper_repro.trainer import warm_up
+
+    warm_up()
+    env = make_env(config.env.id)
+    d, k = int(env.observation_space.shape[0]), int(env.action_space.n)
+    sizes = qnet.layer_sizes(config.hidden, d, k)
+    net = qnet.init_params(config.hidden, config.init, torch.Generator().manual_seed(0), d, k)
+    target, opt = net.copy(), qnet.new_optimizer_state(net.size)
+    scratch, buf = np.empty((3, qnet.work_size(sizes, config.batch_size))), np.empty((2, int(sizes.max())))
+    memory = replay.ReplayMemory(max(config.batch_size, 2 * n), d)
+    rows, acts = np.empty((config.batch_size, 2 * d + 2)), np.empty(config.batch_size, dtype=np.int64)
+    rng = np.random.default_rng(0)
+    obs = np.asarray(env.reset(seed=0)[0], dtype=np.float64)
+
+    lazy = schedules.Lazy(n=1, learning_starts=10**9)  # asked, never trains
+
+    def env_steps() -> None:  # the loop's per-step work besides the update and the greedy forward
+        nonlocal obs
+        for i in range(n):
+            config.env.epsilon(i, config.max_env_steps) > rng.random()  # noqa: B015 - timed, not used
+            schedules.should_train(lazy.KIND, lazy.params(), i, 1.0)
+            nxt, r, term, trunc, _ = env.step(int(rng.integers(0, k)))
+            nxt = np.asarray(nxt, dtype=np.float64)
+            replay.store(memory.table, memory.actions, memory.state, obs, 0, float(r), nxt, term)
+            obs = nxt if not (term or trunc) else np.asarray(env.reset()[0], dtype=np.float64)
+
+    def updates() -> None:
+        for i in range(n):
+            replay.sample(rng, memory.table, memory.actions, memory.state[1], rows, acts)
+            qnet.dqn_update(net, target, sizes, rows, acts, 0.99, True, qnet.OPTIMIZERS[config.optimizer],
+                            1e-4, opt, i + 1, scratch)  # fmt: skip
+
+    def forwards() -> None:
+        for _ in range(n):
+            qnet.forward_one(net, sizes, obs, buf)
+
+    out = {}
+    env_steps()  # fills the memory before any update samples it
+    for name, fn in (("env_step", env_steps), ("update", updates), ("forward", forwards)):
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best / n
+    env.close()
+    return out
+
+
+def modelled_seconds(r: RunResult, costs: dict[str, float], point: str = "end") -> float:
+    """Training seconds of ``r`` by the unit costs: updates, env steps and greedy forward passes up
+    to the end of the run (``point="end"``); the greedy count at the solved point is not recorded,
+    so ``solved`` scales it by the share of env steps."""
+    if point == "end":
+        n_upd, n_env, n_fwd = r.counters["updates"], r.counters["env_steps"], r.counters["greedy_forwards"]
+    else:
+        n_upd, n_env = r.counters["solved_updates"], r.counters["solved_step"]
+        n_fwd = r.counters["greedy_forwards"] * n_env / max(1, r.counters["env_steps"])
+    return n_upd * costs["update"] + n_env * costs["env_step"] + n_fwd * costs["forward"]
+
+
 # ------------------------------------------------------------------------------- measures
 
 
@@ -186,7 +316,7 @@ def time_to_threshold(runs: Sequence[RunResult], clock: str) -> tuple[np.ndarray
     return values.astype(float), ~solved
 
 
-def measure_env(env: str, block: dict[str, Any], reps: int) -> dict[str, Any]:
+def measure_env(env: str, block: dict[str, Any], reps: int, costs: dict[str, float]) -> dict[str, Any]:
     """The numbers of one env: per arm counts, final IQM, times; lazy vs zoo and vs fixed."""
     from paper_repro.aggregate import iqm, probability_of_improvement
     from paper_repro.stats import compare_paired
@@ -196,12 +326,16 @@ def measure_env(env: str, block: dict[str, Any], reps: int) -> dict[str, Any]:
     arm_runs = {a: [runs[a][i] for i in complete] for a in ARMS}
     final = {a: np.array([r.counters["final_eval_return"] for r in v]) for a, v in arm_runs.items()}
     wall = {a: np.array([r.counters["wall_time_s"] for r in v]) for a, v in arm_runs.items()}
-    out: dict[str, Any] = {"env": env, "T": block["T"], "N": block["N"], "seeds": len(complete), "arms": {}}
+    updates = {a: np.array([r.counters["updates"] for r in v], dtype=float) for a, v in arm_runs.items()}
+    modelled = {a: np.array([modelled_seconds(r, costs) for r in v]) for a, v in arm_runs.items()}
+    out: dict[str, Any] = {"env": env, "T": block["T"], "N": block["N"], "seeds": len(complete),
+                           "unit_costs_s": costs, "arms": {}}  # fmt: skip
     final_iqm = iqm(final, reps=reps)
     for a, v in arm_runs.items():
         out["arms"][a] = {
             "updates_mean": float(np.mean([r.counters["updates"] for r in v])),
             "train_s_mean": float(np.mean(wall[a])),
+            "modelled_s_mean": float(np.mean(modelled[a])),
             "solved": int(sum(bool(r.counters.get("solved")) for r in v)),
             "final_return": final[a].tolist(),
             "final_iqm": final_iqm[a].to_dict(),
@@ -210,12 +344,18 @@ def measure_env(env: str, block: dict[str, Any], reps: int) -> dict[str, Any]:
     for base in ("zoo", "fixed"):
         if len(complete) < 2:
             continue
-        t = compare_paired(wall[base], wall["lazy"], n_resamples=9999, seed=0)
+        t = compare_paired(modelled[base], modelled["lazy"], n_resamples=9999, seed=0)
+        w = compare_paired(wall[base], wall["lazy"], n_resamples=9999, seed=0)
+        u = compare_paired(updates[base], updates["lazy"], n_resamples=9999, seed=0)
         poi = probability_of_improvement(final["lazy"], final[base], reps=reps)
         out[f"lazy_vs_{base}"] = {
             "time_saved": -t.mean_rel_change,
             "time_saved_ci": [-t.ci_high, -t.ci_low],
             "time_p_value": t.p_value,
+            "wall_time_saved": -w.mean_rel_change,
+            "wall_time_saved_ci": [-w.ci_high, -w.ci_low],
+            "updates_saved": -u.mean_rel_change,
+            "updates_saved_ci": [-u.ci_high, -u.ci_low],
             "p_improvement": poi.point,
             "p_improvement_ci": [poi.ci_low, poi.ci_high],
         }
@@ -243,15 +383,19 @@ def _ci(x: float, lo: float, hi: float, fmt: str = "{:.2f}") -> str:
 def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
     """The markdown table "does the paper's claim transfer?"."""
     lines = [
-        "| env | T | N | updates zoo / lazy / fixed | time saved vs zoo [95 % CI] | final IQM return zoo | lazy | "
-        "fixed | P(lazy > zoo) | solved zoo / lazy / fixed | transfers? |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| env | T | N | updates zoo / lazy / fixed | updates saved vs zoo | modelled time saved vs zoo | "
+        "wall time saved vs zoo | "
+        "final IQM return zoo | lazy | fixed | P(lazy > zoo) | solved zoo / lazy / fixed | transfers? |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env, m in measured.items():
         a = m["arms"]
         q = {k: a[k]["final_iqm"] for k in ARMS}
         vz = m.get("lazy_vs_zoo")
-        saved = _ci(vz["time_saved"] * 100, *(v * 100 for v in vz["time_saved_ci"]), "{:.0f}") + " %" if vz else "n/a"
+        saved, wall, fewer = (
+            (_ci(vz[k] * 100, *(v * 100 for v in vz[f"{k}_ci"]), "{:.0f}") + " %" if vz else "n/a")
+            for k in ("time_saved", "wall_time_saved", "updates_saved")
+        )
         poi = _ci(vz["p_improvement"], *vz["p_improvement_ci"]) if vz else "n/a"
         v = m.get("verdict")
         verdict = "n/a" if not v else ("yes" if v["transfers"] else "no" + ("" if v["time_saved"] else ": no time saved")
@@ -259,7 +403,7 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
         lines.append(
             f"| {env} | {m['T']:.4g} | {m['N']} | "
             + " / ".join(f"{a[k]['updates_mean']:.0f}" for k in ARMS)
-            + f" | {saved} | "
+            + f" | {fewer} | {saved} | {wall} | "
             + " | ".join(_ci(q[k]["point"], q[k]["ci_low"], q[k]["ci_high"], "{:.1f}") for k in ARMS)
             + f" | {poi} | "
             + " / ".join(f"{a[k]['solved']}/{m['seeds']}" for k in ARMS)
@@ -346,7 +490,8 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
 def run(ctx: Context, args: Any) -> int:
     scale = scale_of(ctx, args)
     blocks = run_arms(ctx, scale)
-    measured = {e: measure_env(e, b, scale.reps) for e, b in blocks.items()}
+    costs = {e: unit_costs(b["runs"]["zoo"][0].config) for e, b in blocks.items() if b["runs"]["zoo"][0]}
+    measured = {e: measure_env(e, b, scale.reps, costs.get(e, {})) for e, b in blocks.items()}
     figures = draw(ctx, blocks, measured, scale)
     table = verdict_table(measured)
     check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
@@ -368,6 +513,16 @@ def run(ctx: Context, args: Any) -> int:
         print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
               f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
     print(f"wrote {out} and {out.with_suffix('.md')}")
+    got = expectations(measured)
+    if args.write_expect is not None:
+        write_atomic(args.write_expect, json.dumps(json_safe(got), indent=1, allow_nan=False))
+        print(f"wrote {args.write_expect}")
+    if args.expect is not None:
+        bad = check_expectations(got, json.loads(args.expect.read_text()))
+        for line in bad:
+            print(f"FAIL  {line}")
+        print(f"expectations {args.expect}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
+        return 1 if bad else 0
     return 0
 
 

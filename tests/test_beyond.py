@@ -40,8 +40,14 @@ def test_tiny_end_to_end(tmp_path, monkeypatch):
     assert "CartPole-v1" in (results / f"{beyond.NAME}.md").read_text()
     for stem in ("beyond_curves", "beyond_survival", "beyond_final"):
         assert (results / "figures" / f"{stem}.png").stat().st_size > 0
-    # a second invocation reuses the stored runs (the same numbers)
-    assert beyond.cli_main(beyond, argv) == 0
+    # a second invocation reuses the stored runs (the same numbers) and checks expectations
+    expect = tmp_path / "expect.json"
+    assert beyond.cli_main(beyond, [*argv, "--write-expect", str(expect)]) == 0
+    assert beyond.cli_main(beyond, [*argv, "--expect", str(expect)]) == 0
+    wrong = json.loads(expect.read_text())
+    wrong["envs"]["CartPole-v1"]["arms"]["zoo"]["updates_mean"] = 1000
+    expect.write_text(json.dumps(wrong))
+    assert beyond.cli_main(beyond, [*argv, "--expect", str(expect)]) == 1
     again = json.loads((results / f"{beyond.NAME}.json").read_text())["envs"]["CartPole-v1"]
     assert again["arms"]["lazy"]["final_return"] == m["arms"]["lazy"]["final_return"]
 

@@ -27,7 +27,7 @@ training clock) every ``env.eval_every`` env steps. Declared readings (A43), per
 - *performance kept*: the CI of P(lazy > zoo) reaches 0.5 or above (lazy not shown worse);
 - *the claim transfers* on an env when the time saved's CI lies above 0 and performance is kept;
 - time to threshold: Kaplan–Meier over seeds (unsolved runs censored at the budget), in env steps
-  and in training seconds.
+  and in modelled training seconds.
 
 Scales: ``full`` = 10 seeds per (env, arm), 3 calibration seeds, the zoo budget; ``quick`` = 2 seeds,
 1 calibration seed, 4,000 env steps and a 32-32 network (plumbing for CI, not an answer).
@@ -281,18 +281,28 @@ def modelled_seconds(r: RunResult, costs: dict[str, float], point: str = "end") 
 # ------------------------------------------------------------------------------- measures
 
 
-def eval_curve(r: RunResult, x: str) -> tuple[np.ndarray, np.ndarray]:
-    """(x, mean eval return) of a run; ``x`` is ``eval_step``, ``eval_updates`` or ``eval_wall_s``."""
-    return np.asarray(r.final_state[x], dtype=float), np.asarray(r.final_state["eval_return"], dtype=float)
+def eval_curve(r: RunResult, x: str, costs: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(x, mean eval return) of a run; ``x`` is ``eval_step``, ``eval_updates`` or ``modelled``
+    (modelled training seconds at each evaluation; the greedy forwards there are the run's share
+    of greedy steps times the env steps, as they are not recorded per evaluation)."""
+    y = np.asarray(r.final_state["eval_return"], dtype=float)
+    if x != "modelled":
+        return np.asarray(r.final_state[x], dtype=float), y
+    assert costs is not None
+    steps, upd = (np.asarray(r.final_state[k], dtype=float) for k in ("eval_step", "eval_updates"))
+    share = r.counters["greedy_forwards"] / max(1, r.counters["env_steps"])
+    return upd * costs["update"] + steps * (costs["env_step"] + share * costs["forward"]), y
 
 
-def on_grid(runs: Sequence[RunResult], x: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+def on_grid(
+    runs: Sequence[RunResult], x: str, n: int, costs: dict[str, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Every run's eval return as a step function of ``x`` on a common grid up to the smallest
     final ``x`` of the runs (no extrapolation): (grid, runs × grid)."""
-    curves = [eval_curve(r, x) for r in runs]
+    curves = [eval_curve(r, x, costs) for r in runs]
     end = min(c[0][-1] for c in curves)
     grid = np.linspace(0.0, end, n) if x != "eval_step" else curves[0][0][curves[0][0] <= end]
-    values = np.array([yv[np.searchsorted(xv, grid, side="right") - 1] for xv, yv in curves])
+    values = np.array([yv[np.maximum(np.searchsorted(xv, grid, side="right") - 1, 0)] for xv, yv in curves])
     return grid, values
 
 
@@ -307,13 +317,18 @@ def iqm_band(values: np.ndarray, reps: int, seed: int = 0) -> np.ndarray:
     return out
 
 
-def time_to_threshold(runs: Sequence[RunResult], clock: str) -> tuple[np.ndarray, np.ndarray]:
-    """(value at the first evaluation at the threshold, or at the budget; censored) per run, on the
-    ``steps`` or ``seconds`` (training clock) axis."""
-    key_solved, key_end = ("solved_step", "env_steps") if clock == "steps" else ("solved_time_s", "wall_time_s")
+def time_to_threshold(
+    runs: Sequence[RunResult], clock: str, costs: dict[str, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(value at the first evaluation at the threshold, or at the end of the budget; censored) per
+    run, in env ``steps`` or ``modelled`` training seconds."""
     solved = np.array([bool(r.counters.get("solved")) for r in runs])
-    values = np.array([r.counters[key_solved] if s else r.counters[key_end] for r, s in zip(runs, solved, strict=True)])
-    return values.astype(float), ~solved
+    if clock == "steps":
+        values = [r.counters["solved_step"] if s else r.counters["env_steps"] for r, s in zip(runs, solved, strict=True)]
+    else:
+        assert costs is not None
+        values = [modelled_seconds(r, costs, "solved" if s else "end") for r, s in zip(runs, solved, strict=True)]
+    return np.asarray(values, dtype=float), ~solved
 
 
 def measure_env(env: str, block: dict[str, Any], reps: int, costs: dict[str, float]) -> dict[str, Any]:
@@ -426,11 +441,11 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
     for row, env in enumerate(envs):
         runs = {a: [r for r in blocks[env]["runs"][a] if r is not None] for a in ARMS}
         for col, (x, label) in enumerate(
-            (("eval_step", "env steps"), ("eval_updates", "gradient updates"), ("eval_wall_s", "training s"))
+            (("eval_step", "env steps"), ("eval_updates", "gradient updates"), ("modelled", "modelled training s"))
         ):
             ax = axes[row, col]
             for arm, rs in runs.items():
-                grid, values = on_grid(rs, x, scale.grid)
+                grid, values = on_grid(rs, x, scale.grid, measured[env]["unit_costs_s"])
                 band = iqm_band(values, scale.reps)
                 ax.plot(grid, band[0], color=COLORS[arm], lw=1.2, label=arm)
                 ax.fill_between(grid, band[1], band[2], color=COLORS[arm], alpha=0.2, lw=0)
@@ -443,11 +458,11 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
 
     fig, axes = figure(2, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
-        for col, (clock, label) in enumerate((("steps", "env steps"), ("seconds", "training s"))):
+        for col, (clock, label) in enumerate((("steps", "env steps"), ("modelled", "modelled training s"))):
             ax = axes[row, col]
             for arm in ARMS:
                 rs = [r for r in blocks[env]["runs"][arm] if r is not None]
-                k = km(*time_to_threshold(rs, clock))
+                k = km(*time_to_threshold(rs, clock, measured[env]["unit_costs_s"]))
                 t, p = k.steps()
                 ax.plot(t, p, drawstyle="steps-post", color=COLORS[arm], label=arm)
                 ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=COLORS[arm], alpha=0.15, lw=0)

@@ -57,6 +57,8 @@ def test_on_grid_is_a_step_function():
         def __init__(self, x, y):
             self.final_state = {"eval_updates": x, "eval_return": y}
 
-    grid, values = beyond.on_grid([R([0, 10, 20], [1.0, 2.0, 3.0]), R([0, 5, 15], [0.0, 4.0, 5.0])], "eval_updates", 4)
+    runs = [R([0, 10, 20], [1.0, 2.0, 3.0]), R([1e-12, 5, 15], [0.0, 4.0, 5.0])]
+    grid, values = beyond.on_grid(runs, "eval_updates", 4)
     assert grid.tolist() == [0.0, 5.0, 10.0, 15.0]
+    # a first evaluation a rounding error after 0 still holds at 0 (not the last value)
     assert values.tolist() == [[1.0, 1.0, 2.0, 2.0], [0.0, 4.0, 4.0, 5.0]]

@@ -106,6 +106,12 @@ def add_arguments(parser: Any) -> None:
     parser.add_argument(
         "--write-expect", type=Path, default=None, metavar="JSON", help="write this run's expectations"
     )
+    parser.add_argument(
+        "--sanity",
+        action="store_true",
+        help=f"only the sanity bar: the zoo arm on {SANITY_ENV} at the scale's seeds (the same runs the "
+        f"whole experiment stores and reuses); exit 1 if it reaches the threshold in < {SANITY_MIN_SHARE:.0%}",
+    )
 
 
 #: Tolerances of ``--expect``: counts are deterministic given the numerics, returns and T may move
@@ -502,8 +508,26 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
 # --------------------------------------------------------------------------------- command
 
 
+def run_sanity(ctx: Context, scale: Scale) -> int:
+    """The zoo arm on CartPole-v1 alone, before anything is compared (issue 15's bar)."""
+    specs = [arm_spec(SANITY_ENV, "zoo", s, scale) for s in scale.seeds]
+    runs = [r for r in ctx.run(specs, desc="sanity (zoo, CartPole-v1)").values() if r is not None]
+    for r in runs:
+        c = r.counters
+        reached = f"reached {c['reward_threshold']:g} at env step {c['solved_step']}" if c.get("solved") else "never reached it"
+        print(f"seed {r.seed}: {reached}; best eval {max(r.final_state['eval_return']):.1f}, "
+              f"final {c['final_eval_return']:.1f}")  # fmt: skip
+    solved = sum(bool(r.counters.get("solved")) for r in runs)
+    passed = bool(runs) and solved / len(runs) >= SANITY_MIN_SHARE
+    print(f"sanity: {solved}/{len(runs)} seeds reached {SANITY_ENV}'s threshold "
+          f"({'passed' if passed else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
+    return 0 if passed else 1
+
+
 def run(ctx: Context, args: Any) -> int:
     scale = scale_of(ctx, args)
+    if args.sanity:
+        return run_sanity(ctx, scale)
     blocks = run_arms(ctx, scale)
     costs = {e: unit_costs(b["runs"]["zoo"][0].config) for e, b in blocks.items() if b["runs"]["zoo"][0]}
     measured = {e: measure_env(e, b, scale.reps, costs.get(e, {})) for e, b in blocks.items()}

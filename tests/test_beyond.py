@@ -48,6 +48,8 @@ def test_tiny_end_to_end(tmp_path, monkeypatch):
     wrong["envs"]["CartPole-v1"]["arms"]["zoo"]["updates_mean"] = 1000
     expect.write_text(json.dumps(wrong))
     assert beyond.cli_main(beyond, [*argv, "--expect", str(expect)]) == 1
+    # the sanity bar alone reuses the zoo runs (600 steps cannot reach 475: it fails, exit 1)
+    assert beyond.cli_main(beyond, [*argv, "--sanity"]) == 1
     again = json.loads((results / f"{beyond.NAME}.json").read_text())["envs"]["CartPole-v1"]
     assert again["arms"]["lazy"]["final_return"] == m["arms"]["lazy"]["final_return"]
 

@@ -533,6 +533,9 @@ def run(ctx: Context, args: Any) -> int:
     measured = {e: measure_env(e, b, scale.reps, costs.get(e, {})) for e, b in blocks.items()}
     figures = draw(ctx, blocks, measured, scale)
     table = verdict_table(measured)
+    if ctx.protocol.name != "full":
+        table = (f"> {ctx.protocol.name} scale ({len(scale.seeds)} seeds, {scale.overrides}): the plumbing, "
+                 "not an answer; the answer is the full scale's table.\n\n" + table)  # fmt: skip
     check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
     record = {
         "experiment": NAME,

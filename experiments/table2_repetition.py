@@ -57,7 +57,8 @@ def measure(ctx: Context) -> list[Measurement]:
         lo, hi = stats.bootstrap_ci(pct, n_resamples=n_res)
         out.append(Measurement(f"table2.pct.{mz}", float(pct.mean()), lo, hi, n, details=extra))
     if len(pcts) == 3:
-        per_seed = np.mean(np.vstack(pcts), axis=0)
+        n = min(len(p) for p in pcts)  # the seeds every maze has (the powered scale runs more on some)
+        per_seed = np.mean(np.vstack([p[:n] for p in pcts]), axis=0)
         lo, hi = stats.bootstrap_ci(per_seed, n_resamples=n_res)
         out.append(Measurement("table2.pct.mean", float(per_seed.mean()), lo, hi, len(per_seed)))
     return out

@@ -45,7 +45,7 @@ import numpy as np
 import torch
 from numba import njit
 
-from paper_repro import exploration, qnet, replay, schedules, trainer
+from paper_repro import cost_model, exploration, qnet, replay, schedules, trainer
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.config import MAZE_PRESETS, TrainConfig, make_config
 from paper_repro.maze import MazeEnv
@@ -106,6 +106,7 @@ def run_ours(steps: int, seed: int = 0) -> dict[str, Any]:
         "steps_per_s_with_checks": c["env_steps"] / (c["wall_time_s"] + c["eval_time_s"]),
         "counters": c,
         "episodes": r.episodes,
+        "result": r,
     }
 
 
@@ -402,17 +403,6 @@ def episode_cost(n: int = 200_000, seed: int = 0) -> float:
     return 1e6 * c["wall_time_s"] / c["episodes"]
 
 
-def modelled_seconds(counters: dict[str, Any], costs: dict[str, float], maze: str = "10x10") -> float:
-    """Σ count × unit cost for one run's counters (random actions at the uniform cost)."""
-    us = (
-        counters["updates"] * costs["us_per_update"]
-        + counters["greedy_forwards"] * costs["us_per_greedy_action"]
-        + counters["random_actions"] * costs["us_per_random_action"]
-        + counters["env_steps"] * costs["us_per_env_step"]
-    )
-    return us / 1e6
-
-
 _COMPILE_CHILD = "from paper_repro.trainer import warm_up; print(warm_up())"
 
 
@@ -561,7 +551,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     med = {name: statistics.median(v) for name, v in rates.items()}
     with_checks = [r["steps_per_s_with_checks"] for r in runs["compiled"]]
     last = runs["compiled"][-1]["counters"]
-    modelled = modelled_seconds(last, costs)
+    modelled = cost_model.modelled_seconds(runs["compiled"][-1]["result"], cost_model.unit_costs_from(costs), "end")
     checks = last["eval_checks"] * costs[f"us_per_episode_end_check_{MAZE}"] / 1e6
     rows = [
         ("env-steps/s, median (min–max)", _spread(rates["compiled"]), _spread(rates["numpy"]), _spread(rates["sb3"])),

@@ -22,7 +22,7 @@ from typing import Any
 from paper_repro.paths import EXPECTATIONS
 from paper_repro.result import RunResult
 
-__all__ = ["UNIT_COSTS", "UnitCosts", "counts_at", "load_unit_costs", "modelled_seconds"]
+__all__ = ["UNIT_COSTS", "UnitCosts", "counts_at", "load_unit_costs", "modelled_seconds", "unit_costs_from"]
 
 UNIT_COSTS: Path = EXPECTATIONS / "unit_costs.json"
 
@@ -69,6 +69,11 @@ def _parse(d: dict[str, Any], source: str) -> UnitCosts:
         source=source,
         sb3=d.get("sb3"),
     )
+
+
+def unit_costs_from(costs: dict[str, float], source: str = "") -> UnitCosts:
+    """:class:`UnitCosts` from a ``{"us_per_update": ..., ...}`` mapping (the bench's ``costs``)."""
+    return _parse({"costs": costs}, source)
 
 
 @lru_cache(maxsize=4)

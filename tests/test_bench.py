@@ -42,22 +42,12 @@ def test_unit_costs_and_calibrate(tmp_path: Path, capsys: pytest.CaptureFixture[
         "us_per_episode_end_check_10x10",
         "us_per_episode_end_check_15x15",
         "us_per_episode_end_check_20x20",
+        "us_per_episode",
     }
     assert all(v > 0 for v in costs.values())
     assert doc["repetitions"] == 200
     assert {"git_revision", "packages", "machine", "date_utc"} <= set(doc["provenance"])
     assert f"wrote {out}" in capsys.readouterr().out
-
-
-def test_modelled_seconds_is_counts_times_costs() -> None:
-    counters = {"updates": 10, "greedy_forwards": 100, "random_actions": 20, "env_steps": 120}
-    costs = {
-        "us_per_update": 5.0,
-        "us_per_greedy_action": 1.0,
-        "us_per_random_action": 0.5,
-        "us_per_env_step": 0.1,
-    }
-    assert bench.modelled_seconds(counters, costs) == pytest.approx((50 + 100 + 10 + 12) / 1e6)
 
 
 @pytest.mark.parametrize(

@@ -30,10 +30,12 @@ REPS = 2000  # bootstrap replications (declared with the metric)
 
 
 def scores(ctx: Context) -> dict[str, np.ndarray]:
-    """``{method: array(seeds × mazes)}`` of modelled seconds until solved."""
+    """``{method: array(seeds × mazes)}`` of modelled seconds until solved, on the seeds every maze
+    has (the powered scale runs more seeds on some mazes)."""
+    n = min(len(ctx.protocol.seeds_for(maze)) for maze in ctx.protocol.mazes)
     return {
         m: np.array(
-            [column(ctx.arm(m, maze), lambda r: ctx.modelled(r, "solved")) for maze in ctx.protocol.mazes]
+            [column(ctx.arm(m, maze)[:n], lambda r: ctx.modelled(r, "solved")) for maze in ctx.protocol.mazes]
         ).T
         for m in METHODS
     }

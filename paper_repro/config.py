@@ -76,7 +76,8 @@ class MazeConfig:
     reward_obstacle: float = -1.0
     """Table I: reward of obstacle."""
     reward_step: float = 0.0
-    """not in paper: any other move; 0 as in Morvan's maze code."""
+    """not in paper (A37): any other move; 0 as in Morvan's maze code (Table I lists only the goal,
+    wall and obstacle rewards)."""
     wall_terminal: bool = False
     """not in paper (A4): a bump into the wall leaves the agent in place and the episode goes on
     (a wall is the border, not a hazard; terminal walls end most random walks at once)."""
@@ -188,26 +189,46 @@ class TrainConfig:
     """not in paper (A19): False keeps ε = 0.1 from step 0 (Table I)."""
     hidden: tuple[int, ...] = (10, 10)
     """§4.1 / Fig 3 (A7): 2 -> 10 -> 10 -> 4, ReLU hidden layers."""
-    optimizer: Literal["rmsprop", "adam", "sgd"] = "rmsprop"
-    """not in paper (A9): RMSProp as in Morvan's code (torch semantics, alpha 0.99, eps 1e-8)."""
+    optimizer: Literal["rmsprop", "adam", "sgd", "tf1_rmsprop"] = "rmsprop"
+    """not in paper (A9): ``rmsprop`` = torch's RMSprop (alpha 0.99, eps 1e-8 outside the square
+    root, square average from zeros), which is NOT Morvan's; ``tf1_rmsprop`` = TF1's
+    ``tf.train.RMSPropOptimizer`` defaults as Morvan's code uses them (decay 0.9, eps 1e-10 inside
+    the square root, accumulator from ones, no momentum); ``adam`` / ``sgd`` in torch semantics."""
+    loss: Literal["mse", "morvan"] = "mse"
+    """not in paper (A9, A34): ``mse`` = mean over the batch of (y - Q(s, a))^2; ``morvan`` = Morvan's
+    mean over batch x actions of squared_difference(q_target, q_eval) with q_target = q_eval off
+    the taken action, i.e. mse / 4 (so gradients / 4). The lazy td_loss signal is this loss."""
     init: Literal["morvan", "torch"] = "morvan"
     """not in paper (A9): weight initialisation. ``morvan`` = N(0, 0.3) weights, 0.1 biases, as in
     Morvan's maze code (and the traditional method solved more seeds with it than with ``torch`` =
     PyTorch's Linear default, see REPRODUCE.md's baseline notes)."""
     target_update: int = 200
     """not in paper (A9): copy the evaluate net into the target net every this many updates
-    (Morvan's replace_target_iter = 200)."""
+    (Morvan's replace_target_iter = 200), or env steps (``target_update_unit``)."""
+    target_update_unit: Literal["updates", "env_steps"] = "updates"
+    """not in paper (A35): ``updates`` = the copy counts gradient updates (Morvan's learn-step
+    counter); ``env_steps`` = copy every ``target_update`` env steps after C3 (at steps C3 + k ·
+    target_update), the same refresh rate in env steps for every schedule."""
     terminal_mask: bool = True
     """not in paper (A10): y = r at a terminal transition (Morvan does not mask)."""
     exploring_starts: bool = True
     """not in paper (A18): each training episode starts on a uniformly drawn free cell other than
     the goal; the solved check always starts from the fixed start corner."""
-    norep_rule: Literal["back", "back_or_stay"] = "back"
-    """not in paper (A13): what the no-repetition rule forbids for a random action: ``back`` =
-    s_{t+1} == s_{t-1} (Fig 1); ``back_or_stay`` also forbids a bump (s_{t+1} == s_t)."""
+    norep_rule: Literal["back", "back_or_stay", "skip_store"] = "back"
+    """not in paper (A13, A34): what the no-repetition rule does with a random action: ``back`` =
+    redraw it if s_{t+1} == s_{t-1} (Algorithm 2, Fig 1; a look-ahead in the move table);
+    ``back_or_stay`` also redraws a bump (s_{t+1} == s_t); ``skip_store`` = §3.2's "prevent the
+    agent to store unnecessary correlated transitions": act, and if the random action took the
+    agent straight back (s_{t+1} == s_{t-1}) do not store that transition (the step still
+    happened: it counts, for the schedule too, and the agent moved)."""
     solved_k: int = 5
     """not in paper (A12): solved = the greedy rollout from the start reaches the goal in the
     BFS-shortest number of steps at this many consecutive episode ends."""
+    check_every: int = 0
+    """not in paper (A36): 0 = the solved check runs at every episode end; M > 0 = it runs every M
+    env steps instead (a streak of ``solved_k`` consecutive checks is still solved, and a run that
+    stops when solved stops mid-episode). With M > 0 there is no episode-end evaluation: an
+    episode's path_length / qsum / net_diff record is the latest check's (-1 / NaN before one)."""
     max_episodes: int = 100_000
     """not in paper (A11): episode budget; a run that is not solved by then counts as unsolved."""
     max_env_steps: int = 300_000
@@ -237,7 +258,7 @@ class TrainConfig:
         ):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
-        for name in ("learning_starts", "min_episodes", "record_policy_every"):
+        for name in ("learning_starts", "min_episodes", "record_policy_every", "check_every"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"{name} must be an integer >= 0, got {v!r}")
         _check(self.batch_size <= self.memory_size, "batch_size must not exceed memory_size")
@@ -256,9 +277,18 @@ class TrainConfig:
             and all(_is_int(h) and h >= 1 for h in self.hidden),
             f"hidden must be a non-empty tuple of positive integers, got {self.hidden!r}",
         )
-        _check(self.optimizer in ("rmsprop", "adam", "sgd"), f"unknown optimizer {self.optimizer!r}")
+        _check(
+            self.optimizer in ("rmsprop", "adam", "sgd", "tf1_rmsprop"), f"unknown optimizer {self.optimizer!r}"
+        )
+        _check(self.loss in ("mse", "morvan"), f"unknown loss {self.loss!r}")
+        _check(
+            self.target_update_unit in ("updates", "env_steps"),
+            f"unknown target_update_unit {self.target_update_unit!r}",
+        )
         _check(self.init in ("morvan", "torch"), f"unknown init {self.init!r}")
-        _check(self.norep_rule in ("back", "back_or_stay"), f"unknown norep_rule {self.norep_rule!r}")
+        _check(
+            self.norep_rule in ("back", "back_or_stay", "skip_store"), f"unknown norep_rule {self.norep_rule!r}"
+        )
         _check_bools(self, "stop_when_solved", "terminal_mask", "exploring_starts", "random_before_learning")
 
     # -- method helpers -------------------------------------------------------------------

@@ -4,7 +4,7 @@ A network is one flat float64 vector of parameters in ``torch.nn.Linear`` order 
 weight (out, in) row-major, then bias) plus its layer sizes ``(2, *hidden, 4)``. The initial
 weights come from a torch ``nn.Sequential`` drawn from a ``torch.Generator`` (:func:`build_mlp`,
 :func:`init_params`); everything after that is numba: :func:`forward` and :func:`dqn_update`
-(hand-written back-propagation and torch's RMSprop / Adam / SGD in place).
+(hand-written back-propagation and torch's RMSprop / Adam / SGD, or TF1's RMSProp, in place).
 
 Bit-for-bit with numpy: numpy's ``matmul`` calls OpenBLAS, whose gemm kernels compute every
 output as one fused-multiply-add chain over the inner index, in order. The three matrix products
@@ -26,9 +26,13 @@ from torch import nn
 
 __all__ = [
     "ADAM",
+    "LOSSES",
+    "MORVAN",
+    "MSE",
     "OPTIMIZERS",
     "RMSPROP",
     "SGD",
+    "TF1_RMSPROP",
     "build_mlp",
     "column_argmax",
     "column_max",
@@ -43,10 +47,20 @@ __all__ = [
 ]
 
 #: Optimiser codes of :func:`dqn_update` (torch semantics: RMSprop alpha 0.99, eps 1e-8; Adam betas
-#: 0.9, 0.999, eps 1e-8; no weight decay, momentum or amsgrad).
-SGD, RMSPROP, ADAM = 0, 1, 2
-OPTIMIZERS: dict[str, int] = {"sgd": SGD, "rmsprop": RMSPROP, "adam": ADAM}
+#: 0.9, 0.999, eps 1e-8; no weight decay, momentum or amsgrad), and TF1's RMSPropOptimizer with
+#: its defaults (decay 0.9, momentum 0, eps 1e-10 inside the square root, accumulator from ones:
+#: ``tensorflow/python/training/rmsprop.py`` ``_create_slots`` uses ``ones_initializer`` for the
+#: "rms" slot; the CPU kernel ``ApplyRMSProp`` in ``training_ops.cc`` computes
+#: ``ms += (g^2 - ms) (1 - rho); mom = mom momentum + g lr / sqrt(ms + eps); var -= mom``).
+SGD, RMSPROP, ADAM, TF1_RMSPROP = 0, 1, 2, 3
+OPTIMIZERS: dict[str, int] = {"sgd": SGD, "rmsprop": RMSPROP, "adam": ADAM, "tf1_rmsprop": TF1_RMSPROP}
 _ALPHA, _EPS, _BETA1, _BETA2 = 0.99, 1e-8, 0.9, 0.999
+_TF1_RHO, _TF1_EPS = 0.9, 1e-10
+#: Loss codes of :func:`dqn_update`: the per-sample MSE at the taken action, or Morvan's mean over
+#: batch x actions of squared_difference(q_target, q_eval) (q_target = q_eval off the taken
+#: action, so it is the MSE / n_actions).
+MSE, MORVAN = 0, 1
+LOSSES: dict[str, int] = {"mse": MSE, "morvan": MORVAN}
 
 
 def build_mlp(hidden: tuple[int, ...], init: str, generator: torch.Generator) -> nn.Sequential:
@@ -86,9 +100,13 @@ def init_params(hidden: tuple[int, ...], init: str, generator: torch.Generator) 
     return np.concatenate(parts)
 
 
-def new_optimizer_state(n_params: int) -> np.ndarray:
-    """Rows: gradient, square average (RMSprop) / second moment (Adam), first moment (Adam)."""
-    return np.zeros((3, n_params))
+def new_optimizer_state(n_params: int, optimizer: str = "rmsprop") -> np.ndarray:
+    """Rows: gradient, square average (RMSprop) / second moment (Adam), first moment (Adam).
+    TF1's RMSProp starts its square average ("rms" slot) at ones, the others at zeros."""
+    opt = np.zeros((3, n_params))
+    if optimizer == "tf1_rmsprop":
+        opt[1] = 1.0
+    return opt
 
 
 # ------------------------------------------------------------------------ compiled pieces
@@ -239,13 +257,16 @@ def column_argmax(q, b):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def dqn_update(
-    eval_params, target_params, sizes, rows, actions, gamma, terminal_mask, optimizer, lr, opt, step, scratch
-):  # pragma: no cover - compiled
+    eval_params, target_params, sizes, rows, actions, gamma, terminal_mask, optimizer, lr, opt, step, scratch,
+    loss_kind=MSE,
+):  # fmt: skip  # pragma: no cover - compiled
     """One gradient step of Algorithm 3 on a mini-batch; returns the batch loss before the step.
 
     ``rows`` (B, 6) holds the batch as the replay memory stores it: [obs | next_obs | reward |
-    terminated]. Loss: mean over the batch of (y - Q(s, a))^2, y = r + gamma max_a' Q_target(s', a')
-    (times 1 - terminated when ``terminal_mask``). ``opt`` is :func:`new_optimizer_state`, ``step``
+    terminated]. Loss (``loss_kind``): :data:`MSE` = mean over the batch of (y - Q(s, a))^2,
+    y = r + gamma max_a' Q_target(s', a') (times 1 - terminated when ``terminal_mask``);
+    :data:`MORVAN` = the same sum over B x n_actions (the off-action terms are 0), i.e. MSE /
+    n_actions, and its gradient. ``opt`` is :func:`new_optimizer_state`, ``step``
     the 1-based optimiser step (Adam's bias correction), ``scratch`` three workspaces of
     :func:`work_size` (B) as rows of one array.
     """
@@ -258,7 +279,8 @@ def dqn_update(
     delta = _layer(deltas, sizes, n, n_layers)
     delta[:] = 0.0
     loss = 0.0
-    scale = 2.0 / n
+    denominator = n if loss_kind == MSE else n * sizes[n_layers]  # Morvan: batch x actions
+    scale = 2.0 / denominator
     for b in range(n):
         y = column_max(q_next, b)
         if terminal_mask:
@@ -267,8 +289,8 @@ def dqn_update(
         y += rows[b, 4]
         err = q[actions[b], b] - y
         loss += err * err
-        delta[actions[b], b] = err * scale  # dL/dq: 2 err / B at the taken action
-    loss /= n
+        delta[actions[b], b] = err * scale  # dL/dq: 2 err / B (MSE) at the taken action
+    loss /= denominator
     # backward, last layer first; the gradient lands in opt[0] in the parameter layout
     grad = opt[0]
     offset = grad.shape[0]
@@ -297,7 +319,8 @@ def dqn_update(
 
 @njit(cache=True)
 def _optimizer_step(p, opt, optimizer, lr, step):  # pragma: no cover - compiled
-    """torch.optim's SGD / RMSprop / Adam, each operation rounded as the numpy oracle rounds it."""
+    """torch.optim's SGD / RMSprop / Adam, each operation rounded as the numpy oracle rounds it,
+    and TF1's RMSPropOptimizer (:data:`TF1_RMSPROP`) as its CPU kernel rounds it."""
     g, sq, m = opt[0], opt[1], opt[2]
     if optimizer == SGD:
         for j in range(p.shape[0]):
@@ -306,6 +329,10 @@ def _optimizer_step(p, opt, optimizer, lr, step):  # pragma: no cover - compiled
         for j in range(p.shape[0]):
             sq[j] = sq[j] * _ALPHA + (g[j] * g[j]) * (1.0 - _ALPHA)
             p[j] -= (g[j] / (math.sqrt(sq[j]) + _EPS)) * lr
+    elif optimizer == TF1_RMSPROP:  # TF1's ApplyRMSProp, momentum 0: ms += (g^2 - ms)(1 - rho)
+        for j in range(p.shape[0]):
+            sq[j] += (g[j] * g[j] - sq[j]) * (1.0 - _TF1_RHO)
+            p[j] -= (g[j] * lr) / math.sqrt(sq[j] + _TF1_EPS)
     else:  # Adam
         bc1 = 1.0 - _BETA1 ** float(step)
         bc2 = 1.0 - _BETA2 ** float(step)

@@ -51,6 +51,8 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "repetitions_stay",
     "resamples_rejected",
     "dead_ends",
+    "skipped_stores",
+    "first_step_random_actions",
     "solved",
     "solved_episode",
     "solved_step",

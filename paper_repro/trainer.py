@@ -58,7 +58,9 @@ __all__ = [
 ]
 
 # slots of the run's integer counters (one int64 array the kernels update)
-STEP, UPDATES, GREEDY, RANDOM, REP_BACK, REP_STAY, SIGNAL_FORWARDS, EPISODES, STREAK, DONE = range(10)
+(STEP, UPDATES, GREEDY, RANDOM, REP_BACK, REP_STAY, SIGNAL_FORWARDS, EPISODES, STREAK, DONE, SKIPPED_STORES,
+ FIRST_STEP_RANDOM, CHECKS) = range(13)  # fmt: skip
+N_COUNTS = 13
 # slots of the run's clocks and loss signal (one float64 array)
 T_LOOP, T_EVAL, SIGNAL = range(3)
 # columns of the per-episode records a chunk of episodes writes (result.EPISODE_FIELDS' order)
@@ -71,6 +73,8 @@ P_EPISODE, P_STEP, P_UPDATES, P_WALL, P_EVAL = range(5)
 CHUNK = 1024  # episodes per kernel call
 # slots of one episode's outputs
 EP_STEPS, EP_RETURN, EP_LOSS_SUM, EP_UPDATES = range(4)
+# slots of the walk state an episode resumes from (an episode pauses at every step-cadence check)
+W_CELL, W_PREV, W_ELAPSED = range(3)
 NO_SIGNAL, TD_LOSS, NET_DIFF = 0, 1, 2
 
 
@@ -99,6 +103,10 @@ class Hyper(NamedTuple):
     signal_kind: int  # NO_SIGNAL (not lazy), TD_LOSS or NET_DIFF (A2)
     schedule: int  # schedules.EVERY_N / LAZY
     explore_rule: int  # exploration.UNIFORM / BACK / BACK_OR_STAY
+    loss_kind: int  # qnet.MSE / MORVAN (A34)
+    target_in_env_steps: bool  # target copy every target_update env steps after C3 (A35)
+    skip_back_store: bool  # norep_rule skip_store: do not store a random move straight back (A34)
+    check_every: int  # 0: solved check at episode ends; M: every M env steps (A36)
 
 
 # --------------------------------------------------------------------- the compiled Algorithm 3
@@ -128,23 +136,25 @@ def _argmax(q):  # pragma: no cover - compiled
 @njit(cache=True)
 def run_episode(
     hyper,
-    cell, counts, episode, signal,  # run state
+    walk, counts, episode, signal,  # run state
     obs_table, next_cell, outcome, reward_of, terminal_of,  # the maze
     eval_net, target_net, sizes, opt, scratch, act_buf,  # the learner
     table, actions, memory,  # replay memory D
     schedule_params, explore_counts, obs_free, diff_buf,
     rng, replay_rng,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """One episode of Algorithm 3 from ``cell``; returns the loss signal after it.
+    """One episode of Algorithm 3 from ``walk`` (cell, previous cell (-1 at the start), steps so
+    far); returns (the loss signal after it, whether the episode ended).
 
     ``counts`` (run totals, slots STEP...) and ``episode`` (this episode's steps, return, loss sum,
     updates) are updated in place; ``signal`` is the lazy schedule's loss signal (inf until the
-    first update)."""
+    first update). With ``hyper.check_every`` = M > 0 the episode pauses (returns, not ended, with
+    ``walk`` updated) after every M-th env step of the run, for the solved check (A36), and is
+    resumed by calling again."""
     (epsilon, gamma, learning_rate, batch_size, target_update, max_env_steps, max_episode_steps,
      learning_starts, random_before_learning, terminal_mask, optimizer, signal_kind, schedule,
-     explore_rule) = hyper  # fmt: skip
-    prev_cell = -1
-    elapsed = 0
+     explore_rule, loss_kind, target_in_env_steps, skip_back_store, check_every) = hyper  # fmt: skip
+    cell, prev_cell, elapsed = walk[W_CELL], walk[W_PREV], walk[W_ELAPSED]
     rows = np.empty((batch_size, replay.ROW))  # the mini-batch, as replay.sample writes it
     batch_actions = np.empty(batch_size, dtype=np.int64)
     while True:
@@ -157,6 +167,7 @@ def run_episode(
                 rng, next_cell, explore_rule, cell, prev_cell, explore_counts
             )
             counts[RANDOM] += 1
+            counts[FIRST_STEP_RANDOM] += elapsed == 0  # Table II's other denominator (A38)
         else:
             q = qnet.forward_one(eval_net, sizes, obs, act_buf)
             action = _argmax(q)
@@ -164,11 +175,15 @@ def run_episode(
         new_cell, reward, terminated = maze_step(next_cell, outcome, reward_of, terminal_of, cell, action)
         elapsed += 1
         truncated = (not terminated) and elapsed >= max_episode_steps
+        back = explore and new_cell == prev_cell
         if explore:
-            counts[REP_BACK] += new_cell == prev_cell  # A13 definition 1: straight back
+            counts[REP_BACK] += back  # A13 definition 1: straight back
             counts[REP_STAY] += new_cell == cell  # A13 definition 2: bumped, stayed put
         # -- store the transition; the done flag is `terminated` only (A14) ------------------
-        replay.store(table, actions, memory, obs, action, reward, obs_table[new_cell], terminated)
+        if skip_back_store and back:  # §3.2's second reading (A34): not stored, still a step
+            counts[SKIPPED_STORES] += 1
+        else:
+            replay.store(table, actions, memory, obs, action, reward, obs_table[new_cell], terminated)
         step += 1
         counts[STEP] = step
         episode[EP_RETURN] += reward
@@ -179,20 +194,24 @@ def run_episode(
             counts[UPDATES] += 1
             loss = qnet.dqn_update(
                 eval_net, target_net, sizes, rows, batch_actions, gamma, terminal_mask,
-                optimizer, learning_rate, opt, counts[UPDATES], scratch,
+                optimizer, learning_rate, opt, counts[UPDATES], scratch, loss_kind,
             )  # fmt: skip
             episode[EP_UPDATES] += 1
             episode[EP_LOSS_SUM] += loss
-            if counts[UPDATES] % target_update == 0:
+            if not target_in_env_steps and counts[UPDATES] % target_update == 0:
                 target_net[:] = eval_net
             if signal_kind == TD_LOSS:
                 signal = loss
             elif signal_kind == NET_DIFF:
                 signal = _net_diff(eval_net, target_net, sizes, obs_free, diff_buf)
                 counts[SIGNAL_FORWARDS] += 2
+        if target_in_env_steps and step > learning_starts and (step - learning_starts) % target_update == 0:
+            target_net[:] = eval_net  # A35: the period in env steps, after this step's update
         prev_cell, cell = cell, new_cell
-        if terminated or truncated or step >= max_env_steps:
-            return signal
+        ended = terminated or truncated or step >= max_env_steps
+        if ended or (check_every > 0 and step % check_every == 0):
+            walk[W_CELL], walk[W_PREV], walk[W_ELAPSED] = cell, prev_cell, elapsed
+            return signal, ended
 
 
 @njit(cache=True)
@@ -321,30 +340,64 @@ def run_episodes(
     """Algorithm 3's episodes, up to ``records.shape[0]`` of them: each one a :func:`run_episode`
     then the episode-end check :func:`evaluate` on its own clock, and the bookkeeping of the solved
     (A12) and fixed-budget (A11) points. Returns (episodes recorded, policies recorded); sets
-    ``counts[DONE]`` when the run stops."""
+    ``counts[DONE]`` when the run stops.
+
+    With ``hyper.check_every`` = M > 0 (A36) the check runs after every M-th env step instead
+    (inside an episode, which then resumes), there is no episode-end evaluation, and an episode's
+    record carries the latest check's path / Q-sum / net_diff (-1 / NaN before the first check);
+    a run that stops when solved stops right after the check that completes the streak (that
+    episode is recorded, cut short)."""
     episode_out = np.zeros(4)
     greedy = np.zeros(obs_table.shape[0], dtype=np.int64)
+    walk = np.zeros(3, dtype=np.int64)
+    check_every = hyper.check_every
+    latest = np.array([-1.0, np.nan, np.nan])  # the latest step-cadence check: path, Q-sum, net_diff
     n = n_policy = 0
     while n < records.shape[0] and counts[EPISODES] < max_episodes:
         # exploring starts (A18): MazeEnv.reset's draw, from the env's own generator
-        cell = starts[env_rng.integers(0, starts.shape[0])] if exploring_starts else start_cell
+        walk[W_CELL] = starts[env_rng.integers(0, starts.shape[0])] if exploring_starts else start_cell
+        walk[W_PREV], walk[W_ELAPSED] = -1, 0
         episode_out[:] = 0.0
-        clocks[SIGNAL] = run_episode(
-            hyper, cell, counts, episode_out, clocks[SIGNAL], obs_table, next_cell, outcome, reward_of,
-            terminal_of, eval_net, target_net, sizes, opt, scratch, act_buf, table, actions, memory,
-            schedule_params, explore_counts, obs_free, diff_buf, rng, replay_rng,
-        )  # fmt: skip
-        # -- episode end: the solved check (A12) and the Fig 4/9 signals, on their own clock -----
-        t0 = _clock()
-        path, qsum, net_diff = evaluate(
-            eval_net, target_net, sizes, obs_table, obs_free, free, next_cell, obstacles, start_cell,
-            goal_cell, all_buf, greedy,
-        )  # fmt: skip
-        t1 = _clock()
-        clocks[T_EVAL] += t1 - t0
-        wall = t1 - clocks[T_LOOP] - clocks[T_EVAL]
+        ended = False
+        while not ended:
+            clocks[SIGNAL], ended = run_episode(
+                hyper, walk, counts, episode_out, clocks[SIGNAL], obs_table, next_cell, outcome, reward_of,
+                terminal_of, eval_net, target_net, sizes, opt, scratch, act_buf, table, actions, memory,
+                schedule_params, explore_counts, obs_free, diff_buf, rng, replay_rng,
+            )  # fmt: skip
+            if check_every > 0 and counts[STEP] % check_every == 0:
+                # -- the step-cadence solved check (A36), on the evaluation clock ---------------
+                t0 = _clock()
+                path, qsum, net_diff = evaluate(
+                    eval_net, target_net, sizes, obs_table, obs_free, free, next_cell, obstacles,
+                    start_cell, goal_cell, all_buf, greedy,
+                )  # fmt: skip
+                t1 = _clock()
+                clocks[T_EVAL] += t1 - t0
+                latest[0], latest[1], latest[2] = path, qsum, net_diff
+                counts[CHECKS] += 1
+                counts[STREAK] = counts[STREAK] + 1 if path == shortest else 0
+                if solved_at[P_EPISODE] < 0 and counts[STREAK] >= solved_k:
+                    wall = t1 - clocks[T_LOOP] - clocks[T_EVAL]
+                    _mark(solved_at, counts[EPISODES] + 1, counts, wall, clocks[T_EVAL])
+                if stop_when_solved and solved_at[P_EPISODE] >= 0 and counts[EPISODES] + 1 >= min_episodes:
+                    ended = True  # stop now, mid-episode
+        if check_every > 0:
+            path, qsum, net_diff = int(latest[0]), latest[1], latest[2]
+            wall = _clock() - clocks[T_LOOP] - clocks[T_EVAL]
+        else:
+            # -- episode end: the solved check (A12) and the Fig 4/9 signals, on their own clock ---
+            t0 = _clock()
+            path, qsum, net_diff = evaluate(
+                eval_net, target_net, sizes, obs_table, obs_free, free, next_cell, obstacles, start_cell,
+                goal_cell, all_buf, greedy,
+            )  # fmt: skip
+            t1 = _clock()
+            clocks[T_EVAL] += t1 - t0
+            wall = t1 - clocks[T_LOOP] - clocks[T_EVAL]
+            counts[CHECKS] += 1
+            counts[STREAK] = counts[STREAK] + 1 if path == shortest else 0
         counts[EPISODES] += 1
-        counts[STREAK] = counts[STREAK] + 1 if path == shortest else 0
         episode = counts[EPISODES]
         r = records[n]
         r[R_STEPS], r[R_RETURN] = episode_out[EP_STEPS], episode_out[EP_RETURN]
@@ -392,7 +445,12 @@ def warm_up() -> float:
 
     t0 = time.perf_counter()
     tiny = make_config("3x3:0", "combined", max_env_steps=60, learning_starts=10, batch_size=4)
-    for cfg in (tiny, tiny.replace(**{"lazy.signal": "net_diff", "optimizer": "adam"})):
+    fidelity = {"optimizer": "tf1_rmsprop", "loss": "morvan", "norep_rule": "skip_store", "check_every": 7}
+    for cfg in (
+        tiny,
+        tiny.replace(**{"lazy.signal": "net_diff", "optimizer": "adam"}),
+        tiny.replace(**fidelity, target_update_unit="env_steps"),
+    ):
         train(cfg, 0)
     return time.perf_counter() - t0
 
@@ -428,6 +486,10 @@ def _hyper(c: TrainConfig, schedule: schedules.EveryN, explore_rule: int) -> Hyp
         signal_kind=signal,
         schedule=schedule.KIND,
         explore_rule=explore_rule,
+        loss_kind=qnet.LOSSES[c.loss],
+        target_in_env_steps=c.target_update_unit == "env_steps",
+        skip_back_store=c.uses_norep and c.norep_rule == "skip_store",
+        check_every=c.check_every,
     )
 
 
@@ -454,7 +516,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
     qnet.init_params(c.hidden, c.init, gen)  # the target net's draw: it is then synced (as before)
     target_net = eval_net.copy()
     sizes = qnet.layer_sizes(c.hidden)
-    opt = qnet.new_optimizer_state(eval_net.size)
+    opt = qnet.new_optimizer_state(eval_net.size, c.optimizer)
     scratch = np.empty((3, qnet.work_size(sizes, c.batch_size)))  # the update's workspaces
     act_buf = np.empty((2, int(sizes.max())))  # the greedy action's
     all_buf = np.empty((2, qnet.work_size(sizes, len(obs_all))))  # the episode-end check's
@@ -463,7 +525,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
     schedule = _schedule(c)
     explorer = (
         exploration.NoRepetition(layout.next_cell, c.norep_rule)
-        if c.uses_norep
+        if c.uses_norep and c.norep_rule != "skip_store"  # skip_store acts uniformly, then filters
         else exploration.RandomActionPolicy()
     )
     hyper = _hyper(c, schedule, explorer.rule)
@@ -477,7 +539,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
     result = RunResult.empty(c, seed, layout.shortest_path_length)
     ep_rec: dict[str, list] = {k: [] for k in EPISODE_FIELDS}
     result.episodes = ep_rec
-    counts = np.zeros(10, dtype=np.int64)
+    counts = np.zeros(N_COUNTS, dtype=np.int64)
     clocks = np.array([0.0, 0.0, math.inf])  # loop start, evaluation seconds, loss signal (inf: none yet)
     records = np.empty((min(CHUNK, c.max_episodes), len(RECORD_FIELDS)))
     k = c.record_policy_every
@@ -512,7 +574,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
         episodes=n_episodes,
         env_steps=step,
         updates=updates,
-        forward_passes=int(counts[GREEDY]) + 2 * updates + 2 * n_episodes + int(counts[SIGNAL_FORWARDS]),
+        forward_passes=int(counts[GREEDY]) + 2 * updates + 2 * int(counts[CHECKS]) + int(counts[SIGNAL_FORWARDS]),
         greedy_forwards=int(counts[GREEDY]),
         random_actions=int(counts[RANDOM]),
         repetitions=int(counts[REP_BACK]),
@@ -520,7 +582,9 @@ def train(config: TrainConfig, seed: int) -> RunResult:
         repetitions_stay=int(counts[REP_STAY]),
         resamples_rejected=explorer.rejected,
         dead_ends=explorer.dead_ends,
-        eval_checks=n_episodes,
+        skipped_stores=int(counts[SKIPPED_STORES]),
+        first_step_random_actions=int(counts[FIRST_STEP_RANDOM]),
+        eval_checks=int(counts[CHECKS]),
         final_path_length=ep_rec["path_length"][-1] if n_episodes else -1,
         wall_time_s=time.perf_counter() - t_loop - t_eval,
         eval_time_s=t_eval,

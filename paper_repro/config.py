@@ -278,7 +278,8 @@ class TrainConfig:
             f"hidden must be a non-empty tuple of positive integers, got {self.hidden!r}",
         )
         _check(
-            self.optimizer in ("rmsprop", "adam", "sgd", "tf1_rmsprop"), f"unknown optimizer {self.optimizer!r}"
+            self.optimizer in ("rmsprop", "adam", "sgd", "tf1_rmsprop"),
+            f"unknown optimizer {self.optimizer!r}",
         )
         _check(self.loss in ("mse", "morvan"), f"unknown loss {self.loss!r}")
         _check(
@@ -287,7 +288,8 @@ class TrainConfig:
         )
         _check(self.init in ("morvan", "torch"), f"unknown init {self.init!r}")
         _check(
-            self.norep_rule in ("back", "back_or_stay", "skip_store"), f"unknown norep_rule {self.norep_rule!r}"
+            self.norep_rule in ("back", "back_or_stay", "skip_store"),
+            f"unknown norep_rule {self.norep_rule!r}",
         )
         _check_bools(self, "stop_when_solved", "terminal_mask", "exploring_starts", "random_before_learning")
 

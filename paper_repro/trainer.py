@@ -574,7 +574,7 @@ def train(config: TrainConfig, seed: int) -> RunResult:
         episodes=n_episodes,
         env_steps=step,
         updates=updates,
-        forward_passes=int(counts[GREEDY]) + 2 * updates + 2 * int(counts[CHECKS]) + int(counts[SIGNAL_FORWARDS]),
+        forward_passes=int(counts[GREEDY] + 2 * counts[CHECKS] + counts[SIGNAL_FORWARDS]) + 2 * updates,
         greedy_forwards=int(counts[GREEDY]),
         random_actions=int(counts[RANDOM]),
         repetitions=int(counts[REP_BACK]),

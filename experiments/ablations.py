@@ -5,7 +5,9 @@ no repetition, Fig 8 both; the paper's statistic: mean over mazes of the relativ
 mean wall seconds until solved, with a paired BCa bootstrap CI over seeds) and the success rates
 are recomputed under the alternative choice, with T recalibrated on that variant's own
 traditional runs exactly as Fig 4 does. A11 needs no new runs: the
-fixed-budget reading of the baseline runs is reported beside the until-solved one.
+fixed-budget reading of the baseline runs is reported beside the until-solved one. Every row
+also shows the traditional success rate per maze (issue 14). The rows of issue 14 (A9, A14, A18,
+A34–A37) test the TensorFlow-1 lineage of Morvan's code and the register's consequential choices.
 
 ``python experiments/ablations.py [--scale quick|full] [--only A3,A7]``; ``nox -s ablations``.
 """
@@ -43,14 +45,38 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "A12 K=1": ("A12", {"solved_k": 1}, {}),
     "A12 K=10": ("A12", {"solved_k": 10}, {}),
     "A20 2-64-64-4 net": ("A20", {"hidden": (64, 64)}, {}),
+    # issue 14: fidelity to the TF1 lineage and the register's consequential choices
+    "A34 norep: skip the store (§3.2 reading 2)": ("A34", {"norep_rule": "skip_store"}, {}),
+    "A35 TF1 RMSProp": ("A35", {"optimizer": "tf1_rmsprop"}, {}),
+    "A35 Morvan loss (mse / 4)": ("A35", {"loss": "morvan"}, {}),
+    "A35 Morvan's optimiser (TF1 RMSProp + loss)": (
+        "A35",
+        {"optimizer": "tf1_rmsprop", "loss": "morvan"},
+        {},
+    ),
+    "A9 Adam, same lr": ("A9", {"optimizer": "adam"}, {}),
+    "A36 target every 200 env steps": ("A36", {"target_update_unit": "env_steps"}, {}),
+    "A37 check every 500 env steps": ("A37", {"check_every": 500}, {}),
+    "A18 fixed start": ("A18", {"exploring_starts": False}, {}),
+    "A14 cap 1x free cells": ("A14", {"maze.max_steps_factor": 1.0}, {}),
+    "A14 cap 4x free cells": ("A14", {"maze.max_steps_factor": 4.0}, {}),
 }
+#: the quick scale's rows: four of the original ones and three of issue 14's (Morvan's whole
+#: optimiser, the target period in env steps, the skip-store reading of norep)
 QUICK_VARIANTS = (
     "baseline",
     "A1 high loss -> C2=6 (reversed)",
     "A2 signal net_diff",
     "A4 terminal walls",
     "A7 2-10-4 net",
+    "A35 Morvan's optimiser (TF1 RMSProp + loss)",
+    "A36 target every 200 env steps",
+    "A34 norep: skip the store (§3.2 reading 2)",
 )
+#: overrides that only the norep arms (norep, combined) read: the other arms run without them, so
+#: they share the baseline's runs (and T) instead of repeating identical runs under a new key
+NOREP_ONLY = frozenset({"norep_rule"})
+NOREP_METHODS = ("norep", "combined")
 METHODS = ("lazy", "norep", "combined")
 #: the paper's headline of each method (claims registry): mean over mazes
 PAPER_CLAIM = {"lazy": "fig6.lazy.mean", "norep": "fig7.norep.mean", "combined": "fig8.combined.mean"}
@@ -58,14 +84,20 @@ PAPER_CLAIM = {"lazy": "fig6.lazy.mean", "norep": "fig7.norep.mean", "combined":
 A11_ROW = "A11 fixed budget (first 300 episodes)"
 
 
+def common_overrides(variant: str, method: str) -> dict[str, Any]:
+    """The variant's overrides for every arm, without the norep-only ones outside the norep arms."""
+    _, common, _ = VARIANTS[variant]
+    return {k: v for k, v in common.items() if method in NOREP_METHODS or k not in NOREP_ONLY}
+
+
 def arm_overrides(ctx: Context, method: str, maze: str, variant: str) -> dict[str, Any]:
     """The variant's overrides for one arm; the lazy arms get T recalibrated under the variant."""
-    _, common, lazy = VARIANTS[variant]
-    return ctx.method_overrides(method, maze, **common, **lazy)
+    _, _, lazy = VARIANTS[variant]
+    return ctx.method_overrides(method, maze, **common_overrides(variant, method), **lazy)
 
 
 def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
-    _, common, _ = VARIANTS[variant]
+    common = common_overrides(variant, "traditional")
     mazes = list(ctx.protocol.mazes)
     ctx.run(
         [s for m in mazes for s in ctx.specs("traditional", [m], **common)], desc=f"{variant}: traditional"
@@ -77,9 +109,11 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
         for s in ctx.specs(meth, [m], **arm_overrides(ctx, meth, m, variant))
     ]
     ctx.run(lazy_specs, desc=f"{variant}: methods")
-    row: dict[str, Any] = {"ambiguity": VARIANTS[variant][0], "overrides": {**common, **VARIANTS[variant][2]}}
+    overrides = {**VARIANTS[variant][1], **VARIANTS[variant][2]}
+    row: dict[str, Any] = {"ambiguity": VARIANTS[variant][0], "overrides": overrides}
     base = {m: ctx.by_seed("traditional", m, **common) for m in mazes}
     row["success"] = {"traditional": float(np.mean([success(r) for m in mazes for r in base[m] if r]))}
+    row["traditional_success_per_maze"] = {m: _rate(base[m]) for m in mazes}
     for meth in METHODS:
         pairs, pairs_budget, succ = [], [], []
         for m in mazes:
@@ -100,6 +134,12 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
     return row
 
 
+def _rate(runs: list[Any]) -> float | None:
+    """Success rate of the runs that exist (None if none does)."""
+    done = [success(r) for r in runs if r is not None]
+    return float(np.mean(done)) if done else None
+
+
 def display_rows(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """The table's rows: each variant's until-solved reading, with the A11 row right after baseline.
 
@@ -108,9 +148,18 @@ def display_rows(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """
     out: dict[str, dict[str, Any]] = {}
     for name, r in rows.items():
-        out[name] = {**{m: r[m]["until_solved"] for m in METHODS}, "success": r["success"]}
+        per_maze = r.get("traditional_success_per_maze", {})
+        out[name] = {
+            **{m: r[m]["until_solved"] for m in METHODS},
+            "success": r["success"],
+            "per_maze": per_maze,
+        }
         if name == "baseline":
-            out[A11_ROW] = {**{m: r[m]["fixed_budget"] for m in METHODS}, "success": r["success"]}
+            out[A11_ROW] = {
+                **{m: r[m]["fixed_budget"] for m in METHODS},
+                "success": r["success"],
+                "per_maze": per_maze,
+            }
     return out
 
 
@@ -123,20 +172,25 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
             return f"{100 * d['mean']:+.1f} % [no CI]"
         return f"{100 * d['mean']:+.1f} % [{100 * lo:+.1f}, {100 * hi:+.1f}]"
 
+    def rate(v: float | None) -> str:
+        return "–" if v is None else f"{v:.2f}"
+
     paper = " | ".join(CLAIMS[PAPER_CLAIM[m]].paper_text for m in METHODS)
     out = [
-        "| variant | fig6 lazy | fig7 norep | fig8 both | success trad / lazy / norep / both |",
-        "|---|---|---|---|---|",
-        f"| paper | {paper} | not reported |",
+        "| variant | fig6 lazy | fig7 norep | fig8 both | success trad / lazy / norep / both "
+        "| traditional success per maze |",
+        "|---|---|---|---|---|---|",
+        f"| paper | {paper} | not reported | not reported |",
     ]
     for name, r in display_rows(rows).items():
         s = r["success"]
+        per_maze = " / ".join(f"{m} {rate(v)}" for m, v in r["per_maze"].items()) or "–"
         out.append(
             f"| {name} | "
             + " | ".join(cell(r[m]) for m in METHODS)
             + " | "
-            + " / ".join("–" if s[k] is None else f"{s[k]:.2f}" for k in ("traditional", *METHODS))
-            + " |"
+            + " / ".join(rate(s[k]) for k in ("traditional", *METHODS))
+            + f" | {per_maze} |"
         )
     return "\n".join(out)
 

@@ -5,6 +5,11 @@ Paper: 13258 / 24435 / 36850 random actions, 4027 / 7763 / 11839 repetitions, 30
 metric) and *stay* (a bump, s_{t+1} = s_t); both per-run means and sums over the runs (A17). The
 traditional runs are counted over their whole length: until solved or the budget, and at least
 the protocol's fixed budget of 300 episodes (``min_episodes``).
+
+A39: an episode's first action can never be a repetition (there is no previous state), yet it is
+in the paper's denominator. The claim keeps the paper's reading (all random actions); the
+details and the table also give the percentage over the random actions after an episode's first
+step (``random_actions - first_step_random_actions``).
 """
 
 from __future__ import annotations
@@ -28,8 +33,18 @@ CLAIMS = [f"table2.{k}.{m}" for m in ("10", "15", "20") for k in ("random", "rep
 
 def _counts(ctx: Context, maze: str) -> dict[str, np.ndarray]:
     runs = [r for r in ctx.by_seed("traditional", maze) if r is not None]
-    get = lambda k: np.array([r.counters[k] for r in runs], dtype=float)  # noqa: E731
-    return {"random": get("random_actions"), "back": get("repetitions_back"), "stay": get("repetitions_stay")}
+    get = lambda k: np.array([r.counters.get(k, np.nan) for r in runs], dtype=float)  # noqa: E731
+    return {
+        "random": get("random_actions"),
+        "back": get("repetitions_back"),
+        "stay": get("repetitions_stay"),
+        "first": get("first_step_random_actions"),
+    }
+
+
+def pct_after_first_step(c: dict[str, np.ndarray]) -> np.ndarray:
+    """Per run: repetitions (back) / random actions taken after an episode's first step (A39)."""
+    return c["back"] / np.maximum(c["random"] - c["first"], 1)
 
 
 def measure(ctx: Context) -> list[Measurement]:
@@ -49,6 +64,10 @@ def measure(ctx: Context) -> list[Measurement]:
             "sum_over_runs_stay": float(c["stay"].sum()),
             "pct_stay_mean": float(pct_stay.mean()),
             "pct_pooled_over_runs": float(c["back"].sum() / max(c["random"].sum(), 1)),
+            # A39: the other denominator, without each episode's first step (never a repetition)
+            "first_step_random_mean": float(c["first"].mean()),
+            "first_step_share_of_random": float(np.mean(c["first"] / np.maximum(c["random"], 1))),
+            "pct_after_first_step_mean": float(pct_after_first_step(c).mean()),
         }
         lo, hi = stats.bootstrap_ci(c["random"], n_resamples=n_res)
         out.append(Measurement(f"table2.random.{mz}", float(c["random"].mean()), lo, hi, n, details=extra))
@@ -66,15 +85,16 @@ def measure(ctx: Context) -> list[Measurement]:
 def draw(ctx: Context) -> list[Path]:
     rows = [
         "| maze | random actions / run | back (s_{t+1}=s_{t-1}) | % back | stay (bump) | % stay | "
-        "sums over runs: random / back |",
-        "|---|---|---|---|---|---|---|",
+        "sums over runs: random / back | first-step random / run | % back after first steps (A39) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for maze in ctx.protocol.mazes:
         c = _counts(ctx, maze)
         r, b, s = c["random"], c["back"], c["stay"]
         rows.append(
             f"| {maze} | {r.mean():.0f} | {b.mean():.0f} | {100 * np.mean(b / np.maximum(r, 1)):.2f} | "
-            f"{s.mean():.0f} | {100 * np.mean(s / np.maximum(r, 1)):.2f} | {r.sum():.0f} / {b.sum():.0f} |"
+            f"{s.mean():.0f} | {100 * np.mean(s / np.maximum(r, 1)):.2f} | {r.sum():.0f} / {b.sum():.0f} | "
+            f"{c['first'].mean():.0f} | {100 * pct_after_first_step(c).mean():.2f} |"
         )
     path = ctx.figures_dir / "table2_repetition.md"
     path.parent.mkdir(parents=True, exist_ok=True)

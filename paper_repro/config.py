@@ -76,7 +76,7 @@ class MazeConfig:
     reward_obstacle: float = -1.0
     """Table I: reward of obstacle."""
     reward_step: float = 0.0
-    """not in paper (A37): any other move; 0 as in Morvan's maze code (Table I lists only the goal,
+    """not in paper (A38): any other move; 0 as in Morvan's maze code (Table I lists only the goal,
     wall and obstacle rewards)."""
     wall_terminal: bool = False
     """not in paper (A4): a bump into the wall leaves the agent in place and the episode goes on
@@ -190,12 +190,12 @@ class TrainConfig:
     hidden: tuple[int, ...] = (10, 10)
     """§4.1 / Fig 3 (A7): 2 -> 10 -> 10 -> 4, ReLU hidden layers."""
     optimizer: Literal["rmsprop", "adam", "sgd", "tf1_rmsprop"] = "rmsprop"
-    """not in paper (A9): ``rmsprop`` = torch's RMSprop (alpha 0.99, eps 1e-8 outside the square
+    """not in paper (A9, A35): ``rmsprop`` = torch's RMSprop (alpha 0.99, eps 1e-8 outside the square
     root, square average from zeros), which is NOT Morvan's; ``tf1_rmsprop`` = TF1's
     ``tf.train.RMSPropOptimizer`` defaults as Morvan's code uses them (decay 0.9, eps 1e-10 inside
     the square root, accumulator from ones, no momentum); ``adam`` / ``sgd`` in torch semantics."""
     loss: Literal["mse", "morvan"] = "mse"
-    """not in paper (A9, A34): ``mse`` = mean over the batch of (y - Q(s, a))^2; ``morvan`` = Morvan's
+    """not in paper (A9, A35): ``mse`` = mean over the batch of (y - Q(s, a))^2; ``morvan`` = Morvan's
     mean over batch x actions of squared_difference(q_target, q_eval) with q_target = q_eval off
     the taken action, i.e. mse / 4 (so gradients / 4). The lazy td_loss signal is this loss."""
     init: Literal["morvan", "torch"] = "morvan"
@@ -206,7 +206,7 @@ class TrainConfig:
     """not in paper (A9): copy the evaluate net into the target net every this many updates
     (Morvan's replace_target_iter = 200), or env steps (``target_update_unit``)."""
     target_update_unit: Literal["updates", "env_steps"] = "updates"
-    """not in paper (A35): ``updates`` = the copy counts gradient updates (Morvan's learn-step
+    """not in paper (A36): ``updates`` = the copy counts gradient updates (Morvan's learn-step
     counter); ``env_steps`` = copy every ``target_update`` env steps after C3 (at steps C3 + k ·
     target_update), the same refresh rate in env steps for every schedule."""
     terminal_mask: bool = True
@@ -225,7 +225,7 @@ class TrainConfig:
     """not in paper (A12): solved = the greedy rollout from the start reaches the goal in the
     BFS-shortest number of steps at this many consecutive episode ends."""
     check_every: int = 0
-    """not in paper (A36): 0 = the solved check runs at every episode end; M > 0 = it runs every M
+    """not in paper (A37): 0 = the solved check runs at every episode end; M > 0 = it runs every M
     env steps instead (a streak of ``solved_k`` consecutive checks is still solved, and a run that
     stops when solved stops mid-episode). With M > 0 there is no episode-end evaluation: an
     episode's path_length / qsum / net_diff record is the latest check's (-1 / NaN before one)."""

@@ -103,10 +103,10 @@ class Hyper(NamedTuple):
     signal_kind: int  # NO_SIGNAL (not lazy), TD_LOSS or NET_DIFF (A2)
     schedule: int  # schedules.EVERY_N / LAZY
     explore_rule: int  # exploration.UNIFORM / BACK / BACK_OR_STAY
-    loss_kind: int  # qnet.MSE / MORVAN (A34)
-    target_in_env_steps: bool  # target copy every target_update env steps after C3 (A35)
+    loss_kind: int  # qnet.MSE / MORVAN (A35)
+    target_in_env_steps: bool  # target copy every target_update env steps after C3 (A36)
     skip_back_store: bool  # norep_rule skip_store: do not store a random move straight back (A34)
-    check_every: int  # 0: solved check at episode ends; M: every M env steps (A36)
+    check_every: int  # 0: solved check at episode ends; M: every M env steps (A37)
 
 
 # --------------------------------------------------------------------- the compiled Algorithm 3
@@ -149,7 +149,7 @@ def run_episode(
     ``counts`` (run totals, slots STEP...) and ``episode`` (this episode's steps, return, loss sum,
     updates) are updated in place; ``signal`` is the lazy schedule's loss signal (inf until the
     first update). With ``hyper.check_every`` = M > 0 the episode pauses (returns, not ended, with
-    ``walk`` updated) after every M-th env step of the run, for the solved check (A36), and is
+    ``walk`` updated) after every M-th env step of the run, for the solved check (A37), and is
     resumed by calling again."""
     (epsilon, gamma, learning_rate, batch_size, target_update, max_env_steps, max_episode_steps,
      learning_starts, random_before_learning, terminal_mask, optimizer, signal_kind, schedule,
@@ -167,7 +167,7 @@ def run_episode(
                 rng, next_cell, explore_rule, cell, prev_cell, explore_counts
             )
             counts[RANDOM] += 1
-            counts[FIRST_STEP_RANDOM] += elapsed == 0  # Table II's other denominator (A38)
+            counts[FIRST_STEP_RANDOM] += elapsed == 0  # Table II's other denominator (A39)
         else:
             q = qnet.forward_one(eval_net, sizes, obs, act_buf)
             action = _argmax(q)
@@ -206,7 +206,7 @@ def run_episode(
                 signal = _net_diff(eval_net, target_net, sizes, obs_free, diff_buf)
                 counts[SIGNAL_FORWARDS] += 2
         if target_in_env_steps and step > learning_starts and (step - learning_starts) % target_update == 0:
-            target_net[:] = eval_net  # A35: the period in env steps, after this step's update
+            target_net[:] = eval_net  # A36: the period in env steps, after this step's update
         prev_cell, cell = cell, new_cell
         ended = terminated or truncated or step >= max_env_steps
         if ended or (check_every > 0 and step % check_every == 0):
@@ -342,7 +342,7 @@ def run_episodes(
     (A12) and fixed-budget (A11) points. Returns (episodes recorded, policies recorded); sets
     ``counts[DONE]`` when the run stops.
 
-    With ``hyper.check_every`` = M > 0 (A36) the check runs after every M-th env step instead
+    With ``hyper.check_every`` = M > 0 (A37) the check runs after every M-th env step instead
     (inside an episode, which then resumes), there is no episode-end evaluation, and an episode's
     record carries the latest check's path / Q-sum / net_diff (-1 / NaN before the first check);
     a run that stops when solved stops right after the check that completes the streak (that
@@ -366,7 +366,7 @@ def run_episodes(
                 schedule_params, explore_counts, obs_free, diff_buf, rng, replay_rng,
             )  # fmt: skip
             if check_every > 0 and counts[STEP] % check_every == 0:
-                # -- the step-cadence solved check (A36), on the evaluation clock ---------------
+                # -- the step-cadence solved check (A37), on the evaluation clock ---------------
                 t0 = _clock()
                 path, qsum, net_diff = evaluate(
                     eval_net, target_net, sizes, obs_table, obs_free, free, next_cell, obstacles,

@@ -60,6 +60,28 @@ def test_tiny_ablation_writes_table_figure_and_strict_json(tiny: tuple[Path, Pat
     assert list(shown)[:2] == ["baseline", "A11 fixed budget (first 300 episodes)"]
     assert sum(line.startswith("| A11 fixed budget") for line in table) == 1
     assert (figs / "ablations.png").stat().st_size > 0 and (figs / "ablations.pdf").stat().st_size > 0
+    # issue 14: every row shows the traditional success rate per maze
+    assert any(x.startswith("| variant |") and x.endswith("| traditional success per maze |") for x in table)
+    for name, row in doc["rows"].items():
+        rate = row["traditional_success_per_maze"]["10x10"]
+        assert 0.0 <= rate <= 1.0 and rate == row["success"]["traditional"]  # one maze: the same runs
+        line = next(x for x in table if x.startswith(f"| {name} |"))
+        assert line.endswith(f"| 10x10 {rate:.2f} |")
+
+
+def test_norep_only_overrides_stay_out_of_the_other_arms() -> None:
+    """The skip-store row changes the norep arms only; the traditional and lazy arms keep the
+    baseline's runs (the same config key), so T and the baseline are shared."""
+    ablations = load_experiment("ablations")
+    name = "A34 norep: skip the store (§3.2 reading 2)"
+    assert ablations.common_overrides(name, "traditional") == {}
+    assert ablations.common_overrides(name, "lazy") == {}
+    assert ablations.common_overrides(name, "norep") == {"norep_rule": "skip_store"}
+    assert ablations.common_overrides(name, "combined") == {"norep_rule": "skip_store"}
+    assert ablations.common_overrides("A35 TF1 RMSProp", "traditional") == {"optimizer": "tf1_rmsprop"}
+    issue14 = {v[0] for v in ablations.VARIANTS.values()}
+    assert {"A9", "A14", "A18", "A34", "A35", "A36", "A37"} <= issue14
+    assert set(ablations.QUICK_VARIANTS) <= set(ablations.VARIANTS)
 
 
 def test_rerun_is_served_from_the_cache_with_identical_rows(tiny: tuple[Path, Path, int]) -> None:

@@ -292,6 +292,15 @@ def test_check_every_solved_streak_stops_mid_episode() -> None:
 # ------------------------------------------------------------------------------ counters, config
 
 
+def test_table2_percentage_without_first_steps_by_hand() -> None:
+    """A39: 30 repetitions among 100 random actions of which 10 were first steps: 30 % and 33.3 %."""
+    from paper_repro.artefacts import load_experiment
+
+    table2 = load_experiment("table2_repetition")
+    c = {"random": np.array([100.0, 50.0]), "back": np.array([30.0, 10.0]), "first": np.array([10.0, 0.0])}
+    np.testing.assert_allclose(table2.pct_after_first_step(c), [30 / 90, 10 / 50])
+
+
 def test_first_step_random_actions_counts_random_first_actions() -> None:
     cfg = make_config("5x5:2", "traditional", epsilon=1.0, max_episodes=25, stop_when_solved=False)
     r = train(cfg, 0).counters

@@ -7,7 +7,11 @@ episode is :func:`run_episode` (ε-greedy act, env step, store, train when the s
 copy the target net), then the episode-end solved check (A12) with the Fig 4/9 diagnostics,
 :func:`evaluate`, then the bookkeeping of the solved and fixed-budget points. All are numba
 ``@njit(cache=True)`` kernels over arrays and scalars, serial per run: a skipped update really is
-skipped (lazy learning's saving).
+skipped (lazy learning's saving). With ``check_every`` = M > 0 (A37) the solved check runs after
+every M-th env step instead: :func:`run_episode` returns there (its walk state kept in a small
+array) and :func:`run_episodes` checks and resumes it. The TF1-lineage options of issue 14 are
+branches of the same kernels: ``tf1_rmsprop`` and the ``morvan`` loss in ``qnet.dqn_update``,
+``target_update_unit`` and the ``skip_store`` norep rule in :func:`run_episode`.
 
 The two ideas are pieces the loop asks a question of: the *schedule* (``schedules.should_train``
 with the ``EveryN`` / ``Lazy`` kind code and parameters) says whether this step trains, and the

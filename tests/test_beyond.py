@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import importlib
 import json
 
 import numpy as np
 import pytest
 
+from paper_repro.artefacts import load_experiment
+
 pytest.importorskip("rliable")
 
-beyond = importlib.import_module("experiments.beyond_classic_control")
+beyond = load_experiment("beyond_classic_control")
 TINY = beyond.Scale(
     (0, 1),
     (10_000,),

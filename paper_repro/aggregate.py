@@ -45,13 +45,13 @@ import math
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from paper_repro.jsonsafe import json_safe
+from paper_repro.jsonsafe import JsonRecord
 from paper_repro.stats import SeedLike
 
 __all__ = ["IntervalEstimate", "iqm", "normalise", "probability_of_improvement"]
@@ -96,7 +96,7 @@ def _seeded_legacy_rng(seed: int) -> Iterator[np.random.RandomState]:
 
 
 @dataclass(frozen=True)
-class IntervalEstimate:
+class IntervalEstimate(JsonRecord):
     """One rliable point estimate with its stratified-bootstrap CI.
 
     ``runs`` is the number of runs kept per input matrix (one for IQM, two for PoI: x then y),
@@ -114,9 +114,6 @@ class IntervalEstimate:
     reps: int
     method: str
     seed: int
-
-    def to_dict(self) -> dict[str, Any]:
-        return json_safe(asdict(self))
 
 
 def _estimate(

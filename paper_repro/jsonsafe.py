@@ -7,11 +7,12 @@ Runs, claims, summaries and the ablation table all go through :func:`json_safe` 
 from __future__ import annotations
 
 import math
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
-__all__ = ["json_safe"]
+__all__ = ["JsonRecord", "json_safe"]
 
 
 def json_safe(obj: Any) -> Any:
@@ -28,3 +29,11 @@ def json_safe(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
     return obj
+
+
+class JsonRecord:
+    """Mixin for the frozen result dataclasses of the statistics modules: ``to_dict()`` is their
+    fields as plain JSON-safe Python (NaN as None)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return json_safe(asdict(self))  # type: ignore[call-overload]

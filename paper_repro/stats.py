@@ -18,14 +18,14 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, stats
 
-from paper_repro.jsonsafe import json_safe
+from paper_repro.jsonsafe import JsonRecord
 
 __all__ = [
     "PairedComparison",
@@ -250,7 +250,7 @@ def min_detectable_effect(diffs_sd: float, n: int, *, alpha: float = 0.05, power
 
 
 @dataclass(frozen=True)
-class PairedComparison:
+class PairedComparison(JsonRecord):
     """Result of :func:`compare_paired`; relative quantities are fractions (-0.47 = -47 %)."""
 
     n: int
@@ -264,10 +264,6 @@ class PairedComparison:
     p_value: float
     t_p_value: float
     mde_rel: float
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-Python dict (ints, floats, str); NaN becomes None for JSON."""
-        return json_safe(asdict(self))
 
 
 def _wilcoxon_p(diffs: np.ndarray) -> float:
@@ -351,7 +347,7 @@ def compare_paired(
 
 
 @dataclass(frozen=True)
-class TostResult:
+class TostResult(JsonRecord):
     """Result of a paired TOST equivalence test on ``treatment - baseline``."""
 
     n: int
@@ -363,10 +359,6 @@ class TostResult:
     p_upper: float
     p_value: float
     equivalent: bool
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-Python dict (ints, floats, bool); NaN becomes None for JSON."""
-        return json_safe(asdict(self))
 
 
 def tost_paired(
@@ -581,7 +573,7 @@ def mean_t_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float,
 
 
 @dataclass(frozen=True)
-class RatioComparison:
+class RatioComparison(JsonRecord):
     """Relative change of the mean over tasks of ratio-of-means, ``mean_k(mean(t_k) / mean(b_k)) - 1``.
 
     With one task this is the paper's statistic: "the average training time is reduced from B to T,
@@ -603,9 +595,6 @@ class RatioComparison:
     per_task: tuple[float, ...]
     p_value: float
     mde_rel: float
-
-    def to_dict(self) -> dict[str, Any]:
-        return json_safe(asdict(self))
 
 
 def compare_ratio_of_means(

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import stats
 
-from paper_repro.jsonsafe import json_safe
+from paper_repro.jsonsafe import JsonRecord, json_safe
 from paper_repro.stats import SeedLike, _bootstrap_interval, _rng
 
 __all__ = [
@@ -178,7 +178,7 @@ def km(
 
 
 @dataclass(frozen=True)
-class LogRankResult:
+class LogRankResult(JsonRecord):
     """``scipy.stats.logrank`` of arm a against arm b (independent samples, pairing ignored).
 
     ``statistic`` is the signed z-score ``(O_a - E_a) / sqrt(V)``: positive when arm a solves more
@@ -194,9 +194,6 @@ class LogRankResult:
     statistic: float
     p_value: float
     alternative: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return json_safe(asdict(self))
 
 
 def logrank(
@@ -266,7 +263,7 @@ def _rmst_rows(x: np.ndarray, c: np.ndarray, tau: float) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class RmstComparison:
+class RmstComparison(JsonRecord):
     """RMST of a treatment against a baseline, paired by seed; relative values are fractions.
 
     ``rel_change = mean_k(RMST_k(t) / RMST_k(b)) - 1`` over tasks (with one task: the relative
@@ -292,9 +289,6 @@ class RmstComparison:
     diff_ci_high: float
     p_value: float
     per_task: tuple[float, ...]
-
-    def to_dict(self) -> dict[str, Any]:
-        return json_safe(asdict(self))
 
 
 Arms = tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike]

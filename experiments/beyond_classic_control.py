@@ -53,6 +53,7 @@ from paper_repro.context import Context
 from paper_repro.jsonsafe import json_safe
 from paper_repro.measures import calibrate_threshold
 from paper_repro.plotting import figure
+from paper_repro.provenance import provenance, registry_hash
 from paper_repro.result import RunResult
 from paper_repro.runner import RunSpec
 from paper_repro.scripts import cli_main
@@ -548,6 +549,8 @@ def run(ctx: Context, args: Any) -> int:
         "sanity": check,
         "envs": measured,
         "figures": [str(p) for p in figures],
+        "claims_registry": registry_hash(),
+        "provenance": provenance(),
     }
     out = ctx.results_dir / f"{NAME}.json"
     write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))

@@ -46,6 +46,12 @@ def measure(ctx: Context) -> list[Measurement]:
 
 
 def report(ctx: Context) -> dict[str, Any]:
+    """The IQM and the probabilities of improvement with their bootstrap CIs (computed once per
+    context: :meth:`Context.memo`; ``draw`` plots the same numbers)."""
+    return ctx.memo(NAME, lambda: _compute(ctx))
+
+
+def _compute(ctx: Context) -> dict[str, Any]:
     s = scores(ctx)
     iqm = aggregate.iqm(s, normalise_by="traditional", reps=REPS, seed=0)
     poi = {

@@ -11,7 +11,8 @@ compiles or loads its cache).
 * compiled: ``train()``'s ``wall_time_s``, the training clock (episode-end checks excluded) and,
   next to it, training + checks.
 * numpy: the numpy trainer this package used before the compiled one (``tests/oracle_numpy_trainer.py``),
-  its ``wall_time_s`` (its loop, checks included, as it always measured).
+  its ``wall_time_s`` minus its ``eval_time_s`` (the same training clock) and, next to it, with
+  the checks (its ``wall_time_s``, as it always measured).
 * SB3: ``time.perf_counter`` around ``model.learn`` (construction excluded).
 
 Unit costs (µs per update, greedy action, random action, env step, episode-end check) are each
@@ -125,13 +126,17 @@ def _oracle():
 
 
 def run_numpy(steps: int, seed: int = 0) -> dict[str, Any]:
-    """One run of the numpy trainer (the oracle), same config and seed."""
+    """One run of the numpy trainer (the oracle), same config and seed. Its ``wall_time_s``
+    includes the episode-end checks (its ``eval_time_s``): the rate without them is the one
+    comparable with the compiled trainer's training clock."""
     r = _oracle().train_oracle(_our_config(steps), seed)
     c = r.counters
+    train_s = c["wall_time_s"] - c["eval_time_s"]
     return {
         "env_steps": c["env_steps"],
-        "seconds": c["wall_time_s"],
-        "steps_per_s": c["env_steps"] / c["wall_time_s"],
+        "seconds": train_s,
+        "steps_per_s": c["env_steps"] / train_s,
+        "steps_per_s_with_checks": c["env_steps"] / c["wall_time_s"],
     }
 
 
@@ -549,14 +554,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     rates = {name: [r["steps_per_s"] for r in rs] for name, rs in runs.items()}
     med = {name: statistics.median(v) for name, v in rates.items()}
-    with_checks = [r["steps_per_s_with_checks"] for r in runs["compiled"]]
+    with_checks = {name: [r["steps_per_s_with_checks"] for r in runs[name]] for name in ("compiled", "numpy")}
+    med_checks = {name: statistics.median(v) for name, v in with_checks.items()}
     last = runs["compiled"][-1]["counters"]
     modelled = cost_model.modelled_seconds(runs["compiled"][-1]["result"], cost_model.unit_costs_from(costs), "end")
     checks = last["eval_checks"] * costs[f"us_per_episode_end_check_{MAZE}"] / 1e6
     rows = [
         ("env-steps/s, median (min–max)", _spread(rates["compiled"]), _spread(rates["numpy"]), _spread(rates["sb3"])),
-        ("  compiled incl. episode-end checks", _spread(with_checks), "-", "-"),
         ("speedup of compiled over it", "1", f"{med['compiled'] / med['numpy']:.1f}", f"{med['compiled'] / med['sb3']:.0f}"),
+        ("  incl. episode-end checks, env-steps/s", _spread(with_checks["compiled"]), _spread(with_checks["numpy"]), "-"),
+        ("  speedup of compiled over it", "1", f"{med_checks['compiled'] / med_checks['numpy']:.1f}", "-"),
         (f"peak RSS, MiB (fresh process, {rss_steps:,}-step run)", f"{rss['compiled']:.0f}", f"{rss['numpy']:.0f}", f"{rss['sb3']:.0f}"),
         ("full reproduction, hours (estimate)", *(f"{estimate_full_repro_hours(med[n]):.2f}" for n in runs)),
     ]  # fmt: skip
@@ -579,9 +586,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(measured {last['eval_time_s']:.3f} s, {last['eval_checks']} checks)."
     )
     print(
-        "Times: compiled = train()'s wall_time_s (training clock, episode-end checks excluded; the "
-        "'incl.' row adds eval_time_s); numpy = the old trainer's wall_time_s (checks included); SB3 = "
-        "perf_counter around model.learn (construction excluded)."
+        "Times: compiled = train()'s wall_time_s (training clock, episode-end checks excluded); numpy = "
+        "the old trainer's wall_time_s minus its eval_time_s (the same clock); the 'incl.' rows add the "
+        "checks to both; SB3 = perf_counter around model.learn (construction excluded; SB3 has no "
+        "per-episode check)."
     )
     print(
         f"Peak RSS: VmHWM of a fresh python process importing torch and running one {rss_steps:,}-step "

@@ -8,7 +8,7 @@ error (:class:`MissingRuns`), and nothing is written there.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -45,6 +45,7 @@ class Context:
     _calibrated: dict[str, float] = field(default_factory=dict)
     options: dict[str, Any] = field(default_factory=dict)
     """An experiment script's own command-line options (its ``add_arguments``), by name."""
+    _memo: dict[str, Any] = field(default_factory=dict)
 
     @property
     def results_dir(self) -> Path:
@@ -159,6 +160,13 @@ class Context:
     def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
         """``by_seed`` of ``method`` with its :meth:`method_overrides`."""
         return self.by_seed(method, maze, **self.method_overrides(method, maze, **common))
+
+    def memo(self, key: str, compute: Callable[[], Any]) -> Any:
+        """``compute()`` once per context under ``key``: an experiment's statistics that both its
+        ``report`` and its ``draw`` need (a bootstrap is not worth computing twice)."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
 
     def savefig(self, fig: Any, name: str) -> list[Path]:
         from paper_repro.plotting import save

@@ -27,6 +27,8 @@ def json_safe(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
+        if all(type(v) is float for v in obj):  # a run's per-episode columns: the fast path
+            return [v if math.isfinite(v) else None for v in obj]
         return [json_safe(v) for v in obj]
     return obj
 

@@ -139,7 +139,7 @@ def flush_subnormals() -> Iterator[None]:
     optimiser's running average of a parameter whose gradient stays 0 (a dead ReLU unit) decays
     geometrically into the subnormals (RMSprop's square average by 0.99, Adam's first moment by
     0.9 a step), where x * 0.99 rounds back to x, so it never reaches 0, and every operation on it
-    runs in microcode, about 100x slower. At the end of a 300,000-step 20x20 run 118 of the maze
+    runs in microcode, far slower. At the end of a 300,000-step 20x20 run 118 of the maze
     net's 184 square averages were stuck there and the run's training clock was 1.8-2x longer;
     on the zoo's CartPole-v1 net every update ran 6x slower. TensorFlow, the paper's framework,
     also runs its CPU kernels with denormals flushed. Flushing changes only values below 2.2e-308;
@@ -277,29 +277,41 @@ def _layer(work, sizes, m, j):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _dense(params, offset, n_in, n_out, x, out, relu):  # pragma: no cover - compiled
+    """out = relu(W @ x + b) feature-major, W (n_out, n_in) and b at ``params[offset:]``
+    (``relu`` False: no ReLU): :func:`_product`, then the bias and np.maximum(h, 0) (NaN and -0.0
+    stay as they are), as numpy rounds them."""
+    bias = offset + n_out * n_in
+    _product(params[offset:bias].reshape(n_out, n_in), x, out)  # numpy: h @ W.T
+    for o in range(n_out):
+        row = out[o]
+        b = params[bias + o]
+        for r in range(row.shape[0]):
+            v = row[r] + b
+            if relu and v < 0.0:
+                v = 0.0
+            row[r] = v
+
+
+@njit(cache=True)
 def forward(params, sizes, x, work):  # pragma: no cover - compiled
     """Q-values of the rows of ``x`` (m, d): returns them feature-major, shape (actions, m), a view of
-    the 1-D ``work`` (length :func:`work_size`) that keeps every layer's output."""
+    the 1-D ``work`` (length :func:`work_size`) that keeps every layer's output (activation j at
+    ``work[m * sum(sizes[:j]):]``, as :func:`_layer` reads it)."""
     m = x.shape[0]
-    h = _layer(work, sizes, m, 0)
+    d = sizes[0]
+    h = work[: m * d].reshape(d, m)
     for r in range(m):
-        for i in range(x.shape[1]):
+        for i in range(d):
             h[i, r] = x[r, i]
-    offset = 0
     n_layers = sizes.shape[0] - 1
+    offset, start = 0, m * d
     for k in range(n_layers):
         n_in, n_out = sizes[k], sizes[k + 1]
-        w, bias = _weights(params, offset, n_in, n_out)
-        out = _layer(work, sizes, m, k + 1)
-        _product(w, h, out)  # numpy: h @ W.T
-        relu = k < n_layers - 1
-        for o in range(n_out):
-            for r in range(m):
-                v = out[o, r] + bias[o]
-                if relu and v < 0.0:  # np.maximum(h, 0): NaN and -0.0 stay as they are
-                    v = 0.0
-                out[o, r] = v
-        offset += n_out * n_in + n_out
+        bias = offset + n_out * n_in
+        out = work[start : start + m * n_out].reshape(n_out, m)
+        _dense(params, offset, n_in, n_out, h, out, k < n_layers - 1)
+        offset, start = bias + n_out, start + m * n_out
         h = out
     return h
 

@@ -14,9 +14,13 @@ on one context, and write ``<results>/summary.json`` and ``<results>/verdicts.md
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
 import json
+import multiprocessing as mp
+import os
 import sys
 import time
+from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
 
@@ -34,6 +38,7 @@ from paper_repro.scales import SWEEP_ORDER_SEED
 from paper_repro.store import ResultStore, write_atomic
 
 __all__ = [
+    "analyse",
     "arms",
     "calibration_runs",
     "cmd_figures",
@@ -101,6 +106,43 @@ def run_experiment(module: ModuleType, ctx: Context) -> tuple[list[Measurement],
     return measurements, report
 
 
+#: The experiments whose analysis takes longest (the rliable bootstraps, the GIF): started first
+#: when the experiments run in parallel.
+SLOWEST_FIRST = ("aggregate_metrics", "training_animation")
+_FORKED: Context | None = None  # the context a forked analysis process inherits
+
+
+def _run_forked(name: str) -> tuple[list[Measurement], dict[str, Any] | None]:
+    assert _FORKED is not None, "only called in a process forked by analyse()"
+    ctx = _FORKED
+    ctx.sweep = {**ctx.sweep, "workers": 1, "executor": None}  # an extra run trains in this process
+    return run_experiment(load_experiment(name), ctx)
+
+
+def analyse(
+    ctx: Context, names: Sequence[str], workers: int | None = None
+) -> list[tuple[list[Measurement], dict[str, Any] | None]]:
+    """:func:`run_experiment` of each experiment in ``names``, results in that order.
+
+    With ``workers`` > 1 (default: the context's, else the CPU count) the experiments run in
+    parallel, each in a process forked from this one, so it inherits every run of ``ctx`` and
+    nothing is pickled but the measurements and reports coming back; the slowest are started first.
+    Where ``fork`` is not available (Windows, macOS' default) they run here, one after the other."""
+    global _FORKED
+    n = workers or ctx.sweep.get("workers") or os.cpu_count() or 1
+    if n <= 1 or len(names) < 2 or "fork" not in mp.get_all_start_methods():
+        return [run_experiment(load_experiment(name), ctx) for name in names]
+    first = [x for x in SLOWEST_FIRST if x in names]
+    order = first + [x for x in names if x not in first]
+    _FORKED = ctx
+    try:
+        with cf.ProcessPoolExecutor(min(n, len(names)), mp_context=mp.get_context("fork")) as pool:
+            futures = {name: pool.submit(_run_forked, name) for name in order}
+            return [futures[name].result() for name in names]
+    finally:
+        _FORKED = None
+
+
 def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     """Every experiment on one context; writes summary.json and verdicts.md in the results dir."""
     t0 = time.perf_counter()
@@ -111,8 +153,7 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     ctx.run(sweep_order(ctx), desc="runs")
     measurements: list[Measurement] = []
     reports: dict[str, Any] = {}
-    for name in EXPERIMENT_ORDER:
-        got, report = run_experiment(load_experiment(name), ctx)
+    for name, (got, report) in zip(EXPERIMENT_ORDER, analyse(ctx, EXPERIMENT_ORDER), strict=True):
         measurements += got
         if report is not None:
             reports[name] = report

@@ -67,7 +67,24 @@ def _canonical(obj: Any) -> str:
 
 def payload_checksum(payload: dict[str, Any]) -> str:
     """sha256 hex of the canonical JSON of a payload."""
-    return hashlib.sha256(_canonical(payload).encode()).hexdigest()
+    return _checksum(_canonical(payload))
+
+
+def _checksum(canonical_payload: str) -> str:
+    return hashlib.sha256(canonical_payload.encode()).hexdigest()
+
+
+_PAYLOAD_SLOT = "@payload@"  # where the record's canonical text takes the payload's
+
+
+def _canonical_record(record: dict[str, Any], payload_text: str) -> str:
+    """``_canonical({**record, "payload": payload})`` given the payload's canonical text, without
+    serialising the payload a second time (a run's payload is most of its ~1 MB)."""
+    head = _canonical({**record, "payload": _PAYLOAD_SLOT})
+    slot = json.dumps(_PAYLOAD_SLOT)
+    if head.count(slot) != 1:
+        raise RuntimeError(f"a run record's fields contain {slot}")
+    return head.replace(slot, payload_text)
 
 
 def _reject_constant(name: str) -> Any:
@@ -159,7 +176,7 @@ class ResultStore:
     def save(self, result: RunResult, code_version: str) -> Path:
         """Store a run atomically; returns its file."""
         key = run_key(result.config, result.seed, code_version)
-        payload = json_safe(result.to_dict())
+        payload_text = _canonical(json_safe(result.to_dict()))
         record = {
             "schema": SCHEMA_VERSION,
             "key": key,
@@ -167,11 +184,10 @@ class ResultStore:
             "code_version": code_version,
             "seed": result.seed,
             "provenance": provenance(),
-            "checksum": payload_checksum(payload),
-            "payload": payload,
+            "checksum": _checksum(payload_text),
         }
         path = self.path_for(key)
-        write_atomic(path, _canonical(record) + "\n")
+        write_atomic(path, _canonical_record(record, payload_text) + "\n")
         return path
 
     def load(self, config: TrainConfig, seed: int, code_version: str) -> RunResult | None:

@@ -74,6 +74,27 @@ def test_round_trip(store: ResultStore, result: RunResult) -> None:
     assert set(record["provenance"]) >= {"git_revision", "packages", "machine", "date_utc"}
 
 
+def test_saved_text_is_the_canonical_json_of_the_record(store: ResultStore, result: RunResult) -> None:
+    """save() serialises the payload once and splices it in: the bytes must be exactly those of
+    json.dumps(record, sort_keys=True, separators=(",", ":")) of the whole record."""
+    path = store.save(result, VERSION)
+    text = path.read_text()
+    record = json.loads(text)
+    assert text == json.dumps(record, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
+    assert record["payload"]["counters"]["env_steps"] == result.counters["env_steps"]
+
+
+def test_json_safe_float_lists_fast_path_matches_the_general_rule() -> None:
+    from paper_repro.jsonsafe import json_safe
+
+    floats = [1.5, math.nan, -0.0, math.inf, -math.inf, 2.0]
+    assert json_safe(floats) == [1.5, None, -0.0, None, None, 2.0]
+    assert json_safe((1.0, math.nan)) == [1.0, None]
+    mixed = [1.0, True, 2, math.nan]  # not all floats: the element-wise rule
+    assert json_safe(mixed) == [1.0, True, 2, None]
+    assert json_safe([]) == []
+
+
 def test_absent_is_none_and_creates_nothing(tmp_path: Path) -> None:
     root = tmp_path / "not" / "yet"
     s = ResultStore(root)

@@ -24,7 +24,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import torch
-from numba import njit
+from numba import literally, njit
 from torch import nn
 
 __all__ = [
@@ -161,8 +161,30 @@ def flush_subnormals() -> Iterator[None]:
 
 
 @njit(cache=True, fastmath={"contract"})
-def _weighted_rows(w, x, out):  # pragma: no cover - compiled
-    """out[o, r] = sum_i w[o, i] x[i, r], the chain over i in order; rows r innermost."""
+def _weighted_rows(w, x, out, n_in):  # pragma: no cover - compiled
+    """out[o, r] = sum_i w[o, i] x[i, r] for i < ``n_in``: each output's chain over i, in order, in
+    one register. Compiled for a constant ``n_in`` (:func:`_weighted_rows_constant`), LLVM unrolls
+    the chain and vectorises over the rows r: 2-3x faster than :func:`_weighted_rows_any`, whose
+    loop order suits a run-time ``n_in`` (the same chains; ``tests/test_qnet.py`` checks the two
+    agree bit for bit)."""
+    for o in range(w.shape[0]):
+        for r in range(x.shape[1]):
+            s = 0.0
+            for i in range(n_in):
+                s += w[o, i] * x[i, r]
+            out[o, r] = s
+
+
+@njit(cache=True)
+def _weighted_rows_constant(w, x, out, n_in):  # pragma: no cover - compiled
+    """:func:`_weighted_rows` compiled for this value of ``n_in`` (numba.literally)."""
+    _weighted_rows(w, x, out, literally(n_in))
+
+
+@njit(cache=True, fastmath={"contract"})
+def _weighted_rows_any(w, x, out):  # pragma: no cover - compiled
+    """:func:`_weighted_rows` for any n_in = ``w.shape[1]``: the chains advance one i at a time
+    over a whole output row, rows innermost (contiguous, vectorised)."""
     for o in range(w.shape[0]):
         row = out[o]
         row[:] = 0.0
@@ -206,13 +228,34 @@ def _row_dots(a, b, out):  # pragma: no cover - compiled
 BLAS_MIN_WEIGHTS = 16384
 
 
+#: The inner lengths (w.shape[1]) :func:`_product` runs :func:`_weighted_rows` for as a compile-time
+#: constant: the maze net's 2 inputs, 4 actions and 10 hidden units (forward: inputs; backward:
+#: outputs), the zoo's observation sizes and action counts, and A20's 64 hidden units. Any other
+#: length runs :func:`_weighted_rows_any`.
+CONSTANT_INNER = (2, 3, 4, 6, 10, 64)
+
+
 @njit(cache=True)
 def _product(w, x, out):  # pragma: no cover - compiled
-    """out = w @ x: :func:`_weighted_rows`, or BLAS for a layer of >= BLAS_MIN_WEIGHTS weights."""
-    if w.shape[0] * w.shape[1] >= BLAS_MIN_WEIGHTS:
+    """out = w @ x: :func:`_weighted_rows` (with the inner length as a constant where it is one of
+    :data:`CONSTANT_INNER`), or BLAS for a layer of >= BLAS_MIN_WEIGHTS weights."""
+    k = w.shape[1]
+    if w.shape[0] * k >= BLAS_MIN_WEIGHTS:
         np.dot(w, x, out)
+    elif k == 2:  # numba.literally needs each constant spelled out at its call site
+        _weighted_rows_constant(w, x, out, 2)
+    elif k == 3:
+        _weighted_rows_constant(w, x, out, 3)
+    elif k == 4:
+        _weighted_rows_constant(w, x, out, 4)
+    elif k == 6:
+        _weighted_rows_constant(w, x, out, 6)
+    elif k == 10:
+        _weighted_rows_constant(w, x, out, 10)
+    elif k == 64:
+        _weighted_rows_constant(w, x, out, 64)
     else:
-        _weighted_rows(w, x, out)
+        _weighted_rows_any(w, x, out)
 
 
 @njit(cache=True)

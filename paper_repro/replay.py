@@ -72,5 +72,7 @@ def sample(rng, table, actions, size, rows, batch_actions):  # pragma: no cover
     one ``rng.integers(0, size, size=B)`` call, the same stream numpy draws."""
     idx = rng.integers(0, size, size=rows.shape[0])
     for k in range(rows.shape[0]):
-        rows[k, :] = table[idx[k], :]
-        batch_actions[k] = actions[idx[k]]
+        j = idx[k]
+        for c in range(table.shape[1]):  # element by element: a slice copy costs more here
+            rows[k, c] = table[j, c]
+        batch_actions[k] = actions[j]

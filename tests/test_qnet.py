@@ -239,6 +239,32 @@ def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hid
     np.testing.assert_array_equal(learner.q(x), oracle.eval_net.forward(x))
 
 
+@pytest.mark.parametrize("n_in", [*qnet.CONSTANT_INNER, 5])
+@pytest.mark.parametrize("transposed", [False, True])
+def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, transposed: bool) -> None:
+    """_product compiles _weighted_rows for the constant inner lengths; _weighted_rows_any is the
+    run-time loop. Same chains, so the same bits, signed zeros, infinities and NaNs included; and
+    both are numpy's matmul (OpenBLAS's FMA chains) on finite inputs."""
+    rng = np.random.default_rng(n_in)
+    n_out, rows = 7, 37
+    w = rng.standard_normal((n_in, n_out)).T if transposed else rng.standard_normal((n_out, n_in))
+    x = rng.standard_normal((n_in, rows))
+    x[:, :4] = 0.0
+    x[0, 4], x[-1, 5], x[0, 6] = -0.0, math.inf, math.nan
+    w_neg0 = w.copy()
+    w_neg0[0, :] = -0.0
+    for weights in (w, w_neg0):
+        got, ref = np.full((n_out, rows), 7.0), np.full((n_out, rows), 9.0)
+        qnet._product(weights, x, got)
+        qnet._weighted_rows_any(weights, x, ref)
+        np.testing.assert_array_equal(got, ref)
+        assert np.array_equal(np.signbit(got), np.signbit(ref))
+    finite = np.nan_to_num(x, nan=0.5, posinf=2.0)
+    got = np.empty((n_out, rows))
+    qnet._product(w, finite, got)
+    np.testing.assert_array_equal(got, (finite.T @ w.T).T)
+
+
 def test_forward_one_is_forward_on_one_row() -> None:
     for hidden in ((10, 10), (3, 5, 7)):
         learner = Learner(hidden, init="morvan", seed=2)

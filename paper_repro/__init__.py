@@ -9,11 +9,36 @@ command line's ``--help`` and ``check`` do not pay for torch and the trainer. Th
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import os
 import sys
+from pathlib import Path
 from typing import Any
 
-from paper_repro.config import LazyConfig, MazeConfig, TrainConfig, make_config
+
+def _numba_cache_dir() -> None:
+    """Point numba's on-disk cache at ``paper_repro/__pycache__/numba-<hash of this package's
+    sources>``, unless ``NUMBA_CACHE_DIR`` is set. numba checks only the stamp of the file that
+    defines a cached kernel, not of the files of the kernels it calls: after an edit to qnet.py the
+    trainer's cached kernel would still run the old qnet code. With one cache per version of the
+    sources, an edit anywhere compiles afresh (once). If that directory is not writable, numba
+    falls back to its own locations."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(here.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    path = str(here / "__pycache__" / f"numba-{h.hexdigest()[:16]}")
+    os.environ["NUMBA_CACHE_DIR"] = path  # read when numba is imported; worker processes inherit it
+    if "numba" in sys.modules:  # already imported: its config too
+        sys.modules["numba"].config.CACHE_DIR = path
+
+
+_numba_cache_dir()
+
+from paper_repro.config import LazyConfig, MazeConfig, TrainConfig, make_config  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -133,3 +133,28 @@ def test_experiment_modules_only_declare_measure_and_draw() -> None:
         if path.stem == "trainer_equivalence":  # a one-off check of the trainer, no sweep options
             continue
         assert "OneLineParser(" not in text and "argparse.ArgumentParser(" not in text, path.name
+
+
+def test_numba_cache_is_keyed_by_the_package_sources() -> None:
+    """A kernel cached by numba embeds the kernels it calls from other files, and numba re-checks
+    only its own file: so the cache directory changes with any of the package's sources, unless
+    the user chose one (NUMBA_CACHE_DIR)."""
+    import hashlib
+    import os
+
+    import paper_repro
+
+    here = Path(paper_repro.__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(here.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    probe = (
+        "import paper_repro, os, numba; print(os.environ['NUMBA_CACHE_DIR']); print(numba.config.CACHE_DIR)"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    expected = str(here / "__pycache__" / f"numba-{h.hexdigest()[:16]}")
+    assert out.stdout.split() == [expected, expected]
+    env["NUMBA_CACHE_DIR"] = "/tmp/users-own-choice"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["/tmp/users-own-choice"] * 2

@@ -39,6 +39,7 @@ __all__ = [
     "build_mlp",
     "column_argmax",
     "column_max",
+    "copy_into",
     "dqn_update",
     "flush_subnormals",
     "forward",
@@ -220,6 +221,14 @@ def _row_dots(a, b, out):  # pragma: no cover - compiled
             i += 1
 
 
+@njit(cache=True)
+def copy_into(dst, src):  # pragma: no cover - compiled
+    """dst[:n] = src (n = src.size) as a loop: numba's array-to-array assignment compiles a
+    shape-error message (string formatting), seconds of compile time for a copy."""
+    for j in range(src.shape[0]):
+        dst[j] = src[j]
+
+
 #: A layer with at least this many weights multiplies through BLAS (``np.dot``, OpenBLAS's gemm, one
 #: thread per worker: ``runner``) instead of the loops above: the zoo's 256 x 256 layers (65,536
 #: weights) run about 10x faster that way (bench: 49 GFLOP/s against 5), in a different but
@@ -229,10 +238,10 @@ BLAS_MIN_WEIGHTS = 16384
 
 
 #: The inner lengths (w.shape[1]) :func:`_product` runs :func:`_weighted_rows` for as a compile-time
-#: constant: the maze net's 2 inputs, 4 actions and 10 hidden units (forward: inputs; backward:
-#: outputs), the zoo's observation sizes and action counts, and A20's 64 hidden units. Any other
-#: length runs :func:`_weighted_rows_any`.
-CONSTANT_INNER = (2, 3, 4, 6, 10, 64)
+#: constant: the paper's net's 2 inputs, 4 actions and 10 hidden units (forward: inputs; backward:
+#: outputs). Any other length runs :func:`_weighted_rows_any`. Each constant costs compile time
+#: (once per machine), so the list is the paper's net only; to add one, add its branch below.
+CONSTANT_INNER = (2, 4, 10)
 
 
 @njit(cache=True)
@@ -244,16 +253,10 @@ def _product(w, x, out):  # pragma: no cover - compiled
         np.dot(w, x, out)
     elif k == 2:  # numba.literally needs each constant spelled out at its call site
         _weighted_rows_constant(w, x, out, 2)
-    elif k == 3:
-        _weighted_rows_constant(w, x, out, 3)
     elif k == 4:
         _weighted_rows_constant(w, x, out, 4)
-    elif k == 6:
-        _weighted_rows_constant(w, x, out, 6)
     elif k == 10:
         _weighted_rows_constant(w, x, out, 10)
-    elif k == 64:
-        _weighted_rows_constant(w, x, out, 64)
     else:
         _weighted_rows_any(w, x, out)
 
@@ -273,7 +276,7 @@ def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     without its workspace views (the greedy action's forward pass, most env steps); ``buf`` is
     (2, >= max width). Returns a (4,) view of ``buf``."""
     n_layers = sizes.shape[0] - 1
-    buf[0, : x.shape[0]] = x
+    copy_into(buf[0], x)
     src, offset = 0, 0
     for k in range(n_layers):
         n_in, n_out = sizes[k], sizes[k + 1]

@@ -29,7 +29,7 @@ from paper_repro.config import ConfigError, MazeConfig, TrainConfig, make_config
 from paper_repro.provenance import code_version
 from paper_repro.result import RunResult
 from paper_repro.store import ResultStore, run_key
-from paper_repro.trainer import train
+from paper_repro.trainer import train, warm_up
 
 __all__ = [
     "RunSpec",
@@ -191,6 +191,8 @@ def run_sweep(
     own = not inline and not isinstance(executor, cf.Executor)
     if own:
         kind = "process" if executor is None else str(executor)
+        if run_fn is train:  # compile (or load) the kernels once here: forked workers inherit them
+            warm_up()
         executor = make_executor(kind, min(workers, len(todo)) if kind == "process" else workers, scheduler)
     futures: dict[cf.Future, str] = {}
     clean = False

@@ -203,14 +203,14 @@ def run_episode(
             episode[EP_UPDATES] += 1
             episode[EP_LOSS_SUM] += loss
             if not target_in_env_steps and counts[UPDATES] % target_update == 0:
-                target_net[:] = eval_net
+                qnet.copy_into(target_net, eval_net)
             if signal_kind == TD_LOSS:
                 signal = loss
             elif signal_kind == NET_DIFF:
                 signal = _net_diff(eval_net, target_net, sizes, obs_free, diff_buf)
                 counts[SIGNAL_FORWARDS] += 2
         if target_in_env_steps and step > learning_starts and (step - learning_starts) % target_update == 0:
-            target_net[:] = eval_net  # A46: the period in env steps, after this step's update
+            qnet.copy_into(target_net, eval_net)  # A46: the period in env steps, after this step's update
         prev_cell, cell = cell, new_cell
         ended = terminated or truncated or step >= max_env_steps
         if ended or (check_every > 0 and step % check_every == 0):
@@ -271,7 +271,11 @@ def _net_diff(eval_net, target_net, sizes, obs_free, buf):  # pragma: no cover -
     """Mean |Q_eval - Q_target| over all free cells and actions (the ``net_diff`` signal, A2)."""
     q = qnet.forward(eval_net, sizes, obs_free, buf[0])
     q_target = qnet.forward(target_net, sizes, obs_free, buf[1])
-    diff = np.abs(q - q_target).T.copy().ravel()  # cell-major, as numpy sums it
+    n_actions, n_free = q.shape
+    diff = np.empty(n_actions * n_free)  # cell-major, as numpy sums it
+    for c in range(n_free):
+        for a in range(n_actions):
+            diff[c * n_actions + a] = abs(q[a, c] - q_target[a, c])
     return _pairwise_sum(diff) / diff.size
 
 
@@ -414,7 +418,7 @@ def run_episodes(
         n += 1
         if record_every > 0 and episode % record_every == 0:
             policy_episodes[n_policy] = episode
-            policy_greedy[n_policy, :] = greedy
+            qnet.copy_into(policy_greedy[n_policy], greedy)
             n_policy += 1
         if solved_at[P_EPISODE] < 0 and counts[STREAK] >= solved_k:
             _mark(solved_at, episode, counts, wall, clocks[T_EVAL])

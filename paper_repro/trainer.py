@@ -26,7 +26,10 @@ bit for bit (``tests/test_trainer.py``), so the compiled run is the numpy oracle
 (``tests/oracle_numpy_trainer.py``). The layout stream is the same for every method, so runs with
 one seed are paired on one maze.
 
-Clocks: compilation happens once per process in an untimed warm-up (:func:`warm_up`). numba has
+Clocks: compilation happens in an untimed warm-up (:func:`warm_up`), once per machine and version
+of the sources (numba's disk cache, in a directory keyed by the package's sources:
+``paper_repro/__init__``), and in a sweep once, in its parent, whose forked workers inherit the
+compiled kernels (``runner.run_sweep``). numba has
 no clock in nopython mode, so :func:`_clock` reads ``time.perf_counter`` in an ``objmode`` block
 (about 0.5 µs) right before and after each episode-end check. A run's
 ``wall_time_s`` (and ``solved_time_s``, ``budget_time_s``, the per-episode ``wall_time_s``) is the

@@ -279,11 +279,15 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
     assert (tmp_path / "figures" / "table2_repetition.md").exists()
     saved = json.loads((tmp_path / "results" / "summary.json").read_text())
     assert saved["claims"] == claims and saved["provenance"]["packages"]["numpy"]
-    # figures only: the same numbers from the stored runs, nothing trained
-    offline = Context(TINY, sweep, offline=True, figures_dir=tmp_path / "figures2")
+    # figures only: the same numbers from the stored runs, nothing trained; with 2 workers the
+    # experiments run in forked processes (reproduce.analyse), and must give the same numbers
+    offline = Context(TINY, dict(sweep, workers=2), offline=True, figures_dir=tmp_path / "figures2")
     before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "results").rglob("*"))
     again = run_all(offline)
-    assert again["claims"] == claims
+    assert again["claims"] == claims and again["reports"] == summary["reports"]
+    assert sorted(p.name for p in (tmp_path / "figures2").iterdir()) == sorted(
+        p.name for p in (tmp_path / "figures").iterdir()
+    )
     # offline is read only: the same files as before (summary and verdicts rewritten in place)
     assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "results").rglob("*")) == before
     # and offline with nothing stored is an error naming the missing runs

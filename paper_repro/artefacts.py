@@ -32,7 +32,7 @@ EXPERIMENT_ORDER = (
     "fig2_mazes",
     "fig3_network",
     "policies",
-    "training_animation",  # after policies: it uses policies.median_seed
+    "training_animation",  # uses policies.median_seed, a pure function: no order between them
     "controls",
     "survival_curves",
     "aggregate_metrics",

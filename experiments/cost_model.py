@@ -25,9 +25,14 @@ CLAIMS: list[str] = []
 
 
 def pairs(ctx: Context) -> list[dict[str, Any]]:
-    """One row per stored run of this invocation: label, method, measured and modelled seconds."""
+    """One row per run the reproduction declares (``reproduce.reproduction_runs``: calibration,
+    matching and evaluation runs; not the runs an experiment loads beyond them, whose presence
+    would depend on which experiments ran before in the same process): label, method, measured
+    and modelled seconds."""
+    from paper_repro.reproduce import reproduction_runs
+
     rows = []
-    for spec, r in ctx.results().items():
+    for spec, r in ctx.run(reproduction_runs(ctx)).items():
         rows.append({"run": spec.label, "method": r.config.method, "maze": r.config.maze.size,
                      "measured_s": float(r.counters["wall_time_s"]), "modelled_s": ctx.modelled(r, "end")})  # fmt: skip
     return rows

@@ -70,10 +70,6 @@ class Context:
             self.failures.update(sweep.failures)
         return {s: self._results[s] for s in specs if s in self._results}
 
-    def results(self) -> dict[RunSpec, RunResult]:
-        """Every run this context has computed or loaded so far."""
-        return dict(self._results)
-
     def _load_stored(self, specs: Sequence[RunSpec]) -> dict[RunSpec, RunResult]:
         store, version = ResultStore(self.results_dir, writable=False), code_version()
         got = {s: store.load(s.config, s.seed, version) for s in specs}

@@ -95,6 +95,13 @@ def sweep_order(ctx: Context) -> list[RunSpec]:
     return order
 
 
+def reproduction_runs(ctx: Context) -> list[RunSpec]:
+    """Every run a reproduction declares, in the order :func:`run_all` computes them: the
+    calibration runs, the matching runs, then the evaluation sweep. (An experiment may load more,
+    e.g. the animation's rerun with policy snapshots; those are not part of this set.)"""
+    return calibration_runs(ctx) + matching_runs(ctx) + sweep_order(ctx)
+
+
 def run_experiment(module: ModuleType, ctx: Context) -> tuple[list[Measurement], dict[str, Any] | None]:
     """Measure, decide and draw one experiment module; also its ``report(ctx)`` (numbers that are
     no claim, e.g. the cost model's fit), if it has one."""

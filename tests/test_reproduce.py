@@ -14,7 +14,7 @@ from paper_repro.check import check_summary
 from paper_repro.claims import CLAIMS, Measurement, decide
 from paper_repro.context import Context, MissingRuns
 from paper_repro.report import BEGIN, END, update_reproduce_md
-from paper_repro.reproduce import run_all
+from paper_repro.reproduce import reproduction_runs, run_all
 from paper_repro.scales import Protocol
 
 CLAIM_IDS_IN_CLAIMS_MD = [
@@ -279,6 +279,11 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
     assert (tmp_path / "figures" / "table2_repetition.md").exists()
     saved = json.loads((tmp_path / "results" / "summary.json").read_text())
     assert saved["claims"] == claims and saved["provenance"]["packages"]["numpy"]
+    # the cost model fits the declared run set, not whatever the context holds by then (the
+    # animation's rerun is loaded too; in a forked analysis its presence would depend on which
+    # experiments shared a process, which made this comparison flaky)
+    declared = reproduction_runs(ctx)
+    assert summary["reports"]["cost_model"]["n_runs"] == len(declared) < len(ctx._results)
     # figures only: the same numbers from the stored runs, nothing trained; with 2 workers the
     # experiments run in forked processes (reproduce.analyse), and must give the same numbers
     offline = Context(TINY, dict(sweep, workers=2), offline=True, figures_dir=tmp_path / "figures2")

@@ -111,7 +111,7 @@ def add_arguments(parser: Any) -> None:
         "--sanity",
         action="store_true",
         help=f"only the sanity bar: the zoo arm on {SANITY_ENV} at the scale's seeds (the same runs the "
-        f"whole experiment stores and reuses); exit 1 if it reaches the threshold in < {SANITY_MIN_SHARE:.0%}",
+        f"whole experiment stores and reuses); exit 1 if it reaches the threshold in < {SANITY_MIN_SHARE:.0%}".replace("%", "%%"),
     )
 
 

@@ -167,6 +167,31 @@ def test_every_experiment_script_bad_input(
     assert_nothing_written(workdir)
 
 
+HELP_COMMANDS = [[], ["train"], ["reproduce"], ["figures"], ["check"]]
+
+
+@pytest.mark.parametrize("name", [*CLI_EXPERIMENTS, "trainer_equivalence"])
+def test_every_experiment_script_has_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--help`` prints the usage and exits 0 (a '%' in a help text used to crash argparse)."""
+    module = load_experiment(name)
+    main_of = (lambda a: cli_main(module, a)) if name in CLI_EXPERIMENTS else module.main
+    code, out, _ = call(main_of, ["--help"], capsys)
+    assert code == 0 and out.startswith("usage:") and "--help" in out
+
+
+@pytest.mark.parametrize("command", HELP_COMMANDS, ids=lambda c: " ".join(c) or "paper_repro")
+def test_every_command_has_help(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = call(main, [*command, "--help"], capsys)
+    assert code == 0 and out.startswith("usage:") and "--help" in out
+
+
+def test_bench_has_help(capsys: pytest.CaptureFixture[str]) -> None:
+    from paper_repro import bench
+
+    code, out, _ = call(bench.main, ["--help"], capsys)
+    assert code == 0 and out.startswith("usage:") and "--calibrate" in out
+
+
 @pytest.mark.skipif(
     os.geteuid() == 0, reason="root writes through chmod; see test_unwritable_results_dir_faked"
 )

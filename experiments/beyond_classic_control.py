@@ -178,9 +178,10 @@ def arm_spec(env: str, arm: str, seed: int, scale: Scale, **extra: Any) -> RunSp
     return RunSpec(make_env_config(env, method, **overrides), seed, label)
 
 
-def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
-    """Calibrate T and N per env, then every evaluation run in one sweep: ``{env: {"T", "N",
-    "runs": {arm: [RunResult | None, ...]}}}``."""
+def calibrate(ctx: Context, scale: Scale) -> dict[str, dict[str, Any]]:
+    """Per env, from the calibration seeds: T (the zoo arm's runs, A21/A30) and, from the lazy
+    arm's runs with that T, its realised replay ratio over the learning phase as the matched
+    integer N (A40) and as a rate (updates per env step, A51): ``{env: {"T", "N", "rate"}}``."""
     zoo_cal = {e: [arm_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
     got = ctx.run([s for v in zoo_cal.values() for s in v], desc="calibration (zoo)")
     thresholds = {e: round(calibrate_threshold([got[s] for s in v if s in got])["T"], 6) for e, v in zoo_cal.items()}
@@ -189,13 +190,23 @@ def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
         for e in scale.envs
     }
     got = ctx.run([s for v in lazy_cal.values() for s in v], desc="matching (lazy)")
-    matched = {}
+    out = {}
     for e, v in lazy_cal.items():
         runs = [got[s] for s in v if s in got]
         # A40: the interval over the learning phase (no update can happen before learning_starts)
         steps = sum(r.counters["env_steps"] - r.config.learning_starts for r in runs)
         updates = sum(r.counters["updates"] for r in runs)
-        matched[e] = max(1, round(steps / updates)) if updates else 1
+        out[e] = {"T": thresholds[e], "N": max(1, round(steps / updates)) if updates else 1,
+                  "rate": round(min(1.0, updates / steps), 6) if updates and steps > 0 else 1.0}  # fmt: skip
+    return out
+
+
+def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
+    """Calibrate T and N per env, then every evaluation run in one sweep: ``{env: {"T", "N",
+    "runs": {arm: [RunResult | None, ...]}}}``."""
+    cal = calibrate(ctx, scale)
+    thresholds = {e: c["T"] for e, c in cal.items()}
+    matched = {e: c["N"] for e, c in cal.items()}
     extra = {
         "zoo": lambda e: {},
         "lazy": lambda e: {"lazy.threshold": thresholds[e]},
@@ -340,14 +351,22 @@ def time_to_threshold(
     return np.asarray(values, dtype=float), ~solved
 
 
-def measure_env(env: str, block: dict[str, Any], reps: int, costs: dict[str, float]) -> dict[str, Any]:
-    """The numbers of one env: per arm counts, final IQM, times; lazy vs zoo and vs fixed."""
+def measure_env(
+    env: str,
+    block: dict[str, Any],
+    reps: int,
+    costs: dict[str, float],
+    arms: tuple[str, ...] = ARMS,
+    bases: tuple[str, ...] = ("zoo", "fixed"),
+) -> dict[str, Any]:
+    """The numbers of one env: per arm counts, final IQM, times; lazy vs each of ``bases`` (the
+    zoo and the fixed arm; the rate control's script asks for its own arms)."""
     from paper_repro.aggregate import iqm, probability_of_improvement
     from paper_repro.stats import compare_paired
 
     runs = block["runs"]
-    complete = [i for i in range(len(runs["zoo"])) if all(runs[a][i] is not None for a in ARMS)]
-    arm_runs = {a: [runs[a][i] for i in complete] for a in ARMS}
+    complete = [i for i in range(len(runs[arms[0]])) if all(runs[a][i] is not None for a in arms)]
+    arm_runs = {a: [runs[a][i] for i in complete] for a in arms}
     final = {a: np.array([r.counters["final_eval_return"] for r in v]) for a, v in arm_runs.items()}
     wall = {a: np.array([r.counters["wall_time_s"] for r in v]) for a, v in arm_runs.items()}
     updates = {a: np.array([r.counters["updates"] for r in v], dtype=float) for a, v in arm_runs.items()}
@@ -365,7 +384,7 @@ def measure_env(env: str, block: dict[str, Any], reps: int, costs: dict[str, flo
             "final_iqm": final_iqm[a].to_dict(),
             "reward_threshold": v[0].counters["reward_threshold"] if v else None,
         }
-    for base in ("zoo", "fixed"):
+    for base in bases:
         if len(complete) < 2:
             continue
         t = compare_paired(modelled[base], modelled["lazy"], n_resamples=9999, seed=0)
@@ -404,6 +423,22 @@ def _ci(x: float, lo: float, hi: float, fmt: str = "{:.2f}") -> str:
     return f"{fmt.format(x)} [{fmt.format(lo)}, {fmt.format(hi)}]"
 
 
+def pct_ci(v: dict[str, Any] | None, key: str) -> str:
+    """``v[key]`` and its CI ``v[key + "_ci"]`` in percent, or n/a."""
+    return _ci(v[key] * 100, *(x * 100 for x in v[f"{key}_ci"]), "{:.0f}") + " %" if v else "n/a"
+
+
+def arm_cells(m: dict[str, Any], arms: Sequence[str]) -> tuple[str, str, str]:
+    """The per-arm cells of a table row: mean updates, final IQM return with CI, seeds solved."""
+    a = m["arms"]
+    q = {k: a[k]["final_iqm"] for k in arms}
+    return (
+        " / ".join(f"{a[k]['updates_mean']:.0f}" for k in arms),
+        " | ".join(_ci(q[k]["point"], q[k]["ci_low"], q[k]["ci_high"], "{:.1f}") for k in arms),
+        " / ".join(f"{a[k]['solved']}/{m['seeds']}" for k in arms),
+    )
+
+
 def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
     """The markdown table "does the paper's claim transfer?"."""
     lines = [
@@ -413,25 +448,16 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env, m in measured.items():
-        a = m["arms"]
-        q = {k: a[k]["final_iqm"] for k in ARMS}
         vz = m.get("lazy_vs_zoo")
-        saved, wall, fewer = (
-            (_ci(vz[k] * 100, *(v * 100 for v in vz[f"{k}_ci"]), "{:.0f}") + " %" if vz else "n/a")
-            for k in ("time_saved", "wall_time_saved", "updates_saved")
-        )
+        saved, wall, fewer = (pct_ci(vz, k) for k in ("time_saved", "wall_time_saved", "updates_saved"))
+        updates, returns, solved = arm_cells(m, ARMS)
         poi = _ci(vz["p_improvement"], *vz["p_improvement_ci"]) if vz else "n/a"
         v = m.get("verdict")
         verdict = "n/a" if not v else ("yes" if v["transfers"] else "no" + ("" if v["time_saved"] else ": no time saved")
                                         + ("" if v["performance_kept"] else ": performance lost"))  # fmt: skip
         lines.append(
-            f"| {env} | {m['T']:.4g} | {m['N']} | "
-            + " / ".join(f"{a[k]['updates_mean']:.0f}" for k in ARMS)
-            + f" | {fewer} | {saved} | {wall} | "
-            + " | ".join(_ci(q[k]["point"], q[k]["ci_low"], q[k]["ci_high"], "{:.1f}") for k in ARMS)
-            + f" | {poi} | "
-            + " / ".join(f"{a[k]['solved']}/{m['seeds']}" for k in ARMS)
-            + f" | {verdict} |"
+            f"| {env} | {m['T']:.4g} | {m['N']} | {updates} | {fewer} | {saved} | {wall} | {returns} | {poi} | "
+            f"{solved} | {verdict} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -527,6 +553,26 @@ def run_sanity(ctx: Context, scale: Scale) -> int:
     return 0 if passed else 1
 
 
+def write_record(ctx: Context, name: str, scale: Scale, table: str, **fields: Any) -> Path:
+    """``<results>/<name>.json`` (the scale, ``fields``, the claims registry's hash and the
+    provenance) and the table as ``<name>.md``, both atomically; the table is printed."""
+    record = {
+        "experiment": name,
+        "scale": ctx.protocol.name,
+        "seeds": list(scale.seeds),
+        "calibration_seeds": list(scale.calibration_seeds),
+        "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in scale.overrides.items()},
+        **fields,
+        "claims_registry": registry_hash(),
+        "provenance": provenance(),
+    }
+    out = ctx.results_dir / f"{name}.json"
+    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
+    write_atomic(out.with_suffix(".md"), table)
+    print(table, end="")
+    return out
+
+
 def run(ctx: Context, args: Any) -> int:
     scale = scale_of(ctx, args)
     if args.sanity:
@@ -540,22 +586,7 @@ def run(ctx: Context, args: Any) -> int:
         table = (f"> {ctx.protocol.name} scale ({len(scale.seeds)} seeds, {scale.overrides}): the plumbing, "
                  "not an answer; the answer is the full scale's table.\n\n" + table)  # fmt: skip
     check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
-    record = {
-        "experiment": NAME,
-        "scale": ctx.protocol.name,
-        "seeds": list(scale.seeds),
-        "calibration_seeds": list(scale.calibration_seeds),
-        "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in scale.overrides.items()},
-        "sanity": check,
-        "envs": measured,
-        "figures": [str(p) for p in figures],
-        "claims_registry": registry_hash(),
-        "provenance": provenance(),
-    }
-    out = ctx.results_dir / f"{NAME}.json"
-    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
-    write_atomic(out.with_suffix(".md"), table)
-    print(table, end="")
+    out = write_record(ctx, NAME, scale, table, sanity=check, envs=measured, figures=[str(p) for p in figures])
     if check is not None:
         print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
               f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip

@@ -184,6 +184,10 @@ class EnvConfig:
     gradient_steps: int = 128
     """ZOO_SOURCE ``gradient_steps``: gradient steps per training round of the zoo arm (CartPole-v1
     128, Acrobot-v1 -1 = as many as env steps collected, i.e. 4, MountainCar-v0 8)."""
+    train_rate: float = 0.0
+    """not in paper or zoo (A51): 0 = the ``train_freq`` / ``gradient_steps`` rounds; else the
+    traditional arm makes this many gradient steps per env step (0 < rate <= 1), one at a time,
+    spread evenly (``schedules.Rate``): the rate-matched control. The lazy arm ignores it."""
     target_update_interval: int = 10
     """ZOO_SOURCE ``target_update_interval``, in ENV STEPS as SB3 counts it (CartPole-v1 10,
     Acrobot-v1 250, MountainCar-v0 600); :attr:`TrainConfig.target_update` (in updates) is the
@@ -212,6 +216,10 @@ class EnvConfig:
         for name in ("train_freq", "gradient_steps", "target_update_interval", "eval_every", "eval_episodes"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, f"env.{name} must be an integer >= 1, got {v!r}")
+        _check(
+            _is_real(self.train_rate) and 0 <= self.train_rate <= 1,
+            f"env.train_rate must be in [0, 1], got {self.train_rate!r}",
+        )
         for name in ("exploration_initial_eps", "exploration_final_eps", "exploration_fraction"):
             v = getattr(self, name)
             _check(_is_real(v) and 0 <= v <= 1, f"env.{name} must be in [0, 1], got {v!r}")

@@ -89,7 +89,7 @@ def evaluate_policy(env: gym.Env, net: np.ndarray, sizes: np.ndarray, episodes: 
     return total / episodes
 
 
-def _schedule(c: TrainConfig) -> tuple[schedules.EveryN, int]:
+def _schedule(c: TrainConfig) -> tuple[schedules.EveryN | schedules.Rate, int]:
     """The schedule and the gradient steps per training event."""
     assert c.env is not None
     if c.uses_lazy:
@@ -97,6 +97,8 @@ def _schedule(c: TrainConfig) -> tuple[schedules.EveryN, int]:
         lazy = schedules.Lazy(n=1, learning_starts=c.learning_starts, threshold=lz.threshold, c1=lz.c1, c2=lz.c2,
                               reverse=lz.reverse)  # fmt: skip
         return lazy, 1
+    if c.env.train_rate > 0:  # A51: the rate-matched control, one gradient step at a time
+        return schedules.Rate(rate=c.env.train_rate, learning_starts=c.learning_starts), 1
     return schedules.EveryN(n=c.env.train_freq, learning_starts=c.learning_starts), c.env.gradient_steps
 
 

@@ -1,4 +1,5 @@
-"""When to train: the traditional every-N-steps schedule and Algorithm 1's lazy schedule.
+"""When to train: the traditional every-N-steps schedule, Algorithm 1's lazy schedule, and a
+fixed fractional rate (a control arm, not in the paper).
 
 A schedule is asked one question per stored transition, ``should_train(step, signal)``, where
 ``step`` counts stored transitions (Algorithm 1's ``step``) and ``signal`` is the current loss
@@ -22,11 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["EVERY_N", "LAZY", "EveryN", "Lazy", "interval", "should_train"]
+__all__ = ["EVERY_N", "LAZY", "RATE", "EveryN", "Lazy", "Rate", "interval", "should_train"]
 
-EVERY_N, LAZY = 0, 1
+EVERY_N, LAZY, RATE = 0, 1, 2
 # parameter vector slots
-N, LEARNING_STARTS, THRESHOLD, C1, C2, REVERSE = range(6)
+N, LEARNING_STARTS, THRESHOLD, C1, C2, REVERSE, RATIO = range(7)
 
 
 @dataclass
@@ -38,7 +39,7 @@ class EveryN:
     learning_starts: int = 0
 
     def params(self) -> np.ndarray:
-        return np.array([self.n, self.learning_starts, 0.0, 1, 1, 0], dtype=np.float64)
+        return np.array([self.n, self.learning_starts, 0.0, 1, 1, 0, 0.0], dtype=np.float64)
 
     def interval(self, signal: float) -> int:
         return int(interval(self.KIND, self.params(), signal))
@@ -63,9 +64,31 @@ class Lazy(EveryN):
 
     def params(self) -> np.ndarray:
         return np.array(
-            [self.n, self.learning_starts, self.threshold, self.c1, self.c2, float(self.reverse)],
+            [self.n, self.learning_starts, self.threshold, self.c1, self.c2, float(self.reverse), 0.0],
             dtype=np.float64,
         )
+
+
+@dataclass
+class Rate:
+    """``rate`` updates per stored transition, spread evenly, once ``step > learning_starts``: train
+    at the k-th learning-phase step (k = step - learning_starts) when floor(rate k) grows, so that
+    exactly floor(rate k) updates are made by then. The control arm that matches a realised replay
+    ratio an integer N cannot (register A51: Acrobot-v1's lazy arm makes 0.78 updates per step)."""
+
+    KIND = RATE
+    rate: float = 1.0
+    learning_starts: int = 0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.rate, (int, float)) and 0.0 < self.rate <= 1.0):
+            raise ValueError(f"rate must be in (0, 1], got {self.rate!r}")
+
+    def params(self) -> np.ndarray:
+        return np.array([1, self.learning_starts, 0.0, 1, 1, 0, self.rate], dtype=np.float64)
+
+    def should_train(self, step: int, signal: float = math.inf) -> bool:
+        return bool(should_train(self.KIND, self.params(), step, signal))
 
 
 @njit(cache=True)
@@ -81,5 +104,9 @@ def interval(kind, params, signal):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def should_train(kind, params, step, signal):  # pragma: no cover - compiled
-    """Algorithm 1's test: more than C3 transitions stored and ``step % N == 0``."""
+    """Algorithm 1's test: more than C3 transitions stored and ``step % N == 0``; for the fixed
+    rate, floor(rate k) grew at the k-th step after C3."""
+    if kind == RATE:
+        k = step - params[LEARNING_STARTS]
+        return k > 0 and np.floor(k * params[RATIO]) > np.floor((k - 1) * params[RATIO])
     return step > params[LEARNING_STARTS] and step % interval(kind, params, signal) == 0

@@ -65,3 +65,26 @@ def test_on_grid_is_a_step_function():
     assert grid.tolist() == [0.0, 5.0, 10.0, 15.0]
     # a first evaluation a rounding error after 0 still holds at 0 (not the last value)
     assert values.tolist() == [[1.0, 1.0, 2.0, 2.0], [0.0, 4.0, 4.0, 5.0]]
+
+
+def test_rate_control_tiny(tmp_path, monkeypatch):
+    """experiments/beyond_rate_control.py: r from the calibration lazy runs, the rate arm makes
+    floor(r × learning-phase steps) updates, lazy's runs are beyond_classic_control's own."""
+    rate = load_experiment("beyond_rate_control")
+    monkeypatch.setitem(beyond.SCALES, "quick", TINY)
+    results = tmp_path / "results"
+    argv = ["--scale", "quick", "--workers", "1", "--results-dir", str(results), "--no-progress",
+            "--envs", "CartPole-v1"]  # fmt: skip
+    assert rate.cli_main(rate, argv) == 0
+    m = json.loads((results / f"{rate.NAME}.json").read_text())["envs"]["CartPole-v1"]
+    assert set(m["arms"]) == {"lazy", "rate"} and m["seeds"] == 2
+    assert 0 < m["rate"] <= 1
+    assert m["arms"]["rate"]["updates_mean"] == int(np.floor(m["rate"] * (600 - 100)))
+    assert m["reading"] in ("lazy keeps more", "lazy keeps less", "no difference detected")
+    assert "CartPole-v1" in (results / f"{rate.NAME}.md").read_text()
+    # the beyond experiment in the same directory reuses the calibration and lazy runs
+    n_runs = len(list((results / "runs").glob("*.json")))
+    assert beyond.cli_main(beyond, argv) == 0
+    assert len(list((results / "runs").glob("*.json"))) == n_runs + 2 * 2  # only zoo and fixed are new
+    lazy = json.loads((results / f"{beyond.NAME}.json").read_text())["envs"]["CartPole-v1"]["arms"]["lazy"]
+    assert lazy["final_return"] == m["arms"]["lazy"]["final_return"]

@@ -43,6 +43,15 @@ def test_lazy_counts_follow_algorithm_1():
     assert r.counters["updates"] == 1 + len(range(108, 401, 6))
 
 
+def test_rate_control_counts():
+    # A51: 0.6 updates per env step after step 100, one gradient step at a time: floor(0.6 * 300)
+    r = _run(**{"env.train_rate": 0.6, "env.gradient_steps": 8})
+    assert r.counters["updates"] == 180
+    assert r.final_state["eval_updates"] == [0, 60, 180]  # floor(0.6 * 100) by step 200
+    with pytest.raises(ConfigError, match=r"env\.train_rate must be in \[0, 1\]"):
+        make_env_config("CartPole-v1", **{"env.train_rate": 1.5})
+
+
 def test_deterministic_with_a_seed():
     a, b, c = _run(seed=3), _run(seed=3), _run(seed=4)
     assert a.final_state["eval_return"] == b.final_state["eval_return"]

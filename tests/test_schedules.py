@@ -1,13 +1,15 @@
-"""Tests for paper_repro.schedules (every-N and Algorithm 1's lazy schedule)."""
+"""Tests for paper_repro.schedules (every-N, Algorithm 1's lazy schedule, the fixed rate)."""
 
 from __future__ import annotations
 
 import math
 
-from paper_repro.schedules import EveryN, Lazy
+import pytest
+
+from paper_repro.schedules import EveryN, Lazy, Rate
 
 
-def trained_steps(schedule: EveryN, signals: dict[int, float] | None = None, last: int = 24) -> list[int]:
+def trained_steps(schedule: EveryN | Rate, signals: dict[int, float] | None = None, last: int = 24) -> list[int]:
     signals = signals or {}
     return [s for s in range(1, last + 1) if schedule.should_train(s, signals.get(s, math.inf))]
 
@@ -86,3 +88,22 @@ def test_lazy_zero_threshold() -> None:
     assert lazy.interval(0.0) == 5
     assert lazy.interval(1e-300) == 3
     assert trained_steps(lazy, {s: 0.0 for s in range(1, 21)}, last=20) == [5, 10, 15, 20]
+
+
+def test_rate_spreads_a_fractional_ratio_evenly() -> None:
+    # floor(0.75 k) grows at k = 2, 3, 4, 6, 7, 8, 10, ...: three updates in every four steps
+    assert trained_steps(Rate(rate=0.75, learning_starts=0), last=12) == [2, 3, 4, 6, 7, 8, 10, 11, 12]
+    # k counts from C3: with learning_starts = 5 the same pattern starts at step 6
+    assert trained_steps(Rate(rate=0.75, learning_starts=5), last=13) == [7, 8, 9, 11, 12, 13]
+    assert trained_steps(Rate(rate=0.5, learning_starts=0), last=8) == [2, 4, 6, 8]  # = EveryN(2)
+    assert trained_steps(Rate(rate=1.0, learning_starts=3), last=6) == [4, 5, 6]  # = EveryN(1)
+    # exactly floor(rate k) updates by the k-th step, whatever the signal
+    r = Rate(rate=0.78, learning_starts=0)
+    assert sum(r.should_train(k, 0.0) for k in range(1, 100_001)) == 78_000
+    assert sum(r.should_train(k) for k in range(1, 10)) == 7  # floor(7.02)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, 1.5])
+def test_rate_rejects_ratios_outside_0_1(bad: float) -> None:
+    with pytest.raises(ValueError, match="rate must be in"):
+        Rate(rate=bad)

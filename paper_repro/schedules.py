@@ -11,8 +11,9 @@ Python method :meth:`EveryN.should_train` calls (one source).
 
 Adding a third schedule: (1) write a dataclass with a new ``KIND`` code whose ``params()`` packs
 its numbers into the float vector; (2) add a branch for that code to :func:`interval` (the
-training interval N as a function of the parameters and the signal); (3) make ``train`` build it
-from a config field. Nothing else in the loop changes.
+training interval N as a function of the parameters and the signal), or, for a schedule that is
+no interval, to :func:`should_train`, as the fixed rate does; (3) make ``train`` build it from a
+config field. Nothing else in the loop changes.
 """
 
 from __future__ import annotations

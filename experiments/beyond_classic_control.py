@@ -419,13 +419,13 @@ def sanity(measured: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
     return {"env": SANITY_ENV, "solved": m["arms"]["zoo"]["solved"], "seeds": m["seeds"], "passed": share >= SANITY_MIN_SHARE}
 
 
-def _ci(x: float, lo: float, hi: float, fmt: str = "{:.2f}") -> str:
+def ci_text(x: float, lo: float, hi: float, fmt: str = "{:.2f}") -> str:
     return f"{fmt.format(x)} [{fmt.format(lo)}, {fmt.format(hi)}]"
 
 
 def pct_ci(v: dict[str, Any] | None, key: str) -> str:
     """``v[key]`` and its CI ``v[key + "_ci"]`` in percent, or n/a."""
-    return _ci(v[key] * 100, *(x * 100 for x in v[f"{key}_ci"]), "{:.0f}") + " %" if v else "n/a"
+    return ci_text(v[key] * 100, *(x * 100 for x in v[f"{key}_ci"]), "{:.0f}") + " %" if v else "n/a"
 
 
 def arm_cells(m: dict[str, Any], arms: Sequence[str]) -> tuple[str, str, str]:
@@ -434,7 +434,7 @@ def arm_cells(m: dict[str, Any], arms: Sequence[str]) -> tuple[str, str, str]:
     q = {k: a[k]["final_iqm"] for k in arms}
     return (
         " / ".join(f"{a[k]['updates_mean']:.0f}" for k in arms),
-        " | ".join(_ci(q[k]["point"], q[k]["ci_low"], q[k]["ci_high"], "{:.1f}") for k in arms),
+        " | ".join(ci_text(q[k]["point"], q[k]["ci_low"], q[k]["ci_high"], "{:.1f}") for k in arms),
         " / ".join(f"{a[k]['solved']}/{m['seeds']}" for k in arms),
     )
 
@@ -451,7 +451,7 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
         vz = m.get("lazy_vs_zoo")
         saved, wall, fewer = (pct_ci(vz, k) for k in ("time_saved", "wall_time_saved", "updates_saved"))
         updates, returns, solved = arm_cells(m, ARMS)
-        poi = _ci(vz["p_improvement"], *vz["p_improvement_ci"]) if vz else "n/a"
+        poi = ci_text(vz["p_improvement"], *vz["p_improvement_ci"]) if vz else "n/a"
         v = m.get("verdict")
         verdict = "n/a" if not v else ("yes" if v["transfers"] else "no" + ("" if v["time_saved"] else ": no time saved")
                                         + ("" if v["performance_kept"] else ": performance lost"))  # fmt: skip

@@ -39,7 +39,7 @@ beyond = load_experiment("beyond_classic_control")
 
 def add_arguments(parser: Any) -> None:
     parser.add_argument(
-        "--envs", default=None, help=f"comma-separated Gymnasium ids (default: {','.join(DEFAULT_ENVS)})"
+        "--envs", default=",".join(DEFAULT_ENVS), help="comma-separated Gymnasium ids (default: %(default)s)"
     )
 
 
@@ -79,7 +79,7 @@ def table(measured: dict[str, dict[str, Any]]) -> str:
     for env, m in measured.items():
         v = m.get("lazy_vs_rate")
         updates, returns, solved = beyond.arm_cells(m, ARMS)
-        poi = beyond._ci(v["p_improvement"], *v["p_improvement_ci"]) if v else "n/a"
+        poi = beyond.ci_text(v["p_improvement"], *v["p_improvement_ci"]) if v else "n/a"
         lines.append(
             f"| {env} | {m['T']:.4g} | {m['rate']:.4g} | {updates} | {beyond.pct_ci(v, 'time_saved')} | "
             f"{beyond.pct_ci(v, 'wall_time_saved')} | {returns} | {poi} | {solved} | {reading(m)} |"
@@ -87,17 +87,7 @@ def table(measured: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def measure(ctx: Context) -> list[Any]:
-    return []  # no claim of the paper; run() writes the table
-
-
-def draw(ctx: Context) -> list[Any]:
-    return []
-
-
 def run(ctx: Context, args: Any) -> int:
-    if args.envs is None:
-        args.envs = ",".join(DEFAULT_ENVS)
     scale = beyond.scale_of(ctx, args)
     blocks = run_arms(ctx, scale)
     measured = {}

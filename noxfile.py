@@ -92,3 +92,35 @@ def beyond(session: nox.Session) -> None:
     (full scale unless ``-- --scale quick``); not part of the paper's reproduction."""
     _install(session, "stats")
     session.run("python", "experiments/beyond_classic_control.py", *session.posargs)
+
+
+#: The bit-sensitive tests: the compiled update and trainer against the numpy oracle, and the golden
+#: counts. A maze run must compute the same bits on any CPU.
+BIT_TESTS = ("tests/test_golden_counts.py", "tests/test_qnet.py", "tests/test_trainer.py")
+#: Other CPUs' code paths on this machine. ``numba:X`` compiles the kernels for LLVM CPU ``X``
+#: (``generic``: x86-64 baseline, SSE2, no FMA; ``sandybridge``: AVX, no FMA; ``nehalem``: SSE4.2);
+#: ``openblas:X`` makes numpy's OpenBLAS run its ``X`` kernels (a DYNAMIC_ARCH build; only kernels
+#: this CPU can execute). These settings are for this session alone: ``tests`` and CI leave every
+#: ``OPENBLAS_*`` variable as they find it, since some machines set them on purpose.
+CPU_SETTINGS = (
+    "numba:generic", "numba:sandybridge", "numba:nehalem",
+    "openblas:Haswell", "openblas:Sandybridge", "openblas:Nehalem", "openblas:Prescott",
+)  # fmt: skip
+
+
+@nox.session(default=False)
+def portability(session: nox.Session) -> None:
+    """The bit-sensitive tests under other CPUs' code paths (``-- numba:generic`` for one setting;
+    default: every one of :data:`CPU_SETTINGS`). Each numba target compiles into its own cache."""
+    _install(session, "test")
+    settings = session.posargs or CPU_SETTINGS
+    for setting in settings:
+        kind, _, name = setting.partition(":")
+        if kind == "numba":
+            env = {"NUMBA_CPU_NAME": name, "NUMBA_CACHE_DIR": f"{session.virtualenv.location}/numba-{name}"}
+        elif kind == "openblas":
+            env = {"OPENBLAS_CORETYPE": name}
+        else:
+            session.error(f"unknown setting {setting!r}: numba:<llvm cpu> or openblas:<kernel>")
+        session.log(f"-- {setting}")
+        session.run("pytest", "-q", *BIT_TESTS, env=env)

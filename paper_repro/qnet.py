@@ -7,12 +7,11 @@ weights come from a torch ``nn.Sequential`` drawn from a ``torch.Generator`` (:f
 :func:`init_params`); everything after that is numba: :func:`forward` and :func:`dqn_update`
 (hand-written back-propagation and torch's RMSprop / Adam / SGD, or TF1's RMSProp, in place).
 
-Bit-for-bit with numpy: numpy's ``matmul`` calls OpenBLAS, whose gemm kernels compute every
-output as one fused-multiply-add chain over the inner index, in order. The three matrix products
-here (:func:`_weighted_rows`, :func:`_row_dots`) are compiled with ``fastmath={"contract"}`` so that LLVM emits the same FMA chains; everything else (TD target,
-optimiser) is compiled without it, so every other operation is rounded as numpy rounds it.
-``tests/test_qnet.py`` checks the update against torch autograd + ``torch.optim`` and against the
-numpy oracle (``tests/oracle_numpy_trainer.py``).
+The same bits on every CPU: every product is a chain of correctly rounded multiplications and
+additions in a fixed order, with nothing fused (the order is written out above :func:`_chains`),
+so a maze run's numbers do not depend on the CPU, its SIMD width or a BLAS kernel.
+``tests/test_qnet.py`` checks the update against torch autograd + ``torch.optim`` (to 1e-12) and
+against the numpy oracle (``tests/oracle_numpy_trainer.py``, the same chains: bit for bit).
 """
 
 from __future__ import annotations
@@ -153,42 +152,54 @@ def flush_subnormals() -> Iterator[None]:
 
 
 # ------------------------------------------------------------------------ compiled pieces
+#
+# The arithmetic, the same on every CPU. Nothing is fused (the kernels compile without fastmath,
+# so LLVM emits no fused multiply-add) and every sum is one chain in a fixed order:
+#
+#   forward    h[o]     = b[o] + w[o, 0] x[0] + w[o, 1] x[1] + ...     from the bias, over the inputs
+#   backward   dW[o, i] = 0 + d[o, 0] a[i, 0] + d[o, 1] a[i, 1] + ...   over the batch rows, in order
+#              db[o]    = 0 + d[o, 0] + d[o, 1] + ...                  over the batch rows, in order
+#              dh[i, r] = 0 + w[0, i] d[0, r] + w[1, i] d[1, r] + ...   over the outputs, in order
+#
+# IEEE 754 rounds every product and every sum correctly, so each chain gives the same bits on any
+# CPU and SIMD width: the compiler may vectorise across chains (the batch rows of the forward
+# pass), never within one. The numpy oracle (``tests/oracle_numpy_trainer.py``) computes the same
+# chains with elementwise numpy operations, so the two agree bit for bit on every machine. Only a
+# layer of at least :data:`BLAS_MIN_WEIGHTS` weights (the zoo's 256 x 256 nets, never the maze)
+# multiplies through BLAS, whose summation order depends on the CPU's kernel. Activations are
+# stored feature-major, (width, rows), so the forward chains run over rows innermost, contiguous.
 
 
-# Activations are stored feature-major: a layer's output is (width, rows), so the products below
-# run over rows innermost, contiguous (LLVM vectorises them). Every output is still one
-# fused-multiply-add chain over the inner index, in order: what OpenBLAS's gemm kernels compute
-# for numpy's ``x @ W.T``, so the numbers are numpy's bit for bit.
-
-
-@njit(cache=True, fastmath={"contract"})
-def _weighted_rows(w, x, out, n_in):  # pragma: no cover - compiled
-    """out[o, r] = sum_i w[o, i] x[i, r] for i < ``n_in``: each output's chain over i, in order, in
-    one register. Compiled for a constant ``n_in`` (:func:`_weighted_rows_constant`), LLVM unrolls
-    the chain and vectorises over the rows r: 2-3x faster than :func:`_weighted_rows_any`, whose
-    loop order suits a run-time ``n_in`` (the same chains; ``tests/test_qnet.py`` checks the two
-    agree bit for bit)."""
+@njit(cache=True)
+def _chains(w, start, x, out, n_in):  # pragma: no cover - compiled
+    """out[o, r] = start[o] + w[o, 0] x[0, r] + ... + w[o, n_in - 1] x[n_in - 1, r], left to right.
+    Compiled for a constant ``n_in`` (:func:`_chains_constant`), LLVM unrolls the chain and
+    vectorises over the rows r: 2-3x faster than :func:`_chains_any`, whose loop order suits a
+    run-time ``n_in`` (the same chains; ``tests/test_qnet.py`` checks the two agree bit for bit)."""
     for o in range(w.shape[0]):
+        s0 = start[o]
         for r in range(x.shape[1]):
-            s = 0.0
+            s = s0
             for i in range(n_in):
                 s += w[o, i] * x[i, r]
             out[o, r] = s
 
 
 @njit(cache=True)
-def _weighted_rows_constant(w, x, out, n_in):  # pragma: no cover - compiled
-    """:func:`_weighted_rows` compiled for this value of ``n_in`` (numba.literally)."""
-    _weighted_rows(w, x, out, literally(n_in))
+def _chains_constant(w, start, x, out, n_in):  # pragma: no cover - compiled
+    """:func:`_chains` compiled for this value of ``n_in`` (numba.literally)."""
+    _chains(w, start, x, out, literally(n_in))
 
 
-@njit(cache=True, fastmath={"contract"})
-def _weighted_rows_any(w, x, out):  # pragma: no cover - compiled
-    """:func:`_weighted_rows` for any n_in = ``w.shape[1]``: the chains advance one i at a time
-    over a whole output row, rows innermost (contiguous, vectorised)."""
+@njit(cache=True)
+def _chains_any(w, start, x, out):  # pragma: no cover - compiled
+    """:func:`_chains` for any n_in = ``w.shape[1]``: the chains advance one i at a time over a
+    whole output row, rows innermost (contiguous, vectorised)."""
     for o in range(w.shape[0]):
         row = out[o]
-        row[:] = 0.0
+        s0 = start[o]
+        for r in range(row.shape[0]):
+            row[r] = s0
         for i in range(w.shape[1]):
             wi = w[o, i]
             xi = x[i]
@@ -196,10 +207,10 @@ def _weighted_rows_any(w, x, out):  # pragma: no cover - compiled
                 row[r] += wi * xi[r]
 
 
-@njit(cache=True, fastmath={"contract"})
+@njit(cache=True)
 def _row_dots(a, b, out):  # pragma: no cover - compiled
-    """out[o, i] = sum_r a[o, r] b[i, r], the chain over r in order; four chains interleaved
-    (a single chain is bound by the FMA latency)."""
+    """out[o, i] = 0 + a[o, 0] b[i, 0] + a[o, 1] b[i, 1] + ..., the chain over r in order; four
+    chains interleaved (a single chain is bound by the latency of the addition)."""
     n_rows = a.shape[1]
     for o in range(a.shape[0]):
         i = 0
@@ -230,35 +241,41 @@ def copy_into(dst, src):  # pragma: no cover - compiled
 
 
 #: A layer with at least this many weights multiplies through BLAS (``np.dot``, OpenBLAS's gemm, one
-#: thread per worker: ``runner``) instead of the loops above: the zoo's 256 x 256 layers (65,536
-#: weights) run about 10x faster that way (bench: 49 GFLOP/s against 5), in a different but
-#: equally exact summation order. Every maze net stays below it (the largest, A20's 64 x 64, has
-#: 4,096), so the maze keeps its bit-for-bit agreement with the numpy oracle.
+#: thread per worker: ``runner``) instead of the chains above: the zoo's 256 x 256 layers (65,536
+#: weights) run about 10x faster that way, in a summation order BLAS picks for the CPU, so such a
+#: run's last bits can differ between machines. Every maze net stays below it (the largest, A20's
+#: 64 x 64, has 4,096), so a maze run computes the same bits on every CPU.
 BLAS_MIN_WEIGHTS = 16384
 
 
-#: The inner lengths (w.shape[1]) :func:`_product` runs :func:`_weighted_rows` for as a compile-time
+#: The inner lengths (w.shape[1]) :func:`_product` runs :func:`_chains` for as a compile-time
 #: constant: the paper's net's 2 inputs, 4 actions and 10 hidden units (forward: inputs; backward:
-#: outputs). Any other length runs :func:`_weighted_rows_any`. Each constant costs compile time
-#: (once per machine), so the list is the paper's net only; to add one, add its branch below.
+#: outputs). Any other length runs :func:`_chains_any` (the same chains). Each constant costs
+#: compile time (once per machine), so the list is the paper's net only; to add one, add its
+#: branch below.
 CONSTANT_INNER = (2, 4, 10)
 
 
 @njit(cache=True)
-def _product(w, x, out):  # pragma: no cover - compiled
-    """out = w @ x: :func:`_weighted_rows` (with the inner length as a constant where it is one of
-    :data:`CONSTANT_INNER`), or BLAS for a layer of >= BLAS_MIN_WEIGHTS weights."""
+def _product(w, start, x, out):  # pragma: no cover - compiled
+    """out = start[:, None] + w @ x as the chains of :func:`_chains` (the inner length a constant
+    where it is one of :data:`CONSTANT_INNER`), or BLAS's product plus ``start`` for a layer of
+    >= BLAS_MIN_WEIGHTS weights."""
     k = w.shape[1]
     if w.shape[0] * k >= BLAS_MIN_WEIGHTS:
         np.dot(w, x, out)
+        for o in range(out.shape[0]):
+            s0 = start[o]
+            for r in range(out.shape[1]):
+                out[o, r] += s0
     elif k == 2:  # numba.literally needs each constant spelled out at its call site
-        _weighted_rows_constant(w, x, out, 2)
+        _chains_constant(w, start, x, out, 2)
     elif k == 4:
-        _weighted_rows_constant(w, x, out, 4)
+        _chains_constant(w, start, x, out, 4)
     elif k == 10:
-        _weighted_rows_constant(w, x, out, 10)
+        _chains_constant(w, start, x, out, 10)
     else:
-        _weighted_rows_any(w, x, out)
+        _chains_any(w, start, x, out)
 
 
 @njit(cache=True)
@@ -270,7 +287,7 @@ def _product_t(a, b, out):  # pragma: no cover - compiled
         _row_dots(a, b, out)
 
 
-@njit(cache=True, fastmath={"contract"})
+@njit(cache=True)
 def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     """Q-values of one observation ``x`` (d,), the same numbers as :func:`forward` on one row,
     without its workspace views (the greedy action's forward pass, most env steps); ``buf`` is
@@ -287,13 +304,12 @@ def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
             np.dot(params[offset:bias].reshape(n_out, n_in), inp[:n_in], out[:n_out])
         for o in range(n_out):
             if wide:
-                s = out[o]
-            else:
-                s = 0.0
+                v = out[o] + params[bias + o]
+            else:  # the chain of _chains: from the bias, over the inputs in order
+                v = params[bias + o]
                 w = offset + o * n_in
                 for i in range(n_in):
-                    s += params[w + i] * inp[i]
-            v = s + params[bias + o]
+                    v += params[w + i] * inp[i]
             if k < n_layers - 1 and v < 0.0:
                 v = 0.0
             out[o] = v
@@ -324,19 +340,17 @@ def _layer(work, sizes, m, j):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _dense(params, offset, n_in, n_out, x, out, relu):  # pragma: no cover - compiled
-    """out = relu(W @ x + b) feature-major, W (n_out, n_in) and b at ``params[offset:]``
-    (``relu`` False: no ReLU): :func:`_product`, then the bias and np.maximum(h, 0) (NaN and -0.0
-    stay as they are), as numpy rounds them."""
+    """out = relu(b + W @ x) feature-major, W (n_out, n_in) and b at ``params[offset:]``
+    (``relu`` False: no ReLU): :func:`_product` from the bias, then np.maximum(h, 0) (NaN and -0.0
+    stay as they are)."""
     bias = offset + n_out * n_in
-    _product(params[offset:bias].reshape(n_out, n_in), x, out)  # numpy: h @ W.T
-    for o in range(n_out):
-        row = out[o]
-        b = params[bias + o]
-        for r in range(row.shape[0]):
-            v = row[r] + b
-            if relu and v < 0.0:
-                v = 0.0
-            row[r] = v
+    _product(params[offset:bias].reshape(n_out, n_in), params[bias : bias + n_out], x, out)
+    if relu:
+        for o in range(n_out):
+            row = out[o]
+            for r in range(row.shape[0]):
+                if row[r] < 0.0:
+                    row[r] = 0.0
 
 
 @njit(cache=True)
@@ -409,7 +423,7 @@ def dqn_update(
     d = sizes[0]  # observation size
     q = forward(eval_params, sizes, rows[:, 0:d], acts)
     q_next = forward(target_params, sizes, rows[:, d : 2 * d], target_acts)
-    # TD error at the taken actions, rounded as numpy does it: y = ((max q' [* (1 - t)]) * gamma) + r
+    # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r
     delta = _layer(deltas, sizes, n, n_layers)
     delta[:] = 0.0
     loss = 0.0
@@ -427,6 +441,7 @@ def dqn_update(
     loss /= denominator
     # backward, last layer first; the gradient lands in opt[0] in the parameter layout
     grad = opt[0]
+    zeros = np.zeros(sizes.max())  # where the chains of dL/dh start
     offset = grad.shape[0]
     for k in range(n_layers - 1, -1, -1):
         n_in, n_out = sizes[k], sizes[k + 1]
@@ -435,14 +450,14 @@ def dqn_update(
         grad_w, grad_b = _weights(grad, offset, n_in, n_out)
         _product_t(delta, inp, grad_w)  # dL/dW[o, i] = sum_b delta[o, b] inp[i, b]
         for o in range(n_out):
-            s = delta[o, 0]
-            for b in range(1, n):
+            s = 0.0
+            for b in range(n):
                 s += delta[o, b]
             grad_b[o] = s
         if k > 0:
             below = _layer(deltas, sizes, n, k)
             w, _ = _weights(eval_params, offset, n_in, n_out)
-            _product(w.T, delta, below)  # dL/dh below = W.T delta
+            _product(w.T, zeros, delta, below)  # dL/dh below = W.T delta
             for i in range(n_in):
                 for b in range(n):
                     below[i, b] *= 1.0 if inp[i, b] > 0.0 else 0.0  # ReLU derivative

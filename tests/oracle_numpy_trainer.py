@@ -1,10 +1,11 @@
-"""The numpy trainer as it was before the compiled one (issue 11): the test oracle.
+"""The numpy trainer: the test oracle of the compiled one.
 
 Not a production path: ``tests/test_trainer.py`` and ``experiments/trainer_equivalence.py`` run it
-next to ``paper_repro.trainer.train`` and compare the runs. It is the old ``trainer.py`` with what
-it used from ``qnet.py`` (numpy views over torch parameters, hand-written back-propagation),
-``replay.py``, ``exploration.py`` and ``schedules.py``, unchanged but for names (``train_oracle``)
-and for the dead code issue 10 removed (``td_target``, ``ReplayMemory.sample``, ``on_episode``).
+next to ``paper_repro.trainer.train`` and compare the runs. It is the trainer as it was written in
+numpy before the compiled kernels (numpy views over torch parameters, hand-written
+back-propagation, the replay memory, explorers and schedules as Python classes). Its matrix
+products are the kernel's fixed-order chains in elementwise numpy (:func:`chain_matmul`,
+:func:`chain_sum`), never BLAS, so the two agree bit for bit on every CPU.
 """
 
 from __future__ import annotations
@@ -191,6 +192,29 @@ class ReplayMemory:
 # ---------------------------------------------------------------------- networks
 
 
+def chain_matmul(x: np.ndarray, w: np.ndarray, start: np.ndarray | float, out: np.ndarray) -> np.ndarray:
+    """out = start + x @ w as ``paper_repro.qnet`` computes it on every CPU: each output is one chain
+    ``start + x[.., 0] w[0, ..] + x[.., 1] w[1, ..] + ...`` over the inner index in order, every
+    product and sum rounded on its own (numpy's elementwise multiply and add; BLAS, whose fused and
+    reordered sums depend on the CPU, is never called). ``x`` (..., n, k), ``w`` (..., k, m), ``out``
+    (..., n, m); ``start`` broadcasts to ``out`` (a bias, or 0)."""
+    out[...] = start
+    for i in range(w.shape[-2]):
+        if x.ndim == 1:  # one observation
+            out += x[i] * w[i]
+        else:
+            out += x[..., :, i : i + 1] * w[..., i : i + 1, :]
+    return out
+
+
+def chain_sum(rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out = 0 + rows[0] + rows[1] + ... in order (the kernel's sums over the batch rows)."""
+    out[...] = 0.0
+    for row in rows:
+        out += row
+    return out
+
+
 def forward_layers(
     x: np.ndarray, weights: list[np.ndarray], biases: list[np.ndarray], acts: list[np.ndarray]
 ) -> np.ndarray:
@@ -200,14 +224,9 @@ def forward_layers(
     h = x
     last = len(acts) - 1
     for i in range(last):  # hidden layers: affine, then ReLU in place
-        np.matmul(h, weights[i], out=acts[i])
-        h = acts[i]
-        h += biases[i]
+        h = chain_matmul(h, weights[i], biases[i], acts[i])
         np.maximum(h, 0.0, out=h)
-    q = acts[last]
-    np.matmul(h, weights[last], out=q)
-    q += biases[last]
-    return q
+    return chain_matmul(h, weights[last], biases[last], acts[last])
 
 
 class QNetwork:
@@ -246,13 +265,13 @@ class QNetwork:
 
     def forward(self, x: np.ndarray) -> np.ndarray:
         """Q-values, shape (batch, 4) for x of shape (batch, 2) (or (4,) for (2,))."""
-        h = x
+        h = np.atleast_2d(x)
         last = len(self.W) - 1
         for i, (w, b) in enumerate(zip(self.W, self.b, strict=True)):
-            h = h @ w + b
+            h = chain_matmul(h, w, b, np.empty((*h.shape[:-1], w.shape[1])))
             if i < last:
                 np.maximum(h, 0.0, out=h)
-        return h
+        return h if np.ndim(x) > 1 else h[0]
 
     def buffers(self, batch: int | None) -> list[np.ndarray]:
         """Preallocated outputs of every layer for :meth:`forward_into`: shape (batch, out), or
@@ -368,7 +387,10 @@ class DQNLearner:
         np.add(z.row_offset, action, out=flat_idx)
         z.q_flat.take(flat_idx, out=err)
         err -= y
-        loss = float(err @ err) / n
+        loss = 0.0
+        for e in err:  # the kernel's chain over the batch rows, in order
+            loss += float(e) * float(e)
+        loss /= n
         # backward: dL/dq is 2 err / B at the taken action, 0 elsewhere
         delta = deltas[-1]
         delta.fill(0.0)
@@ -377,10 +399,10 @@ class DQNLearner:
         gW, gb, WT = self._gW, self._gb, self._WT
         for i in range(len(acts) - 1, -1, -1):
             inp = acts[i - 1] if i > 0 else obs
-            np.matmul(inp.T, delta, out=gW[i])
-            np.add.reduce(delta, axis=0, out=gb[i])  # what np.sum(delta, axis=0) calls
+            chain_sum(inp[:, :, None] * delta[:, None, :], gW[i])  # over the batch rows, in order
+            chain_sum(delta, gb[i])
             if i > 0:
-                np.matmul(delta, WT[i], out=deltas[i - 1])
+                chain_matmul(delta, WT[i], 0.0, deltas[i - 1])
                 delta = deltas[i - 1]
                 np.greater(inp, 0.0, out=masks[i - 1])
                 delta *= masks[i - 1]  # ReLU derivative

@@ -1,5 +1,5 @@
 """Tests for paper_repro.qnet: the compiled DQN step against hand values, torch autograd + torch.optim,
-and the numpy oracle (bit for bit)."""
+and the numpy oracle (bit for bit, on any CPU)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from oracle_numpy_trainer import DQNLearner
+from oracle_numpy_trainer import DQNLearner, chain_matmul
 from torch import nn
 
 from paper_repro import qnet
@@ -219,8 +219,8 @@ def test_compiled_update_equals_torch_autograd_unmasked() -> None:
 @pytest.mark.parametrize("optimizer", ["rmsprop", "adam", "sgd"])
 @pytest.mark.parametrize("hidden", [(10, 10), (3, 5, 7)])
 def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hidden) -> None:
-    """Same weights after 300 updates, to the last bit: the kernel's matrix products are the FMA
-    chains of OpenBLAS's gemm and every other operation is rounded in numpy's order."""
+    """Same weights and losses after 300 updates, to the last bit, on any CPU: the oracle computes
+    the kernel's fixed-order chains with elementwise numpy operations (no BLAS)."""
     learner = Learner(hidden, optimizer=optimizer, init="morvan", seed=5)
     oracle = DQNLearner(
         hidden, init="morvan", optimizer=optimizer, learning_rate=LR, gamma=GAMMA, terminal_mask=True,
@@ -231,7 +231,7 @@ def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hid
     for k, batch in enumerate(random_batches(300), start=1):
         loss = learner.update(*batch)
         loss_oracle = oracle.update(*batch)
-        assert loss == pytest.approx(loss_oracle, rel=1e-14)  # the dot product's order differs
+        assert loss == loss_oracle
         if k % 50 == 0:
             learner.target[:] = learner.eval
             oracle.sync_target()
@@ -242,27 +242,43 @@ def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hid
 @pytest.mark.parametrize("n_in", [*qnet.CONSTANT_INNER, 5])
 @pytest.mark.parametrize("transposed", [False, True])
 def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, transposed: bool) -> None:
-    """_product compiles _weighted_rows for the constant inner lengths; _weighted_rows_any is the
-    run-time loop. Same chains, so the same bits, signed zeros, infinities and NaNs included; and
-    both are numpy's matmul (OpenBLAS's FMA chains) on finite inputs."""
+    """_product compiles _chains for the constant inner lengths; _chains_any is the run-time loop.
+    Same chains, so the same bits, signed zeros, infinities and NaNs included; and both are the
+    oracle's elementwise chains (no BLAS), so the same on every CPU."""
     rng = np.random.default_rng(n_in)
     n_out, rows = 7, 37
     w = rng.standard_normal((n_in, n_out)).T if transposed else rng.standard_normal((n_out, n_in))
+    bias = rng.standard_normal(n_out)
     x = rng.standard_normal((n_in, rows))
     x[:, :4] = 0.0
     x[0, 4], x[-1, 5], x[0, 6] = -0.0, math.inf, math.nan
     w_neg0 = w.copy()
     w_neg0[0, :] = -0.0
-    for weights in (w, w_neg0):
+    for weights, start in ((w, bias), (w_neg0, bias), (w, np.zeros(n_out)), (w_neg0, np.full(n_out, -0.0))):
         got, ref = np.full((n_out, rows), 7.0), np.full((n_out, rows), 9.0)
-        qnet._product(weights, x, got)
-        qnet._weighted_rows_any(weights, x, ref)
+        qnet._product(weights, start, x, got)
+        qnet._chains_any(weights, start, x, ref)
         np.testing.assert_array_equal(got, ref)
         assert np.array_equal(np.signbit(got), np.signbit(ref))
-    finite = np.nan_to_num(x, nan=0.5, posinf=2.0)
-    got = np.empty((n_out, rows))
-    qnet._product(w, finite, got)
-    np.testing.assert_array_equal(got, (finite.T @ w.T).T)
+        with np.errstate(invalid="ignore"):  # inf * 0
+            oracle = chain_matmul(x.T, weights.T, start, np.empty((rows, n_out))).T
+        np.testing.assert_array_equal(got, oracle)
+        assert np.array_equal(np.signbit(got), np.signbit(oracle))
+
+
+def test_the_chains_are_not_fused() -> None:
+    """Each product is rounded before it is added (no fused multiply-add, which a CPU without FMA
+    units computes differently): with e = 2**-30, -1 + (1 + e)(1 - e) is -1 + 1.0 = 0 when the
+    product 1 - 2**-60 is rounded first, and -2**-60 when fused."""
+    e = 2.0**-30
+    w, x, start = np.array([[1.0 + e]]), np.array([[1.0 - e]]), np.array([-1.0])
+    for product in (qnet._product, qnet._chains_any):
+        out = np.empty((1, 1))
+        product(w, start, x, out)
+        assert out[0, 0] == 0.0
+    sizes = np.array([1, 1], dtype=np.int64)  # a 1 -> 1 net: q = b + w x
+    params = np.array([1.0 + e, -1.0])
+    assert qnet.forward_one(params, sizes, np.array([1.0 - e]), np.empty((2, 1)))[0] == 0.0
 
 
 def test_forward_one_is_forward_on_one_row() -> None:

@@ -506,17 +506,15 @@ ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_ac
     ],
 )
 def test_compiled_run_is_the_numpy_oracles_run(maze: str, method: str, seed: int, overrides: dict) -> None:
-    """Same counts, same per-episode records and the same final weights, to the last bit, as the
-    numpy trainer the compiled one replaced (``tests/oracle_numpy_trainer.py``)."""
+    """Same counts, same per-episode records and the same final weights, to the last bit, on any
+    CPU, as the numpy trainer (``tests/oracle_numpy_trainer.py``)."""
     cfg = make_config(maze, method, max_env_steps=3000, **overrides)
     got, want = train(cfg, seed), train_oracle(cfg, seed)
     assert {k: got.counters[k] for k in ORACLE_KEYS} == {k: want.counters[k] for k in ORACLE_KEYS}
     for k in ("steps", "return", "qsum", "net_diff", "path_length", "updates", "env_steps"):
         assert nan_equal(got.episodes[k], want.episodes[k]), k
-    # the batch loss is a 32-term dot product: OpenBLAS's ddot sums it in SIMD lanes, the kernel in
-    # order, so the loss (and the td_loss signal) may differ in the last bits; nothing else does
-    for k in ("loss", "signal"):
-        np.testing.assert_allclose(got.episodes[k], want.episodes[k], rtol=1e-13, atol=0)
+    for k in ("loss", "signal"):  # the batch loss too: both sum it over the rows in order
+        assert nan_equal(got.episodes[k], want.episodes[k]), k
     assert got.final_state["eval_net"] == want.final_state["eval_net"]
     assert got.updates > 50
 

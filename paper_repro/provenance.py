@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import datetime as dt
 import hashlib
 import importlib.metadata
@@ -15,9 +16,10 @@ from typing import Any
 from paper_repro.paths import REPO_ROOT
 
 __all__ = [
-    "COMPUTE_MODULES",
+    "COMPUTE_ROOTS",
     "REGISTRY_MODULES",
     "code_version",
+    "compute_modules",
     "git_revision",
     "machine_info",
     "package_versions",
@@ -25,18 +27,14 @@ __all__ = [
     "registry_hash",
 ]
 
-#: Source files that determine what a training run computes. Editing anything else (stats,
-#: plotting, the runner) keeps stored runs valid.
-COMPUTE_MODULES: tuple[str, ...] = (
-    "config.py",
-    "maze.py",
-    "qnet.py",
-    "replay.py",
-    "schedules.py",
-    "exploration.py",
-    "trainer.py",
-    "result.py",
-)
+_PACKAGE = "paper_repro"
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+#: The training loops: the maze's (``trainer``) and the Gymnasium one (``gym_trainer``). What a run
+#: computes is these modules and every package module they import, directly or not
+#: (:func:`compute_modules`); editing anything else (stats, plotting, the runner, the claims)
+#: keeps stored runs valid.
+COMPUTE_ROOTS: tuple[str, ...] = ("trainer", "gym_trainer")
 
 _PACKAGES: tuple[str, ...] = ("numpy", "scipy", "torch", "gymnasium", "matplotlib", "paper_repro")
 
@@ -47,12 +45,11 @@ REGISTRY_MODULES: tuple[str, ...] = ("claims.py", "scales.py")
 
 
 def _hash_files(names: tuple[str, ...]) -> str:
-    package_dir = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for name in names:
         h.update(name.encode() + b"\0")
         try:
-            h.update((package_dir / name).read_bytes())
+            h.update((_PACKAGE_DIR / name).read_bytes())
         except FileNotFoundError:
             h.update(b"<missing>")
         h.update(b"\0")
@@ -65,10 +62,99 @@ def registry_hash() -> str:
     return _hash_files(REGISTRY_MODULES)
 
 
+def _package_imports(tree: ast.AST, package_dir: Path) -> set[str]:
+    """Names of the package's modules that ``tree`` imports, anywhere in it (a function's lazy
+    import too): ``import paper_repro.x``, ``from paper_repro import x``, ``from paper_repro.x
+    import y`` and their relative spellings (``from . import x``, ``from .x import y``). A name
+    that ``from paper_repro import`` takes from the package itself is ``__init__``."""
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                if parts[0] == _PACKAGE:
+                    found.add(parts[1] if len(parts) > 1 else "__init__")
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0 and node.module is not None and node.module.split(".")[0] == _PACKAGE:
+                parts = node.module.split(".")[1:]
+            elif node.level == 1:
+                parts = node.module.split(".") if node.module else []
+            else:
+                continue
+            if parts:
+                found.add(parts[0])
+            else:
+                found.update(
+                    a.name if (package_dir / f"{a.name}.py").is_file() else "__init__" for a in node.names
+                )
+    return {name for name in found if (package_dir / f"{name}.py").is_file()}
+
+
+def _parse(path: Path) -> ast.Module:
+    return ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+
+
+def compute_modules(package_dir: str | os.PathLike[str] | None = None) -> tuple[str, ...]:
+    """File names (sorted) of the modules a training run executes: :data:`COMPUTE_ROOTS` and the
+    package modules they import, followed recursively through the imports written in their
+    sources (read, not executed). ``package_dir``: a copy of the package (default: this one)."""
+    root = _PACKAGE_DIR if package_dir is None else Path(package_dir)
+    seen: set[str] = set()
+    todo = [name for name in COMPUTE_ROOTS if (root / f"{name}.py").is_file()]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        todo.extend(_package_imports(_parse(root / f"{name}.py"), root) - seen)
+    return tuple(sorted(f"{name}.py" for name in seen))
+
+
+def _strip_docstrings(tree: ast.Module) -> ast.Module:
+    """Drop every statement that is a bare string literal: the module's, classes' and functions'
+    docstrings and the attribute docstrings after an assignment. Such a statement computes
+    nothing."""
+    for node in ast.walk(tree):
+        for name in ("body", "orelse", "finalbody"):
+            body = getattr(node, name, None)
+            if isinstance(body, list):
+                body[:] = [
+                    stmt
+                    for stmt in body
+                    if not (
+                        isinstance(stmt, ast.Expr)
+                        and isinstance(stmt.value, ast.Constant)
+                        and isinstance(stmt.value.value, str)
+                    )
+                ]
+    return tree
+
+
+def _code_version(root: Path) -> str:
+    h = hashlib.sha256()
+    for name in compute_modules(root):
+        tree = _strip_docstrings(_parse(root / name))
+        h.update(name.encode() + b"\0")
+        h.update(ast.dump(tree, annotate_fields=True, include_attributes=False).encode() + b"\0")
+    return h.hexdigest()[:16]
+
+
 @lru_cache(maxsize=1)
-def code_version() -> str:
-    """First 16 hex digits of a sha256 over the bytes of :data:`COMPUTE_MODULES`."""
-    return _hash_files(COMPUTE_MODULES)
+def _installed_code_version() -> str:
+    return _code_version(_PACKAGE_DIR)
+
+
+def code_version(package_dir: str | os.PathLike[str] | None = None) -> str:
+    """What a training run computes, as 16 hex digits: a sha256 over the syntax trees of
+    :func:`compute_modules`, without their docstrings (comments are not in a syntax tree), with no
+    line or column numbers. Editing a comment, a docstring or the layout of the code keeps it;
+    changing the code of a module a training loop imports changes it. The trees are
+    :func:`ast.dump`'s text, which a new Python version may spell differently (a new field): the
+    runs stored under another Python are then recomputed. ``package_dir``: a copy of the package
+    (computed afresh; default: this package, computed once per process)."""
+    if package_dir is None:
+        return _installed_code_version()
+    return _code_version(Path(package_dir))
 
 
 def _git(*args: str) -> str | None:

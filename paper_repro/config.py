@@ -1,8 +1,10 @@
 """Configuration: frozen dataclasses whose defaults are the paper's Table I.
 
-Every field says where its value comes from: ``Table I``, a section of the paper, or
-``not in paper: ...`` with the ambiguity id (A1..A20) of ``shared/paper/ambiguities.md`` and the
-reason for the choice. The register in ``REPRODUCE.md`` lists the same points in prose.
+Every field says where its value comes from: ``Table I``, a section of the paper, the RL Baselines3
+Zoo's tuned DQN entry (``ZOO_SOURCE``, for the Gymnasium tasks), or ``not in paper: ...`` with the
+id of its point in the ambiguity register, ``docs/ambiguities.md`` (A1-A20: the points of the
+paper's list of ambiguities; A21 onwards: found while writing the code), and the reason for the
+choice.
 
 A run is fully described by a :class:`TrainConfig` plus an integer seed.
 """

@@ -16,7 +16,9 @@ What differs from the maze, each as SB3's DQN does it (the zoo's protocol, issue
   ``learning_starts`` are stored), ``env.gradient_steps`` gradient steps. ``lazy`` is Algorithm 1:
   one gradient step every C1 env steps while the latest TD loss is above T, every C2 at or below
   (A40 maps C1 / C2 to the zoo's ratio). A matched fixed-N arm is ``traditional`` with
-  ``env.train_freq = N`` and ``env.gradient_steps = 1``.
+  ``env.train_freq = N`` and ``env.gradient_steps = 1``; the rate-matched arm (A51) is
+  ``traditional`` with ``env.train_rate`` = r in (0, 1]: one gradient step whenever floor(r k)
+  grows, k env steps after ``learning_starts`` (``schedules.Rate``), whatever ``train_freq`` says.
 - Evaluation (issue 15): at step 0 and every ``env.eval_every`` env steps, the greedy policy's
   mean return over ``env.eval_episodes`` episodes on its own env, seeded from the run's seed, off
   the training clock. ``solved`` = the first evaluation whose mean return reaches the threshold

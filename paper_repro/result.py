@@ -1,11 +1,14 @@
 """What a run records: ``RunResult``, JSON-serialisable (no pickle).
 
 Times: ``wall_time_s``, ``solved_time_s``, ``budget_time_s`` and the per-episode ``wall_time_s``
-are the TRAINING clock (the episode loop; compilation and the episode-end evaluation excluded).
+are the TRAINING clock (the episode loop; compilation and the evaluation excluded). The evaluation
+is the maze's solved check (at every episode end, or every ``check_every`` env steps) and a
+Gymnasium run's greedy evaluation every ``env.eval_every`` env steps (``gym_trainer``).
 ``eval_time_s`` (total and per episode, cumulative), ``solved_eval_time_s`` and
-``budget_eval_time_s`` are the episode-end evaluation's seconds up to the same points, so the
+``budget_eval_time_s`` are the evaluation's seconds up to the same points, so the
 evaluation-included time is the sum. ``compile_time_s`` is the one-off warm-up this run paid (0
-unless it was the process's first run); ``setup_time_s`` builds the maze and the arrays.
+unless it was the process's first run); ``setup_time_s`` builds the env (the maze, or the
+Gymnasium envs) and the arrays.
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import argparse
 import math
 import os
 import re
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,12 +24,14 @@ __all__ = [
     "MAX_SEEDS",
     "OneLineParser",
     "add_sweep_arguments",
+    "clamp_workers",
     "integer_at_least",
     "nonneg_float",
     "nonneg_int",
     "parse_seeds",
     "positive_int",
     "sweep_kwargs",
+    "usable_cores",
 ]
 
 MAX_SEEDS = 100_000
@@ -137,6 +140,25 @@ def _mazes_arg(text: str) -> list[str]:
 _workers_arg = integer_at_least(1, "workers must be an integer >= 1, got {text}")
 
 
+def usable_cores() -> int:
+    """The cores this process may run on: its CPU affinity where the platform has one (a container
+    or ``taskset`` may allow fewer than the machine has), else ``os.cpu_count()``."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def clamp_workers(workers: int) -> int:
+    """``workers`` local worker processes, at most :func:`usable_cores` (more only add processes
+    and memory: each worker holds torch and its own runs); one line on stderr when it clamps."""
+    cores = usable_cores()
+    if workers <= cores:
+        return workers
+    print(f"note: --workers {workers} > {cores} usable cores; using {cores}", file=sys.stderr)
+    return cores
+
+
 def _results_dir_arg(text: str) -> Path:
     path = Path(text).expanduser()
     if path.exists() and not path.is_dir():
@@ -195,9 +217,10 @@ def add_sweep_arguments(
     g.add_argument(
         "--workers",
         type=_workers_arg,
-        default=os.cpu_count() or 1,
+        default=usable_cores(),
         metavar="N",
-        help="parallel runs (default: CPU count; 1 = in-process)",
+        help="parallel runs (default: the usable cores; more are clamped to them, except under dask, "
+        "whose cluster decides; 1 = in-process)",
     )
     g.add_argument(
         "--results-dir",
@@ -241,13 +264,15 @@ def _add_resume_options(g: Any, resume: bool) -> None:
 
 
 def sweep_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """``run_sweep`` keyword arguments from parsed :func:`add_sweep_arguments` options."""
+    """``run_sweep`` keyword arguments from parsed :func:`add_sweep_arguments` options. Local
+    processes (the default executor) are at most the usable cores (:func:`clamp_workers`); under
+    dask the cluster decides how many workers it runs, so ``--workers`` is passed on as given."""
     kind = args.executor or ("dask" if args.scheduler else "process")
     if kind == "process" and args.scheduler:
         raise ValueError("--scheduler needs --executor dask")
     return {
         "results_dir": args.results_dir,
-        "workers": args.workers,
+        "workers": clamp_workers(args.workers) if kind == "process" else args.workers,
         "executor": None if kind == "process" else kind,
         "scheduler": args.scheduler,
         "progress": args.progress,

@@ -17,7 +17,6 @@ import argparse
 import concurrent.futures as cf
 import json
 import multiprocessing as mp
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -26,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from paper_repro.argtypes import usable_cores
 from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.claims import CLAIMS, Measurement, decide
 from paper_repro.context import Context, MissingRuns, build_context, is_full
@@ -134,9 +134,10 @@ def analyse(
     With ``workers`` > 1 (default: the context's, else the CPU count) the experiments run in
     parallel, each in a process forked from this one, so it inherits every run of ``ctx`` and
     nothing is pickled but the measurements and reports coming back; the slowest are started first.
-    Where ``fork`` is not available (Windows, macOS' default) they run here, one after the other."""
+    Where ``fork`` is not available (Windows, macOS' default) they run here, one after the other.
+    These processes are local whatever executor trained the runs: at most the usable cores."""
     global _FORKED
-    n = workers or ctx.sweep.get("workers") or os.cpu_count() or 1
+    n = min(workers or ctx.sweep.get("workers") or usable_cores(), usable_cores())
     if n <= 1 or len(names) < 2 or "fork" not in mp.get_all_start_methods():
         return [run_experiment(load_experiment(name), ctx) for name in names]
     first = [x for x in SLOWEST_FIRST if x in names]

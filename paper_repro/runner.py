@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
-import os
 import sys
 import traceback
 from collections.abc import Callable, Iterable, Iterator
@@ -25,6 +24,7 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+from paper_repro.argtypes import usable_cores
 from paper_repro.config import ConfigError, MazeConfig, TrainConfig, make_config, parse_maze
 from paper_repro.provenance import code_version
 from paper_repro.result import RunResult
@@ -134,7 +134,7 @@ def make_executor(kind: str, workers: int, scheduler: str | None = None) -> cf.E
 
 def _check_workers(workers: int | None) -> int:
     if workers is None:
-        return os.cpu_count() or 1
+        return usable_cores()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     return workers

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import importlib.util
+import os
 import warnings
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from paper_repro.argtypes import add_sweep_arguments, parse_seeds, sweep_kwargs
+import paper_repro.argtypes as argtypes
+from paper_repro.argtypes import add_sweep_arguments, parse_seeds, sweep_kwargs, usable_cores
 from paper_repro.config import TrainConfig
 from paper_repro.paths import DEFAULT_RESULTS
 from paper_repro.result import RunResult
@@ -146,6 +148,56 @@ def test_sweep_arguments_values(tmp_path: Path) -> None:
     args = make_parser().parse_args(["--executor", "process", "--scheduler", "tcp://h:8786"])
     with pytest.raises(ValueError, match="--executor dask"):
         sweep_kwargs(args)
+
+
+@pytest.fixture
+def two_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A process that may run on two cores of a larger machine."""
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 64)
+
+
+@pytest.mark.usefixtures("two_cores")
+def test_workers_above_the_usable_cores_are_clamped(capsys: pytest.CaptureFixture[str]) -> None:
+    assert usable_cores() == 2
+    kw = sweep_kwargs(make_parser().parse_args(["--workers", "64"]))
+    assert kw["workers"] == 2
+    assert capsys.readouterr().err == "note: --workers 64 > 2 usable cores; using 2\n"
+    for text, used in (("1", 1), ("2", 2), ("100000", 2)):
+        assert sweep_kwargs(make_parser().parse_args(["--workers", text]))["workers"] == used
+    assert capsys.readouterr().err.count("note:") == 1  # only 100000 is clamped
+    # the default is the usable cores, not the machine's: no note
+    args = make_parser().parse_args([])
+    assert args.workers == 2 and sweep_kwargs(args)["workers"] == 2
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.usefixtures("two_cores")
+def test_workers_under_dask_are_the_clusters(capsys: pytest.CaptureFixture[str]) -> None:
+    for argv in (["--executor", "dask"], ["--scheduler", "tcp://h:8786"]):
+        assert sweep_kwargs(make_parser().parse_args([*argv, "--workers", "64"]))["workers"] == 64
+    assert capsys.readouterr().err == ""
+
+
+def test_usable_cores_without_affinity(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 3)
+    assert argtypes.usable_cores() == 3
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert argtypes.usable_cores() == 1
+
+
+@pytest.mark.usefixtures("two_cores")
+def test_commands_clamp_their_workers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``figures`` (no runs stored: exit 2 after the context is built) reports the clamp."""
+    from paper_repro.cli import main
+
+    argv = ["figures", "--scale", "quick", "--seeds", "0-0", "--mazes", "5x5:2", "--calibration-seeds", "9-9",
+            "--workers", "64", "--no-progress", "--results-dir", str(tmp_path)]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "note: --workers 64 > 2 usable cores; using 2"
+    assert "not stored" in err[-1]
 
 
 @pytest.mark.parametrize(

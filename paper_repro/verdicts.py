@@ -349,8 +349,10 @@ def stratified_relative_change(
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.mean([np.mean(t, axis=-1) / np.mean(b, axis=-1) - 1.0 for b, t in d.values()], axis=0)
 
-    if any(np.nanmean(b) == 0 for b, _ in strata.values() if np.any(~np.isnan(b))):
-        return Estimate(math.nan, math.nan, math.nan)
+    for b, t in strata.values():
+        keep = ~(np.isnan(b) | np.isnan(t))
+        if keep.any() and np.mean(b[keep]) == 0:  # the maze's relative change is undefined
+            return Estimate(math.nan, math.nan, math.nan)
     return stratified_bootstrap(
         strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
     )

@@ -383,3 +383,9 @@ def test_flip(a: str, b: str, kind: str) -> None:
 def test_flip_rejects_mixed_vocabularies() -> None:
     with pytest.raises(ValueError, match="not from"):
         flip("decrease", "as paper")
+
+
+def test_stratified_relative_change_zero_baseline_mean_is_nan() -> None:
+    # the pair (5, nan) is dropped, leaving a baseline mean of 0
+    r = stratified_relative_change({"a": [0.0, 0.0, 5.0]}, {"a": [1.0, 2.0, NAN]})
+    assert all(math.isnan(v) for v in r)

@@ -38,7 +38,16 @@ COMPUTE_MODULES: tuple[str, ...] = (
     "result.py",
 )
 
-_PACKAGES: tuple[str, ...] = ("numpy", "scipy", "torch", "gymnasium", "matplotlib", "paper_repro")
+_PACKAGES: tuple[str, ...] = (
+    "numpy",
+    "scipy",
+    "numba",
+    "llvmlite",
+    "torch",
+    "gymnasium",
+    "matplotlib",
+    "paper_repro",
+)
 
 
 #: The files that declare what is claimed, how it is decided and what each scale runs: their hash is

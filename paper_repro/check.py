@@ -1,17 +1,25 @@
 """``check``: compare a reproduction's summary with committed expectations, claim by claim, within
 the check tolerances the claims registry declares (``Claim.check_tol``, ``TIMING_NOISE``,
-``COUNT_KEYS``)."""
+``COUNT_KEYS``), and the package versions a summary recorded with the committed lock's."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
 from paper_repro.claims import CLAIMS, COUNT_KEYS, TIMING_NOISE
+from paper_repro.paths import REPO_ROOT
 
-__all__ = ["check_summary", "load_summary"]
+__all__ = ["LOCK", "check_summary", "load_summary", "lock_difference", "lock_versions"]
+
+#: The exact, hashed versions the sessions install (``nox -s lock`` regenerates it). Only in a
+#: checkout: after a plain ``pip install .`` it does not exist and the comparison is skipped.
+LOCK: Path = REPO_ROOT / "requirements" / "lock-py311-linux-x86_64.txt"
+
+_PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)(?:\[[^\]]*\])?\s*==\s*([^\s;\\]+)")
 
 
 def _counts(obj: Any, path: str = "") -> dict[str, Any]:
@@ -97,3 +105,29 @@ def load_summary(path: Path) -> dict[str, Any]:
         return json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise ValueError(f"cannot read {path}: {e}") from None
+
+
+def _canonical(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def lock_versions(text: str) -> dict[str, str]:
+    """``{canonical name: version}`` of every ``name==version`` line of a requirements lock."""
+    out = {}
+    for line in text.splitlines():
+        m = _PIN.match(line)
+        if m:
+            out[_canonical(m.group(1))] = m.group(2)
+    return out
+
+
+def lock_difference(packages: dict[str, str | None], locked: dict[str, str]) -> str | None:
+    """One line naming each package of ``packages`` (a summary's ``provenance.packages``) whose
+    version is not the lock's, e.g. ``versions differ from the lock: numpy 2.4.6 (lock 2.3.1)``;
+    None when every package both name agrees. A package recorded as not installed (None) differs."""
+    diffs = []
+    for name, version in packages.items():
+        want = locked.get(_canonical(name))
+        if want is not None and version != want:
+            diffs.append(f"{name} {version if version is not None else 'not installed'} (lock {want})")
+    return "versions differ from the lock: " + ", ".join(diffs) if diffs else None

@@ -129,11 +129,15 @@ def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dic
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from paper_repro.check import check_summary, load_summary
+    from paper_repro.check import LOCK, check_summary, load_summary, lock_difference, lock_versions
 
-    rows = check_summary(load_summary(args.summary), load_summary(args.expected), timing=args.timing)
+    summary = load_summary(args.summary)
+    rows = check_summary(summary, load_summary(args.expected), timing=args.timing)
     for cid, ok, reason in rows:
         print(f"{'PASS' if ok else 'FAIL'}  {cid:22s} {reason}")
+    packages = (summary.get("provenance") or {}).get("packages") or {}
+    if LOCK.is_file() and (line := lock_difference(packages, lock_versions(LOCK.read_text()))):
+        print(line)  # information only (versions are not a claim); the count line stays last
     failed = sum(not ok for _, ok, _ in rows)
     print(f"{len(rows) - failed} passed, {failed} failed")
     return 1 if failed else 0

@@ -36,7 +36,16 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 #: keeps stored runs valid.
 COMPUTE_ROOTS: tuple[str, ...] = ("trainer", "gym_trainer")
 
-_PACKAGES: tuple[str, ...] = ("numpy", "scipy", "torch", "gymnasium", "matplotlib", "paper_repro")
+_PACKAGES: tuple[str, ...] = (
+    "numpy",
+    "scipy",
+    "numba",
+    "llvmlite",
+    "torch",
+    "gymnasium",
+    "matplotlib",
+    "paper_repro",
+)
 
 
 #: The files that declare what is claimed, how it is decided and what each scale runs: their hash is

@@ -40,7 +40,7 @@ def _install(session: nox.Session, *extras: str) -> None:
 @nox.session
 def tests(session: nox.Session) -> None:
     """Unit, determinism and tiny end-to-end tests (a few minutes)."""
-    _install(session, "test", "dask", "sb3", "stats")
+    _install(session, "test", "dask", "sb3", "zoo", "stats")
     session.run("pytest", *(session.posargs or ["-q"]))
 
 

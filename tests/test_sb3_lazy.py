@@ -1,9 +1,10 @@
 """Tests for paper_repro.sb3.LazyDQN: Algorithm 1's schedule inside SB3's loop, audited from its log,
-and learning on CartPole-v1 (skipped if Stable-Baselines3 is not installed).
+and learning on CartPole-v1 (skipped if Stable-Baselines3 is not installed). The callback it is
+built on, ``LazyTrainFreq``, has its own tests in ``test_sb3_callback.py``.
 
 The rule is restated here from Algorithm 1 (``step > C3 and step % N == 0``, N = C1 if loss > T
 else C2, no loss yet = high side) as the oracle, independent of ``schedules.Lazy`` which LazyDQN
-calls. The CartPole run takes about 5 s on one core (5,000 env steps, ~1,500 gradient steps).
+calls. The CartPole run takes about 6 s on one core (5,000 env steps, ~1,000 gradient steps).
 """
 
 from __future__ import annotations
@@ -28,15 +29,18 @@ ENV_ID = "CartPole-v1"
 BUDGET = 5_000  # env steps; ~5 s on one core
 SEED = 0
 EVAL_SEED = 10_000  # evaluation episodes i = 0..9 reset with seed EVAL_SEED + i
-# T near the median Huber loss of pilot runs (medians 0.20-0.27 on seeds 1-4 with T = 0.15), so that
-# the run spends time on both sides of it (seed 0 with T = 0.2: 70 % of the updates above T).
+# T near the median Huber loss of pilot runs, so that the run spends time on both sides of it
+# (seed 0 with T = 0.2: median 0.17, 43 % of the updates above T).
 THRESHOLD = 0.2
 KWARGS: dict[str, Any] = {
     "learning_rate": 1e-3,
     "batch_size": 64,
     "buffer_size": BUDGET,
     "learning_starts": 1_000,  # C3
-    "target_update_interval": 250,
+    # gradient steps (register A52): about the 250 env steps this test used when LazyDQN counted env
+    # steps (~2.6 env steps per update); 250 gradient steps copy the target twice in the run and the
+    # greedy return stays below random's.
+    "target_update_interval": 100,
     "exploration_fraction": 0.2,
     "exploration_final_eps": 0.04,
     "policy_kwargs": {"net_arch": [64, 64]},
@@ -124,20 +128,21 @@ def test_it_learns_beyond_a_random_policy(trained: Any) -> None:
 
 
 @needs_sb3
-def test_the_gate_agrees_with_algorithm1_on_a_grid() -> None:
-    """``train()`` takes a gradient step exactly where the paper's rule says, for signals below,
-    at and above T, before and after C3."""
-    model = _model(learning_starts=64, batch_size=32).learn(total_timesteps=64)  # fills 64, no update
-    assert model._n_updates == 0
-    for threshold in (0.1, 0.2, 0.3):
-        for signal in (0.0, 0.1, 0.2, 0.3, math.inf):
-            for step in range(58, 80):
-                model.threshold, model.lazy_signal, model.num_timesteps = threshold, signal, step
-                before = model._n_updates
-                model.train(gradient_steps=1, batch_size=32)
+def test_the_next_update_step_agrees_with_algorithm1_on_a_grid() -> None:
+    """``next_update_step`` (which sets the callback's ``train_freq``) is the first step after the
+    current one at which the paper's rule trains, for signals below, at and above T, before and
+    after C3."""
+    from paper_repro.sb3 import next_update_step
+    from paper_repro.schedules import Lazy
+
+    for learning_starts in (0, 64, 65):
+        for threshold in (0.1, 0.2, 0.3):
+            schedule = Lazy(learning_starts=learning_starts, threshold=threshold, c1=2, c2=6)
+            for signal in (0.0, 0.1, 0.2, 0.3, math.inf):
                 n = 2 if signal > threshold else 6
-                assert (model._n_updates > before) == (step > 64 and step % n == 0), (threshold, signal, step)
-                assert model._n_updates - before in (0, 1)
+                for step in range(0, 90):
+                    expected = next(s for s in range(step + 1, 200) if s > learning_starts and s % n == 0)
+                    assert next_update_step(schedule, step, signal) == expected, (schedule, signal, step)
 
 
 @needs_sb3

@@ -275,6 +275,10 @@ class TrainConfig:
     train_every: int = 1
     """Training interval N for the fixed schedule (traditional DQN trains every step, §3.1;
     Fig 5 sweeps N = 1..10). Ignored by the lazy schedule."""
+    train_rate: float | None = None
+    """not in paper (the yoked control, A53): None = the method's own schedule; a rate in (0, 1] =
+    ``schedules.Rate``, that many updates per stored transition after C3, spread evenly (the
+    traditional and norep methods only). Hashed into the run key only when set."""
     learning_rate: float = 0.01
     """Table I."""
     gamma: float = 0.9
@@ -406,6 +410,13 @@ class TrainConfig:
             f"unknown norep_rule {self.norep_rule!r}",
         )
         _check_bools(self, "stop_when_solved", "terminal_mask", "exploring_starts", "random_before_learning")
+        if self.train_rate is not None:
+            _check(
+                _is_real(self.train_rate) and 0 < self.train_rate <= 1,
+                f"train_rate must be None or in (0, 1], got {self.train_rate!r}",
+            )
+            _check(not self.uses_lazy, f"train_rate replaces the schedule: not with method {self.method!r}")
+            _check(self.env is None, "train_rate is the maze's; a Gymnasium task has env.train_rate")
 
     # -- method helpers -------------------------------------------------------------------
     @property
@@ -422,6 +433,8 @@ class TrainConfig:
         d["hidden"] = list(self.hidden)
         if self.env is None:
             del d["env"]  # maze runs keep the keys they had before the env field existed
+        if self.train_rate is None:
+            del d["train_rate"]  # likewise
         return d
 
     @classmethod

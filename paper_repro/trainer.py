@@ -466,7 +466,9 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
-def _schedule(c: TrainConfig) -> schedules.EveryN:
+def _schedule(c: TrainConfig) -> schedules.EveryN | schedules.Rate:
+    if c.train_rate is not None:  # the yoked control (A53)
+        return schedules.Rate(rate=c.train_rate, learning_starts=c.learning_starts)
     if c.uses_lazy:
         lz = c.lazy
         return schedules.Lazy(
@@ -480,7 +482,7 @@ def _schedule(c: TrainConfig) -> schedules.EveryN:
     return schedules.EveryN(n=c.train_every, learning_starts=c.learning_starts)
 
 
-def _hyper(c: TrainConfig, schedule: schedules.EveryN, explore_rule: int) -> Hyper:
+def _hyper(c: TrainConfig, schedule: schedules.EveryN | schedules.Rate, explore_rule: int) -> Hyper:
     signal = NO_SIGNAL if not c.uses_lazy else (TD_LOSS if c.lazy.signal == "td_loss" else NET_DIFF)
     return Hyper(
         epsilon=float(c.epsilon),

@@ -1,4 +1,5 @@
-"""The one plot style of the package, and saving as PNG + PDF."""
+"""The one plot style of the package, and saving as PNG + PDF with the figure's source in the
+metadata (:func:`save`, :data:`FIGURE_SOURCES`)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from paper_repro.stats import mean_ci_over_runs, mean_t_interval
 
 __all__ = [
     "CONTROL_COLORS",
+    "FIGURE_SOURCES",
     "MAZE_COLORS",
     "METHOD_COLORS",
     "band",
@@ -23,8 +25,10 @@ __all__ = [
     "draw_maze",
     "draw_trace",
     "figure",
+    "figure_source",
     "maze_extent",
     "paired_bars",
+    "read_source",
     "save",
     "speedup_figure",
 ]
@@ -76,15 +80,132 @@ def band(ax: Any, curves: Sequence[np.ndarray], color: str, label: str, smooth: 
     ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
 
 
-def save(fig: Any, stem: Path) -> list[Path]:
-    """Write ``stem.png`` and ``stem.pdf`` (metadata without dates, so reruns diff cleanly)."""
+#: Where each committed figure (``figures/<stem>.png`` / ``.pdf``) comes from: the experiment script
+#: that draws it and the committed summary its numbers are in. :func:`save` writes both into the
+#: files' metadata, and REPRODUCE.md's caption of each figure is generated from that metadata.
+FIGURE_SOURCES: dict[str, tuple[str, str]] = {
+    **{
+        stem: (f"experiments/{stem}.py", "expectations/full.json")
+        for stem in (
+            "fig1_repetition_example", "fig2_mazes", "fig3_network", "fig4_threshold_calibration",
+            "fig5_step_sweep", "fig6_lazy", "fig7_norep", "fig8_combined", "fig9_stability",
+            "controls", "cost_model", "cost_ratio", "policies",
+        )
+    },
+    "aggregate": ("experiments/aggregate_metrics.py", "expectations/full.json"),
+    "survival": ("experiments/survival_curves.py", "expectations/full.json"),
+    "training_20x20": ("experiments/training_animation.py", "expectations/full.json"),
+    "claims_forest": (
+        "experiments/claims_forest.py",
+        "expectations/full.json, expectations/powered.json, expectations/powered_b.json",
+    ),
+    "ablations": ("experiments/ablations.py", "expectations/ablations_full.json"),
+    "ablations_quick": ("experiments/ablations.py", "expectations/ablations_quick.json"),
+    **{
+        stem: ("experiments/beyond_classic_control.py", "expectations/beyond_full.json")
+        for stem in ("beyond_curves", "beyond_survival", "beyond_final")
+    },
+}  # fmt: skip
+#: the metadata keys :func:`save` writes (PNG text chunks; PDF info dictionary)
+SOURCE_KEYS = ("Experiment", "Summary", "GitRevision")
+
+
+def _repo_path(path: Path) -> str:
+    """``path`` relative to the repository checkout (POSIX), or absolute outside it."""
+    from paper_repro.paths import REPO_ROOT
+
+    path = Path(path).resolve()
+    try:
+        return path.relative_to(REPO_ROOT).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
+def figure_source(stem: Path, script: str | None = None, summary: str | None = None) -> dict[str, str]:
+    """The metadata of a figure saved at ``stem``: the experiment script that draws it (the
+    calling module under ``experiments/``, else :data:`FIGURE_SOURCES`), the summary it was drawn
+    from (:data:`FIGURE_SOURCES` for the committed ``figures/``; elsewhere the calling context's
+    ``<results>/summary.json``) and the git revision of the checkout."""
+    import sys
+
+    from paper_repro.paths import EXPERIMENTS, FIGURES
+    from paper_repro.provenance import git_revision
+
+    stem = Path(stem)
+    known_script, known_summary = FIGURE_SOURCES.get(stem.name, (None, None))
+    results_dir = None
+    frame = sys._getframe(1)
+    while frame is not None and (script is None or results_dir is None):
+        path = Path(frame.f_code.co_filename)
+        if script is None and path.suffix == ".py" and path.resolve().parent == EXPERIMENTS.resolve():
+            script = _repo_path(path)
+        for name in ("self", "ctx"):
+            obj = frame.f_locals.get(name)
+            if results_dir is None and hasattr(obj, "results_dir") and hasattr(obj, "figures_dir"):
+                results_dir = Path(obj.results_dir)
+        frame = frame.f_back
+    if summary is None:
+        committed = stem.parent.resolve() == FIGURES.resolve()
+        if committed and known_summary:
+            summary = known_summary
+        elif results_dir is not None:
+            summary = _repo_path(results_dir / "summary.json")
+        else:
+            summary = known_summary or "none"
+    return {
+        "Experiment": script or known_script or "unknown",
+        "Summary": summary,
+        "GitRevision": git_revision() or "unknown",
+    }
+
+
+def save(fig: Any, stem: Path, *, script: str | None = None, summary: str | None = None) -> list[Path]:
+    """Write ``stem.png`` and ``stem.pdf`` (metadata without dates, so reruns diff cleanly), each
+    naming its source (:func:`figure_source`: the experiment script, the summary and the git
+    revision; PNG text chunks and PDF info entries :data:`SOURCE_KEYS`). The one place figures
+    are saved."""
+    import warnings
+
+    source = figure_source(stem, script, summary)
     stem.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    fig.savefig(paths[0], metadata={"Software": None})
-    fig.savefig(paths[1], metadata={"Creator": None, "Producer": None, "CreationDate": None})
+    described = f"drawn by {source['Experiment']} from {source['Summary']} at git {source['GitRevision']}"
+    fig.savefig(paths[0], metadata={"Software": None, "Description": described, **source})
+    with warnings.catch_warnings():  # custom info keys are valid PDF; matplotlib warns on them
+        warnings.filterwarnings("ignore", message="Unknown infodict keyword")
+        fig.savefig(
+            paths[1],
+            metadata={
+                "Creator": None,
+                "Producer": None,
+                "CreationDate": None,
+                "Subject": described,
+                **source,
+            },
+        )
     plt.close(fig)
     return paths
+
+
+def read_source(path: Path) -> dict[str, str]:
+    """The :data:`SOURCE_KEYS` recorded in a saved PNG or PDF (missing keys left out)."""
+    path = Path(path)
+    if path.suffix == ".png":
+        from PIL import Image
+
+        with Image.open(path) as im:
+            text = dict(getattr(im, "text", {}) or {})
+        return {k: text[k] for k in SOURCE_KEYS if k in text}
+    import re
+
+    data = path.read_bytes()
+    out = {}
+    for key in SOURCE_KEYS:
+        m = re.search(rb"/" + key.encode() + rb" \(((?:[^()\\]|\\.)*)\)", data)
+        if m:
+            out[key] = re.sub(rb"\\(.)", rb"\1", m.group(1)).decode("latin-1")
+    return out
 
 
 def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]], ylabel: str) -> None:

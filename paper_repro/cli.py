@@ -1,4 +1,4 @@
-"""Command line: ``python -m paper_repro train|reproduce|check|figures ...``.
+"""Command line: ``python -m paper_repro train|reproduce|check|figures|report ...``.
 
 Bad input gets one line on stderr and exit code 2, never a traceback.
 """
@@ -191,6 +191,21 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_check)
 
 
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    text = "rebuild every generated block of REPRODUCE.md and README.md from committed files"
+    p = sub.add_parser(
+        "report",
+        help=text,
+        description=text[0].upper() + text[1:] + " (expectations/*.json, docs/ambiguities.md, the "
+        "figures' metadata): no stored runs, no training.",
+    )
+    p.add_argument("--check", action="store_true", help="write nothing; exit 1 if any block would change")
+    from paper_repro.paths import REPO_ROOT
+
+    p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
+    p.set_defaults(func=("paper_repro.report", "cmd_report"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="paper_repro",
@@ -199,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     _add_train(sub)
     _add_reproduce(sub)
+    _add_report(sub)
     return parser
 
 

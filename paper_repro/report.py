@@ -1,5 +1,6 @@
 """Rendering results for people: the console lines of measurements, the markdown verdict table,
-and REPRODUCE.md's generated block (between :data:`BEGIN` and :data:`END`)."""
+and the generated blocks of REPRODUCE.md and README.md (:func:`regenerate`; the blocks themselves
+are :mod:`paper_repro.report_blocks`)."""
 
 from __future__ import annotations
 
@@ -10,13 +11,23 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.claims import CLAIMS, Claim, Measurement
-from paper_repro.paths import REPRODUCE_MD
+from paper_repro.paths import REPO_ROOT, REPRODUCE_MD
 from paper_repro.store import write_atomic
 
-__all__ = ["BEGIN", "END", "format_value", "print_measurements", "update_reproduce_md", "verdict_table"]
+__all__ = [
+    "BEGIN",
+    "END",
+    "cmd_report",
+    "format_value",
+    "print_measurements",
+    "regenerate",
+    "update_reproduce_md",
+    "verdict_table",
+]
 
-BEGIN = "<!-- BEGIN GENERATED VERDICTS (python -m paper_repro reproduce) -->"
-END = "<!-- END GENERATED VERDICTS -->"
+#: the markers of REPRODUCE.md's verdict table (the ``verdicts`` block of :mod:`~paper_repro.report_blocks`)
+BEGIN = "<!-- BEGIN GENERATED verdicts -->"
+END = "<!-- END GENERATED verdicts -->"
 
 
 def format_value(claim: Claim, v: Any, digits: int = 4) -> str:
@@ -58,9 +69,15 @@ def verdict_table(summary: dict[str, Any]) -> str:
     ]
     for cid, m in summary["claims"].items():
         c = CLAIMS[cid]
-        ci = f"[{format_value(c, m['ci_low'])}, {format_value(c, m['ci_high'])}]" if m["ci_low"] is not None else ""
+        ci = (
+            f"[{format_value(c, m['ci_low'])}, {format_value(c, m['ci_high'])}]"
+            if m["ci_low"] is not None
+            else ""
+        )
         paper = m["paper_text"] or str(m["paper"])
-        rows.append(f"| `{cid}` | {paper} | {format_value(c, m['ours'])} | {ci} | {m['n'] or ''} | {m['verdict']} |")
+        rows.append(
+            f"| `{cid}` | {paper} | {format_value(c, m['ours'])} | {ci} | {m['n'] or ''} | {m['verdict']} |"
+        )
     return "\n".join(rows)
 
 
@@ -70,10 +87,33 @@ def _seed_text(seeds: Sequence[int]) -> str:
 
 
 def update_reproduce_md(table: str, path: Path = REPRODUCE_MD) -> None:
-    """Replace the generated block of REPRODUCE.md (the hand-written prose around it stays)."""
+    """Replace REPRODUCE.md's verdict table with ``table`` (the prose around it stays). The
+    committed table is :func:`regenerate`'s, from ``expectations/full.json``."""
     text = path.read_text() if path.exists() else f"# Reproduction\n\n{BEGIN}\n{END}\n"
     if BEGIN not in text or END not in text:
         text += f"\n{BEGIN}\n{END}\n"
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     write_atomic(path, f"{head}{BEGIN}\n{table}\n{END}{tail}")
+
+
+def regenerate(root: Path | str = REPO_ROOT, *, check: bool = False) -> list[Path]:
+    """Rebuild every generated block of REPRODUCE.md and README.md under ``root`` from committed
+    files only (``expectations/*.json``, ``docs/ambiguities.md``, the figures' metadata, the lock);
+    no stored runs, no training. Returns the files that changed (with ``check``: that would change,
+    nothing written). ``reproduce`` and ``figures`` call it at the end."""
+    from paper_repro.report_blocks import regenerate as _regenerate
+
+    return _regenerate(Path(root), check=check)
+
+
+def cmd_report(args: Any) -> int:
+    """``python -m paper_repro report [--check]``: exit 0, or with ``--check`` 1 if a block is stale."""
+    root = Path(args.root)
+    changed = regenerate(root, check=args.check)
+    for path in changed:
+        rel = path.relative_to(root) if path.is_relative_to(root) else path
+        print(f"{'stale' if args.check else 'rewrote'}: {rel}")
+    if not changed:
+        print("every generated block is up to date")
+    return 1 if (args.check and changed) else 0

@@ -1,0 +1,684 @@
+"""The generated blocks of REPRODUCE.md and README.md: every number the documents show comes from
+a committed file through one of these functions.
+
+A block is the text between ``<!-- BEGIN GENERATED name -->`` and ``<!-- END GENERATED name -->``
+(``name`` may carry one argument: ``figure fig6_lazy``). :data:`BLOCKS` maps each name to the
+function that renders it and the committed files it reads (paths relative to the repository
+root). :func:`regenerate` rewrites every block of :data:`DOCUMENTS` in place (atomic writes) and
+returns the files that changed; ``python -m paper_repro report`` is its command line, with
+``--check`` for CI. Nothing here trains or needs stored runs.
+
+A file that may not exist yet renders as one line saying so:
+
+* ``expectations/powered_pooled.json`` (the primary answer): ``{"claims": {id: {"primary": bool,
+  "direction": str, "size": str | null, "n": int, "ours": float, "ci_low": float, "ci_high":
+  float, "paper": float, ...}}}``, with ``expectations/powered.json`` / ``powered_b.json`` (sets A
+  and B, the same claim ids, ``reproduce`` summaries).
+* ``expectations/bench.json`` (the speed table), the shape of :data:`BENCH_SHAPE`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "BENCH_SHAPE",
+    "BLOCKS",
+    "DOCUMENTS",
+    "Block",
+    "UnknownBlock",
+    "regenerate",
+    "regenerate_text",
+    "render",
+]
+
+#: the documents whose generated blocks :func:`regenerate` rewrites
+DOCUMENTS = ("REPRODUCE.md", "README.md")
+
+#: what ``expectations/bench.json`` is read as (``python -m paper_repro.bench`` does not write it yet)
+BENCH_SHAPE = {
+    "maze": "10x10",
+    "steps": 20000,
+    "reps": 5,
+    "steps_per_s": {"compiled": [0.0], "numpy": [0.0], "sb3": [0.0]},
+    "steps_per_s_with_checks": {"compiled": [0.0], "numpy": [0.0]},
+    "peak_rss_mib": {"compiled": 0.0, "numpy": 0.0, "sb3": 0.0},
+    "compile_s": {"cold": 0.0, "cached": 0.0},
+    "provenance": {"git_revision": "…", "date_utc": "…", "machine": {"processor": "…", "cpu_count": 2}},
+}
+
+MARKER = re.compile(
+    r"<!-- BEGIN GENERATED (?P<key>[\w.-]+(?: [\w.-]+)?) -->\n(?P<body>.*?)<!-- END GENERATED (?P=key) -->",
+    re.S,
+)
+
+
+class UnknownBlock(ValueError):
+    """A marker names a block :data:`BLOCKS` does not have."""
+
+
+@dataclass(frozen=True)
+class Block:
+    render: Callable[[Path, str | None], str]
+    sources: tuple[str, ...]
+    """The committed files the block reads (``{arg}`` is the marker's argument)."""
+
+
+# -- reading and formatting -----------------------------------------------------------------------
+def _load(root: Path, name: str) -> dict[str, Any] | None:
+    path = root / name
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _missing(name: str, what: str) -> str:
+    return (
+        f"*{what}: `{name}` is not committed yet; `python -m paper_repro report` fills this in once it is.*"
+    )
+
+
+def _is_pct(cid: str, m: dict[str, Any]) -> bool:
+    from paper_repro.claims import CLAIMS
+
+    if cid in CLAIMS:
+        return CLAIMS[cid].unit == "%"
+    return m.get("unit") == "%" or str(m.get("paper_text") or "").rstrip().endswith("%")
+
+
+def _num(v: Any, pct: bool, digits: int = 0) -> str:
+    if v is None or (isinstance(v, float) and v != v):
+        return "–"
+    if pct:
+        return f"{100 * v:+.{digits}f} %"
+    return f"{v:.3g}"
+
+
+def _ci(m: dict[str, Any], pct: bool, digits: int = 0) -> str:
+    """``ours [lo, hi]`` (percent points without the unit inside the brackets)."""
+    ours = _num(m.get("ours"), pct, digits)
+    lo, hi = m.get("ci_low"), m.get("ci_high")
+    if lo is None or hi is None:
+        return ours
+    if pct:
+        return f"{ours} [{100 * lo:+.{digits}f}, {100 * hi:+.{digits}f}]"
+    return f"{ours} [{lo:.3g}, {hi:.3g}]"
+
+
+def _paper(cid: str, m: dict[str, Any]) -> str:
+    text = m.get("paper_text")
+    if text:
+        return str(text)
+    paper = m.get("paper")
+    return _num(paper, _is_pct(cid, m), 2) if isinstance(paper, (int, float)) else str(paper or "")
+
+
+def _minutes(seconds: float) -> str:
+    m, s = divmod(round(seconds), 60)
+    return f"{m} min {s:02d} s" if m else f"{s} s"
+
+
+def _machine(prov: dict[str, Any]) -> str:
+    mach = prov.get("machine") or {}
+    return f"{mach.get('processor') or mach.get('machine') or '?'}, {mach.get('cpu_count', '?')} cores"
+
+
+def _rev(prov: dict[str, Any]) -> str:
+    rev = prov.get("git_revision") or "?"
+    return rev[:7] + (" (uncommitted changes)" if rev.endswith("-dirty") else "")
+
+
+def _when(prov: dict[str, Any]) -> str:
+    return f"{(prov.get('date_utc') or '')[:10]}, git `{_rev(prov)}`"
+
+
+# -- the primary answer ---------------------------------------------------------------------------
+POOLED, SET_A, SET_B = (
+    "expectations/powered_pooled.json",
+    "expectations/powered.json",
+    "expectations/powered_b.json",
+)
+
+
+def _primary(root: Path) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]] | None:
+    pooled = _load(root, POOLED)
+    if pooled is None:
+        return None
+    claims = pooled["claims"]
+    primary = {cid: m for cid, m in claims.items() if m.get("primary")} or claims
+    a = (_load(root, SET_A) or {}).get("claims", {})
+    b = (_load(root, SET_B) or {}).get("claims", {})
+    return primary, a, b
+
+
+def _label(m: dict[str, Any]) -> str:
+    size = m.get("size")
+    return f"direction {m.get('direction', '–')}" + (f", size {size}" if size else "")
+
+
+def block_answer(root: Path, _: str | None = None) -> str:
+    """The answer in plain sentences: one per primary claim (at most six), pooled over both
+    powered seed sets, with the paper's number and the 95 % CI."""
+    got = _primary(root)
+    if got is None:
+        return _missing(POOLED, "The pooled answer over both powered seed sets")
+    primary, _, _ = got
+    n = max((m.get("n") or 0) for m in primary.values())
+    held = [
+        cid
+        for cid, m in primary.items()
+        if str(m.get("direction", "")).startswith(("holds", "same", "agree"))
+    ]
+    lines = [
+        f"Pooled over both powered seed sets (up to {n} seeds per comparison), the direction of "
+        f"{len(held)} of the {len(primary)} primary claims agrees with the paper."
+    ]
+    for cid, m in list(primary.items())[:6]:
+        pct = _is_pct(cid, m)
+        what = m.get("what") or cid
+        lines.append(
+            f"{what[0].upper()}{what[1:]} (`{cid}`): the paper reports {_paper(cid, m)}, we measure "
+            f"{_num(m.get('ours'), pct, 1)} (95 % CI {_num(m.get('ci_low'), pct, 1)} to "
+            f"{_num(m.get('ci_high'), pct, 1)}, n = {m.get('n')}): {_label(m)}."
+        )
+    return " ".join(lines)
+
+
+def block_primary(root: Path, _: str | None = None) -> str:
+    """The compact table of the primary claims: paper, pooled estimate with CI, set A, set B, labels."""
+    got = _primary(root)
+    if got is None:
+        return _missing(POOLED, "The table of primary claims")
+    primary, a, b = got
+    rows = [
+        "| claim | paper | pooled [95 % CI] | n | set A (1000–) | set B (2000–) | labels |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cid, m in primary.items():
+        pct = _is_pct(cid, m)
+        sets = [
+            _ci(s[cid], pct) + f" {s[cid].get('verdict', '')}".rstrip() if cid in s else "–" for s in (a, b)
+        ]
+        rows.append(
+            f"| `{cid}` | {_paper(cid, m)} | {_ci(m, pct)} | {m.get('n')} | {sets[0]} | {sets[1]} | {_label(m)} |"
+        )
+    return "\n".join(rows)
+
+
+# -- protocol and runs ----------------------------------------------------------------------------
+RUN_SUMMARIES = {
+    "full": "expectations/full.json",
+    "quick": "expectations/quick.json",
+    "powered, set A": SET_A,
+    "powered, set B": SET_B,
+}
+
+
+def _seed_range(seeds: list[int]) -> str:
+    return f"{seeds[0]}–{seeds[-1]}" if seeds else "–"
+
+
+def block_run_times(root: Path, _: str | None = None) -> str:
+    """Seeds, runs and the wall time of the invocation that wrote each committed summary."""
+    rows = [
+        "| scale | summary | seeds | runs | wall time of the invocation | machine | written |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, name in RUN_SUMMARIES.items():
+        s = _load(root, name)
+        if s is None:
+            rows.append(f"| {label} | `{name}` (not committed) | | | | | |")
+            continue
+        prov = s.get("provenance") or {}
+        n_runs = ((s.get("reports") or {}).get("cost_model") or {}).get("n_runs", "–")
+        rows.append(
+            f"| {label} | `{name}` | {_seed_range(s['seeds'])} ({len(s['seeds'])}) | {n_runs} | "
+            f"{_minutes(s['total_wall_time_s'])}{' (offline)' if s.get('offline') else ''} | "
+            f"{_machine(prov)} | {_when(prov)} |"
+        )
+    return "\n".join(rows)
+
+
+def block_verdicts(root: Path, _: str | None = None) -> str:
+    """Every claim of the committed full run (:func:`paper_repro.report.verdict_table`)."""
+    from paper_repro.report import verdict_table
+
+    s = _load(root, "expectations/full.json")
+    return verdict_table(s) if s else _missing("expectations/full.json", "The full run's verdicts")
+
+
+#: the headline claims shown for the full run and both powered sets
+HEADLINE = (
+    tuple(
+        f"{fig}.{m}.modelled"
+        for fig in ("fig6.lazy", "fig7.norep", "fig8.combined")
+        for m in ("10", "15", "20", "mean")
+    )
+    + tuple(f"{fig}.mean.rmst" for fig in ("fig6.lazy", "fig7.norep", "fig8.combined"))
+    + tuple(f"ctrl.{c}.{m}" for c in ("matched", "fixed6") for m in ("10", "15", "20", "mean"))
+    + ("ctrl.combined_matched.mean", "ctrl.combined_fixed6.mean", "claim.no_loss")
+)
+
+
+def _sets(root: Path) -> dict[str, dict[str, Any]]:
+    out = {}
+    for label, name in (("full (0–9)", "expectations/full.json"), ("A (1000–)", SET_A), ("B (2000–)", SET_B)):
+        s = _load(root, name)
+        if s is not None:
+            out[label] = s["claims"]
+    return out
+
+
+def block_seed_sets(root: Path, _: str | None = None) -> str:
+    """The headline claims on their verdict reading in the full run and both powered sets."""
+    sets = _sets(root)
+    rows = ["| claim | paper | " + " | ".join(sets) + " |", "|---|---|" + "---|" * len(sets)]
+    for cid in HEADLINE:
+        any_m = next((c[cid] for c in sets.values() if cid in c), None)
+        if any_m is None:
+            continue
+        pct = _is_pct(cid, any_m)
+        cells = [f"{_ci(c[cid], pct)} {c[cid]['verdict']}" if cid in c else "–" for c in sets.values()]
+        rows.append(f"| `{cid}` | {_paper(cid, any_m)} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def block_set_differences(root: Path, _: str | None = None) -> str:
+    """The measured verdicts that differ between powered set A and set B."""
+    a = (_load(root, SET_A) or {}).get("claims")
+    b = (_load(root, SET_B) or {}).get("claims")
+    if a is None or b is None:
+        return _missing(SET_B if a else SET_A, "The comparison of the two powered sets")
+    measured = [cid for cid in a if cid in b and a[cid].get("n")]
+    differ = [cid for cid in measured if a[cid]["verdict"] != b[cid]["verdict"]]
+    rows = [
+        f"{len(differ)} of the {len(measured)} measured verdicts differ between set A and set B:",
+        "",
+        "| claim | set A (1000–) | verdict | set B (2000–) | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for cid in differ:
+        pct = _is_pct(cid, a[cid])
+        rows.append(
+            f"| `{cid}` | {_ci(a[cid], pct, 1)} | {a[cid]['verdict']} | {_ci(b[cid], pct, 1)} | {b[cid]['verdict']} |"
+        )
+    return "\n".join(rows)
+
+
+def block_powered_protocol(root: Path, _: str | None = None) -> str:
+    """Seeds per maze, thresholds and training code of the two powered sets."""
+    rows = [
+        "| set | seeds per maze | T per maze | training code | registry | written |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, name in (("A", SET_A), ("B", SET_B)):
+        s = _load(root, name)
+        if s is None:
+            continue
+        claims = s.get("claims") or {}
+        per_maze = {
+            m: (claims.get(f"fig6.lazy.{m.split('x')[0]}.modelled") or {}).get("n") for m in s["mazes"]
+        }
+        seeds = " / ".join(f"{m}: {n}" for m, n in per_maze.items() if n) or f"{len(s['seeds'])}"
+        thresholds = " / ".join(f"{v:.3g}" for v in (s.get("thresholds") or {}).values())
+        rows.append(
+            f"| {label} (`{name}`) | {seeds} | {thresholds} | `{s['code_version']}` | "
+            f"`{s.get('claims_registry')}` | {_when(s.get('provenance') or {})} |"
+        )
+    return "\n".join(rows)
+
+
+def block_cost_model(root: Path, _: str | None = None) -> str:
+    """The cost model's fit over the committed full run (its ``reports.cost_model``)."""
+    s = _load(root, "expectations/full.json")
+    fit = ((s or {}).get("reports") or {}).get("cost_model")
+    if not fit:
+        return _missing("expectations/full.json", "The cost model's fit")
+    return (
+        f"Over the {fit['n_runs']} runs of the committed full run (`expectations/full.json`): "
+        f"R² = {fit['r2']:.3f}, median absolute relative error {100 * fit['median_abs_rel_error']:.0f} %, "
+        f"totals {fit['total_modelled_s']:.1f} s modelled against {fit['total_measured_s']:.1f} s measured."
+    )
+
+
+def block_thresholds(root: Path, _: str | None = None) -> str:
+    s = _load(root, "expectations/full.json")
+    if not s:
+        return _missing("expectations/full.json", "The calibrated thresholds")
+    seeds = s.get("calibration_seeds") or []
+    return (
+        f"T calibrated on seeds {_seed_range(seeds)}: "
+        + ", ".join(f"{m} {v:.3g}" for m, v in s["thresholds"].items())
+        + f" (`expectations/full.json`, registry `{s.get('claims_registry')}`, training code `{s['code_version']}`)."
+    )
+
+
+# -- speed ----------------------------------------------------------------------------------------
+def block_speed(root: Path, _: str | None = None) -> str:
+    """The bench (``expectations/bench.json``) and the committed unit costs, with their machines."""
+    out: list[str] = []
+    bench = _load(root, "expectations/bench.json")
+    if bench is None:
+        out.append(
+            "*Bench: not measured yet (`expectations/bench.json` is not committed; "
+            "`python -m paper_repro.bench` prints its table).*"
+        )
+    else:
+        from statistics import median
+
+        rates = bench["steps_per_s"]
+        med = {k: median(v) for k, v in rates.items()}
+        names = [k for k in ("compiled", "numpy", "sb3") if k in rates]
+        prov = bench.get("provenance") or {}
+        out += [
+            f"`python -m paper_repro.bench`: traditional DQN on the {bench.get('maze', '10x10')} maze, "
+            f"{bench.get('steps', '?'):,} env steps a run, {bench.get('reps', '?')} interleaved repetitions, "
+            f"one thread; {_machine(prov)}, {_when(prov)} (`expectations/bench.json`).",
+            "",
+            "| | " + " | ".join(names) + " |",
+            "|---|" + "---|" * len(names),
+            "| env-steps/s, median (min–max) | "
+            + " | ".join(f"{med[k]:,.0f} ({min(rates[k]):,.0f}–{max(rates[k]):,.0f})" for k in names)
+            + " |",
+            "| speedup of compiled over it | "
+            + " | ".join(f"{med['compiled'] / med[k]:.1f}×" for k in names)
+            + " |",
+        ]
+        checks = bench.get("steps_per_s_with_checks") or {}
+        if "compiled" in checks:
+            mc = {k: median(v) for k, v in checks.items()}
+            out.append(
+                "| with episode-end checks: speedup | "
+                + " | ".join(f"{mc['compiled'] / mc[k]:.1f}×" if k in mc else "–" for k in names)
+                + " |"
+            )
+        rss = bench.get("peak_rss_mib") or {}
+        if rss:
+            out.append(
+                "| peak RSS, MiB | " + " | ".join(f"{rss[k]:.0f}" if k in rss else "–" for k in names) + " |"
+            )
+        comp = bench.get("compile_s")
+        if comp:
+            out += [
+                "",
+                f"First-call compilation: {comp['cold']:.1f} s with an empty numba cache, {comp['cached']:.2f} s cached.",
+            ]
+    costs = _load(root, "expectations/unit_costs.json")
+    if costs is not None:
+        prov = costs.get("provenance") or {}
+        out += [
+            "",
+            f"Unit costs of the modelled time (`expectations/unit_costs.json`, `python -m paper_repro.bench "
+            f"--calibrate`; {_machine(prov)}, {_when(prov)}, training code `{prov.get('code_version')}`), µs:",
+            "",
+            "| unit | µs |",
+            "|---|---|",
+            *(f"| `{k}` | {v:.3g} |" for k, v in costs["costs"].items()),
+        ]
+        if costs.get("sb3"):
+            out.append(
+                "| Stable-Baselines3 DQN: "
+                + ", ".join(f"`{k}` {v:.4g}" for k, v in costs["sb3"].items())
+                + " | |"
+            )
+    return "\n".join(out).strip()
+
+
+# -- beyond the maze, ablations, register ---------------------------------------------------------
+def _pct_ci(v: dict[str, Any], key: str) -> str:
+    lo, hi = v[f"{key}_ci"]
+    return f"{100 * v[key]:.0f} [{100 * lo:.0f}, {100 * hi:.0f}] %"
+
+
+def _iqm(q: dict[str, Any]) -> str:
+    return f"{q['point']:.1f} [{q['ci_low']:.1f}, {q['ci_high']:.1f}]"
+
+
+def block_beyond(root: Path, _: str | None = None) -> str:
+    """Lazy learning against RL Zoo's tuned DQN (``beyond_full.json``), the rate-matched control
+    (``beyond_rate_full.json``) and CartPole-v1's quiet-machine rerun (``beyond_cartpole_quiet.json``)."""
+    d = _load(root, "expectations/beyond_full.json")
+    if d is None:
+        return _missing("expectations/beyond_full.json", "The classic-control study")
+    rows = [
+        f"`expectations/beyond_full.json`: {len(d['seeds'])} seeds per env and arm, {_when(d.get('provenance') or {})}.",
+        "",
+        "| env | T | N | updates zoo / lazy / fixed | modelled time saved vs zoo | wall time saved vs zoo "
+        "| final IQM return zoo / lazy / fixed | P(lazy > zoo) | solved zoo / lazy / fixed | transfers? |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env, m in d["envs"].items():
+        a, vz, v = m["arms"], m["lazy_vs_zoo"], m["verdict"]
+        arms = [k for k in ("zoo", "lazy", "fixed") if k in a]
+        verdict = (
+            "yes"
+            if v["transfers"]
+            else "no"
+            + ("" if v["time_saved"] else ": no time saved")
+            + ("" if v["performance_kept"] else ": performance lost")
+        )
+        rows.append(
+            f"| {env} | {m['T']:.4g} | {m['N']} | {' / '.join(format(a[k]['updates_mean'], '.0f') for k in arms)} | "
+            f"{_pct_ci(vz, 'time_saved')} | {_pct_ci(vz, 'wall_time_saved')} | "
+            f"{' / '.join(_iqm(a[k]['final_iqm']) for k in arms)} | "
+            f"{vz['p_improvement']:.2f} [{vz['p_improvement_ci'][0]:.2f}, {vz['p_improvement_ci'][1]:.2f}] | "
+            f"{' / '.join(str(a[k]['solved']) + '/' + str(m['seeds']) for k in arms)} | {verdict} |"
+        )
+    rate = _load(root, "expectations/beyond_rate_full.json")
+    if rate is not None:
+        for env, m in rate["envs"].items():
+            a, vr = m["arms"], m["lazy_vs_rate"]
+            rows += [
+                "",
+                f"Rate-matched control on {env} (`expectations/beyond_rate_full.json`, {_when(rate.get('provenance') or {})}): "
+                f"updates lazy {a['lazy']['updates_mean']:.0f}, rate {a['rate']['updates_mean']:.0f}; final IQM "
+                f"return lazy {_iqm(a['lazy']['final_iqm'])}, rate {_iqm(a['rate']['final_iqm'])}; "
+                f"P(lazy > rate) = {vr['p_improvement']:.2f} [{vr['p_improvement_ci'][0]:.2f}, {vr['p_improvement_ci'][1]:.2f}].",
+            ]
+    quiet = _load(root, "expectations/beyond_cartpole_quiet.json")
+    if quiet is not None:
+        for env, m in quiet["envs"].items():
+            rows += [
+                "",
+                f"{env} rerun on a quiet machine (`expectations/beyond_cartpole_quiet.json`): wall time saved by lazy "
+                f"vs zoo {_pct_ci(m['lazy_vs_zoo'], 'wall_time_saved')}, lazy vs fixed "
+                f"{_pct_ci(m['lazy_vs_fixed'], 'wall_time_saved')}; modelled time saved vs zoo "
+                f"{_pct_ci(m['lazy_vs_zoo'], 'time_saved')}.",
+            ]
+    return "\n".join(rows)
+
+
+ABLATION_METHODS = ("lazy", "norep", "combined")
+
+
+def _ablation_table(d: dict[str, Any], reading: str) -> list[str]:
+    rows = [
+        "| variant | fig6 lazy | fig7 norep | fig8 both | success trad / lazy / norep / both "
+        "| traditional success 10×10 / 15×15 / 20×20 |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def cell(x: dict[str, Any] | None) -> str:
+        if not x or x.get("mean") is None:
+            return "–"
+        lo, hi = x["ci"]
+        return f"{100 * x['mean']:+.1f} %" + ("" if lo is None else f" [{100 * lo:+.1f}, {100 * hi:+.1f}]")
+
+    for name, r in d["rows"].items():
+        if reading not in r[ABLATION_METHODS[0]]:
+            continue
+        s, per_maze = r["success"], r.get("traditional_success_per_maze") or {}
+        rows.append(
+            f"| {name} | "
+            + " | ".join(cell(r[m].get(reading)) for m in ABLATION_METHODS)
+            + f" | {' / '.join(f'{s[k]:.2f}' for k in ('traditional', *ABLATION_METHODS))} | "
+            + (" / ".join(f"{v:.2f}" for v in per_maze.values()) or "–")
+            + " |"
+        )
+    return rows
+
+
+def block_ablations(root: Path, _: str | None = None) -> str:
+    """The ablation rows on the modelled reading (``ablations_full.json``)."""
+    d = _load(root, "expectations/ablations_full.json")
+    if d is None:
+        return _missing("expectations/ablations_full.json", "The ablations")
+    prov = d.get("provenance") or {}
+    return "\n".join(
+        [
+            f"`expectations/ablations_full.json` ({len(d['seeds'])} seeds × {len(d['mazes'])} mazes, training code "
+            f"`{d['code_version']}`, {_when(prov)}). Change of the mean modelled time until solved against "
+            "traditional, mean over mazes, 95 % paired BCa CI over seeds; success over all runs:",
+            "",
+            *_ablation_table(d, "until_solved_modelled"),
+        ]
+    )
+
+
+def block_ablations_previous(root: Path, _: str | None = None) -> str:
+    """The previous protocol's ablation rows (wall reading, ``ablations_full_previous_protocol.json``)."""
+    name = "expectations/ablations_full_previous_protocol.json"
+    d = _load(root, name)
+    if d is None:
+        return _missing(name, "The previous protocol's ablations")
+    return "\n".join(
+        [
+            f"`{name}` (training code `{d['code_version']}`, {_when(d.get('provenance') or {})}); wall time until "
+            "solved, the solved check inside the clock:",
+            "",
+            *_ablation_table(d, "until_solved"),
+        ]
+    )
+
+
+def block_register(root: Path, _: str | None = None) -> str:
+    """The register's size and id range (the ``### A..`` entries of docs/ambiguities.md)."""
+    text = (root / "docs/ambiguities.md").read_text()
+    ids = sorted({int(x) for x in re.findall(r"^### A(\d+)\b", text, re.M)})
+    unused = sorted(set(range(ids[0], ids[-1] + 1)) - set(ids))
+    gaps = _ranges(unused)
+    return (
+        f"[docs/ambiguities.md](docs/ambiguities.md) has {len(ids)} entries, A{ids[0]}–A{ids[-1]}"
+        + (f" (numbers {gaps} are not used)" if gaps else "")
+        + "."
+    )
+
+
+def _ranges(xs: list[int]) -> str:
+    out, i = [], 0
+    while i < len(xs):
+        j = i
+        while j + 1 < len(xs) and xs[j + 1] == xs[j] + 1:
+            j += 1
+        out.append(f"A{xs[i]}" if i == j else f"A{xs[i]}–A{xs[j]}")
+        i = j + 1
+    return ", ".join(out)
+
+
+def block_lock(root: Path, _: str | None = None) -> str:
+    """How many packages the committed lock pins."""
+    locks = sorted((root / "requirements").glob("lock-*.txt"))
+    if not locks:
+        return "*No lock file is committed.*"
+    parts = []
+    for lock in locks:
+        names = re.findall(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==", lock.read_text(), re.M)
+        parts.append(f"`{lock.relative_to(root).as_posix()}` pins {len(names)} packages")
+    return "; ".join(parts) + "."
+
+
+# -- figures --------------------------------------------------------------------------------------
+def block_figure(root: Path, stem: str | None) -> str:
+    """A figure and its caption line, naming the script, summary and revision its PNG records."""
+    from paper_repro.plotting import FIGURE_SOURCES, read_source
+
+    if not stem:
+        raise UnknownBlock("the figure block needs a figure name: <!-- BEGIN GENERATED figure NAME -->")
+    png = root / "figures" / f"{stem}.png"
+    if not png.is_file():
+        return f"*`figures/{stem}.png` is not committed yet.*"
+    got = read_source(png)
+    script, summary = FIGURE_SOURCES.get(stem, ("unknown", "unknown"))
+    if got:
+        caption = (
+            f"`figures/{stem}.png`: drawn by `{got.get('Experiment', script)}` from `{got.get('Summary', summary)}` "
+            f"at git `{got.get('GitRevision', '?')[:7]}`."
+        )
+    else:
+        caption = (
+            f"`figures/{stem}.png`: drawn by `{script}` from `{summary}` (this file predates the source "
+            "metadata; the next run that draws it records script, summary and revision in it)."
+        )
+    return f"![{stem}](figures/{stem}.png)\n\n{caption}"
+
+
+BLOCKS: dict[str, Block] = {
+    "answer": Block(block_answer, (POOLED,)),
+    "primary": Block(block_primary, (POOLED, SET_A, SET_B)),
+    "run-times": Block(block_run_times, tuple(RUN_SUMMARIES.values())),
+    "verdicts": Block(block_verdicts, ("expectations/full.json",)),
+    "thresholds": Block(block_thresholds, ("expectations/full.json",)),
+    "seed-sets": Block(block_seed_sets, ("expectations/full.json", SET_A, SET_B)),
+    "set-differences": Block(block_set_differences, (SET_A, SET_B)),
+    "powered-protocol": Block(block_powered_protocol, (SET_A, SET_B)),
+    "cost-model": Block(block_cost_model, ("expectations/full.json",)),
+    "speed": Block(block_speed, ("expectations/bench.json", "expectations/unit_costs.json")),
+    "beyond": Block(
+        block_beyond,
+        (
+            "expectations/beyond_full.json",
+            "expectations/beyond_rate_full.json",
+            "expectations/beyond_cartpole_quiet.json",
+        ),
+    ),
+    "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
+    "ablations-previous": Block(
+        block_ablations_previous, ("expectations/ablations_full_previous_protocol.json",)
+    ),
+    "register": Block(block_register, ("docs/ambiguities.md",)),
+    "lock": Block(block_lock, ("requirements/lock-*.txt",)),
+    "figure": Block(block_figure, ("figures/{arg}.png",)),
+}
+
+
+# -- rewriting ------------------------------------------------------------------------------------
+def render(root: Path, key: str) -> str:
+    """The text of block ``key`` (``name`` or ``name arg``)."""
+    name, _, arg = key.partition(" ")
+    if name not in BLOCKS:
+        raise UnknownBlock(f"unknown generated block {name!r} (known: {', '.join(BLOCKS)})")
+    return BLOCKS[name].render(Path(root), arg or None)
+
+
+def regenerate_text(text: str, root: Path) -> str:
+    """``text`` with every generated block re-rendered from the committed files under ``root``."""
+
+    def sub(m: re.Match[str]) -> str:
+        key = m.group("key")
+        body = render(root, key).rstrip("\n")
+        return f"<!-- BEGIN GENERATED {key} -->\n{body}\n<!-- END GENERATED {key} -->"
+
+    return MARKER.sub(sub, text)
+
+
+def regenerate(root: Path, *, check: bool = False, documents: tuple[str, ...] = DOCUMENTS) -> list[Path]:
+    """Rewrite every generated block of ``documents`` under ``root`` (atomically); return the files
+    that changed (with ``check``: that would change, writing nothing)."""
+    from paper_repro.store import write_atomic
+
+    root = Path(root)
+    changed = []
+    for name in documents:
+        path = root / name
+        if not path.is_file():
+            continue
+        old = path.read_text()
+        new = regenerate_text(old, root)
+        if new != old:
+            changed.append(path)
+            if not check:
+                write_atomic(path, new)
+    return changed

@@ -128,11 +128,11 @@ def _machine(prov: dict[str, Any]) -> str:
 
 def _rev(prov: dict[str, Any]) -> str:
     rev = prov.get("git_revision") or "?"
-    return rev[:7] + (" (uncommitted changes)" if rev.endswith("-dirty") else "")
+    return f"`{rev[:7]}`" + (" with uncommitted changes" if rev.endswith("-dirty") else "")
 
 
 def _when(prov: dict[str, Any]) -> str:
-    return f"{(prov.get('date_utc') or '')[:10]}, git `{_rev(prov)}`"
+    return f"{(prov.get('date_utc') or '')[:10]}, git {_rev(prov)}"
 
 
 # -- the primary answer ---------------------------------------------------------------------------
@@ -294,18 +294,12 @@ def block_set_differences(root: Path, _: str | None = None) -> str:
         return _missing(SET_B if a else SET_A, "The comparison of the two powered sets")
     measured = [cid for cid in a if cid in b and a[cid].get("n")]
     differ = [cid for cid in measured if a[cid]["verdict"] != b[cid]["verdict"]]
-    rows = [
-        f"{len(differ)} of the {len(measured)} measured verdicts differ between set A and set B:",
-        "",
-        "| claim | set A (1000–) | verdict | set B (2000–) | verdict |",
-        "|---|---|---|---|---|",
-    ]
-    for cid in differ:
-        pct = _is_pct(cid, a[cid])
-        rows.append(
-            f"| `{cid}` | {_ci(a[cid], pct, 1)} | {a[cid]['verdict']} | {_ci(b[cid], pct, 1)} | {b[cid]['verdict']} |"
-        )
-    return "\n".join(rows)
+    items = [f"`{cid}` ({a[cid]['verdict']} in A, {b[cid]['verdict']} in B)" for cid in differ]
+    return (
+        f"{len(differ)} of the {len(measured)} measured verdicts differ between set A and set B"
+        + (": " + "; ".join(items) if items else "")
+        + "."
+    )
 
 
 def block_powered_protocol(root: Path, _: str | None = None) -> str:

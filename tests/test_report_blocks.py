@@ -1,0 +1,170 @@
+"""The generated blocks: REPRODUCE.md and README.md are what ``report`` regenerates from the
+committed files; the machinery rewrites blocks in place; the README's layout names real paths;
+prose outside generated blocks quotes no measured number."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from paper_repro import report, report_blocks
+from paper_repro.cli import main
+from paper_repro.paths import REPO_ROOT
+
+
+def test_committed_documents_are_what_report_regenerates() -> None:
+    stale = report.regenerate(REPO_ROOT, check=True)
+    assert stale == [], f"run `python -m paper_repro report`: stale {[p.name for p in stale]}"
+
+
+def test_every_marker_names_a_known_block_and_every_block_has_a_source() -> None:
+    for name in report_blocks.DOCUMENTS:
+        text = (REPO_ROOT / name).read_text()
+        begins = re.findall(r"<!-- BEGIN GENERATED ([^>]*?) -->", text)
+        ends = re.findall(r"<!-- END GENERATED ([^>]*?) -->", text)
+        assert begins == ends, f"{name}: unbalanced markers"
+        for key in begins:
+            assert key.split(" ")[0] in report_blocks.BLOCKS, key
+    for block in report_blocks.BLOCKS.values():
+        assert block.sources
+
+
+def _tiny_root(tmp_path: Path) -> Path:
+    root = tmp_path / "repo"
+    (root / "expectations").mkdir(parents=True)
+    (root / "docs").mkdir()
+    shutil.copy(REPO_ROOT / "expectations" / "full.json", root / "expectations" / "full.json")
+    (root / "docs" / "ambiguities.md").write_text("### A1 — x\n\n### A2 — y\n\n### A5 — z\n")
+    (root / "REPRODUCE.md").write_text(
+        "# t\n\nprose stays\n\n<!-- BEGIN GENERATED register -->\nold\n<!-- END GENERATED register -->\n\n"
+        "<!-- BEGIN GENERATED answer -->\n<!-- END GENERATED answer -->\n\nmore prose\n"
+    )
+    return root
+
+
+def test_regenerate_rewrites_blocks_in_place_and_check_reports_stale(tmp_path: Path) -> None:
+    root = _tiny_root(tmp_path)
+    assert report.regenerate(root, check=True) == [root / "REPRODUCE.md"]
+    assert "old" in (root / "REPRODUCE.md").read_text()  # --check writes nothing
+    assert report.regenerate(root) == [root / "REPRODUCE.md"]
+    text = (root / "REPRODUCE.md").read_text()
+    assert "prose stays" in text and "more prose" in text and "\nold\n" not in text
+    assert "has 3 entries, A1–A5 (numbers A3–A4 are not used)" in text
+    assert "`expectations/powered_pooled.json` is not committed yet" in text  # one line, no crash
+    assert report.regenerate(root) == []  # idempotent
+    assert main(["report", "--root", str(root), "--check"]) == 0
+
+
+def test_cli_report_check_exits_1_when_stale(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root = _tiny_root(tmp_path)
+    assert main(["report", "--root", str(root), "--check"]) == 1
+    assert "stale: REPRODUCE.md" in capsys.readouterr().out
+    assert main(["report", "--root", str(root)]) == 0
+    assert main(["report", "--root", str(root), "--check"]) == 0
+
+
+def test_an_unknown_block_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    root = _tiny_root(tmp_path)
+    (root / "README.md").write_text("<!-- BEGIN GENERATED nonsense -->\n<!-- END GENERATED nonsense -->\n")
+    assert main(["report", "--root", str(root)]) == 2
+
+
+def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
+    root = _tiny_root(tmp_path)
+    claim = {
+        "primary": True, "direction": "holds", "size": "larger", "n": 60, "ours": -0.65,
+        "ci_low": -0.72, "ci_high": -0.58, "paper": -0.4691, "paper_text": "-46.91 %",
+        "what": "lazy vs traditional, average over mazes",
+    }  # fmt: skip
+    other = {**claim, "primary": False}
+    (root / "expectations" / "powered_pooled.json").write_text(
+        json.dumps({"claims": {"fig6.lazy.mean.modelled": claim, "fig7.norep.mean.modelled": other}})
+    )
+    set_a = {"claims": {"fig6.lazy.mean.modelled": {**claim, "verdict": "partly"}}}
+    (root / "expectations" / "powered.json").write_text(json.dumps(set_a))
+    answer = report_blocks.render(root, "answer")
+    assert "1 of the 1 primary claims" in answer
+    assert "-46.91 %" in answer and "-65.0 %" in answer and "-72.0 %" in answer and "-58.0 %" in answer
+    table = report_blocks.render(root, "primary")
+    assert "fig7.norep" not in table  # only the primary claims
+    assert (
+        "| `fig6.lazy.mean.modelled` | -46.91 % | -65 % [-72, -58] | 60 | -65 % [-72, -58] partly | – |"
+        in table
+    )
+
+
+def test_the_speed_block_reads_the_bench_json_when_there(tmp_path: Path) -> None:
+    root = _tiny_root(tmp_path)
+    assert "not measured yet" in report_blocks.render(root, "speed")
+    bench = {
+        **report_blocks.BENCH_SHAPE,
+        "steps_per_s": {"compiled": [100.0, 120.0, 110.0], "numpy": [10.0, 11.0], "sb3": [1.0]},
+        "steps_per_s_with_checks": {"compiled": [90.0], "numpy": [10.0]},
+    }
+    (root / "expectations" / "bench.json").write_text(json.dumps(bench))
+    text = report_blocks.render(root, "speed")
+    assert "110 (100–120)" in text and "10.5×" in text and "110.0×" in text and "9.0×" in text
+
+
+# -- the README's layout table names real paths -----------------------------------------------------
+def _layout_paths(readme: str) -> list[str]:
+    table = readme.split("## Layout", 1)[1].split("\n\n", 2)[1]
+    paths = []
+    for line in table.splitlines()[2:]:
+        cell = line.split("|")[1]
+        names = re.findall(r"`([^`]+)`", cell)
+        base = ""
+        for name in names:
+            if "/" in name.rstrip("/"):
+                base = name.rsplit("/", 1)[0] + "/"
+                paths.append(name)
+            else:
+                paths.append(name if name.endswith("/") or not base else base + name)
+    return paths
+
+
+def test_every_path_in_the_readme_layout_exists() -> None:
+    paths = _layout_paths((REPO_ROOT / "README.md").read_text())
+    assert "paper_repro/exploration.py" in paths and "experiments/" in paths
+    missing = [p for p in paths if not (REPO_ROOT / p).exists()]
+    assert not missing, f"README's layout names missing paths: {missing}"
+
+
+def test_the_readme_run_path_names_functions_that_exist() -> None:
+    import importlib
+
+    readme = (REPO_ROOT / "README.md").read_text()
+    line = readme[readme.index("A run goes") : readme.index("## Development")]
+    for module, name in re.findall(r"`(\w+)\.(\w+)`", line):
+        if module in ("nox", "summary"):
+            continue
+        mod = {"Context": "context", "RunResult": "result"}.get(module, module)
+        obj = importlib.import_module(f"paper_repro.{mod}")
+        target = getattr(obj, module) if module in ("Context", "RunResult") else obj
+        assert hasattr(target, name), f"README's run path names {module}.{name}, which does not exist"
+
+
+# -- no measured number outside a generated block ---------------------------------------------------
+#: a decimal or a percentage; versions (x.y.z), section numbers (§3.2) and ids are not measurements
+NUMBER = re.compile(r"(?<![\w.§/-])[−+-]?\d+(?:\.\d+)?\s?%|(?<![\w.§/-])\d+\.\d+(?![\w.])")
+
+
+def _prose(text: str) -> str:
+    text = report_blocks.MARKER.sub("", text)
+    text = re.sub(r"\b3\.1[0-9]\b", "", text)  # Python versions
+    return re.sub(r"```.*?```", "", text, flags=re.S)
+
+
+@pytest.mark.parametrize("name", ["REPRODUCE.md", "README.md"])
+def test_prose_quotes_no_measured_number(name: str) -> None:
+    text = (REPO_ROOT / name).read_text()
+    if name == "README.md":  # the SB3 section is documented by its own tests
+        head, _, rest = text.partition("## Lazy learning in Stable-Baselines3")
+        text = head + rest.partition("\n## Layout")[2]
+    found = [m.group(0) for m in NUMBER.finditer(_prose(text))]
+    allowed = {"95 %", "80 %", "0.5"}  # declared levels (CI, power, A43's chance line), not measurements
+    assert [x for x in found if x.strip() not in allowed] == []

@@ -184,7 +184,7 @@ def add_sweep_arguments(
     g = parser.add_argument_group("sweep")
     g.add_argument(
         "--scale",
-        choices=("quick", "full", "powered"),
+        choices=("quick", "full", "powered", "powered_b"),
         default=default_scale,
         help=f"experiment size (default: {default_scale})",
     )

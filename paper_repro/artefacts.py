@@ -34,6 +34,7 @@ EXPERIMENT_ORDER = (
     "policies",
     "training_animation",  # uses policies.median_seed, a pure function: no order between them
     "controls",
+    "primary_endpoints",
     "survival_curves",
     "aggregate_metrics",
     "cost_model",

@@ -77,10 +77,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from paper_repro import verdicts as labels
 from paper_repro.jsonsafe import json_safe
 
 __all__ = [
     "CALIBRATION_SEEDS",
+    "CALIBRATION_SEEDS_B",
     "CLAIMS",
     "COUNT_KEYS",
     "TIMING_NOISE",
@@ -91,6 +93,25 @@ __all__ = [
 ]
 
 VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
+
+# -- the primary endpoints' protocol (register A54-A57), declared before any run that measures them --
+#: Compute is read as cost-weighted counts: env steps + ρ × updates, in env-step units (acting,
+#: storing and asking the schedule cost one unit a step; one update costs ρ). ρ = 2: the paper's own
+#: setting (TensorFlow 1 on an i3-2100; its numbers imply ρ ≈ 1.5-2.2, ``experiments/cost_ratio.py``);
+#: ρ = 32: a compiled trainer like this one (its committed unit costs give ≈ 33) or SB3 (≈ 22).
+RHOS: dict[str, float] = {"rho2": 2.0, "rho32": 32.0}
+#: The equal-compute horizon of a maze: what the traditional arm's budget costs, its env steps B (the
+#: scale's ``max_env_steps``: 300,000 at full scale) and the updates it makes in them, one a step after
+#: C3 stored transitions (B - C3 = 299,800): H(ρ) = B + ρ (B - C3).
+#: The arms followed to the horizon (lazy, combined, the yoked control) get ``FOLLOW_FACTOR`` × B env
+#: steps: training at least once every 6 steps after C3, a run makes B - C3 updates by 6 B steps, and
+#: so reaches every horizon (updates, ρ = 2, ρ = 32) before that cap binds (checked for every run:
+#: ``details.horizon_reached``).
+FOLLOW_FACTOR = 6
+#: The paper's fixed schedule: a fixed number of training episodes (Morvan's loop runs 300; A11).
+FIXED_EPISODES = 300
+#: Family-wise error rate of each primary family (Holm within the family; register A56).
+FAMILY_ALPHA = 0.05
 
 
 @dataclass(frozen=True)
@@ -115,6 +136,13 @@ class Claim:
     """``check_tol`` is relative to the committed number."""
     timing: bool = False
     """The number is computed from wall-clock times (see :data:`TIMING_NOISE`)."""
+    family: str | None = None
+    """A primary claim's family (:data:`PRIMARY_FAMILIES`): Holm's correction runs within it.
+    None: a secondary claim."""
+
+    @property
+    def primary(self) -> bool:
+        return self.family is not None
 
     def param(self, name: str) -> float:
         return dict(self.params)[name]
@@ -132,6 +160,9 @@ class Measurement:
     mde: float | None = None
     verdict: str | None = None  # set by decide()
     details: dict[str, Any] = field(default_factory=dict)
+    direction: str | None = None  # set by decide() (secondary) or decide_families() (primary)
+    size: str | None = None
+    equivalence: str | None = None  # the no-loss claims' label
 
     def to_dict(self) -> dict[str, Any]:
         c = CLAIMS[self.claim]
@@ -149,6 +180,11 @@ class Measurement:
             "n": self.n,
             "mde": json_safe(self.mde),
             "verdict": self.verdict,
+            "primary": c.primary,
+            "family": c.family,
+            "direction": self.direction,
+            "size": self.size,
+            "equivalence": self.equivalence,
             "details": json_safe(self.details),
         }
 
@@ -308,11 +344,76 @@ RULES: dict[str, Callable[[Claim, Measurement], str]] = {
 }
 
 
+def _interval(c: Claim, m: Measurement) -> str:
+    """A primary claim: its labels come from :func:`decide_families` (Holm within the family)."""
+    return "pending"
+
+
+def _yoked(c: Claim, m: Measurement) -> str:
+    """The yoked control: ``adaptive faster`` (95 % CI below 0), ``control faster`` (above), else
+    ``no difference detected`` (no equivalence zone is claimed: A55)."""
+    lo, hi = m.ci_low, m.ci_high
+    if not (_fin(lo) and _fin(hi)):
+        return "inconclusive"
+    return "adaptive faster" if hi < 0 else "control faster" if lo > 0 else "no difference detected"
+
+
+RULES["interval"] = _interval
+RULES["yoked"] = _yoked
+
+
 def decide(m: Measurement) -> str:
-    """The verdict of ``m`` under its claim's declared rule; also stored in ``m.verdict``."""
+    """The verdict of ``m`` under its claim's declared rule; also stored in ``m.verdict``. A
+    secondary claim with a numeric CI also gets the interval labels of its 95 % CI (no correction
+    for multiplicity: secondary), beside its verdict."""
     c = CLAIMS[m.claim]
     m.verdict = RULES[c.rule](c, m)
+    if not c.primary and _fin(m.ci_low) and _fin(m.ci_high) and c.unit == "%":
+        m.direction = labels.direction((m.ci_low, m.ci_high))
+        if isinstance(c.paper, (int, float)) and c.tolerance is not None and c.rule == "effect":
+            m.size = labels.size((m.ci_low, m.ci_high), float(c.paper), c.tolerance)
     return m.verdict
+
+
+def decide_families(measurements: list[Measurement], alpha: float = FAMILY_ALPHA) -> None:
+    """The labels of every primary claim, family by family (register A56).
+
+    ``direction`` is ``decrease`` / ``increase`` where Holm's step-down test over the family rejects
+    "no change" (each claim's p-value is ``details["p_value"]``, the bootstrap p-value dual to its
+    percentile CI, so a rejection is the CI at the claim's Holm level lying on one side of 0), else
+    ``undetermined``. ``size`` is read from the CI at the Bonferroni level ``1 - alpha / m``
+    (``details["ci_family"]``), against the paper's value ± the tolerance; None without a paper
+    value. A no-loss claim's ``equivalence`` is ``no loss`` when that CI's lower end lies above
+    minus its margin, ``loss`` when its upper end lies below it, else ``undetermined``. ``verdict``
+    then holds the labels as one string, so ``check`` compares them."""
+    by_family: dict[str, list[Measurement]] = {}
+    for m in measurements:
+        c = CLAIMS[m.claim]
+        if c.primary:
+            assert c.family is not None
+            by_family.setdefault(c.family, []).append(m)
+    for ms in by_family.values():
+        p = {m.claim: m.details.get("p_value", math.nan) for m in ms}
+        p = {k: (v if _fin(v) else math.nan) for k, v in p.items()}
+        tested = labels.holm(p, alpha)
+        for m in ms:
+            c = CLAIMS[m.claim]
+            t = tested[m.claim]
+            m.details["p_holm"] = t["p_adjusted"]
+            m.details["family_size"] = len(ms)
+            if t["reject"] and _fin(m.ours):
+                m.direction = "decrease" if m.ours < 0 else "increase"
+            else:
+                m.direction = "undetermined"
+            lo, hi = m.details.get("ci_family", (math.nan, math.nan))
+            if c.rule == "interval" and c.id.startswith("primary.no_loss"):
+                margin = c.param("margin")
+                m.equivalence = (
+                    "no loss" if _fin(lo) and lo > -margin else "loss" if _fin(hi) and hi < -margin else "undetermined"
+                )
+            elif isinstance(c.paper, (int, float)) and c.tolerance is not None:
+                m.size = labels.size((lo, hi), float(c.paper), c.tolerance) if _fin(lo) and _fin(hi) else "undetermined"
+            m.verdict = ", ".join(x for x in (m.direction, m.size, m.equivalence) if x is not None)
 
 
 # -- declared with the claims: what T is calibrated on ------------------------------------------------
@@ -320,6 +421,9 @@ def decide(m: Measurement) -> str:
 #: the threshold is never fitted on the runs it is then compared on (register A30). A scale that
 #: calibrates on n seeds uses the first n.
 CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
+#: The second powered seed set's own calibration seeds (register A58): set B calibrates T and the
+#: matched N afresh, so that the replication includes the calibration's variance.
+CALIBRATION_SEEDS_B: tuple[int, ...] = tuple(range(20_000, 20_100))
 
 
 # -- check tolerances -------------------------------------------------------------------------------
@@ -574,5 +678,101 @@ for name, (what, method, _) in CONTROLS.items():
             )
         )
 
-#: claim id -> Claim, in the order of claims.md (then the other readings and the controls).
+# -- the primary endpoints (register A54-A57) ---------------------------------------------------------
+#: The three comparisons every primary family makes, against the traditional method, with the paper's
+#: per-maze and average time changes (Figs 6-8) and the size tolerances of the time claims above.
+PRIMARY_METHODS: dict[str, tuple[tuple[float, ...], float, float]] = {
+    "lazy": (_LAZY, -0.4691, 0.10),
+    "norep": (_NOREP, -0.0813, 0.05),
+    "combined": (_COMB, -0.5338, 0.10),
+}
+#: Endpoint -> (what, metric, whether the paper's time change is its size reference).
+PRIMARY_ENDPOINTS: dict[str, tuple[str, str, bool]] = {
+    **{
+        f"compute.{r}": (
+            f"compute to solve at equal compute (ρ = {RHOS[r]:g})",
+            f"relative change of the restricted mean compute to solve, env steps + {RHOS[r]:g} × updates "
+            "until solved, every arm followed to the horizon = what the traditional arm's 300,000 steps cost "
+            "(tau = the horizon; a run not solved within it counts the horizon), vs traditional, paired by seed",
+            True,
+        )
+        for r in RHOS
+    },
+    "episodes300.rho2": (
+        "compute of the paper's fixed schedule, 300 episodes (ρ = 2)",
+        "relative change of the mean compute (env steps + 2 × updates) of the first 300 training episodes, "
+        "vs traditional, paired by seed",
+        True,
+    ),
+    "updates": (
+        "updates to solve (machine-free)",
+        "relative change of the restricted mean updates until solved (tau = 299,800, the traditional arm's "
+        "updates in its budget), vs traditional, paired by seed",
+        False,
+    ),
+    "env_steps": (
+        "env steps to solve (machine-free)",
+        "relative change of the restricted mean env steps until solved (tau = 300,000), vs traditional, "
+        "paired by seed",
+        False,
+    ),
+    "no_loss300": (
+        "no performance loss after the fixed schedule",
+        "difference of the success rates (the greedy path from the start is a shortest one) after 300 "
+        "training episodes, method minus traditional, paired by seed; equivalence: no loss beyond the margin",
+        False,
+    ),
+}
+#: The no-loss margin of each maze: a loss of one run in ten (register A57).
+NO_LOSS_MARGIN = 0.10
+#: The families Holm corrects within: one per endpoint (12 claims each: 3 methods × 3 mazes + means).
+PRIMARY_FAMILIES = tuple(PRIMARY_ENDPOINTS)
+for endpoint, (what, metric, sized) in PRIMARY_ENDPOINTS.items():
+    for method, (per_maze, mean, tol) in PRIMARY_METHODS.items():
+        for i, mz in enumerate((*_MAZES, "mean")):
+            where = f"{mz}x{mz}" if mz != "mean" else "average over mazes"
+            paper = (per_maze[i] if mz != "mean" else mean) if sized else None
+            no_loss = endpoint == "no_loss300"
+            _claims.append(
+                Claim(
+                    f"primary.{endpoint}.{method}.{mz}",
+                    f"{method} vs traditional: {what}, {where}",
+                    "no loss" if no_loss else paper,
+                    metric + ("; mean over mazes (stratified bootstrap over every seed)" if mz == "mean" else ""),
+                    "interval",
+                    tol if paper is not None else None,
+                    (f"{paper * 100:.2f} %" if paper is not None else "") if not no_loss else "no loss",
+                    params=(("margin", NO_LOSS_MARGIN),) if no_loss else (),
+                    unit="%",
+                    check_tol=1e-9,  # counts only: deterministic
+                    check_relative=True,
+                    family=endpoint,
+                )
+            )
+
+# -- the yoked control (register A55): is it the adaptivity, at exactly lazy's rate? -----------------
+_YOKED = (
+    "relative change of the restricted mean compute to solve (env steps + {rho:g} × updates, to the "
+    "horizon), lazy vs a fixed-rate arm trained at that seed's lazy run's realised updates per env step "
+    "(schedules.Rate), paired by seed; details.rate_ratio = the control's realised rate / lazy's"
+)
+for _r, _rho in RHOS.items():
+    for mz in (*_MAZES, "mean"):
+        _claims.append(
+            Claim(
+                f"ctrl.yoked.{_r}.{mz}",
+                f"lazy vs the yoked fixed-rate control ({_r}), {mz + 'x' + mz if mz != 'mean' else 'average over mazes'}",
+                "adaptive faster",
+                _YOKED.format(rho=_rho),
+                "yoked",
+                None,
+                "adaptive faster (implied)",
+                unit="%",
+                check_tol=1e-9,
+                check_relative=True,
+            )
+        )
+
+#: claim id -> Claim, in the order of claims.md (then the other readings, the controls, the primary
+#: endpoints).
 CLAIMS: dict[str, Claim] = {c.id: c for c in _claims}

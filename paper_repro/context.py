@@ -53,7 +53,7 @@ class Context:
 
     # -- runs -------------------------------------------------------------------------------
     def spec(self, maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:
-        return spec(maze, method, seed, **dict(self.protocol.overrides), **overrides)
+        return spec(maze, method, seed, **{**dict(self.protocol.overrides), **overrides})
 
     def specs(self, method: str, mazes: Sequence[str] | None = None, **overrides: Any) -> list[RunSpec]:
         mazes = self.protocol.mazes if mazes is None else mazes
@@ -156,6 +156,55 @@ class Context:
     def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
         """``by_seed`` of ``method`` with its :meth:`method_overrides`."""
         return self.by_seed(method, maze, **self.method_overrides(method, maze, **common))
+
+    # -- the primary endpoints' arms (register A54, A55) ---------------------------------------
+    @property
+    def budget(self) -> int:
+        """The scale's env-step budget B (the traditional arm's): the equal-compute horizon's base."""
+        from paper_repro.config import TrainConfig
+
+        return int(dict(self.protocol.overrides).get("max_env_steps", TrainConfig.max_env_steps))
+
+    @property
+    def follow_steps(self) -> int:
+        """The env-step cap of the arms followed to the horizon: ``claims.FOLLOW_FACTOR`` × B."""
+        from paper_repro.claims import FOLLOW_FACTOR
+
+        return FOLLOW_FACTOR * self.budget
+
+    def followed_overrides(self, method: str, maze: str) -> dict[str, Any]:
+        """``method``'s arm followed to the equal-compute horizon: the lazy methods with the larger
+        env-step cap (:attr:`follow_steps`); the others train every step, so their budget already
+        costs the horizon and their arm is the usual one."""
+        ov = self.method_overrides(method, maze)
+        return {**ov, "max_env_steps": self.follow_steps} if method in ("lazy", "combined") else ov
+
+    def followed(self, method: str, maze: str) -> list[RunResult | None]:
+        """The runs of :meth:`followed_overrides`, in seed order."""
+        return self.by_seed(method, maze, **self.followed_overrides(method, maze))
+
+    def yoked_specs(self, maze: str) -> list[RunSpec | None]:
+        """Per seed, the yoked control of the followed lazy run: the traditional method trained at
+        exactly that run's realised updates per env step (``schedules.Rate``, A55), followed to the
+        horizon too; None where the lazy run failed."""
+        from paper_repro.endpoints import realised_rate
+
+        out: list[RunSpec | None] = []
+        for seed, r in zip(self.protocol.seeds_for(maze), self.followed("lazy", maze), strict=True):
+            rate = realised_rate(r) if r is not None else float("nan")
+            ok = rate == rate and 0 < rate <= 1
+            out.append(
+                self.spec(maze, "traditional", seed, train_rate=round(rate, 12), max_env_steps=self.follow_steps)
+                if ok
+                else None
+            )
+        return out
+
+    def yoked(self, maze: str) -> list[RunResult | None]:
+        """The runs of :meth:`yoked_specs`, in seed order."""
+        specs = self.yoked_specs(maze)
+        got = self.run([s for s in specs if s is not None], desc=f"{maze} yoked")
+        return [None if s is None else got.get(s) for s in specs]
 
     def memo(self, key: str, compute: Callable[[], Any]) -> Any:
         """``compute()`` once per context under ``key``: an experiment's statistics that both its

@@ -50,7 +50,7 @@ _PACKAGES: tuple[str, ...] = (
 
 #: The files that declare what is claimed, how it is decided and what each scale runs: their hash is
 #: recorded in every summary, so a verdict can be traced to the rules that were declared before it.
-REGISTRY_MODULES: tuple[str, ...] = ("claims.py", "scales.py")
+REGISTRY_MODULES: tuple[str, ...] = ("claims.py", "scales.py", "verdicts.py")
 
 
 def _hash_files(names: tuple[str, ...]) -> str:

@@ -27,7 +27,7 @@ import numpy as np
 
 from paper_repro.argtypes import usable_cores
 from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
-from paper_repro.claims import CLAIMS, Measurement, decide
+from paper_repro.claims import CLAIMS, Measurement, decide, decide_families
 from paper_repro.context import Context, MissingRuns, build_context, is_full
 from paper_repro.jsonsafe import json_safe
 from paper_repro.paths import require_checkout
@@ -73,9 +73,10 @@ def arms(ctx: Context, maze: str) -> list[tuple[str, dict[str, Any]]]:
 
     sweep = [("traditional", {"train_every": n}) for n in ctx.protocol.sweep_n if n > 1]
     lazy = [(m, ctx.method_overrides(m, maze)) for m in ("lazy", "combined")]
+    followed = [(m, ctx.followed_overrides(m, maze)) for m in ("lazy", "combined")]
     controls = [ctx.control_arm(c, maze) for c in CONTROLS]
     out: list[tuple[str, dict[str, Any]]] = []
-    for a in [("traditional", {}), ("norep", {}), *sweep, *lazy, *controls]:
+    for a in [("traditional", {}), ("norep", {}), *sweep, *lazy, *followed, *controls]:
         if a not in out:  # a control may coincide with a step-sweep arm
             out.append(a)
     return out
@@ -95,11 +96,18 @@ def sweep_order(ctx: Context) -> list[RunSpec]:
     return order
 
 
+def yoked_runs(ctx: Context) -> list[RunSpec]:
+    """The yoked controls (A55): each trains at its seed's followed lazy run's realised rate, so
+    they run after the sweep, in the sweep's order of the (maze, seed) blocks."""
+    return [s for maze in ctx.protocol.mazes for s in ctx.yoked_specs(maze) if s is not None]
+
+
 def reproduction_runs(ctx: Context) -> list[RunSpec]:
     """Every run a reproduction declares, in the order :func:`run_all` computes them: the
-    calibration runs, the matching runs, then the evaluation sweep. (An experiment may load more,
-    e.g. the animation's rerun with policy snapshots; those are not part of this set.)"""
-    return calibration_runs(ctx) + matching_runs(ctx) + sweep_order(ctx)
+    calibration runs, the matching runs, the evaluation sweep, then the yoked controls. (An
+    experiment may load more, e.g. the animation's rerun with policy snapshots; those are not part
+    of this set.)"""
+    return calibration_runs(ctx) + matching_runs(ctx) + sweep_order(ctx) + yoked_runs(ctx)
 
 
 def run_experiment(module: ModuleType, ctx: Context) -> tuple[list[Measurement], dict[str, Any] | None]:
@@ -159,12 +167,14 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     ctx.run(calibration_runs(ctx), desc="calibration runs")
     ctx.run(matching_runs(ctx), desc="matching runs")
     ctx.run(sweep_order(ctx), desc="runs")
+    ctx.run(yoked_runs(ctx), desc="yoked controls")
     measurements: list[Measurement] = []
     reports: dict[str, Any] = {}
     for name, (got, report) in zip(EXPERIMENT_ORDER, analyse(ctx, EXPERIMENT_ORDER), strict=True):
         measurements += got
         if report is not None:
             reports[name] = report
+    decide_families(measurements)  # the primary claims' labels: Holm within each family
     order = {cid: i for i, cid in enumerate(CLAIMS)}
     measurements.sort(key=lambda m: order[m.claim])
     elapsed = time.perf_counter() - t0

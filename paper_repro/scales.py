@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from paper_repro.claims import CALIBRATION_SEEDS
+from paper_repro.claims import CALIBRATION_SEEDS, CALIBRATION_SEEDS_B
 
 __all__ = ["MAZE_IDS", "PAPER_MAZES", "POWERED_SEEDS", "SCALES", "SWEEP_ORDER_SEED", "Protocol"]
 
@@ -48,8 +48,8 @@ class Protocol:
 POWERED_SEEDS = {"10x10": 107, "15x15": 33, "20x20": 30}
 
 #: full = the paper's protocol; quick = the same artefacts on 3 seeds with a 30,000-step budget;
-#: powered = the full protocol on enough seeds (POWERED_SEEDS), set A = seeds 1000-, set B (the
-#: second, disjoint set) = ``--seeds 2000-2106``.
+#: powered = the full protocol on enough seeds (POWERED_SEEDS): set A = seeds 1000- calibrated on
+#: 10000-10009, set B (``powered_b``, disjoint) = seeds 2000- calibrated on its own 20000-20009.
 SCALES: dict[str, Protocol] = {
     "full": Protocol("full", tuple(range(10)), PAPER_MAZES, tuple(range(1, 11)), (("min_episodes", 300),)),
     "quick": Protocol(
@@ -67,6 +67,15 @@ SCALES: dict[str, Protocol] = {
         PAPER_MAZES,
         tuple(range(1, 11)),
         (("min_episodes", 300),),
+        maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < max(POWERED_SEEDS.values())),
+    ),
+    "powered_b": Protocol(
+        "powered_b",
+        tuple(range(2000, 2000 + max(POWERED_SEEDS.values()))),
+        PAPER_MAZES,
+        tuple(range(1, 11)),
+        (("min_episodes", 300),),
+        calibration_seeds=CALIBRATION_SEEDS_B[:10],
         maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < max(POWERED_SEEDS.values())),
     ),
 }

@@ -51,13 +51,21 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
-    from paper_repro.claims import CONTROLS, TIME_CLAIMS
+    from paper_repro.claims import CONTROLS, PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS
 
     assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
     readings = {f"{c}{r}" for c in TIME_CLAIMS for r in (".modelled", ".rmst")}
     readings |= {"fig5.step_sweep.modelled", "claim.scaling.modelled"}
     controls = {f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")}
-    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls
+    controls |= {f"ctrl.yoked.{r}.{m}" for r in RHOS for m in ("10", "15", "20", "mean")}
+    primary = {
+        f"primary.{e}.{method}.{m}"
+        for e in PRIMARY_ENDPOINTS
+        for method in PRIMARY_METHODS
+        for m in ("10", "15", "20", "mean")
+    }
+    assert {cid for cid, c in CLAIMS.items() if c.primary} == primary
+    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls | primary
     assert len(TIME_CLAIMS) == 12
     declared = [cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS]
     assert sorted(declared) == sorted(CLAIMS)  # every claim measured by exactly one experiment
@@ -263,8 +271,16 @@ def test_tiny_end_to_end_reproduction_and_offline_figures(tmp_path: Path) -> Non
         "claim.scaling",
     } <= set(claims)
     assert all(
-        m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive") for m in claims.values()
+        m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive")
+        for cid, m in claims.items()
+        if not m["primary"] and not cid.startswith("ctrl.yoked.")
     )
+    primary = {cid: m for cid, m in claims.items() if m["primary"]}
+    assert primary and {cid.rsplit(".", 1)[-1] for cid in primary} == {"10"}  # one maze: no means
+    for m in primary.values():  # the summary's contract: labels from intervals, n = pairs used
+        assert m["direction"] in ("decrease", "increase", "undetermined")
+        assert m["size"] in ("as paper", "larger", "smaller", "undetermined", None)
+        assert m["n"] == 2 and isinstance(m["details"]["p_holm"], float)
     assert claims["fig6.lazy.10"]["n"] == 2
     for stem in (
         "fig4_threshold_calibration",
@@ -341,7 +357,8 @@ def test_committed_expectations_cover_every_claim() -> None:
         assert set(data["claims"]) == set(CLAIMS), name
         assert all(
             m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive")
-            for m in data["claims"].values()
+            for cid, m in data["claims"].items()
+            if not CLAIMS[cid].primary and CLAIMS[cid].rule != "yoked"
         )
 
 

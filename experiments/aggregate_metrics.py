@@ -1,11 +1,13 @@
 """Aggregate metrics the field reports (rliable; not in the paper): the probability that a run of a
-method is faster than a run of the traditional method, and the interquartile mean of its
-normalised modelled training time, each with a stratified-bootstrap 95 % CI over seeds, the mazes
-being the tasks.
+method solves with less compute than a run of the traditional method, and the interquartile mean
+of its normalised compute, each with a stratified-bootstrap 95 % CI over seeds, the mazes being the
+tasks.
 
-Data contract (rliable's): ``{method: array(seeds × mazes)}`` of modelled seconds until solved
-(unsolved runs at their budget-capped time); normalised time = time / the traditional method's mean
-time on that maze.
+Data contract (rliable's): ``{method: array(seeds × mazes)}`` of the primary endpoint (a) at ρ = 32:
+compute to solve at equal compute, env steps + 32 × updates, every arm followed to the horizon, a
+run not solved within it counting the horizon (register A54). Two runs that both reach the horizon
+unsolved tie (rliable counts a tie as half a win). Normalised compute = compute / the traditional
+method's mean on that maze. rliable needs as many runs per task: the seeds every maze has.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np
 from paper_repro import aggregate
 from paper_repro.claims import Measurement
 from paper_repro.context import Context
+from paper_repro.endpoints import compute_to_solve
 from paper_repro.measures import column
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
 from paper_repro.scripts import cli_main
@@ -27,15 +30,17 @@ NAME = "aggregate_metrics"
 CLAIMS: list[str] = []
 METHODS = ("traditional", "lazy", "norep", "combined")
 REPS = 2000  # bootstrap replications (declared with the metric)
+RHO = 32.0  # the cost ratio of the compute axis (claims.RHOS: a compiled trainer)
 
 
 def scores(ctx: Context) -> dict[str, np.ndarray]:
-    """``{method: array(seeds × mazes)}`` of modelled seconds until solved, on the seeds every maze
-    has (the powered scale runs more seeds on some mazes)."""
+    """``{method: array(seeds × mazes)}`` of compute to solve at equal compute (ρ = 32), on the
+    seeds every maze has (the powered scale runs more seeds on some mazes)."""
     n = min(len(ctx.protocol.seeds_for(maze)) for maze in ctx.protocol.mazes)
     return {
         m: np.array(
-            [column(ctx.arm(m, maze)[:n], lambda r: ctx.modelled(r, "solved")) for maze in ctx.protocol.mazes]
+            [column(ctx.followed(m, maze)[:n], lambda r: compute_to_solve(r, RHO, ctx.budget)[0])
+             for maze in ctx.protocol.mazes]
         ).T
         for m in METHODS
     }
@@ -75,7 +80,7 @@ def draw(ctx: Context) -> list[Path]:
                             fmt="o", color=METHOD_COLORS[m], capsize=2)  # fmt: skip
     axes[0, 0].set_yticks(range(len(METHODS)), [METHOD_LABELS[m] for m in METHODS])
     axes[0, 0].axvline(1.0, color="k", lw=0.6)
-    axes[0, 0].set(xlabel="IQM of time / traditional mean (95 % CI)", title="normalised modelled time")
+    axes[0, 0].set(xlabel="IQM of compute / traditional mean (95 % CI)", title="compute to solve at equal compute (ρ = 32)")
     for i, m in enumerate(METHODS[1:]):
         e = r["p_faster_than_traditional"][m]
         axes[0, 1].errorbar(e["point"], i, xerr=[[e["point"] - e["ci_low"]], [e["ci_high"] - e["point"]]],
@@ -83,7 +88,7 @@ def draw(ctx: Context) -> list[Path]:
     axes[0, 1].set_yticks(range(len(METHODS) - 1), [METHOD_LABELS[m] for m in METHODS[1:]])
     axes[0, 1].axvline(0.5, color="k", lw=0.6)
     axes[0, 1].set(
-        xlabel="P(faster than traditional) (95 % CI)", xlim=(0, 1), title="probability of improvement"
+        xlabel="P(less compute than traditional) (95 % CI)", xlim=(0, 1), title="probability of improvement"
     )
     return ctx.savefig(fig, "aggregate")
 

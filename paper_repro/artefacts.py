@@ -35,6 +35,7 @@ EXPERIMENT_ORDER = (
     "training_animation",  # uses policies.median_seed, a pure function: no order between them
     "controls",
     "primary_endpoints",
+    "power",  # reads primary_endpoints' measurements (a pure function of the runs): no order
     "survival_curves",
     "aggregate_metrics",
     "cost_model",

@@ -104,9 +104,10 @@ RHOS: dict[str, float] = {"rho2": 2.0, "rho32": 32.0}
 #: scale's ``max_env_steps``: 300,000 at full scale) and the updates it makes in them, one a step after
 #: C3 stored transitions (B - C3 = 299,800): H(ρ) = B + ρ (B - C3).
 #: The arms followed to the horizon (lazy, combined, the yoked control) get ``FOLLOW_FACTOR`` × B env
-#: steps: training at least once every 6 steps after C3, a run makes B - C3 updates by 6 B steps, and
-#: so reaches every horizon (updates, ρ = 2, ρ = 32) before that cap binds (checked for every run:
-#: ``details.horizon_reached``).
+#: steps, and ``FOLLOW_FACTOR`` × the episode budget (``max_episodes``): training at least once every 6
+#: steps after C3, a run makes B - C3 updates by 6 B steps, and so reaches every horizon (updates,
+#: ρ = 2, ρ = 32) before those caps bind (checked for every run: ``details.horizon_reached``; the
+#: episode budget was scaled too after the first full run showed it binding, see REPRODUCE.md).
 FOLLOW_FACTOR = 6
 #: The paper's fixed schedule: a fixed number of training episodes (Morvan's loop runs 300; A11).
 FIXED_EPISODES = 300

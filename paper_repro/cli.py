@@ -165,7 +165,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             dest="update_docs",
             action="store_false",
             default=None,
-            help="do not rewrite REPRODUCE.md's verdict table (only a full run does)",
+            help="do not write the committed summary (expectations/<scale>.json: the full and powered "
+            "scales on their own seeds) nor rebuild the documents' generated blocks from it",
         )
         p.set_defaults(func=("paper_repro.reproduce", func))  # imported when it runs: --help stays light
     p = sub.add_parser(
@@ -215,6 +216,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train(sub)
     _add_reproduce(sub)
     _add_report(sub)
+    p = sub.add_parser(
+        "pool",
+        help="pool two seed sets' summaries (primary claims) and check the replication",
+        description="The primary claims of two disjoint seed sets analysed together (strata: maze x set), "
+        "and per claim whether set B replicates set A. Reads the two summaries only.",
+    )
+    p.add_argument("--a", required=True, metavar="JSON", help="set A's summary, e.g. expectations/powered.json")
+    p.add_argument("--b", required=True, metavar="JSON", help="set B's summary, e.g. expectations/powered_b.json")
+    p.add_argument("--out", required=True, metavar="JSON", help="where the pooled summary goes")
+    p.set_defaults(func=("paper_repro.pooling", "cmd_pool"))
     return parser
 
 

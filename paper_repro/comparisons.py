@@ -11,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro import stats, survival
+from paper_repro import stats, survival, verdicts
 from paper_repro.claims import Measurement
 from paper_repro.context import Context
+from paper_repro.endpoints import paired_bootstrap
 from paper_repro.measures import budget_time, column, counts_summary, time_to_solve, until_solved
 from paper_repro.result import RunResult
 from paper_repro.scales import MAZE_IDS
@@ -56,13 +57,29 @@ def _censored_arm(ctx: Context, runs: list[RunResult | None]) -> tuple[np.ndarra
 
 def _rmst_measurement(ctx: Context, claim: str, runs: Runs) -> Measurement:
     tasks, taus = [], []
-    common = min(len(b) for b, _ in runs.values())  # a mean over mazes pairs the seeds they share
+    common = min(len(b) for b, _ in runs.values())  # the seeds every maze has
     for base, treat in runs.values():
         (b, cb), (t, ct) = _censored_arm(ctx, base[:common]), _censored_arm(ctx, treat[:common])
         tasks.append((b, cb, t, ct))
         taus.append(float(min(np.nanmax(b), np.nanmax(t))))  # the longest time both arms reach
     c = survival.compare_rmst_over_tasks(tasks, taus, n_resamples=ctx.protocol.n_resamples, seed=0)
-    return Measurement(claim, c.rel_change, c.ci_low, c.ci_high, c.n, details=c.to_dict())
+    m = Measurement(claim, c.rel_change, c.ci_low, c.ci_high, c.n, details=c.to_dict())
+    if len(runs) > 1:  # a mean over mazes: every seed of every maze, stratified by maze
+        arms = {maze: (_censored_arm(ctx, b), _censored_arm(ctx, t)) for maze, (b, t) in runs.items()}
+        tau = {maze: float(min(np.nanmax(b[0]), np.nanmax(t[0]))) for maze, (b, t) in arms.items()}
+        est = verdicts.stratified_rmst_difference(
+            {k: v[0] for k, v in arms.items()}, {k: v[1] for k, v in arms.items()}, tau, relative=True,
+            n_resamples=ctx.protocol.n_resamples, seed=0,
+        )  # fmt: skip
+        _every_seed(m, est.estimate, est.lo, est.hi, sum(len(b) for b, _ in runs.values()))
+    return m
+
+
+def _every_seed(m: Measurement, estimate: float, lo: float, hi: float, n: int) -> None:
+    """A mean over mazes read from every seed of every maze (a bootstrap stratified by maze); the
+    number on the seeds every maze shares is kept in ``details.common_seeds``."""
+    m.details["common_seeds"] = {"ours": m.ours, "ci_low": m.ci_low, "ci_high": m.ci_high, "n": m.n}
+    m.ours, m.ci_low, m.ci_high, m.n = estimate, lo, hi, n
 
 
 def compare(ctx: Context, claim: str, runs: Runs, reading: str = "") -> Measurement:
@@ -76,10 +93,13 @@ def compare(ctx: Context, claim: str, runs: Runs, reading: str = "") -> Measurem
     if reading == ".rmst":
         return _rmst_measurement(ctx, claim, runs)
     until, budget = time_functions(ctx, reading)
-    common = min(len(b) for b, _ in runs.values())  # a mean over mazes pairs the seeds they share
+    common = min(len(b) for b, _ in runs.values())  # the seeds every maze has
     pairs = [(column(b[:common], until), column(t[:common], until)) for b, t in runs.values()]
     m = _ratio_measurement(ctx, claim, pairs)
-    if len(runs) > 1:
+    if len(runs) > 1:  # a mean over mazes: every seed of every maze, stratified by maze
+        strata = {maze: (column(b, until), column(t, until)) for maze, (b, t) in runs.items()}
+        est = paired_bootstrap(strata, n_resamples=ctx.protocol.n_resamples, seed=0)
+        _every_seed(m, est["estimate"], *est["ci"], est["n"])
         return m
     [(base, treat)] = runs.values()
     [(b, t)] = pairs

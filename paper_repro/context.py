@@ -172,12 +172,22 @@ class Context:
 
         return FOLLOW_FACTOR * self.budget
 
+    @property
+    def follow_budget(self) -> dict[str, int]:
+        """The budgets of the arms followed to the horizon: ``claims.FOLLOW_FACTOR`` × the scale's
+        env steps and × its episodes."""
+        from paper_repro.claims import FOLLOW_FACTOR
+        from paper_repro.config import TrainConfig
+
+        episodes = int(dict(self.protocol.overrides).get("max_episodes", TrainConfig.max_episodes))
+        return {"max_env_steps": self.follow_steps, "max_episodes": FOLLOW_FACTOR * episodes}
+
     def followed_overrides(self, method: str, maze: str) -> dict[str, Any]:
         """``method``'s arm followed to the equal-compute horizon: the lazy methods with the larger
-        env-step cap (:attr:`follow_steps`); the others train every step, so their budget already
-        costs the horizon and their arm is the usual one."""
+        budgets (:attr:`follow_budget`); the others train every step, so their budget already costs
+        the horizon and their arm is the usual one."""
         ov = self.method_overrides(method, maze)
-        return {**ov, "max_env_steps": self.follow_steps} if method in ("lazy", "combined") else ov
+        return {**ov, **self.follow_budget} if method in ("lazy", "combined") else ov
 
     def followed(self, method: str, maze: str) -> list[RunResult | None]:
         """The runs of :meth:`followed_overrides`, in seed order."""
@@ -194,7 +204,7 @@ class Context:
             rate = realised_rate(r) if r is not None else float("nan")
             ok = rate == rate and 0 < rate <= 1
             out.append(
-                self.spec(maze, "traditional", seed, train_rate=round(rate, 12), max_env_steps=self.follow_steps)
+                self.spec(maze, "traditional", seed, train_rate=round(rate, 12), **self.follow_budget)
                 if ok
                 else None
             )
@@ -252,3 +262,17 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
 def is_full(protocol: Protocol) -> bool:
     """The paper's protocol on the committed seeds: its figures and verdicts are the committed ones."""
     return protocol.name == "full" and protocol.seeds == SCALES["full"].seeds
+
+
+#: The scales whose summary on their own seeds is committed, and where: ``reproduce`` writes it there
+#: (unless ``--no-update-docs``) and then rebuilds the documents' generated blocks from it.
+COMMITTED_SUMMARIES = {"full": "full.json", "powered": "powered.json", "powered_b": "powered_b.json"}
+
+
+def committed_summary(protocol: Protocol) -> str | None:
+    """The file under ``expectations/`` a run of ``protocol`` is committed as, if it is one."""
+    name = COMMITTED_SUMMARIES.get(protocol.name)
+    same = protocol.name in SCALES and (protocol.seeds, protocol.calibration_seeds, protocol.mazes) == (
+        SCALES[protocol.name].seeds, SCALES[protocol.name].calibration_seeds, SCALES[protocol.name].mazes
+    )
+    return name if same else None

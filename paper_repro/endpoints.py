@@ -117,20 +117,22 @@ ENDPOINT_FUNCTIONS: dict[str, Endpoint] = {
 }
 
 
-def _statistic(kind: str, groups: Sequence[Sequence[int]]):
-    """mean over groups of the group's pooled change: ``sum t / sum b - 1`` or ``mean t - mean b``."""
+def _statistic(kind: str, groups: Sequence[Sequence[int]], weights: Sequence[float]):
+    """sum over groups of weight × the group's pooled change (``sum t / sum b - 1``, or ``mean t -
+    mean b``): the mean over mazes with equal weights, a difference of two seed sets with ±."""
 
     def stat(pairs: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-        per_group = []
-        for g in groups:
+        total = 0.0
+        for g, w in zip(groups, weights, strict=True):
             b = np.concatenate([pairs[i][0] for i in g], axis=-1)
             t = np.concatenate([pairs[i][1] for i in g], axis=-1)
             if kind == "relative":
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    per_group.append(t.mean(axis=-1) / b.mean(axis=-1) - 1.0)
+                    change = t.mean(axis=-1) / b.mean(axis=-1) - 1.0
             else:
-                per_group.append(t.mean(axis=-1) - b.mean(axis=-1))
-        return np.mean(per_group, axis=0)
+                change = t.mean(axis=-1) - b.mean(axis=-1)
+            total = total + w * change
+        return np.asarray(total)
 
     return stat
 
@@ -140,6 +142,7 @@ def paired_bootstrap(
     *,
     kind: str = "relative",
     group_of: Mapping[Hashable, Hashable] | None = None,
+    weights: Mapping[Hashable, float] | None = None,
     family_size: int = 12,
     alpha: float = 0.05,
     n_resamples: int = 9999,
@@ -148,9 +151,10 @@ def paired_bootstrap(
     """The change of ``treatment`` against ``baseline`` over strata, and its bootstrap CIs.
 
     ``strata``: ``{key: (baseline, treatment)}``, per-seed values paired by index (a pair with a NaN
-    is dropped). ``group_of`` maps a stratum to its maze (default: each stratum its own maze); the
-    statistic is the mean over mazes of the maze's change, ``kind`` ``relative`` (ratio of the
-    pooled means minus 1) or ``difference`` (difference of the means). Pairs are resampled within
+    is dropped). ``group_of`` maps a stratum to its group, a maze (default: each stratum its own);
+    the statistic is the mean over groups of the group's change (or the sum with ``weights``, e.g.
+    +1 and -1 for set B minus set A), ``kind`` ``relative`` (ratio of the pooled means minus 1) or
+    ``difference`` (difference of the means). Pairs are resampled within
     each stratum (``scipy.stats.bootstrap``, independent samples, percentile intervals) with
     ``numpy.random.default_rng(seed)``. Returns the estimate, ``ci`` (95 %), ``ci_family`` (level
     ``1 - alpha / family_size``), ``p_value`` (two-sided, dual to the percentile CI: the CI at level
@@ -166,7 +170,8 @@ def paired_bootstrap(
     group_of = group_of or {k: k for k in keys}
     mazes = list(dict.fromkeys(group_of[k] for k in keys))
     groups = [[i for i, k in enumerate(keys) if group_of[k] == g] for g in mazes]
-    stat = _statistic(kind, groups)
+    w = [1.0 / len(mazes)] * len(mazes) if weights is None else [float(weights[g]) for g in mazes]
+    stat = _statistic(kind, groups, w)
     n = int(sum(b.size for b, _ in pairs))
     out: dict[str, Any] = {"n": n, "strata": {str(k): int(p[0].size) for k, p in zip(keys, pairs, strict=True)}}
     if any(b.size == 0 for b, _ in pairs):

@@ -99,6 +99,12 @@ FIGURE_SOURCES: dict[str, tuple[str, str]] = {
         "experiments/claims_forest.py",
         "expectations/full.json, expectations/powered.json, expectations/powered_b.json",
     ),
+    "primary_forest": (
+        "experiments/claims_forest.py",
+        "expectations/full.json, expectations/powered.json, expectations/powered_b.json, "
+        "expectations/powered_pooled.json",
+    ),
+    "primary_survival": ("experiments/primary_endpoints.py", "expectations/full.json"),
     "ablations": ("experiments/ablations.py", "expectations/ablations_full.json"),
     "ablations_quick": ("experiments/ablations.py", "expectations/ablations_quick.json"),
     **{

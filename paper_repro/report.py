@@ -11,23 +11,17 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.claims import CLAIMS, Claim, Measurement
-from paper_repro.paths import REPO_ROOT, REPRODUCE_MD
-from paper_repro.store import write_atomic
+from paper_repro.paths import REPO_ROOT
 
 __all__ = [
-    "BEGIN",
-    "END",
     "cmd_report",
     "format_value",
     "print_measurements",
     "regenerate",
-    "update_reproduce_md",
     "verdict_table",
 ]
 
 #: the markers of REPRODUCE.md's verdict table (the ``verdicts`` block of :mod:`~paper_repro.report_blocks`)
-BEGIN = "<!-- BEGIN GENERATED verdicts -->"
-END = "<!-- END GENERATED verdicts -->"
 
 
 def format_value(claim: Claim, v: Any, digits: int = 4) -> str:
@@ -84,17 +78,6 @@ def verdict_table(summary: dict[str, Any]) -> str:
 def _seed_text(seeds: Sequence[int]) -> str:
     s = list(seeds)
     return f"{s[0]}–{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else ",".join(map(str, s))
-
-
-def update_reproduce_md(table: str, path: Path = REPRODUCE_MD) -> None:
-    """Replace REPRODUCE.md's verdict table with ``table`` (the prose around it stays). The
-    committed table is :func:`regenerate`'s, from ``expectations/full.json``."""
-    text = path.read_text() if path.exists() else f"# Reproduction\n\n{BEGIN}\n{END}\n"
-    if BEGIN not in text or END not in text:
-        text += f"\n{BEGIN}\n{END}\n"
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    write_atomic(path, f"{head}{BEGIN}\n{table}\n{END}{tail}")
 
 
 def regenerate(root: Path | str = REPO_ROOT, *, check: bool = False) -> list[Path]:

@@ -155,55 +155,87 @@ def _primary(root: Path) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]
 
 
 def _label(m: dict[str, Any]) -> str:
-    size = m.get("size")
-    return f"direction {m.get('direction', '–')}" + (f", size {size}" if size else "")
+    """A primary claim's labels (``direction``, ``size``, ``equivalence``) as one phrase."""
+    parts = [str(m.get("direction") or "–")]
+    if m.get("size"):
+        parts.append(f"size {m['size']}")
+    if m.get("equivalence"):
+        parts.append(str(m["equivalence"]))
+    return ", ".join(parts)
+
+
+_METHOD_WORDS = {"lazy": "Lazy learning", "norep": "Removing repetitions", "combined": "The two combined"}
+
+
+def _phrase(claims: dict[str, Any], cid: str, paper: bool = True) -> str:
+    m = claims.get(cid)
+    if m is None:
+        return "not measured"
+    text = f"{_num(m.get('ours'), True, 1)} [{_num(m.get('ci_low'), True, 1)}, {_num(m.get('ci_high'), True, 1)}]"
+    if paper and isinstance(m.get("paper"), (int, float)):
+        text += f" (paper {_num(m['paper'], True, 1)})"
+    return f"{text}: {_label(m)}"
 
 
 def block_answer(root: Path, _: str | None = None) -> str:
-    """The answer in plain sentences: one per primary claim (at most six), pooled over both
-    powered seed sets, with the paper's number and the 95 % CI."""
-    got = _primary(root)
-    if got is None:
+    """The answer in plain sentences, from the pooled primary claims (averages over the mazes):
+    per method, compute to solve at equal compute (ρ = 2, ρ = 32), the fixed 300-episode schedule,
+    the counts to solve; then no performance loss; then the replication check."""
+    pooled = _load(root, POOLED)
+    if pooled is None:
         return _missing(POOLED, "The pooled answer over both powered seed sets")
-    primary, _, _ = got
-    n = max((m.get("n") or 0) for m in primary.values())
-    held = [
-        cid
-        for cid, m in primary.items()
-        if str(m.get("direction", "")).startswith(("holds", "same", "agree"))
-    ]
+    c = pooled["claims"]
+    n = max((m.get("n") or 0) for m in c.values())
     lines = [
-        f"Pooled over both powered seed sets (up to {n} seeds per comparison), the direction of "
-        f"{len(held)} of the {len(primary)} primary claims agrees with the paper."
+        f"Pooled over both powered seed sets ({n} (maze, seed) pairs per average over the mazes), with "
+        "95 % CIs and labels corrected for the 12 claims of each family:"
     ]
-    for cid, m in list(primary.items())[:6]:
-        pct = _is_pct(cid, m)
-        what = m.get("what") or cid
+    for method, word in _METHOD_WORDS.items():
         lines.append(
-            f"{what[0].upper()}{what[1:]} (`{cid}`): the paper reports {_paper(cid, m)}, we measure "
-            f"{_num(m.get('ours'), pct, 1)} (95 % CI {_num(m.get('ci_low'), pct, 1)} to "
-            f"{_num(m.get('ci_high'), pct, 1)}, n = {m.get('n')}): {_label(m)}."
+            f"**{word}** changes the compute to solve at equal compute by "
+            f"{_phrase(c, f'primary.compute.rho2.{method}.mean')} when an update costs 2 env steps, and by "
+            f"{_phrase(c, f'primary.compute.rho32.{method}.mean')} when it costs 32; over the paper's fixed "
+            f"300 episodes, by {_phrase(c, f'primary.episodes300.rho2.{method}.mean')}. Updates to solve "
+            f"change by {_phrase(c, f'primary.updates.{method}.mean', False)}, env steps to solve by "
+            f"{_phrase(c, f'primary.env_steps.{method}.mean', False)}."
         )
-    return " ".join(lines)
+    lines.append(
+        "**No performance loss** (success after the 300 episodes, method minus traditional, margin 10 "
+        "points): "
+        + "; ".join(f"{m} {_phrase(c, f'primary.no_loss300.{m}.mean', False)}" for m in _METHOD_WORDS)
+        + "."
+    )
+    rep = pooled.get("replication", {})
+    lines.append(
+        f"**Replication:** set B against set A, {len(rep.get('hard_flips', []))} primary claims flip between two "
+        f"definite labels and {len(rep.get('soft_flips', []))} between a definite label and an undetermined one "
+        "(the table below and `expectations/powered_pooled.json`)."
+    )
+    return "\n\n".join(lines)
 
 
 def block_primary(root: Path, _: str | None = None) -> str:
-    """The compact table of the primary claims: paper, pooled estimate with CI, set A, set B, labels."""
+    """The compact table of the primary claims (averages over the mazes): paper, pooled estimate
+    with CI, set A, set B, labels, and whether a label flips between the sets."""
     got = _primary(root)
     if got is None:
         return _missing(POOLED, "The table of primary claims")
     primary, a, b = got
+    flips = (_load(root, POOLED) or {}).get("replication", {}).get("claims", {})
     rows = [
-        "| claim | paper | pooled [95 % CI] | n | set A (1000–) | set B (2000–) | labels |",
-        "|---|---|---|---|---|---|---|",
+        "| claim (mean over mazes) | paper | pooled [95 % CI] | n | set A | set B | labels (pooled) | A vs B |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for cid, m in primary.items():
-        pct = _is_pct(cid, m)
-        sets = [
-            _ci(s[cid], pct) + f" {s[cid].get('verdict', '')}".rstrip() if cid in s else "–" for s in (a, b)
-        ]
+        if not cid.endswith(".mean"):
+            continue
+        sets = [_ci(s[cid], True, 1) if cid in s else "–" for s in (a, b)]
+        f = flips.get(cid, {}).get("flip", {})
+        worst = "hard flip" if "hard" in f.values() else "soft flip" if "soft" in f.values() else "same"
+        paper = _paper(cid, m) if m.get("paper") is not None else "–"
         rows.append(
-            f"| `{cid}` | {_paper(cid, m)} | {_ci(m, pct)} | {m.get('n')} | {sets[0]} | {sets[1]} | {_label(m)} |"
+            f"| `{cid.removeprefix('primary.').removesuffix('.mean')}` | {paper} | {_ci(m, True, 1)} | {m.get('n')} | "
+            f"{sets[0]} | {sets[1]} | {_label(m)} | {worst} |"
         )
     return "\n".join(rows)
 

@@ -28,11 +28,11 @@ import numpy as np
 from paper_repro.argtypes import usable_cores
 from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.claims import CLAIMS, Measurement, decide, decide_families
-from paper_repro.context import Context, MissingRuns, build_context, is_full
+from paper_repro.context import Context, MissingRuns, build_context, committed_summary
 from paper_repro.jsonsafe import json_safe
-from paper_repro.paths import require_checkout
+from paper_repro.paths import EXPECTATIONS, require_checkout
 from paper_repro.provenance import code_version, provenance, registry_hash
-from paper_repro.report import print_measurements, update_reproduce_md, verdict_table
+from paper_repro.report import print_measurements, regenerate, verdict_table
 from paper_repro.runner import RunSpec
 from paper_repro.scales import SWEEP_ORDER_SEED
 from paper_repro.store import ResultStore, write_atomic
@@ -194,11 +194,15 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "claims": {m.claim: m.to_dict() for m in measurements},
         "reports": json_safe(reports),
     }
-    write_atomic(ctx.results_dir / "summary.json", json.dumps(summary, indent=1, allow_nan=False))
+    text = json.dumps(summary, indent=1, allow_nan=False)
+    write_atomic(ctx.results_dir / "summary.json", text)
     table = verdict_table(summary)
     write_atomic(ctx.results_dir / "verdicts.md", table + "\n")
-    if update_docs:
-        update_reproduce_md(table)
+    committed = committed_summary(ctx.protocol)
+    if update_docs and committed is not None:
+        write_atomic(EXPECTATIONS / committed, text)  # the committed summary of this scale
+        for path in regenerate():  # the documents' generated blocks, from the committed files
+            print(f"rewrote {path.name}")
     print_measurements(measurements)
     print(f"summary: {ctx.results_dir / 'summary.json'}  figures: {ctx.figures_dir}  ({elapsed:.0f} s)")
     return summary
@@ -209,7 +213,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     ctx = build_context(args)
     if not args.resume:
         ResultStore(ctx.results_dir).clear()  # start from an empty results directory
-    summary = run_all(ctx, update_docs=is_full(ctx.protocol) and args.update_docs is not False)
+    summary = run_all(ctx, update_docs=args.update_docs is not False)
     if summary["failures"]:
         print(f"{len(summary['failures'])} runs failed: {', '.join(summary['failures'])}", file=sys.stderr)
         return 1
@@ -220,7 +224,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
     require_checkout("figures", EXPERIMENT_ORDER)
     try:
         ctx = build_context(args, offline=True)
-        run_all(ctx, update_docs=is_full(ctx.protocol) and args.update_docs is not False)
+        run_all(ctx, update_docs=args.update_docs is not False)
     except MissingRuns as e:
         print(f"paper_repro figures: error: {e}", file=sys.stderr)
         return 2

@@ -121,3 +121,28 @@ def test_no_loss_labels() -> None:
     decide_families(ms)
     assert [m.equivalence for m in ms] == ["no loss", "loss", "undetermined"]
     assert [m.size for m in ms] == [None, None, None]
+
+
+def _summary(seeds: list[int], cal: list[int], b: list[float], t: list[float], labels: tuple[str, str]) -> dict:
+    from paper_repro.provenance import registry_hash
+
+    claim = {"ours": sum(t) / sum(b) - 1, "ci_low": -0.6, "ci_high": -0.4, "direction": labels[0], "size": labels[1],
+             "equivalence": None, "details": {"values": {"seeds": seeds, "baseline": b, "treatment": t}}}  # fmt: skip
+    return {"seeds": seeds, "calibration_seeds": cal, "claims_registry": registry_hash(),
+            "claims": {"primary.compute.rho2.lazy.10": claim}}  # fmt: skip
+
+
+def test_pool_two_sets_and_the_replication_check() -> None:
+    from paper_repro.pooling import pool
+
+    a = _summary([1, 2, 3], [10], [10.0, 20.0, 30.0], [5.0, 10.0, 15.0], ("decrease", "as paper"))
+    b = _summary([4, 5, 6], [20], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], ("undetermined", "as paper"))
+    out = pool(a, b, n_resamples=199)
+    m = out["claims"]["primary.compute.rho2.lazy.10"]
+    assert m["ours"] == pytest.approx(45 / 90 - 1) and m["n"] == 6  # the pooled pairs
+    rep = out["replication"]["claims"]["primary.compute.rho2.lazy.10"]
+    assert rep["difference_b_minus_a"]["estimate"] == pytest.approx(0.0)  # both sets halve
+    assert rep["flip"] == {"direction": "soft", "size": "none", "equivalence": "none"}
+    assert out["replication"]["hard_flips"] == [] and out["replication"]["soft_flips"] == ["primary.compute.rho2.lazy.10"]
+    with pytest.raises(ValueError, match="overlap"):
+        pool(a, a)

@@ -75,25 +75,26 @@ def test_an_unknown_block_is_one_line_and_exit_2(tmp_path: Path) -> None:
 
 def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     root = _tiny_root(tmp_path)
+    cid = "primary.compute.rho2.lazy.mean"
     claim = {
-        "primary": True, "direction": "holds", "size": "larger", "n": 60, "ours": -0.65,
+        "primary": True, "direction": "decrease", "size": "larger", "equivalence": None, "n": 60, "ours": -0.65,
         "ci_low": -0.72, "ci_high": -0.58, "paper": -0.4691, "paper_text": "-46.91 %",
-        "what": "lazy vs traditional, average over mazes",
     }  # fmt: skip
-    other = {**claim, "primary": False}
-    (root / "expectations" / "powered_pooled.json").write_text(
-        json.dumps({"claims": {"fig6.lazy.mean.modelled": claim, "fig7.norep.mean.modelled": other}})
-    )
-    set_a = {"claims": {"fig6.lazy.mean.modelled": {**claim, "verdict": "partly"}}}
-    (root / "expectations" / "powered.json").write_text(json.dumps(set_a))
+    pooled = {
+        "claims": {cid: claim, "primary.compute.rho2.lazy.10": {**claim, "n": 20}},
+        "replication": {"hard_flips": [], "soft_flips": [cid], "claims": {cid: {"flip": {"direction": "soft"}}}},
+    }
+    (root / "expectations" / "powered_pooled.json").write_text(json.dumps(pooled))
+    (root / "expectations" / "powered.json").write_text(json.dumps({"claims": {cid: claim}}))
     answer = report_blocks.render(root, "answer")
-    assert "1 of the 1 primary claims" in answer
-    assert "-46.91 %" in answer and "-65.0 %" in answer and "-72.0 %" in answer and "-58.0 %" in answer
+    assert "60 (maze, seed) pairs" in answer
+    assert "-65.0 % [-72.0 %, -58.0 %] (paper -46.9 %): decrease, size larger" in answer
+    assert "0 primary claims flip between two definite labels and 1 between" in answer
     table = report_blocks.render(root, "primary")
-    assert "fig7.norep" not in table  # only the primary claims
+    assert "lazy.10" not in table  # the averages over the mazes only
     assert (
-        "| `fig6.lazy.mean.modelled` | -46.91 % | -65 % [-72, -58] | 60 | -65 % [-72, -58] partly | – |"
-        in table
+        "| `compute.rho2.lazy` | -46.91 % | -65.0 % [-72.0, -58.0] | 60 | -65.0 % [-72.0, -58.0] | – | "
+        "decrease, size larger | soft flip |" in table
     )
 
 

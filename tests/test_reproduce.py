@@ -13,7 +13,6 @@ from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.check import check_summary
 from paper_repro.claims import CLAIMS, Measurement, decide
 from paper_repro.context import Context, MissingRuns
-from paper_repro.report import BEGIN, END, update_reproduce_md
 from paper_repro.reproduce import reproduction_runs, run_all
 from paper_repro.scales import Protocol
 
@@ -231,15 +230,6 @@ def test_check_command_exit_codes(tmp_path: Path) -> None:
     far["claims"]["fig6.lazy.10"]["ours"] = -0.9
     b.write_text(json.dumps(far))
     assert main(["check", "--summary", str(a), "--expected", str(b)]) == 1
-
-
-def test_update_reproduce_md_keeps_the_prose(tmp_path: Path) -> None:
-    md = tmp_path / "REPRODUCE.md"
-    md.write_text(f"# title\n\nhand-written prose\n\n{BEGIN}\nold table\n{END}\n\nmore prose\n")
-    update_reproduce_md("| new | table |", md)
-    text = md.read_text()
-    assert "hand-written prose" in text and "more prose" in text and "| new | table |" in text
-    assert "old table" not in text
 
 
 TINY = Protocol(

@@ -63,12 +63,24 @@ class Context:
         """Results of ``specs``, computing the ones not stored, in the order given."""
         todo = [s for s in specs if s not in self._results]
         if todo and self.offline:
-            self._results.update(self._load_stored(todo))
+            self._results.update(self._trimmed(self._load_stored(todo)))
         elif todo:
             sweep = run_sweep(todo, **self.sweep, resume=True, desc=desc)
-            self._results.update(sweep.results)
+            self._results.update(self._trimmed(sweep.results))
             self.failures.update(sweep.failures)
         return {s: self._results[s] for s in specs if s in self._results}
+
+    def _trimmed(self, results: dict[RunSpec, RunResult]) -> dict[RunSpec, RunResult]:
+        """The runs as the context keeps them: a run followed past the scale's budget (the primary
+        endpoints' arms) keeps its per-episode records only up to its fixed episode budget, all
+        that any experiment reads of them (its counters stay whole; the stored file is complete).
+        A followed run on 20x20 can have hundreds of thousands of episodes, and a powered scale
+        holds about a hundred such runs."""
+        for r in results.values():
+            if r.config.env is None and r.config.max_env_steps > self.budget:
+                keep = max(r.config.min_episodes, 1)
+                r.episodes = {k: v[:keep] for k, v in r.episodes.items()}
+        return results
 
     def _load_stored(self, specs: Sequence[RunSpec]) -> dict[RunSpec, RunResult]:
         store, version = ResultStore(self.results_dir, writable=False), code_version()

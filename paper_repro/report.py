@@ -50,18 +50,21 @@ def print_measurements(measurements: Sequence[Measurement], out: Any = sys.stdou
         print(f"{m.claim:22s} paper {_paper(c):>14}  ours {ours}{ci}  n={m.n}  -> {m.verdict}", file=out)
 
 
-def verdict_table(summary: dict[str, Any]) -> str:
-    """The markdown verdict table of a ``reproduce`` summary, with its provenance line."""
+def verdict_table(summary: dict[str, Any], keep: Any = None) -> str:
+    """The markdown verdict table of a ``reproduce`` summary, with its provenance line: every claim
+    (or those ``keep(claim_id)`` accepts), its rule's verdict and its interval labels."""
     rows = [
         f"Scale `{summary['scale']}`, seeds {_seed_text(summary['seeds'])}, code `{summary['code_version']}`, "
         f"claims registry `{summary.get('claims_registry')}`, "
         f"git `{summary['provenance'].get('git_revision')}`, {summary['provenance'].get('date_utc', '')[:10]}, "
         f"total {summary['total_wall_time_s'] / 60:.1f} min.",
         "",
-        "| claim | paper | ours | 95 % CI | n | verdict |",
-        "|---|---|---|---|---|---|",
+        "| claim | paper | ours | 95 % CI | n | verdict | direction | size |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for cid, m in summary["claims"].items():
+        if cid not in CLAIMS or (keep is not None and not keep(cid)):
+            continue
         c = CLAIMS[cid]
         ci = (
             f"[{format_value(c, m['ci_low'])}, {format_value(c, m['ci_high'])}]"
@@ -69,8 +72,9 @@ def verdict_table(summary: dict[str, Any]) -> str:
             else ""
         )
         paper = m["paper_text"] or str(m["paper"])
+        labels = f"{m.get('direction') or ''} | {m.get('size') or m.get('equivalence') or ''}"
         rows.append(
-            f"| `{cid}` | {paper} | {format_value(c, m['ours'])} | {ci} | {m['n'] or ''} | {m['verdict']} |"
+            f"| `{cid}` | {paper} | {format_value(c, m['ours'])} | {ci} | {m['n'] or ''} | {m['verdict']} | {labels} |"
         )
     return "\n".join(rows)
 

@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 #: the documents whose generated blocks :func:`regenerate` rewrites
-DOCUMENTS = ("REPRODUCE.md", "README.md")
+DOCUMENTS = ("REPRODUCE.md", "README.md", "docs/verdicts.md")
 
 #: what ``expectations/bench.json`` is read as (``python -m paper_repro.bench`` does not write it yet)
 BENCH_SHAPE = {
@@ -274,12 +274,26 @@ def block_run_times(root: Path, _: str | None = None) -> str:
     return "\n".join(rows)
 
 
-def block_verdicts(root: Path, _: str | None = None) -> str:
-    """Every claim of the committed full run (:func:`paper_repro.report.verdict_table`)."""
+def _headline_secondary(cid: str) -> bool:
+    """A secondary claim on its headline reading: a time claim's modelled reading, every other
+    secondary claim as it is."""
+    from paper_repro.claims import CLAIMS
+
+    c = CLAIMS[cid]
+    if c.primary or cid.endswith(".rmst"):
+        return False
+    return not (c.timing and f"{cid}.modelled" in CLAIMS)
+
+
+def block_verdicts(root: Path, arg: str | None = None) -> str:
+    """The committed full run's claims (:func:`paper_repro.report.verdict_table`): ``all`` of them,
+    or (``secondary``) the secondary claims on their headline reading."""
     from paper_repro.report import verdict_table
 
     s = _load(root, "expectations/full.json")
-    return verdict_table(s) if s else _missing("expectations/full.json", "The full run's verdicts")
+    if s is None:
+        return _missing("expectations/full.json", "The full run's verdicts")
+    return verdict_table(s, keep=_headline_secondary if arg == "secondary" else None)
 
 
 #: the headline claims shown for the full run and both powered sets

@@ -256,17 +256,18 @@ def unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, float]:
         nonlocal obs
         for i in range(n):
             config.env.epsilon(i, config.max_env_steps) > rng.random()  # noqa: B015 - timed, not used
-            schedules.should_train(lazy.KIND, lazy.params(), i, 1.0)
+            schedules.should_train(schedules.compiled(lazy), i, 1.0)
             nxt, r, term, trunc, _ = env.step(int(rng.integers(0, k)))
             nxt = np.asarray(nxt, dtype=np.float64)
             replay.store(memory.table, memory.actions, memory.state, obs, 0, float(r), nxt, term)
             obs = nxt if not (term or trunc) else np.asarray(env.reset()[0], dtype=np.float64)
 
+    rule = qnet.UpdateRule(0.99, True, qnet.OPTIMIZERS[config.optimizer], 1e-4)
+
     def updates() -> None:
         for i in range(n):
             replay.sample(rng, memory.table, memory.actions, memory.state[1], rows, acts)
-            qnet.dqn_update(net, target, sizes, rows, acts, 0.99, True, qnet.OPTIMIZERS[config.optimizer],
-                            1e-4, opt, i + 1, scratch)  # fmt: skip
+            qnet.dqn_update(net, target, sizes, rows, acts, rule, opt, i + 1, scratch)
 
     def forwards() -> None:
         for _ in range(n):

@@ -22,7 +22,15 @@ provenance (default ``expectations/unit_costs.json``) for the modelled time Σ c
 The first-call compile time is measured in fresh processes: with an empty numba cache (a new
 machine) and with the cache filled (every later process).
 
-The last line printed is ``speedup_vs_sb3: X`` (median compiled env-steps/s over median SB3's).
+The arithmetic floor of one update: its FLOP count (:func:`update_flops`, exact from the layer
+sizes: about 43 kFLOP for 2-10-10-4 on 32 rows with RMSprop) over the core's throughput measured in
+the same run by a small in-cache probe (:func:`probe_gflops`: independent unfused multiply-add
+pairs, SIMD, in L1). The compiled trainer also runs at lazy's rate (``train_rate`` = 0.25: one
+update every 4 env steps), interleaved with the others, and its updates/s and env-steps/s are
+printed for both rates.
+
+The last two lines printed are ``update_vs_floor: X`` (the update's unit cost over the floor) and
+``speedup_vs_sb3: Y`` (median compiled env-steps/s over median SB3's).
 Bad arguments get one line on stderr and exit code 2.
 """
 
@@ -30,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import itertools
 import json
 import os
 import statistics
@@ -46,7 +55,7 @@ import numpy as np
 import torch
 from numba import njit
 
-from paper_repro import cost_model, exploration, qnet, replay, schedules, trainer
+from paper_repro import cost_model, exploration, numerics, qnet, replay, schedules, trainer
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.config import MAZE_PRESETS, TrainConfig, make_config
 from paper_repro.maze import MazeEnv
@@ -96,14 +105,17 @@ def _our_config(steps: int) -> TrainConfig:
     return make_config(MAZE, "traditional", max_env_steps=steps, stop_when_solved=False, max_episodes=10**9)
 
 
-def run_ours(steps: int, seed: int = 0) -> dict[str, Any]:
-    """One run of the compiled trainer: rates from its training clock, and with the checks."""
-    r = trainer.train(_our_config(steps), seed)
+def run_ours(steps: int, seed: int = 0, train_rate: float | None = None) -> dict[str, Any]:
+    """One run of the compiled trainer: rates from its training clock, and with the checks;
+    ``train_rate`` = 0.25 trains at about lazy's rate (one update every 4 env steps)."""
+    r = trainer.train(_our_config(steps).replace(train_rate=train_rate), seed)
     c = r.counters
     return {
         "env_steps": c["env_steps"],
+        "updates": c["updates"],
         "seconds": c["wall_time_s"],
         "steps_per_s": c["env_steps"] / c["wall_time_s"],
+        "updates_per_s": c["updates"] / c["wall_time_s"],
         "steps_per_s_with_checks": c["env_steps"] / (c["wall_time_s"] + c["eval_time_s"]),
         "counters": c,
         "episodes": r.episodes,
@@ -273,7 +285,57 @@ def halves(episodes: dict[str, list], learning_starts: int = 200) -> tuple[float
     return rate(first, mid), rate(mid, len(steps) - 1)
 
 
+# ------------------------------------------------------------------------ the arithmetic floor
+
+
+def update_flops(hidden: tuple[int, ...] = (10, 10), batch: int = 32, n_in: int = 2, n_out: int = 4) -> dict[str, int]:
+    """Floating-point operations (each add, multiply, divide, square root; no comparisons) of one
+    ``qnet.dqn_update`` with RMSprop and the MSE loss, counted from its chains: both nets forward
+    (2 in out per layer and row), the TD error (per row: 1 - t, times it, times gamma, plus r,
+    q - y, its square and the loss sum, times 2 / B; one division for the mean), backward (dW:
+    2 in out per row, db: out per row, dh: 2 in out per row below the top layer, the ReLU
+    derivative: in per row) and RMSprop's 9 operations per parameter."""
+    sizes = (n_in, *hidden, n_out)
+    pairs = list(itertools.pairwise(sizes))
+    weights = sum(i * o for i, o in pairs)
+    n_params = weights + sum(o for _, o in pairs)
+    forward = 2 * 2 * weights * batch
+    td = 8 * batch + 1
+    backward = 2 * weights * batch + sum(o for _, o in pairs) * batch
+    backward += sum(2 * i * o * batch + i * batch for i, o in pairs[1:])
+    optimiser = 9 * n_params
+    return {"forward": forward, "td": td, "backward": backward, "optimiser": optimiser,
+            "total": forward + td + backward + optimiser, "params": n_params}  # fmt: skip
+
+
+@njit(cache=True)
+def _probe(y, a, b, reps):  # pragma: no cover - compiled
+    """reps passes of y = y * a + b over y: independent multiply-then-add pairs (2 FLOP an
+    element, unfused: no fastmath), vectorised across the elements, y in L1."""
+    for _ in range(reps):
+        for i in range(y.shape[0]):
+            y[i] = y[i] * a + b
+    return y[0]
+
+
+def probe_gflops(n: int = 2048, reps: int = 20_000, repeats: int = 7) -> list[float]:
+    """GFLOP/s of :func:`_probe` on a 16 KiB array (in L1), one per repeat: the core's throughput
+    for the kernels' kind of arithmetic (unfused multiply and add, SIMD across independent data,
+    loads and stores included)."""
+    y = np.full(n, 0.5)
+    _probe(y, 0.5, 0.25, 2)
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _probe(y, 0.5, 0.25, reps)
+        out.append(2.0 * n * reps / (time.perf_counter() - t0) / 1e9)
+    return out
+
+
 # ------------------------------------------------------------------------------ unit costs
+
+
+_RULE = qnet.UpdateRule(0.9, True, qnet.RMSPROP, 0.01)
 
 
 @njit(cache=True)
@@ -281,9 +343,7 @@ def _loop_updates(n, net, target, sizes, table, actions, size, rows, batch_actio
     """n mini-batch updates (sample + step + the target-copy test), as run_episode does them."""
     for k in range(n):
         replay.sample(rng, table, actions, size, rows, batch_actions)
-        qnet.dqn_update(
-            net, target, sizes, rows, batch_actions, 0.9, True, qnet.RMSPROP, 0.01, opt, k + 1, scratch
-        )
+        qnet.dqn_update(net, target, sizes, rows, batch_actions, _RULE, opt, k + 1, scratch)
         if (k + 1) % 200 == 0:
             target[:] = net
 
@@ -294,32 +354,34 @@ def _loop_greedy(n, net, sizes, obs_table, work):
     total = 0
     for k in range(n):
         c = k % obs_table.shape[0]
-        total += trainer._argmax(qnet.forward_one(net, sizes, obs_table[c], work))
+        total += numerics.argmax(qnet.forward_one(net, sizes, obs_table[c], work))
     return total
 
 
 @njit(cache=True)
-def _loop_random(n, rng, next_cell, rule, counts):
+def _loop_random(n, rng, explorer):
     """n random actions (uniform draws, or Algorithm 2's with its redraws)."""
     total, cell, prev = 0, 0, -1
+    next_cell = explorer.next_cell
     for _ in range(n):
-        a = exploration.draw_random_action(rng, next_cell, rule, cell, prev, counts)
+        a = exploration.draw_random_action(rng, explorer, cell, prev)
         prev, cell = cell, next_cell[cell, a]
         total += a
     return total
 
 
 @njit(cache=True)
-def _loop_env(n, rng, next_cell, outcome, reward_of, terminal_of, obs_table, table, actions, memory, params):
+def _loop_env(n, rng, maze, table, actions, memory, schedule):
     """n env steps as run_episode does them apart from choosing the action: the ε coin, the move,
     storing the transition and asking the schedule."""
     cell, total = 0, 0
+    next_cell, outcome, reward_of, terminal_of, obs_table = maze
     for k in range(n):
         coin = rng.random() < 0.1
         a = (k * 7 + coin) % 4
         new_cell, reward, terminated = trainer.maze_step(next_cell, outcome, reward_of, terminal_of, cell, a)
         replay.store(table, actions, memory, obs_table[cell], a, reward, obs_table[new_cell], terminated)
-        total += schedules.should_train(schedules.EVERY_N, params, k + 1, np.inf)
+        total += schedules.should_train(schedule, k + 1, np.inf)
         cell = 0 if terminated else new_cell
     return total
 
@@ -358,18 +420,17 @@ def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0
     rng = np.random.default_rng(seed)
     arr = arrays
     env_args = (arr["next_cell"], arr["outcome"], arr["reward_of"], arr["terminal_of"], arr["obs"])
-    params = schedules.EveryN(1, 200).params()
-    _loop_env(6000, rng, *env_args, memory.table, memory.actions, memory.state, params)  # fills D
+    schedule = schedules.compiled(schedules.EveryN(1, 200))
+    _loop_env(6000, rng, env_args, memory.table, memory.actions, memory.state, schedule)  # fills D
     upd = (net, target, sizes, memory.table, memory.actions, memory.size, np.empty((32, replay.ROW)),
            np.empty(32, dtype=np.int64), opt, np.empty((3, qnet.work_size(sizes, 32))), rng)  # fmt: skip
     work1 = np.empty((2, int(sizes.max())))
-    counts = np.zeros(2, dtype=np.int64)
     pieces = {
         "update": (_loop_updates, upd),
         "greedy_action": (_loop_greedy, (net, sizes, arr["obs"], work1)),
-        "random_action": (_loop_random, (rng, arr["next_cell"], exploration.UNIFORM, counts)),
-        "random_action_norep": (_loop_random, (rng, arr["next_cell"], exploration.BACK, counts)),
-        "env_step": (_loop_env, (rng, *env_args, memory.table, memory.actions, memory.state, params)),
+        "random_action": (_loop_random, (rng, exploration.RandomActionPolicy().compiled())),
+        "random_action_norep": (_loop_random, (rng, exploration.NoRepetition(arr["next_cell"]).compiled())),
+        "env_step": (_loop_env, (rng, env_args, memory.table, memory.actions, memory.state, schedule)),
     }
     out: dict[str, float] = {}
     for name, (fn, args) in pieces.items():
@@ -377,14 +438,13 @@ def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0
         out[f"us_per_{name}"] = 1e6 * _timed(fn, n, *args) / n
     for maze in mazes:
         a = _maze_arrays(maze, seed)
-        lay = a["layout"]
-        free = lay.free_cells
-        obs_free = np.ascontiguousarray(a["obs"][free])
-        buf = np.empty((2, qnet.work_size(sizes, len(a["obs"]))))
-        greedy = np.zeros(len(a["obs"]), dtype=np.int64)
-        obstacles = np.ascontiguousarray(lay.obstacles.ravel())
-        args = (net, target, sizes, a["obs"], obs_free, free, a["next_cell"], obstacles, lay.start_cell,
-                lay.goal_cell, buf, greedy)  # fmt: skip
+        env = MazeEnv(config=make_config(maze).maze)
+        env.reset(seed=int(trainer.seed_streams(seed)["layout"].generate_state(1)[0]))
+        cfg = make_config(maze)
+        maze_tables = trainer._maze(cfg, env)
+        learner = trainer._learner(cfg, trainer.seed_streams(seed)["init"], len(a["obs"]), len(maze_tables.free))
+        learner = learner._replace(eval_net=net, target_net=target)
+        args = (maze_tables, learner, np.zeros(len(a["obs"]), dtype=np.int64))
         trainer.evaluate(*args)
         reps = max(n // 20, 10)
         t0 = time.perf_counter()
@@ -524,9 +584,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     run_numpy(min(steps, 1000), seed)
     run_sb3(min(steps, 300), seed)
     runs: dict[str, list[dict[str, Any]]] = {"compiled": [], "numpy": [], "sb3": []}
+    quarter: list[dict[str, Any]] = []  # the compiled trainer at lazy's rate, interleaved too
+    gflops: list[float] = []  # the probe, interleaved too
     for k in range(reps):
         for name, fn in (("compiled", run_ours), ("numpy", run_numpy), ("sb3", run_sb3)):
             runs[name].append(fn(steps, seed))
+        quarter.append(run_ours(steps, seed, train_rate=0.25))
+        gflops += probe_gflops(repeats=3)
         print(
             f"  rep {k + 1}/{reps}: "
             + ", ".join(f"{name} {rs[-1]['steps_per_s']:,.0f}" for name, rs in runs.items())
@@ -606,6 +670,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     print(SB3_REMAINING_DIFFERENCES)
     print(json.dumps({f"{n}_steps_per_s": [round(x, 1) for x in v] for n, v in rates.items()}))
+    flops = update_flops()
+    gf = statistics.median(gflops)
+    floor_us = flops["total"] / (gf * 1e3)
+    print(
+        f"update FLOPs (2-10-10-4, batch 32, RMSprop, {flops['params']} params): {flops['total']:,} = forward "
+        f"{flops['forward']:,} (both nets) + TD {flops['td']:,} + backward {flops['backward']:,} + optimiser "
+        f"{flops['optimiser']:,}"
+    )
+    print(
+        f"probe (y = y*a + b over 16 KiB in L1, unfused, SIMD): {gf:.2f} GFLOP/s median "
+        f"({_spread(gflops, '.2f')}, {len(gflops)} timings); floor = {floor_us:.2f} µs per update"
+    )
+    for label, rs in (("every step", runs["compiled"]), ("rate 1/4 (lazy's)", quarter)):
+        r0 = rs[-1]
+        print(
+            f"compiled, training {label}: {_spread([r['updates_per_s'] for r in rs])} updates/s, "
+            f"{_spread([r['steps_per_s'] for r in rs])} env-steps/s ({r0['updates']:,} updates, "
+            f"{r0['env_steps']:,} env steps a run, {len(rs)} runs)"
+        )
+    print(
+        f"update alone: {costs['us_per_update']:.3f} µs (sample + dqn_update + target test, "
+        f"{min(20_000, 4 * steps):,} updates)"
+    )
+    print(f"update_vs_floor: {costs['us_per_update'] / floor_us:.3f}")
     print(f"speedup_vs_sb3: {med['compiled'] / med['sb3']:.3f}")
     return 0
 

@@ -275,6 +275,12 @@ class TrainConfig:
     train_every: int = 1
     """Training interval N for the fixed schedule (traditional DQN trains every step, §3.1;
     Fig 5 sweeps N = 1..10). Ignored by the lazy schedule."""
+    train_rate: float | None = None
+    """not in paper: the yoked control arm. None = the method's own schedule; a float r in (0, 1] =
+    ``schedules.Rate``: one update whenever floor(r k) grows, k stored transitions after C3, so
+    floor(r k) updates by then (the replay ratio of another arm, e.g. lazy's, with the traditional
+    or norep method). Not with the lazy methods, nor with ``train_every`` > 1. Hashed into the run
+    key only when set (``to_dict`` leaves None out)."""
     learning_rate: float = 0.01
     """Table I."""
     gamma: float = 0.9
@@ -344,6 +350,16 @@ class TrainConfig:
     ``max_env_steps`` first; 0 disables."""
     record_policy_every: int = 0
     """not in paper: record the greedy policy every K episodes for the training animation; 0 = off."""
+    max_cost: float = 0.0
+    """not in paper: a compute budget; 0 = none. When > 0 the run also ends at the end of the step
+    where env_steps w0 + updates w1 + greedy_forwards w2 + random_actions w3 >= max_cost (w =
+    ``cost_weights``), as at ``max_env_steps``; the counters' ``stopped_by`` says which limit ended
+    the run ("solved", "env_steps", "cost", "episodes") and ``cost`` is the final cost. Hashed into
+    the run key only when set (``to_dict`` leaves the default out)."""
+    cost_weights: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    """not in paper: the cost of one (env step, update, greedy forward pass, random action), for
+    ``max_cost`` and the counters' ``cost``; non-negative and finite. Hashed into the run key only
+    when not all zero."""
     env: EnvConfig | None = None
     """issue 15: None = the maze; an :class:`EnvConfig` = that Gymnasium task (``maze`` and the
     maze-only fields are then ignored: ``epsilon``, ``train_every``, ``target_update``,
@@ -406,6 +422,25 @@ class TrainConfig:
             f"unknown norep_rule {self.norep_rule!r}",
         )
         _check_bools(self, "stop_when_solved", "terminal_mask", "exploring_starts", "random_before_learning")
+        r = self.train_rate
+        _check(
+            r is None or (_is_real(r) and 0 < r <= 1),
+            f"train_rate must be None or a number in (0, 1], got {r!r}",
+        )
+        _check(r is None or not self.uses_lazy, f"train_rate replaces the schedule: not with method {self.method!r}")
+        _check(r is None or self.train_every == 1, "train_rate and train_every > 1 are two schedules: set one")
+        _check(r is None or self.env is None, "train_rate is the maze's; a Gymnasium env has env.train_rate")
+        w = self.cost_weights
+        _check(
+            isinstance(w, tuple) and len(w) == 4 and all(_is_real(x) and math.isfinite(x) and x >= 0 for x in w),
+            f"cost_weights must be a tuple of 4 non-negative finite numbers, got {w!r}",
+        )
+        m = self.max_cost
+        _check(
+            _is_real(m) and math.isfinite(m) and m >= 0,
+            f"max_cost must be a non-negative finite number, got {m!r}",
+        )
+        _check(m == 0 or any(x > 0 for x in w), "max_cost > 0 needs a positive cost weight (cost_weights)")
 
     # -- method helpers -------------------------------------------------------------------
     @property
@@ -422,6 +457,11 @@ class TrainConfig:
         d["hidden"] = list(self.hidden)
         if self.env is None:
             del d["env"]  # maze runs keep the keys they had before the env field existed
+        for name, default in _OMITTED_AT_DEFAULT.items():  # likewise for the fields added later
+            if getattr(self, name) == default:
+                del d[name]
+        if "cost_weights" in d:
+            d["cost_weights"] = list(self.cost_weights)
         return d
 
     @classmethod
@@ -437,6 +477,8 @@ class TrainConfig:
             _reject_unknown(EnvConfig, env, "env.")
         if "hidden" in d:
             d["hidden"] = tuple(d["hidden"])
+        if "cost_weights" in d:
+            d["cost_weights"] = tuple(d["cost_weights"])
         return cls(
             maze=MazeConfig(**maze), lazy=LazyConfig(**lazy), env=None if env is None else EnvConfig(**env), **d
         )
@@ -453,7 +495,7 @@ class TrainConfig:
             target, name = (nested.get(head), leaf) if dot else (top, key)
             if target is None or name not in _FIELDS[head if dot else ""] or name in nested:
                 raise ConfigError(f"unknown config key {key!r}")
-            target[name] = tuple(value) if name == "hidden" and isinstance(value, list) else value
+            target[name] = tuple(value) if name in ("hidden", "cost_weights") and isinstance(value, list) else value
         maze = dataclasses.replace(self.maze, **nested["maze"]) if nested["maze"] else self.maze
         lazy = dataclasses.replace(self.lazy, **nested["lazy"]) if nested["lazy"] else self.lazy
         env = top.pop("env", self.env)
@@ -461,6 +503,11 @@ class TrainConfig:
             _check(env is not None, "env.* overrides need a Gymnasium env (make_env_config)")
             env = dataclasses.replace(env, **nested["env"])
         return dataclasses.replace(self, maze=maze, lazy=lazy, env=env, **top)
+
+
+#: Fields ``to_dict`` leaves out at these values, so that every run stored before they existed keeps
+#: its key (``config_hash``).
+_OMITTED_AT_DEFAULT: dict[str, Any] = {"train_rate": None, "max_cost": 0.0, "cost_weights": (0.0, 0.0, 0.0, 0.0)}
 
 
 def _reject_unknown(cls: type, d: dict[str, Any], prefix: str) -> None:

@@ -3,8 +3,10 @@
 A Gymnasium env is a Python object, so its episode loop cannot live in the maze's compiled kernel
 (``trainer.run_episodes``). :func:`train_gym` is that loop in plain Python, top to bottom, and it
 calls the SAME compiled pieces the maze kernel calls: ``qnet.forward_one`` (the greedy action),
-``replay.store`` / ``replay.sample`` (memory D), ``schedules.should_train`` (when to learn) and
-``qnet.dqn_update`` (the gradient step). There is no second copy of the numerics.
+``replay.store`` / ``replay.sample`` (memory D), ``schedules.should_train`` on the schedule
+``schedules.from_config`` builds (when to learn) and ``qnet.dqn_update`` (the gradient step). There
+is no second copy of the numerics. It imports nothing of ``trainer`` (which dispatches here):
+the shared pieces are warmed by ``paper_repro.warm``.
 
 What differs from the maze, each as SB3's DQN does it (the zoo's protocol, issue 15):
 
@@ -45,6 +47,7 @@ import torch
 from paper_repro import qnet, replay, schedules
 from paper_repro.config import ConfigError, TrainConfig
 from paper_repro.result import EPISODE_FIELDS, RunResult
+from paper_repro.warm import warm_shared
 
 __all__ = ["EVAL_FIELDS", "evaluate_policy", "make_env", "reward_threshold", "train_gym"]
 
@@ -91,23 +94,15 @@ def evaluate_policy(env: gym.Env, net: np.ndarray, sizes: np.ndarray, episodes: 
     return total / episodes
 
 
-def _schedule(c: TrainConfig) -> tuple[schedules.EveryN | schedules.Rate, int]:
-    """The schedule and the gradient steps per training event."""
+def _gradient_steps(c: TrainConfig, schedule: schedules.EveryN | schedules.Rate) -> int:
+    """Gradient steps per training event: the zoo's ``env.gradient_steps`` on its every-N
+    schedule, one on Algorithm 1's and on the fixed rate's."""
     assert c.env is not None
-    if c.uses_lazy:
-        lz = c.lazy
-        lazy = schedules.Lazy(n=1, learning_starts=c.learning_starts, threshold=lz.threshold, c1=lz.c1, c2=lz.c2,
-                              reverse=lz.reverse)  # fmt: skip
-        return lazy, 1
-    if c.env.train_rate > 0:  # A51: the rate-matched control, one gradient step at a time
-        return schedules.Rate(rate=c.env.train_rate, learning_starts=c.learning_starts), 1
-    return schedules.EveryN(n=c.env.train_freq, learning_starts=c.learning_starts), c.env.gradient_steps
+    return c.env.gradient_steps if type(schedule) is schedules.EveryN else 1
 
 
 def train_gym(config: TrainConfig, seed: int) -> RunResult:
     """Train one DQN run on ``config.env`` for ``config.max_env_steps`` env steps (Algorithm 3)."""
-    from paper_repro.trainer import warm_up
-
     c, e = config, config.env
     if e is None:
         raise ConfigError("train_gym needs a config with env set (make_env_config)")
@@ -115,7 +110,7 @@ def train_gym(config: TrainConfig, seed: int) -> RunResult:
         raise ConfigError("the net_diff signal needs the maze's free cells; use lazy.signal=td_loss on a gym env")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    compile_s = warm_up()  # the compiled pieces, as the maze compiles them
+    compile_s = warm_shared()  # the compiled pieces it shares with the maze
     t_start = time.perf_counter()
     env_ss, explore_ss, replay_ss, init_ss, eval_ss = np.random.SeedSequence(int(seed)).spawn(5)
     env, eval_env = make_env(e.id), make_env(e.id)
@@ -133,9 +128,9 @@ def train_gym(config: TrainConfig, seed: int) -> RunResult:
     rows = np.empty((c.batch_size, 2 * obs_dim + 2))
     batch_actions = np.empty(c.batch_size, dtype=np.int64)
     memory = replay.ReplayMemory(c.memory_size, obs_dim)
-    schedule, steps_per_event = _schedule(c)
-    kind, params = schedule.KIND, schedule.params()
-    optimizer, lr, gamma = qnet.OPTIMIZERS[c.optimizer], float(c.learning_rate), float(c.gamma)
+    schedule = schedules.from_config(c)  # the one schedule source (Alg. 1, the zoo's train_freq, A51)
+    steps_per_event, compiled_schedule = _gradient_steps(c, schedule), schedules.compiled(schedule)
+    rule = qnet.UpdateRule(float(c.gamma), c.terminal_mask, qnet.OPTIMIZERS[c.optimizer], float(c.learning_rate))
     rng = np.random.default_rng(explore_ss)
     replay_rng = np.random.default_rng(replay_ss)
 
@@ -185,12 +180,11 @@ def train_gym(config: TrainConfig, seed: int) -> RunResult:
         if step % e.target_update_interval == 0:  # SB3 counts the target period in env steps
             target_net[:] = eval_net
         # -- learn when the schedule says so (Alg. 1 / the zoo's train_freq) ----------------------
-        if schedules.should_train(kind, params, step, signal):
+        if schedules.should_train(compiled_schedule, step, signal):
             for _ in range(steps_per_event):
                 replay.sample(replay_rng, memory.table, memory.actions, memory.state[1], rows, batch_actions)
                 updates += 1
-                loss = qnet.dqn_update(eval_net, target_net, sizes, rows, batch_actions, gamma, c.terminal_mask,
-                                       optimizer, lr, opt, updates, scratch)  # fmt: skip
+                loss = qnet.dqn_update(eval_net, target_net, sizes, rows, batch_actions, rule, opt, updates, scratch)
                 ep_updates += 1
                 ep_loss += loss
                 signal = loss

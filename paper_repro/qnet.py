@@ -20,6 +20,7 @@ import contextlib
 import itertools
 import math
 from collections.abc import Iterator
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -35,6 +36,7 @@ __all__ = [
     "RMSPROP",
     "SGD",
     "TF1_RMSPROP",
+    "UpdateRule",
     "build_mlp",
     "column_argmax",
     "column_max",
@@ -66,6 +68,16 @@ _TF1_RHO, _TF1_EPS = 0.9, 1e-10
 #: action, so it is the MSE / n_actions).
 MSE, MORVAN = 0, 1
 LOSSES: dict[str, int] = {"mse": MSE, "morvan": MORVAN}
+
+
+class UpdateRule(NamedTuple):
+    """The settings of :func:`dqn_update`'s gradient step."""
+
+    gamma: float
+    terminal_mask: bool  # y = r at a terminal transition
+    optimizer: int  # SGD / RMSPROP / ADAM / TF1_RMSPROP
+    learning_rate: float
+    loss_kind: int = MSE  # MSE / MORVAN
 
 
 def build_mlp(
@@ -402,21 +414,19 @@ def column_argmax(q, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def dqn_update(
-    eval_params, target_params, sizes, rows, actions, gamma, terminal_mask, optimizer, lr, opt, step, scratch,
-    loss_kind=MSE,
-):  # fmt: skip  # pragma: no cover - compiled
+def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch):  # pragma: no cover
     """One gradient step of Algorithm 3 on a mini-batch; returns the batch loss before the step.
 
     ``rows`` (B, 2d + 2) holds the batch as the replay memory stores it: [obs | next_obs | reward |
-    terminated], d = ``sizes[0]`` the observation size (2 on the maze). Loss (``loss_kind``):
-    :data:`MSE` = mean over the batch of (y - Q(s, a))^2, y = r + gamma max_a' Q_target(s', a')
-    (times 1 - terminated when ``terminal_mask``); :data:`MORVAN` = the same sum over B x n_actions
-    (the off-action terms are 0), i.e. MSE / n_actions, and its gradient. ``opt`` is
-    :func:`new_optimizer_state`, ``step``
+    terminated], d = ``sizes[0]`` the observation size (2 on the maze). ``rule`` is an
+    :class:`UpdateRule`. Loss (``rule.loss_kind``): :data:`MSE` = mean over the batch of
+    (y - Q(s, a))^2, y = r + gamma max_a' Q_target(s', a') (times 1 - terminated when
+    ``terminal_mask``); :data:`MORVAN` = the same sum over B x n_actions (the off-action terms are
+    0), i.e. MSE / n_actions, and its gradient. ``opt`` is :func:`new_optimizer_state`, ``step``
     the 1-based optimiser step (Adam's bias correction), ``scratch`` three workspaces of
     :func:`work_size` (B) as rows of one array.
     """
+    gamma, terminal_mask, optimizer, lr, loss_kind = rule
     n = rows.shape[0]
     n_layers = sizes.shape[0] - 1
     acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]

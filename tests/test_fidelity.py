@@ -94,7 +94,7 @@ def _update(loss_kind: int, rows: np.ndarray, actions: np.ndarray) -> tuple[floa
     scratch = np.empty((3, qnet.work_size(sizes, len(rows))))
     before = params.copy()
     loss = qnet.dqn_update(
-        params, target, sizes, rows, actions, 0.9, True, qnet.SGD, 0.01, opt, 1, scratch, loss_kind
+        params, target, sizes, rows, actions, qnet.UpdateRule(0.9, True, qnet.SGD, 0.01, loss_kind), opt, 1, scratch
     )
     return loss, opt[0].copy(), before
 

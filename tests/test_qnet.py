@@ -47,9 +47,10 @@ class Learner:
         if n not in self.scratch:
             self.scratch[n] = np.empty((3, qnet.work_size(self.sizes, n)))
         self.steps += 1
+        rule = qnet.UpdateRule(GAMMA, self.terminal_mask, self.optimizer, LR)
         return qnet.dqn_update(
-            self.eval, self.target, self.sizes, rows, np.asarray(actions, dtype=np.int64), GAMMA,
-            self.terminal_mask, self.optimizer, LR, self.opt, self.steps, self.scratch[n],
+            self.eval, self.target, self.sizes, rows, np.asarray(actions, dtype=np.int64), rule, self.opt,
+            self.steps, self.scratch[n],
         )  # fmt: skip
 
     def q(self, x: np.ndarray, params: np.ndarray | None = None) -> np.ndarray:
@@ -323,8 +324,8 @@ def test_flush_subnormals_zeroes_adams_stuck_first_moment_and_restores_ieee() ->
 
     def one_step() -> float:
         opt[2, 0] = tiny
-        qnet.dqn_update(p, p.copy(), sizes, rows, np.zeros(1, dtype=np.int64), 0.9, True, qnet.ADAM, 1e-3, opt,
-                        1, np.empty((3, qnet.work_size(sizes, 1))))  # fmt: skip
+        qnet.dqn_update(p, p.copy(), sizes, rows, np.zeros(1, dtype=np.int64), qnet.UpdateRule(0.9, True, qnet.ADAM,
+                        1e-3), opt, 1, np.empty((3, qnet.work_size(sizes, 1))))  # fmt: skip
         return float(opt[2, 0])
 
     assert one_step() == tiny  # IEEE: 0.9 * tiny rounds back to tiny

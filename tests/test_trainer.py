@@ -24,8 +24,10 @@ from paper_repro.config import (
     parse_maze,
 )
 from paper_repro.maze import MazeEnv, bfs_distances, generate_layout
+from paper_repro.numerics import pairwise_sum as _pairwise_sum
+from paper_repro.policy import greedy_path_length
 from paper_repro.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
-from paper_repro.trainer import _pairwise_sum, greedy_path_length, maze_step, seed_streams, train
+from paper_repro.trainer import maze_step, seed_streams, train
 
 SMALL = "5x5:2"
 LS = 200  # default learning_starts (C3)

@@ -451,7 +451,8 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     loss /= denominator
     # backward, last layer first; the gradient lands in opt[0] in the parameter layout
     grad = opt[0]
-    zeros = np.zeros(sizes.max())  # where the chains of dL/dh start
+    width = sizes.max()
+    zeros = _ZEROS[:width] if width <= _ZEROS.shape[0] else np.zeros(width)  # where the chains of dL/dh start
     offset = grad.shape[0]
     for k in range(n_layers - 1, -1, -1):
         n_in, n_out = sizes[k], sizes[k + 1]
@@ -474,6 +475,10 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
             delta = below
     _optimizer_step(eval_params, opt, optimizer, lr, step)
     return loss
+
+
+#: +0.0s the chains of dL/dh start from (a compile-time constant: no allocation per update).
+_ZEROS = np.zeros(1024)
 
 
 @njit(cache=True)

@@ -12,8 +12,8 @@ The module reads top-down as Algorithm 3:
   (:func:`evaluate`), then the bookkeeping of the solved and fixed-budget points and of the stop;
 * :func:`run_episode` is the loop over steps: act ε-greedily (a random action is drawn by the
   explorer, ``exploration.draw_random_action``: Algorithm 2), step the maze, store the
-  transition, and :func:`learn`: train when the schedule says so (``schedules.should_train``:
-  Algorithm 1), copy the target net.
+  transition, ask the schedule (``schedules.should_train``: Algorithm 1) and, when it says so,
+  :func:`learn` (a gradient step, the target copy).
 
 All are numba ``@njit(cache=True)`` kernels over arrays and scalars, serial per run: a skipped
 update really is skipped (lazy learning's saving). With ``check_every`` = M > 0 (A47) the solved
@@ -663,7 +663,11 @@ def run_episode(hyper, maze, learner, memory, schedule, explorer, run, streams):
         tally[Tally.RETURN] += reward
         tally[Tally.STEPS] += 1
         # -- learn when the schedule says so (Alg. 1) ------------------------------------------
-        learn(hyper, maze, learner, memory, schedule, run, streams.replay, step)
+        if schedules.should_train(schedule, step, run.clocks[Clock.SIGNAL]):
+            learn(hyper, maze, learner, memory, run, streams.replay)
+        ls = hyper.learning_starts
+        if hyper.target_in_env_steps and step > ls and (step - ls) % hyper.target_update == 0:
+            qnet.copy_into(learner.target_net, learner.eval_net)  # A46: in env steps, after this step's update
         prev_cell, cell = cell, new_cell
         ended = terminated or truncated or step >= hyper.max_env_steps or over_budget(hyper, counts)
         if ended or (hyper.check_every > 0 and step % hyper.check_every == 0):
@@ -672,30 +676,25 @@ def run_episode(hyper, maze, learner, memory, schedule, explorer, run, streams):
 
 
 @njit(cache=True)
-def learn(hyper, maze, learner, memory, schedule, run, replay_rng, step):  # pragma: no cover - compiled
-    """Algorithm 1's learning step after the ``step``-th stored transition: when the schedule
-    says so, one gradient step on a mini-batch from memory D, the target copy every
-    ``target_update`` updates, and the new loss signal; then the env-step target copy (A46)."""
+def learn(hyper, maze, learner, memory, run, replay_rng):  # pragma: no cover - compiled
+    """The learning step the schedule asked for (Algorithm 1): one gradient step on a mini-batch
+    from memory D, the target copy every ``target_update`` updates, and the new loss signal."""
     counts, clocks, tally = run.counts, run.clocks, run.tally
-    if schedules.should_train(schedule, step, clocks[Clock.SIGNAL]):
-        replay.sample(replay_rng, memory.table, memory.actions, memory.state[1], learner.rows, learner.batch_actions)
-        counts[Count.UPDATES] += 1
-        loss = qnet.dqn_update(
-            learner.eval_net, learner.target_net, learner.sizes, learner.rows, learner.batch_actions,
-            learner.update, learner.opt, counts[Count.UPDATES], learner.scratch,
-        )  # fmt: skip
-        tally[Tally.UPDATES] += 1
-        tally[Tally.LOSS_SUM] += loss
-        if not hyper.target_in_env_steps and counts[Count.UPDATES] % hyper.target_update == 0:
-            qnet.copy_into(learner.target_net, learner.eval_net)
-        if hyper.signal_kind == TD_LOSS:
-            clocks[Clock.SIGNAL] = loss
-        elif hyper.signal_kind == NET_DIFF:
-            clocks[Clock.SIGNAL] = _net_diff(maze, learner)
-            counts[Count.SIGNAL_FORWARDS] += 2
-    ls = hyper.learning_starts
-    if hyper.target_in_env_steps and step > ls and (step - ls) % hyper.target_update == 0:
-        qnet.copy_into(learner.target_net, learner.eval_net)  # A46: in env steps, after this step's update
+    replay.sample(replay_rng, memory.table, memory.actions, memory.state[1], learner.rows, learner.batch_actions)
+    counts[Count.UPDATES] += 1
+    loss = qnet.dqn_update(
+        learner.eval_net, learner.target_net, learner.sizes, learner.rows, learner.batch_actions,
+        learner.update, learner.opt, counts[Count.UPDATES], learner.scratch,
+    )  # fmt: skip
+    tally[Tally.UPDATES] += 1
+    tally[Tally.LOSS_SUM] += loss
+    if not hyper.target_in_env_steps and counts[Count.UPDATES] % hyper.target_update == 0:
+        qnet.copy_into(learner.target_net, learner.eval_net)
+    if hyper.signal_kind == TD_LOSS:
+        clocks[Clock.SIGNAL] = loss
+    elif hyper.signal_kind == NET_DIFF:
+        clocks[Clock.SIGNAL] = _net_diff(maze, learner)
+        counts[Count.SIGNAL_FORWARDS] += 2
 
 
 @njit(cache=True)

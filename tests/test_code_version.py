@@ -38,11 +38,13 @@ def test_compute_modules_are_the_training_loops_imports() -> None:
         "gym_trainer.py",
         "jsonsafe.py",
         "maze.py",
+        "numerics.py",
         "qnet.py",
         "replay.py",
         "result.py",
         "schedules.py",
         "trainer.py",
+        "warm.py",
     )
     # the analysis, the runner and the registry are not part of it
     for name in ("stats.py", "claims.py", "scales.py", "reproduce.py", "runner.py", "store.py", "plotting.py"):

@@ -13,7 +13,18 @@ import torch
 from paper_repro import exploration, qnet, replay, schedules
 from paper_repro.config import ConfigError, make_config
 from paper_repro.maze import GOAL, MOVE, WALL
-from paper_repro.trainer import Hyper, run_episode, seed_streams, train
+from paper_repro.trainer import (
+    Count,
+    Hyper,
+    Learner,
+    Maze,
+    Memory,
+    Run,
+    Streams,
+    run_episode,
+    seed_streams,
+    train,
+)
 
 # ------------------------------------------------------------------------------ TF1 RMSProp
 
@@ -208,20 +219,33 @@ def test_skip_store_on_a_hand_made_corridor(skip: bool) -> None:
     memory = replay.ReplayMemory(100)
     sched = schedules.EveryN(n=1, learning_starts=10**6)
     hyper = Hyper(
-        epsilon=1.0, gamma=0.9, learning_rate=0.01, batch_size=2, target_update=200, max_env_steps=10**6,
-        max_episode_steps=30, learning_starts=10**6, random_before_learning=False, terminal_mask=True,
-        optimizer=qnet.RMSPROP, signal_kind=0, schedule=sched.KIND, explore_rule=exploration.UNIFORM,
-        loss_kind=qnet.MSE, target_in_env_steps=False, skip_back_store=skip, check_every=0,
+        epsilon=1.0, batch_size=2, target_update=200, max_env_steps=10**6, max_episode_steps=30,
+        learning_starts=10**6, random_before_learning=False, signal_kind=0, target_in_env_steps=False,
+        skip_back_store=skip, check_every=0, max_cost=0.0, cost_weights=(0.0, 0.0, 0.0, 0.0),
     )  # fmt: skip
-    counts = np.zeros(13, dtype=np.int64)
-    walk = np.array([1, -1, 0], dtype=np.int64)
-    rng = np.random.default_rng(7)
-    signal, ended = run_episode(
-        hyper, walk, counts, np.zeros(4), math.inf, obs_table, next_cell, outcome, reward_of, terminal_of,
-        net, target, sizes, qnet.new_optimizer_state(net.size), np.empty((3, qnet.work_size(sizes, 2))),
-        np.empty((2, 4)), memory.table, memory.actions, memory.state, sched.params(), np.zeros(2, dtype=np.int64),
-        obs_table, np.empty((2, qnet.work_size(sizes, 4))), rng, np.random.default_rng(8),
+    maze = Maze(
+        obs_table=obs_table, obs_free=obs_table, free=np.arange(4), next_cell=next_cell, outcome=outcome,
+        reward_of=reward_of, terminal_of=terminal_of, obstacles=np.zeros(4, dtype=np.bool_), starts=np.arange(3),
+        start_cell=1, goal_cell=3, shortest=2,
     )  # fmt: skip
+    learner = Learner(
+        eval_net=net, target_net=target, sizes=sizes, update=qnet.UpdateRule(0.9, True, qnet.RMSPROP, 0.01),
+        opt=qnet.new_optimizer_state(net.size), scratch=np.empty((3, qnet.work_size(sizes, 2))),
+        rows=np.empty((2, replay.ROW)), batch_actions=np.empty(2, dtype=np.int64), act_buf=np.empty((2, 4)),
+        all_buf=np.empty((2, qnet.work_size(sizes, 4))), diff_buf=np.empty((2, qnet.work_size(sizes, 4))),
+    )  # fmt: skip
+    run = Run(
+        counts=np.zeros(len(Count), dtype=np.int64), clocks=np.array([0.0, 0.0, math.inf]),
+        walk=np.array([1, -1, 0], dtype=np.int64), tally=np.zeros(4), latest=np.zeros(3),
+        greedy=np.zeros(4, dtype=np.int64), records=np.zeros((1, 12)), policy_episodes=np.zeros(1, dtype=np.int64),
+        policy_greedy=np.zeros((1, 4), dtype=np.int64), solved_at=np.full(5, -1.0), budget_at=np.full(5, -1.0),
+    )  # fmt: skip
+    streams = Streams(np.random.default_rng(7), np.random.default_rng(8), np.random.default_rng(9))
+    ended = run_episode(
+        hyper, maze, learner, Memory(memory.table, memory.actions, memory.state), schedules.compiled(sched),
+        exploration.RandomActionPolicy().compiled(), run, streams,
+    )  # fmt: skip
+    counts, signal, walk = run.counts, run.clocks[2], run.walk
     assert ended and signal == math.inf
     # the walk by hand, from the same stream: a coin (always < 1), then the action
     hand = np.random.default_rng(7)

@@ -17,11 +17,11 @@ from paper_repro.config import ConfigError, MazeConfig, make_config
 from paper_repro.context import Context
 from paper_repro.exploration import NoRepetition
 from paper_repro.maze import bfs_distances, generate_layout, render_layout, shortest_path
-from paper_repro.policy import greedy_actions, greedy_trace, run_layout
+from paper_repro.policy import greedy_actions, greedy_path_length, greedy_trace, run_layout
 from paper_repro.qnet import build_mlp, init_params, q_table
 from paper_repro.result import RunResult
 from paper_repro.scales import Protocol
-from paper_repro.trainer import greedy_path_length, train
+from paper_repro.trainer import train
 
 UP, DOWN, LEFT, RIGHT = range(4)
 

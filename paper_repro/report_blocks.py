@@ -240,6 +240,63 @@ def block_primary(root: Path, _: str | None = None) -> str:
     return "\n".join(rows)
 
 
+# -- changes made after measuring ---------------------------------------------------------------
+SUPERSEDED = "expectations/superseded"
+_OLD = {
+    "full": f"{SUPERSEDED}/full_before_primary_endpoints.json",
+    "A": f"{SUPERSEDED}/powered_before_primary_endpoints.json",
+    "B": f"{SUPERSEDED}/powered_b_before_primary_endpoints.json",
+}
+_NEW = {"full": "expectations/full.json", "A": SET_A, "B": SET_B}
+#: The primary claim that answers each headline claim of the paper under the new rules.
+_HEADLINE_PRIMARY = {"fig6.lazy": "lazy", "fig7.norep": "norep", "fig8.combined": "combined"}
+
+
+def block_rules_before_after(root: Path, _: str | None = None) -> str:
+    """Every headline claim (Figs 6-8, modelled reading) under the old rules (point-estimate
+    verdicts; the summaries made before the primary endpoints, on the fused arithmetic) and under
+    the new ones: the same claim's verdict and 95 % CI labels on the new runs, and the primary
+    claim (compute to solve at equal compute, ρ = 32, pooled) that replaces it."""
+    pooled = (_load(root, POOLED) or {}).get("claims", {})
+    old = {k: (_load(root, v) or {}).get("claims", {}) for k, v in _OLD.items()}
+    new = {k: (_load(root, v) or {}).get("claims", {}) for k, v in _NEW.items()}
+    rows = [
+        "| claim | old rule: full / A / B | same claim, new runs: full / A / B | primary (pooled, ρ = 32) |",
+        "|---|---|---|---|",
+    ]
+    for fig, method in _HEADLINE_PRIMARY.items():
+        for mz in ("10", "15", "20", "mean"):
+            cid = f"{fig}.{mz}.modelled"
+            before = " / ".join(str(old[k].get(cid, {}).get("verdict", "–")) for k in _OLD)
+            after = " / ".join(
+                f"{new[k][cid]['verdict']} ({new[k][cid].get('direction') or '–'}, {new[k][cid].get('size') or '–'})"
+                if cid in new[k]
+                else "–"
+                for k in _NEW
+            )
+            p = pooled.get(f"primary.compute.rho32.{method}.{mz}")
+            rows.append(f"| `{cid}` | {before} | {after} | {_label(p) if p else '–'} |")
+    return "\n".join(rows)
+
+
+def block_episode_cap(root: Path, _: str | None = None) -> str:
+    """The primary claims whose labels differ between the first full run on the primary endpoints
+    (the followed arms' episode budget not scaled) and the committed full run."""
+    first = _load(root, f"{SUPERSEDED}/full_episode_capped.json")
+    now = _load(root, "expectations/full.json")
+    if first is None or now is None:
+        return _missing(f"{SUPERSEDED}/full_episode_capped.json", "The first full run on the primary endpoints")
+    a, b = first["claims"], now["claims"]
+    moved = [cid for cid, m in b.items() if m.get("primary") and cid in a and a[cid].get("verdict") != m.get("verdict")]
+    same = sum(1 for cid, m in b.items() if m.get("primary") and cid in a) - len(moved)
+    rows = [f"{same} primary claims kept their labels; {len(moved)} moved."]
+    if moved:
+        rows += ["", "| claim | first run | committed run |", "|---|---|---|"]
+        rows += [f"| `{cid}` | {_ci(a[cid], True, 1)} {a[cid]['verdict']} | {_ci(b[cid], True, 1)} {b[cid]['verdict']} |"
+                 for cid in moved]  # fmt: skip
+    return "\n".join(rows)
+
+
 # -- protocol and runs ----------------------------------------------------------------------------
 RUN_SUMMARIES = {
     "full": "expectations/full.json",
@@ -679,6 +736,8 @@ BLOCKS: dict[str, Block] = {
         block_ablations_previous, ("expectations/ablations_full_previous_protocol.json",)
     ),
     "register": Block(block_register, ("docs/ambiguities.md",)),
+    "rules-before-after": Block(block_rules_before_after, (*_OLD.values(), *_NEW.values(), POOLED)),
+    "episode-cap": Block(block_episode_cap, (f"{SUPERSEDED}/full_episode_capped.json", "expectations/full.json")),
     "lock": Block(block_lock, ("requirements/lock-*.txt",)),
     "figure": Block(block_figure, ("figures/{arg}.png",)),
 }

@@ -154,7 +154,7 @@ def ablations(session: nox.Session) -> None:
 
 @nox.session(default=False)
 def beyond(session: nox.Session) -> None:
-    """Issue 15: lazy learning on CartPole-v1, Acrobot-v1, MountainCar-v0 against the zoo's tuned DQN
+    """Beyond the maze: lazy learning on CartPole-v1, Acrobot-v1, MountainCar-v0 against the zoo's tuned DQN
     (full scale unless ``-- --scale quick``); not part of the paper's reproduction."""
     _install(session, "stats")
     session.run("python", "experiments/beyond_classic_control.py", *session.posargs)
@@ -166,7 +166,7 @@ BIT_TESTS = ("tests/test_golden_counts.py", "tests/test_qnet.py", "tests/test_tr
 #: Other CPUs' code paths on this machine. ``numba:X`` compiles the kernels for LLVM CPU ``X``
 #: (``generic``: x86-64 baseline, SSE2, no FMA; ``sandybridge``: AVX, no FMA; ``nehalem``: SSE4.2);
 #: ``openblas:X`` makes numpy's OpenBLAS run its ``X`` kernels (a DYNAMIC_ARCH build; only kernels
-#: this CPU can execute). These settings are for this session alone: ``tests`` and CI leave every
+#: this CPU can execute). These settings apply to this nox session only: ``tests`` and CI leave every
 #: ``OPENBLAS_*`` variable as they find it, since some machines set them on purpose.
 CPU_SETTINGS = (
     "numba:generic", "numba:sandybridge", "numba:nehalem",

@@ -1,4 +1,4 @@
-"""Sensitivity of the headline numbers to the choices the paper leaves open (issue 6).
+"""Sensitivity of the headline numbers to the choices the paper leaves open.
 
 For each ambiguity that can move a headline, the three headline comparisons (Fig 6 lazy, Fig 7
 no repetition, Fig 8 both; the paper's statistic: mean over mazes of the relative change of the
@@ -6,7 +6,7 @@ mean wall seconds until solved, with a paired BCa bootstrap CI over seeds) and t
 are recomputed under the alternative choice, with T recalibrated on that variant's own
 traditional runs exactly as Fig 4 does. A11 needs no new runs: the
 fixed-budget reading of the baseline runs is reported beside the until-solved one. Every row
-also shows the traditional success rate per maze (issue 14). The rows of issue 14 (A9, A14, A18,
+also shows the traditional success rate per maze. The fidelity rows (A9, A14, A18,
 A44–A47) test the TensorFlow-1 lineage of Morvan's code and the register's consequential choices.
 
 Readings of each row (declared before the full-scale run on the compiled trainer): the paper's
@@ -52,7 +52,7 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "A12 K=1": ("A12", {"solved_k": 1}, {}),
     "A12 K=10": ("A12", {"solved_k": 10}, {}),
     "A20 2-64-64-4 net": ("A20", {"hidden": (64, 64)}, {}),
-    # issue 14: fidelity to the TF1 lineage and the register's consequential choices
+    # fidelity to the TF1 lineage and the register's consequential choices
     "A44 norep: skip the store (§3.2 reading 2)": ("A44", {"norep_rule": "skip_store"}, {}),
     "A45 TF1 RMSProp": ("A45", {"optimizer": "tf1_rmsprop"}, {}),
     "A45 Morvan loss (mse / 4)": ("A45", {"loss": "morvan"}, {}),
@@ -68,7 +68,7 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "A14 cap 1x free cells": ("A14", {"maze.max_steps_factor": 1.0}, {}),
     "A14 cap 4x free cells": ("A14", {"maze.max_steps_factor": 4.0}, {}),
 }
-#: the quick scale's rows: four of the original ones and three of issue 14's (Morvan's whole
+#: the quick scale's rows: four of the original ones and three fidelity rows (Morvan's whole
 #: optimiser, the target period in env steps, the skip-store reading of norep)
 QUICK_VARIANTS = (
     "baseline",

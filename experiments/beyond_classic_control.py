@@ -1,5 +1,5 @@
 """Beyond the maze: does lazy learning transfer to CartPole-v1, Acrobot-v1 and MountainCar-v0
-against RL Baselines3 Zoo's tuned DQN (issue 15)? Not in the paper; not part of the reproduction.
+against RL Baselines3 Zoo's tuned DQN? Not in the paper; not part of the reproduction.
 
 Arms, per env (``paper_repro.gym_trainer``; the zoo's values in ``config.ZOO_DQN``):
 
@@ -64,7 +64,7 @@ CLAIMS: list[str] = []  # not a claim of the paper: a verdict table of its own
 ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0")
 ARMS = ("zoo", "lazy", "fixed")
 COLORS = {"zoo": "#4c72b0", "lazy": "#dd8452", "fixed": "#55a868"}
-#: The sanity bar of issue 15: the zoo arm must reach CartPole-v1's threshold in >= 7 of 10 seeds.
+#: The sanity bar: the zoo arm must reach CartPole-v1's threshold in >= 7 of 10 seeds.
 SANITY_ENV, SANITY_MIN_SHARE = "CartPole-v1", 0.7
 
 
@@ -412,7 +412,7 @@ def measure_env(
 
 
 def sanity(measured: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
-    """Issue 15's bar: the zoo arm reaches CartPole-v1's threshold in >= 70 % of its seeds."""
+    """The sanity bar: the zoo arm reaches CartPole-v1's threshold in >= 70 % of its seeds."""
     m = measured.get(SANITY_ENV)
     if not m or not m["seeds"]:
         return None
@@ -539,7 +539,7 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
 
 
 def run_sanity(ctx: Context, scale: Scale) -> int:
-    """The zoo arm on CartPole-v1 alone, before anything is compared (issue 15's bar)."""
+    """The zoo arm on CartPole-v1 alone, before anything is compared (the sanity bar)."""
     specs = [arm_spec(SANITY_ENV, "zoo", s, scale) for s in scale.seeds]
     runs = [r for r in ctx.run(specs, desc="sanity (zoo, CartPole-v1)").values() if r is not None]
     for r in runs:

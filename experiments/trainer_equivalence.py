@@ -1,4 +1,4 @@
-"""Issue 11's equivalence check: the compiled trainer against the numpy trainer it replaced.
+"""The equivalence check of the compiled trainer against the numpy trainer it replaced.
 
 For every (maze, method, seed) of 3 mazes × 4 methods × seeds 0-29 both trainers run the same
 config at a small budget (``--max-env-steps``, default 8000, stopping when solved); the script

@@ -98,7 +98,7 @@ def _train_maze(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[di
 
 
 def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
-    """``train --env ID``: a Gymnasium task on the zoo's values (issue 15)."""
+    """``train --env ID``: a Gymnasium task on the zoo's values (the classic-control study)."""
     from paper_repro.gym_trainer import make_env
     from paper_repro.trainer import train
 

@@ -170,16 +170,16 @@ ZOO_SOURCE = "RL Baselines3 Zoo 2.9.2, rl_zoo3/hyperparams/dqn.yml (transcribed)
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """A Gymnasium task with a ``Box`` observation and a ``Discrete`` action space (issue 15), and
+    """A Gymnasium task with a ``Box`` observation and a ``Discrete`` action space (the classic-control study), and
     the parts of the zoo's DQN protocol the maze has no field for. The zoo's other values land in
     :class:`TrainConfig`'s own fields (``make_env_config``, :data:`ZOO_DQN`). The defaults are the
     zoo's CartPole-v1 entry (``ZOO_SOURCE``)."""
 
     id: str = "CartPole-v1"
-    """Any registered Gymnasium id (issue 15: CartPole-v1, Acrobot-v1, MountainCar-v0)."""
+    """Any registered Gymnasium id (the study's: CartPole-v1, Acrobot-v1, MountainCar-v0)."""
     reward_threshold: float | None = None
     """solved = mean greedy eval return >= this; None = ``gymnasium.spec(id).reward_threshold``
-    (issue 15; MountainCar-v0's spec carries the documented -110), A42."""
+    (MountainCar-v0's spec carries the documented -110), A42."""
     train_freq: int = 256
     """ZOO_SOURCE ``train_freq``: the traditional (zoo) arm trains every this many env steps
     (CartPole-v1 256, Acrobot-v1 4, MountainCar-v0 16). The lazy arm ignores it (A40)."""
@@ -206,7 +206,7 @@ class EnvConfig:
     0), off the training clock: the budget / 50 (CartPole-v1 1000, Acrobot-v1 2000, MountainCar-v0
     2400)."""
     eval_episodes: int = 10
-    """issue 15: episodes per evaluation (the greedy policy's mean return), on its own seeded env."""
+    """not in paper: episodes per evaluation (the greedy policy's mean return), on its own seeded env."""
 
     def __post_init__(self) -> None:
         _check(isinstance(self.id, str) and bool(self.id), f"env id must be a non-empty string, got {self.id!r}")
@@ -361,7 +361,7 @@ class TrainConfig:
     ``max_cost`` and the counters' ``cost``; non-negative and finite. Hashed into the run key only
     when not all zero."""
     env: EnvConfig | None = None
-    """issue 15: None = the maze; an :class:`EnvConfig` = that Gymnasium task (``maze`` and the
+    """not in paper: None = the maze; an :class:`EnvConfig` = that Gymnasium task (``maze`` and the
     maze-only fields are then ignored: ``epsilon``, ``train_every``, ``target_update``,
     ``exploring_starts``, ``norep_rule``, ``solved_k``, ``min_episodes``, ``record_policy_every``).
     Hashed into the run key only when set (``to_dict`` leaves a None out), so every maze run keeps

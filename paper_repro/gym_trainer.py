@@ -8,7 +8,7 @@ calls the SAME compiled pieces the maze kernel calls: ``qnet.forward_one`` (the 
 is no second copy of the numerics. It imports nothing of ``trainer`` (which dispatches here):
 the shared pieces are warmed by ``paper_repro.warm``.
 
-What differs from the maze, each as SB3's DQN does it (the zoo's protocol, issue 15):
+What differs from the maze, each as SB3's DQN does it (the zoo's protocol):
 
 - ε falls linearly from ``env.exploration_initial_eps`` to ``env.exploration_final_eps`` over
   ``env.exploration_fraction`` of the budget (:meth:`EnvConfig.epsilon`); before
@@ -21,7 +21,7 @@ What differs from the maze, each as SB3's DQN does it (the zoo's protocol, issue
   ``env.train_freq = N`` and ``env.gradient_steps = 1``; the rate-matched arm (A51) is
   ``traditional`` with ``env.train_rate`` = r in (0, 1]: one gradient step whenever floor(r k)
   grows, k env steps after ``learning_starts`` (``schedules.Rate``), whatever ``train_freq`` says.
-- Evaluation (issue 15): at step 0 and every ``env.eval_every`` env steps, the greedy policy's
+- Evaluation: at step 0 and every ``env.eval_every`` env steps, the greedy policy's
   mean return over ``env.eval_episodes`` episodes on its own env, seeded from the run's seed, off
   the training clock. ``solved`` = the first evaluation whose mean return reaches the threshold
   (``env.reward_threshold``, else the spec's); the maze's path check does not apply.

@@ -70,7 +70,7 @@ def test_tiny_ablation_writes_table_figure_and_strict_json(tiny: tuple[Path, Pat
     assert list(shown)[:2] == ["baseline", "A11 fixed budget (first 300 episodes)"]
     assert sum(line.startswith("| A11 fixed budget") for line in table) == 1
     assert (figs / "ablations.png").stat().st_size > 0 and (figs / "ablations.pdf").stat().st_size > 0
-    # issue 14: every row shows the traditional success rate per maze
+    # every row shows the traditional success rate per maze
     assert any(x.startswith("| variant |") and x.endswith("| traditional success per maze |") for x in table)
     for name, row in doc["rows"].items():
         rate = row["traditional_success_per_maze"]["10x10"]

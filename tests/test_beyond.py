@@ -1,4 +1,4 @@
-"""A tiny end-to-end run of experiments/beyond_classic_control.py (issue 15)."""
+"""A tiny end-to-end run of experiments/beyond_classic_control.py."""
 
 from __future__ import annotations
 

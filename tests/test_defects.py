@@ -1,4 +1,4 @@
-"""Regression tests for defects 7, 9 and 10 of issue 10 (defect 11 is in test_reliability.py).
+"""Regression tests for defects found in review (another is in test_reliability.py).
 
 * 7: a huge maze (``train --maze 100000x100000``) hung for minutes allocating its layout; sizes
   above :data:`~paper_repro.config.MAX_MAZE_SIZE` are rejected before anything is allocated.

@@ -1,4 +1,4 @@
-"""The TensorFlow-lineage options of issue 14 against hand-computed values: TF1's RMSProp, Morvan's
+"""The TensorFlow-lineage options against hand-computed values: TF1's RMSProp, Morvan's
 loss, the target period in env steps, the skip-store reading of §3.2, the step-cadence solved
 check, and the first-step random-action counter (Table II's other denominator)."""
 

@@ -1,4 +1,4 @@
-"""Figs 1-3, the policies figure and the training animation (issue 16): the data they draw.
+"""Figs 1-3, the policies figure and the training animation: the data they draw.
 
 Hand-made layouts go through the real move table: ``generate_layout`` with a stub generator
 that places the obstacles we choose.

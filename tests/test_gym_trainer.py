@@ -1,4 +1,4 @@
-"""The generic Gymnasium loop (issue 15): counts against hand-computed values, determinism,
+"""The generic Gymnasium loop: counts against hand-computed values, determinism,
 repetition removal rejected, the zoo's transcribed values."""
 
 from __future__ import annotations

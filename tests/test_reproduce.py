@@ -353,7 +353,7 @@ def test_committed_expectations_cover_every_claim() -> None:
 
 
 def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_path: Path) -> None:
-    """Issue 12: one sweep in a seeded random order; a (maze, seed) block stays together, its arms
+    """One sweep in a seeded random order; a (maze, seed) block stays together, its arms
     are shuffled; neither arms nor mazes run as a group; the results do not depend on the order."""
     from paper_repro.reproduce import arms, calibration_runs, sweep_order
     from paper_repro.runner import run_sweep

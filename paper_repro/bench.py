@@ -511,6 +511,10 @@ def _parser() -> OneLineParser:
     p.add_argument(
         "--out", type=Path, default=EXPECTATIONS / "unit_costs.json", help="--calibrate's JSON file"
     )
+    p.add_argument(
+        "--json", type=Path, default=None, metavar="PATH",
+        help="also write the measurements as JSON (REPRODUCE.md's speed table reads expectations/bench.json)",
+    )  # fmt: skip
     return p
 
 
@@ -693,6 +697,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"update alone: {costs['us_per_update']:.3f} µs (sample + dqn_update + target test, "
         f"{min(20_000, 4 * steps):,} updates)"
     )
+    if args.json is not None:
+        from paper_repro.provenance import provenance
+        from paper_repro.store import write_atomic
+
+        doc = {
+            "maze": MAZE, "steps": steps, "reps": reps, "steps_per_s": rates, "steps_per_s_with_checks": with_checks,
+            "peak_rss_mib": rss, "compile_s": compile_s, "unit_costs_us": costs,
+            "update": {"flops": flops, "probe_gflops": gflops, "floor_us": floor_us,
+                       "us_per_update": costs["us_per_update"], "update_vs_floor": costs["us_per_update"] / floor_us},
+            "lazy_rate": {"updates_per_s": [r["updates_per_s"] for r in quarter],
+                          "steps_per_s": [r["steps_per_s"] for r in quarter]},
+            "speedup_vs_sb3": med["compiled"] / med["sb3"], "provenance": provenance(),
+        }  # fmt: skip
+        write_atomic(args.json, json.dumps(doc, indent=1))
+        print(f"wrote {args.json}")
     print(f"update_vs_floor: {costs['us_per_update'] / floor_us:.3f}")
     print(f"speedup_vs_sb3: {med['compiled'] / med['sb3']:.3f}")
     return 0

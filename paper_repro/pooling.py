@@ -22,7 +22,7 @@ from paper_repro.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
 from paper_repro.jsonsafe import json_safe
 from paper_repro.provenance import provenance, registry_hash
 from paper_repro.scales import MAZE_IDS
-from paper_repro.verdicts import flip, replication
+from paper_repro.verdicts import replication
 
 __all__ = ["cmd_pool", "pool"]
 
@@ -37,6 +37,15 @@ def _values(summary: dict[str, Any], cid: str) -> tuple[list[float], list[float]
 
 def _strata(summaries: dict[str, dict[str, Any]], prefix: str, mazes: list[str]) -> dict[tuple[str, str], Any]:
     return {(mz, s): _values(summaries[s], f"{prefix}.{mz}") for mz in mazes for s in SETS}
+
+
+def _flip(a: str, b: str) -> str:
+    """:func:`paper_repro.verdicts.flip` for any label vocabulary (the no-loss labels too): ``hard``
+    if both are definite (not ``undetermined``) and differ, ``soft`` if exactly one is definite."""
+    if a == b:
+        return "none"
+    definite = (a != "undetermined") + (b != "undetermined")
+    return "hard" if definite == 2 else "soft"
 
 
 def _n_to_settle(est: float, ci: list[float], edges: list[float], n: int) -> int | None:
@@ -85,7 +94,7 @@ def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> di
         rep = replication((ra["ci_low"], ra["ci_high"]), ra["ours"], (rb["ci_low"], rb["ci_high"]), rb["ours"],
                           tuple(diff["ci"]))  # fmt: skip
         flips = {
-            name: flip(x, y) if x is not None and y is not None else "none"
+            name: _flip(x, y) if x is not None and y is not None else "none"
             for name, x, y in zip(("direction", "size", "equivalence"), la, lb, strict=True)
         }
         checks[cid] = {

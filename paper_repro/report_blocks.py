@@ -172,9 +172,8 @@ def _phrase(claims: dict[str, Any], cid: str, paper: bool = True) -> str:
     if m is None:
         return "not measured"
     text = f"{_num(m.get('ours'), True, 1)} [{_num(m.get('ci_low'), True, 1)}, {_num(m.get('ci_high'), True, 1)}]"
-    if paper and isinstance(m.get("paper"), (int, float)):
-        text += f" (paper {_num(m['paper'], True, 1)})"
-    return f"{text}: {_label(m)}"
+    ref = f"paper {_num(m['paper'], True, 1)}; " if paper and isinstance(m.get("paper"), (int, float)) else ""
+    return f"{text} ({ref}{_label(m)})"
 
 
 def block_answer(root: Path, _: str | None = None) -> str:
@@ -194,10 +193,10 @@ def block_answer(root: Path, _: str | None = None) -> str:
         lines.append(
             f"**{word}** changes the compute to solve at equal compute by "
             f"{_phrase(c, f'primary.compute.rho2.{method}.mean')} when an update costs 2 env steps, and by "
-            f"{_phrase(c, f'primary.compute.rho32.{method}.mean')} when it costs 32; over the paper's fixed "
-            f"300 episodes, by {_phrase(c, f'primary.episodes300.rho2.{method}.mean')}. Updates to solve "
-            f"change by {_phrase(c, f'primary.updates.{method}.mean', False)}, env steps to solve by "
-            f"{_phrase(c, f'primary.env_steps.{method}.mean', False)}."
+            f"{_phrase(c, f'primary.compute.rho32.{method}.mean')} when it costs 32; the compute of the "
+            f"paper's fixed 300 episodes by {_phrase(c, f'primary.episodes300.rho2.{method}.mean')}; the "
+            f"updates to solve by {_phrase(c, f'primary.updates.{method}.mean', False)}, the env steps to "
+            f"solve by {_phrase(c, f'primary.env_steps.{method}.mean', False)}."
         )
     lines.append(
         "**No performance loss** (success after the 300 episodes, method minus traditional, margin 10 "
@@ -332,13 +331,15 @@ def block_run_times(root: Path, _: str | None = None) -> str:
 
 
 def _headline_secondary(cid: str) -> bool:
-    """A secondary claim on its headline reading: a time claim's modelled reading, every other
-    secondary claim as it is."""
+    """A secondary claim on its headline reading: a time claim's modelled reading, a control's
+    average over the mazes, every other measured secondary claim as it is."""
     from paper_repro.claims import CLAIMS
 
     c = CLAIMS[cid]
-    if c.primary or cid.endswith(".rmst"):
-        return False
+    if c.primary or cid.endswith(".rmst") or c.rule in ("config", "subset", "count"):
+        return False  # the settings of Table I are in docs/verdicts.md
+    if cid.startswith("ctrl.") and not cid.endswith(".mean"):
+        return False  # the controls' averages over the mazes; per maze in docs/verdicts.md
     return not (c.timing and f"{cid}.modelled" in CLAIMS)
 
 

@@ -88,7 +88,7 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     (root / "expectations" / "powered.json").write_text(json.dumps({"claims": {cid: claim}}))
     answer = report_blocks.render(root, "answer")
     assert "60 (maze, seed) pairs" in answer
-    assert "-65.0 % [-72.0 %, -58.0 %] (paper -46.9 %): decrease, size larger" in answer
+    assert "-65.0 % [-72.0 %, -58.0 %] (paper -46.9 %; decrease, size larger)" in answer
     assert "0 primary claims flip between two definite labels and 1 between" in answer
     table = report_blocks.render(root, "primary")
     assert "lazy.10" not in table  # the averages over the mazes only

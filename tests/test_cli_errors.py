@@ -167,10 +167,10 @@ def test_every_experiment_script_bad_input(
     assert_nothing_written(workdir)
 
 
-HELP_COMMANDS = [[], ["train"], ["reproduce"], ["figures"], ["check"]]
+HELP_COMMANDS = [[], ["train"], ["reproduce"], ["figures"], ["check"], ["pool"], ["report"]]
 
 
-@pytest.mark.parametrize("name", [*CLI_EXPERIMENTS, "trainer_equivalence"])
+@pytest.mark.parametrize("name", [*CLI_EXPERIMENTS, "trainer_equivalence", "kernel_equivalence"])
 def test_every_experiment_script_has_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     """``--help`` prints the usage and exits 0 (a '%' in a help text used to crash argparse)."""
     module = load_experiment(name)

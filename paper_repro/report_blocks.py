@@ -498,6 +498,22 @@ def block_speed(root: Path, _: str | None = None) -> str:
             out.append(
                 "| peak RSS, MiB | " + " | ".join(f"{rss[k]:.0f}" if k in rss else "–" for k in names) + " |"
             )
+        upd = bench.get("update")
+        if upd:
+            lazy = bench.get("lazy_rate") or {}
+            out += [
+                "",
+                f"One update: {upd['us_per_update']:.2f} µs; the arithmetic floor {upd['floor_us']:.2f} µs "
+                f"({upd['flops']['total']:,} FLOP at the {median(upd['probe_gflops']):.1f} GFLOP/s an in-cache "
+                f"probe measured in the same run): `update_vs_floor` {upd['update_vs_floor']:.2f}, "
+                f"`speedup_vs_sb3` {bench.get('speedup_vs_sb3', float('nan')):.0f}."
+                + (
+                    f" At lazy's rate (one update per 4 env steps): {median(lazy['updates_per_s']):,.0f} "
+                    f"updates/s, {median(lazy['steps_per_s']):,.0f} env-steps/s."
+                    if lazy
+                    else ""
+                ),
+            ]
         comp = bench.get("compile_s")
         if comp:
             out += [
@@ -507,21 +523,14 @@ def block_speed(root: Path, _: str | None = None) -> str:
     costs = _load(root, "expectations/unit_costs.json")
     if costs is not None:
         prov = costs.get("provenance") or {}
+        units = ", ".join(f"{k.removeprefix('us_per_')} {v:.3g}" for k, v in costs["costs"].items())
+        sb3 = ", ".join(f"{k} {v:.4g}" for k, v in (costs.get("sb3") or {}).items())
         out += [
             "",
-            f"Unit costs of the modelled time (`expectations/unit_costs.json`, `python -m paper_repro.bench "
-            f"--calibrate`; {_machine(prov)}, {_when(prov)}, training code `{prov.get('code_version')}`), µs:",
-            "",
-            "| unit | µs |",
-            "|---|---|",
-            *(f"| `{k}` | {v:.3g} |" for k, v in costs["costs"].items()),
+            f"Unit costs of the secondary modelled time, µs (`expectations/unit_costs.json`, `python -m "
+            f"paper_repro.bench --calibrate`; {_machine(prov)}, {_when(prov)}, training code "
+            f"`{prov.get('code_version')}`): {units}" + (f"; Stable-Baselines3 DQN: {sb3}" if sb3 else "") + ".",
         ]
-        if costs.get("sb3"):
-            out.append(
-                "| Stable-Baselines3 DQN: "
-                + ", ".join(f"`{k}` {v:.4g}" for k, v in costs["sb3"].items())
-                + " | |"
-            )
     return "\n".join(out).strip()
 
 

@@ -166,7 +166,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             action="store_false",
             default=None,
             help="do not write the committed summary (expectations/<scale>.json: the full and powered "
-            "scales on their own seeds) nor rebuild the documents' generated blocks from it",
+            "scales on their own seeds) nor rebuild the documents' generated blocks (python -m paper_repro "
+            "report) at the end",
         )
         p.set_defaults(func=("paper_repro.reproduce", func))  # imported when it runs: --help stays light
     p = sub.add_parser(

@@ -199,8 +199,9 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     table = verdict_table(summary)
     write_atomic(ctx.results_dir / "verdicts.md", table + "\n")
     committed = committed_summary(ctx.protocol)
-    if update_docs and committed is not None:
-        write_atomic(EXPECTATIONS / committed, text)  # the committed summary of this scale
+    if update_docs:
+        if committed is not None:
+            write_atomic(EXPECTATIONS / committed, text)  # the committed summary of this scale
         for path in regenerate():  # the documents' generated blocks, from the committed files
             print(f"rewrote {path.name}")
     print_measurements(measurements)

@@ -16,6 +16,15 @@ it is the one to read when rows ran beside other work on a shared machine), and 
 budget. The modelled reading uses the 2-10-10-4 net's unit costs for every row, so on the A7 and
 A20 rows (other nets) it weighs updates as that net's; it is marked there.
 
+Primary readings (declared before their run on the unfused kernel, register A54-A57): the rows
+whose conclusion the primary endpoints could change (:data:`PRIMARY_ROWS`: the baseline, whose
+fixed-schedule reading is A11, then A18 and A45) are also read on the study's primary endpoints,
+with the lazy arms followed to the equal-compute horizon as in ``primary_endpoints``: compute to
+solve at ρ = 2 and 32, the first 300 episodes' compute and the greedy policy's success after them,
+updates and env steps to solve. Each is the mean over mazes, from a percentile bootstrap over the
+seed pairs stratified by maze (``endpoints.paired_bootstrap``), labelled by where its 95 % CI lies
+(``verdicts.direction``); no Holm here: an ablation row is a sensitivity check, not a claim.
+
 ``python experiments/ablations.py [--scale quick|full] [--only A3,A7]``; ``nox -s ablations``.
 """
 
@@ -29,14 +38,17 @@ from typing import Any
 import numpy as np
 
 from paper_repro import stats
-from paper_repro.claims import CLAIMS
+from paper_repro.claims import CLAIMS, PRIMARY_ENDPOINTS
 from paper_repro.context import Context
+from paper_repro.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
 from paper_repro.jsonsafe import json_safe
 from paper_repro.measures import budget_time, column, success, time_to_solve
 from paper_repro.plotting import METHOD_COLORS, figure
 from paper_repro.provenance import code_version, provenance
+from paper_repro.report_blocks import ablation_primary_table
 from paper_repro.scripts import cli_main
 from paper_repro.store import write_atomic
+from paper_repro.verdicts import direction
 
 NAME = "ablations"
 
@@ -89,6 +101,8 @@ METHODS = ("lazy", "norep", "combined")
 PAPER_CLAIM = {"lazy": "fig6.lazy.mean", "norep": "fig7.norep.mean", "combined": "fig8.combined.mean"}
 #: A11 needs no runs of its own: the baseline runs timed over a fixed budget of episodes
 A11_ROW = "A11 fixed budget (first 300 episodes)"
+#: the ambiguities whose rows are also read on the primary endpoints (with the baseline's)
+PRIMARY_ROWS = ("A18", "A45")
 
 
 def common_overrides(variant: str, method: str) -> dict[str, Any]:
@@ -148,7 +162,40 @@ def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:
                 "p_value": c.p_value,
             }
         row["success"][meth] = float(np.mean(succ)) if succ else None
+    if variant == "baseline" or VARIANTS[variant][0] in PRIMARY_ROWS:
+        row["primary"] = primary_readings(ctx, variant, base)
     return row
+
+
+def primary_readings(ctx: Context, variant: str, base: dict[str, list[Any]]) -> dict[str, Any]:
+    """Per method and primary endpoint, the mean over mazes of the change against traditional
+    (``base``: the variant's traditional runs per maze), its 95 % CI, n and direction label; the
+    lazy methods' arms followed to the equal-compute horizon (``Context.follow_budget``)."""
+    mazes = list(base)
+    followed = {
+        (meth, m): ctx.by_seed(meth, m, **arm_overrides(ctx, meth, m, variant),
+                               **(ctx.follow_budget if meth in ("lazy", "combined") else {}))
+        for meth in METHODS
+        for m in mazes
+    }  # fmt: skip
+    out: dict[str, Any] = {}
+    for meth in METHODS:
+        for endpoint in PRIMARY_ENDPOINTS:
+            fn, kind = ENDPOINT_FUNCTIONS[endpoint]
+
+            def values(runs: list[Any], fn: Any = fn) -> list[float]:
+                return [fn(r, ctx.budget)[0] if r is not None else float("nan") for r in runs]
+
+            strata = {m: (values(base[m]), values(followed[meth, m])) for m in mazes}
+            est = paired_bootstrap(strata, kind=kind, family_size=1, n_resamples=ctx.protocol.n_resamples, seed=0)
+            out.setdefault(meth, {})[endpoint] = {
+                "estimate": est["estimate"],
+                "ci": est["ci"],
+                "n": est["n"],
+                "kind": kind,
+                "direction": direction(tuple(est["ci"])),
+            }
+    return out
 
 
 def _rate(runs: list[Any]) -> float | None:
@@ -234,6 +281,9 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
                 + " / ".join(rate(s[k]) for k in ("traditional", *METHODS))
                 + f" | {per_maze} |"
             )
+    primary = ablation_primary_table(rows)
+    if len(primary) > 2:
+        out += ["", "Primary endpoints against traditional (mean over mazes, 95 % CI stratified by maze, label):\n", *primary]
     return "\n".join(out)
 
 

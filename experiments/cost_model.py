@@ -3,7 +3,11 @@
 Modelled time = Σ count × unit cost (``paper_repro.cost_model``, unit costs measured one by one by
 ``python -m paper_repro.bench --calibrate``). Over every run of the reproduction it is compared with
 the measured training wall time: R² (of measured against modelled, no fitting: the model has no free
-parameter), the median absolute relative error, and the five worst runs. The verdicts that CI checks
+parameter), the least-squares line of measured on modelled seconds (``scipy.stats.linregress``:
+slope 1 and intercept 0 where the model is right; a slope below 1 where the unit costs, measured
+each alone in a loop, over-predict the clock), the median absolute relative error, and the five
+worst runs. What the model yields is a cost-weighted count (Σ count × µs per unit), not a time
+measured on a clock. The verdicts that CI checks
 read the modelled time, so this is what says how far they can be trusted as statements about time.
 """
 
@@ -14,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import stats as sps
 
 from paper_repro.claims import Measurement
 from paper_repro.context import Context
@@ -44,9 +49,12 @@ def fit(rows: list[dict[str, Any]]) -> dict[str, Any]:
     rel = (f - y) / y
     r2 = 1.0 - float(np.sum((y - f) ** 2)) / float(np.sum((y - y.mean()) ** 2))
     worst = sorted(range(len(rows)), key=lambda i: -abs(rel[i]))[:5]
+    line = sps.linregress(f, y)
     return {
         "n_runs": len(rows),
         "r2": r2,
+        "slope": float(line.slope),
+        "intercept_s": float(line.intercept),
         "median_abs_rel_error": float(np.median(np.abs(rel))),
         "median_rel_error": float(np.median(rel)),
         "total_measured_s": float(y.sum()),

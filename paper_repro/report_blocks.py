@@ -20,6 +20,7 @@ A file that may not exist yet renders as one line saying so:
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -438,7 +439,13 @@ def block_cost_model(root: Path, _: str | None = None) -> str:
     return (
         f"Over the {fit['n_runs']} runs of the committed full run (`expectations/full.json`): "
         f"R² = {fit['r2']:.3f}, median absolute relative error {100 * fit['median_abs_rel_error']:.0f} %, "
-        f"totals {fit['total_modelled_s']:.1f} s modelled against {fit['total_measured_s']:.1f} s measured."
+        + (
+            f"least-squares line measured = {fit['slope']:.3f} × modelled {fit['intercept_s']:+.3f} s, "
+            if "slope" in fit
+            else ""
+        )
+        + f"totals {fit['total_modelled_s']:.1f} s of cost-weighted counts against "
+        f"{fit['total_measured_s']:.1f} s measured."
     )
 
 
@@ -628,6 +635,57 @@ def _ablation_table(d: dict[str, Any], reading: str) -> list[str]:
     return rows
 
 
+#: the primary readings of an ablation row, as columns: (endpoint, header)
+ABLATION_PRIMARY = (
+    ("compute.rho2", "compute ρ = 2"),
+    ("compute.rho32", "compute ρ = 32"),
+    ("episodes300.rho2", "300 episodes, ρ = 2"),
+    ("no_loss300", "success after 300 (points)"),
+    ("updates", "updates"),
+    ("env_steps", "env steps"),
+)
+
+
+def ablation_primary_table(rows: dict[str, dict[str, Any]]) -> list[str]:
+    """The rows with primary readings (``experiments/ablations.py``'s ``primary``): per variant
+    and method, each endpoint's change against traditional (mean over mazes), its 95 % CI and the
+    label its CI gives."""
+    out = [
+        "| variant | method | " + " | ".join(h for _, h in ABLATION_PRIMARY) + " |",
+        "|---|---|" + "---|" * len(ABLATION_PRIMARY),
+    ]
+
+    def cell(x: dict[str, Any]) -> str:
+        est, (lo, hi) = x["estimate"], x["ci"]
+        if est is None or lo is None or hi is None or not all(map(math.isfinite, (est, lo, hi))):
+            return "–"
+        unit = " %" if x["kind"] == "relative" else ""
+        return f"{100 * est:+.1f}{unit} [{100 * lo:+.1f}, {100 * hi:+.1f}] {x['direction']}"
+
+    for name, r in rows.items():
+        for meth in ABLATION_METHODS:
+            if "primary" in r:
+                out.append(f"| {name} | {meth} | " + " | ".join(cell(r["primary"][meth][e]) for e, _ in ABLATION_PRIMARY) + " |")
+    return out
+
+
+def block_ablations_primary(root: Path, _: str | None = None) -> str:
+    """The ablation rows rerun on the primary endpoints (``ablations_primary_full.json``)."""
+    name = "expectations/ablations_primary_full.json"
+    d = _load(root, name)
+    if d is None:
+        return _missing(name, "The ablations on the primary endpoints")
+    return "\n".join(
+        [
+            f"`{name}` ({len(d['seeds'])} seeds × {len(d['mazes'])} mazes, training code `{d['code_version']}`, "
+            f"{_when(d.get('provenance') or {})}). Change against traditional, mean over mazes, 95 % percentile "
+            "CI stratified by maze, and its direction label (success after 300 episodes: difference in points):",
+            "",
+            *ablation_primary_table(d["rows"]),
+        ]
+    )
+
+
 def block_ablations(root: Path, _: str | None = None) -> str:
     """The ablation rows on the modelled reading (``ablations_full.json``)."""
     d = _load(root, "expectations/ablations_full.json")
@@ -742,6 +800,7 @@ BLOCKS: dict[str, Block] = {
         ),
     ),
     "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
+    "ablations-primary": Block(block_ablations_primary, ("expectations/ablations_primary_full.json",)),
     "ablations-previous": Block(
         block_ablations_previous, ("expectations/ablations_full_previous_protocol.json",)
     ),

@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 
 from paper_repro.artefacts import load_experiment
+from paper_repro.claims import PRIMARY_ENDPOINTS
+from paper_repro.endpoints import ENDPOINT_FUNCTIONS
 from paper_repro.scripts import cli_main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,7 +53,16 @@ def test_tiny_ablation_writes_table_figure_and_strict_json(tiny: tuple[Path, Pat
                     assert d["ci"][0] <= d["ci"][1] and math.isfinite(d["mean"])
     text = (figs / "ablations.md").read_text()
     # two tables: the wall reading (with A11), then the modelled one (A7 marked: other net)
+    text, primary_part = text.split("Primary endpoints against traditional")
     wall_part, modelled_part = text.split("Change of the mean modelled s until solved")
+    # the baseline row (A11's fixed schedule among them) is read on the primary endpoints, A7 is not
+    assert "primary" in doc["rows"]["baseline"] and "primary" not in a7
+    for meth, readings in doc["rows"]["baseline"]["primary"].items():
+        assert set(readings) == set(PRIMARY_ENDPOINTS)
+        for endpoint, x in readings.items():
+            assert x["n"] == 2 and x["direction"] in ("decrease", "increase", "undetermined")
+            assert x["kind"] == ENDPOINT_FUNCTIONS[endpoint][1]
+            assert sum(line.startswith(f"| baseline | {meth} |") for line in primary_part.splitlines()) == 1
     table = wall_part.splitlines()
     assert sum(line.startswith("| baseline |") for line in table) == 1
     assert sum(line.startswith("| A7 2-10-4 net |") for line in table) == 1

@@ -169,3 +169,19 @@ def test_prose_quotes_no_measured_number(name: str) -> None:
     found = [m.group(0) for m in NUMBER.finditer(_prose(text))]
     allowed = {"95 %", "80 %", "0.5"}  # declared levels (CI, power, A43's chance line), not measurements
     assert [x for x in found if x.strip() not in allowed] == []
+
+
+def test_ablation_primary_table_cells() -> None:
+    from paper_repro.report_blocks import ABLATION_PRIMARY, ablation_primary_table
+
+    rel = {"estimate": -0.123, "ci": [-0.2, -0.05], "n": 30, "kind": "relative", "direction": "decrease"}
+    diff = {"estimate": 0.02, "ci": [-0.01, 0.05], "n": 30, "kind": "difference", "direction": "undetermined"}
+    nan = {"estimate": float("nan"), "ci": [float("nan"), float("nan")], "n": 0, "kind": "relative",
+           "direction": "undetermined"}  # fmt: skip
+    readings = {e: (diff if e == "no_loss300" else nan if e == "updates" else rel) for e, _ in ABLATION_PRIMARY}
+    rows = {"baseline": {"primary": {m: readings for m in ("lazy", "norep", "combined")}}, "A7": {}}
+    lines = ablation_primary_table(rows)
+    assert len(lines) == 2 + 3  # header, rule, one line per method of the one row with readings
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells[:3] == ["baseline", "lazy", "-12.3 % [-20.0, -5.0] decrease"]
+    assert cells[5] == "+2.0 [-1.0, +5.0] undetermined" and cells[6] == "–"

@@ -3,8 +3,9 @@
 Run on a pilot (the full scale's 10 seeds per maze) with the primary endpoints, it reads every
 per-maze primary claim's CI and sizes the seeds per maze that would make it settle, assuming the
 CI's half-width shrinks as 1 / sqrt(n): for the size labels, a 95 % CI half-width of at most
-``TARGET_HALF_WIDTH`` (10 points, the tolerance's scale); for the direction, a family-level CI that
-clears 0. A claim needing more than ``AFFORDABLE`` seeds per maze is one no affordable n settles.
+``claims.POWER_TARGET_HALF_WIDTH`` (10 points, the tolerance's scale); for the direction, a
+family-level CI that clears 0. A claim needing more than ``claims.AFFORDABLE_SEEDS_PER_MAZE`` seeds
+per maze is one no affordable n settles. ``pooling`` sizes the same way from both powered sets.
 The powered scales' seeds (``scales.POWERED_SEEDS``) were declared before these endpoints existed;
 this report says what they settle and what they leave open.
 """
@@ -17,24 +18,19 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.artefacts import load_experiment
+from paper_repro.claims import AFFORDABLE_SEEDS_PER_MAZE as AFFORDABLE
 from paper_repro.claims import CLAIMS as REGISTRY
+from paper_repro.claims import POWER_TARGET_HALF_WIDTH as TARGET_HALF_WIDTH
 from paper_repro.claims import Measurement
 from paper_repro.context import Context
 from paper_repro.scales import POWERED_SEEDS
 from paper_repro.scripts import cli_main
+from paper_repro.stats import seeds_needed
 from paper_repro.store import write_atomic
 
 NAME = "power"
 CLAIMS: list[str] = []
-#: The CI half-width a size label needs (fractions): the tolerance's scale.
-TARGET_HALF_WIDTH = 0.10
-#: Seeds per maze this package can afford on the 2-core machine it is built on (about a day).
-AFFORDABLE = 500
 _POWERED = {"10": POWERED_SEEDS["10x10"], "15": POWERED_SEEDS["15x15"], "20": POWERED_SEEDS["20x20"]}
-
-
-def _needed(n: int, half: float, gap: float) -> float:
-    return math.inf if gap <= 0 else math.ceil(n * (half / gap) ** 2)
 
 
 def measure(ctx: Context) -> list[Measurement]:
@@ -55,8 +51,8 @@ def report(ctx: Context) -> dict[str, Any]:
             rows[m.claim] = {"n": m.n, "settles": None}
             continue
         half, fhalf = (hi - lo) / 2, (fhi - flo) / 2
-        n_size = _needed(m.n, half, TARGET_HALF_WIDTH) if REGISTRY[m.claim].paper is not None else None
-        n_direction = _needed(m.n, fhalf, abs(m.ours))
+        n_size = seeds_needed(m.n, half, TARGET_HALF_WIDTH) if REGISTRY[m.claim].paper is not None else None
+        n_direction = seeds_needed(m.n, fhalf, abs(m.ours))
         need = max(x for x in (n_size, n_direction) if x is not None)
         rows[m.claim] = {
             "n": m.n, "estimate": m.ours, "half_width": half, "family_half_width": fhalf,

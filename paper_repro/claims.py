@@ -113,6 +113,12 @@ FOLLOW_FACTOR = 6
 FIXED_EPISODES = 300
 #: Family-wise error rate of each primary family (Holm within the family; register A56).
 FAMILY_ALPHA = 0.05
+#: Power (``experiments/power.py`` on a pilot, ``pooling`` on both seed sets): a size label needs a
+#: 95 % CI half-width of at most this (the tolerance's scale, fractions), and a claim that needs more
+#: seeds per maze than :data:`AFFORDABLE_SEEDS_PER_MAZE` to settle is one no affordable n settles
+#: (500 seeds per maze: about a day of the 2-core machine this package is built on).
+POWER_TARGET_HALF_WIDTH = 0.10
+AFFORDABLE_SEEDS_PER_MAZE = 500
 
 
 @dataclass(frozen=True)

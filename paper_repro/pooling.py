@@ -17,11 +17,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from paper_repro.claims import CLAIMS, Measurement, decide_families
+from paper_repro.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS, Measurement, decide_families
 from paper_repro.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
 from paper_repro.jsonsafe import json_safe
 from paper_repro.provenance import provenance, registry_hash
 from paper_repro.scales import MAZE_IDS
+from paper_repro.stats import seeds_needed
 from paper_repro.verdicts import replication
 
 __all__ = ["cmd_pool", "pool"]
@@ -54,9 +55,34 @@ def _n_to_settle(est: float, ci: list[float], edges: list[float], n: int) -> int
     lo, hi = ci
     if not all(math.isfinite(x) for x in (est, lo, hi)) or not edges:
         return None
-    half = (hi - lo) / 2
     gap = min(abs(est - e) for e in edges)
-    return None if gap == 0 else max(n, math.ceil(n * (half / gap) ** 2))
+    return None if gap == 0 else max(n, int(seeds_needed(n, (hi - lo) / 2, gap)))
+
+
+def _to_settle(m: Measurement, label: str, edges: list[float]) -> int | None:
+    """0 for a definite label; else the pairs per maze :func:`_n_to_settle` gives (None: no n)."""
+    return 0 if label != "undetermined" else _n_to_settle(m.ours, m.details["ci_family"], edges, m.n or 0)
+
+
+def power(measurements: list[Measurement]) -> dict[str, Any]:
+    """Per per-maze primary claim of the pooled sets: its labels, and for each label the seeds per
+    maze (pairs, both sets together) its family-level CI would need to settle it (0: settled; None:
+    no n, the estimate sits on the edge): the direction clearing 0, the size (where the paper gives a
+    number) clearing the nearest edge of the paper's band; and whether that is affordable
+    (``claims.AFFORDABLE_SEEDS_PER_MAZE``)."""
+    rows: dict[str, Any] = {}
+    for m in measurements:
+        c = CLAIMS[m.claim]
+        if m.claim.endswith(".mean") or m.direction is None:
+            continue
+        need = {"direction": _to_settle(m, m.direction, [0.0])}
+        if m.size is not None and isinstance(c.paper, float) and c.tolerance:
+            need["size"] = _to_settle(m, m.size, [c.paper - c.tolerance, c.paper + c.tolerance])
+        rows[m.claim] = {
+            "n": m.n, "direction": m.direction, "size": m.size, "seeds_to_settle": need,
+            "affordable": {k: v is not None and v <= AFFORDABLE_SEEDS_PER_MAZE for k, v in need.items()},
+        }  # fmt: skip
+    return {"affordable_seeds_per_maze": AFFORDABLE_SEEDS_PER_MAZE, "claims": rows}
 
 
 def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> dict[str, Any]:
@@ -121,6 +147,7 @@ def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> di
         "provenance": provenance(),
         "claims": {m.claim: m.to_dict() for m in measurements},
         "replication": {"claims": checks, "hard_flips": hard, "soft_flips": soft},
+        "power": power(measurements),
     })  # fmt: skip
 
 

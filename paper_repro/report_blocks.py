@@ -541,6 +541,57 @@ def block_speed(root: Path, _: str | None = None) -> str:
     return "\n".join(out).strip()
 
 
+def _power(root: Path) -> dict[str, Any] | None:
+    pooled = _load(root, POOLED)
+    return None if pooled is None else pooled.get("power")
+
+
+def block_power(root: Path, arg: str | None = None) -> str:
+    """Per primary family, how many of its per-maze labels are settled, how many more seeds per maze
+    (both sets together) would settle, and how many no affordable n settles (pooled ``power``);
+    ``power all``: every claim (:func:`block_power_all`)."""
+    if arg == "all":
+        return block_power_all(root)
+    pw = _power(root)
+    if pw is None:
+        return _missing(POOLED, "The pooled sizing of the primary claims")
+    cap = pw["affordable_seeds_per_maze"]
+    families: dict[str, dict[str, list[int]]] = {}
+    for cid, r in pw["claims"].items():
+        fam = families.setdefault(cid.split(".", 1)[1].rsplit(".", 2)[0], {"direction": [0, 0, 0], "size": [0, 0, 0]})
+        for label, need in r["seeds_to_settle"].items():
+            fam[label][0 if need == 0 else 1 if r["affordable"][label] else 2] += 1
+    rows = [
+        f"Per-maze primary labels (lazy, no repetition, combined × 3 mazes), pooled: settled now; settled by at most "
+        f"{cap} seeds per maze (the CI shrinking as 1/√n); not by {cap}.",
+        "",
+        "| family | direction: settled / ≤ cap / beyond | size: settled / ≤ cap / beyond |",
+        "|---|---|---|",
+    ]
+    for fam, c in families.items():
+        size = " / ".join(map(str, c["size"])) if sum(c["size"]) else "–"
+        rows.append(f"| `{fam}` | {' / '.join(map(str, c['direction']))} | {size} |")
+    return "\n".join(rows)
+
+
+def block_power_all(root: Path, _: str | None = None) -> str:
+    """Every per-maze primary claim's labels and the seeds per maze that would settle each."""
+    pw = _power(root)
+    if pw is None:
+        return _missing(POOLED, "The pooled sizing of the primary claims")
+
+    def need(v: int | None) -> str:
+        return "never" if v is None else "settled" if v == 0 else f"{v:,}"
+
+    rows = ["| claim | n | direction | seeds per maze to settle it | size | seeds per maze to settle it |",
+            "|---|---|---|---|---|---|"]  # fmt: skip
+    for cid, r in pw["claims"].items():
+        s = r["seeds_to_settle"]
+        size = f"{r['size']} | {need(s['size'])}" if "size" in s else "– | –"
+        rows.append(f"| `{cid}` | {r['n']} | {r['direction']} | {need(s['direction'])} | {size} |")
+    return "\n".join(rows)
+
+
 # -- beyond the maze, ablations, register ---------------------------------------------------------
 def _pct_ci(v: dict[str, Any], key: str) -> str:
     lo, hi = v[f"{key}_ci"]
@@ -800,6 +851,7 @@ BLOCKS: dict[str, Block] = {
         ),
     ),
     "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
+    "power": Block(block_power, (POOLED,)),
     "ablations-primary": Block(block_ablations_primary, ("expectations/ablations_primary_full.json",)),
     "ablations-previous": Block(
         block_ablations_previous, ("expectations/ablations_full_previous_protocol.json",)

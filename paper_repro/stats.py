@@ -38,6 +38,7 @@ __all__ = [
     "mean_t_interval",
     "min_detectable_effect",
     "relative_change",
+    "seeds_needed",
     "stability_metrics",
     "tost_paired",
     "tost_proportions_paired",
@@ -664,3 +665,10 @@ def compare_ratio_of_means(
         _wilcoxon_p(w),
         mde,
     )
+
+
+def seeds_needed(n: int, half_width: float, target: float) -> float:
+    """Seeds (pairs) for a CI of half-width ``half_width`` at ``n`` pairs to shrink to ``target``,
+    assuming it shrinks as 1 / sqrt(n): ``ceil(n (half_width / target)^2)``; infinite for a target
+    of 0 or less (an estimate of exactly 0 never clears 0)."""
+    return math.inf if target <= 0 else float(math.ceil(n * (half_width / target) ** 2))

@@ -146,3 +146,27 @@ def test_pool_two_sets_and_the_replication_check() -> None:
     assert out["replication"]["hard_flips"] == [] and out["replication"]["soft_flips"] == ["primary.compute.rho2.lazy.10"]
     with pytest.raises(ValueError, match="overlap"):
         pool(a, a)
+
+
+def test_pooled_power_by_hand() -> None:
+    from paper_repro.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS
+    from paper_repro.pooling import power
+
+    cid = "primary.compute.rho2.lazy.10"
+    c = CLAIMS[cid]
+    lo_band = c.paper - c.tolerance  # the size's nearest edge for an estimate of -0.1
+    # family-level CI of half-width 0.2 at 40 pairs around -0.1: direction needs 40 (0.2/0.1)^2 = 160
+    # pairs per maze; the size, clearing the band's upper edge, 40 (0.2 / gap)^2
+    undecided = Measurement(cid, -0.1, -0.25, 0.05, 40, details={"ci_family": [-0.3, 0.1]})
+    undecided.direction, undecided.size = "undetermined", "undetermined"
+    settled = Measurement("primary.updates.lazy.10", -0.5, -0.6, -0.4, 40, details={"ci_family": [-0.7, -0.3]})
+    settled.direction = "decrease"
+    mean = Measurement("primary.updates.lazy.mean", -0.5, -0.6, -0.4, 120, details={"ci_family": [-0.7, -0.3]})
+    mean.direction = "decrease"
+    out = power([undecided, settled, mean])
+    assert set(out["claims"]) == {cid, "primary.updates.lazy.10"}  # the averages over mazes are not sized
+    r = out["claims"][cid]
+    gap = min(abs(-0.1 - lo_band), abs(-0.1 - (c.paper + c.tolerance)))
+    assert r["seeds_to_settle"] == {"direction": 160, "size": max(40, math.ceil(40 * (0.2 / gap) ** 2))}
+    assert r["affordable"]["direction"] == (160 <= AFFORDABLE_SEEDS_PER_MAZE)
+    assert out["claims"]["primary.updates.lazy.10"]["seeds_to_settle"] == {"direction": 0}  # no size: no paper value

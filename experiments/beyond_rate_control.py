@@ -24,8 +24,8 @@ import sys
 from typing import Any
 
 import numpy as np
+from paper_repro.experiments import beyond_classic_control as beyond
 
-from paper_repro.artefacts import load_experiment
 from paper_repro.context import Context
 from paper_repro.scripts import cli_main
 
@@ -33,8 +33,6 @@ NAME = "beyond_rate_control"
 CLAIMS: list[str] = []  # not a claim of the paper
 ARMS = ("lazy", "rate")
 DEFAULT_ENVS = ("Acrobot-v1",)
-
-beyond = load_experiment("beyond_classic_control")
 
 
 def add_arguments(parser: Any) -> None:

@@ -17,7 +17,6 @@ from typing import Any
 import torch
 from torch import nn
 
-from paper_repro.artefacts import load_experiment
 from paper_repro.claims import Measurement
 from paper_repro.config import TrainConfig
 from paper_repro.context import Context
@@ -100,7 +99,7 @@ def draw_network(ax: Any, config: TrainConfig, title: str = "") -> dict[str, Any
 
 def ablation_configs(ctx: Context) -> dict[str, TrainConfig]:
     """The configs of the ablation variants that change the network (``hidden``)."""
-    variants = load_experiment("ablations").VARIANTS
+    from paper_repro.experiments.ablations import VARIANTS as variants  # only when drawn
     maze = ctx.protocol.mazes[0]
     return {
         name: ctx.specs("traditional", [maze], **common)[0].config

@@ -17,7 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from paper_repro.artefacts import load_experiment
+from paper_repro.experiments import primary_endpoints
+
 from paper_repro.claims import AFFORDABLE_SEEDS_PER_MAZE as AFFORDABLE
 from paper_repro.claims import CLAIMS as REGISTRY
 from paper_repro.claims import POWER_TARGET_HALF_WIDTH as TARGET_HALF_WIDTH
@@ -41,7 +42,7 @@ def report(ctx: Context) -> dict[str, Any]:
     """Per per-maze primary claim: the pilot's n, estimate and CI half-widths, the seeds per maze
     for the size labels and for the direction, and whether the powered scale's n reaches them."""
     rows: dict[str, Any] = {}
-    for m in ctx.memo("primary_measurements", lambda: load_experiment("primary_endpoints").measure(ctx)):
+    for m in ctx.memo("primary_measurements", lambda: primary_endpoints.measure(ctx)):
         maze = m.claim.rsplit(".", 1)[-1]
         if not m.claim.startswith("primary.") or maze == "mean" or not m.n:
             continue

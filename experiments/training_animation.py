@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from paper_repro.experiments import policies
 
 from paper_repro.argtypes import positive_int
-from paper_repro.artefacts import load_experiment
 from paper_repro.claims import Measurement
 from paper_repro.config import parse_maze
 from paper_repro.context import Context
@@ -61,7 +61,7 @@ def animation_seed(ctx: Context, maze: str) -> tuple[int, str]:
     solved = [r.seed for r in runs if r is not None and r.counters["solved"]]
     if solved:
         return solved[0], f"first seed the {METHOD} method solves"
-    return load_experiment("policies").median_seed(
+    return policies.median_seed(
         ctx.by_seed("traditional", maze), lambda r: ctx.modelled(r, "solved")
     ), "median seed, none solves"
 

@@ -10,7 +10,7 @@ compiles or loads its cache).
 
 * compiled: ``train()``'s ``wall_time_s``, the training clock (episode-end checks excluded) and,
   next to it, training + checks.
-* numpy: the numpy trainer this package used before the compiled one (``tests/oracle_numpy_trainer.py``),
+* numpy: the numpy trainer this package used before the compiled one (``paper_repro/oracle.py``),
   its ``wall_time_s`` minus its ``eval_time_s`` (the same training clock) and, next to it, with
   the checks (its ``wall_time_s``, as it always measured).
 * SB3: ``time.perf_counter`` around ``model.learn`` (construction excluded).
@@ -37,7 +37,6 @@ Bad arguments get one line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import itertools
 import json
 import os
@@ -124,17 +123,10 @@ def run_ours(steps: int, seed: int = 0, train_rate: float | None = None) -> dict
 
 
 def _oracle():
-    """``tests/oracle_numpy_trainer.py``: the numpy trainer, kept as the test oracle."""
-    path = REPO_ROOT / "tests" / "oracle_numpy_trainer.py"
-    spec = importlib.util.spec_from_file_location("oracle_numpy_trainer", path)
-    if spec is None or spec.loader is None:
-        raise RuntimeError(f"cannot load {path}")
-    module = sys.modules.get(spec.name)
-    if module is None:
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module
-        spec.loader.exec_module(module)
-    return module
+    """``paper_repro.oracle``: the numpy trainer, kept as the test oracle (imported when timed)."""
+    from paper_repro import oracle
+
+    return oracle
 
 
 def run_numpy(steps: int, seed: int = 0) -> dict[str, Any]:

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 import torch
-from oracle_numpy_trainer import DQNLearner, chain_matmul
 from torch import nn
 
 from paper_repro import qnet
+from paper_repro.oracle import DQNLearner, chain_matmul
 from paper_repro.qnet import build_mlp
 
 GAMMA = 0.9

@@ -158,3 +158,25 @@ def test_numba_cache_is_keyed_by_the_package_sources() -> None:
     env["NUMBA_CACHE_DIR"] = "/tmp/users-own-choice"
     out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["/tmp/users-own-choice"] * 2
+
+
+def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> None:
+    """Experiments import each other and are imported by name (``paper_repro.experiments``); no
+    module of the package, its experiments or its tests loads a file by path or edits sys.path."""
+    import paper_repro.experiments as experiments
+    from paper_repro.artefacts import load_experiment
+
+    files = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if p.stem != "__init__")
+    assert sorted(experiments.MODULES) == files and len(set(experiments.MODULES)) == len(files)
+    assert Path(load_experiment("power").__file__).resolve() == ROOT / "experiments" / "power.py"
+    with pytest.raises(ValueError, match="unknown experiment"):
+        load_experiment("no_such_experiment")
+    forbidden = ("spec_from_file_location", "sys.path.insert", "sys.path.append", "sys.path[")
+    offenders = [
+        f"{p.relative_to(ROOT)}: {bad}"
+        for folder in ("paper_repro", "experiments", "tests")
+        for p in (ROOT / folder).rglob("*.py")
+        for bad in forbidden
+        if bad in p.read_text() and p.name != "test_structure.py"
+    ]
+    assert offenders == []

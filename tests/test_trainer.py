@@ -9,7 +9,6 @@ from typing import ClassVar
 import numpy as np
 import pytest
 from gymnasium.utils import seeding
-from oracle_numpy_trainer import train_oracle
 
 import paper_repro.trainer as trainer_mod
 from paper_repro import qnet
@@ -25,6 +24,7 @@ from paper_repro.config import (
 )
 from paper_repro.maze import MazeEnv, bfs_distances, generate_layout
 from paper_repro.numerics import pairwise_sum as _pairwise_sum
+from paper_repro.oracle import train_oracle
 from paper_repro.policy import greedy_path_length
 from paper_repro.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
 from paper_repro.trainer import maze_step, seed_streams, train
@@ -509,7 +509,7 @@ ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_ac
 )
 def test_compiled_run_is_the_numpy_oracles_run(maze: str, method: str, seed: int, overrides: dict) -> None:
     """Same counts, same per-episode records and the same final weights, to the last bit, on any
-    CPU, as the numpy trainer (``tests/oracle_numpy_trainer.py``)."""
+    CPU, as the numpy trainer (``paper_repro/oracle.py``)."""
     cfg = make_config(maze, method, max_env_steps=3000, **overrides)
     got, want = train(cfg, seed), train_oracle(cfg, seed)
     assert {k: got.counters[k] for k in ORACLE_KEYS} == {k: want.counters[k] for k in ORACLE_KEYS}

@@ -1,0 +1,46 @@
+"""The experiments: one module per figure, table or study, importable as ``paper_repro.experiments``.
+
+This folder is installed as the subpackage ``paper_repro.experiments`` (``pyproject.toml``'s
+``package-dir``), so an experiment imports another by name and ``reproduce`` imports them by name
+(:func:`paper_repro.artefacts.load_experiment`); nothing is loaded from a file path and nothing
+edits ``sys.path``. Each module still runs as a script, ``python experiments/<name>.py --help``.
+
+A module of :data:`REPRODUCTION` declares ``NAME``, ``CLAIMS`` (the claim ids it measures),
+``measure(ctx)`` and ``draw(ctx)`` (see ``paper_repro.artefacts``). :data:`STUDIES` are the studies
+``reproduce`` does not run (each has its own ``nox`` session); :data:`CHECKS` compare trainers.
+"""
+
+from __future__ import annotations
+
+__all__ = ["CHECKS", "MODULES", "REPRODUCTION", "STUDIES"]
+
+#: The order ``reproduce`` runs the experiments in (the paper's order).
+REPRODUCTION = (
+    "table1",
+    "fig4_threshold_calibration",
+    "fig5_step_sweep",
+    "fig6_lazy",
+    "table2_repetition",
+    "fig7_norep",
+    "fig8_combined",
+    "fig9_stability",
+    "fig1_repetition_example",
+    "fig2_mazes",
+    "fig3_network",
+    "policies",
+    "training_animation",  # uses policies.median_seed, a pure function: no order between them
+    "controls",
+    "primary_endpoints",
+    "power",  # reads primary_endpoints' measurements (a pure function of the runs): no order
+    "survival_curves",
+    "aggregate_metrics",
+    "cost_model",
+    "cost_ratio",
+    "claims_forest",  # from the committed summaries (expectations/)
+)
+#: Studies with their own sessions: ``nox -s ablations``, ``nox -s beyond`` (and its rate control).
+STUDIES = ("ablations", "beyond_classic_control", "beyond_rate_control")
+#: Trainer comparisons (``python experiments/<name>.py``): the numpy oracle, the fused kernel.
+CHECKS = ("trainer_equivalence", "kernel_equivalence")
+#: Every experiment module.
+MODULES = (*REPRODUCTION, *STUDIES, *CHECKS)

@@ -279,21 +279,31 @@ def block_rules_before_after(root: Path, _: str | None = None) -> str:
     return "\n".join(rows)
 
 
-def block_episode_cap(root: Path, _: str | None = None) -> str:
-    """The primary claims whose labels differ between the first full run on the primary endpoints
-    (the followed arms' episode budget not scaled) and the committed full run."""
-    first = _load(root, f"{SUPERSEDED}/full_episode_capped.json")
-    now = _load(root, "expectations/full.json")
+def _labels(m: dict[str, Any]) -> tuple[Any, ...]:
+    return (m.get("verdict"), m.get("direction"), m.get("size"), m.get("equivalence"))
+
+
+def block_moved(root: Path, arg: str | None = None) -> str:
+    """``moved OLD NEW WHICH``: the claims whose labels (verdict, direction, size, equivalence)
+    differ between ``expectations/superseded/OLD.json`` and ``expectations/NEW.json``; ``WHICH`` is
+    ``primary`` (the primary claims) or ``modelled`` (the secondary claims read on modelled time)."""
+    old_name, new_name, which = (arg or "").split()
+    old_path, new_path = f"{SUPERSEDED}/{old_name}.json", f"expectations/{new_name}.json"
+    first, now = _load(root, old_path), _load(root, new_path)
     if first is None or now is None:
-        return _missing(f"{SUPERSEDED}/full_episode_capped.json", "The first full run on the primary endpoints")
+        return _missing(old_path if first is None else new_path, "The comparison of two summaries")
+
+    def chosen(cid: str, m: dict[str, Any]) -> bool:
+        return bool(m.get("primary")) if which == "primary" else cid.endswith(".modelled")
+
     a, b = first["claims"], now["claims"]
-    moved = [cid for cid, m in b.items() if m.get("primary") and cid in a and a[cid].get("verdict") != m.get("verdict")]
-    same = sum(1 for cid, m in b.items() if m.get("primary") and cid in a) - len(moved)
-    rows = [f"{same} primary claims kept their labels; {len(moved)} moved."]
+    common = [cid for cid, m in b.items() if chosen(cid, m) and cid in a]
+    moved = [cid for cid in common if _labels(a[cid]) != _labels(b[cid])]
+    rows = [f"{len(common) - len(moved)} {which} claims kept their labels; {len(moved)} moved."]
     if moved:
-        rows += ["", "| claim | first run | committed run |", "|---|---|---|"]
-        rows += [f"| `{cid}` | {_ci(a[cid], True, 1)} {a[cid]['verdict']} | {_ci(b[cid], True, 1)} {b[cid]['verdict']} |"
-                 for cid in moved]  # fmt: skip
+        rows += ["", f"| claim | `{old_path}` | `{new_path}` |", "|---|---|---|"]
+        rows += [f"| `{cid}` | {_ci(a[cid], True, 1)} {a[cid]['verdict']} ({_label(a[cid])}) | "
+                 f"{_ci(b[cid], True, 1)} {b[cid]['verdict']} ({_label(b[cid])}) |" for cid in moved]  # fmt: skip
     return "\n".join(rows)
 
 
@@ -858,7 +868,7 @@ BLOCKS: dict[str, Block] = {
     ),
     "register": Block(block_register, ("docs/ambiguities.md",)),
     "rules-before-after": Block(block_rules_before_after, (*_OLD.values(), *_NEW.values(), POOLED)),
-    "episode-cap": Block(block_episode_cap, (f"{SUPERSEDED}/full_episode_capped.json", "expectations/full.json")),
+    "moved": Block(block_moved, (f"{SUPERSEDED}/<old>.json", "expectations/<new>.json")),
     "lock": Block(block_lock, ("requirements/lock-*.txt",)),
     "figure": Block(block_figure, ("figures/{arg}.png",)),
 }

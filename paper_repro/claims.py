@@ -85,11 +85,15 @@ __all__ = [
     "CALIBRATION_SEEDS_B",
     "CLAIMS",
     "COUNT_KEYS",
+    "SB3_COMPARISONS",
     "TIMING_NOISE",
     "VERDICTS",
     "Claim",
     "Measurement",
     "decide",
+    "sb3_claims",
+    "sb3_labels",
+    "sb3_level",
 ]
 
 VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
@@ -777,3 +781,86 @@ for _r, _rho in RHOS.items():
 #: claim id -> Claim, in the order of claims.md (then the other readings, the controls, the primary
 #: endpoints).
 CLAIMS: dict[str, Claim] = {c.id: c for c in _claims}
+
+# -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
+# Not claims of the paper: does Algorithm 1's schedule, put into SB3's own DQN by
+# ``paper_repro.sb3.LazyTrainFreq``, save wall time against RL Zoo's tuned DQN without losing return,
+# and is it the adaptivity or the fewer updates (the rate arm)? Kept out of :data:`CLAIMS` (the paper's
+# registry and its checks); decided by :func:`sb3_labels` from where an interval lies, never from a
+# point estimate. One family per comparison: its claims are the scale's envs, every CI at the
+# Bonferroni level over them (``verdicts.bonferroni_level(len(envs), SB3_ALPHA)``).
+#: Family-wise error rate of each SB3 comparison over the envs.
+SB3_ALPHA = 0.05
+#: The rate arm is matched to lazy when the CI of its relative change of updates (rate vs lazy, paired
+#: by seed) lies within ± this (A61): a tenth of lazy's updates.
+SB3_RATE_TOLERANCE = 0.10
+#: comparison -> (what, metric, label rule, centre of the direction label). ``direction``: the CI of
+#: the effect minus the centre below 0 "decrease", above "increase", else "undetermined" (for
+#: P(improvement), centre 0.5: "increase" = lazy's final returns higher); ``match``: "matched" /
+#: "not matched" / "undetermined" against ± SB3_RATE_TOLERANCE (verdicts.match), beside its direction.
+SB3_COMPARISONS: dict[str, tuple[str, str, str, float]] = {
+    "updates.lazy_vs_zoo": (
+        "lazy vs zoo: gradient updates over the budget",
+        "relative change of the mean updates over the zoo budget, lazy vs zoo, paired by seed (BCa)",
+        "direction", 0.0,
+    ),
+    "wall.lazy_vs_zoo": (
+        "lazy vs zoo: training wall seconds over the budget",
+        "relative change of the mean training wall seconds (evaluations off the clock, one interleaved "
+        "sweep, one torch thread per worker) over the zoo budget, lazy vs zoo, paired by seed (BCa)",
+        "direction", 0.0,
+    ),
+    "final.lazy_vs_zoo": (
+        "lazy vs zoo: final return",
+        "P(lazy > zoo) of the final evaluation's mean return (rliable probability of improvement, "
+        "independent stratified bootstrap)",
+        "direction", 0.5,
+    ),
+    "wall.lazy_vs_rate": (
+        "lazy vs rate: training wall seconds over the budget",
+        "relative change of the mean training wall seconds over the zoo budget, lazy vs rate, paired by seed",
+        "direction", 0.0,
+    ),
+    "final.lazy_vs_rate": (
+        "lazy vs rate: final return (is it the adaptivity?)",
+        "P(lazy > rate) of the final evaluation's mean return (rliable probability of improvement)",
+        "direction", 0.5,
+    ),
+    "rate_match": (
+        "rate vs lazy: the control's updates",
+        "relative change of the mean updates over the budget, rate vs lazy, paired by seed (BCa); "
+        "realised rate ratio = rate's updates per learning-phase step / lazy's, in the details",
+        "match", 0.0,
+    ),
+}  # fmt: skip
+#: ``--expect`` tolerances of the committed SB3 expectations: counts and T move only with the
+#: floating-point rounding of another CPU (a lazy switch at another step), returns with it too.
+SB3_CHECK_TOLERANCE = {"updates_rel": 0.05, "T_rel": 0.25, "return_abs": 0.25}  # return_abs: x |threshold|
+
+
+def sb3_claims(envs: tuple[str, ...] | list[str]) -> dict[str, Claim]:
+    """The SB3 study's claims over ``envs``: ``sb3.<comparison>.<env>``."""
+    out = {}
+    for comp, (what, metric, rule, centre) in SB3_COMPARISONS.items():
+        for env in envs:
+            cid = f"sb3.{comp}.{env}"
+            tol = SB3_RATE_TOLERANCE if rule == "match" else None
+            out[cid] = Claim(cid, f"{what}, {env}", None, metric, f"sb3_{rule}", tol, params=(("centre", centre),))
+    return out
+
+
+def sb3_level(n_envs: int) -> float:
+    """The CI level of every SB3 label: Bonferroni over the envs of one comparison."""
+    return labels.bonferroni_level(n_envs, SB3_ALPHA)
+
+
+def sb3_labels(claim: Claim, ci: tuple[float, float]) -> dict[str, str]:
+    """The labels of an SB3 claim from its CI at :func:`sb3_level`: ``direction`` (about the
+    claim's centre) and, for a ``sb3_match`` claim, ``match``."""
+    centre = claim.param("centre")
+    lo, hi = (float(v) for v in ci)
+    out = {"direction": labels.direction((lo - centre, hi - centre))}
+    if claim.rule == "sb3_match":
+        assert claim.tolerance is not None
+        out["match"] = labels.match((lo, hi), claim.tolerance, centre)
+    return out

@@ -8,7 +8,17 @@ from typing import Any
 
 from paper_repro.claims import CALIBRATION_SEEDS, CALIBRATION_SEEDS_B
 
-__all__ = ["MAZE_IDS", "PAPER_MAZES", "POWERED_SEEDS", "SCALES", "SWEEP_ORDER_SEED", "Protocol"]
+__all__ = [
+    "MAZE_IDS",
+    "PAPER_MAZES",
+    "POWERED_SEEDS",
+    "SB3_ORDER_SEED",
+    "SB3_SCALES",
+    "SCALES",
+    "SWEEP_ORDER_SEED",
+    "Protocol",
+    "SB3Scale",
+]
 
 #: The paper's three mazes (§4.1) in size order, and the short id each has in claim ids.
 PAPER_MAZES = ("10x10", "15x15", "20x20")
@@ -79,3 +89,43 @@ SCALES: dict[str, Protocol] = {
         maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < max(POWERED_SEEDS.values())),
     ),
 }
+
+
+# -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
+@dataclass(frozen=True)
+class SB3Scale:
+    """What one scale of the SB3 study runs. ``n_timesteps`` None = the zoo entry's own budget
+    (``n_timesteps`` of rl_zoo3's dqn.yml); ``net_arch`` None = the zoo's network. Evaluations every
+    ``budget // eval_points`` env steps (A42: budget / 50)."""
+
+    name: str
+    envs: tuple[str, ...]
+    seeds: tuple[int, ...]
+    calibration_seeds: tuple[int, ...]
+    n_timesteps: int | None = None
+    net_arch: tuple[int, ...] | None = None
+    eval_points: int = 50
+    eval_episodes: int = 10
+    reps: int = 2000  # rliable bootstrap replications
+    n_resamples: int = 9999  # BCa resamples of the paired comparisons
+    grid: int = 40  # points of the curves against updates and seconds
+
+
+#: The seed of the one randomised order of the evaluation sweep (every env, arm and seed interleaved).
+SB3_ORDER_SEED = 20_261_217
+
+#: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm, T and r calibrated on
+#: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,
+#: from one run per env measured before this declaration (SB3's update of the zoo's [256, 256]
+#: network costs 3.7-4.3 ms on one torch thread): the declared design of 10 seeds x 3 arms x 4 envs at
+#: the zoo budget with calibration is about 32,000 CPU-s (4.4 h on 2 workers); these 5 seeds on 3
+#: envs about 10,100 CPU-s (85 min). LunarLander-v3 builds here (box2d 2.3.10) but is not run at
+#: full scale: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
+#: plus evaluation episodes of up to 1,000 steps). Left open: n = 10, and LunarLander-v3.
+#: quick: the plumbing for CI (2 envs, 3,000 steps, a [64, 64] network, 2 seeds): not an answer.
+SB3_SCALES: dict[str, SB3Scale] = {
+    "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0"), tuple(range(5)),
+                     CALIBRATION_SEEDS[:1]),
+    "quick": SB3Scale("quick", ("CartPole-v1", "Acrobot-v1"), (0, 1), CALIBRATION_SEEDS[:1],
+                      n_timesteps=3000, net_arch=(64, 64), eval_points=6, reps=200, n_resamples=999, grid=12),
+}  # fmt: skip

@@ -57,6 +57,7 @@ from paper_repro.survival import _arm, _drop_nan, _rmst_rows, rmst
 
 __all__ = [
     "DIRECTIONS",
+    "MATCHES",
     "SIZES",
     "Estimate",
     "bonferroni_level",
@@ -64,6 +65,7 @@ __all__ = [
     "flip",
     "holm",
     "holm_levels",
+    "match",
     "p_faster_censored",
     "p_faster_ci",
     "replication",
@@ -77,6 +79,7 @@ __all__ = [
 UNDETERMINED = "undetermined"
 DIRECTIONS = ("decrease", "increase", UNDETERMINED)
 SIZES = ("as paper", "larger", "smaller", UNDETERMINED)
+MATCHES = ("matched", "not matched", UNDETERMINED)
 
 
 class Estimate(NamedTuple):
@@ -140,6 +143,24 @@ def size(ci: tuple[float, float], paper: float, tol: float) -> str:
         return "larger"
     if mhi < abs(paper) - tol:
         return "smaller"
+    return UNDETERMINED
+
+
+def match(ci: tuple[float, float], tol: float, target: float = 0.0) -> str:
+    """Does an effect sit at ``target`` within ``tol``? ``"matched"`` if the CI lies inside
+    ``[target - tol, target + tol]`` (ends included), ``"not matched"`` if it lies wholly outside
+    (above or below), else (or with a NaN end) ``"undetermined"``: e.g. a control's updates
+    against the arm it is matched to (a relative change, target 0)."""
+    if not tol >= 0:
+        raise ValueError(f"tol must be >= 0, got {tol}")
+    c = _ci(ci)
+    if c is None:
+        return UNDETERMINED
+    lo, hi = c
+    if target - tol <= lo and hi <= target + tol:
+        return "matched"
+    if lo > target + tol or hi < target - tol:
+        return "not matched"
     return UNDETERMINED
 
 

@@ -172,14 +172,15 @@ def _results_dir_arg(text: str) -> Path:
 
 
 def add_sweep_arguments(
-    parser: argparse.ArgumentParser, *, default_scale: str = "full", resume: bool | None = False
+    parser: argparse.ArgumentParser, *, default_scale: str = "full", resume: bool | str | None = False
 ) -> None:
     """Add the options shared by every experiment script and ``reproduce``.
 
     ``--seeds`` and ``--mazes`` default to None: the script applies its scale's defaults.
     ``resume`` is the default of ``args.resume``: ``--resume`` keeps stored runs, ``--fresh``
     clears the results directory first; the one not given is the default (None: a command that
-    only reads stored runs, without either option).
+    only reads stored runs, without either option; ``"ask"``: neither is the default, and
+    ``args.resume`` is None when neither is given, for the command to decide).
     """
     g = parser.add_argument_group("sweep")
     g.add_argument(
@@ -246,20 +247,22 @@ def add_sweep_arguments(
     g.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
 
 
-def _add_resume_options(g: Any, resume: bool) -> None:
+def _add_resume_options(g: Any, resume: bool | str) -> None:
     keep = g.add_mutually_exclusive_group()
+    ask = resume == "ask"
     keep.add_argument(
         "--resume",
         dest="resume",
         action="store_true",
-        default=resume,
-        help="keep stored runs and compute only the missing ones" + (" (default)" if resume else ""),
+        default=None if ask else resume,
+        help="keep stored runs and compute only the missing ones" + (" (default)" if resume is True else ""),
     )
     keep.add_argument(
         "--fresh",
         dest="resume",
         action="store_false",
-        help="clear the results directory first, then compute every run" + ("" if resume else " (default)"),
+        help="clear the results directory first, then compute every run"
+        + (" (one of the two is needed when the results directory holds runs)" if ask else "" if resume else " (default)"),
     )
 
 

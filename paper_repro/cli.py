@@ -148,12 +148,12 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         (
             "reproduce",
             "cmd_reproduce",
-            "every paper table and figure from an empty results directory (--resume keeps stored runs)",
+            "every paper table and figure from an empty results directory (--resume keeps stored runs, --fresh deletes them)",
         ),
         ("figures", "cmd_figures", "redraw every figure and the summary from stored runs, without training"),
     ):
         p = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
-        add_sweep_arguments(p, resume=None if name == "figures" else False)
+        add_sweep_arguments(p, resume=None if name == "figures" else "ask")
         p.add_argument(
             "--figures-dir",
             type=Path,

@@ -209,9 +209,18 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     return summary
 
 
+class StoredRunsPresent(FileExistsError):
+    """``reproduce`` was pointed at a results directory that holds runs, without ``--resume`` (reuse
+    them) or ``--fresh`` (delete them): hours of runs are not deleted by default. One line, exit 2."""
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     require_checkout("reproduce", EXPERIMENT_ORDER)  # before anything is written
     ctx = build_context(args)
+    if args.resume is None and (n := ResultStore(ctx.results_dir).stored_runs()):
+        raise StoredRunsPresent(
+            f"{ctx.results_dir} holds {n} stored runs: --resume reuses them, --fresh deletes them first"
+        )
     if not args.resume:
         ResultStore(ctx.results_dir).clear()  # start from an empty results directory
     summary = run_all(ctx, update_docs=args.update_docs is not False)

@@ -203,6 +203,10 @@ class ResultStore:
             self._reject(path, str(e))
             return None
 
+    def stored_runs(self) -> int:
+        """How many run files the store holds."""
+        return sum(1 for _ in self.runs_dir.glob("*.json")) if self.runs_dir.is_dir() else 0
+
     def clear(self) -> None:
         """Remove all stored runs, quarantined files and failure records."""
         for d in (self.runs_dir, self.quarantine_dir, self.failures_dir):

@@ -408,3 +408,17 @@ def test_maze_config_rejects_infinite_step_factor() -> None:
 def test_bool_fields_reject_non_bools(cls: type, field: str) -> None:
     with pytest.raises(ConfigError):
         cls(**{field: "False"})
+
+
+def test_reproduce_keeps_stored_runs_unless_told(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``reproduce`` on a results directory that holds runs, with neither --resume nor --fresh:
+    one line, exit 2, and the runs are still there (it used to delete them)."""
+    from paper_repro.cli import main
+
+    run = tmp_path / "runs" / "0123456789abcdef0123.json"
+    run.parent.mkdir()
+    run.write_text("{}")
+    assert main(["reproduce", "--scale", "quick", "--results-dir", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "holds 1 stored runs" in err and "--resume" in err and "--fresh" in err
+    assert run.read_text() == "{}"

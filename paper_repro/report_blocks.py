@@ -168,11 +168,16 @@ def _label(m: dict[str, Any]) -> str:
 _METHOD_WORDS = {"lazy": "Lazy learning", "norep": "Removing repetitions", "combined": "The two combined"}
 
 
-def _phrase(claims: dict[str, Any], cid: str, paper: bool = True) -> str:
+def _phrase(claims: dict[str, Any], cid: str, paper: bool = True, unit: str = " %") -> str:
+    """``ours [lo, hi] (paper ..; labels)``, in percent (``unit`` " %") or percentage points."""
     m = claims.get(cid)
     if m is None:
         return "not measured"
-    text = f"{_num(m.get('ours'), True, 1)} [{_num(m.get('ci_low'), True, 1)}, {_num(m.get('ci_high'), True, 1)}]"
+
+    def num(v: Any, inner: bool = False) -> str:  # percentage points: the unit once, outside the brackets
+        return _num(v, True, 1).replace(" %", "" if inner and unit != " %" else unit)
+
+    text = f"{num(m.get('ours'))} [{num(m.get('ci_low'), True)}, {num(m.get('ci_high'), True)}]"
     ref = f"paper {_num(m['paper'], True, 1)}; " if paper and isinstance(m.get("paper"), (int, float)) else ""
     return f"{text} ({ref}{_label(m)})"
 
@@ -202,7 +207,7 @@ def block_answer(root: Path, _: str | None = None) -> str:
     lines.append(
         "**No performance loss** (success after the 300 episodes, method minus traditional, margin 10 "
         "points): "
-        + "; ".join(f"{m} {_phrase(c, f'primary.no_loss300.{m}.mean', False)}" for m in _METHOD_WORDS)
+        + "; ".join(f"{m} {_phrase(c, f'primary.no_loss300.{m}.mean', False, ' points')}" for m in _METHOD_WORDS)
         + "."
     )
     rep = pooled.get("replication", {})

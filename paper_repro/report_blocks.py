@@ -735,54 +735,45 @@ def ablation_primary_table(rows: dict[str, dict[str, Any]]) -> list[str]:
     return out
 
 
-def block_ablations_primary(root: Path, _: str | None = None) -> str:
-    """The ablation rows rerun on the primary endpoints (``ablations_primary_full.json``)."""
-    name = "expectations/ablations_primary_full.json"
+def _ablation_block(root: Path, name: str, what: str, caption: str, table: Callable[[dict[str, Any]], list[str]]) -> str:
+    """An ablation summary's header line (seeds, mazes, training code, when) + ``caption`` + ``table``."""
     d = _load(root, name)
     if d is None:
-        return _missing(name, "The ablations on the primary endpoints")
+        return _missing(name, what)
+    seeds = f"{len(d['seeds'])} seeds × {len(d['mazes'])} mazes, " if "seeds" in d else ""
     return "\n".join(
-        [
-            f"`{name}` ({len(d['seeds'])} seeds × {len(d['mazes'])} mazes, training code `{d['code_version']}`, "
-            f"{_when(d.get('provenance') or {})}). Change against traditional, mean over mazes, 95 % percentile "
-            "CI stratified by maze, and its direction label (success after 300 episodes: difference in points):",
-            "",
-            *ablation_primary_table(d["rows"]),
-        ]
-    )
+        [f"`{name}` ({seeds}training code `{d['code_version']}`, {_when(d.get('provenance') or {})}). {caption}",
+         "", *table(d)]
+    )  # fmt: skip
+
+
+def block_ablations_primary(root: Path, _: str | None = None) -> str:
+    """The ablation rows rerun on the primary endpoints (``ablations_primary_full.json``)."""
+    return _ablation_block(
+        root, "expectations/ablations_primary_full.json", "The ablations on the primary endpoints",
+        "Change against traditional, mean over mazes, 95 % percentile CI stratified by maze, and its direction "
+        "label (success after 300 episodes: difference in percentage points):",
+        lambda d: ablation_primary_table(d["rows"]),
+    )  # fmt: skip
 
 
 def block_ablations(root: Path, _: str | None = None) -> str:
     """The ablation rows on the modelled reading (``ablations_full.json``)."""
-    d = _load(root, "expectations/ablations_full.json")
-    if d is None:
-        return _missing("expectations/ablations_full.json", "The ablations")
-    prov = d.get("provenance") or {}
-    return "\n".join(
-        [
-            f"`expectations/ablations_full.json` ({len(d['seeds'])} seeds × {len(d['mazes'])} mazes, training code "
-            f"`{d['code_version']}`, {_when(prov)}). Change of the mean modelled time until solved against "
-            "traditional, mean over mazes, 95 % paired BCa CI over seeds; success over all runs:",
-            "",
-            *_ablation_table(d, "until_solved_modelled"),
-        ]
-    )
+    return _ablation_block(
+        root, "expectations/ablations_full.json", "The ablations",
+        "Change of the mean modelled time until solved against traditional, mean over mazes, 95 % paired BCa CI "
+        "over seeds; success over all runs:",
+        lambda d: _ablation_table(d, "until_solved_modelled"),
+    )  # fmt: skip
 
 
 def block_ablations_previous(root: Path, _: str | None = None) -> str:
     """The previous protocol's ablation rows (wall reading, ``ablations_full_previous_protocol.json``)."""
-    name = "expectations/ablations_full_previous_protocol.json"
-    d = _load(root, name)
-    if d is None:
-        return _missing(name, "The previous protocol's ablations")
-    return "\n".join(
-        [
-            f"`{name}` (training code `{d['code_version']}`, {_when(d.get('provenance') or {})}); wall time until "
-            "solved, the solved check inside the clock:",
-            "",
-            *_ablation_table(d, "until_solved"),
-        ]
-    )
+    return _ablation_block(
+        root, "expectations/ablations_full_previous_protocol.json", "The previous protocol's ablations",
+        "Wall time until solved, the solved check inside the clock:",
+        lambda d: _ablation_table(d, "until_solved"),
+    )  # fmt: skip
 
 
 def block_register(root: Path, _: str | None = None) -> str:

@@ -88,12 +88,11 @@ def power(measurements: list[Measurement]) -> dict[str, Any]:
 def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> dict[str, Any]:
     """The pooled summary of seed sets ``a`` and ``b`` (two ``reproduce`` summaries of one registry)."""
     summaries = {"A": a, "B": b}
-    for s in summaries.values():
-        if s.get("claims_registry") != registry_hash():
-            raise ValueError(
-                f"a summary was made under claims registry {s.get('claims_registry')}, not the current "
-                f"{registry_hash()}: pool summaries of the current registry"
-            )
+    if a.get("claims_registry") != b.get("claims_registry"):
+        raise ValueError(
+            f"the two summaries were made under different claims registries ({a.get('claims_registry')}, "
+            f"{b.get('claims_registry')}): pool two sets analysed under one registry"
+        )
     overlap = set(a["seeds"]) & set(b["seeds"])
     if overlap or set(a["calibration_seeds"]) & set(b["calibration_seeds"]):
         raise ValueError("the two seed sets (or their calibration seeds) overlap: a replication needs disjoint sets")
@@ -142,7 +141,10 @@ def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> di
         "scale": "pooled",
         "sets": {k: {key: s.get(key) for key in ("scale", "seeds", "calibration_seeds", "code_version",
                                                   "claims_registry", "thresholds")} for k, s in summaries.items()},
-        "claims_registry": registry_hash(),
+        # the sets' registry; the pooled labels are decided by the current one (``registry_now``), which
+        # may have grown by other studies' declarations since (REPRODUCE.md's changes after measuring)
+        "claims_registry": a.get("claims_registry"),
+        "registry_now": registry_hash(),
         "calibration_seeds": {k: s["calibration_seeds"] for k, s in summaries.items()},
         "provenance": provenance(),
         "claims": {m.claim: m.to_dict() for m in measurements},

@@ -234,12 +234,17 @@ def block_primary(root: Path, _: str | None = None) -> str:
     for cid, m in primary.items():
         if not cid.endswith(".mean"):
             continue
-        sets = [_ci(s[cid], True, 1) if cid in s else "–" for s in (a, b)]
+        points = m.get("family") == "no_loss300"  # the no-loss claims are differences: percentage points
+
+        def ci(x: dict[str, Any], points: bool = points) -> str:
+            return _ci(x, True, 1).replace(" %", " points") if points else _ci(x, True, 1)
+
+        sets = [ci(s[cid]) if cid in s else "–" for s in (a, b)]
         f = flips.get(cid, {}).get("flip", {})
         worst = "hard flip" if "hard" in f.values() else "soft flip" if "soft" in f.values() else "same"
         paper = _paper(cid, m) if m.get("paper") is not None else "–"
         rows.append(
-            f"| `{cid.removeprefix('primary.').removesuffix('.mean')}` | {paper} | {_ci(m, True, 1)} | {m.get('n')} | "
+            f"| `{cid.removeprefix('primary.').removesuffix('.mean')}` | {paper} | {ci(m)} | {m.get('n')} | "
             f"{sets[0]} | {sets[1]} | {_label(m)} | {worst} |"
         )
     return "\n".join(rows)
@@ -580,7 +585,7 @@ def block_power(root: Path, arg: str | None = None) -> str:
         f"Per-maze primary labels (lazy, no repetition, combined × 3 mazes), pooled: settled now; settled by at most "
         f"{cap} seeds per maze (the CI shrinking as 1/√n); not by {cap}.",
         "",
-        "| family | direction: settled / ≤ cap / beyond | size: settled / ≤ cap / beyond |",
+        f"| family | direction: settled / ≤ {cap} / more | size: settled / ≤ {cap} / more |",
         "|---|---|---|",
     ]
     for fam, c in families.items():

@@ -146,6 +146,9 @@ def test_pool_two_sets_and_the_replication_check() -> None:
     assert out["replication"]["hard_flips"] == [] and out["replication"]["soft_flips"] == ["primary.compute.rho2.lazy.10"]
     with pytest.raises(ValueError, match="overlap"):
         pool(a, a)
+    with pytest.raises(ValueError, match="different claims registries"):
+        pool(a, {**b, "claims_registry": "0" * 16})
+    assert out["claims_registry"] == a["claims_registry"]
 
 
 def test_pooled_power_by_hand() -> None:

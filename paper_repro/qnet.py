@@ -8,7 +8,7 @@ weights come from a torch ``nn.Sequential`` drawn from a ``torch.Generator`` (:f
 (hand-written back-propagation and torch's RMSprop / Adam / SGD, or TF1's RMSProp, in place).
 
 The same bits on every CPU: every product is a chain of correctly rounded multiplications and
-additions in a fixed order, with nothing fused (the order is written out above :func:`_chains`),
+additions in a fixed order, with nothing fused (the order is written out above :func:`_affine`),
 so a maze run's numbers do not depend on the CPU, its SIMD width or a BLAS kernel.
 ``tests/test_qnet.py`` checks the update against torch autograd + ``torch.optim`` (to 1e-12) and
 against the numpy oracle (``tests/oracle_numpy_trainer.py``, the same chains: bit for bit).
@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 import torch
-from numba import literally, njit
+from numba import literally, njit, types
 from torch import nn
 
 __all__ = [
@@ -178,70 +178,71 @@ def flush_subnormals() -> Iterator[None]:
 # pass), never within one. The numpy oracle (``tests/oracle_numpy_trainer.py``) computes the same
 # chains with elementwise numpy operations, so the two agree bit for bit on every machine. Only a
 # layer of at least :data:`BLAS_MIN_WEIGHTS` weights (the zoo's 256 x 256 nets, never the maze)
-# multiplies through BLAS, whose summation order depends on the CPU's kernel. Activations are
-# stored feature-major, (width, rows), so the forward chains run over rows innermost, contiguous.
+# multiplies through BLAS, whose summation order depends on the CPU's kernel.
+#
+# Layout, and why it is fast. Activations are feature-major, (width, rows), in one flat workspace
+# (activation j of m rows at ``work[m * sum(sizes[:j]):]``, unit o's m values contiguous): the
+# forward and dL/dh chains of the m rows are independent and side by side in memory, so they run
+# in SIMD lanes. dL/dW and dL/db chain over the rows, so their independent chains (four weight
+# chains at a time, every unit's bias chain) are interleaved instead. The kernels index the flat
+# parameter vector, workspaces and gradient with offsets, never through 2-D views: numba's
+# reshape calls a C helper (about 20 ns; an update made about 25 of them), and a computed index
+# goes through :func:`_u` (unsigned), which drops numba's negative-index test that otherwise keeps
+# LLVM from vectorising the row loops (forward 1.6x faster).
+
+
+@njit(cache=True, inline="always")
+def _u(j):  # pragma: no cover - compiled
+    """An index as unsigned: numba then skips its negative-index test (which keeps LLVM from
+    vectorising a loop over computed offsets)."""
+    return types.uint64(j)
 
 
 @njit(cache=True)
-def _chains(w, start, x, out, n_in):  # pragma: no cover - compiled
-    """out[o, r] = start[o] + w[o, 0] x[0, r] + ... + w[o, n_in - 1] x[n_in - 1, r], left to right.
-    Compiled for a constant ``n_in`` (:func:`_chains_constant`), LLVM unrolls the chain and
-    vectorises over the rows r: 2-3x faster than :func:`_chains_any`, whose loop order suits a
-    run-time ``n_in`` (the same chains; ``tests/test_qnet.py`` checks the two agree bit for bit)."""
-    for o in range(w.shape[0]):
-        s0 = start[o]
-        for r in range(x.shape[1]):
+def _affine(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+    """work[out + o m + r] = b[o] + W[o, 0] work[x + r] + W[o, 1] work[x + m + r] + ..., the
+    forward chain from the bias over the inputs in order, for every unit o and row r < m; W
+    (n_out, n_in) row-major at ``params[w:]``, b right after it; then ``relu``: a negative value
+    becomes 0 (np.maximum(h, 0): NaN and -0.0 stay). Compiled for a constant ``n_in``
+    (:func:`_affine_constant`), LLVM unrolls the chain and runs the rows in SIMD lanes, the chain
+    in registers (the same chains as :func:`_affine_any`: ``tests/test_qnet.py``)."""
+    bias = w + n_out * n_in
+    for o in range(n_out):
+        s0 = params[bias + o]
+        wo, row = w + o * n_in, out + o * m
+        for r in range(m):
             s = s0
             for i in range(n_in):
-                s += w[o, i] * x[i, r]
-            out[o, r] = s
+                s += params[_u(wo + i)] * work[_u(x + i * m + r)]
+            if relu and s < 0.0:
+                s = 0.0
+            work[_u(row + r)] = s
 
 
 @njit(cache=True)
-def _chains_constant(w, start, x, out, n_in):  # pragma: no cover - compiled
-    """:func:`_chains` compiled for this value of ``n_in`` (numba.literally)."""
-    _chains(w, start, x, out, literally(n_in))
+def _affine_constant(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+    """:func:`_affine` compiled for this value of ``n_in`` (numba.literally)."""
+    _affine(params, w, literally(n_in), n_out, work, x, out, m, relu)
 
 
 @njit(cache=True)
-def _chains_any(w, start, x, out):  # pragma: no cover - compiled
-    """:func:`_chains` for any n_in = ``w.shape[1]``: the chains advance one i at a time over a
-    whole output row, rows innermost (contiguous, vectorised)."""
-    for o in range(w.shape[0]):
-        row = out[o]
-        s0 = start[o]
-        for r in range(row.shape[0]):
-            row[r] = s0
-        for i in range(w.shape[1]):
-            wi = w[o, i]
-            xi = x[i]
-            for r in range(row.shape[0]):
-                row[r] += wi * xi[r]
-
-
-@njit(cache=True)
-def _row_dots(a, b, out):  # pragma: no cover - compiled
-    """out[o, i] = 0 + a[o, 0] b[i, 0] + a[o, 1] b[i, 1] + ..., the chain over r in order; four
-    chains interleaved (a single chain is bound by the latency of the addition)."""
-    n_rows = a.shape[1]
-    for o in range(a.shape[0]):
-        i = 0
-        while i + 4 <= b.shape[0]:
-            s0 = s1 = s2 = s3 = 0.0
-            for r in range(n_rows):
-                d = a[o, r]
-                s0 += d * b[i, r]
-                s1 += d * b[i + 1, r]
-                s2 += d * b[i + 2, r]
-                s3 += d * b[i + 3, r]
-            out[o, i], out[o, i + 1], out[o, i + 2], out[o, i + 3] = s0, s1, s2, s3
-            i += 4
-        while i < b.shape[0]:
-            s = 0.0
-            for r in range(n_rows):
-                s += a[o, r] * b[i, r]
-            out[o, i] = s
-            i += 1
+def _affine_any(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+    """:func:`_affine` for a run-time ``n_in``: each chain advances one input at a time over a
+    unit's whole row of m values (rows innermost: contiguous, SIMD)."""
+    bias = w + n_out * n_in
+    for o in range(n_out):
+        row = out + o * m
+        s0 = params[bias + o]
+        for r in range(m):
+            work[_u(row + r)] = s0
+        for i in range(n_in):
+            wi, xi = params[w + o * n_in + i], x + i * m
+            for r in range(m):
+                work[_u(row + r)] += wi * work[_u(xi + r)]
+        if relu:
+            for r in range(m):
+                if work[row + r] < 0.0:
+                    work[row + r] = 0.0
 
 
 @njit(cache=True)
@@ -260,43 +261,33 @@ def copy_into(dst, src):  # pragma: no cover - compiled
 BLAS_MIN_WEIGHTS = 16384
 
 
-#: The inner lengths (w.shape[1]) :func:`_product` runs :func:`_chains` for as a compile-time
-#: constant: the paper's net's 2 inputs, 4 actions and 10 hidden units (forward: inputs; backward:
-#: outputs). Any other length runs :func:`_chains_any` (the same chains). Each constant costs
-#: compile time (once per machine), so the list is the paper's net only; to add one, add its
-#: branch below.
-CONSTANT_INNER = (2, 4, 10)
+#: The inner lengths :func:`_dense` runs :func:`_affine` for as a compile-time constant: the
+#: paper's net's 2 inputs and 10 hidden units. Any other length runs :func:`_affine_any` (the same
+#: chains). Each constant costs compile time (once per machine), so the list is the paper's net
+#: only; to add one, add its branch in :func:`_dense`.
+CONSTANT_INNER = (2, 10)
 
 
 @njit(cache=True)
-def _product(w, start, x, out):  # pragma: no cover - compiled
-    """out = start[:, None] + w @ x as the chains of :func:`_chains` (the inner length a constant
-    where it is one of :data:`CONSTANT_INNER`), or BLAS's product plus ``start`` for a layer of
-    >= BLAS_MIN_WEIGHTS weights."""
-    k = w.shape[1]
-    if w.shape[0] * k >= BLAS_MIN_WEIGHTS:
-        np.dot(w, x, out)
-        for o in range(out.shape[0]):
-            s0 = start[o]
-            for r in range(out.shape[1]):
-                out[o, r] += s0
-    elif k == 2:  # numba.literally needs each constant spelled out at its call site
-        _chains_constant(w, start, x, out, 2)
-    elif k == 4:
-        _chains_constant(w, start, x, out, 4)
-    elif k == 10:
-        _chains_constant(w, start, x, out, 10)
+def _dense(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+    """One layer forward on m rows, feature-major in the flat ``work``: :func:`_affine`'s chains
+    (the inner length a constant where it is one of :data:`CONSTANT_INNER`), or BLAS's product
+    plus the bias for a layer of >= BLAS_MIN_WEIGHTS weights."""
+    if n_out * n_in >= BLAS_MIN_WEIGHTS:
+        bias = w + n_out * n_in
+        h = work[out : out + n_out * m].reshape(n_out, m)
+        np.dot(params[w:bias].reshape(n_out, n_in), work[x : x + n_in * m].reshape(n_in, m), h)
+        for o in range(n_out):
+            b = params[bias + o]
+            for r in range(m):
+                v = h[o, r] + b
+                h[o, r] = 0.0 if relu and v < 0.0 else v
+    elif n_in == 2:  # numba.literally needs each constant spelled out at its call site
+        _affine_constant(params, w, 2, n_out, work, x, out, m, relu)
+    elif n_in == 10:
+        _affine_constant(params, w, 10, n_out, work, x, out, m, relu)
     else:
-        _chains_any(w, start, x, out)
-
-
-@njit(cache=True)
-def _product_t(a, b, out):  # pragma: no cover - compiled
-    """out = a @ b.T: :func:`_row_dots`, or BLAS for a layer of >= BLAS_MIN_WEIGHTS weights."""
-    if out.shape[0] * out.shape[1] >= BLAS_MIN_WEIGHTS:
-        np.dot(a, b.T, out)
-    else:
-        _row_dots(a, b, out)
+        _affine_any(params, w, n_in, n_out, work, x, out, m, relu)
 
 
 @njit(cache=True)
@@ -317,7 +308,7 @@ def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
         for o in range(n_out):
             if wide:
                 v = out[o] + params[bias + o]
-            else:  # the chain of _chains: from the bias, over the inputs in order
+            else:  # the chain of _affine: from the bias, over the inputs in order
                 v = params[bias + o]
                 w = offset + o * n_in
                 for i in range(n_in):
@@ -330,13 +321,6 @@ def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     return buf[src, : sizes[n_layers]]
 
 
-@njit(cache=True)
-def _weights(params, offset, n_in, n_out):  # pragma: no cover - compiled
-    """Layer weight W (out, in) and bias (out,) as views of the flat parameter vector."""
-    w = params[offset : offset + n_out * n_in].reshape(n_out, n_in)
-    return w, params[offset + n_out * n_in : offset + n_out * n_in + n_out]
-
-
 def work_size(sizes: np.ndarray, rows: int) -> int:
     """Length of the 1-D workspace :func:`forward` needs for ``rows`` inputs: the input and
     every layer's output, feature-major."""
@@ -344,48 +328,32 @@ def work_size(sizes: np.ndarray, rows: int) -> int:
 
 
 @njit(cache=True)
-def _layer(work, sizes, m, j):  # pragma: no cover - compiled
-    """Activation j (0: the input, k + 1: layer k's output) for m rows, a (sizes[j], m) view."""
-    start = m * sizes[:j].sum()
-    return work[start : start + m * sizes[j]].reshape(sizes[j], m)
-
-
-@njit(cache=True)
-def _dense(params, offset, n_in, n_out, x, out, relu):  # pragma: no cover - compiled
-    """out = relu(b + W @ x) feature-major, W (n_out, n_in) and b at ``params[offset:]``
-    (``relu`` False: no ReLU): :func:`_product` from the bias, then np.maximum(h, 0) (NaN and -0.0
-    stay as they are)."""
-    bias = offset + n_out * n_in
-    _product(params[offset:bias].reshape(n_out, n_in), params[bias : bias + n_out], x, out)
-    if relu:
-        for o in range(n_out):
-            row = out[o]
-            for r in range(row.shape[0]):
-                if row[r] < 0.0:
-                    row[r] = 0.0
+def _forward_flat(params, sizes, x, work):  # pragma: no cover - compiled
+    """The forward pass of :func:`forward` on the rows of ``x``; returns where the Q-values start
+    in ``work`` (activation j of the m rows at ``work[m * sum(sizes[:j]):]``, unit o's row at
+    ``+ o m``)."""
+    m, d = x.shape[0], sizes[0]
+    for r in range(m):
+        for i in range(d):
+            work[i * m + r] = x[r, i]
+    n_layers = sizes.shape[0] - 1
+    w, inp = 0, 0
+    for k in range(n_layers):
+        n_in, n_out = sizes[k], sizes[k + 1]
+        out = inp + m * n_in
+        _dense(params, w, n_in, n_out, work, inp, out, m, k < n_layers - 1)
+        w, inp = w + n_out * n_in + n_out, out
+    return inp
 
 
 @njit(cache=True)
 def forward(params, sizes, x, work):  # pragma: no cover - compiled
     """Q-values of the rows of ``x`` (m, d): returns them feature-major, shape (actions, m), a view of
     the 1-D ``work`` (length :func:`work_size`) that keeps every layer's output (activation j at
-    ``work[m * sum(sizes[:j]):]``, as :func:`_layer` reads it)."""
-    m = x.shape[0]
-    d = sizes[0]
-    h = work[: m * d].reshape(d, m)
-    for r in range(m):
-        for i in range(d):
-            h[i, r] = x[r, i]
-    n_layers = sizes.shape[0] - 1
-    offset, start = 0, m * d
-    for k in range(n_layers):
-        n_in, n_out = sizes[k], sizes[k + 1]
-        bias = offset + n_out * n_in
-        out = work[start : start + m * n_out].reshape(n_out, m)
-        _dense(params, offset, n_in, n_out, h, out, k < n_layers - 1)
-        offset, start = bias + n_out, start + m * n_out
-        h = out
-    return h
+    ``work[m * sum(sizes[:j]):]``, unit o's m values contiguous)."""
+    m, n_actions = x.shape[0], sizes[sizes.shape[0] - 1]
+    q = _forward_flat(params, sizes, x, work)
+    return work[q : q + n_actions * m].reshape(n_actions, m)
 
 
 @njit(cache=True)
@@ -424,61 +392,118 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     ``terminal_mask``); :data:`MORVAN` = the same sum over B x n_actions (the off-action terms are
     0), i.e. MSE / n_actions, and its gradient. ``opt`` is :func:`new_optimizer_state`, ``step``
     the 1-based optimiser step (Adam's bias correction), ``scratch`` three workspaces of
-    :func:`work_size` (B) as rows of one array.
+    :func:`work_size` (B) as rows of one array: the evaluate net's activations, the target net's,
+    and dL/d(activation), each at the same offsets.
     """
     gamma, terminal_mask, optimizer, lr, loss_kind = rule
     n = rows.shape[0]
     n_layers = sizes.shape[0] - 1
+    n_actions = sizes[n_layers]
     acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]
     d = sizes[0]  # observation size
-    q = forward(eval_params, sizes, rows[:, 0:d], acts)
-    q_next = forward(target_params, sizes, rows[:, d : 2 * d], target_acts)
+    # Q(s, .) and Q_target(s', .), (actions, n) from ``top`` in both workspaces (the same offsets)
+    top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts)
+    _forward_flat(target_params, sizes, rows[:, d : 2 * d], target_acts)
     # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r
-    delta = _layer(deltas, sizes, n, n_layers)
-    delta[:] = 0.0
+    for j in range(top, top + n_actions * n):
+        deltas[j] = 0.0
     loss = 0.0
-    denominator = n if loss_kind == MSE else n * sizes[n_layers]  # Morvan: batch x actions
+    denominator = n if loss_kind == MSE else n * n_actions  # Morvan: batch x actions
     scale = 2.0 / denominator
     for b in range(n):
-        y = column_max(q_next, b)
+        y = target_acts[top + b]  # max over the actions as column_max (np.maximum.reduce: NaN propagates)
+        for j in range(1, n_actions):
+            v = target_acts[top + j * n + b]
+            if y == y and (v > y or v != v):
+                y = v
         if terminal_mask:
             y *= 1.0 - rows[b, 2 * d + 1]
         y *= gamma
         y += rows[b, 2 * d]
-        err = q[actions[b], b] - y
+        at = top + actions[b] * n + b
+        err = acts[at] - y
         loss += err * err
-        delta[actions[b], b] = err * scale  # dL/dq: 2 err / B (MSE) at the taken action
+        deltas[at] = err * scale  # dL/dq: 2 err / B (MSE) at the taken action
     loss /= denominator
     # backward, last layer first; the gradient lands in opt[0] in the parameter layout
     grad = opt[0]
-    width = sizes.max()
-    zeros = _ZEROS[:width] if width <= _ZEROS.shape[0] else np.zeros(width)  # where the chains of dL/dh start
-    offset = grad.shape[0]
+    w, out = grad.shape[0], top
     for k in range(n_layers - 1, -1, -1):
         n_in, n_out = sizes[k], sizes[k + 1]
-        offset -= n_out * n_in + n_out
-        inp = _layer(acts, sizes, n, k)
-        grad_w, grad_b = _weights(grad, offset, n_in, n_out)
-        _product_t(delta, inp, grad_w)  # dL/dW[o, i] = sum_b delta[o, b] inp[i, b]
-        for o in range(n_out):
-            s = 0.0
-            for b in range(n):
-                s += delta[o, b]
-            grad_b[o] = s
+        w -= n_out * n_in + n_out
+        inp = out - n_in * n
+        _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, n)
         if k > 0:
-            below = _layer(deltas, sizes, n, k)
-            w, _ = _weights(eval_params, offset, n_in, n_out)
-            _product(w.T, zeros, delta, below)  # dL/dh below = W.T delta
-            for i in range(n_in):
-                for b in range(n):
-                    below[i, b] *= 1.0 if inp[i, b] > 0.0 else 0.0  # ReLU derivative
-            delta = below
+            _input_grads(eval_params, w, n_in, n_out, deltas, out, acts, inp, n)
+        out = inp
     _optimizer_step(eval_params, opt, optimizer, lr, step)
     return loss
 
 
-#: +0.0s the chains of dL/dh start from (a compile-time constant: no allocation per update).
-_ZEROS = np.zeros(1024)
+@njit(cache=True)
+def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
+    """A layer's dL/dW and dL/db into ``grad[w:]`` (the parameter layout): dW[o, i] = 0 + d[o, 0]
+    a[i, 0] + d[o, 1] a[i, 1] + ... and db[o] = 0 + d[o, 0] + d[o, 1] + ..., chains over the rows
+    in order; d = dL/d(output) at ``deltas[out:]``, a = the input at ``acts[inp:]``, both
+    feature-major. Four weight chains run interleaved (one chain alone waits on its additions),
+    the bias chains side by side over the units; BLAS for a layer of >= BLAS_MIN_WEIGHTS weights."""
+    bias = w + n_out * n_in
+    if n_out * n_in >= BLAS_MIN_WEIGHTS:
+        delta = deltas[out : out + n_out * m].reshape(n_out, m)
+        a = acts[inp : inp + n_in * m].reshape(n_in, m)
+        np.dot(delta, a.T, grad[w:bias].reshape(n_out, n_in))
+    else:
+        for o in range(n_out):
+            do, go = out + o * m, w + o * n_in
+            i = 0
+            while i + 4 <= n_in:
+                a0, a1, a2, a3 = inp + i * m, inp + (i + 1) * m, inp + (i + 2) * m, inp + (i + 3) * m
+                s0 = s1 = s2 = s3 = 0.0
+                for r in range(m):
+                    v = deltas[_u(do + r)]
+                    s0 += v * acts[_u(a0 + r)]
+                    s1 += v * acts[_u(a1 + r)]
+                    s2 += v * acts[_u(a2 + r)]
+                    s3 += v * acts[_u(a3 + r)]
+                grad[go + i], grad[go + i + 1], grad[go + i + 2], grad[go + i + 3] = s0, s1, s2, s3
+                i += 4
+            while i < n_in:
+                s, ai = 0.0, inp + i * m
+                for r in range(m):
+                    s += deltas[_u(do + r)] * acts[_u(ai + r)]
+                grad[go + i] = s
+                i += 1
+    for o in range(n_out):
+        grad[bias + o] = 0.0
+    for r in range(m):
+        for o in range(n_out):
+            grad[_u(bias + o)] += deltas[_u(out + o * m + r)]
+
+
+@njit(cache=True)
+def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
+    """dL/d(input) of a hidden layer into ``deltas[inp:]``: dh[i, r] = (0 + W[o=0, i] d[0, r] +
+    W[1, i] d[1, r] + ...) times the ReLU derivative (1 where the input a[i, r] > 0, else 0), the
+    chains over the outputs in order and the rows in SIMD lanes; BLAS's W.T @ d (plus 0) for a
+    layer of >= BLAS_MIN_WEIGHTS weights."""
+    if n_out * n_in >= BLAS_MIN_WEIGHTS:
+        below = deltas[inp : inp + n_in * m].reshape(n_in, m)
+        np.dot(params[w : w + n_out * n_in].reshape(n_out, n_in).T, deltas[out : out + n_out * m].reshape(n_out, m),
+               below)  # fmt: skip
+        for i in range(n_in):
+            for r in range(m):
+                below[i, r] += 0.0
+    else:
+        for i in range(n_in):
+            row = inp + i * m
+            for r in range(m):
+                deltas[_u(row + r)] = 0.0
+            for o in range(n_out):
+                wi, do = params[w + o * n_in + i], out + o * m
+                for r in range(m):
+                    deltas[_u(row + r)] += wi * deltas[_u(do + r)]
+    for j in range(inp, inp + n_in * m):
+        deltas[_u(j)] *= 1.0 if acts[_u(j)] > 0.0 else 0.0  # ReLU derivative
 
 
 @njit(cache=True)

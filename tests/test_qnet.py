@@ -240,15 +240,25 @@ def test_compiled_update_equals_the_numpy_oracle_bit_for_bit(optimizer: str, hid
     np.testing.assert_array_equal(learner.q(x), oracle.eval_net.forward(x))
 
 
-@pytest.mark.parametrize("n_in", [*qnet.CONSTANT_INNER, 5])
-@pytest.mark.parametrize("transposed", [False, True])
-def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, transposed: bool) -> None:
-    """_product compiles _chains for the constant inner lengths; _chains_any is the run-time loop.
+def _dense(kernel, w: np.ndarray, bias: np.ndarray, x: np.ndarray, relu: bool, fill: float) -> np.ndarray:
+    """One layer through a flat-offset kernel (qnet._dense or qnet._affine_any): the parameters
+    as the flat vector holds them, x and the output in one workspace, feature-major."""
+    (n_out, n_in), rows = w.shape, x.shape[1]
+    params = np.concatenate([np.full(3, 5.0), w.ravel(), bias])  # the layer at offset 3
+    work = np.concatenate([np.full(2, 5.0), x.ravel(), np.full(n_out * rows, fill)])  # x at 2
+    kernel(params, 3, n_in, n_out, work, 2, 2 + n_in * rows, rows, relu)
+    return work[2 + n_in * rows :].reshape(n_out, rows)
+
+
+@pytest.mark.parametrize("n_in", [*qnet.CONSTANT_INNER, 4, 5])
+@pytest.mark.parametrize("relu", [False, True])
+def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, relu: bool) -> None:
+    """_dense compiles _affine for the constant inner lengths; _affine_any is the run-time loop.
     Same chains, so the same bits, signed zeros, infinities and NaNs included; and both are the
     oracle's elementwise chains (no BLAS), so the same on every CPU."""
     rng = np.random.default_rng(n_in)
     n_out, rows = 7, 37
-    w = rng.standard_normal((n_in, n_out)).T if transposed else rng.standard_normal((n_out, n_in))
+    w = rng.standard_normal((n_out, n_in))
     bias = rng.standard_normal(n_out)
     x = rng.standard_normal((n_in, rows))
     x[:, :4] = 0.0
@@ -256,13 +266,14 @@ def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, transposed:
     w_neg0 = w.copy()
     w_neg0[0, :] = -0.0
     for weights, start in ((w, bias), (w_neg0, bias), (w, np.zeros(n_out)), (w_neg0, np.full(n_out, -0.0))):
-        got, ref = np.full((n_out, rows), 7.0), np.full((n_out, rows), 9.0)
-        qnet._product(weights, start, x, got)
-        qnet._chains_any(weights, start, x, ref)
+        got = _dense(qnet._dense, weights, start, x, relu, 7.0)
+        ref = _dense(qnet._affine_any, weights, start, x, relu, 9.0)
         np.testing.assert_array_equal(got, ref)
         assert np.array_equal(np.signbit(got), np.signbit(ref))
         with np.errstate(invalid="ignore"):  # inf * 0
             oracle = chain_matmul(x.T, weights.T, start, np.empty((rows, n_out))).T
+        if relu:
+            oracle = np.where(oracle < 0.0, 0.0, oracle)  # np.maximum(h, 0) keeps NaN and -0.0
         np.testing.assert_array_equal(got, oracle)
         assert np.array_equal(np.signbit(got), np.signbit(oracle))
 
@@ -273,13 +284,12 @@ def test_the_chains_are_not_fused() -> None:
     product 1 - 2**-60 is rounded first, and -2**-60 when fused."""
     e = 2.0**-30
     w, x, start = np.array([[1.0 + e]]), np.array([[1.0 - e]]), np.array([-1.0])
-    for product in (qnet._product, qnet._chains_any):
-        out = np.empty((1, 1))
-        product(w, start, x, out)
-        assert out[0, 0] == 0.0
+    for kernel in (qnet._dense, qnet._affine_any):
+        assert _dense(kernel, w, start, x, False, 7.0)[0, 0] == 0.0
     sizes = np.array([1, 1], dtype=np.int64)  # a 1 -> 1 net: q = b + w x
     params = np.array([1.0 + e, -1.0])
     assert qnet.forward_one(params, sizes, np.array([1.0 - e]), np.empty((2, 1)))[0] == 0.0
+    assert qnet.forward(params, sizes, np.array([[1.0 - e]] * 3), np.empty(6))[0, 2] == 0.0
 
 
 def test_forward_one_is_forward_on_one_row() -> None:

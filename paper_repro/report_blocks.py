@@ -372,7 +372,27 @@ def block_verdicts(root: Path, arg: str | None = None) -> str:
     s = _load(root, "expectations/full.json")
     if s is None:
         return _missing("expectations/full.json", "The full run's verdicts")
+    if arg == "counts":
+        return _verdict_counts(s)
     return verdict_table(s, keep=_headline_secondary if arg == "secondary" else None)
+
+
+def _verdict_counts(s: dict[str, Any]) -> str:
+    """``verdicts counts``: the secondary claims on their headline reading, counted by verdict and
+    by the direction of their 95 % CI."""
+    shown = [m for cid, m in s["claims"].items() if _headline_secondary(cid)]
+
+    def counts(key: str) -> str:
+        tally: dict[str, int] = {}
+        for m in shown:
+            label = "without a CI" if m.get(key) is None else str(m[key])
+            tally[label] = tally.get(label, 0) + 1
+        return ", ".join(f"{n} {label}" for label, n in sorted(tally.items(), key=lambda kv: -kv[1]))
+
+    return (
+        f"{len(shown)} secondary claims of the full run (`expectations/full.json`) on their headline reading: "
+        f"{counts('verdict')} by the declared rules; by where the 95 % CI lies, {counts('direction')}."
+    )
 
 
 #: the headline claims shown for the full run and both powered sets

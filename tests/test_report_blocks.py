@@ -185,3 +185,11 @@ def test_ablation_primary_table_cells() -> None:
     cells = [c.strip() for c in lines[2].strip("|").split("|")]
     assert cells[:3] == ["baseline", "lazy", "-12.3 % [-20.0, -5.0] decrease"]
     assert cells[5] == "+2.0 [-1.0, +5.0] undetermined" and cells[6] == "–"
+
+
+def test_reproduce_md_answers_first_and_stays_short() -> None:
+    """REPRODUCE.md: at most 450 lines, the generated answer and the primary forest in the first 60."""
+    lines = (REPO_ROOT / "REPRODUCE.md").read_text().splitlines()
+    assert len(lines) <= 450, f"REPRODUCE.md has {len(lines)} lines"
+    head = "\n".join(lines[:60])
+    assert "<!-- BEGIN GENERATED answer -->" in head and "figures/primary_forest.png" in head

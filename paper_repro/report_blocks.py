@@ -581,6 +581,35 @@ def block_speed(root: Path, _: str | None = None) -> str:
     return "\n".join(out).strip()
 
 
+def block_logrank(root: Path, _: str | None = None) -> str:
+    """Per method and maze, the log-rank test of time to solve on compute at equal compute (each
+    set, each ρ: ``details.logrank`` of the per-maze primary claims), the success within the
+    horizon, and the runs at risk at τ (the fewer of the two arms: the rule wants at least 10)."""
+    sets = {"A": (_load(root, SET_A) or {}).get("claims", {}), "B": (_load(root, SET_B) or {}).get("claims", {})}
+    if not sets["A"] or not sets["B"]:
+        return _missing(SET_A if not sets["A"] else SET_B, "The log-rank tests")
+
+    def test(s: str, rho: str, method: str, maze: str) -> str:
+        d = sets[s].get(f"primary.compute.{rho}.{method}.{maze}", {}).get("details", {})
+        lr = d.get("logrank")
+        return "–" if not lr else f"z {lr['z']:+.2f}, p {lr['p']:.3f}"
+
+    rows = ["| method, maze | ρ = 2: set A | ρ = 2: set B | ρ = 32: set A | ρ = 32: set B | solved within H (ρ = 32), "
+            "A: traditional / method | at risk at τ (ρ = 32), fewer arm: A / B |",
+            "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for method in _METHOD_WORDS:
+        for maze in ("10", "15", "20"):
+            d = {k: sets[k].get(f"primary.compute.rho32.{method}.{maze}", {}).get("details", {}) for k in sets}
+            won = d["A"].get("success_within") or {}
+            risk = [min((d[k].get("at_risk_at_tau") or {"x": 0}).values()) for k in sets]
+            solved = f"{won.get('baseline', 0):.2f} / {won.get('treatment', 0):.2f}" if won else "–"
+            rows.append(
+                f"| {method}, {maze}×{maze} | " + " | ".join(test(k, r, method, maze) for r in ("rho2", "rho32") for k in sets)
+                + f" | {solved} | {risk[0]} / {risk[1]} |"
+            )
+    return "\n".join(rows)
+
+
 def _power(root: Path) -> dict[str, Any] | None:
     pooled = _load(root, POOLED)
     return None if pooled is None else pooled.get("power")
@@ -883,6 +912,7 @@ BLOCKS: dict[str, Block] = {
     ),
     "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
     "power": Block(block_power, (POOLED,)),
+    "logrank": Block(block_logrank, (SET_A, SET_B)),
     "ablations-primary": Block(block_ablations_primary, ("expectations/ablations_primary_full.json",)),
     "ablations-previous": Block(
         block_ablations_previous, ("expectations/ablations_full_previous_protocol.json",)

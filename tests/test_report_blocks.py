@@ -193,3 +193,17 @@ def test_reproduce_md_answers_first_and_stays_short() -> None:
     assert len(lines) <= 450, f"REPRODUCE.md has {len(lines)} lines"
     head = "\n".join(lines[:60])
     assert "<!-- BEGIN GENERATED answer -->" in head and "figures/primary_forest.png" in head
+
+
+def test_logrank_block_reads_each_sets_details() -> None:
+    import json
+
+    from paper_repro.report_blocks import render
+
+    text = render(REPO_ROOT, "logrank")
+    rows = [line for line in text.splitlines()[2:] if line.startswith("| ")]
+    assert len(rows) == 9  # three methods x three mazes
+    a = json.loads((REPO_ROOT / "expectations" / "powered.json").read_text())["claims"]
+    lr = a["primary.compute.rho32.lazy.10"]["details"]["logrank"]
+    cells = [c.strip() for c in rows[0].strip("|").split("|")]
+    assert cells[0] == "lazy, 10×10" and cells[3] == f"z {lr['z']:+.2f}, p {lr['p']:.3f}"

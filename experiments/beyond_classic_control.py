@@ -20,7 +20,7 @@ training clock) every ``env.eval_every`` env steps. Declared readings (A43), per
   arm's, paired by seed (``stats.compare_paired``: mean per-seed relative change, BCa CI); also
   against ``fixed``. Modelled = updates × the unit cost of a gradient step + env steps × that of an
   env step + greedy forwards × that of a forward pass, the unit costs timed in this invocation per
-  env (:func:`unit_costs`): on a shared machine a run's wall time carries the load of its
+  env (``cost_model.gym_unit_costs``): on a shared machine a run's wall time carries the load of its
   neighbours (the measured training seconds are reported beside it);
 - *final return*: the last evaluation's mean return; IQM per arm with rliable's stratified
   bootstrap CI; P(lazy > zoo), P(lazy > fixed) (rliable's probability of improvement, CI);
@@ -38,58 +38,35 @@ directory), and ``<results>/beyond_classic_control.{json,md}`` (the verdict tabl
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from paper_repro.claims import CALIBRATION_SEEDS
+from paper_repro.claims import CLASSIC_SANITY_ENV as SANITY_ENV
+from paper_repro.claims import CLASSIC_SANITY_MIN_SHARE as SANITY_MIN_SHARE
+from paper_repro.claims import CLASSIC_TOLERANCE
 from paper_repro.config import make_env_config
 from paper_repro.context import Context
+from paper_repro.cost_model import gym_modelled_seconds, gym_unit_costs
 from paper_repro.jsonsafe import json_safe
 from paper_repro.measures import calibrate_threshold
 from paper_repro.plotting import figure
 from paper_repro.provenance import provenance, registry_hash
 from paper_repro.result import RunResult
 from paper_repro.runner import RunSpec
+from paper_repro.scales import CLASSIC_ENVS as ENVS
+from paper_repro.scales import CLASSIC_SCALES, ClassicScale
 from paper_repro.scripts import cli_main
 from paper_repro.store import write_atomic
+from paper_repro.verdicts import transfers
 
 NAME = "beyond_classic_control"
 CLAIMS: list[str] = []  # not a claim of the paper: a verdict table of its own
-ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0")
 ARMS = ("zoo", "lazy", "fixed")
 COLORS = {"zoo": "#4c72b0", "lazy": "#dd8452", "fixed": "#55a868"}
-#: The sanity bar: the zoo arm must reach CartPole-v1's threshold in >= 7 of 10 seeds.
-SANITY_ENV, SANITY_MIN_SHARE = "CartPole-v1", 0.7
-
-
-@dataclass(frozen=True)
-class Scale:
-    """What one scale of this experiment runs (declared before any run)."""
-
-    seeds: tuple[int, ...]
-    calibration_seeds: tuple[int, ...]
-    envs: tuple[str, ...] = ENVS
-    overrides: dict[str, Any] = field(default_factory=dict)
-    reps: int = 2000  # rliable bootstrap replications
-    grid: int = 40  # points of the curves against updates and seconds
-
-
-SCALES: dict[str, Scale] = {
-    "full": Scale(tuple(range(10)), CALIBRATION_SEEDS[:3]),
-    "quick": Scale(
-        (0, 1),
-        CALIBRATION_SEEDS[:1],
-        overrides={"max_env_steps": 4000, "hidden": (32, 32), "env.eval_every": 500},
-        reps=200,
-        grid=12,
-    ),
-}
 
 
 def add_arguments(parser: Any) -> None:
@@ -115,15 +92,12 @@ def add_arguments(parser: Any) -> None:
     )
 
 
-#: Tolerances of ``--expect``: counts are deterministic given the numerics, returns and T may move
-#: with the floating-point rounding of another CPU (a different lazy switch point changes them).
-TOLERANCE = {"updates_rel": 0.05, "T_rel": 0.25, "return_abs": 0.25}  # return_abs: x |threshold|
 
 
 def expectations(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """The numbers ``--expect`` compares: per env T, N, and per arm mean updates and final IQM."""
     return {
-        "tolerance": TOLERANCE,
+        "tolerance": CLASSIC_TOLERANCE,
         "envs": {
             e: {
                 "T": m["T"],
@@ -156,29 +130,29 @@ def check_expectations(got: dict[str, Any], expected: dict[str, Any]) -> list[st
     return bad
 
 
-def scale_of(ctx: Context, args: Any) -> Scale:
+def scale_of(ctx: Context, args: Any) -> ClassicScale:
     """This experiment's scale from the shared options (``--seeds`` / ``--calibration-seeds`` /
     ``--envs`` replace its seeds and envs)."""
-    s = SCALES[ctx.protocol.name]
+    s = CLASSIC_SCALES[ctx.protocol.name]
     envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
     seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
     calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
     if set(seeds) & set(calib):
         raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
-    return Scale(seeds, calib, envs, s.overrides, s.reps, s.grid)
+    return ClassicScale(seeds, calib, envs, s.overrides, s.reps, s.grid)
 
 
 # ------------------------------------------------------------------------------------ runs
 
 
-def arm_spec(env: str, arm: str, seed: int, scale: Scale, **extra: Any) -> RunSpec:
+def arm_spec(env: str, arm: str, seed: int, scale: ClassicScale, **extra: Any) -> RunSpec:
     method = "lazy" if arm == "lazy" else "traditional"
     overrides = {**scale.overrides, **extra}
     label = f"{env} {arm} seed={seed}" + "".join(f" {k}={v}" for k, v in sorted(extra.items()))
     return RunSpec(make_env_config(env, method, **overrides), seed, label)
 
 
-def calibrate(ctx: Context, scale: Scale) -> dict[str, dict[str, Any]]:
+def calibrate(ctx: Context, scale: ClassicScale) -> dict[str, dict[str, Any]]:
     """Per env, from the calibration seeds: T (the zoo arm's runs, A21/A30) and, from the lazy
     arm's runs with that T, its realised replay ratio over the learning phase as the matched
     integer N (A40) and as a rate (updates per env step, A51): ``{env: {"T", "N", "rate"}}``."""
@@ -201,7 +175,7 @@ def calibrate(ctx: Context, scale: Scale) -> dict[str, dict[str, Any]]:
     return out
 
 
-def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
+def run_arms(ctx: Context, scale: ClassicScale) -> dict[str, Any]:
     """Calibrate T and N per env, then every evaluation run in one sweep: ``{env: {"T", "N",
     "runs": {arm: [RunResult | None, ...]}}}``."""
     cal = calibrate(ctx, scale)
@@ -220,83 +194,6 @@ def run_arms(ctx: Context, scale: Scale) -> dict[str, Any]:
         e: {"T": thresholds[e], "N": matched[e], "runs": {a: [got.get(s) for s in specs[e, a]] for a in ARMS}}
         for e in scale.envs
     }
-
-
-# ---------------------------------------------------------------------------- cost model
-
-
-def unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, float]:
-    """Seconds of one gradient step (sample + update), one env step (+ store, the ε coin and the
-    schedule's question) and one greedy forward pass at ``config``'s sizes, each the best of
-    ``repeats`` timings of ``n`` calls, on this machine now, with one BLAS thread and subnormals
-    flushed as the runs have them (A43: the modelled time's unit costs, measured per invocation)."""
-    import time
-
-    import torch
-
-    from paper_repro import qnet, replay, schedules
-    from paper_repro.gym_trainer import make_env
-    from paper_repro.trainer import warm_up
-
-    warm_up()
-    env = make_env(config.env.id)
-    d, k = int(env.observation_space.shape[0]), int(env.action_space.n)
-    sizes = qnet.layer_sizes(config.hidden, d, k)
-    net = qnet.init_params(config.hidden, config.init, torch.Generator().manual_seed(0), d, k)
-    target, opt = net.copy(), qnet.new_optimizer_state(net.size)
-    scratch, buf = np.empty((3, qnet.work_size(sizes, config.batch_size))), np.empty((2, int(sizes.max())))
-    memory = replay.ReplayMemory(max(config.batch_size, 2 * n), d)
-    rows, acts = np.empty((config.batch_size, 2 * d + 2)), np.empty(config.batch_size, dtype=np.int64)
-    rng = np.random.default_rng(0)
-    obs = np.asarray(env.reset(seed=0)[0], dtype=np.float64)
-
-    lazy = schedules.Lazy(n=1, learning_starts=10**9)  # asked, never trains
-
-    def env_steps() -> None:  # the loop's per-step work besides the update and the greedy forward
-        nonlocal obs
-        for i in range(n):
-            config.env.epsilon(i, config.max_env_steps) > rng.random()  # noqa: B015 - timed, not used
-            schedules.should_train(schedules.compiled(lazy), i, 1.0)
-            nxt, r, term, trunc, _ = env.step(int(rng.integers(0, k)))
-            nxt = np.asarray(nxt, dtype=np.float64)
-            replay.store(memory.table, memory.actions, memory.state, obs, 0, float(r), nxt, term)
-            obs = nxt if not (term or trunc) else np.asarray(env.reset()[0], dtype=np.float64)
-
-    rule = qnet.UpdateRule(0.99, True, qnet.OPTIMIZERS[config.optimizer], 1e-4)
-
-    def updates() -> None:
-        for i in range(n):
-            replay.sample(rng, memory.table, memory.actions, memory.state[1], rows, acts)
-            qnet.dqn_update(net, target, sizes, rows, acts, rule, opt, i + 1, scratch)
-
-    def forwards() -> None:
-        for _ in range(n):
-            qnet.forward_one(net, sizes, obs, buf)
-
-    out = {}
-    env_steps()  # fills the memory before any update samples it
-    with qnet.one_blas_thread(), qnet.flush_subnormals():  # as trainer.train runs a gym env
-        for name, fn in (("env_step", env_steps), ("update", updates), ("forward", forwards)):
-            best = math.inf
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                fn()
-                best = min(best, time.perf_counter() - t0)
-            out[name] = best / n
-    env.close()
-    return out
-
-
-def modelled_seconds(r: RunResult, costs: dict[str, float], point: str = "end") -> float:
-    """Training seconds of ``r`` by the unit costs: updates, env steps and greedy forward passes up
-    to the end of the run (``point="end"``); the greedy count at the solved point is not recorded,
-    so ``solved`` scales it by the share of env steps."""
-    if point == "end":
-        n_upd, n_env, n_fwd = r.counters["updates"], r.counters["env_steps"], r.counters["greedy_forwards"]
-    else:
-        n_upd, n_env = r.counters["solved_updates"], r.counters["solved_step"]
-        n_fwd = r.counters["greedy_forwards"] * n_env / max(1, r.counters["env_steps"])
-    return n_upd * costs["update"] + n_env * costs["env_step"] + n_fwd * costs["forward"]
 
 
 # ------------------------------------------------------------------------------- measures
@@ -348,7 +245,7 @@ def time_to_threshold(
         values = [r.counters["solved_step"] if s else r.counters["env_steps"] for r, s in zip(runs, solved, strict=True)]
     else:
         assert costs is not None
-        values = [modelled_seconds(r, costs, "solved" if s else "end") for r, s in zip(runs, solved, strict=True)]
+        values = [gym_modelled_seconds(r, costs, "solved" if s else "end") for r, s in zip(runs, solved, strict=True)]
     return np.asarray(values, dtype=float), ~solved
 
 
@@ -371,7 +268,7 @@ def measure_env(
     final = {a: np.array([r.counters["final_eval_return"] for r in v]) for a, v in arm_runs.items()}
     wall = {a: np.array([r.counters["wall_time_s"] for r in v]) for a, v in arm_runs.items()}
     updates = {a: np.array([r.counters["updates"] for r in v], dtype=float) for a, v in arm_runs.items()}
-    modelled = {a: np.array([modelled_seconds(r, costs) for r in v]) for a, v in arm_runs.items()}
+    modelled = {a: np.array([gym_modelled_seconds(r, costs) for r in v]) for a, v in arm_runs.items()}
     out: dict[str, Any] = {"env": env, "T": block["T"], "N": block["N"], "seeds": len(complete),
                            "unit_costs_s": costs, "arms": {}}  # fmt: skip
     final_iqm = iqm(final, reps=reps)
@@ -405,9 +302,7 @@ def measure_env(
         }
     vz = out.get("lazy_vs_zoo")
     if vz:
-        saved = bool(vz["time_saved_ci"][0] > 0)
-        kept = bool(vz["p_improvement_ci"][1] >= 0.5)
-        out["verdict"] = {"time_saved": saved, "performance_kept": kept, "transfers": saved and kept}
+        out["verdict"] = transfers(vz["time_saved_ci"], vz["p_improvement_ci"])
     return out
 
 
@@ -466,7 +361,7 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
 # ---------------------------------------------------------------------------------- figures
 
 
-def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: Scale) -> list[Path]:
+def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
     from paper_repro.survival import km
 
     envs = [e for e in blocks if measured[e]["seeds"]]
@@ -538,7 +433,7 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
 # --------------------------------------------------------------------------------- command
 
 
-def run_sanity(ctx: Context, scale: Scale) -> int:
+def run_sanity(ctx: Context, scale: ClassicScale) -> int:
     """The zoo arm on CartPole-v1 alone, before anything is compared (the sanity bar)."""
     specs = [arm_spec(SANITY_ENV, "zoo", s, scale) for s in scale.seeds]
     runs = [r for r in ctx.run(specs, desc="sanity (zoo, CartPole-v1)").values() if r is not None]
@@ -554,7 +449,7 @@ def run_sanity(ctx: Context, scale: Scale) -> int:
     return 0 if passed else 1
 
 
-def write_record(ctx: Context, name: str, scale: Scale, table: str, **fields: Any) -> Path:
+def write_record(ctx: Context, name: str, scale: ClassicScale, table: str, **fields: Any) -> Path:
     """``<results>/<name>.json`` (the scale, ``fields``, the claims registry's hash and the
     provenance) and the table as ``<name>.md``, both atomically; the table is printed."""
     record = {
@@ -579,7 +474,7 @@ def run(ctx: Context, args: Any) -> int:
     if args.sanity:
         return run_sanity(ctx, scale)
     blocks = run_arms(ctx, scale)
-    costs = {e: unit_costs(b["runs"]["zoo"][0].config) for e, b in blocks.items() if b["runs"]["zoo"][0]}
+    costs = {e: gym_unit_costs(b["runs"]["zoo"][0].config) for e, b in blocks.items() if b["runs"]["zoo"][0]}
     measured = {e: measure_env(e, b, scale.reps, costs.get(e, {})) for e, b in blocks.items()}
     figures = draw(ctx, blocks, measured, scale)
     table = verdict_table(measured)

@@ -27,6 +27,7 @@ import numpy as np
 from paper_repro.experiments import beyond_classic_control as beyond
 
 from paper_repro.context import Context
+from paper_repro.cost_model import gym_unit_costs
 from paper_repro.scripts import cli_main
 
 NAME = "beyond_rate_control"
@@ -91,7 +92,7 @@ def run(ctx: Context, args: Any) -> int:
     measured = {}
     for e, b in blocks.items():
         first = next((r for r in b["runs"]["lazy"] if r is not None), None)
-        costs = beyond.unit_costs(first.config) if first is not None else {}
+        costs = gym_unit_costs(first.config) if first is not None else {}
         m = beyond.measure_env(e, b, scale.reps, costs, arms=ARMS, bases=("rate",))
         measured[e] = {**m, "rate": b["rate"], "reading": reading(m)}
     out = beyond.write_record(ctx, NAME, scale, table(measured), envs=measured)

@@ -124,6 +124,14 @@ FAMILY_ALPHA = 0.05
 POWER_TARGET_HALF_WIDTH = 0.10
 AFFORDABLE_SEEDS_PER_MAZE = 500
 
+# -- the classic-control study (``experiments/beyond_classic_control.py``; rule A43: ``verdicts.transfers``)
+#: Its sanity bar: the zoo arm must reach CartPole-v1's threshold in at least this share of seeds.
+CLASSIC_SANITY_ENV, CLASSIC_SANITY_MIN_SHARE = "CartPole-v1", 0.7
+#: Tolerances of its ``--expect`` check: counts are deterministic given the numerics; returns and T
+#: may move with the floating-point rounding of another CPU (a different lazy switch point changes
+#: them). ``return_abs`` is in units of the env's |reward threshold|.
+CLASSIC_TOLERANCE = {"updates_rel": 0.05, "T_rel": 0.25, "return_abs": 0.25}
+
 
 @dataclass(frozen=True)
 class Claim:

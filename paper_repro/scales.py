@@ -3,7 +3,7 @@ before any measurement."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from paper_repro.claims import CALIBRATION_SEEDS, CALIBRATION_SEEDS_B
@@ -129,3 +129,33 @@ SB3_SCALES: dict[str, SB3Scale] = {
     "quick": SB3Scale("quick", ("CartPole-v1", "Acrobot-v1"), (0, 1), CALIBRATION_SEEDS[:1],
                       n_timesteps=3000, net_arch=(64, 64), eval_points=6, reps=200, n_resamples=999, grid=12),
 }  # fmt: skip
+
+
+# -- the classic-control study (own trainer on RL Zoo's tasks; A40-A43) --------------------------
+#: Its envs: RL Zoo's DQN classic-control tasks.
+CLASSIC_ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0")
+
+
+@dataclass(frozen=True)
+class ClassicScale:
+    """What one scale of the classic-control study (``experiments/beyond_classic_control.py``, A40-A43)
+    runs, declared before any run."""
+
+    seeds: tuple[int, ...]
+    calibration_seeds: tuple[int, ...]
+    envs: tuple[str, ...] = CLASSIC_ENVS
+    overrides: dict[str, Any] = field(default_factory=dict)
+    reps: int = 2000  # rliable bootstrap replications
+    grid: int = 40  # points of the curves against updates and seconds
+
+
+CLASSIC_SCALES: dict[str, ClassicScale] = {
+    "full": ClassicScale(tuple(range(10)), CALIBRATION_SEEDS[:3]),
+    "quick": ClassicScale(
+        (0, 1),
+        CALIBRATION_SEEDS[:1],
+        overrides={"max_env_steps": 4000, "hidden": (32, 32), "env.eval_every": 500},
+        reps=200,
+        grid=12,
+    ),
+}

@@ -74,6 +74,7 @@ __all__ = [
     "stratified_bootstrap",
     "stratified_relative_change",
     "stratified_rmst_difference",
+    "transfers",
 ]
 
 UNDETERMINED = "undetermined"
@@ -588,3 +589,12 @@ def flip(label_a: str, label_b: str) -> str:
     if UNDETERMINED in (label_a, label_b):
         return "soft"
     return "hard"
+
+
+def transfers(time_saved_ci: Sequence[float], p_improvement_ci: Sequence[float]) -> dict[str, bool]:
+    """The classic-control study's rule (A43): lazy learning's saving *transfers* to an env when the
+    95 % CI of the modelled time it saves lies above 0 and the CI of P(lazy > zoo) reaches 0.5 (no
+    performance loss detected)."""
+    saved = bool(time_saved_ci[0] > 0)
+    kept = bool(p_improvement_ci[1] >= 0.5)
+    return {"time_saved": saved, "performance_kept": kept, "transfers": saved and kept}

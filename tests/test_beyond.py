@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from paper_repro.artefacts import load_experiment
+from paper_repro.scales import CLASSIC_SCALES, ClassicScale
 
 pytest.importorskip("rliable")
 
 beyond = load_experiment("beyond_classic_control")
-TINY = beyond.Scale(
+TINY = ClassicScale(
     (0, 1),
     (10_000,),
     ("CartPole-v1",),
@@ -24,7 +25,7 @@ TINY = beyond.Scale(
 
 
 def test_tiny_end_to_end(tmp_path, monkeypatch):
-    monkeypatch.setitem(beyond.SCALES, "quick", TINY)
+    monkeypatch.setitem(CLASSIC_SCALES, "quick", TINY)
     results = tmp_path / "results"
     argv = ["--scale", "quick", "--workers", "1", "--results-dir", str(results), "--no-progress"]
     assert beyond.cli_main(beyond, argv) == 0
@@ -71,7 +72,7 @@ def test_rate_control_tiny(tmp_path, monkeypatch):
     """experiments/beyond_rate_control.py: r from the calibration lazy runs, the rate arm makes
     floor(r × learning-phase steps) updates, lazy's runs are beyond_classic_control's own."""
     rate = load_experiment("beyond_rate_control")
-    monkeypatch.setitem(beyond.SCALES, "quick", TINY)
+    monkeypatch.setitem(CLASSIC_SCALES, "quick", TINY)
     results = tmp_path / "results"
     argv = ["--scale", "quick", "--workers", "1", "--results-dir", str(results), "--no-progress",
             "--envs", "CartPole-v1"]  # fmt: skip

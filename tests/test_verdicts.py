@@ -389,3 +389,11 @@ def test_stratified_relative_change_zero_baseline_mean_is_nan() -> None:
     # the pair (5, nan) is dropped, leaving a baseline mean of 0
     r = stratified_relative_change({"a": [0.0, 0.0, 5.0]}, {"a": [1.0, 2.0, NAN]})
     assert all(math.isnan(v) for v in r)
+
+
+def test_transfers_rule_of_the_classic_control_study() -> None:
+    from paper_repro.verdicts import transfers
+
+    assert transfers((0.01, 0.2), (0.3, 0.5)) == {"time_saved": True, "performance_kept": True, "transfers": True}
+    assert transfers((0.0, 0.2), (0.3, 0.6))["time_saved"] is False  # a CI touching 0 saves nothing
+    assert transfers((0.1, 0.2), (0.1, 0.49)) == {"time_saved": True, "performance_kept": False, "transfers": False}

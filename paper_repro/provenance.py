@@ -36,7 +36,8 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 #: keeps stored runs valid.
 COMPUTE_ROOTS: tuple[str, ...] = ("trainer", "gym_trainer")
 
-_PACKAGES: tuple[str, ...] = (
+#: The packages whose versions every provenance record holds (the numerics and the figures).
+RECORDED_PACKAGES: tuple[str, ...] = (
     "numpy",
     "scipy",
     "numba",
@@ -190,7 +191,7 @@ def git_revision() -> str | None:
 def package_versions() -> dict[str, str | None]:
     """Versions of Python and the packages that matter for a run (None: not installed)."""
     versions: dict[str, str | None] = {"python": platform.python_version()}
-    for name in _PACKAGES:
+    for name in RECORDED_PACKAGES:
         try:
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:

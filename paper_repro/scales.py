@@ -60,6 +60,21 @@ POWERED_SEEDS = {"10x10": 107, "15x15": 33, "20x20": 30}
 #: full = the paper's protocol; quick = the same artefacts on 3 seeds with a 30,000-step budget;
 #: powered = the full protocol on enough seeds (POWERED_SEEDS): set A = seeds 1000- calibrated on
 #: 10000-10009, set B (``powered_b``, disjoint) = seeds 2000- calibrated on its own 20000-20009.
+def _powered(name: str, first_seed: int, calibration_seeds: tuple[int, ...]) -> Protocol:
+    """A powered seed set: :data:`POWERED_SEEDS` per maze from ``first_seed`` (A34), the paper's
+    protocol, T and N calibrated on its own ``calibration_seeds`` (A58)."""
+    most = max(POWERED_SEEDS.values())
+    return Protocol(
+        name,
+        tuple(range(first_seed, first_seed + most)),
+        PAPER_MAZES,
+        tuple(range(1, 11)),
+        (("min_episodes", 300),),
+        calibration_seeds=calibration_seeds,
+        maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < most),
+    )
+
+
 SCALES: dict[str, Protocol] = {
     "full": Protocol("full", tuple(range(10)), PAPER_MAZES, tuple(range(1, 11)), (("min_episodes", 300),)),
     "quick": Protocol(
@@ -71,23 +86,8 @@ SCALES: dict[str, Protocol] = {
         n_resamples=1999,
         calibration_seeds=CALIBRATION_SEEDS[:3],
     ),
-    "powered": Protocol(
-        "powered",
-        tuple(range(1000, 1000 + max(POWERED_SEEDS.values()))),
-        PAPER_MAZES,
-        tuple(range(1, 11)),
-        (("min_episodes", 300),),
-        maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < max(POWERED_SEEDS.values())),
-    ),
-    "powered_b": Protocol(
-        "powered_b",
-        tuple(range(2000, 2000 + max(POWERED_SEEDS.values()))),
-        PAPER_MAZES,
-        tuple(range(1, 11)),
-        (("min_episodes", 300),),
-        calibration_seeds=CALIBRATION_SEEDS_B[:10],
-        maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < max(POWERED_SEEDS.values())),
-    ),
+    "powered": _powered("powered", 1000, CALIBRATION_SEEDS[:10]),
+    "powered_b": _powered("powered_b", 2000, CALIBRATION_SEEDS_B[:10]),
 }
 
 

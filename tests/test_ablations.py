@@ -18,18 +18,18 @@ from paper_repro.scripts import cli_main
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _tiny_ablation(out: Path, figs: Path) -> int:
+    """The A7 row on two seeds of 10x10 at the quick scale, one worker."""
+    argv = ["--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7", "--workers", "1",
+            "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs)]  # fmt: skip
+    return cli_main(load_experiment("ablations"), argv)
+
+
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, int]:
     out = tmp_path_factory.mktemp("ablations")
     figs = out / "figs"
-    ablations = load_experiment("ablations")
-    rc = cli_main(
-        ablations,
-        [
-            "--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7",
-            "--workers", "1", "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs),
-        ]
-    )  # fmt: skip
+    rc = _tiny_ablation(out, figs)
     return out, figs, rc
 
 
@@ -109,14 +109,7 @@ def test_rerun_is_served_from_the_cache_with_identical_rows(tiny: tuple[Path, Pa
     out, figs, _ = tiny
     before = json.loads((out / "ablations.json").read_text())["rows"]
     runs = sorted(p.name for p in (out / "runs").glob("*.json"))
-    ablations = load_experiment("ablations")
-    rc = cli_main(
-        ablations,
-        [
-            "--scale", "quick", "--seeds", "0,1", "--mazes", "10x10", "--only", "A7",
-            "--workers", "1", "--no-progress", "--results-dir", str(out), "--figures-dir", str(figs),
-        ]
-    )  # fmt: skip
+    rc = _tiny_ablation(out, figs)
     assert rc == 0
     assert sorted(p.name for p in (out / "runs").glob("*.json")) == runs  # nothing recomputed
     assert json.loads((out / "ablations.json").read_text())["rows"] == before

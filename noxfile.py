@@ -88,8 +88,8 @@ def tests_latest(session: nox.Session) -> None:
     session.run(
         "python",
         "-c",
-        "from paper_repro.check import LOCK, lock_difference, lock_versions; "
-        "from paper_repro.provenance import package_versions; "
+        "from paper_repro.study.check import LOCK, lock_difference, lock_versions; "
+        "from paper_repro.store.provenance import package_versions; "
         "print(lock_difference(package_versions(), lock_versions(LOCK.read_text())) "
         "or 'versions equal to the lock')",
     )

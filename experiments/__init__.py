@@ -2,11 +2,11 @@
 
 This folder is installed as the subpackage ``paper_repro.experiments`` (``pyproject.toml``'s
 ``package-dir``), so an experiment imports another by name and ``reproduce`` imports them by name
-(:func:`paper_repro.artefacts.load_experiment`); nothing is loaded from a file path and nothing
+(:func:`paper_repro.study.artefacts.load_experiment`); nothing is loaded from a file path and nothing
 edits ``sys.path``. Each module still runs as a script, ``python experiments/<name>.py --help``.
 
 A module of :data:`REPRODUCTION` declares ``NAME``, ``CLAIMS`` (the claim ids it measures),
-``measure(ctx)`` and ``draw(ctx)`` (see ``paper_repro.artefacts``). :data:`STUDIES` are the studies
+``measure(ctx)`` and ``draw(ctx)`` (see ``paper_repro.study.artefacts``). :data:`STUDIES` are the studies
 ``reproduce`` does not run (each has its own ``nox`` session); :data:`CHECKS` compare trainers.
 """
 

@@ -37,18 +37,18 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro import stats
-from paper_repro.claims import CLAIMS, PRIMARY_ENDPOINTS
-from paper_repro.context import Context
-from paper_repro.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
-from paper_repro.jsonsafe import json_safe
-from paper_repro.measures import budget_time, column, success, time_to_solve
+from paper_repro.core.jsonsafe import json_safe
 from paper_repro.plotting import METHOD_COLORS, figure
-from paper_repro.provenance import code_version, provenance
-from paper_repro.report_blocks import ablation_primary_table
 from paper_repro.scripts import cli_main
-from paper_repro.store import write_atomic
-from paper_repro.verdicts import direction
+from paper_repro.stats import paired as stats
+from paper_repro.store.cache import write_atomic
+from paper_repro.store.provenance import code_version, provenance
+from paper_repro.study.claims import CLAIMS, PRIMARY_ENDPOINTS
+from paper_repro.study.context import Context
+from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
+from paper_repro.study.measures import budget_time, column, success, time_to_solve
+from paper_repro.study.report_blocks import ablation_primary_table
+from paper_repro.study.verdicts import direction
 
 NAME = "ablations"
 

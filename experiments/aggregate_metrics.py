@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro import aggregate
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.endpoints import compute_to_solve
-from paper_repro.measures import column
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
 from paper_repro.scripts import cli_main
+from paper_repro.stats import aggregate
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.endpoints import compute_to_solve
+from paper_repro.study.measures import column
 
 NAME = "aggregate_metrics"
 CLAIMS: list[str] = []

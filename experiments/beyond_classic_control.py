@@ -1,7 +1,7 @@
 """Beyond the maze: does lazy learning transfer to CartPole-v1, Acrobot-v1 and MountainCar-v0
 against RL Baselines3 Zoo's tuned DQN? Not in the paper; not part of the reproduction.
 
-Arms, per env (``paper_repro.gym_trainer``; the zoo's values in ``config.ZOO_DQN``):
+Arms, per env (``paper_repro.agent.gym_trainer``; the zoo's values in ``config.ZOO_DQN``):
 
 - ``zoo``: the zoo's own schedule (``env.gradient_steps`` every ``env.train_freq`` env steps);
 - ``lazy``: Algorithm 1, one gradient step every C1 env steps while the latest TD loss is above T,
@@ -45,23 +45,23 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro.claims import CLASSIC_SANITY_ENV as SANITY_ENV
-from paper_repro.claims import CLASSIC_SANITY_MIN_SHARE as SANITY_MIN_SHARE
-from paper_repro.claims import CLASSIC_TOLERANCE
-from paper_repro.config import make_env_config
-from paper_repro.context import Context
-from paper_repro.cost_model import gym_modelled_seconds, gym_unit_costs
-from paper_repro.jsonsafe import json_safe
-from paper_repro.measures import calibrate_threshold
+from paper_repro.core.config import make_env_config
+from paper_repro.core.jsonsafe import json_safe
 from paper_repro.plotting import figure
-from paper_repro.provenance import provenance, registry_hash
-from paper_repro.result import RunResult
-from paper_repro.runner import RunSpec
-from paper_repro.scales import CLASSIC_ENVS as ENVS
-from paper_repro.scales import CLASSIC_SCALES, ClassicScale
 from paper_repro.scripts import cli_main
-from paper_repro.store import write_atomic
-from paper_repro.verdicts import transfers
+from paper_repro.stats.cost_model import gym_modelled_seconds, gym_unit_costs
+from paper_repro.store.cache import write_atomic
+from paper_repro.store.provenance import provenance, registry_hash
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import CLASSIC_SANITY_ENV as SANITY_ENV
+from paper_repro.study.claims import CLASSIC_SANITY_MIN_SHARE as SANITY_MIN_SHARE
+from paper_repro.study.claims import CLASSIC_TOLERANCE
+from paper_repro.study.context import Context
+from paper_repro.study.measures import calibrate_threshold
+from paper_repro.study.runner import RunSpec
+from paper_repro.study.scales import CLASSIC_ENVS as ENVS
+from paper_repro.study.scales import CLASSIC_SCALES, ClassicScale
+from paper_repro.study.verdicts import transfers
 
 NAME = "beyond_classic_control"
 CLAIMS: list[str] = []  # not a claim of the paper: a verdict table of its own
@@ -226,7 +226,7 @@ def on_grid(
 
 def iqm_band(values: np.ndarray, reps: int, seed: int = 0) -> np.ndarray:
     """IQM and its 95 % stratified-bootstrap CI (rliable) at every grid point: (3, grid)."""
-    from paper_repro.aggregate import iqm
+    from paper_repro.stats.aggregate import iqm
 
     out = np.empty((3, values.shape[1]))
     for j in range(values.shape[1]):
@@ -259,8 +259,8 @@ def measure_env(
 ) -> dict[str, Any]:
     """The numbers of one env: per arm counts, final IQM, times; lazy vs each of ``bases`` (the
     zoo and the fixed arm; the rate control's script asks for its own arms)."""
-    from paper_repro.aggregate import iqm, probability_of_improvement
-    from paper_repro.stats import compare_paired
+    from paper_repro.stats.aggregate import iqm, probability_of_improvement
+    from paper_repro.stats.paired import compare_paired
 
     runs = block["runs"]
     complete = [i for i in range(len(runs[arms[0]])) if all(runs[a][i] is not None for a in arms)]
@@ -362,7 +362,7 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
 
 
 def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
-    from paper_repro.survival import km
+    from paper_repro.stats.survival import km
 
     envs = [e for e in blocks if measured[e]["seeds"]]
     paths: list[Path] = []

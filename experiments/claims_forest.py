@@ -14,12 +14,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from paper_repro.claims import CLAIMS as REGISTRY
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.paths import EXPECTATIONS
+from paper_repro.core.paths import EXPECTATIONS
 from paper_repro.plotting import figure
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import CLAIMS as REGISTRY
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "claims_forest"
 CLAIMS: list[str] = []

@@ -6,7 +6,7 @@ come from a lower replay ratio alone (Fedus et al. 2020), without the loss-adapt
 Algorithm 1. The control arms train every N steps with N fixed: N = C2 = 6, N = C1 = 2, and N
 *matched* to the lazy method's realised mean interval (env steps / updates) on the calibration seeds,
 per maze (register A33). The combined method is compared with no repetition at a fixed N the same
-way. The claims (``ctrl.*``, rules in ``paper_repro.claims``) read the modelled training time; the
+way. The claims (``ctrl.*``, rules in ``paper_repro.study.claims``) read the modelled training time; the
 updates to solve and the success rates of both arms are in each measurement's details.
 """
 
@@ -15,13 +15,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from paper_repro.claims import CONTROLS, Measurement
-from paper_repro.comparisons import compare, paired_runs
-from paper_repro.context import Context
-from paper_repro.measures import column, until_solved
 from paper_repro.plotting import figure, paired_bars
-from paper_repro.scales import MAZE_IDS
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import CONTROLS, Measurement
+from paper_repro.study.comparisons import compare, paired_runs
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column, until_solved
+from paper_repro.study.scales import MAZE_IDS
 
 NAME = "controls"
 CLAIMS = [f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")]

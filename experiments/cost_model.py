@@ -1,6 +1,6 @@
 """Does the modelled training time predict the measured one? (not in the paper)
 
-Modelled time = Σ count × unit cost (``paper_repro.cost_model``, unit costs measured one by one by
+Modelled time = Σ count × unit cost (``paper_repro.stats.cost_model``, unit costs measured one by one by
 ``python -m paper_repro.bench --calibrate``). Over every run of the reproduction it is compared with
 the measured training wall time: R² (of measured against modelled, no fitting: the model has no free
 parameter), the least-squares line of measured on modelled seconds (``scipy.stats.linregress``:
@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "cost_model"
 CLAIMS: list[str] = []
@@ -34,7 +34,7 @@ def pairs(ctx: Context) -> list[dict[str, Any]]:
     matching and evaluation runs; not the runs an experiment loads beyond them, whose presence
     would depend on which experiments ran before in the same process): label, method, measured
     and modelled seconds."""
-    from paper_repro.reproduce import reproduction_runs
+    from paper_repro.study.reproduce import reproduction_runs
 
     rows = []
     for spec, r in ctx.run(reproduction_runs(ctx)).items():

@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro.claims import CLAIMS as REGISTRY
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.measures import column, until_solved
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import CLAIMS as REGISTRY
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column, until_solved
 
 NAME = "cost_ratio"
 CLAIMS: list[str] = []

@@ -14,14 +14,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from paper_repro.claims import Measurement
-from paper_repro.config import make_config
-from paper_repro.context import Context
-from paper_repro.exploration import NoRepetition
-from paper_repro.maze import ACTION_NAMES, ACTIONS, GOAL, MOVE, OBSTACLE, WALL, Layout, shortest_path
+from paper_repro.agent.exploration import NoRepetition
+from paper_repro.agent.policy import run_layout
+from paper_repro.core.config import make_config
+from paper_repro.env.maze import ACTION_NAMES, ACTIONS, GOAL, MOVE, OBSTACLE, WALL, Layout, shortest_path
 from paper_repro.plotting import draw_maze, figure
-from paper_repro.policy import run_layout
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "fig1_repetition_example"
 CLAIMS: list[str] = []

@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro.claims import Measurement
-from paper_repro.config import make_config
-from paper_repro.context import Context
-from paper_repro.maze import shortest_path
+from paper_repro.agent.policy import run_env
+from paper_repro.core.config import make_config
+from paper_repro.env.maze import shortest_path
 from paper_repro.plotting import draw_maze, figure
-from paper_repro.policy import run_env
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "fig2_mazes"
 CLAIMS: list[str] = []

@@ -1,7 +1,7 @@
 """Fig 3 / §4.1: the Q-network, drawn from the network the runs actually build.
 
 The layer sizes, weight shapes and activations are read off the ``torch.nn.Sequential`` that
-``paper_repro.qnet.build_mlp`` makes from the runs' configuration (the paper's "input 2×10,
+``paper_repro.agent.qnet.build_mlp`` makes from the runs' configuration (the paper's "input 2×10,
 hidden 10×10, output 10×4" are the weight shapes of a 2 -> 10 -> 10 -> 4 net). The networks of
 the architecture ablations (``experiments/ablations.py``, A7 and A20) are drawn the same way in
 the panels beside it; ``network(config)`` / ``draw_network(ax, config)`` draw any other.
@@ -17,13 +17,13 @@ from typing import Any
 import torch
 from torch import nn
 
-from paper_repro.claims import Measurement
-from paper_repro.config import TrainConfig
-from paper_repro.context import Context
-from paper_repro.maze import ACTION_NAMES
+from paper_repro.agent.qnet import build_mlp
+from paper_repro.core.config import TrainConfig
+from paper_repro.env.maze import ACTION_NAMES
 from paper_repro.plotting import figure
-from paper_repro.qnet import build_mlp
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "fig3_network"
 CLAIMS: list[str] = []

@@ -4,13 +4,13 @@ The paper plots "the sum of the Q-value of four actions" per episode and reads T
 level where it settles. Our Q-sum is the sum over every free cell of the four Q-values at the end
 of each episode (A2). The lazy schedule compares T with a *loss* signal (Algorithm 1: "loss =
 Q evaluate - Q target"); we calibrate T on that signal the way §4.2 does: the level where the
-traditional runs settle (declared rule in ``paper_repro.measures.calibrate_threshold``), on the
+traditional runs settle (declared rule in ``paper_repro.study.measures.calibrate_threshold``), on the
 traditional runs of the calibration seeds, which are disjoint from the evaluation seeds (register
 A30), so that T is never fitted on the runs it is then compared on.
 
 Measured for ``fig4.threshold``: the share of traditional runs whose Q-sum curve *settles*, i.e.
 whose median over the last quarter of episodes differs from the median over the quarter before by
-at most 10 % of the curve's 5-95 % range (the verdict's levels are in ``paper_repro.claims``).
+at most 10 % of the curve's 5-95 % range (the verdict's levels are in ``paper_repro.study.claims``).
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.measures import calibrate_threshold
 from paper_repro.plotting import MAZE_COLORS, band, figure
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.measures import calibrate_threshold
 
 NAME = "fig4_threshold_calibration"
 CLAIMS = ["fig4.threshold"]

@@ -2,7 +2,7 @@
 
 The paper: training time falls as N grows, the biggest cut at N = 2, nearly flat beyond N = 6;
 hence C1 = 2 (loss > T) and C2 = 6 (loss <= T). The traditional runs are the N = 1 arm. The
-verdict tests are declared in ``paper_repro.claims`` (``fig5.step_sweep``).
+verdict tests are declared in ``paper_repro.study.claims`` (``fig5.step_sweep``).
 """
 
 from __future__ import annotations
@@ -13,13 +13,13 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as st
 
-from paper_repro.claims import Measurement
-from paper_repro.comparisons import time_functions
-from paper_repro.context import Context
-from paper_repro.measures import column, counts_summary, until_solved
 from paper_repro.plotting import MAZE_COLORS, figure
 from paper_repro.scripts import cli_main
-from paper_repro.stats import mean_t_interval
+from paper_repro.stats.paired import mean_t_interval
+from paper_repro.study.claims import Measurement
+from paper_repro.study.comparisons import time_functions
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column, counts_summary, until_solved
 
 NAME = "fig5_step_sweep"
 CLAIMS = ["fig5.step_sweep", "fig5.step_sweep.modelled"]

@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as st
 
-from paper_repro.claims import READINGS, Measurement
-from paper_repro.comparisons import speedup_columns, speedup_measurements, time_functions
-from paper_repro.context import Context
-from paper_repro.measures import column
 from paper_repro.plotting import speedup_figure
-from paper_repro.scales import PAPER_MAZES
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import READINGS, Measurement
+from paper_repro.study.comparisons import speedup_columns, speedup_measurements, time_functions
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column
+from paper_repro.study.scales import PAPER_MAZES
 
 NAME = "fig6_lazy"
 CLAIMS = [

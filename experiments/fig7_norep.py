@@ -10,11 +10,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from paper_repro.claims import READINGS, Measurement
-from paper_repro.comparisons import speedup_columns, speedup_measurements
-from paper_repro.context import Context
 from paper_repro.plotting import speedup_figure
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import READINGS, Measurement
+from paper_repro.study.comparisons import speedup_columns, speedup_measurements
+from paper_repro.study.context import Context
 
 NAME = "fig7_norep"
 CLAIMS = [*(f"fig7.norep.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean"))]

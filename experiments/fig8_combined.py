@@ -2,7 +2,7 @@
 
 Paper: -55.77 % (10x10), -52.05 % (15x15), -52.32 % (20x20), mean -53.38 % (the headline), "with
 no performance loss". The no-loss claim is tested here too, as equivalence (paired TOST, with the
-margins declared in ``paper_repro.claims``) of success rate and path optimality, combined vs
+margins declared in ``paper_repro.study.claims``) of success rate and path optimality, combined vs
 traditional, over the seeds of every maze.
 """
 
@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from paper_repro import stats
-from paper_repro.claims import CLAIMS as REGISTRY
-from paper_repro.claims import READINGS, Measurement
-from paper_repro.comparisons import speedup_columns, speedup_measurements
-from paper_repro.context import Context
-from paper_repro.measures import column, optimality, success
 from paper_repro.plotting import speedup_figure
 from paper_repro.scripts import cli_main
+from paper_repro.stats import paired as stats
+from paper_repro.study.claims import CLAIMS as REGISTRY
+from paper_repro.study.claims import READINGS, Measurement
+from paper_repro.study.comparisons import speedup_columns, speedup_measurements
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column, optimality, success
 
 NAME = "fig8_combined"
 CLAIMS = [*(f"fig8.combined.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean")), "claim.no_loss"]

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from paper_repro import stats
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.measures import column
 from paper_repro.plotting import METHOD_COLORS, band, figure
 from paper_repro.scripts import cli_main
+from paper_repro.stats import paired as stats
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column
 
 NAME = "fig9_stability"
 CLAIMS = ["fig9.stability"]

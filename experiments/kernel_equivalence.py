@@ -36,9 +36,9 @@ ALPHA = 0.05
 
 
 def run(out: Path) -> None:
-    from paper_repro.config import make_config
-    from paper_repro.provenance import code_version, git_revision
-    from paper_repro.trainer import train
+    from paper_repro.agent.trainer import train
+    from paper_repro.core.config import make_config
+    from paper_repro.store.provenance import code_version, git_revision
 
     rows = []
     for maze in MAZES:
@@ -56,8 +56,8 @@ def run(out: Path) -> None:
 
 
 def compare(old_path: Path, new_path: Path, out: Path) -> None:
-    from paper_repro.provenance import provenance
-    from paper_repro.stats import tost_paired
+    from paper_repro.stats.paired import tost_paired
+    from paper_repro.store.provenance import provenance
 
     old, new = (json.loads(p.read_text()) for p in (old_path, new_path))
     key = lambda r: (r["maze"], r["method"], r["seed"])  # noqa: E731

@@ -22,14 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro.claims import Measurement
-from paper_repro.config import METHODS
-from paper_repro.context import Context
-from paper_repro.measures import time_to_solve
+from paper_repro.agent.policy import Trace, greedy_actions, greedy_trace, run_layout
+from paper_repro.core.config import METHODS
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, describe_trace, draw_maze, draw_trace, figure
-from paper_repro.policy import Trace, greedy_actions, greedy_trace, run_layout
-from paper_repro.result import RunResult
 from paper_repro.scripts import cli_main
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.measures import time_to_solve
 
 NAME = "policies"
 CLAIMS: list[str] = []

@@ -19,15 +19,15 @@ from typing import Any
 
 from paper_repro.experiments import primary_endpoints
 
-from paper_repro.claims import AFFORDABLE_SEEDS_PER_MAZE as AFFORDABLE
-from paper_repro.claims import CLAIMS as REGISTRY
-from paper_repro.claims import POWER_TARGET_HALF_WIDTH as TARGET_HALF_WIDTH
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.scales import POWERED_SEEDS
 from paper_repro.scripts import cli_main
-from paper_repro.stats import seeds_needed
-from paper_repro.store import write_atomic
+from paper_repro.stats.paired import seeds_needed
+from paper_repro.store.cache import write_atomic
+from paper_repro.study.claims import AFFORDABLE_SEEDS_PER_MAZE as AFFORDABLE
+from paper_repro.study.claims import CLAIMS as REGISTRY
+from paper_repro.study.claims import POWER_TARGET_HALF_WIDTH as TARGET_HALF_WIDTH
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.scales import POWERED_SEEDS
 
 NAME = "power"
 CLAIMS: list[str] = []

@@ -21,22 +21,22 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro import survival
-from paper_repro.claims import CLAIMS as REGISTRY
-from paper_repro.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, Measurement
-from paper_repro.context import Context
-from paper_repro.endpoints import (
+from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
+from paper_repro.scripts import cli_main
+from paper_repro.stats import survival
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import CLAIMS as REGISTRY
+from paper_repro.study.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.endpoints import (
     ENDPOINT_FUNCTIONS,
     compute_horizon,
     compute_to_solve,
     paired_bootstrap,
     realised_rate,
 )
-from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
-from paper_repro.result import RunResult
-from paper_repro.scales import MAZE_IDS
-from paper_repro.scripts import cli_main
-from paper_repro.verdicts import p_faster_censored
+from paper_repro.study.scales import MAZE_IDS
+from paper_repro.study.verdicts import p_faster_censored
 
 NAME = "primary_endpoints"
 CLAIMS: list[str] = [c for c in REGISTRY if c.startswith(("primary.", "ctrl.yoked."))]

@@ -5,7 +5,7 @@ test of every method against the traditional one.
 A run that hits its budget unsolved is right-censored at the budget (register A23): a mean of
 capped times treats it as solved there. The Kaplan-Meier curve and the log-rank test treat it as
 "not solved by then", which is what it is. The restricted-mean readings of the Fig 6-8 claims
-(``<claim>.rmst``) are measured in ``paper_repro.comparisons`` from the same curves.
+(``<claim>.rmst``) are measured in ``paper_repro.study.comparisons`` from the same curves.
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro import survival
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.measures import column, until_solved
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
-from paper_repro.result import RunResult
 from paper_repro.scripts import cli_main
+from paper_repro.stats import survival
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.measures import column, until_solved
 
 NAME = "survival_curves"
 CLAIMS: list[str] = []

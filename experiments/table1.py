@@ -6,11 +6,11 @@ import itertools
 import sys
 from pathlib import Path
 
-from paper_repro.claims import Measurement
-from paper_repro.config import TrainConfig, make_config
-from paper_repro.context import Context
-from paper_repro.maze import ACTION_NAMES
+from paper_repro.core.config import TrainConfig, make_config
+from paper_repro.env.maze import ACTION_NAMES
 from paper_repro.scripts import cli_main
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "table1"
 CLAIMS = [

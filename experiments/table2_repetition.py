@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from paper_repro import stats
-from paper_repro.claims import Measurement
-from paper_repro.context import Context
-from paper_repro.scales import MAZE_IDS
 from paper_repro.scripts import cli_main
+from paper_repro.stats import paired as stats
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
+from paper_repro.study.scales import MAZE_IDS
 
 NAME = "table2_repetition"
 CLAIMS = [f"table2.{k}.{m}" for m in ("10", "15", "20") for k in ("random", "repeat", "pct")] + [

@@ -6,7 +6,7 @@ records, per run, whether the counts (updates, env steps, random actions, repeti
 solved_step, ...), the per-episode records and the final weights are identical, and per (maze,
 method) the paired success rates and median updates to solve of the two. Written to
 ``expectations/trainer_equivalence.json`` with provenance. The numpy trainer is
-``paper_repro/oracle.py``.
+``paper_repro/agent/oracle.py``.
 
     python experiments/trainer_equivalence.py [--seeds 30] [--max-env-steps 8000] [--out PATH]
 """
@@ -21,11 +21,11 @@ import sys
 import time
 from pathlib import Path
 
-from paper_repro.config import METHODS, make_config
-from paper_repro.oracle import train_oracle
-from paper_repro.paths import EXPECTATIONS
-from paper_repro.provenance import provenance
-from paper_repro.trainer import train, warm_up
+from paper_repro.agent.oracle import train_oracle
+from paper_repro.agent.trainer import train, warm_up
+from paper_repro.core.config import METHODS, make_config
+from paper_repro.core.paths import EXPECTATIONS
+from paper_repro.store.provenance import provenance
 
 COUNTS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions",
           "repetitions_stay", "resamples_rejected", "solved", "solved_episode", "solved_step", "solved_updates")  # fmt: skip
@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             )
     n_same = sum(r["counts_identical"] for r in runs)
     doc = {
-        "what": "compiled trainer vs the numpy trainer (paper_repro/oracle.py), same configs and seeds",
+        "what": "compiled trainer vs the numpy trainer (paper_repro/agent/oracle.py), same configs and seeds",
         "budget": {
             "max_env_steps": args.max_env_steps,
             "stop_when_solved": True,

@@ -24,14 +24,14 @@ from typing import Any
 import numpy as np
 from paper_repro.experiments import policies
 
+from paper_repro.agent.policy import greedy_actions, greedy_trace, run_layout
 from paper_repro.argtypes import positive_int
-from paper_repro.claims import Measurement
-from paper_repro.config import parse_maze
-from paper_repro.context import Context
+from paper_repro.core.config import parse_maze
 from paper_repro.plotting import METHOD_COLORS, describe_trace, draw_maze, draw_trace, figure
-from paper_repro.policy import greedy_actions, greedy_trace, run_layout
-from paper_repro.result import RunResult
 from paper_repro.scripts import cli_main
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import Measurement
+from paper_repro.study.context import Context
 
 NAME = "training_animation"
 CLAIMS: list[str] = []

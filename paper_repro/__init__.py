@@ -4,7 +4,7 @@ Avoidance and Path Planning" (lazy learning + removing unnecessary repetition).
 The heavy names (``train``, ``MazeEnv``, ``RunResult``) are imported on first use, so that the
 command line's ``--help`` and ``check`` do not pay for torch and the trainer. The maze envs
 (``paper_repro/Maze-{10x10,15x15,20x20}-v0``) are registered with Gymnasium when
-``paper_repro.maze`` is imported, and by ``import paper_repro`` if Gymnasium is already imported.
+``paper_repro.env.maze`` is imported, and by ``import paper_repro`` if Gymnasium is already imported.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ def _numba_cache_dir() -> None:
         return
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for f in sorted(here.glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    for f in sorted(here.rglob("*.py")):
+        h.update(f.relative_to(here).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     path = str(here / "__pycache__" / f"numba-{h.hexdigest()[:16]}")
     os.environ["NUMBA_CACHE_DIR"] = path  # read when numba is imported; worker processes inherit it
     if "numba" in sys.modules:  # already imported: its config too
@@ -38,16 +38,16 @@ def _numba_cache_dir() -> None:
 
 _numba_cache_dir()
 
-from paper_repro.config import LazyConfig, MazeConfig, TrainConfig, make_config  # noqa: E402
+from paper_repro.core.config import LazyConfig, MazeConfig, TrainConfig, make_config  # noqa: E402
 
 __version__ = "0.1.0"
 
-_LAZY = {"MazeEnv": "paper_repro.maze", "RunResult": "paper_repro.result", "train": "paper_repro.trainer"}
+_LAZY = {"MazeEnv": "paper_repro.env.maze", "RunResult": "paper_repro.store.result", "train": "paper_repro.agent.trainer"}
 
 __all__ = ["LazyConfig", "MazeConfig", "MazeEnv", "RunResult", "TrainConfig", "make_config", "train"]
 
 if "gymnasium" in sys.modules:
-    importlib.import_module("paper_repro.maze")
+    importlib.import_module("paper_repro.env.maze")
 
 
 def __getattr__(name: str) -> Any:

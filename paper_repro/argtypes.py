@@ -17,8 +17,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from paper_repro.config import ConfigError, parse_maze
-from paper_repro.paths import DEFAULT_RESULTS
+from paper_repro.core.config import ConfigError, parse_maze
+from paper_repro.core.paths import DEFAULT_RESULTS
 
 __all__ = [
     "MAX_SEEDS",

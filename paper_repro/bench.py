@@ -10,7 +10,7 @@ compiles or loads its cache).
 
 * compiled: ``train()``'s ``wall_time_s``, the training clock (episode-end checks excluded) and,
   next to it, training + checks.
-* numpy: the numpy trainer this package used before the compiled one (``paper_repro/oracle.py``),
+* numpy: the numpy trainer this package used before the compiled one (``paper_repro/agent/oracle.py``),
   its ``wall_time_s`` minus its ``eval_time_s`` (the same training clock) and, next to it, with
   the checks (its ``wall_time_s``, as it always measured).
 * SB3: ``time.perf_counter`` around ``model.learn`` (construction excluded).
@@ -54,11 +54,12 @@ import numpy as np
 import torch
 from numba import njit
 
-from paper_repro import cost_model, exploration, numerics, qnet, replay, schedules, trainer
+from paper_repro.agent import exploration, numerics, qnet, replay, schedules, trainer
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
-from paper_repro.config import MAZE_PRESETS, TrainConfig, make_config
-from paper_repro.maze import MazeEnv
-from paper_repro.paths import EXPECTATIONS, REPO_ROOT
+from paper_repro.core.config import MAZE_PRESETS, TrainConfig, make_config
+from paper_repro.core.paths import EXPECTATIONS, REPO_ROOT
+from paper_repro.env.maze import MazeEnv
+from paper_repro.stats import cost_model
 
 __all__ = [
     "FULL_REPRO_ENV_STEPS",
@@ -123,8 +124,8 @@ def run_ours(steps: int, seed: int = 0, train_rate: float | None = None) -> dict
 
 
 def _oracle():
-    """``paper_repro.oracle``: the numpy trainer, kept as the test oracle (imported when timed)."""
-    from paper_repro import oracle
+    """``paper_repro.agent.oracle``: the numpy trainer, kept as the test oracle (imported when timed)."""
+    from paper_repro.agent import oracle
 
     return oracle
 
@@ -157,7 +158,7 @@ def make_sb3(seed: int = 0, learning_starts: int = 200):
     import torch
     from stable_baselines3 import DQN
 
-    from paper_repro.trainer import seed_streams
+    from paper_repro.agent.trainer import seed_streams
 
     maze = MazeEnv(size=10, n_obstacles=9)
     maze.reset(seed=int(seed_streams(seed)["layout"].generate_state(1)[0]))  # train()'s layout
@@ -217,7 +218,7 @@ _RSS_CHILD = """
 import sys, torch
 torch.set_num_threads(1)
 from paper_repro import bench
-from paper_repro.trainer import warm_up
+from paper_repro.agent.trainer import warm_up
 warm_up()
 if sys.argv[1] != "imports_only":
     getattr(bench, sys.argv[1])(int(sys.argv[2]))
@@ -460,7 +461,7 @@ def episode_cost(n: int = 200_000, seed: int = 0) -> float:
     return 1e6 * c["wall_time_s"] / c["episodes"]
 
 
-_COMPILE_CHILD = "from paper_repro.trainer import warm_up; print(warm_up())"
+_COMPILE_CHILD = "from paper_repro.agent.trainer import warm_up; print(warm_up())"
 
 
 def compile_seconds() -> dict[str, float]:
@@ -516,7 +517,7 @@ def _spread(xs: Sequence[float], fmt: str = ",.0f") -> str:
 
 def calibrate(out: Path, n: int, seed: int = 0) -> dict[str, Any]:
     """Unit costs on this machine, each piece alone, for every maze; written atomically as JSON."""
-    from paper_repro.provenance import provenance
+    from paper_repro.store.provenance import provenance
 
     torch.set_num_threads(1)
     costs = unit_costs(n, tuple(MAZE_PRESETS), seed)
@@ -690,8 +691,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{min(20_000, 4 * steps):,} updates)"
     )
     if args.json is not None:
-        from paper_repro.provenance import provenance
-        from paper_repro.store import write_atomic
+        from paper_repro.store.cache import write_atomic
+        from paper_repro.store.provenance import provenance
 
         doc = {
             "maze": MAZE, "steps": steps, "reps": reps, "steps_per_s": rates, "steps_per_s_with_checks": with_checks,

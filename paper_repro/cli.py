@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.argtypes import OneLineParser, add_sweep_arguments, nonneg_float, nonneg_int
-from paper_repro.config import METHODS, ConfigError, make_config, make_env_config
+from paper_repro.core.config import METHODS, ConfigError, make_config, make_env_config
 
 __all__ = ["main"]
 
@@ -77,7 +77,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _train_maze(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
-    from paper_repro.trainer import train
+    from paper_repro.agent.trainer import train
 
     config = make_config(args.maze, args.method, **overrides)
     s = train(config, args.seed).summary()
@@ -99,8 +99,8 @@ def _train_maze(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[di
 
 def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     """``train --env ID``: a Gymnasium task on the zoo's values (the classic-control study)."""
-    from paper_repro.gym_trainer import make_env
-    from paper_repro.trainer import train
+    from paper_repro.agent.gym_trainer import make_env
+    from paper_repro.agent.trainer import train
 
     if args.method in ("norep", "combined"):
         raise ConfigError(
@@ -129,7 +129,7 @@ def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dic
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from paper_repro.check import LOCK, check_summary, load_summary, lock_difference, lock_versions
+    from paper_repro.study.check import LOCK, check_summary, load_summary, lock_difference, lock_versions
 
     summary = load_summary(args.summary)
     rows = check_summary(summary, load_summary(args.expected), timing=args.timing)
@@ -169,7 +169,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             "scales on their own seeds) nor rebuild the documents' generated blocks (python -m paper_repro "
             "report) at the end",
         )
-        p.set_defaults(func=("paper_repro.reproduce", func))  # imported when it runs: --help stays light
+        p.set_defaults(func=("paper_repro.study.reproduce", func))  # imported when it runs: --help stays light
     p = sub.add_parser(
         "check",
         help="compare a summary with committed expectations",
@@ -202,10 +202,10 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
         "figures' metadata): no stored runs, no training.",
     )
     p.add_argument("--check", action="store_true", help="write nothing; exit 1 if any block would change")
-    from paper_repro.paths import REPO_ROOT
+    from paper_repro.core.paths import REPO_ROOT
 
     p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
-    p.set_defaults(func=("paper_repro.report", "cmd_report"))
+    p.set_defaults(func=("paper_repro.study.report", "cmd_report"))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -226,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--a", required=True, metavar="JSON", help="set A's summary, e.g. expectations/powered.json")
     p.add_argument("--b", required=True, metavar="JSON", help="set B's summary, e.g. expectations/powered_b.json")
     p.add_argument("--out", required=True, metavar="JSON", help="where the pooled summary goes")
-    p.set_defaults(func=("paper_repro.pooling", "cmd_pool"))
+    p.set_defaults(func=("paper_repro.study.pooling", "cmd_pool"))
     return parser
 
 

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from paper_repro.stats import mean_ci_over_runs, mean_t_interval
+from paper_repro.stats.paired import mean_ci_over_runs, mean_t_interval
 
 __all__ = [
     "CONTROL_COLORS",
@@ -118,7 +118,7 @@ SOURCE_KEYS = ("Experiment", "Summary", "GitRevision")
 
 def _repo_path(path: Path) -> str:
     """``path`` relative to the repository checkout (POSIX), or absolute outside it."""
-    from paper_repro.paths import REPO_ROOT
+    from paper_repro.core.paths import REPO_ROOT
 
     path = Path(path).resolve()
     try:
@@ -134,8 +134,8 @@ def figure_source(stem: Path, script: str | None = None, summary: str | None = N
     ``<results>/summary.json``) and the git revision of the checkout."""
     import sys
 
-    from paper_repro.paths import EXPERIMENTS, FIGURES
-    from paper_repro.provenance import git_revision
+    from paper_repro.core.paths import EXPERIMENTS, FIGURES
+    from paper_repro.store.provenance import git_revision
 
     stem = Path(stem)
     known_script, known_summary = FIGURE_SOURCES.get(stem.name, (None, None))
@@ -244,7 +244,7 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
 
 def speedup_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[float]]]], title: str) -> Any:
     """Figs 6-8: time until solved and the updates behind it, per maze and arm (paired seeds).
-    ``columns`` is :func:`paper_repro.comparisons.speedup_columns`'s output."""
+    ``columns`` is :func:`paper_repro.study.comparisons.speedup_columns`'s output."""
     fig, axes = figure(2, 1, width=3.4, height=2.7)
     paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved")
     axes[0, 0].set_title(title)
@@ -255,14 +255,14 @@ def speedup_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[
 
 # -- mazes and greedy paths (Figs 1-2, the policies figure, the training animation) -----------------
 def maze_extent(size: int) -> tuple[float, float, float, float]:
-    """imshow extent of :func:`paper_repro.maze.render_layout` (one border cell each side) that
+    """imshow extent of :func:`paper_repro.env.maze.render_layout` (one border cell each side) that
     puts the centre of cell (row, col) at data point (x=col, y=row)."""
     return (-1.5, size + 0.5, size + 0.5, -1.5)
 
 
 def draw_maze(ax: Any, layout: Any, image: np.ndarray | None = None, agent_cell: int | None = None) -> None:
     """The maze as the env renders it (``image`` from ``render()``, else ``render_layout``)."""
-    from paper_repro.maze import render_layout
+    from paper_repro.env.maze import render_layout
 
     img = render_layout(layout, agent_cell) if image is None else image
     ax.imshow(img, extent=maze_extent(layout.size), interpolation="nearest")
@@ -274,9 +274,9 @@ def draw_maze(ax: Any, layout: Any, image: np.ndarray | None = None, agent_cell:
 
 
 def draw_trace(ax: Any, layout: Any, trace: Any, color: str) -> None:
-    """A :class:`paper_repro.policy.Trace` as arrows, one per move; a move that does not arrive
+    """A :class:`paper_repro.agent.policy.Trace` as arrows, one per move; a move that does not arrive
     is marked where it fails: x on the border (bump), X on the obstacle, o on the revisited cell."""
-    from paper_repro.maze import ACTIONS
+    from paper_repro.env.maze import ACTIONS
 
     n = len(trace.actions)
     if n == 0:

@@ -19,16 +19,16 @@ from types import ModuleType
 from typing import Any
 
 from paper_repro.argtypes import OneLineParser, add_sweep_arguments
-from paper_repro.context import Context, build_context
-from paper_repro.jsonsafe import json_safe
-from paper_repro.store import ResultStore, write_atomic
+from paper_repro.core.jsonsafe import json_safe
+from paper_repro.store.cache import ResultStore, write_atomic
+from paper_repro.study.context import Context, build_context
 
 __all__ = ["cli_main"]
 
 
 def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
-    from paper_repro.report import print_measurements
-    from paper_repro.reproduce import run_experiment
+    from paper_repro.study.report import print_measurements
+    from paper_repro.study.reproduce import run_experiment
 
     t0 = time.perf_counter()
     measurements, report = run_experiment(module, ctx)

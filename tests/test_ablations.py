@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from paper_repro.artefacts import load_experiment
-from paper_repro.claims import PRIMARY_ENDPOINTS
-from paper_repro.endpoints import ENDPOINT_FUNCTIONS
 from paper_repro.scripts import cli_main
+from paper_repro.study.artefacts import load_experiment
+from paper_repro.study.claims import PRIMARY_ENDPOINTS
+from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""Tests for paper_repro.aggregate (rliable) on tiny hand-computed matrices.
+"""Tests for paper_repro.stats.aggregate (rliable) on tiny hand-computed matrices.
 
 Skipped without rliable (the ``stats`` extra), except the check that its absence is reported.
 """
@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from paper_repro.aggregate import iqm, normalise, probability_of_improvement
+from paper_repro.stats.aggregate import iqm, normalise, probability_of_improvement
 
 needs_rliable = pytest.mark.skipif(
     importlib.util.find_spec("rliable") is None, reason="rliable not installed (extra 'stats')"
@@ -128,6 +128,6 @@ def test_rliable_random_state_alone_is_not_reproducible() -> None:
 
 
 def test_module_imports_without_rliable() -> None:
-    code = "import sys; import paper_repro.aggregate, paper_repro.survival; print('rliable' in sys.modules)"
+    code = "import sys; import paper_repro.stats.aggregate, paper_repro.stats.survival; print('rliable' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

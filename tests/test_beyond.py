@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from paper_repro.artefacts import load_experiment
-from paper_repro.scales import CLASSIC_SCALES, ClassicScale
+from paper_repro.study.artefacts import load_experiment
+from paper_repro.study.scales import CLASSIC_SCALES, ClassicScale
 
 pytest.importorskip("rliable")
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 import paper_repro
-from paper_repro import provenance
-from paper_repro.provenance import code_version, compute_modules
+from paper_repro.store import provenance
+from paper_repro.store.provenance import code_version, compute_modules
 
 PACKAGE = Path(paper_repro.__file__).resolve().parent
 
@@ -33,21 +33,21 @@ def edit(path: Path, old: str, new: str) -> None:
 def test_compute_modules_are_the_training_loops_imports() -> None:
     got = compute_modules()
     assert got == (
-        "config.py",
-        "exploration.py",
-        "gym_trainer.py",
-        "jsonsafe.py",
-        "maze.py",
-        "numerics.py",
-        "qnet.py",
-        "replay.py",
-        "result.py",
-        "schedules.py",
-        "trainer.py",
-        "warm.py",
+        "core/config.py",
+        "agent/exploration.py",
+        "agent/gym_trainer.py",
+        "core/jsonsafe.py",
+        "env/maze.py",
+        "agent/numerics.py",
+        "agent/qnet.py",
+        "agent/replay.py",
+        "store/result.py",
+        "agent/schedules.py",
+        "agent/trainer.py",
+        "agent/warm.py",
     )
     # the analysis, the runner and the registry are not part of it
-    for name in ("stats.py", "claims.py", "scales.py", "reproduce.py", "runner.py", "store.py", "plotting.py"):
+    for name in ("stats/paired.py", "study/claims.py", "study/scales.py", "study/reproduce.py", "study/runner.py", "store/cache.py", "plotting.py"):
         assert name not in got
 
 
@@ -62,18 +62,18 @@ def test_the_installed_version_is_the_copy_of_it(copy: Path) -> None:
     ("name", "old", "new"),
     [
         # docstrings: module, function, class
-        ("trainer.py", '"""``train(config, seed)', '"""Edited. ``train(config, seed)'),
-        ("gym_trainer.py", "checked: a ``Box`` observation", "checked (edited): a ``Box`` observation"),
-        ("result.py", '"""', '"""Edited docstring. '),
+        ("agent/trainer.py", '"""``train(config, seed)', '"""Edited. ``train(config, seed)'),
+        ("agent/gym_trainer.py", "checked: a ``Box`` observation", "checked (edited): a ``Box`` observation"),
+        ("store/result.py", '"""', '"""Edited docstring. '),
         # comments, and a comment-only line
-        ("trainer.py", "# episodes per kernel call", "# episodes per call of the kernel (edited)"),
-        ("gym_trainer.py", "from __future__ import annotations\n", "from __future__ import annotations\n# new\n"),
+        ("agent/trainer.py", "# episodes per kernel call", "# episodes per call of the kernel (edited)"),
+        ("agent/gym_trainer.py", "from __future__ import annotations\n", "from __future__ import annotations\n# new\n"),
         # layout: a blank line and line breaks inside brackets
-        ("qnet.py", "import contextlib\n", "import contextlib\n\n"),
-        ("trainer.py", "CHUNK = 1024", "CHUNK = (\n    1024\n)"),
+        ("agent/qnet.py", "import contextlib\n", "import contextlib\n\n"),
+        ("agent/trainer.py", "CHUNK = 1024", "CHUNK = (\n    1024\n)"),
         # a module that no training loop imports
-        ("stats.py", "import math\n", "import math\n\nEDITED = 1\n"),
-        ("claims.py", "import math\n", "import math\n\nEDITED = 1\n"),
+        ("stats/paired.py", "import math\n", "import math\n\nEDITED = 1\n"),
+        ("study/claims.py", "import math\n", "import math\n\nEDITED = 1\n"),
     ],
 )
 def test_edits_that_keep_the_version(copy: Path, name: str, old: str, new: str) -> None:
@@ -85,10 +85,10 @@ def test_edits_that_keep_the_version(copy: Path, name: str, old: str, new: str) 
 @pytest.mark.parametrize(
     ("name", "old", "new"),
     [
-        ("trainer.py", "CHUNK = 1024", "CHUNK = 512"),
-        ("gym_trainer.py", "import math\n", "import math\n\nEDITED = 1\n"),
-        ("replay.py", "import numpy as np\n", "import numpy as np\n\nEDITED = 1\n"),
-        ("config.py", "import math\n", "import math\n\nEDITED = 1\n"),
+        ("agent/trainer.py", "CHUNK = 1024", "CHUNK = 512"),
+        ("agent/gym_trainer.py", "import math\n", "import math\n\nEDITED = 1\n"),
+        ("agent/replay.py", "import numpy as np\n", "import numpy as np\n\nEDITED = 1\n"),
+        ("core/config.py", "import math\n", "import math\n\nEDITED = 1\n"),
     ],
 )
 def test_code_edits_change_the_version(copy: Path, name: str, old: str, new: str) -> None:
@@ -99,25 +99,26 @@ def test_code_edits_change_the_version(copy: Path, name: str, old: str, new: str
 
 def test_a_new_import_joins_the_compute_modules(copy: Path) -> None:
     before = code_version(copy)
-    edit(copy / "gym_trainer.py", "import math\n", "import math\n\nfrom paper_repro import stats\n")
-    assert "stats.py" in compute_modules(copy)
+    edit(copy / "agent/gym_trainer.py", "import math\n", "import math\n\nfrom paper_repro.stats import paired as stats\n")
+    assert "stats/paired.py" in compute_modules(copy)
     after = code_version(copy)
     assert after != before
-    edit(copy / "stats.py", "import math\n", "import math\n\nEDITED = 1\n")  # now part of a run
+    edit(copy / "stats/paired.py", "import math\n", "import math\n\nEDITED = 1\n")  # now part of a run
     assert code_version(copy) != after
 
 
 def test_relative_imports_are_followed(copy: Path) -> None:
-    edit(copy / "gym_trainer.py", "import math\n", "import math\n\nfrom . import stats\nfrom .survival import KM\n")
+    edit(copy / "agent/gym_trainer.py", "import math\n", "import math\n\nfrom ..stats import paired\nfrom ..stats.survival import KM\n")
     got = compute_modules(copy)
-    assert {"stats.py", "survival.py"} <= set(got)
+    assert {"stats/paired.py", "stats/survival.py"} <= set(got)
 
 
 def test_registry_hash_stays_byte_based(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     before = provenance._hash_files(provenance.REGISTRY_MODULES)
     for name in provenance.REGISTRY_MODULES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_bytes((PACKAGE / name).read_bytes())
     monkeypatch.setattr(provenance, "_PACKAGE_DIR", tmp_path)
     assert provenance._hash_files(provenance.REGISTRY_MODULES) == before
-    edit(tmp_path / "claims.py", "import math\n", "import math  # a comment\n")
+    edit(tmp_path / "study/claims.py", "import math\n", "import math  # a comment\n")
     assert provenance._hash_files(provenance.REGISTRY_MODULES) != before

@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from paper_repro.claims import Measurement, decide
-from paper_repro.config import make_config
-from paper_repro.cost_model import UnitCosts, counts_at, load_unit_costs, modelled_seconds
-from paper_repro.result import RunResult
+from paper_repro.core.config import make_config
+from paper_repro.stats.cost_model import UnitCosts, counts_at, load_unit_costs, modelled_seconds
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import Measurement, decide
 
 COSTS = UnitCosts(update=10.0, greedy_action=0.5, random_action=0.25, random_action_norep=0.5, env_step=0.1,
                   episode=2.0, episode_end_check={10: 8.0, 20: 40.0})  # fmt: skip
@@ -69,8 +69,8 @@ def test_superiority_rule(lo: float, hi: float, verdict: str) -> None:
 
 
 def test_matched_interval_is_pooled_steps_over_updates(tmp_path) -> None:
-    from paper_repro.context import Context
-    from paper_repro.scales import Protocol
+    from paper_repro.study.context import Context
+    from paper_repro.study.scales import Protocol
 
     protocol = Protocol(
         "t", (0,), ("6x6:3",), (1,), (("max_env_steps", 1500), ("learning_starts", 50)), 99, (7, 8)

@@ -1,7 +1,7 @@
 """Regression tests for defects found in review (another is in test_reliability.py).
 
 * 7: a huge maze (``train --maze 100000x100000``) hung for minutes allocating its layout; sizes
-  above :data:`~paper_repro.config.MAX_MAZE_SIZE` are rejected before anything is allocated.
+  above :data:`~paper_repro.core.config.MAX_MAZE_SIZE` are rejected before anything is allocated.
 * 9: after a non-editable ``pip install .`` there is no ``experiments/``; ``reproduce`` and
   ``figures`` say so in one line (exit 2) before they compute or write anything.
 * 10: ``noxfile.py`` pinned Python 3.11; no session may name an interpreter, so nox runs each on
@@ -17,12 +17,12 @@ from typing import Any
 
 import pytest
 
-import paper_repro.paths as paths_mod
-import paper_repro.trainer as trainer_mod
-from paper_repro.artefacts import EXPERIMENT_ORDER
+import paper_repro.agent.trainer as trainer_mod
+import paper_repro.core.paths as paths_mod
 from paper_repro.cli import main
-from paper_repro.config import MAX_MAZE_SIZE, ConfigError, MazeConfig, TrainConfig, parse_maze
-from paper_repro.paths import CheckoutMissing, require_checkout
+from paper_repro.core.config import MAX_MAZE_SIZE, ConfigError, MazeConfig, TrainConfig, parse_maze
+from paper_repro.core.paths import CheckoutMissing, require_checkout
+from paper_repro.study.artefacts import EXPERIMENT_ORDER
 
 ROOT = Path(__file__).resolve().parents[1]
 

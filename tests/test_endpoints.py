@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from paper_repro.claims import CLAIMS, Measurement, decide_families
-from paper_repro.config import make_config
-from paper_repro.endpoints import (
+from paper_repro.core.config import make_config
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import CLAIMS, Measurement, decide_families
+from paper_repro.study.endpoints import (
     compute_horizon,
     compute_to_solve,
     env_steps_to_solve,
@@ -20,7 +21,6 @@ from paper_repro.endpoints import (
     success_after_fixed_schedule,
     updates_to_solve,
 )
-from paper_repro.result import RunResult
 
 B = 1000  # a budget of 1000 env steps; C3 = 200, so the traditional arm makes 800 updates
 
@@ -124,7 +124,7 @@ def test_no_loss_labels() -> None:
 
 
 def _summary(seeds: list[int], cal: list[int], b: list[float], t: list[float], labels: tuple[str, str]) -> dict:
-    from paper_repro.provenance import registry_hash
+    from paper_repro.store.provenance import registry_hash
 
     claim = {"ours": sum(t) / sum(b) - 1, "ci_low": -0.6, "ci_high": -0.4, "direction": labels[0], "size": labels[1],
              "equivalence": None, "details": {"values": {"seeds": seeds, "baseline": b, "treatment": t}}}  # fmt: skip
@@ -133,7 +133,7 @@ def _summary(seeds: list[int], cal: list[int], b: list[float], t: list[float], l
 
 
 def test_pool_two_sets_and_the_replication_check() -> None:
-    from paper_repro.pooling import pool
+    from paper_repro.study.pooling import pool
 
     a = _summary([1, 2, 3], [10], [10.0, 20.0, 30.0], [5.0, 10.0, 15.0], ("decrease", "as paper"))
     b = _summary([4, 5, 6], [20], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], ("undetermined", "as paper"))
@@ -152,8 +152,8 @@ def test_pool_two_sets_and_the_replication_check() -> None:
 
 
 def test_pooled_power_by_hand() -> None:
-    from paper_repro.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS
-    from paper_repro.pooling import power
+    from paper_repro.study.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS
+    from paper_repro.study.pooling import power
 
     cid = "primary.compute.rho2.lazy.10"
     c = CLAIMS[cid]

@@ -1,4 +1,4 @@
-"""Tests for paper_repro.exploration (random actions and Algorithm 2's no-repetition rule)."""
+"""Tests for paper_repro.agent.exploration (random actions and Algorithm 2's no-repetition rule)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from paper_repro.config import MazeConfig
-from paper_repro.exploration import NoRepetition, RandomActionPolicy
-from paper_repro.maze import MazeEnv
+from paper_repro.agent.exploration import NoRepetition, RandomActionPolicy
+from paper_repro.core.config import MazeConfig
+from paper_repro.env.maze import MazeEnv
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 

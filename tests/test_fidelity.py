@@ -10,10 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from paper_repro import exploration, qnet, replay, schedules
-from paper_repro.config import ConfigError, make_config
-from paper_repro.maze import GOAL, MOVE, WALL
-from paper_repro.trainer import (
+from paper_repro.agent import exploration, qnet, replay, schedules
+from paper_repro.agent.trainer import (
     Count,
     Hyper,
     Learner,
@@ -25,6 +23,8 @@ from paper_repro.trainer import (
     seed_streams,
     train,
 )
+from paper_repro.core.config import ConfigError, make_config
+from paper_repro.env.maze import GOAL, MOVE, WALL
 
 # ------------------------------------------------------------------------------ TF1 RMSProp
 
@@ -318,7 +318,7 @@ def test_check_every_solved_streak_stops_mid_episode() -> None:
 
 def test_table2_percentage_without_first_steps_by_hand() -> None:
     """A49: 30 repetitions among 100 random actions of which 10 were first steps: 30 % and 33.3 %."""
-    from paper_repro.artefacts import load_experiment
+    from paper_repro.study.artefacts import load_experiment
 
     table2 = load_experiment("table2_repetition")
     c = {"random": np.array([100.0, 50.0]), "back": np.array([30.0, 10.0]), "first": np.array([10.0, 0.0])}

@@ -7,8 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from paper_repro import plotting
-from paper_repro.paths import EXPERIMENTS, FIGURES, REPO_ROOT
-from paper_repro.provenance import git_revision
+from paper_repro.core.paths import EXPERIMENTS, FIGURES, REPO_ROOT
+from paper_repro.store.provenance import git_revision
 
 
 def test_a_tiny_draw_of_fig6_records_its_source(tmp_path: Path) -> None:

@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 import torch
 
-from paper_repro.artefacts import load_experiment
-from paper_repro.config import ConfigError, MazeConfig, make_config
-from paper_repro.context import Context
-from paper_repro.exploration import NoRepetition
-from paper_repro.maze import bfs_distances, generate_layout, render_layout, shortest_path
-from paper_repro.policy import greedy_actions, greedy_path_length, greedy_trace, run_layout
-from paper_repro.qnet import build_mlp, init_params, q_table
-from paper_repro.result import RunResult
-from paper_repro.scales import Protocol
-from paper_repro.trainer import train
+from paper_repro.agent.exploration import NoRepetition
+from paper_repro.agent.policy import greedy_actions, greedy_path_length, greedy_trace, run_layout
+from paper_repro.agent.qnet import build_mlp, init_params, q_table
+from paper_repro.agent.trainer import train
+from paper_repro.core.config import ConfigError, MazeConfig, make_config
+from paper_repro.env.maze import bfs_distances, generate_layout, render_layout, shortest_path
+from paper_repro.store.result import RunResult
+from paper_repro.study.artefacts import load_experiment
+from paper_repro.study.context import Context
+from paper_repro.study.scales import Protocol
 
 UP, DOWN, LEFT, RIGHT = range(4)
 

@@ -1,6 +1,6 @@
 """The counts of a handful of short runs (every method on every maze, and the fidelity options),
 checked bit for bit against ``expectations/golden_counts.json``: a maze run computes the same
-numbers on every CPU (``paper_repro.qnet``'s fixed-order, unfused arithmetic), whichever BLAS
+numbers on every CPU (``paper_repro.agent.qnet``'s fixed-order, unfused arithmetic), whichever BLAS
 kernel or SIMD width the machine has. ``final_weights_sha256`` hashes the final network's float64
 bytes, so a difference in the last bit of any weight fails the test.
 
@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from paper_repro.config import METHODS, make_config
-from paper_repro.trainer import train
+from paper_repro.agent.trainer import train
+from paper_repro.core.config import METHODS, make_config
 
 GOLDEN = Path(__file__).resolve().parents[1] / "expectations" / "golden_counts.json"
 MAZES = ("10x10", "15x15", "20x20")
@@ -75,7 +75,7 @@ def test_golden_file_covers_every_method_and_maze(golden: dict[str, Any]) -> Non
 
 
 def write() -> None:
-    from paper_repro.provenance import code_version
+    from paper_repro.store.provenance import code_version
 
     runs = {case: golden_record(*args) for case, args in sorted(_cases().items())}
     payload = {"what": __doc__.split("\n\n")[0], "seed": SEED, "budget": BUDGET, "code_version": code_version(), "runs": runs}

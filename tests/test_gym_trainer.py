@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
+from paper_repro.agent.trainer import train
 from paper_repro.cli import main
-from paper_repro.config import ZOO_DQN, ConfigError, EnvConfig, TrainConfig, make_config, make_env_config
-from paper_repro.trainer import train
+from paper_repro.core.config import ZOO_DQN, ConfigError, EnvConfig, TrainConfig, make_config, make_env_config
 
 SMALL = {"hidden": (16, 16), "max_env_steps": 400, "learning_starts": 100, "env.eval_every": 200,
          "env.eval_episodes": 2}  # fmt: skip

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from numba import carray, cfunc
 
-from paper_repro import exploration, schedules
-from paper_repro.config import ConfigError, config_hash, make_config
-from paper_repro.trainer import train
+from paper_repro.agent import exploration, schedules
+from paper_repro.agent.trainer import train
+from paper_repro.core.config import ConfigError, config_hash, make_config
 
 LEARNING_STARTS = 50
 

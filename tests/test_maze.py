@@ -1,4 +1,4 @@
-"""Tests for paper_repro.maze (the §4.1 grid world) and MazeConfig's validation."""
+"""Tests for paper_repro.env.maze (the §4.1 grid world) and MazeConfig's validation."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import paper_repro  # noqa: F401  (registers the gymnasium ids)
-from paper_repro.config import ConfigError, MazeConfig
-from paper_repro.maze import MazeEnv, generate_layout
+from paper_repro.core.config import ConfigError, MazeConfig
+from paper_repro.env.maze import MazeEnv, generate_layout
 
 PRESETS = {"10x10": (10, 9), "15x15": (15, 27), "20x20": (20, 52)}
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3

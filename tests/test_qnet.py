@@ -1,4 +1,4 @@
-"""Tests for paper_repro.qnet: the compiled DQN step against hand values, torch autograd + torch.optim,
+"""Tests for paper_repro.agent.qnet: the compiled DQN step against hand values, torch autograd + torch.optim,
 and the numpy oracle (bit for bit, on any CPU)."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import pytest
 import torch
 from torch import nn
 
-from paper_repro import qnet
-from paper_repro.oracle import DQNLearner, chain_matmul
-from paper_repro.qnet import build_mlp
+from paper_repro.agent import qnet
+from paper_repro.agent.oracle import DQNLearner, chain_matmul
+from paper_repro.agent.qnet import build_mlp
 
 GAMMA = 0.9
 LR = 0.01

@@ -23,10 +23,10 @@ from typing import Any
 
 import pytest
 
-import paper_repro.runner as runner_mod
-from paper_repro.result import RunResult
-from paper_repro.runner import RunSpec, run_sweep, spec
-from paper_repro.store import CacheWarning, ResultStore, StoreError, run_key
+import paper_repro.study.runner as runner_mod
+from paper_repro.store.cache import CacheWarning, ResultStore, StoreError, run_key
+from paper_repro.store.result import RunResult
+from paper_repro.study.runner import RunSpec, run_sweep, spec
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Runs are keyed by this code version, in the test and in its driver processes: the real one
@@ -78,10 +78,10 @@ def write_driver(tmp_path: Path, specs: list[RunSpec], workers: int, prelude: st
     driver.write_text(
         textwrap.dedent(f"""\
         import json, os, sys
-        import paper_repro.runner
-        from paper_repro.config import TrainConfig
-        from paper_repro.runner import RunSpec, run_sweep
-        paper_repro.runner.code_version = lambda: {VERSION!r}
+        import paper_repro.study.runner
+        from paper_repro.core.config import TrainConfig
+        from paper_repro.study.runner import RunSpec, run_sweep
+        paper_repro.study.runner.code_version = lambda: {VERSION!r}
         {textwrap.indent(textwrap.dedent(prelude), "        ").strip()}
         specs = [RunSpec(TrainConfig.from_dict(c), seed, label)
                  for c, seed, label in json.load(open({str(tmp_path / "specs.json")!r}))]
@@ -156,7 +156,7 @@ KILL_AFTER = 3
 #: (the driver's prelude); nothing in the package changes.
 BLOCK_AFTER_KTH_SAVE = f"""
     import threading
-    import paper_repro.store as store_mod
+    import paper_repro.store.cache as store_mod
     _real_save = store_mod.ResultStore.save
     _saved = [0]
     def _save(self, result, code_version):
@@ -218,7 +218,7 @@ def test_sigkill_mid_sweep_then_resume(tmp_path: Path, slow_reference: dict[RunS
 
 # -- killed between writing the temp file and renaming it -----------------------------------
 KILL_ON_THIRD_REPLACE = """
-    import paper_repro.store as store_mod
+    import paper_repro.store.cache as store_mod
     _real_replace = os.replace
     _calls = [0]
     def _replace(src, dst):
@@ -332,7 +332,7 @@ UNSAFE_NAMES = UNSAFE_MODULES | {"read_pickle", "to_pickle", "Unpickler"}
 
 
 def source_files() -> list[Path]:
-    files = sorted((ROOT / "paper_repro").glob("*.py")) + sorted((ROOT / "experiments").glob("*.py"))
+    files = sorted((ROOT / "paper_repro").rglob("*.py")) + sorted((ROOT / "experiments").glob("*.py"))
     assert len(files) > 10
     return files
 

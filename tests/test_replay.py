@@ -1,11 +1,11 @@
-"""Tests for paper_repro.replay (the ring-buffer replay memory D)."""
+"""Tests for paper_repro.agent.replay (the ring-buffer replay memory D)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from paper_repro.replay import ROW, ReplayMemory, sample, store
+from paper_repro.agent.replay import ROW, ReplayMemory, sample, store
 
 
 def add(mem: ReplayMemory, obs, action, reward, next_obs, terminated) -> None:

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from paper_repro import report, report_blocks
 from paper_repro.cli import main
-from paper_repro.paths import REPO_ROOT
+from paper_repro.core.paths import REPO_ROOT
+from paper_repro.study import report, report_blocks
 
 
 def test_committed_documents_are_what_report_regenerates() -> None:
@@ -130,9 +130,16 @@ def _layout_paths(readme: str) -> list[str]:
 
 def test_every_path_in_the_readme_layout_exists() -> None:
     paths = _layout_paths((REPO_ROOT / "README.md").read_text())
-    assert "paper_repro/exploration.py" in paths and "experiments/" in paths
+    assert "paper_repro/agent/exploration.py" in paths and "experiments/" in paths
     missing = [p for p in paths if not (REPO_ROOT / p).exists()]
     assert not missing, f"README's layout names missing paths: {missing}"
+
+
+def _module_named(name: str) -> str:
+    """The dotted name of the package's module ``name``.py, whichever subpackage holds it."""
+    package = REPO_ROOT / "paper_repro"
+    (path,) = package.rglob(f"{name}.py")
+    return ".".join(["paper_repro", *path.relative_to(package).with_suffix("").parts])
 
 
 def test_the_readme_run_path_names_functions_that_exist() -> None:
@@ -144,7 +151,7 @@ def test_the_readme_run_path_names_functions_that_exist() -> None:
         if module in ("nox", "summary"):
             continue
         mod = {"Context": "context", "RunResult": "result"}.get(module, module)
-        obj = importlib.import_module(f"paper_repro.{mod}")
+        obj = importlib.import_module(_module_named(mod))
         target = getattr(obj, module) if module in ("Context", "RunResult") else obj
         assert hasattr(target, name), f"README's run path names {module}.{name}, which does not exist"
 
@@ -172,7 +179,7 @@ def test_prose_quotes_no_measured_number(name: str) -> None:
 
 
 def test_ablation_primary_table_cells() -> None:
-    from paper_repro.report_blocks import ABLATION_PRIMARY, ablation_primary_table
+    from paper_repro.study.report_blocks import ABLATION_PRIMARY, ablation_primary_table
 
     rel = {"estimate": -0.123, "ci": [-0.2, -0.05], "n": 30, "kind": "relative", "direction": "decrease"}
     diff = {"estimate": 0.02, "ci": [-0.01, 0.05], "n": 30, "kind": "difference", "direction": "undetermined"}
@@ -198,7 +205,7 @@ def test_reproduce_md_answers_first_and_stays_short() -> None:
 def test_logrank_block_reads_each_sets_details() -> None:
     import json
 
-    from paper_repro.report_blocks import render
+    from paper_repro.study.report_blocks import render
 
     text = render(REPO_ROOT, "logrank")
     rows = [line for line in text.splitlines()[2:] if line.startswith("| ")]

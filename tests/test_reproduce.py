@@ -9,12 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from paper_repro.artefacts import EXPERIMENT_ORDER, load_experiment
-from paper_repro.check import check_summary
-from paper_repro.claims import CLAIMS, Measurement, decide
-from paper_repro.context import Context, MissingRuns
-from paper_repro.reproduce import reproduction_runs, run_all
-from paper_repro.scales import Protocol
+from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
+from paper_repro.study.check import check_summary
+from paper_repro.study.claims import CLAIMS, Measurement, decide
+from paper_repro.study.context import Context, MissingRuns
+from paper_repro.study.reproduce import reproduction_runs, run_all
+from paper_repro.study.scales import Protocol
 
 CLAIM_IDS_IN_CLAIMS_MD = [
     "setup.mazes",
@@ -50,7 +50,7 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
-    from paper_repro.claims import CONTROLS, PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS
+    from paper_repro.study.claims import CONTROLS, PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS
 
     assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
     readings = {f"{c}{r}" for c in TIME_CLAIMS for r in (".modelled", ".rmst")}
@@ -340,7 +340,7 @@ def test_timing_counts_mode_compares_counts_exactly_and_times_loosely() -> None:
 
 
 def test_committed_expectations_cover_every_claim() -> None:
-    from paper_repro.paths import EXPECTATIONS
+    from paper_repro.core.paths import EXPECTATIONS
 
     for name in ("full.json", "quick.json"):
         data = json.loads((EXPECTATIONS / name).read_text())
@@ -355,9 +355,9 @@ def test_committed_expectations_cover_every_claim() -> None:
 def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_path: Path) -> None:
     """One sweep in a seeded random order; a (maze, seed) block stays together, its arms
     are shuffled; neither arms nor mazes run as a group; the results do not depend on the order."""
-    from paper_repro.reproduce import arms, calibration_runs, sweep_order
-    from paper_repro.runner import run_sweep
-    from paper_repro.scales import SCALES
+    from paper_repro.study.reproduce import arms, calibration_runs, sweep_order
+    from paper_repro.study.runner import run_sweep
+    from paper_repro.study.scales import SCALES
 
     sweep = {"results_dir": tmp_path, "workers": 1, "executor": None, "scheduler": None, "progress": False}
     quick = Context(SCALES["quick"], sweep)
@@ -385,6 +385,6 @@ def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_
 
 
 def ctx_spec(method: str, seed: int):
-    from paper_repro.runner import spec
+    from paper_repro.study.runner import spec
 
     return spec("5x5:2", method, seed, max_episodes=20)

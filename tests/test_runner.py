@@ -1,4 +1,4 @@
-"""Tests for paper_repro.runner (cached and parallel sweeps) and the sweep options of
+"""Tests for paper_repro.study.runner (cached and parallel sweeps) and the sweep options of
 paper_repro.argtypes (seed specs, --resume / --fresh, ...)."""
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import paper_repro.argtypes as argtypes
+from paper_repro.agent.trainer import train
 from paper_repro.argtypes import add_sweep_arguments, parse_seeds, sweep_kwargs, usable_cores
-from paper_repro.config import TrainConfig
-from paper_repro.paths import DEFAULT_RESULTS
-from paper_repro.result import RunResult
-from paper_repro.runner import RunSpec, run_sweep, spec
-from paper_repro.store import CacheWarning, ResultStore
-from paper_repro.trainer import train
+from paper_repro.core.config import TrainConfig
+from paper_repro.core.paths import DEFAULT_RESULTS
+from paper_repro.store.cache import CacheWarning, ResultStore
+from paper_repro.store.result import RunResult
+from paper_repro.study.runner import RunSpec, run_sweep, spec
 
 TINY = {"max_episodes": 30}
 

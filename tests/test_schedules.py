@@ -1,4 +1,4 @@
-"""Tests for paper_repro.schedules (every-N, Algorithm 1's lazy schedule, the fixed rate)."""
+"""Tests for paper_repro.agent.schedules (every-N, Algorithm 1's lazy schedule, the fixed rate)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from paper_repro.schedules import EveryN, Lazy, Rate
+from paper_repro.agent.schedules import EveryN, Lazy, Rate
 
 
 def trained_steps(schedule: EveryN | Rate, signals: dict[int, float] | None = None, last: int = 24) -> list[int]:

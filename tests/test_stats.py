@@ -1,4 +1,4 @@
-"""Tests for paper_repro.stats against hand-computed values."""
+"""Tests for paper_repro.stats.paired against hand-computed values."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats as sps
 
-from paper_repro.stats import (
+from paper_repro.stats.paired import (
     PairedComparison,
     TostResult,
     bootstrap_ci,

@@ -1,4 +1,4 @@
-"""Tests for paper_repro.store: atomic writes, validation, quarantine."""
+"""Tests for paper_repro.store.cache: atomic writes, validation, quarantine."""
 
 from __future__ import annotations
 
@@ -11,12 +11,19 @@ from pathlib import Path
 
 import pytest
 
-from paper_repro import store as store_mod
-from paper_repro.config import make_config
-from paper_repro.provenance import code_version, provenance
-from paper_repro.result import RunResult
-from paper_repro.store import SCHEMA_VERSION, CacheWarning, ResultStore, StoreError, payload_checksum, run_key
-from paper_repro.trainer import train
+from paper_repro.agent.trainer import train
+from paper_repro.core.config import make_config
+from paper_repro.store import cache as store_mod
+from paper_repro.store.cache import (
+    SCHEMA_VERSION,
+    CacheWarning,
+    ResultStore,
+    StoreError,
+    payload_checksum,
+    run_key,
+)
+from paper_repro.store.provenance import code_version, provenance
+from paper_repro.store.result import RunResult
 
 VERSION = "testversion0001"
 CONFIG = make_config("5x5:2", "traditional", max_episodes=30)
@@ -85,7 +92,7 @@ def test_saved_text_is_the_canonical_json_of_the_record(store: ResultStore, resu
 
 
 def test_json_safe_float_lists_fast_path_matches_the_general_rule() -> None:
-    from paper_repro.jsonsafe import json_safe
+    from paper_repro.core.jsonsafe import json_safe
 
     floats = [1.5, math.nan, -0.0, math.inf, -math.inf, 2.0]
     assert json_safe(floats) == [1.5, None, -0.0, None, None, 2.0]

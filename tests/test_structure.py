@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from paper_repro.claims import Measurement
-from paper_repro.config import make_config
-from paper_repro.measures import counts_summary, until_solved
-from paper_repro.report import print_measurements
-from paper_repro.result import RunResult
-from paper_repro.stats import compare_ratio_of_means, min_detectable_effect
+from paper_repro.core.config import make_config
+from paper_repro.stats.paired import compare_ratio_of_means, min_detectable_effect
+from paper_repro.store.result import RunResult
+from paper_repro.study.claims import Measurement
+from paper_repro.study.measures import counts_summary, until_solved
+from paper_repro.study.report import print_measurements
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,7 +64,7 @@ def test_a_run_solved_with_zero_updates_counts_zero() -> None:
 
 
 def test_no_experiment_or_library_code_uses_or_for_counts() -> None:
-    for path in [*ROOT.glob("experiments/*.py"), *ROOT.glob("paper_repro/*.py")]:
+    for path in [*ROOT.glob("experiments/*.py"), *ROOT.glob("paper_repro/**/*.py")]:
         text = path.read_text()
         assert '["solved_updates"] or' not in text and '["solved_step"] or' not in text, path.name
 
@@ -105,7 +105,7 @@ def test_check_and_help_do_not_import_torch_or_gymnasium(tmp_path: Path) -> None
     code = (
         "import sys; from paper_repro.cli import main; "
         f"main(['check', '--summary', {str(summary)!r}, '--expected', {str(summary)!r}]); "
-        "heavy = [m for m in ('torch', 'gymnasium', 'numba', 'paper_repro.trainer') if m in sys.modules]; "
+        "heavy = [m for m in ('torch', 'gymnasium', 'numba', 'paper_repro.agent.trainer') if m in sys.modules]; "
         "print(heavy)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
@@ -146,8 +146,8 @@ def test_numba_cache_is_keyed_by_the_package_sources() -> None:
 
     here = Path(paper_repro.__file__).resolve().parent
     h = hashlib.sha256()
-    for f in sorted(here.glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    for f in sorted(here.rglob("*.py")):
+        h.update(f.relative_to(here).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     probe = (
         "import paper_repro, os, numba; print(os.environ['NUMBA_CACHE_DIR']); print(numba.config.CACHE_DIR)"
     )
@@ -165,7 +165,7 @@ def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> 
     module of the package, its experiments or its tests loads a file by path or edits sys.path."""
     import paper_repro.experiments as experiments
 
-    from paper_repro.artefacts import load_experiment
+    from paper_repro.study.artefacts import load_experiment
 
     files = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if p.stem != "__init__")
     assert sorted(experiments.MODULES) == files and len(set(experiments.MODULES)) == len(files)

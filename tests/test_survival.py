@@ -1,4 +1,4 @@
-"""Tests for paper_repro.survival against hand-computed Kaplan–Meier, RMST and log-rank values."""
+"""Tests for paper_repro.stats.survival against hand-computed Kaplan–Meier, RMST and log-rank values."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from paper_repro.survival import (
+from paper_repro.stats.survival import (
     _rmst_rows,
     compare_rmst,
     compare_rmst_over_tasks,

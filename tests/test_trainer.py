@@ -1,4 +1,4 @@
-"""Tests for paper_repro.trainer, paper_repro.result and paper_repro.config (make_config & validation)."""
+"""Tests for paper_repro.agent.trainer, paper_repro.store.result and paper_repro.core.config (make_config & validation)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,13 @@ import numpy as np
 import pytest
 from gymnasium.utils import seeding
 
-import paper_repro.trainer as trainer_mod
-from paper_repro import qnet
-from paper_repro.config import (
+import paper_repro.agent.trainer as trainer_mod
+from paper_repro.agent import qnet
+from paper_repro.agent.numerics import pairwise_sum as _pairwise_sum
+from paper_repro.agent.oracle import train_oracle
+from paper_repro.agent.policy import greedy_path_length
+from paper_repro.agent.trainer import maze_step, seed_streams, train
+from paper_repro.core.config import (
     METHODS,
     ConfigError,
     LazyConfig,
@@ -22,12 +26,8 @@ from paper_repro.config import (
     make_config,
     parse_maze,
 )
-from paper_repro.maze import MazeEnv, bfs_distances, generate_layout
-from paper_repro.numerics import pairwise_sum as _pairwise_sum
-from paper_repro.oracle import train_oracle
-from paper_repro.policy import greedy_path_length
-from paper_repro.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
-from paper_repro.trainer import maze_step, seed_streams, train
+from paper_repro.env.maze import MazeEnv, bfs_distances, generate_layout
+from paper_repro.store.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
 
 SMALL = "5x5:2"
 LS = 200  # default learning_starts (C3)
@@ -509,7 +509,7 @@ ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_ac
 )
 def test_compiled_run_is_the_numpy_oracles_run(maze: str, method: str, seed: int, overrides: dict) -> None:
     """Same counts, same per-episode records and the same final weights, to the last bit, on any
-    CPU, as the numpy trainer (``paper_repro/oracle.py``)."""
+    CPU, as the numpy trainer (``paper_repro/agent/oracle.py``)."""
     cfg = make_config(maze, method, max_env_steps=3000, **overrides)
     got, want = train(cfg, seed), train_oracle(cfg, seed)
     assert {k: got.counters[k] for k in ORACLE_KEYS} == {k: want.counters[k] for k in ORACLE_KEYS}

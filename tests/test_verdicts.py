@@ -1,4 +1,4 @@
-"""Tests for paper_repro.verdicts against hand-computed labels, Holm adjustments, Gehan scores and
+"""Tests for paper_repro.study.verdicts against hand-computed labels, Holm adjustments, Gehan scores and
 RMSTs, and against the package's single-maze comparisons where they coincide."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from paper_repro.stats import compare_ratio_of_means
-from paper_repro.survival import compare_rmst
-from paper_repro.verdicts import (
+from paper_repro.stats.paired import compare_ratio_of_means
+from paper_repro.stats.survival import compare_rmst
+from paper_repro.study.verdicts import (
     bonferroni_level,
     direction,
     flip,
@@ -392,7 +392,7 @@ def test_stratified_relative_change_zero_baseline_mean_is_nan() -> None:
 
 
 def test_transfers_rule_of_the_classic_control_study() -> None:
-    from paper_repro.verdicts import transfers
+    from paper_repro.study.verdicts import transfers
 
     assert transfers((0.01, 0.2), (0.3, 0.5)) == {"time_saved": True, "performance_kept": True, "transfers": True}
     assert transfers((0.0, 0.2), (0.3, 0.6))["time_saved"] is False  # a CI touching 0 saves nothing

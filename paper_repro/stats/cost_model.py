@@ -1,0 +1,211 @@
+"""A machine-independent training cost: modelled time = Σ count × unit cost.
+
+Every run records its counts (updates, greedy actions, random actions, env steps, episode-end
+checks). The unit costs, in µs per unit on one machine, are measured one by one in isolation by
+``python -m paper_repro.bench --calibrate`` and committed with their provenance in
+``expectations/unit_costs.json``. With the committed costs the modelled time of a run is a
+deterministic function of its counts, so verdicts read from it do not move with the machine's load,
+and CI checks them strictly; the measured wall time stays an informative reading beside it.
+
+The *training* reading leaves out the episode-end solved check and the Fig 4/9 diagnostics (neither
+the paper's loop nor Morvan's has them); ``with_eval=True`` adds them (one check per episode).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from paper_repro.core.paths import EXPECTATIONS
+from paper_repro.store.result import RunResult
+
+__all__ = [
+    "UNIT_COSTS",
+    "UnitCosts",
+    "counts_at",
+    "gym_modelled_seconds",
+    "gym_unit_costs",
+    "load_unit_costs",
+    "modelled_seconds",
+    "unit_costs_from",
+]
+
+UNIT_COSTS: Path = EXPECTATIONS / "unit_costs.json"
+
+
+@dataclass(frozen=True)
+class UnitCosts:
+    """µs per unit: a gradient update, a greedy action, a random action (uniform, and redrawn by the
+    no-repetition rule), an env step, an episode boundary, and the episode-end check of each maze
+    size."""
+
+    update: float
+    greedy_action: float
+    random_action: float
+    random_action_norep: float
+    env_step: float
+    episode: float
+    episode_end_check: dict[int, float]
+    source: str = ""
+    sb3: dict[str, float] | None = None
+    """Stable-Baselines3's µs per env step and per update, if the calibration measured them."""
+
+    def check(self, size: int) -> float:
+        """The episode-end check's cost on a ``size``×``size`` maze (nearest measured size, scaled
+        by the number of cells: the check is one forward pass over every cell)."""
+        if size in self.episode_end_check:
+            return self.episode_end_check[size]
+        near = min(self.episode_end_check, key=lambda s: abs(s - size))
+        return self.episode_end_check[near] * (size * size) / (near * near)
+
+
+def _parse(d: dict[str, Any], source: str) -> UnitCosts:
+    c = d["costs"]
+    checks = {
+        int(k.rsplit("_", 1)[-1].split("x")[0]): float(v) for k, v in c.items() if "episode_end_check_" in k
+    }
+    return UnitCosts(
+        update=float(c["us_per_update"]),
+        greedy_action=float(c["us_per_greedy_action"]),
+        random_action=float(c["us_per_random_action"]),
+        random_action_norep=float(c["us_per_random_action_norep"]),
+        env_step=float(c["us_per_env_step"]),
+        episode=float(c.get("us_per_episode", 0.0)),
+        episode_end_check=checks,
+        source=source,
+        sb3=d.get("sb3"),
+    )
+
+
+def unit_costs_from(costs: dict[str, float], source: str = "") -> UnitCosts:
+    """:class:`UnitCosts` from a ``{"us_per_update": ..., ...}`` mapping (the bench's ``costs``)."""
+    return _parse({"costs": costs}, source)
+
+
+@lru_cache(maxsize=4)
+def load_unit_costs(path: Path = UNIT_COSTS) -> UnitCosts:
+    """The committed unit costs (``ValueError``, one line, if the file is missing or malformed)."""
+    try:
+        return _parse(json.loads(Path(path).read_text()), str(path))
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(
+            f"cannot read the unit costs {path}: {e}; run: python -m paper_repro.bench --calibrate"
+        ) from None
+
+
+def counts_at(r: RunResult, point: str) -> dict[str, int]:
+    """A run's counts at ``point``: ``solved`` (the solved episode, else the end of the run), ``budget``
+    (the fixed-budget episode, ``min_episodes``; the end if the run stopped sooner) or ``end``."""
+    ep = r.episodes
+    last = len(ep["env_steps"]) - 1
+    k = last
+    if point == "solved" and r.counters["solved"]:
+        k = int(r.counters["solved_episode"]) - 1
+    elif point == "budget" and r.config.min_episodes:
+        k = min(r.config.min_episodes - 1, last)
+    elif point not in ("solved", "budget", "end"):
+        raise ValueError(f"unknown point {point!r}")
+    steps, random = int(ep["env_steps"][k]), int(ep["random_actions"][k])
+    return {"updates": int(ep["updates"][k]), "env_steps": steps, "random_actions": random,
+            "greedy_actions": steps - random, "checks": k + 1}  # fmt: skip
+
+
+def modelled_seconds(
+    r: RunResult, costs: UnitCosts, point: str = "solved", *, with_eval: bool = False
+) -> float:
+    """Σ count × unit cost of ``r`` up to ``point`` (see :func:`counts_at`), in seconds."""
+    n = counts_at(r, point)
+    random_cost = costs.random_action_norep if r.config.uses_norep else costs.random_action
+    us = (
+        n["updates"] * costs.update
+        + n["greedy_actions"] * costs.greedy_action
+        + n["random_actions"] * random_cost
+        + n["env_steps"] * costs.env_step
+        + n["checks"] * costs.episode  # one episode boundary per episode
+    )
+    if with_eval:
+        us += n["checks"] * costs.check(r.config.maze.size)
+    return us / 1e6
+
+
+# -- the classic-control study's (a Gymnasium env, the package's own trainer) ---------------------
+
+
+def gym_unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, float]:
+    """Seconds of one gradient step (sample + update), one env step (+ store, the ε coin and the
+    schedule's question) and one greedy forward pass at ``config``'s sizes, each the best of
+    ``repeats`` timings of ``n`` calls, on this machine now, with one BLAS thread and subnormals
+    flushed as the runs have them (A43: the classic-control study's unit costs, measured per
+    invocation; the maze's are the committed :data:`UNIT_COSTS`)."""
+    import time
+
+    import numpy as np
+    import torch
+
+    from paper_repro.agent import qnet, replay, schedules
+    from paper_repro.agent.gym_trainer import make_env
+    from paper_repro.agent.trainer import warm_up
+
+    warm_up()
+    env = make_env(config.env.id)
+    d, k = int(env.observation_space.shape[0]), int(env.action_space.n)
+    sizes = qnet.layer_sizes(config.hidden, d, k)
+    net = qnet.init_params(config.hidden, config.init, torch.Generator().manual_seed(0), d, k)
+    target, opt = net.copy(), qnet.new_optimizer_state(net.size)
+    scratch, buf = np.empty((3, qnet.work_size(sizes, config.batch_size))), np.empty((2, int(sizes.max())))
+    memory = replay.ReplayMemory(max(config.batch_size, 2 * n), d)
+    rows, acts = np.empty((config.batch_size, 2 * d + 2)), np.empty(config.batch_size, dtype=np.int64)
+    rng = np.random.default_rng(0)
+    obs = np.asarray(env.reset(seed=0)[0], dtype=np.float64)
+
+    lazy = schedules.Lazy(n=1, learning_starts=10**9)  # asked, never trains
+
+    def env_steps() -> None:  # the loop's per-step work besides the update and the greedy forward
+        nonlocal obs
+        for i in range(n):
+            config.env.epsilon(i, config.max_env_steps) > rng.random()  # noqa: B015 - timed, not used
+            schedules.should_train(schedules.compiled(lazy), i, 1.0)
+            nxt, r, term, trunc, _ = env.step(int(rng.integers(0, k)))
+            nxt = np.asarray(nxt, dtype=np.float64)
+            replay.store(memory.table, memory.actions, memory.state, obs, 0, float(r), nxt, term)
+            obs = nxt if not (term or trunc) else np.asarray(env.reset()[0], dtype=np.float64)
+
+    rule = qnet.UpdateRule(0.99, True, qnet.OPTIMIZERS[config.optimizer], 1e-4)
+
+    def updates() -> None:
+        for i in range(n):
+            replay.sample(rng, memory.table, memory.actions, memory.state[1], rows, acts)
+            qnet.dqn_update(net, target, sizes, rows, acts, rule, opt, i + 1, scratch)
+
+    def forwards() -> None:
+        for _ in range(n):
+            qnet.forward_one(net, sizes, obs, buf)
+
+    out = {}
+    env_steps()  # fills the memory before any update samples it
+    with qnet.one_blas_thread(), qnet.flush_subnormals():  # as trainer.train runs a gym env
+        for name, fn in (("env_step", env_steps), ("update", updates), ("forward", forwards)):
+            best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                fn()
+                best = min(best, time.perf_counter() - t0)
+            out[name] = best / n
+    env.close()
+    return out
+
+
+def gym_modelled_seconds(r: RunResult, costs: dict[str, float], point: str = "end") -> float:
+    """Cost-weighted counts of a Gymnasium run ``r``, in seconds, by :func:`gym_unit_costs`: updates, env steps and greedy forward passes up
+    to the end of the run (``point="end"``); the greedy count at the solved point is not recorded,
+    so ``solved`` scales it by the share of env steps."""
+    if point == "end":
+        n_upd, n_env, n_fwd = r.counters["updates"], r.counters["env_steps"], r.counters["greedy_forwards"]
+    else:
+        n_upd, n_env = r.counters["solved_updates"], r.counters["solved_step"]
+        n_fwd = r.counters["greedy_forwards"] * n_env / max(1, r.counters["env_steps"])
+    return n_upd * costs["update"] + n_env * costs["env_step"] + n_fwd * costs["forward"]

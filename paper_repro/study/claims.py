@@ -1,0 +1,880 @@
+"""The claims registry: every number of ``shared/paper/claims.md``, its metric, its verdict rule and
+its check tolerance, fixed in code *before* any measurement and never tuned afterwards.
+
+This module is the one place where verdicts are decided. An experiment measures (a
+:class:`Measurement`: our number, its CI and, in ``details``, the quantities a rule reads); the
+claim's rule turns that into one of :data:`VERDICTS` (:func:`decide`); ``check`` compares a re-run
+with committed expectations within the claim's check tolerance (:func:`check_summary` in
+``paper_repro.study.check`` reads them from here).
+
+Verdicts: ``reproduced``, ``partly``, ``not reproduced``, ``inconclusive`` (the data cannot say).
+
+Rules (``Claim.rule``; parameters in ``Claim.params``):
+
+``effect``
+    A paired relative change (treatment vs traditional, a fraction: -0.4779 is a 47.79 % cut), the
+    paper's statistic: mean time of the treatment over mean time of the traditional method, minus 1
+    (for an average over mazes, the mean of the per-maze changes). With m that change, [lo, hi] its
+    95 % paired bootstrap CI over seeds, p the paper's value, tol the tolerance (absolute, in the
+    same fraction units) and mde the smallest change of the reported statistic the paired design
+    detects with 80 % power:
+
+    * the CI excludes 0 on the paper's side: ``reproduced`` if |m - p| <= tol, else ``partly``
+      (the direction holds, the size does not);
+    * the CI excludes 0 on the other side: ``not reproduced``;
+    * the CI contains 0: ``not reproduced`` if the CI also excludes [p - tol, p + tol] (the
+      paper's effect is ruled out) and mde <= |p|; otherwise ``inconclusive``.
+``value``
+    A level (e.g. a percentage as a fraction): ``reproduced`` if |m - p| <= tol, ``partly`` if
+    |m - p| <= 2 tol, ``not reproduced`` if the CI lies entirely outside [p - 2 tol, p + 2 tol],
+    otherwise ``inconclusive``.
+``ratio``
+    A count whose absolute size depends on run length: ``reproduced`` if ours / paper lies in
+    [1/tol, tol], ``partly`` within [1/tol², tol²], else ``not reproduced``.
+``config``
+    A setting: ``reproduced`` if ours equals the paper's, else ``not reproduced``.
+``subset``
+    A list setting (``a,b,c``): ``reproduced`` if equal, ``partly`` if ours is a proper subset of the
+    paper's, else ``not reproduced``.
+``count``
+    A count of repetitions: ``reproduced`` if equal to the paper's, else ``partly``.
+``share``
+    ``details["share_settled"]`` (a fraction of runs): ``reproduced`` if >= ``reproduced_at``,
+    ``partly`` if >= ``partly_at``, else ``not reproduced``.
+``step_sweep``
+    Per maze, from ``details["per_maze"][maze]`` (``mean_time_s`` per N and ``n2_vs_n1_p``) three
+    tests: (1) N = 2 is faster than N = 1 (lower mean and Wilcoxon p < ``alpha``); (2) the largest
+    drop of the mean between consecutive N is the one to N = 2; (3) every N >= 6 is within
+    ``flat_within`` of N = 6. All three on every maze: ``reproduced``; (1) on every maze: ``partly``;
+    else ``not reproduced``.
+``equivalence``
+    ``details["success_tost"]`` / ``["optimality_tost"]`` (paired TOST within the margins
+    ``success_margin`` / ``optimality_margin``): both equivalent ``reproduced``, one ``partly``,
+    success lower by more than its margin (upper TOST bound below -margin) ``not reproduced``, else
+    ``inconclusive``.
+``increasing``
+    ``details["mean_time_s"]`` per maze in size order and ``details["wilcoxon_p_20_vs_10"]``: strictly
+    increasing and p < ``alpha`` ``reproduced``; increasing only ``partly``; fewer than two mazes
+    ``inconclusive``; else ``not reproduced``.
+``ci_below_zero``
+    ``reproduced`` if the CI lies below 0, ``not reproduced`` if above, else ``inconclusive``.
+``superiority``
+    A claim the paper implies but does not measure (the matched controls): ``reproduced`` if the CI
+    lies below 0; ``not reproduced`` if it lies above 0 or inside [-tol, tol] (equivalence: no
+    difference worth the name); else ``inconclusive``.
+
+Every training-time claim is read three ways (:data:`READINGS`): wall seconds (the paper's
+reading, machine-dependent), modelled seconds (``<id>.modelled``: Σ count × unit cost with the
+committed unit costs, deterministic, checked strictly by CI) and the restricted mean modelled time
+to solve under censoring (``<id>.rmst``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from paper_repro.core.jsonsafe import json_safe
+from paper_repro.study import verdicts as labels
+
+__all__ = [
+    "CALIBRATION_SEEDS",
+    "CALIBRATION_SEEDS_B",
+    "CLAIMS",
+    "COUNT_KEYS",
+    "SB3_COMPARISONS",
+    "TIMING_NOISE",
+    "VERDICTS",
+    "Claim",
+    "Measurement",
+    "decide",
+    "sb3_claims",
+    "sb3_labels",
+    "sb3_level",
+]
+
+VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
+
+# -- the primary endpoints' protocol (register A54-A57), declared before any run that measures them --
+#: Compute is read as cost-weighted counts: env steps + ρ × updates, in env-step units (acting,
+#: storing and asking the schedule cost one unit a step; one update costs ρ). ρ = 2: the paper's own
+#: setting (TensorFlow 1 on an i3-2100; its numbers imply ρ ≈ 1.5-2.2, ``experiments/cost_ratio.py``);
+#: ρ = 32: a compiled trainer like this one (its committed unit costs give ≈ 33) or SB3 (≈ 22).
+RHOS: dict[str, float] = {"rho2": 2.0, "rho32": 32.0}
+#: The equal-compute horizon of a maze: what the traditional arm's budget costs, its env steps B (the
+#: scale's ``max_env_steps``: 300,000 at full scale) and the updates it makes in them, one a step after
+#: C3 stored transitions (B - C3 = 299,800): H(ρ) = B + ρ (B - C3).
+#: The arms followed to the horizon (lazy, combined, the yoked control) get ``FOLLOW_FACTOR`` × B env
+#: steps, and ``FOLLOW_FACTOR`` × the episode budget (``max_episodes``): training at least once every 6
+#: steps after C3, a run makes B - C3 updates by 6 B steps, and so reaches every horizon (updates,
+#: ρ = 2, ρ = 32) before those caps bind (checked for every run: ``details.horizon_reached``; the
+#: episode budget was scaled too after the first full run showed it binding, see REPRODUCE.md).
+FOLLOW_FACTOR = 6
+#: The paper's fixed schedule: a fixed number of training episodes (Morvan's loop runs 300; A11).
+FIXED_EPISODES = 300
+#: Family-wise error rate of each primary family (Holm within the family; register A56).
+FAMILY_ALPHA = 0.05
+#: Power (``experiments/power.py`` on a pilot, ``pooling`` on both seed sets): a size label needs a
+#: 95 % CI half-width of at most this (the tolerance's scale, fractions), and a claim that needs more
+#: seeds per maze than :data:`AFFORDABLE_SEEDS_PER_MAZE` to settle is one no affordable n settles
+#: (500 seeds per maze: about a day of the 2-core machine this package is built on).
+POWER_TARGET_HALF_WIDTH = 0.10
+AFFORDABLE_SEEDS_PER_MAZE = 500
+
+# -- the classic-control study (``experiments/beyond_classic_control.py``; rule A43: ``verdicts.transfers``)
+#: Its sanity bar: the zoo arm must reach CartPole-v1's threshold in at least this share of seeds.
+CLASSIC_SANITY_ENV, CLASSIC_SANITY_MIN_SHARE = "CartPole-v1", 0.7
+#: Tolerances of its ``--expect`` check: counts are deterministic given the numerics; returns and T
+#: may move with the floating-point rounding of another CPU (a different lazy switch point changes
+#: them). ``return_abs`` is in units of the env's |reward threshold|.
+CLASSIC_TOLERANCE = {"updates_rel": 0.05, "T_rel": 0.25, "return_abs": 0.25}
+
+
+@dataclass(frozen=True)
+class Claim:
+    id: str
+    what: str
+    paper: float | str | None
+    """The paper's value, in the metric's units (fractions for percentages)."""
+    metric: str
+    rule: str
+    tolerance: float | None = None
+    paper_text: str = ""
+    """The paper's value as printed."""
+    params: tuple[tuple[str, float], ...] = ()
+    """The rule's parameters (margins, levels), declared with the claim."""
+    unit: str = ""
+    """``%``: the number is a fraction shown as a percentage."""
+    check_tol: float | None = None
+    """How far a re-run's number may move from the committed one before ``check`` fails; None:
+    the claim's ``tolerance`` (exact equality where that is None too)."""
+    check_relative: bool = False
+    """``check_tol`` is relative to the committed number."""
+    timing: bool = False
+    """The number is computed from wall-clock times (see :data:`TIMING_NOISE`)."""
+    family: str | None = None
+    """A primary claim's family (:data:`PRIMARY_FAMILIES`): Holm's correction runs within it.
+    None: a secondary claim."""
+
+    @property
+    def primary(self) -> bool:
+        return self.family is not None
+
+    def param(self, name: str) -> float:
+        return dict(self.params)[name]
+
+
+@dataclass
+class Measurement:
+    """Our number for one claim: the point estimate, its CI, n, and what the rule reads."""
+
+    claim: str
+    ours: float | str | None
+    ci_low: float | None = None
+    ci_high: float | None = None
+    n: int | None = None
+    mde: float | None = None
+    verdict: str | None = None  # set by decide()
+    details: dict[str, Any] = field(default_factory=dict)
+    direction: str | None = None  # set by decide() (secondary) or decide_families() (primary)
+    size: str | None = None
+    equivalence: str | None = None  # the no-loss claims' label
+
+    def to_dict(self) -> dict[str, Any]:
+        c = CLAIMS[self.claim]
+        return {
+            "claim": self.claim,
+            "what": c.what,
+            "paper": c.paper,
+            "paper_text": c.paper_text,
+            "metric": c.metric,
+            "rule": c.rule,
+            "tolerance": c.tolerance,
+            "ours": json_safe(self.ours),
+            "ci_low": json_safe(self.ci_low),
+            "ci_high": json_safe(self.ci_high),
+            "n": self.n,
+            "mde": json_safe(self.mde),
+            "verdict": self.verdict,
+            "primary": c.primary,
+            "family": c.family,
+            "direction": self.direction,
+            "size": self.size,
+            "equivalence": self.equivalence,
+            "details": json_safe(self.details),
+        }
+
+
+# -- the rules --------------------------------------------------------------------------------------
+def _fin(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _effect(c: Claim, m: Measurement) -> str:
+    p, tol, x, lo, hi = c.paper, c.tolerance, m.ours, m.ci_low, m.ci_high
+    assert isinstance(p, (int, float)) and tol is not None
+    if not (_fin(x) and _fin(lo) and _fin(hi)):
+        return "inconclusive"
+    sign = 1.0 if p > 0 else -1.0
+    if sign * lo > 0 and sign * hi > 0:  # CI excludes 0 on the paper's side
+        return "reproduced" if abs(x - p) <= tol else "partly"
+    if sign * lo < 0 and sign * hi < 0:  # CI excludes 0 on the other side
+        return "not reproduced"
+    powered = _fin(m.mde) and m.mde <= abs(p)
+    rules_out_paper = hi < p - tol or lo > p + tol
+    return "not reproduced" if rules_out_paper and powered else "inconclusive"
+
+
+def _value(c: Claim, m: Measurement) -> str:
+    p, tol, x, lo, hi = c.paper, c.tolerance, m.ours, m.ci_low, m.ci_high
+    assert isinstance(p, (int, float)) and tol is not None
+    if not _fin(x):
+        return "inconclusive"
+    if abs(x - p) <= tol:
+        return "reproduced"
+    if abs(x - p) <= 2 * tol:
+        return "partly"
+    if _fin(lo) and _fin(hi) and (hi < p - 2 * tol or lo > p + 2 * tol):
+        return "not reproduced"
+    return "inconclusive"
+
+
+def _ratio(c: Claim, m: Measurement) -> str:
+    p, tol, x = c.paper, c.tolerance, m.ours
+    assert isinstance(p, (int, float)) and tol is not None
+    if not _fin(x) or p == 0:
+        return "inconclusive"
+    r = x / p
+    if 1 / tol <= r <= tol:
+        return "reproduced"
+    return "partly" if 1 / tol**2 <= r <= tol**2 else "not reproduced"
+
+
+def _config(c: Claim, m: Measurement) -> str:
+    return "reproduced" if m.ours == c.paper else "not reproduced"
+
+
+def _subset(c: Claim, m: Measurement) -> str:
+    ours, paper = set(str(m.ours).split(",")), set(str(c.paper).split(","))
+    return "reproduced" if ours == paper else "partly" if ours < paper else "not reproduced"
+
+
+def _count(c: Claim, m: Measurement) -> str:
+    return "reproduced" if m.ours == c.paper else "partly"
+
+
+def _share(c: Claim, m: Measurement) -> str:
+    share = m.details.get("share_settled")
+    if not _fin(share):
+        return "inconclusive"
+    return (
+        "reproduced"
+        if share >= c.param("reproduced_at")
+        else "partly"
+        if share >= c.param("partly_at")
+        else "not reproduced"
+    )
+
+
+def step_sweep_tests(per_maze: dict[str, Any], alpha: float, flat_within: float) -> dict[str, dict[str, Any]]:
+    """The three Fig 5 tests of every maze, from its mean times per N and the N = 2 vs 1 p-value."""
+    out = {}
+    for maze, d in per_maze.items():
+        means = {int(n): float(v) for n, v in d["mean_time_s"].items()}
+        ns = sorted(means)
+        p = d.get("n2_vs_n1_p")
+        faster = 1 in means and 2 in means and means[2] < means[1] and _fin(p) and p < alpha
+        drops = {b: means[a] - means[b] for a, b in itertools.pairwise(ns)}
+        biggest = max(drops, key=drops.__getitem__) if drops else None
+        flat = 6 in means and all(abs(means[n] - means[6]) <= flat_within * means[6] for n in ns if n >= 6)
+        out[maze] = {"n2_faster": bool(faster), "biggest_drop_at": biggest, "flat_from_6": bool(flat)}
+    return out
+
+
+def _step_sweep(c: Claim, m: Measurement) -> str:
+    tests = step_sweep_tests(m.details["per_maze"], c.param("alpha"), c.param("flat_within"))
+    m.details["tests"] = tests  # what the verdict was read from, kept in the summary
+    if not tests:
+        return "inconclusive"
+    if all(t["n2_faster"] and t["biggest_drop_at"] == 2 and t["flat_from_6"] for t in tests.values()):
+        return "reproduced"
+    return "partly" if all(t["n2_faster"] for t in tests.values()) else "not reproduced"
+
+
+def _equivalence(c: Claim, m: Measurement) -> str:
+    s, o = m.details["success_tost"], m.details["optimality_tost"]
+    if s["equivalent"] and o["equivalent"]:
+        return "reproduced"
+    if s["equivalent"] or o["equivalent"]:
+        return "partly"
+    if _fin(s["ci_high"]) and s["ci_high"] < -c.param("success_margin"):
+        return "not reproduced"
+    return "inconclusive"
+
+
+def _increasing(c: Claim, m: Measurement) -> str:
+    means = list(m.details["mean_time_s"].values())  # in maze-size order
+    if len(means) < 2:
+        return "inconclusive"
+    increasing = all(a < b for a, b in itertools.pairwise(means))
+    p = m.details.get("wilcoxon_p_20_vs_10")
+    if increasing and _fin(p) and p < c.param("alpha"):
+        return "reproduced"
+    return "partly" if increasing else "not reproduced"
+
+
+def _ci_below_zero(c: Claim, m: Measurement) -> str:
+    lo, hi = m.ci_low, m.ci_high
+    if _fin(hi) and hi < 0:
+        return "reproduced"
+    if _fin(lo) and lo > 0:
+        return "not reproduced"
+    return "inconclusive"
+
+
+def _superiority(c: Claim, m: Measurement) -> str:
+    lo, hi, tol = m.ci_low, m.ci_high, c.tolerance
+    assert tol is not None
+    if not (_fin(lo) and _fin(hi)):
+        return "inconclusive"
+    if hi < 0:
+        return "reproduced"
+    if lo > 0 or (-tol <= lo and hi <= tol):
+        return "not reproduced"
+    return "inconclusive"
+
+
+RULES: dict[str, Callable[[Claim, Measurement], str]] = {
+    "effect": _effect,
+    "value": _value,
+    "ratio": _ratio,
+    "config": _config,
+    "subset": _subset,
+    "count": _count,
+    "share": _share,
+    "step_sweep": _step_sweep,
+    "equivalence": _equivalence,
+    "increasing": _increasing,
+    "ci_below_zero": _ci_below_zero,
+    "superiority": _superiority,
+}
+
+
+def _interval(c: Claim, m: Measurement) -> str:
+    """A primary claim: its labels come from :func:`decide_families` (Holm within the family)."""
+    return "pending"
+
+
+def _yoked(c: Claim, m: Measurement) -> str:
+    """The yoked control: ``adaptive faster`` (95 % CI below 0), ``control faster`` (above), else
+    ``no difference detected`` (no equivalence zone is claimed: A55)."""
+    lo, hi = m.ci_low, m.ci_high
+    if not (_fin(lo) and _fin(hi)):
+        return "inconclusive"
+    return "adaptive faster" if hi < 0 else "control faster" if lo > 0 else "no difference detected"
+
+
+RULES["interval"] = _interval
+RULES["yoked"] = _yoked
+
+
+def decide(m: Measurement) -> str:
+    """The verdict of ``m`` under its claim's declared rule; also stored in ``m.verdict``. A
+    secondary claim with a numeric CI also gets the interval labels of its 95 % CI (no correction
+    for multiplicity: secondary), beside its verdict."""
+    c = CLAIMS[m.claim]
+    m.verdict = RULES[c.rule](c, m)
+    if not c.primary and _fin(m.ci_low) and _fin(m.ci_high) and c.unit == "%":
+        m.direction = labels.direction((m.ci_low, m.ci_high))
+        if isinstance(c.paper, (int, float)) and c.tolerance is not None and c.rule == "effect":
+            m.size = labels.size((m.ci_low, m.ci_high), float(c.paper), c.tolerance)
+    return m.verdict
+
+
+def decide_families(measurements: list[Measurement], alpha: float = FAMILY_ALPHA) -> None:
+    """The labels of every primary claim, family by family (register A56).
+
+    ``direction`` is ``decrease`` / ``increase`` where Holm's step-down test over the family rejects
+    "no change" (each claim's p-value is ``details["p_value"]``, the bootstrap p-value dual to its
+    percentile CI, so a rejection is the CI at the claim's Holm level lying on one side of 0), else
+    ``undetermined``. ``size`` is read from the CI at the Bonferroni level ``1 - alpha / m``
+    (``details["ci_family"]``), against the paper's value ± the tolerance; None without a paper
+    value. A no-loss claim's ``equivalence`` is ``no loss`` when that CI's lower end lies above
+    minus its margin, ``loss`` when its upper end lies below it, else ``undetermined``. ``verdict``
+    then holds the labels as one string, so ``check`` compares them."""
+    by_family: dict[str, list[Measurement]] = {}
+    for m in measurements:
+        c = CLAIMS[m.claim]
+        if c.primary:
+            assert c.family is not None
+            by_family.setdefault(c.family, []).append(m)
+    for ms in by_family.values():
+        p = {m.claim: m.details.get("p_value", math.nan) for m in ms}
+        p = {k: (v if _fin(v) else math.nan) for k, v in p.items()}
+        tested = labels.holm(p, alpha)
+        for m in ms:
+            c = CLAIMS[m.claim]
+            t = tested[m.claim]
+            m.details["p_holm"] = t["p_adjusted"]
+            m.details["family_size"] = len(ms)
+            if t["reject"] and _fin(m.ours):
+                m.direction = "decrease" if m.ours < 0 else "increase"
+            else:
+                m.direction = "undetermined"
+            lo, hi = m.details.get("ci_family", (math.nan, math.nan))
+            if c.rule == "interval" and c.id.startswith("primary.no_loss"):
+                margin = c.param("margin")
+                m.equivalence = (
+                    "no loss" if _fin(lo) and lo > -margin else "loss" if _fin(hi) and hi < -margin else "undetermined"
+                )
+            elif isinstance(c.paper, (int, float)) and c.tolerance is not None:
+                m.size = labels.size((lo, hi), float(c.paper), c.tolerance) if _fin(lo) and _fin(hi) else "undetermined"
+            m.verdict = ", ".join(x for x in (m.direction, m.size, m.equivalence) if x is not None)
+
+
+# -- declared with the claims: what T is calibrated on ------------------------------------------------
+#: The seeds T is calibrated on (Fig 4, §4.2): disjoint from every scale's evaluation seeds, so that
+#: the threshold is never fitted on the runs it is then compared on (register A30). A scale that
+#: calibrates on n seeds uses the first n.
+CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
+#: The second powered seed set's own calibration seeds (register A58): set B calibrates T and the
+#: matched N afresh, so that the replication includes the calibration's variance.
+CALIBRATION_SEEDS_B: tuple[int, ...] = tuple(range(20_000, 20_100))
+
+
+# -- check tolerances -------------------------------------------------------------------------------
+#: ``check --timing counts``: how far a timing claim's number may move (absolute, in fractions;
+#: relative for claims with ``check_relative``). Declared from two back-to-back quick runs on one
+#: idle 2-core machine, which differed by up to 0.23 on these claims (REPRODUCE.md).
+TIMING_NOISE = 0.5
+#: The deterministic counts behind a timing claim, compared exactly under ``--timing counts``.
+COUNT_KEYS = frozenset(
+    {
+        "success_rate",
+        "median_updates",
+        "median_env_steps",
+        "updates_change_of_mean",
+        "env_steps_change_of_mean",
+    }
+)
+
+
+# -- the registry -----------------------------------------------------------------------------------
+_TIME = (
+    "relative change of the mean wall seconds until solved over seeds, vs traditional, paired by seed "
+    "(unsolved runs: at the budget)"
+)
+_MAZES = ("10", "15", "20")
+_LAZY = (-0.4779, -0.4748, -0.4546)
+_NOREP = (-0.0983, -0.0732, -0.0724)
+_COMB = (-0.5577, -0.5205, -0.5232)
+_RANDOM = (13258, 24435, 36850)
+_REPEAT = (4027, 7763, 11839)
+_PCT = (0.3037, 0.3177, 0.3213)
+
+
+def _setting(
+    id: str, what: str, paper: Any, metric: str = "config", rule: str = "config", text: str = ""
+) -> Claim:
+    return Claim(id, what, paper, metric, rule, paper_text=text)
+
+
+def _time(id: str, what: str, paper: float, tol: float, mean: bool = False) -> Claim:
+    metric = _TIME + ("; mean over mazes" if mean else "")
+    return Claim(id, what, paper, metric, "effect", tol, f"{paper * 100:.2f} %", unit="%", timing=True)
+
+
+_claims: list[Claim] = [
+    _setting(
+        "setup.mazes",
+        "maze size / obstacles",
+        "10x10:9,15x15:27,20x20:52",
+        "mazes of the run set",
+        "subset",
+        "10×10 / 9, 15×15 / 27, 20×20 / 52",
+    ),
+    _setting("setup.actions", "actions", "up,down,left,right", "action set"),
+    _setting(
+        "setup.net", "network", "2-10-10-4", "layer sizes", text="input 2×10, hidden 10×10, output 10×4"
+    ),
+    _setting("table1.lr", "learning rate", 0.01),
+    _setting("table1.gamma", "discount", 0.9),
+    _setting("table1.eps", "ε-greedy exploration", 0.1, "probability of a random action"),
+    _setting("table1.batch", "mini-batch", 32),
+    _setting("table1.memory", "replay memory", 5000),
+    _setting("table1.rewards", "rewards wall / obstacle / goal", "-1/-1/5"),
+    _setting("setup.runs", "repetitions", 10, "seeds per case", "count", "every case 10 times"),
+    Claim(
+        "fig4.threshold",
+        "the traditional Q-sum signal levels off; T is set at that level",
+        2500.0,
+        "T in our units (TD-loss level where the traditional runs of the calibration seeds settle, "
+        "CALIBRATION_SEEDS, disjoint from the evaluation seeds); verdict: share of those runs whose Q-sum "
+        "curve settles",
+        "share",
+        paper_text="T = 2500 (paper's units)",
+        params=(("reproduced_at", 0.8), ("partly_at", 0.5)),
+        check_tol=0.5,  # relative: T within ±50 % of the committed T
+        check_relative=True,
+    ),
+    Claim(
+        "fig5.step_sweep",
+        "training time falls with N; biggest cut at N = 2; flat beyond N = 6",
+        "C1=2,C2=6",
+        "three tests per maze: N=2 faster than N=1 (Wilcoxon p < 0.05); the largest drop between consecutive N "
+        "is N=1->2; every N >= 6 within 10 % of N=6; ours: mean over mazes of time(N=2)/time(N=1) - 1",
+        "step_sweep",
+        paper_text="C1 = 2 (loss > T), C2 = 6 (loss ≤ T)",
+        params=(("alpha", 0.05), ("flat_within", 0.10)),
+        unit="%",
+        check_tol=0.10,
+        timing=True,
+    ),
+    Claim(
+        "claim.no_loss",
+        "no performance loss (shortest collision-free path as often as traditional)",
+        "equivalent",
+        "paired TOST over all mazes' seeds, combined vs traditional: success rate (margin 0.2) and "
+        "path optimality shortest/final (margin 0.05); ours: success rate difference",
+        "equivalence",
+        params=(("success_margin", 0.2), ("optimality_margin", 0.05)),  # 2 of 10 seeds; 5 % longer path
+        check_tol=0.20,
+    ),
+    Claim(
+        "claim.scaling",
+        "training time grows with maze size",
+        "464<828<1296 s",
+        "traditional mean wall seconds until solved per maze: strictly increasing and 20x20 > 10x10 with "
+        "Wilcoxon p < 0.05; ours: mean time 20x20 / mean time 10x10",
+        "increasing",
+        paper_text="464 → 828 → 1296 s",
+        params=(("alpha", 0.05),),
+        check_tol=0.5,  # relative: ratio 20x20 / 10x10 time
+        check_relative=True,
+        timing=True,
+    ),
+    Claim(
+        "fig9.stability",
+        "the proposed method trains more stably (smoother Q-sum curve)",
+        "more stable",
+        "per-seed relative change of the Q-sum curve's normalised total variation after 20 % warm-up, combined "
+        "vs traditional",
+        "ci_below_zero",
+        unit="%",
+        check_tol=0.25,
+    ),
+]
+for i, mz in enumerate(_MAZES):
+    _claims += [
+        _time(f"fig6.lazy.{mz}", f"lazy vs traditional training time, {mz}x{mz}", _LAZY[i], 0.10),
+        Claim(
+            f"table2.random.{mz}",
+            f"random actions, {mz}x{mz}",
+            _RANDOM[i],
+            "random actions per traditional run (mean over seeds)",
+            "ratio",
+            2.0,
+            str(_RANDOM[i]),
+        ),
+        Claim(
+            f"table2.repeat.{mz}",
+            f"unnecessary repetitions, {mz}x{mz}",
+            _REPEAT[i],
+            "random actions leading straight back (s_{t+1} = s_{t-1}) per traditional run",
+            "ratio",
+            2.0,
+            str(_REPEAT[i]),
+        ),
+        Claim(
+            f"table2.pct.{mz}",
+            f"percentage of repetitions, {mz}x{mz}",
+            _PCT[i],
+            "repetitions / random actions (A13 definition 1), pooled per run, mean over seeds",
+            "value",
+            0.05,
+            f"{_PCT[i] * 100:.2f} %",
+            unit="%",
+        ),
+        _time(
+            f"fig7.norep.{mz}", f"repetition removal vs traditional training time, {mz}x{mz}", _NOREP[i], 0.05
+        ),
+        _time(f"fig8.combined.{mz}", f"both methods vs traditional training time, {mz}x{mz}", _COMB[i], 0.10),
+    ]
+_claims += [
+    _time("fig6.lazy.mean", "lazy vs traditional, average over mazes", -0.4691, 0.10, mean=True),
+    Claim(
+        "table2.pct.mean",
+        "percentage of repetitions, average",
+        0.3142,
+        "mean of the per-maze percentages",
+        "value",
+        0.05,
+        "31.42 %",
+        unit="%",
+    ),
+    _time("fig7.norep.mean", "repetition removal, average", -0.0813, 0.05, mean=True),
+    _time("fig8.combined.mean", "both methods, average (the headline)", -0.5338, 0.10, mean=True),
+]
+
+# -- the other readings of every training-time claim (deconfounding and survival issues) ---------------
+#: Reading suffix -> what the claim's number is computed from. The wall-clock reading (no suffix) is
+#: the paper's; ``.modelled`` is Σ count × unit cost with the committed unit costs (deterministic, so
+#: CI checks it strictly); ``.rmst`` is the restricted mean of the modelled time to solve under
+#: right-censoring (Kaplan-Meier; capped runs are censored at the budget).
+READINGS: dict[str, str] = {
+    "": "wall",
+    ".modelled": "modelled training seconds (Σ count × unit cost, expectations/unit_costs.json; the "
+    "episode-end check excluded)",
+    ".rmst": "restricted mean modelled seconds to solve (area under the Kaplan-Meier curve of P(not yet "
+    "solved) up to tau = the longest modelled time both arms' runs reach on that maze; capped runs censored)",
+}
+
+
+def _reading(c: Claim, suffix: str) -> Claim:
+    metric = c.metric.replace("wall seconds until solved", READINGS[suffix])
+    if suffix == ".rmst":
+        metric = (
+            "relative change of the " + READINGS[suffix] + ", vs traditional, paired bootstrap over seeds"
+        )
+        metric += "; mean over mazes" if c.id.endswith(".mean") else ""
+    return replace(
+        c, id=c.id + suffix, what=f"{c.what} ({READINGS[suffix].split(' (')[0]})", metric=metric, timing=False
+    )
+
+
+#: The Fig 6/7/8 claims, each read three ways.
+TIME_CLAIMS = tuple(c.id for c in _claims if c.rule == "effect" and c.timing)
+_claims += [_reading(c, suffix) for c in _claims if c.id in TIME_CLAIMS for suffix in (".modelled", ".rmst")]
+_claims += [
+    replace(
+        c,
+        id=c.id + ".modelled",
+        what=f"{c.what} (modelled seconds)",
+        metric=c.metric + "; on the modelled training seconds",
+        timing=False,
+        check_tol=c.check_tol,
+    )
+    for c in list(_claims)
+    if c.id in ("fig5.step_sweep", "claim.scaling")
+]
+
+# -- matched controls: is it the adaptivity, or just fewer updates? -------------------------------------
+#: Control arm -> (what it is, the method it is compared with, its fixed-N arm). ``matched`` trains every
+#: N steps with N = the realised mean interval (env steps / updates) of the compared lazy method on the
+#: calibration seeds, per maze, rounded (register A33).
+CONTROLS: dict[str, tuple[str, str, str]] = {
+    "matched": ("lazy vs fixed N matched to lazy's realised interval", "lazy", "matched"),
+    "fixed6": ("lazy vs fixed N = C2 = 6", "lazy", "6"),
+    "fixed2": ("lazy vs fixed N = C1 = 2", "lazy", "2"),
+    "combined_matched": (
+        "combined vs no repetition at a fixed N matched to combined's interval",
+        "combined",
+        "matched",
+    ),
+    "combined_fixed6": ("combined vs no repetition at fixed N = 6", "combined", "6"),
+}
+_CTRL = (
+    "relative change of the mean modelled training seconds until solved, {method} vs the control arm, paired "
+    "by seed; updates to solve and success rates in the details. reproduced: the adaptive schedule is faster "
+    "(CI below 0); not reproduced: the control is faster (CI above 0) or the two are equivalent (CI inside "
+    "±tolerance: the adaptivity buys nothing at that replay ratio); else inconclusive"
+)
+for name, (what, method, _) in CONTROLS.items():
+    for mz in (*_MAZES, "mean"):
+        _claims.append(
+            Claim(
+                f"ctrl.{name}.{mz}",
+                f"{what}, {mz + 'x' + mz if mz != 'mean' else 'average over mazes'}",
+                "adaptive faster",
+                _CTRL.format(method=method),
+                "superiority",
+                0.10,
+                "adaptive faster (implied)",
+                unit="%",
+            )
+        )
+
+# -- the primary endpoints (register A54-A57) ---------------------------------------------------------
+#: The three comparisons every primary family makes, against the traditional method, with the paper's
+#: per-maze and average time changes (Figs 6-8) and the size tolerances of the time claims above.
+PRIMARY_METHODS: dict[str, tuple[tuple[float, ...], float, float]] = {
+    "lazy": (_LAZY, -0.4691, 0.10),
+    "norep": (_NOREP, -0.0813, 0.05),
+    "combined": (_COMB, -0.5338, 0.10),
+}
+#: Endpoint -> (what, metric, whether the paper's time change is its size reference).
+PRIMARY_ENDPOINTS: dict[str, tuple[str, str, bool]] = {
+    **{
+        f"compute.{r}": (
+            f"compute to solve at equal compute (ρ = {RHOS[r]:g})",
+            f"relative change of the restricted mean compute to solve, env steps + {RHOS[r]:g} × updates "
+            "until solved, every arm followed to the horizon = what the traditional arm's 300,000 steps cost "
+            "(tau = the horizon; a run not solved within it counts the horizon), vs traditional, paired by seed",
+            True,
+        )
+        for r in RHOS
+    },
+    "episodes300.rho2": (
+        "compute of the paper's fixed schedule, 300 episodes (ρ = 2)",
+        "relative change of the mean compute (env steps + 2 × updates) of the first 300 training episodes, "
+        "vs traditional, paired by seed",
+        True,
+    ),
+    "updates": (
+        "updates to solve (machine-free)",
+        "relative change of the restricted mean updates until solved (tau = 299,800, the traditional arm's "
+        "updates in its budget), vs traditional, paired by seed",
+        False,
+    ),
+    "env_steps": (
+        "env steps to solve (machine-free)",
+        "relative change of the restricted mean env steps until solved (tau = 300,000), vs traditional, "
+        "paired by seed",
+        False,
+    ),
+    "no_loss300": (
+        "no performance loss after the fixed schedule",
+        "difference of the success rates (the greedy path from the start is a shortest one) after 300 "
+        "training episodes, method minus traditional, paired by seed; equivalence: no loss beyond the margin",
+        False,
+    ),
+}
+#: The no-loss margin of each maze: a loss of one run in ten (register A57).
+NO_LOSS_MARGIN = 0.10
+#: The families Holm corrects within: one per endpoint (12 claims each: 3 methods × 3 mazes + means).
+PRIMARY_FAMILIES = tuple(PRIMARY_ENDPOINTS)
+for endpoint, (what, metric, sized) in PRIMARY_ENDPOINTS.items():
+    for method, (per_maze, mean, tol) in PRIMARY_METHODS.items():
+        for i, mz in enumerate((*_MAZES, "mean")):
+            where = f"{mz}x{mz}" if mz != "mean" else "average over mazes"
+            paper = (per_maze[i] if mz != "mean" else mean) if sized else None
+            no_loss = endpoint == "no_loss300"
+            _claims.append(
+                Claim(
+                    f"primary.{endpoint}.{method}.{mz}",
+                    f"{method} vs traditional: {what}, {where}",
+                    "no loss" if no_loss else paper,
+                    metric + ("; mean over mazes (stratified bootstrap over every seed)" if mz == "mean" else ""),
+                    "interval",
+                    tol if paper is not None else None,
+                    (f"{paper * 100:.2f} %" if paper is not None else "") if not no_loss else "no loss",
+                    params=(("margin", NO_LOSS_MARGIN),) if no_loss else (),
+                    unit="%",
+                    check_tol=1e-9,  # counts only: deterministic
+                    check_relative=True,
+                    family=endpoint,
+                )
+            )
+
+# -- the yoked control (register A55): is it the adaptivity, at exactly lazy's rate? -----------------
+_YOKED = (
+    "relative change of the restricted mean compute to solve (env steps + {rho:g} × updates, to the "
+    "horizon), lazy vs a fixed-rate arm trained at that seed's lazy run's realised updates per env step "
+    "(schedules.Rate), paired by seed; details.rate_ratio = the control's realised rate / lazy's"
+)
+for _r, _rho in RHOS.items():
+    for mz in (*_MAZES, "mean"):
+        _claims.append(
+            Claim(
+                f"ctrl.yoked.{_r}.{mz}",
+                f"lazy vs the yoked fixed-rate control ({_r}), {mz + 'x' + mz if mz != 'mean' else 'average over mazes'}",
+                "adaptive faster",
+                _YOKED.format(rho=_rho),
+                "yoked",
+                None,
+                "adaptive faster (implied)",
+                unit="%",
+                check_tol=1e-9,
+                check_relative=True,
+            )
+        )
+
+#: claim id -> Claim, in the order of claims.md (then the other readings, the controls, the primary
+#: endpoints).
+CLAIMS: dict[str, Claim] = {c.id: c for c in _claims}
+
+# -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
+# Not claims of the paper: does Algorithm 1's schedule, put into SB3's own DQN by
+# ``paper_repro.agent.sb3.LazyTrainFreq``, save wall time against RL Zoo's tuned DQN without losing return,
+# and is it the adaptivity or the fewer updates (the rate arm)? Kept out of :data:`CLAIMS` (the paper's
+# registry and its checks); decided by :func:`sb3_labels` from where an interval lies, never from a
+# point estimate. One family per comparison: its claims are the scale's envs, every CI at the
+# Bonferroni level over them (``verdicts.bonferroni_level(len(envs), SB3_ALPHA)``).
+#: Family-wise error rate of each SB3 comparison over the envs.
+SB3_ALPHA = 0.05
+#: The rate arm is matched to lazy when the CI of its relative change of updates (rate vs lazy, paired
+#: by seed) lies within ± this (A61): a tenth of lazy's updates.
+SB3_RATE_TOLERANCE = 0.10
+#: comparison -> (what, metric, label rule, centre of the direction label). ``direction``: the CI of
+#: the effect minus the centre below 0 "decrease", above "increase", else "undetermined" (for
+#: P(improvement), centre 0.5: "increase" = lazy's final returns higher); ``match``: "matched" /
+#: "not matched" / "undetermined" against ± SB3_RATE_TOLERANCE (verdicts.match), beside its direction.
+SB3_COMPARISONS: dict[str, tuple[str, str, str, float]] = {
+    "updates.lazy_vs_zoo": (
+        "lazy vs zoo: gradient updates over the budget",
+        "relative change of the mean updates over the zoo budget, lazy vs zoo, paired by seed (BCa)",
+        "direction", 0.0,
+    ),
+    "wall.lazy_vs_zoo": (
+        "lazy vs zoo: training wall seconds over the budget",
+        "relative change of the mean training wall seconds (evaluations off the clock, one interleaved "
+        "sweep, one torch thread per worker) over the zoo budget, lazy vs zoo, paired by seed (BCa)",
+        "direction", 0.0,
+    ),
+    "final.lazy_vs_zoo": (
+        "lazy vs zoo: final return",
+        "P(lazy > zoo) of the final evaluation's mean return (rliable probability of improvement, "
+        "independent stratified bootstrap)",
+        "direction", 0.5,
+    ),
+    "wall.lazy_vs_rate": (
+        "lazy vs rate: training wall seconds over the budget",
+        "relative change of the mean training wall seconds over the zoo budget, lazy vs rate, paired by seed",
+        "direction", 0.0,
+    ),
+    "final.lazy_vs_rate": (
+        "lazy vs rate: final return (is it the adaptivity?)",
+        "P(lazy > rate) of the final evaluation's mean return (rliable probability of improvement)",
+        "direction", 0.5,
+    ),
+    "rate_match": (
+        "rate vs lazy: the control's updates",
+        "relative change of the mean updates over the budget, rate vs lazy, paired by seed (BCa); "
+        "realised rate ratio = rate's updates per learning-phase step / lazy's, in the details",
+        "match", 0.0,
+    ),
+}  # fmt: skip
+#: ``--expect`` tolerances of the committed SB3 expectations: counts and T move only with the
+#: floating-point rounding of another CPU (a lazy switch at another step), returns with it too.
+SB3_CHECK_TOLERANCE = {"updates_rel": 0.05, "T_rel": 0.25, "return_abs": 0.25}  # return_abs: x |threshold|
+
+
+def sb3_claims(envs: tuple[str, ...] | list[str]) -> dict[str, Claim]:
+    """The SB3 study's claims over ``envs``: ``sb3.<comparison>.<env>``."""
+    out = {}
+    for comp, (what, metric, rule, centre) in SB3_COMPARISONS.items():
+        for env in envs:
+            cid = f"sb3.{comp}.{env}"
+            tol = SB3_RATE_TOLERANCE if rule == "match" else None
+            out[cid] = Claim(cid, f"{what}, {env}", None, metric, f"sb3_{rule}", tol, params=(("centre", centre),))
+    return out
+
+
+def sb3_level(n_envs: int) -> float:
+    """The CI level of every SB3 label: Bonferroni over the envs of one comparison."""
+    return labels.bonferroni_level(n_envs, SB3_ALPHA)
+
+
+def sb3_labels(claim: Claim, ci: tuple[float, float]) -> dict[str, str]:
+    """The labels of an SB3 claim from its CI at :func:`sb3_level`: ``direction`` (about the
+    claim's centre) and, for a ``sb3_match`` claim, ``match``."""
+    centre = claim.param("centre")
+    lo, hi = (float(v) for v in ci)
+    out = {"direction": labels.direction((lo - centre, hi - centre))}
+    if claim.rule == "sb3_match":
+        assert claim.tolerance is not None
+        out["match"] = labels.match((lo, hi), claim.tolerance, centre)
+    return out

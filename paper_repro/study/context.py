@@ -1,0 +1,290 @@
+"""The :class:`Context` an experiment module is handed: the runs of one invocation (computed once,
+cached on disk, shared between experiments), the calibrated lazy thresholds, and where figures go.
+
+Offline (``figures``), the context only reads the results directory: a run that is not stored is an
+error (:class:`MissingRuns`), and nothing is written there.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from paper_repro.core.paths import FIGURES
+from paper_repro.store.cache import ResultStore
+from paper_repro.store.provenance import code_version
+from paper_repro.store.result import RunResult
+from paper_repro.study.measures import calibrate_threshold
+from paper_repro.study.runner import RunSpec, check_layouts, run_sweep, spec
+from paper_repro.study.scales import SCALES, Protocol
+
+__all__ = ["Context", "MissingRuns", "build_context"]
+
+
+class MissingRuns(RuntimeError):
+    """Offline mode (figures only) found runs that are not stored."""
+
+
+@dataclass
+class Context:
+    """Runs, thresholds and the figures directory shared by the experiments of one invocation.
+
+    ``sweep``: the keyword arguments of :func:`~paper_repro.study.runner.run_sweep` (``results_dir``,
+    ``workers``, ``executor``, ``scheduler``, ``progress``).
+    """
+
+    protocol: Protocol
+    sweep: dict[str, Any]
+    offline: bool = False
+    figures_dir: Path = FIGURES
+    _results: dict[RunSpec, RunResult] = field(default_factory=dict)
+    failures: dict[RunSpec, str] = field(default_factory=dict)
+    _calibrated: dict[str, float] = field(default_factory=dict)
+    options: dict[str, Any] = field(default_factory=dict)
+    """An experiment script's own command-line options (its ``add_arguments``), by name."""
+    _memo: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def results_dir(self) -> Path:
+        return Path(self.sweep["results_dir"])
+
+    # -- runs -------------------------------------------------------------------------------
+    def spec(self, maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:
+        return spec(maze, method, seed, **{**dict(self.protocol.overrides), **overrides})
+
+    def specs(self, method: str, mazes: Sequence[str] | None = None, **overrides: Any) -> list[RunSpec]:
+        mazes = self.protocol.mazes if mazes is None else mazes
+        return [self.spec(m, method, s, **overrides) for m in mazes for s in self.protocol.seeds_for(m)]
+
+    def run(self, specs: Sequence[RunSpec], desc: str = "runs") -> dict[RunSpec, RunResult]:
+        """Results of ``specs``, computing the ones not stored, in the order given."""
+        todo = [s for s in specs if s not in self._results]
+        if todo and self.offline:
+            self._results.update(self._trimmed(self._load_stored(todo)))
+        elif todo:
+            sweep = run_sweep(todo, **self.sweep, resume=True, desc=desc)
+            self._results.update(self._trimmed(sweep.results))
+            self.failures.update(sweep.failures)
+        return {s: self._results[s] for s in specs if s in self._results}
+
+    def _trimmed(self, results: dict[RunSpec, RunResult]) -> dict[RunSpec, RunResult]:
+        """The runs as the context keeps them: a run followed past the scale's budget (the primary
+        endpoints' arms) keeps its per-episode records only up to its fixed episode budget, all
+        that any experiment reads of them (its counters stay whole; the stored file is complete).
+        A followed run on 20x20 can have hundreds of thousands of episodes, and a powered scale
+        holds about a hundred such runs."""
+        for r in results.values():
+            if r.config.env is None and r.config.max_env_steps > self.budget:
+                keep = max(r.config.min_episodes, 1)
+                r.episodes = {k: v[:keep] for k, v in r.episodes.items()}
+        return results
+
+    def _load_stored(self, specs: Sequence[RunSpec]) -> dict[RunSpec, RunResult]:
+        store, version = ResultStore(self.results_dir, writable=False), code_version()
+        got = {s: store.load(s.config, s.seed, version) for s in specs}
+        missing = [s for s, r in got.items() if r is None]
+        if missing:
+            raise MissingRuns(
+                f"{len(missing)} runs are not stored in {self.results_dir} (first: {missing[0].label}); "
+                "run the experiment first"
+            )
+        return {s: r for s, r in got.items() if r is not None}
+
+    def by_seed(
+        self, method: str, maze: str, *, seeds: Sequence[int] | None = None, **overrides: Any
+    ) -> list[RunResult | None]:
+        """Runs of one arm in seed order (None where a run failed): the pairing unit. ``seeds``:
+        the evaluation seeds of the protocol for that maze unless given."""
+        seeds = self.protocol.seeds_for(maze) if seeds is None else seeds
+        specs = [self.spec(maze, method, s, **overrides) for s in seeds]
+        got = self.run(specs, desc=f"{maze} {method}")
+        return [got.get(s) for s in specs]
+
+    def calibration_runs(self, maze: str, **overrides: Any) -> list[RunResult]:
+        """The traditional runs of the calibration seeds, which T is read from (Fig 4)."""
+        runs = self.by_seed("traditional", maze, seeds=self.protocol.calibration_seeds, **overrides)
+        return [r for r in runs if r is not None]
+
+    # -- the lazy threshold (Fig 4's calibration, §4.2) ---------------------------------------
+    def threshold(self, maze: str, signal: str = "td_loss", **overrides: Any) -> float:
+        """T for ``maze``, calibrated on the calibration seeds' traditional runs' record of the lazy
+        ``signal`` (with ``overrides`` applied to those runs, as an ablation variant needs)."""
+        key = repr((maze, signal, sorted(overrides.items())))
+        if key not in self._calibrated:
+            self._calibrated[key] = calibrate_threshold(self.calibration_runs(maze, **overrides), signal)["T"]
+        return self._calibrated[key]
+
+    def method_overrides(self, method: str, maze: str, **common: Any) -> dict[str, Any]:
+        """The overrides of ``method``'s arm on ``maze``: ``common`` (an ablation variant's; its
+        ``lazy.*`` keys reach the lazy methods only) plus, for the lazy methods, T calibrated on
+        this maze's traditional runs under the same overrides (Fig 4)."""
+        base = {k: v for k, v in common.items() if not k.startswith("lazy.")}
+        if method not in ("lazy", "combined"):
+            return base  # the lazy settings do not touch these arms, which keeps their runs shared
+        signal = common.get("lazy.signal", "td_loss")
+        return {**common, "lazy.threshold": round(self.threshold(maze, signal, **base), 6)}
+
+    def matched_interval(self, method: str, maze: str) -> int:
+        """The control arm's N for ``method`` (lazy or combined) on ``maze``: the method's realised
+        mean training interval on the calibration seeds, Σ env steps / Σ updates, rounded (A33)."""
+        key = repr(("matched", method, maze))
+        if key not in self._calibrated:
+            runs = self.by_seed(
+                method, maze, seeds=self.protocol.calibration_seeds, **self.method_overrides(method, maze)
+            )
+            steps = sum(r.counters["env_steps"] for r in runs if r is not None)
+            updates = sum(r.counters["updates"] for r in runs if r is not None)
+            self._calibrated[key] = max(1, round(steps / updates)) if updates else 1
+        return int(self._calibrated[key])
+
+    def control_arm(self, control: str, maze: str) -> tuple[str, dict[str, Any]]:
+        """(method, overrides) of a control arm of ``claims.CONTROLS``: the fixed-N schedule, with
+        no repetition removal for the lazy method's controls and with it for the combined one's."""
+        from paper_repro.study.claims import CONTROLS
+
+        _, method, n = CONTROLS[control]
+        every = self.matched_interval(method, maze) if n == "matched" else int(n)
+        return ("traditional" if method == "lazy" else "norep", {"train_every": every} if every != 1 else {})
+
+    def control_runs(self, control: str, maze: str) -> list[RunResult | None]:
+        method, overrides = self.control_arm(control, maze)
+        return self.by_seed(method, maze, **overrides)
+
+    @property
+    def unit_costs(self) -> Any:
+        from paper_repro.stats.cost_model import load_unit_costs
+
+        return load_unit_costs()
+
+    def modelled(self, r: RunResult, point: str = "solved", *, with_eval: bool = False) -> float:
+        """Modelled seconds of ``r`` up to ``point`` with the committed unit costs (cost_model)."""
+        from paper_repro.stats.cost_model import modelled_seconds
+
+        return modelled_seconds(r, self.unit_costs, point, with_eval=with_eval)
+
+    def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
+        """``by_seed`` of ``method`` with its :meth:`method_overrides`."""
+        return self.by_seed(method, maze, **self.method_overrides(method, maze, **common))
+
+    # -- the primary endpoints' arms (register A54, A55) ---------------------------------------
+    @property
+    def budget(self) -> int:
+        """The scale's env-step budget B (the traditional arm's): the equal-compute horizon's base."""
+        from paper_repro.core.config import TrainConfig
+
+        return int(dict(self.protocol.overrides).get("max_env_steps", TrainConfig.max_env_steps))
+
+    @property
+    def follow_steps(self) -> int:
+        """The env-step cap of the arms followed to the horizon: ``claims.FOLLOW_FACTOR`` × B."""
+        from paper_repro.study.claims import FOLLOW_FACTOR
+
+        return FOLLOW_FACTOR * self.budget
+
+    @property
+    def follow_budget(self) -> dict[str, int]:
+        """The budgets of the arms followed to the horizon: ``claims.FOLLOW_FACTOR`` × the scale's
+        env steps and × its episodes."""
+        from paper_repro.core.config import TrainConfig
+        from paper_repro.study.claims import FOLLOW_FACTOR
+
+        episodes = int(dict(self.protocol.overrides).get("max_episodes", TrainConfig.max_episodes))
+        return {"max_env_steps": self.follow_steps, "max_episodes": FOLLOW_FACTOR * episodes}
+
+    def followed_overrides(self, method: str, maze: str) -> dict[str, Any]:
+        """``method``'s arm followed to the equal-compute horizon: the lazy methods with the larger
+        budgets (:attr:`follow_budget`); the others train every step, so their budget already costs
+        the horizon and their arm is the usual one."""
+        ov = self.method_overrides(method, maze)
+        return {**ov, **self.follow_budget} if method in ("lazy", "combined") else ov
+
+    def followed(self, method: str, maze: str) -> list[RunResult | None]:
+        """The runs of :meth:`followed_overrides`, in seed order."""
+        return self.by_seed(method, maze, **self.followed_overrides(method, maze))
+
+    def yoked_specs(self, maze: str) -> list[RunSpec | None]:
+        """Per seed, the yoked control of the followed lazy run: the traditional method trained at
+        exactly that run's realised updates per env step (``schedules.Rate``, A55), followed to the
+        horizon too; None where the lazy run failed."""
+        from paper_repro.study.endpoints import realised_rate
+
+        out: list[RunSpec | None] = []
+        for seed, r in zip(self.protocol.seeds_for(maze), self.followed("lazy", maze), strict=True):
+            rate = realised_rate(r) if r is not None else float("nan")
+            ok = rate == rate and 0 < rate <= 1
+            out.append(
+                self.spec(maze, "traditional", seed, train_rate=round(rate, 12), **self.follow_budget)
+                if ok
+                else None
+            )
+        return out
+
+    def yoked(self, maze: str) -> list[RunResult | None]:
+        """The runs of :meth:`yoked_specs`, in seed order."""
+        specs = self.yoked_specs(maze)
+        got = self.run([s for s in specs if s is not None], desc=f"{maze} yoked")
+        return [None if s is None else got.get(s) for s in specs]
+
+    def memo(self, key: str, compute: Callable[[], Any]) -> Any:
+        """``compute()`` once per context under ``key``: an experiment's statistics that both its
+        ``report`` and its ``draw`` need (a bootstrap is not worth computing twice)."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
+
+    def savefig(self, fig: Any, name: str) -> list[Path]:
+        from paper_repro.plotting import save
+
+        return save(fig, self.figures_dir / name)
+
+
+def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context:
+    """The context of parsed sweep options (:func:`paper_repro.argtypes.add_sweep_arguments`).
+
+    Fails before any run, and before anything is written, on an unusable results directory or a
+    maze that cannot be laid out for a seed (``StoreError`` / ``ConfigError``, one line each).
+    """
+    from paper_repro.argtypes import sweep_kwargs
+
+    protocol = SCALES[args.scale]
+    if args.seeds is not None:
+        protocol = replace(protocol, seeds=tuple(args.seeds))
+    if getattr(args, "calibration_seeds", None) is not None:
+        protocol = replace(protocol, calibration_seeds=tuple(args.calibration_seeds))
+    overlap = sorted(set(protocol.seeds) & set(protocol.calibration_seeds))
+    if overlap and not getattr(args, "double_dip", False):
+        raise ValueError(
+            f"calibration seeds overlap the evaluation seeds (e.g. {overlap[0]}): T would be fitted on the "
+            "runs it is compared on; choose disjoint --seeds and --calibration-seeds"
+        )
+    if args.mazes is not None:
+        protocol = replace(protocol, mazes=tuple(args.mazes))
+    kwargs = sweep_kwargs(args)
+    ResultStore(kwargs["results_dir"], writable=not offline)
+    check_layouts(protocol.mazes, (*protocol.seeds, *protocol.calibration_seeds))
+    figures_dir = getattr(args, "figures_dir", None)
+    if figures_dir is None:
+        figures_dir = FIGURES if is_full(protocol) else Path(kwargs["results_dir"]) / "figures"
+    return Context(protocol, kwargs, offline=offline, figures_dir=Path(figures_dir))
+
+
+def is_full(protocol: Protocol) -> bool:
+    """The paper's protocol on the committed seeds: its figures and verdicts are the committed ones."""
+    return protocol.name == "full" and protocol.seeds == SCALES["full"].seeds
+
+
+#: The scales whose summary on their own seeds is committed, and where: ``reproduce`` writes it there
+#: (unless ``--no-update-docs``) and then rebuilds the documents' generated blocks from it.
+COMMITTED_SUMMARIES = {"full": "full.json", "powered": "powered.json", "powered_b": "powered_b.json"}
+
+
+def committed_summary(protocol: Protocol) -> str | None:
+    """The file under ``expectations/`` a run of ``protocol`` is committed as, if it is one."""
+    name = COMMITTED_SUMMARIES.get(protocol.name)
+    same = protocol.name in SCALES and (protocol.seeds, protocol.calibration_seeds, protocol.mazes) == (
+        SCALES[protocol.name].seeds, SCALES[protocol.name].calibration_seeds, SCALES[protocol.name].mazes
+    )
+    return name if same else None

@@ -1,0 +1,241 @@
+"""``reproduce`` and ``figures``: run every experiment of :data:`~paper_repro.study.artefacts.EXPERIMENT_ORDER`
+on one context, and write ``<results>/summary.json`` and ``<results>/verdicts.md``.
+
+* ``reproduce`` computes every run: first the traditional runs of the calibration seeds, which T is
+  read from (Fig 4), then every evaluation run in one sweep of seeded random order
+  (:func:`sweep_order`); then it measures, decides (the claims registry) and draws. At full
+  scale on the committed seeds it writes the figures to ``figures/`` and REPRODUCE.md's verdict
+  table; other scales write both under the results directory, so a quick run never overwrites the
+  committed full-run artefacts.
+* ``figures`` does the same from stored runs only: no training, and nothing written under the
+  results directory but the figures and the summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import multiprocessing as mp
+import sys
+import time
+from collections.abc import Sequence
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from paper_repro.argtypes import usable_cores
+from paper_repro.core.jsonsafe import json_safe
+from paper_repro.core.paths import EXPECTATIONS, require_checkout
+from paper_repro.store.cache import ResultStore, write_atomic
+from paper_repro.store.provenance import code_version, provenance, registry_hash
+from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
+from paper_repro.study.claims import CLAIMS, Measurement, decide, decide_families
+from paper_repro.study.context import Context, MissingRuns, build_context, committed_summary
+from paper_repro.study.report import print_measurements, regenerate, verdict_table
+from paper_repro.study.runner import RunSpec
+from paper_repro.study.scales import SWEEP_ORDER_SEED
+
+__all__ = [
+    "analyse",
+    "arms",
+    "calibration_runs",
+    "cmd_figures",
+    "cmd_reproduce",
+    "run_all",
+    "run_experiment",
+    "sweep_order",
+]
+
+
+def calibration_runs(ctx: Context) -> list[RunSpec]:
+    """The traditional runs of the calibration seeds, per maze: T is read from them (Fig 4)."""
+    return [ctx.spec(m, "traditional", s) for m in ctx.protocol.mazes for s in ctx.protocol.calibration_seeds]
+
+
+def matching_runs(ctx: Context) -> list[RunSpec]:
+    """The lazy and combined runs of the calibration seeds (with T): the matched controls' N is
+    their realised interval (A33)."""
+    p = ctx.protocol
+    return [
+        ctx.spec(m, method, s, **ctx.method_overrides(method, m))
+        for m in p.mazes
+        for method in ("lazy", "combined")
+        for s in p.calibration_seeds
+    ]
+
+
+def arms(ctx: Context, maze: str) -> list[tuple[str, dict[str, Any]]]:
+    """Every arm a reproduction runs on ``maze``: (method, overrides). The lazy arms carry T,
+    calibrated on the calibration runs."""
+    from paper_repro.study.claims import CONTROLS
+
+    sweep = [("traditional", {"train_every": n}) for n in ctx.protocol.sweep_n if n > 1]
+    lazy = [(m, ctx.method_overrides(m, maze)) for m in ("lazy", "combined")]
+    followed = [(m, ctx.followed_overrides(m, maze)) for m in ("lazy", "combined")]
+    controls = [ctx.control_arm(c, maze) for c in CONTROLS]
+    out: list[tuple[str, dict[str, Any]]] = []
+    for a in [("traditional", {}), ("norep", {}), *sweep, *lazy, *followed, *controls]:
+        if a not in out:  # a control may coincide with a step-sweep arm
+            out.append(a)
+    return out
+
+
+def sweep_order(ctx: Context) -> list[RunSpec]:
+    """Every evaluation run of a reproduction, in one seeded random order: the (maze, seed) blocks
+    are shuffled, and so are the arms inside each block, so that no arm and no maze runs as a
+    group and machine drift falls on every arm alike (the runs of one block stay together)."""
+    rng = np.random.default_rng(SWEEP_ORDER_SEED)
+    blocks = [(maze, seed) for maze in ctx.protocol.mazes for seed in ctx.protocol.seeds_for(maze)]
+    order: list[RunSpec] = []
+    for i in rng.permutation(len(blocks)):
+        maze, seed = blocks[i]
+        block = arms(ctx, maze)
+        order += [ctx.spec(maze, block[j][0], seed, **block[j][1]) for j in rng.permutation(len(block))]
+    return order
+
+
+def yoked_runs(ctx: Context) -> list[RunSpec]:
+    """The yoked controls (A55): each trains at its seed's followed lazy run's realised rate, so
+    they run after the sweep, in the sweep's order of the (maze, seed) blocks."""
+    return [s for maze in ctx.protocol.mazes for s in ctx.yoked_specs(maze) if s is not None]
+
+
+def reproduction_runs(ctx: Context) -> list[RunSpec]:
+    """Every run a reproduction declares, in the order :func:`run_all` computes them: the
+    calibration runs, the matching runs, the evaluation sweep, then the yoked controls. (An
+    experiment may load more, e.g. the animation's rerun with policy snapshots; those are not part
+    of this set.)"""
+    return calibration_runs(ctx) + matching_runs(ctx) + sweep_order(ctx) + yoked_runs(ctx)
+
+
+def run_experiment(module: ModuleType, ctx: Context) -> tuple[list[Measurement], dict[str, Any] | None]:
+    """Measure, decide and draw one experiment module; also its ``report(ctx)`` (numbers that are
+    no claim, e.g. the cost model's fit), if it has one."""
+    measurements = module.measure(ctx)
+    for m in measurements:
+        decide(m)
+    report = module.report(ctx) if hasattr(module, "report") else None
+    module.draw(ctx)
+    return measurements, report
+
+
+#: The experiments whose analysis takes longest (the rliable bootstraps, the GIF): started first
+#: when the experiments run in parallel.
+SLOWEST_FIRST = ("aggregate_metrics", "training_animation")
+_FORKED: Context | None = None  # the context a forked analysis process inherits
+
+
+def _run_forked(name: str) -> tuple[list[Measurement], dict[str, Any] | None]:
+    assert _FORKED is not None, "only called in a process forked by analyse()"
+    ctx = _FORKED
+    ctx.sweep = {**ctx.sweep, "workers": 1, "executor": None}  # an extra run trains in this process
+    return run_experiment(load_experiment(name), ctx)
+
+
+def analyse(
+    ctx: Context, names: Sequence[str], workers: int | None = None
+) -> list[tuple[list[Measurement], dict[str, Any] | None]]:
+    """:func:`run_experiment` of each experiment in ``names``, results in that order.
+
+    With ``workers`` > 1 (default: the context's, else the CPU count) the experiments run in
+    parallel, each in a process forked from this one, so it inherits every run of ``ctx`` and
+    nothing is pickled but the measurements and reports coming back; the slowest are started first.
+    Where ``fork`` is not available (Windows, macOS' default) they run here, one after the other.
+    These processes are local whatever executor trained the runs: at most the usable cores."""
+    global _FORKED
+    n = min(workers or ctx.sweep.get("workers") or usable_cores(), usable_cores())
+    if n <= 1 or len(names) < 2 or "fork" not in mp.get_all_start_methods():
+        return [run_experiment(load_experiment(name), ctx) for name in names]
+    first = [x for x in SLOWEST_FIRST if x in names]
+    order = first + [x for x in names if x not in first]
+    _FORKED = ctx
+    try:
+        with cf.ProcessPoolExecutor(min(n, len(names)), mp_context=mp.get_context("fork")) as pool:
+            futures = {name: pool.submit(_run_forked, name) for name in order}
+            return [futures[name].result() for name in names]
+    finally:
+        _FORKED = None
+
+
+def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
+    """Every experiment on one context; writes summary.json and verdicts.md in the results dir."""
+    t0 = time.perf_counter()
+    # Every run first (offline: loaded, or MissingRuns before anything is drawn): the calibration
+    # runs, which T comes from, then every evaluation run in one randomised sweep.
+    ctx.run(calibration_runs(ctx), desc="calibration runs")
+    ctx.run(matching_runs(ctx), desc="matching runs")
+    ctx.run(sweep_order(ctx), desc="runs")
+    ctx.run(yoked_runs(ctx), desc="yoked controls")
+    measurements: list[Measurement] = []
+    reports: dict[str, Any] = {}
+    for name, (got, report) in zip(EXPERIMENT_ORDER, analyse(ctx, EXPERIMENT_ORDER), strict=True):
+        measurements += got
+        if report is not None:
+            reports[name] = report
+    decide_families(measurements)  # the primary claims' labels: Holm within each family
+    order = {cid: i for i, cid in enumerate(CLAIMS)}
+    measurements.sort(key=lambda m: order[m.claim])
+    elapsed = time.perf_counter() - t0
+    summary = {
+        "scale": ctx.protocol.name,
+        "seeds": list(ctx.protocol.seeds),
+        "mazes": list(ctx.protocol.mazes),
+        "protocol": {"overrides": dict(ctx.protocol.overrides), "sweep_n": list(ctx.protocol.sweep_n)},
+        "thresholds": {m: ctx.threshold(m) for m in ctx.protocol.mazes},
+        "total_wall_time_s": elapsed,
+        "offline": ctx.offline,
+        "code_version": code_version(),
+        "claims_registry": registry_hash(),
+        "calibration_seeds": list(ctx.protocol.calibration_seeds),
+        "provenance": provenance(),
+        "failures": [s.label for s in ctx.failures],
+        "claims": {m.claim: m.to_dict() for m in measurements},
+        "reports": json_safe(reports),
+    }
+    text = json.dumps(summary, indent=1, allow_nan=False)
+    write_atomic(ctx.results_dir / "summary.json", text)
+    table = verdict_table(summary)
+    write_atomic(ctx.results_dir / "verdicts.md", table + "\n")
+    committed = committed_summary(ctx.protocol)
+    if update_docs:
+        if committed is not None:
+            write_atomic(EXPECTATIONS / committed, text)  # the committed summary of this scale
+        for path in regenerate():  # the documents' generated blocks, from the committed files
+            print(f"rewrote {path.name}")
+    print_measurements(measurements)
+    print(f"summary: {ctx.results_dir / 'summary.json'}  figures: {ctx.figures_dir}  ({elapsed:.0f} s)")
+    return summary
+
+
+class StoredRunsPresent(FileExistsError):
+    """``reproduce`` was pointed at a results directory that holds runs, without ``--resume`` (reuse
+    them) or ``--fresh`` (delete them): hours of runs are not deleted by default. One line, exit 2."""
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    require_checkout("reproduce", EXPERIMENT_ORDER)  # before anything is written
+    ctx = build_context(args)
+    if args.resume is None and (n := ResultStore(ctx.results_dir).stored_runs()):
+        raise StoredRunsPresent(
+            f"{ctx.results_dir} holds {n} stored runs: --resume reuses them, --fresh deletes them first"
+        )
+    if not args.resume:
+        ResultStore(ctx.results_dir).clear()  # start from an empty results directory
+    summary = run_all(ctx, update_docs=args.update_docs is not False)
+    if summary["failures"]:
+        print(f"{len(summary['failures'])} runs failed: {', '.join(summary['failures'])}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    require_checkout("figures", EXPERIMENT_ORDER)
+    try:
+        ctx = build_context(args, offline=True)
+        run_all(ctx, update_docs=args.update_docs is not False)
+    except MissingRuns as e:
+        print(f"paper_repro figures: error: {e}", file=sys.stderr)
+        return 2
+    return 0

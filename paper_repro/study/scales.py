@@ -1,0 +1,161 @@
+"""What a reproduction runs at each scale: seeds, mazes, the step sweep and budgets, declared
+before any measurement."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from paper_repro.study.claims import CALIBRATION_SEEDS, CALIBRATION_SEEDS_B
+
+__all__ = [
+    "MAZE_IDS",
+    "PAPER_MAZES",
+    "POWERED_SEEDS",
+    "SB3_ORDER_SEED",
+    "SB3_SCALES",
+    "SCALES",
+    "SWEEP_ORDER_SEED",
+    "Protocol",
+    "SB3Scale",
+]
+
+#: The paper's three mazes (§4.1) in size order, and the short id each has in claim ids.
+PAPER_MAZES = ("10x10", "15x15", "20x20")
+MAZE_IDS: dict[str, str] = {"10x10": "10", "15x15": "15", "20x20": "20"}
+
+
+#: The seed of the order the runs of a reproduction are executed in (``reproduce.sweep_order``).
+SWEEP_ORDER_SEED = 20_261_215
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """What a scale runs. ``overrides`` apply to every run of the scale; T is calibrated on the
+    traditional runs of ``calibration_seeds``."""
+
+    name: str
+    seeds: tuple[int, ...]
+    mazes: tuple[str, ...]
+    sweep_n: tuple[int, ...]
+    overrides: tuple[tuple[str, Any], ...] = ()
+    n_resamples: int = 9999
+    calibration_seeds: tuple[int, ...] = CALIBRATION_SEEDS[:10]
+    maze_seeds: tuple[tuple[str, int], ...] = ()
+    """Mazes that run only the first n of ``seeds`` (the powered scale's per-maze counts)."""
+
+    def seeds_for(self, maze: str) -> tuple[int, ...]:
+        """The evaluation seeds of ``maze``: the first n of ``seeds`` if ``maze_seeds`` names it."""
+        n = dict(self.maze_seeds).get(maze)
+        return self.seeds if n is None else self.seeds[:n]
+
+
+#: The powered scale's seed counts (register A34): per maze, the smallest n at which a paired t-test
+#: has 80 % power to detect the paper's Fig 6 and Fig 8 effect at the spread of the full run's modelled
+#: times (seeds 0-9, w = per-seed difference / traditional mean): 10x10 needs 107 (sd of w 1.75 and
+#: 1.71), 15x15 33 (0.93, 0.76), 20x20 9 (0.40, 0.47); at least 30 on every maze. Computed once from
+#: expectations/full.json before any powered run (REPRODUCE.md, "Powered scale").
+POWERED_SEEDS = {"10x10": 107, "15x15": 33, "20x20": 30}
+
+#: full = the paper's protocol; quick = the same artefacts on 3 seeds with a 30,000-step budget;
+#: powered = the full protocol on enough seeds (POWERED_SEEDS): set A = seeds 1000- calibrated on
+#: 10000-10009, set B (``powered_b``, disjoint) = seeds 2000- calibrated on its own 20000-20009.
+def _powered(name: str, first_seed: int, calibration_seeds: tuple[int, ...]) -> Protocol:
+    """A powered seed set: :data:`POWERED_SEEDS` per maze from ``first_seed`` (A34), the paper's
+    protocol, T and N calibrated on its own ``calibration_seeds`` (A58)."""
+    most = max(POWERED_SEEDS.values())
+    return Protocol(
+        name,
+        tuple(range(first_seed, first_seed + most)),
+        PAPER_MAZES,
+        tuple(range(1, 11)),
+        (("min_episodes", 300),),
+        calibration_seeds=calibration_seeds,
+        maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < most),
+    )
+
+
+SCALES: dict[str, Protocol] = {
+    "full": Protocol("full", tuple(range(10)), PAPER_MAZES, tuple(range(1, 11)), (("min_episodes", 300),)),
+    "quick": Protocol(
+        "quick",
+        (0, 1, 2),
+        PAPER_MAZES,
+        (1, 2, 3, 4, 6, 8, 10),
+        (("min_episodes", 300), ("max_env_steps", 30_000)),
+        n_resamples=1999,
+        calibration_seeds=CALIBRATION_SEEDS[:3],
+    ),
+    "powered": _powered("powered", 1000, CALIBRATION_SEEDS[:10]),
+    "powered_b": _powered("powered_b", 2000, CALIBRATION_SEEDS_B[:10]),
+}
+
+
+# -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
+@dataclass(frozen=True)
+class SB3Scale:
+    """What one scale of the SB3 study runs. ``n_timesteps`` None = the zoo entry's own budget
+    (``n_timesteps`` of rl_zoo3's dqn.yml); ``net_arch`` None = the zoo's network. Evaluations every
+    ``budget // eval_points`` env steps (A42: budget / 50)."""
+
+    name: str
+    envs: tuple[str, ...]
+    seeds: tuple[int, ...]
+    calibration_seeds: tuple[int, ...]
+    n_timesteps: int | None = None
+    net_arch: tuple[int, ...] | None = None
+    eval_points: int = 50
+    eval_episodes: int = 10
+    reps: int = 2000  # rliable bootstrap replications
+    n_resamples: int = 9999  # BCa resamples of the paired comparisons
+    grid: int = 40  # points of the curves against updates and seconds
+
+
+#: The seed of the one randomised order of the evaluation sweep (every env, arm and seed interleaved).
+SB3_ORDER_SEED = 20_261_217
+
+#: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm, T and r calibrated on
+#: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,
+#: from one run per env measured before this declaration (SB3's update of the zoo's [256, 256]
+#: network costs 3.7-4.3 ms on one torch thread): the declared design of 10 seeds x 3 arms x 4 envs at
+#: the zoo budget with calibration is about 32,000 CPU-s (4.4 h on 2 workers); these 5 seeds on 3
+#: envs about 10,100 CPU-s (85 min). LunarLander-v3 builds here (box2d 2.3.10) but is not run at
+#: full scale: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
+#: plus evaluation episodes of up to 1,000 steps). Left open: n = 10, and LunarLander-v3.
+#: quick: the plumbing for CI (2 envs, 3,000 steps, a [64, 64] network, 2 seeds): not an answer.
+SB3_SCALES: dict[str, SB3Scale] = {
+    "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0"), tuple(range(5)),
+                     CALIBRATION_SEEDS[:1]),
+    "quick": SB3Scale("quick", ("CartPole-v1", "Acrobot-v1"), (0, 1), CALIBRATION_SEEDS[:1],
+                      n_timesteps=3000, net_arch=(64, 64), eval_points=6, reps=200, n_resamples=999, grid=12),
+}  # fmt: skip
+
+
+# -- the classic-control study (own trainer on RL Zoo's tasks; A40-A43) --------------------------
+#: Its envs: RL Zoo's DQN classic-control tasks.
+CLASSIC_ENVS = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0")
+
+
+@dataclass(frozen=True)
+class ClassicScale:
+    """What one scale of the classic-control study (``experiments/beyond_classic_control.py``, A40-A43)
+    runs, declared before any run."""
+
+    seeds: tuple[int, ...]
+    calibration_seeds: tuple[int, ...]
+    envs: tuple[str, ...] = CLASSIC_ENVS
+    overrides: dict[str, Any] = field(default_factory=dict)
+    reps: int = 2000  # rliable bootstrap replications
+    grid: int = 40  # points of the curves against updates and seconds
+
+
+CLASSIC_SCALES: dict[str, ClassicScale] = {
+    "full": ClassicScale(tuple(range(10)), CALIBRATION_SEEDS[:3]),
+    "quick": ClassicScale(
+        (0, 1),
+        CALIBRATION_SEEDS[:1],
+        overrides={"max_env_steps": 4000, "hidden": (32, 32), "env.eval_every": 500},
+        reps=200,
+        grid=12,
+    ),
+}

@@ -1,0 +1,600 @@
+"""Labels decided from intervals, their family-wise correction, and the over-maze statistics they
+are read from.
+
+Data contract
+-------------
+A *confidence interval* is a pair ``(lo, hi)`` of floats with ``lo <= hi``; a NaN in either end
+means "no interval" and every label read from it is ``"undetermined"``. Effects are fractions as in
+:mod:`paper_repro.stats.paired` (``-0.47`` is a 47 % cut).
+
+Over-maze data are mappings ``{maze: ...}`` (any hashable key). Mazes may hold different numbers
+of seeds (e.g. 107, 30 and 30): every seed of every maze is used. Within a maze the arms are paired
+by seed (index ``i`` of the baseline and of the treatment is the same seed) wherever a function says
+"paired"; a pair with a NaN in either arm is dropped from that maze only. Times to solve with
+right-censoring are ``(values, censored)`` as in :mod:`paper_repro.stats.survival` (``censored`` = the run
+hit its budget unsolved, ``values`` its count there).
+
+Bootstrap
+---------
+:func:`stratified_bootstrap` is the one resampling engine: every stratum (a maze, or a maze × arm
+for independent arms) is resampled with replacement on its own, rows of a stratum (a seed's pair, a
+seed's run) staying together, and a statistic over all strata is recomputed per resample. It is
+``scipy.stats.bootstrap`` with one index array per stratum as the samples (``paired=False``
+resamples each sample independently: exactly the stratified bootstrap), so the interval is scipy's
+BCa (jackknife acceleration over every stratum), with the percentile interval of the same bootstrap
+distribution where BCa is undefined (:func:`paper_repro.stats.paired._bootstrap_interval`). rliable's
+``StratifiedBootstrap`` is not used: its runs × tasks matrix needs equal runs per task, and it draws
+from numpy's global generator. Randomness only from an explicit seed or
+:class:`numpy.random.Generator`.
+
+Which correction for labels
+---------------------------
+:func:`holm` adjusts p-values (Holm 1979). :func:`holm_levels` gives each claim the CI level that
+makes a :func:`direction` label read from that CI agree with Holm's step-down test of "no effect":
+``1 - alpha / (m - r + 1)`` at rank ``r`` while every earlier rank was rejected, and the level of
+the first non-rejected step for every rank after it. The package should decide **direction**
+labels from CIs at :func:`holm_levels` (family-wise error ``alpha`` over the claims' directions,
+more power than Bonferroni), and **size** labels from CIs at :func:`bonferroni_level` (``1 -
+alpha / m``, the lowest Holm level): a size label compares the CI with the paper's band, not with
+0, so Holm's ordering by the zero-null p-values does not apply to it, whereas Bonferroni CIs cover
+all m effects simultaneously, so every size label holds jointly with probability ``>= 1 - alpha``.
+The agreement with Holm is exact when the p-value is dual to the interval (the CI excludes 0 at
+level ``1 - a`` iff ``p < a``); with a p-value from another test (e.g. Wilcoxon next to a bootstrap
+CI) it is approximate, and the CI decides.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Hashable, Mapping, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from paper_repro.stats.paired import SeedLike, _bootstrap_interval
+from paper_repro.stats.survival import _arm, _drop_nan, _rmst_rows, rmst
+
+__all__ = [
+    "DIRECTIONS",
+    "MATCHES",
+    "SIZES",
+    "Estimate",
+    "bonferroni_level",
+    "direction",
+    "flip",
+    "holm",
+    "holm_levels",
+    "match",
+    "p_faster_censored",
+    "p_faster_ci",
+    "replication",
+    "rmst_at_tau",
+    "size",
+    "stratified_bootstrap",
+    "stratified_relative_change",
+    "stratified_rmst_difference",
+    "transfers",
+]
+
+UNDETERMINED = "undetermined"
+DIRECTIONS = ("decrease", "increase", UNDETERMINED)
+SIZES = ("as paper", "larger", "smaller", UNDETERMINED)
+MATCHES = ("matched", "not matched", UNDETERMINED)
+
+
+class Estimate(NamedTuple):
+    """A point estimate and its CI; unpacks as ``(estimate, lo, hi)``."""
+
+    estimate: float
+    lo: float
+    hi: float
+
+
+# --------------------------------------------------------------------------- labels
+
+
+def _ci(ci: tuple[float, float]) -> tuple[float, float] | None:
+    """``(lo, hi)`` as floats, or None if either end is NaN; ``lo > hi`` raises."""
+    lo, hi = (float(v) for v in ci)
+    if math.isnan(lo) or math.isnan(hi):
+        return None
+    if lo > hi:
+        raise ValueError(f"CI low {lo} > high {hi}")
+    return lo, hi
+
+
+def direction(ci: tuple[float, float]) -> str:
+    """``"decrease"`` if the CI lies below 0 (``hi < 0``), ``"increase"`` if above (``lo > 0``),
+    else (0 inside or on an end, or a NaN end) ``"undetermined"``."""
+    c = _ci(ci)
+    if c is None:
+        return UNDETERMINED
+    lo, hi = c
+    return "decrease" if hi < 0 else "increase" if lo > 0 else UNDETERMINED
+
+
+def size(ci: tuple[float, float], paper: float, tol: float) -> str:
+    """The effect's size against the paper's, from the CI alone.
+
+    ``"as paper"`` if the CI lies inside the band ``[paper - tol, paper + tol]`` (ends included).
+    Otherwise sizes are magnitudes *along the paper's direction*: with ``s = sign(paper)`` the CI is
+    read as ``s * CI`` and the band as ``[|paper| - tol, |paper| + tol]``; ``"larger"`` if that CI
+    lies wholly above the band, ``"smaller"`` if wholly below, else ``"undetermined"``. So for the
+    paper's -47 % cut (tol 0.1) a CI of [-0.75, -0.65] is ``"larger"`` (a deeper cut) and [-0.2,
+    -0.1] ``"smaller"``; an effect of the opposite sign, e.g. [0.05, 0.6], is ``"smaller"`` too (less
+    than no cut at all; :func:`direction` tells the sign). With ``paper == 0`` there is no
+    direction and the magnitude is ``|effect|``: ``"larger"`` if the CI lies wholly outside
+    ``[-tol, tol]`` on either side (``lo > tol`` or ``hi < -tol``); ``"smaller"`` cannot occur.
+    A NaN end gives ``"undetermined"``; ``tol`` must be ``>= 0``.
+    """
+    if not tol >= 0:
+        raise ValueError(f"tol must be >= 0, got {tol}")
+    c = _ci(ci)
+    if c is None or math.isnan(paper):
+        return UNDETERMINED
+    lo, hi = c
+    if paper - tol <= lo and hi <= paper + tol:
+        return "as paper"
+    if paper == 0:
+        return "larger" if lo > tol or hi < -tol else UNDETERMINED
+    s = 1.0 if paper > 0 else -1.0
+    mlo, mhi = sorted((s * lo, s * hi))
+    if mlo > abs(paper) + tol:
+        return "larger"
+    if mhi < abs(paper) - tol:
+        return "smaller"
+    return UNDETERMINED
+
+
+def match(ci: tuple[float, float], tol: float, target: float = 0.0) -> str:
+    """Does an effect sit at ``target`` within ``tol``? ``"matched"`` if the CI lies inside
+    ``[target - tol, target + tol]`` (ends included), ``"not matched"`` if it lies wholly outside
+    (above or below), else (or with a NaN end) ``"undetermined"``: e.g. a control's updates
+    against the arm it is matched to (a relative change, target 0)."""
+    if not tol >= 0:
+        raise ValueError(f"tol must be >= 0, got {tol}")
+    c = _ci(ci)
+    if c is None:
+        return UNDETERMINED
+    lo, hi = c
+    if target - tol <= lo and hi <= target + tol:
+        return "matched"
+    if lo > target + tol or hi < target - tol:
+        return "not matched"
+    return UNDETERMINED
+
+
+# --------------------------------------------------------------------------- family-wise correction
+
+
+def _check_alpha(alpha: float) -> None:
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha}")
+
+
+def _holm_order(pvalues: Mapping[Hashable, float]) -> list[tuple[Hashable, float]]:
+    """Keys by ascending p (stable on ties); NaN p-values last, in their given order."""
+    items = [(k, float(p)) for k, p in pvalues.items()]
+    for k, p in items:
+        if not (math.isnan(p) or 0.0 <= p <= 1.0):
+            raise ValueError(f"p-value of {k!r} is {p}, not in [0, 1]")
+    return sorted(items, key=lambda kp: (math.isnan(kp[1]), 0.0 if math.isnan(kp[1]) else kp[1]))
+
+
+def holm(pvalues: Mapping[Hashable, float], alpha: float = 0.05) -> dict[Hashable, dict[str, Any]]:
+    """Holm's step-down adjustment of a family of p-values.
+
+    With the m p-values sorted ascending, ``p_(1) <= ... <= p_(m)``, the adjusted value at rank r
+    is ``max_{j <= r} min(1, (m - j + 1) p_(j))`` (monotone in rank, capped at 1), and a claim is
+    rejected iff its adjusted p is ``<= alpha`` (the same as Holm's sequence of tests
+    ``p_(j) <= alpha / (m - j + 1)`` for every ``j <= r``). A NaN p-value counts in m (conservative),
+    ranks last, is never rejected and has a NaN adjusted p.
+
+    Returns
+    -------
+    dict
+        Per key, in the input's key order: ``{"p": raw, "p_adjusted": ..., "rank": r (1-based),
+        "reject": bool}``.
+    """
+    _check_alpha(alpha)
+    order = _holm_order(pvalues)
+    m = len(order)
+    out: dict[Hashable, dict[str, Any]] = {}
+    running = 0.0
+    for r, (k, p) in enumerate(order, start=1):
+        if math.isnan(p):
+            out[k] = {"p": p, "p_adjusted": math.nan, "rank": r, "reject": False}
+            continue
+        running = max(running, min(1.0, (m - r + 1) * p))
+        out[k] = {"p": p, "p_adjusted": running, "rank": r, "reject": running <= alpha}
+    return {k: out[k] for k in pvalues}
+
+
+def holm_levels(pvalues: Mapping[Hashable, float], alpha: float = 0.05) -> dict[Hashable, float]:
+    """Per claim, the CI confidence level whose :func:`direction` label agrees with :func:`holm`.
+
+    Claims ranked by ascending p (NaN last): at rank r the level is ``1 - alpha / (m - r + 1)``
+    while Holm rejects every rank before r; from the first rank Holm does not reject (``r*``) on,
+    every claim gets ``1 - alpha / (m - r* + 1)``, at which (with a p dual to the CI) its CI
+    contains 0, as Holm's step-down stops there. So a direction label from a CI at its level is
+    definite iff Holm rejects that claim. Levels lie in ``[1 - alpha / m, 1 - alpha]``. See the
+    module docstring for which level the package uses for which label.
+    """
+    _check_alpha(alpha)
+    order = _holm_order(pvalues)
+    m = len(order)
+    levels: dict[Hashable, float] = {}
+    stopped: float | None = None
+    for r, (k, p) in enumerate(order, start=1):
+        level = 1.0 - alpha / (m - r + 1)
+        if stopped is None and not p <= alpha / (m - r + 1):  # NaN stops too
+            stopped = level
+        levels[k] = level if stopped is None else stopped
+    return {k: levels[k] for k in pvalues}
+
+
+def bonferroni_level(m: int, alpha: float = 0.05) -> float:
+    """``1 - alpha / m``: the level at which m CIs cover their effects simultaneously with
+    probability ``>= 1 - alpha`` (the level for size labels)."""
+    _check_alpha(alpha)
+    if m < 1:
+        raise ValueError(f"m must be >= 1, got {m}")
+    return 1.0 - alpha / m
+
+
+# --------------------------------------------------------------------------- stratified bootstrap
+
+
+Strata = Mapping[Hashable, Sequence[ArrayLike]]
+
+
+def _stratum(cols: Sequence[ArrayLike], key: Hashable) -> tuple[np.ndarray, ...]:
+    """Equal-length 1-D columns of one stratum, rows with a NaN in any float column dropped."""
+    arrays = tuple(np.asarray(c) for c in cols)
+    if not arrays:
+        raise ValueError(f"stratum {key!r} has no columns")
+    n = arrays[0].shape
+    for a in arrays:
+        if a.ndim != 1 or a.shape != n:
+            raise ValueError(
+                f"stratum {key!r}: columns must be 1-D of equal length, got {[x.shape for x in arrays]}"
+            )
+    keep = np.ones(n, dtype=bool)
+    for a in arrays:
+        if np.issubdtype(a.dtype, np.floating):
+            keep &= ~np.isnan(a)
+    return tuple(a[keep] for a in arrays)
+
+
+def stratified_bootstrap(
+    strata: Strata,
+    statistic: Callable[[dict[Hashable, tuple[np.ndarray, ...]]], ArrayLike],
+    *,
+    n_resamples: int = 9999,
+    confidence: float = 0.95,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+    batch: int | None = None,
+) -> Estimate:
+    """A statistic over strata and its stratified-bootstrap CI (rows resampled within each stratum).
+
+    Parameters
+    ----------
+    strata : mapping
+        ``{key: (col_1, ..., col_c)}``: per stratum, equal-length 1-D columns whose row i is one
+        resampling unit (e.g. a maze's ``(baseline, treatment)`` per seed: the pair stays paired).
+        Strata may differ in length. A row with a NaN in any float column is dropped.
+    statistic : callable
+        ``statistic({key: (col_1[idx], ..., col_c[idx])})``: each column arrives indexed by the
+        same resampled rows, of shape ``(..., n_key)`` (leading batch axes shared by every
+        stratum); it returns an array of the leading shape (reduce over the last axis).
+    n_resamples, confidence, seed, batch
+        As in ``scipy.stats.bootstrap`` (``batch`` bounds the resamples evaluated at once).
+    method : {"BCa", "percentile", "basic"}
+        scipy's interval; BCa falls back to the percentile interval where it is undefined.
+
+    Returns
+    -------
+    Estimate
+        ``statistic`` of the data, and the CI; the CI is ``(nan, nan)`` if a stratum has fewer
+        than 2 rows, the estimate NaN if a stratum is empty.
+    """
+    if not strata:
+        raise ValueError("no strata")
+    keys = list(strata)
+    data = {k: _stratum(strata[k], k) for k in keys}
+    sizes = [data[k][0].size for k in keys]
+    if min(sizes) == 0:
+        return Estimate(math.nan, math.nan, math.nan)
+    point = float(np.asarray(statistic(data)))
+    if min(sizes) < 2:
+        return Estimate(point, math.nan, math.nan)
+
+    def on_indices(*idx: np.ndarray, axis: int = -1) -> np.ndarray:
+        return np.asarray(
+            statistic(
+                {
+                    k: tuple(c[np.asarray(i, dtype=np.intp)] for c in data[k])
+                    for k, i in zip(keys, idx, strict=True)
+                }
+            )
+        )
+
+    lo, hi = _bootstrap_interval(
+        tuple(np.arange(n) for n in sizes),
+        on_indices,
+        confidence=confidence,
+        n_resamples=n_resamples,
+        seed=seed,
+        method=method,
+        vectorized=True,
+        batch=batch,
+    )
+    return Estimate(point, lo, hi)
+
+
+def _paired_strata(baseline: Mapping[Hashable, ArrayLike], treatment: Mapping[Hashable, ArrayLike]) -> Strata:
+    if set(baseline) != set(treatment):
+        raise ValueError(
+            f"baseline mazes {sorted(map(str, baseline))} != treatment mazes {sorted(map(str, treatment))}"
+        )
+    out = {}
+    for k in baseline:
+        b, t = np.asarray(baseline[k], dtype=float), np.asarray(treatment[k], dtype=float)
+        if b.shape != t.shape:
+            raise ValueError(f"maze {k!r}: baseline {b.shape} and treatment {t.shape} are not paired by seed")
+        out[k] = (b, t)
+    return out
+
+
+def stratified_relative_change(
+    baseline: Mapping[Hashable, ArrayLike],
+    treatment: Mapping[Hashable, ArrayLike],
+    *,
+    n_resamples: int = 9999,
+    confidence: float = 0.95,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+) -> Estimate:
+    """Mean over mazes of the per-maze paired relative change of means, with a stratified CI.
+
+    The statistic is ``mean_k(mean(treatment_k) / mean(baseline_k) - 1)`` (the paper's statistic
+    per maze, averaged with equal weight per maze, whatever its number of seeds). ``baseline[k]``
+    and ``treatment[k]`` are per-seed arrays of maze k in the same seed order; seed pairs are
+    resampled within each maze independently (:func:`stratified_bootstrap`, BCa). A maze whose
+    baseline mean is 0 gives a NaN estimate.
+    """
+    strata = _paired_strata(baseline, treatment)
+
+    def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.mean([np.mean(t, axis=-1) / np.mean(b, axis=-1) - 1.0 for b, t in d.values()], axis=0)
+
+    for b, t in strata.values():
+        keep = ~(np.isnan(b) | np.isnan(t))
+        if keep.any() and np.mean(b[keep]) == 0:  # the maze's relative change is undefined
+            return Estimate(math.nan, math.nan, math.nan)
+    return stratified_bootstrap(
+        strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
+    )
+
+
+# --------------------------------------------------------------------------- P(faster), censored
+
+
+def _gehan_score(x: np.ndarray, xc: np.ndarray, y: np.ndarray, yc: np.ndarray) -> np.ndarray:
+    """Mean Gehan score over all pairs of the last axes: ``P(X < Y) + P(tie) / 2``, batched."""
+    xi, xci = x[..., :, None], xc[..., :, None]
+    yj, ycj = y[..., None, :], yc[..., None, :]
+    x_wins = ~xci & ((xi < yj) | ((xi == yj) & ycj))
+    y_wins = ~ycj & ((yj < xi) | ((yj == xi) & xci))
+    n = x.shape[-1] * y.shape[-1]
+    return 0.5 + 0.5 * (np.sum(x_wins, axis=(-2, -1)) - np.sum(y_wins, axis=(-2, -1))) / n
+
+
+def p_faster_censored(
+    x_time: ArrayLike, x_censored: ArrayLike, y_time: ArrayLike, y_censored: ArrayLike
+) -> float:
+    """P(X solves sooner than Y) under right-censoring, Gehan's generalised Wilcoxon scoring.
+
+    Over all ``n_x * n_y`` pairs of a run of X and a run of Y: X is definitely sooner if X's run
+    solved at ``x`` and Y's run solved later (``y > x``) or was capped at ``y >= x`` (it had not
+    solved by x); Y is definitely sooner symmetrically; every other pair cannot be ordered and is a
+    tie counting one half: both solved at the same count, both capped, or one capped before the
+    other solved. The result is ``(#X sooner + #ties / 2) / (n_x n_y)``: 1 if every X run solves
+    before every Y run is capped; two capped runs tie whatever their budgets. Without censoring it
+    is the Mann–Whitney ``P(X < Y) + P(X = Y) / 2``. NaN values are dropped; an empty arm gives NaN.
+    """
+    x, xc = _drop_nan(*_arm(x_time, x_censored, "x_time"))
+    y, yc = _drop_nan(*_arm(y_time, y_censored, "y_time"))
+    if x.size == 0 or y.size == 0:
+        return math.nan
+    return float(_gehan_score(x, xc, y, yc))
+
+
+Arm = tuple[ArrayLike, ArrayLike]
+
+
+def p_faster_ci(
+    x: Mapping[Hashable, Arm],
+    y: Mapping[Hashable, Arm],
+    *,
+    paired: bool = False,
+    n_resamples: int = 9999,
+    confidence: float = 0.95,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+) -> Estimate:
+    """Mean over mazes of the per-maze :func:`p_faster_censored`, with a stratified-bootstrap CI.
+
+    ``x[maze]``, ``y[maze]`` are ``(time, censored)`` per run. ``paired=False``: each arm's runs are
+    resampled within each maze, independently of the other arm (strata = maze × arm; the arms may
+    hold different numbers of runs). ``paired=True``: a maze's two arms are per-seed arrays in the
+    same seed order, and seeds are resampled within each maze, a seed's X and Y runs together (a
+    seed with a NaN time in either arm is dropped). Either way the statistic compares all pairs of
+    X and Y runs of a maze (not only a seed's own pair). One maze: its P and CI.
+    """
+    if set(x) != set(y):
+        raise ValueError(f"x mazes {sorted(map(str, x))} != y mazes {sorted(map(str, y))}")
+    mazes = list(x)
+    arms = {k: (_arm(*x[k], f"x[{k!r}]"), _arm(*y[k], f"y[{k!r}]")) for k in mazes}
+    strata: dict[Hashable, tuple[np.ndarray, ...]] = {}
+    if paired:
+        for k, ((xt, xc), (yt, yc)) in arms.items():
+            if xt.shape != yt.shape:
+                raise ValueError(f"maze {k!r}: x {xt.shape} and y {yt.shape} are not paired by seed")
+            strata[k] = (xt, xc, yt, yc)
+
+        def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
+            return np.mean([_gehan_score(*d[k]) for k in mazes], axis=0)
+    else:
+        for k, ((xt, xc), (yt, yc)) in arms.items():
+            strata[(k, "x")], strata[(k, "y")] = (xt, xc), (yt, yc)
+
+        def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
+            return np.mean([_gehan_score(*d[(k, "x")], *d[(k, "y")]) for k in mazes], axis=0)
+
+    n_max = max(a[0].size for pair in arms.values() for a in pair)
+    batch = max(1, 4_000_000 // max(1, n_max * n_max))  # bounds the (batch, n_x, n_y) pair arrays
+    return stratified_bootstrap(
+        strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method, batch=batch
+    )
+
+
+# --------------------------------------------------------------------------- RMST
+
+
+def rmst_at_tau(values: ArrayLike, censored: ArrayLike, tau: float) -> dict[str, Any]:
+    """RMST up to a declared ``tau`` (:func:`paper_repro.stats.survival.rmst`) with its at-risk count.
+
+    Returns ``{"rmst": float, "at_risk": int, "n": int, "tau": float}``: ``at_risk`` is the number
+    of runs with ``value >= tau`` (still unsolved just before tau: how many runs the end of the
+    Kaplan–Meier curve rests on; report it next to the RMST and distrust a tail resting on few
+    runs), ``n`` the runs kept (NaN dropped). ``rmst`` is NaN with no runs; a ``tau`` past the last
+    observation when that one is censored raises ``ValueError`` (the curve is undefined there).
+    """
+    x, c = _drop_nan(*_arm(values, censored))
+    tau = float(tau)
+    return {
+        "rmst": rmst(x, c, tau) if x.size else math.nan,
+        "at_risk": int(np.sum(x >= tau)),
+        "n": int(x.size),
+        "tau": tau,
+    }
+
+
+def stratified_rmst_difference(
+    baseline: Mapping[Hashable, Arm],
+    treatment: Mapping[Hashable, Arm],
+    tau: float | Mapping[Hashable, float],
+    *,
+    relative: bool = False,
+    n_resamples: int = 9999,
+    confidence: float = 0.95,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+) -> Estimate:
+    """Mean over mazes of the per-maze RMST difference, paired by seed, with a stratified CI.
+
+    ``baseline[maze]``, ``treatment[maze]`` are ``(values, censored)`` per seed in the same seed
+    order; ``tau`` one declared restriction for every maze or one per maze. The statistic is
+    ``mean_k(RMST_k(treatment) - RMST_k(baseline))`` in the values' unit, or with ``relative=True``
+    ``mean_k(RMST_k(treatment) / RMST_k(baseline)) - 1`` (a fraction, like
+    :func:`stratified_relative_change`). Seeds are resampled within each maze, a seed's two runs
+    together; bootstrap replicates hold ``S`` at its last value past a resample's last observation
+    (:func:`paper_repro.stats.survival._rmst_rows`). The point estimate is the Kaplan–Meier RMST of the
+    data, which must reach ``tau`` (see :func:`rmst_at_tau`).
+    """
+    if set(baseline) != set(treatment):
+        raise ValueError(
+            f"baseline mazes {sorted(map(str, baseline))} != treatment mazes {sorted(map(str, treatment))}"
+        )
+    mazes = list(baseline)
+    taus = {k: float(tau[k] if isinstance(tau, Mapping) else tau) for k in mazes}
+    strata: dict[Hashable, tuple[np.ndarray, ...]] = {}
+    for k in mazes:
+        (b, cb), (t, ct) = _arm(*baseline[k], f"baseline[{k!r}]"), _arm(*treatment[k], f"treatment[{k!r}]")
+        if b.shape != t.shape:
+            raise ValueError(f"maze {k!r}: baseline {b.shape} and treatment {t.shape} are not paired by seed")
+        strata[k] = (b, cb, t, ct)
+        keep = ~(np.isnan(b) | np.isnan(t))
+        for v, c in ((b, cb), (t, ct)):
+            if keep.any():
+                rmst(v[keep], c[keep], taus[k])  # raises if the data do not reach tau
+        if relative and keep.any() and rmst(b[keep], cb[keep], taus[k]) == 0:
+            return Estimate(math.nan, math.nan, math.nan)
+
+    def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
+        per = []
+        for k in mazes:
+            b, cb, t, ct = d[k]
+            rb, rt = _rmst_rows(b, cb, taus[k]), _rmst_rows(t, ct, taus[k])
+            per.append(rt / rb if relative else rt - rb)
+        return np.mean(per, axis=0) - (1.0 if relative else 0.0)
+
+    return stratified_bootstrap(
+        strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
+    )
+
+
+# --------------------------------------------------------------------------- replication
+
+
+def _overlap(a: tuple[float, float] | None, b: tuple[float, float] | None) -> bool | None:
+    if a is None or b is None:
+        return None
+    return a[0] <= b[1] and b[0] <= a[1]
+
+
+def _contains(ci: tuple[float, float] | None, v: float) -> bool | None:
+    if ci is None or math.isnan(v):
+        return None
+    return ci[0] <= v <= ci[1]
+
+
+def replication(
+    a_ci: tuple[float, float],
+    a_est: float,
+    b_ci: tuple[float, float],
+    b_est: float,
+    diff_ci: tuple[float, float],
+) -> dict[str, bool | None]:
+    """Does seed set B replicate seed set A on one claim?
+
+    ``a_ci``/``b_ci`` are the claim's CIs on the two (disjoint) seed sets, ``a_est``/``b_est`` its
+    estimates, ``diff_ci`` a CI of ``B - A``. Returns ``cis_overlap`` (the two CIs share a point,
+    ends included), ``diff_contains_zero`` (no difference between the sets detected: the one of the
+    two to decide on; overlapping CIs do not imply it nor the reverse), ``a_in_b`` (``a_est`` inside
+    ``b_ci``) and ``b_in_a``. A value is None where an input it needs is NaN.
+    """
+    a, b, d = _ci(a_ci), _ci(b_ci), _ci(diff_ci)
+    return {
+        "cis_overlap": _overlap(a, b),
+        "diff_contains_zero": _contains(d, 0.0),
+        "a_in_b": _contains(b, float(a_est)),
+        "b_in_a": _contains(a, float(b_est)),
+    }
+
+
+def flip(label_a: str, label_b: str) -> str:
+    """How a label changed between two seed sets: ``"hard"`` if both are definite (not
+    ``"undetermined"``) and differ (e.g. "decrease" vs "increase", "as paper" vs "smaller"),
+    ``"soft"`` if exactly one is definite, ``"none"`` if they are equal. Both labels must come from
+    the same vocabulary (:data:`DIRECTIONS` or :data:`SIZES`)."""
+    if not any(label_a in v and label_b in v for v in (DIRECTIONS, SIZES)):
+        raise ValueError(f"labels {label_a!r} and {label_b!r} are not from one of {DIRECTIONS}, {SIZES}")
+    if label_a == label_b:
+        return "none"
+    if UNDETERMINED in (label_a, label_b):
+        return "soft"
+    return "hard"
+
+
+def transfers(time_saved_ci: Sequence[float], p_improvement_ci: Sequence[float]) -> dict[str, bool]:
+    """The classic-control study's rule (A43): lazy learning's saving *transfers* to an env when the
+    95 % CI of the modelled time it saves lies above 0 and the CI of P(lazy > zoo) reaches 0.5 (no
+    performance loss detected)."""
+    saved = bool(time_saved_ci[0] > 0)
+    kept = bool(p_improvement_ci[1] >= 0.5)
+    return {"time_saved": saved, "performance_kept": kept, "transfers": saved and kept}

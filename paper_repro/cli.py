@@ -205,7 +205,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     from paper_repro.core.paths import REPO_ROOT
 
     p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
-    p.set_defaults(func=("paper_repro.study.report", "cmd_report"))
+    p.set_defaults(func=("paper_repro.study.report_blocks", "cmd_report"))
 
 
 def build_parser() -> argparse.ArgumentParser:

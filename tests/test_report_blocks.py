@@ -13,11 +13,11 @@ import pytest
 
 from paper_repro.cli import main
 from paper_repro.core.paths import REPO_ROOT
-from paper_repro.study import report, report_blocks
+from paper_repro.study import report_blocks
 
 
 def test_committed_documents_are_what_report_regenerates() -> None:
-    stale = report.regenerate(REPO_ROOT, check=True)
+    stale = report_blocks.regenerate(REPO_ROOT, check=True)
     assert stale == [], f"run `python -m paper_repro report`: stale {[p.name for p in stale]}"
 
 
@@ -48,14 +48,14 @@ def _tiny_root(tmp_path: Path) -> Path:
 
 def test_regenerate_rewrites_blocks_in_place_and_check_reports_stale(tmp_path: Path) -> None:
     root = _tiny_root(tmp_path)
-    assert report.regenerate(root, check=True) == [root / "REPRODUCE.md"]
+    assert report_blocks.regenerate(root, check=True) == [root / "REPRODUCE.md"]
     assert "old" in (root / "REPRODUCE.md").read_text()  # --check writes nothing
-    assert report.regenerate(root) == [root / "REPRODUCE.md"]
+    assert report_blocks.regenerate(root) == [root / "REPRODUCE.md"]
     text = (root / "REPRODUCE.md").read_text()
     assert "prose stays" in text and "more prose" in text and "\nold\n" not in text
     assert "has 3 entries, A1–A5 (numbers A3–A4 are not used)" in text
     assert "`expectations/powered_pooled.json` is not committed yet" in text  # one line, no crash
-    assert report.regenerate(root) == []  # idempotent
+    assert report_blocks.regenerate(root) == []  # idempotent
     assert main(["report", "--root", str(root), "--check"]) == 0
 
 

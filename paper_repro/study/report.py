@@ -1,23 +1,19 @@
-"""Rendering results for people: the console lines of measurements, the markdown verdict table,
-and the generated blocks of REPRODUCE.md and README.md (:func:`regenerate`; the blocks themselves
-are :mod:`paper_repro.study.report_blocks`)."""
+"""Rendering results for people: the console lines of measurements and the markdown verdict table
+(the generated blocks of REPRODUCE.md and README.md are :mod:`paper_repro.study.report_blocks`,
+which reads this module; this module reads nothing of it)."""
 
 from __future__ import annotations
 
 import math
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
-from paper_repro.core.paths import REPO_ROOT
 from paper_repro.study.claims import CLAIMS, Claim, Measurement
 
 __all__ = [
-    "cmd_report",
     "format_value",
     "print_measurements",
-    "regenerate",
     "verdict_table",
 ]
 
@@ -82,25 +78,3 @@ def verdict_table(summary: dict[str, Any], keep: Any = None) -> str:
 def _seed_text(seeds: Sequence[int]) -> str:
     s = list(seeds)
     return f"{s[0]}–{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else ",".join(map(str, s))
-
-
-def regenerate(root: Path | str = REPO_ROOT, *, check: bool = False) -> list[Path]:
-    """Rebuild every generated block of REPRODUCE.md and README.md under ``root`` from committed
-    files only (``expectations/*.json``, ``docs/ambiguities.md``, the figures' metadata, the lock);
-    no stored runs, no training. Returns the files that changed (with ``check``: that would change,
-    nothing written). ``reproduce`` and ``figures`` call it at the end."""
-    from paper_repro.study.report_blocks import regenerate as _regenerate
-
-    return _regenerate(Path(root), check=check)
-
-
-def cmd_report(args: Any) -> int:
-    """``python -m paper_repro report [--check]``: exit 0, or with ``--check`` 1 if a block is stale."""
-    root = Path(args.root)
-    changed = regenerate(root, check=args.check)
-    for path in changed:
-        rel = path.relative_to(root) if path.is_relative_to(root) else path
-        print(f"{'stale' if args.check else 'rewrote'}: {rel}")
-    if not changed:
-        print("every generated block is up to date")
-    return 1 if (args.check and changed) else 0

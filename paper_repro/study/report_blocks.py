@@ -33,6 +33,7 @@ __all__ = [
     "DOCUMENTS",
     "Block",
     "UnknownBlock",
+    "cmd_report",
     "regenerate",
     "regenerate_text",
     "render",
@@ -945,12 +946,17 @@ def regenerate_text(text: str, root: Path) -> str:
     return MARKER.sub(sub, text)
 
 
-def regenerate(root: Path, *, check: bool = False, documents: tuple[str, ...] = DOCUMENTS) -> list[Path]:
-    """Rewrite every generated block of ``documents`` under ``root`` (atomically); return the files
-    that changed (with ``check``: that would change, writing nothing)."""
+def regenerate(
+    root: Path | str | None = None, *, check: bool = False, documents: tuple[str, ...] = DOCUMENTS
+) -> list[Path]:
+    """Rewrite every generated block of ``documents`` under ``root`` (default: this checkout) from
+    committed files only (``expectations/*.json``, ``docs/ambiguities.md``, the figures' metadata,
+    the lock; no stored runs, no training), atomically; return the files that changed (with
+    ``check``: that would change, writing nothing). ``reproduce`` and ``figures`` call it at the end."""
+    from paper_repro.core.paths import REPO_ROOT
     from paper_repro.store.cache import write_atomic
 
-    root = Path(root)
+    root = REPO_ROOT if root is None else Path(root)
     changed = []
     for name in documents:
         path = root / name
@@ -963,3 +969,15 @@ def regenerate(root: Path, *, check: bool = False, documents: tuple[str, ...] = 
             if not check:
                 write_atomic(path, new)
     return changed
+
+
+def cmd_report(args: Any) -> int:
+    """``python -m paper_repro report [--check]``: exit 0, or with ``--check`` 1 if a block is stale."""
+    root = Path(args.root)
+    changed = regenerate(root, check=args.check)
+    for path in changed:
+        rel = path.relative_to(root) if path.is_relative_to(root) else path
+        print(f"{'stale' if args.check else 'rewrote'}: {rel}")
+    if not changed:
+        print("every generated block is up to date")
+    return 1 if (args.check and changed) else 0

@@ -33,7 +33,8 @@ from paper_repro.store.provenance import code_version, provenance, registry_hash
 from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.claims import CLAIMS, Measurement, decide, decide_families
 from paper_repro.study.context import Context, MissingRuns, build_context, committed_summary
-from paper_repro.study.report import print_measurements, regenerate, verdict_table
+from paper_repro.study.report import print_measurements, verdict_table
+from paper_repro.study.report_blocks import regenerate
 from paper_repro.study.runner import RunSpec
 from paper_repro.study.scales import SWEEP_ORDER_SEED
 

@@ -5,6 +5,7 @@ the top level, at least 3 subpackages, no two modules with one file name."""
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -150,3 +151,27 @@ def test_module_file_names_are_unique() -> None:
     (``provenance.code_version``): so no two modules of the package share one."""
     names = [p.name for p in PACKAGE.rglob("*.py") if p.name != "__init__.py" and "__pycache__" not in p.parts]
     assert len(names) == len(set(names))
+
+
+def test_readme_layout_table_is_true() -> None:
+    """README's layout table names every module of the package, each in its layer, and nothing
+    that does not exist."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    named: dict[str, str] = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 3 or not cells[0].startswith("`"):
+            continue
+        base = ""
+        for token in re.findall(r"`([\w./]+)`", cells[0]):
+            if "/" in token.rstrip("/"):
+                base = token.rsplit("/", 1)[0] + "/"
+            path = ROOT / (token if "/" in token.rstrip("/") or token.endswith("/") else base + token)
+            assert path.exists(), f"README names {token}, which does not exist"
+            if path.suffix == ".py" and path.is_relative_to(PACKAGE):
+                named[module_name(path)] = cells[2]
+    package = {m for m, p in modules().items() if p.is_relative_to(PACKAGE) and p.name != "__init__.py"}
+    assert package - set(named) == set(), "modules the README's layout table does not name"
+    wrong = {m: layer for m, layer in named.items() if LAYERS[layer_of(m)][0] != layer}
+    assert wrong == {}

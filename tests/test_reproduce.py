@@ -14,35 +14,21 @@ from paper_repro.study.check import check_summary
 from paper_repro.study.claims import CLAIMS, Measurement, decide
 from paper_repro.study.context import Context, MissingRuns
 from paper_repro.study.reproduce import reproduction_runs, run_all
-from paper_repro.study.scales import Protocol
+from paper_repro.study.scales import MAZE_IDS, Protocol
 
+#: The per-maze suffixes of the registry's ids (``scales.MAZE_IDS``) and their average.
+MAZES = tuple(MAZE_IDS.values())
+PER_MAZE = (*MAZES, "mean")
+#: The ids of the paper's claims list (its settings and numbers), spelt with the registry's
+#: maze suffixes: the registry must hold each.
 CLAIM_IDS_IN_CLAIMS_MD = [
-    "setup.mazes",
-    "setup.actions",
-    "setup.net",
-    "table1.lr",
-    "table1.gamma",
-    "table1.eps",
-    "table1.batch",
-    "table1.memory",
-    "table1.rewards",
-    "setup.runs",
+    *[f"setup.{k}" for k in ("mazes", "actions", "net", "runs")],
+    *[f"table1.{k}" for k in ("lr", "gamma", "eps", "batch", "memory", "rewards")],
     "fig4.threshold",
     "fig5.step_sweep",
-    "fig6.lazy.10",
-    "fig6.lazy.15",
-    "fig6.lazy.20",
-    "fig6.lazy.mean",
-    *[f"table2.{k}.{m}" for k in ("random", "repeat", "pct") for m in ("10", "15", "20")],
+    *[f"{fig}.{m}" for fig in ("fig6.lazy", "fig7.norep", "fig8.combined") for m in PER_MAZE],
+    *[f"table2.{k}.{m}" for k in ("random", "repeat", "pct") for m in MAZES],
     "table2.pct.mean",
-    "fig7.norep.10",
-    "fig7.norep.15",
-    "fig7.norep.20",
-    "fig7.norep.mean",
-    "fig8.combined.10",
-    "fig8.combined.15",
-    "fig8.combined.20",
-    "fig8.combined.mean",
     "fig9.stability",
     "claim.no_loss",
     "claim.scaling",
@@ -55,13 +41,13 @@ def test_registry_covers_every_claim_of_claims_md() -> None:
     assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
     readings = {f"{c}{r}" for c in TIME_CLAIMS for r in (".modelled", ".rmst")}
     readings |= {"fig5.step_sweep.modelled", "claim.scaling.modelled"}
-    controls = {f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")}
-    controls |= {f"ctrl.yoked.{r}.{m}" for r in RHOS for m in ("10", "15", "20", "mean")}
+    controls = {f"ctrl.{c}.{m}" for c in CONTROLS for m in PER_MAZE}
+    controls |= {f"ctrl.yoked.{r}.{m}" for r in RHOS for m in PER_MAZE}
     primary = {
         f"primary.{e}.{method}.{m}"
         for e in PRIMARY_ENDPOINTS
         for method in PRIMARY_METHODS
-        for m in ("10", "15", "20", "mean")
+        for m in PER_MAZE
     }
     assert {cid for cid, c in CLAIMS.items() if c.primary} == primary
     assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls | primary

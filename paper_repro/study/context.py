@@ -149,10 +149,6 @@ class Context:
         every = self.matched_interval(method, maze) if n == "matched" else int(n)
         return ("traditional" if method == "lazy" else "norep", {"train_every": every} if every != 1 else {})
 
-    def control_runs(self, control: str, maze: str) -> list[RunResult | None]:
-        method, overrides = self.control_arm(control, maze)
-        return self.by_seed(method, maze, **overrides)
-
     @property
     def unit_costs(self) -> Any:
         from paper_repro.stats.cost_model import load_unit_costs

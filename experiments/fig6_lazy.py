@@ -19,10 +19,14 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as st
 
-from paper_repro.plotting import speedup_figure
+from paper_repro.plotting import time_until_solved_figure
 from paper_repro.scripts import cli_main
 from paper_repro.study.claims import READINGS, Measurement
-from paper_repro.study.comparisons import speedup_columns, speedup_measurements, time_functions
+from paper_repro.study.comparisons import (
+    relative_change_measurements,
+    time_functions,
+    time_until_solved_columns,
+)
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column
 from paper_repro.study.scales import PAPER_MAZES
@@ -55,12 +59,12 @@ def scaling(ctx: Context, reading: str = "") -> Measurement:
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return [*speedup_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx), scaling(ctx, ".modelled")]
+    return [*relative_change_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx), scaling(ctx, ".modelled")]
 
 
 def draw(ctx: Context) -> list[Path]:
-    columns = speedup_columns(ctx, "lazy")
-    return ctx.savefig(speedup_figure(ctx.protocol.mazes, columns, "Fig 6: lazy vs traditional"), NAME)
+    columns = time_until_solved_columns(ctx, "lazy")
+    return ctx.savefig(time_until_solved_figure(ctx.protocol.mazes, columns, "Fig 6: lazy vs traditional"), NAME)
 
 
 if __name__ == "__main__":

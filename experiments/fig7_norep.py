@@ -10,10 +10,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from paper_repro.plotting import speedup_figure
+from paper_repro.plotting import time_until_solved_figure
 from paper_repro.scripts import cli_main
 from paper_repro.study.claims import READINGS, Measurement
-from paper_repro.study.comparisons import speedup_columns, speedup_measurements
+from paper_repro.study.comparisons import relative_change_measurements, time_until_solved_columns
 from paper_repro.study.context import Context
 
 NAME = "fig7_norep"
@@ -21,13 +21,13 @@ CLAIMS = [*(f"fig7.norep.{m}{r}" for r in READINGS for m in ("10", "15", "20", "
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return speedup_measurements(ctx, "norep", "fig7.norep")
+    return relative_change_measurements(ctx, "norep", "fig7.norep")
 
 
 def draw(ctx: Context) -> list[Path]:
     return ctx.savefig(
-        speedup_figure(
-            ctx.protocol.mazes, speedup_columns(ctx, "norep"), "Fig 7: no repetition vs traditional"
+        time_until_solved_figure(
+            ctx.protocol.mazes, time_until_solved_columns(ctx, "norep"), "Fig 7: no repetition vs traditional"
         ),
         NAME,
     )

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from paper_repro.plotting import speedup_figure
+from paper_repro.plotting import time_until_solved_figure
 from paper_repro.scripts import cli_main
 from paper_repro.stats import paired as stats
 from paper_repro.study.claims import CLAIMS as REGISTRY
 from paper_repro.study.claims import READINGS, Measurement
-from paper_repro.study.comparisons import speedup_columns, speedup_measurements
+from paper_repro.study.comparisons import relative_change_measurements, time_until_solved_columns
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, optimality, success
 
@@ -56,13 +56,13 @@ def no_loss(ctx: Context) -> Measurement:
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return [*speedup_measurements(ctx, "combined", "fig8.combined"), no_loss(ctx)]
+    return [*relative_change_measurements(ctx, "combined", "fig8.combined"), no_loss(ctx)]
 
 
 def draw(ctx: Context) -> list[Path]:
     return ctx.savefig(
-        speedup_figure(
-            ctx.protocol.mazes, speedup_columns(ctx, "combined"), "Fig 8: proposed (both) vs traditional"
+        time_until_solved_figure(
+            ctx.protocol.mazes, time_until_solved_columns(ctx, "combined"), "Fig 8: proposed (both) vs traditional"
         ),
         NAME,
     )

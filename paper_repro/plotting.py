@@ -30,7 +30,7 @@ __all__ = [
     "paired_bars",
     "read_source",
     "save",
-    "speedup_figure",
+    "time_until_solved_figure",
 ]
 
 METHOD_COLORS = {"traditional": "#4c72b0", "lazy": "#dd8452", "norep": "#55a868", "combined": "#c44e52"}
@@ -242,9 +242,9 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
     ax.legend()
 
 
-def speedup_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[float]]]], title: str) -> Any:
+def time_until_solved_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[float]]]], title: str) -> Any:
     """Figs 6-8: time until solved and the updates behind it, per maze and arm (paired seeds).
-    ``columns`` is :func:`paper_repro.study.comparisons.speedup_columns`'s output."""
+    ``columns`` is :func:`paper_repro.study.comparisons.time_until_solved_columns`'s output."""
     fig, axes = figure(2, 1, width=3.4, height=2.7)
     paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved")
     axes[0, 0].set_title(title)

@@ -21,7 +21,7 @@ from paper_repro.study.endpoints import paired_bootstrap
 from paper_repro.study.measures import budget_time, column, counts_summary, time_to_solve, until_solved
 from paper_repro.study.scales import MAZE_IDS
 
-__all__ = ["Runs", "claim_family", "compare", "paired_runs", "speedup_columns", "speedup_measurements", "time_functions"]
+__all__ = ["Runs", "claim_family", "compare", "paired_runs", "relative_change_measurements", "time_functions", "time_until_solved_columns"]
 
 #: Per maze: (baseline runs, treatment runs), each in seed order.
 Runs = dict[str, tuple[list[RunResult | None], list[RunResult | None]]]
@@ -147,13 +147,13 @@ def claim_family(ctx: Context, prefix: str, runs: Runs, readings: Sequence[str])
     return out
 
 
-def speedup_measurements(ctx: Context, method: str, prefix: str) -> list[Measurement]:
+def relative_change_measurements(ctx: Context, method: str, prefix: str) -> list[Measurement]:
     """``<prefix>.<size>[reading]`` and ``<prefix>.mean[reading]`` for ``method`` vs traditional."""
     runs = paired_runs(ctx, (method, {}), lambda maze: ("traditional", {}))
     return claim_family(ctx, prefix, runs, ("", ".modelled", ".rmst"))
 
 
-def speedup_columns(ctx: Context, method: str) -> dict[str, dict[str, list[list[float]]]]:
+def time_until_solved_columns(ctx: Context, method: str) -> dict[str, dict[str, list[list[float]]]]:
     """Per arm and maze, the per-seed times and updates until solved (what Figs 6-8 draw):
     ``{"time": {arm: [per maze: per seed]}, "modelled": {...}, "updates": {...}}``."""
     out: dict[str, dict[str, list[list[float]]]] = {"time": {}, "modelled": {}, "updates": {}}

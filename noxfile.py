@@ -160,6 +160,15 @@ def beyond(session: nox.Session) -> None:
     session.run("python", "experiments/beyond_classic_control.py", *session.posargs)
 
 
+@nox.session(default=False)
+def beyond_sb3(session: nox.Session) -> None:
+    """Beyond the maze, inside Stable-Baselines3: SB3's DQN with RL Zoo's tuned hyperparameters, on the
+    zoo's schedule, on the lazy one (``paper_repro.sb3.LazyTrainFreq``) and at a matched fixed rate
+    (full scale unless ``-- --scale quick``); not part of the paper's reproduction."""
+    _install(session, "sb3", "zoo", "stats")
+    session.run("python", "experiments/beyond_sb3.py", *session.posargs)
+
+
 #: The bit-sensitive tests: the compiled update and trainer against the numpy oracle, and the golden
 #: counts. A maze run must compute the same bits on any CPU.
 BIT_TESTS = ("tests/test_golden_counts.py", "tests/test_qnet.py", "tests/test_trainer.py")

@@ -74,13 +74,16 @@ except ImportError as exc:  # one clear line instead of SB3's module path
         "(or the 'bench' extra, which also carries stable-baselines3==2.9.2)"
     ) from exc
 
-from paper_repro.schedules import Lazy
+from paper_repro.schedules import Lazy, Rate
 
 __all__ = [
     "LazyDQN",
     "LazyTrainFreq",
+    "RateTrainFreq",
+    "next_rate_step",
     "next_update_step",
     "restore_schedule",
+    "tap_record",
     "target_period_in_updates",
 ]
 
@@ -110,6 +113,40 @@ def next_update_step(schedule: Lazy, step: int, signal: float) -> int:
     nxt = (max(int(step), schedule.learning_starts) // n + 1) * n
     assert schedule.should_train(nxt, signal), (step, signal, nxt)
     return nxt
+
+
+def next_rate_step(schedule: Rate, step: int) -> int:
+    """The first env step after ``step`` at which the fixed-rate control trains: the smallest
+    learning-phase step k' = step' - C3 above ``step - C3`` at which floor(rate k') grows."""
+    r, c3 = float(schedule.rate), int(schedule.learning_starts)
+    k = max(int(step) - c3, 0)
+    m = math.floor(k * r) + 1  # the update count to reach next
+    nxt = max(k + 1, math.ceil(m / r))
+    while math.floor(nxt * r) < m:  # float rounding of m / r
+        nxt += 1
+    while nxt - 1 > k and math.floor((nxt - 1) * r) >= m:
+        nxt -= 1
+    assert schedule.should_train(c3 + nxt), (step, r, c3 + nxt)
+    return c3 + nxt
+
+
+def tap_record(logger: Any, key: str, on_value: Any) -> Any:
+    """Forward every ``logger.record`` call unchanged and call ``on_value(float(value))`` when
+    ``key`` is recorded (SB3's public ``Logger.record`` is the seam; the logger's stored values
+    are not read). Returns ``(untap, original_record)``: ``untap()`` puts the class's method back."""
+    original = logger.record
+
+    def record(k: str, value: Any, exclude: Any = None) -> None:
+        original(k, value, exclude)
+        if k == key:
+            on_value(float(value))
+
+    logger.record = record
+
+    def untap() -> None:
+        logger.__dict__.pop("record", None)  # back to the class's method
+
+    return untap, original
 
 
 def target_period_in_updates(train_freq: Any, gradient_steps: int, target_update_interval: int) -> int:
@@ -198,7 +235,7 @@ class LazyTrainFreq(BaseCallback):
         self.target_update = target_update
         self.loss_key = loss_key
         self.keep_log = keep_log
-        self._tap: tuple[Any, Any] | None = None  # (logger, its record) while learn() runs
+        self._tap: tuple[Any, Any] | None = None  # (untap, the logger's record) while learn() runs
         self._total = 0
         self._awaiting_loss = False
 
@@ -218,13 +255,20 @@ class LazyTrainFreq(BaseCallback):
         the rule picks, with one gradient step, or at the budget with none."""
         model, state = self.model, self.state
         now = int(model.num_timesteps)
-        nxt = next_update_step(self.schedule, now, state["signal"])
+        nxt = self._next_step(now, state["signal"])
         state["next_step"] = nxt
         if nxt <= self._total:
             model.train_freq, model.gradient_steps = TrainFreq(nxt - now, TrainFrequencyUnit.STEP), 1
         elif self._total > now:
             model.train_freq, model.gradient_steps = TrainFreq(self._total - now, TrainFrequencyUnit.STEP), 0
         self._awaiting_loss = False
+
+    def _next_step(self, now: int, signal: float) -> int:
+        return next_update_step(self.schedule, now, signal)
+
+    def _record_schedule(self, record: Any, loss: float) -> None:
+        record("train/lazy_mode", int(self.state["mode"] == "high"))
+        record("train/lazy_interval", self.schedule.interval(loss))
 
     def _on_loss(self, loss: float) -> None:
         """Called by the tapped ``logger.record`` when ``train()`` reports ``loss_key``."""
@@ -249,8 +293,7 @@ class LazyTrainFreq(BaseCallback):
             state["target_copies"] += 1
         self._plan_next_rollout()
         record = self._tap[1]  # type: ignore[index]  # the untapped record: no recursion
-        record("train/lazy_mode", int(state["mode"] == "high"))
-        record("train/lazy_interval", self.schedule.interval(loss))
+        self._record_schedule(record, loss)
         record("train/n_updates", int(model._n_updates), exclude="tensorboard")
 
     # -- SB3 callback hooks ------------------------------------------------------------------
@@ -323,23 +366,13 @@ class LazyTrainFreq(BaseCallback):
             state["target_period"] = int(self.target_update)
 
     def _install_tap(self) -> None:
-        logger = self.model.logger
         if self._tap is not None:
             self._remove_tap()
-        original = logger.record
-
-        def record(key: str, value: Any, exclude: Any = None) -> None:
-            original(key, value, exclude)
-            if key == self.loss_key:
-                self._on_loss(float(value))
-
-        logger.record = record
-        self._tap = (logger, original)
+        self._tap = tap_record(self.model.logger, self.loss_key, self._on_loss)
 
     def _remove_tap(self) -> None:
         if self._tap is not None:
-            logger, _ = self._tap
-            logger.__dict__.pop("record", None)  # back to the class's method
+            self._tap[0]()
             self._tap = None
 
     def _on_rollout_end(self) -> None:
@@ -365,6 +398,29 @@ class LazyTrainFreq(BaseCallback):
         finally:
             self._remove_tap()
             restore_schedule(self.model)
+
+
+class RateTrainFreq(LazyTrainFreq):
+    """A fixed-rate control for :class:`LazyTrainFreq`: ``rate`` gradient steps per env step after
+    ``learning_starts``, spread evenly (``schedules.Rate``: one step whenever floor(rate k) grows at
+    the k-th learning-phase step), whatever the loss. The target period and everything else are
+    :class:`LazyTrainFreq`'s, so the two differ only in *when* they train (register A51).
+
+    :param rate: gradient steps per env step, in (0, 1]
+    """
+
+    def __init__(self, rate: float, target_update: str | int = "translate", loss_key: str = "train/loss",
+                 keep_log: bool = False, verbose: int = 0) -> None:  # fmt: skip
+        if isinstance(rate, bool) or not isinstance(rate, Real) or not 0.0 < rate <= 1.0:
+            raise ValueError(f"RateTrainFreq rate must be in (0, 1], got {rate!r}")
+        super().__init__(math.inf, 1, 1, target_update, loss_key, keep_log, verbose)
+        self.rate = float(rate)
+
+    def _next_step(self, now: int, signal: float) -> int:
+        return next_rate_step(Rate(rate=self.rate, learning_starts=int(self.model.learning_starts)), now)
+
+    def _record_schedule(self, record: Any, loss: float) -> None:
+        record("train/rate", self.rate)
 
 
 def _positive_int(value: Any) -> bool:

@@ -1,0 +1,467 @@
+"""Beyond the maze, inside Stable-Baselines3: lazy learning in SB3's own DQN against RL Zoo's tuned DQN
+and a rate-matched control. Not in the paper; not part of the reproduction.
+
+Arms, per env (``paper_repro.sb3_runs``, register A59): ``zoo`` = SB3's ``DQN`` with rl_zoo3 2.9.2's
+``hyperparams/dqn.yml`` entry as read from the installed package; ``lazy`` = the same with
+``paper_repro.sb3.LazyTrainFreq(T, C1, C2)``; ``rate`` = the same with ``RateTrainFreq(r)``. T and r
+are calibrated per env on calibration seeds disjoint from the evaluation seeds (A60: the zoo arm's
+runs give T by A30's rule, the lazy arm's runs with that T give r). Then every evaluation run of
+every env, arm and seed in one randomised order on at most 2 workers, one torch thread each: the
+wall seconds compared are from that one sweep, each stored with the env steps and updates of the
+same moment.
+
+This script only measures and draws. Its scales are ``paper_repro.scales.SB3_SCALES``, its claims
+and labels ``paper_repro.claims.SB3_COMPARISONS`` / ``sb3_labels`` (A61), declared before the runs.
+
+Outputs: ``<results>/beyond_sb3.json`` (the record: calibration, per env and arm the counts and
+times, each claim's estimate, CI and labels, the ``--expect`` numbers, the registry hash and the
+code revision) and ``.md`` (the table); ``figures/beyond_sb3_{curves,survival,final}.png`` (+ PDF)
+at full scale, else under the results directory. The runs are stored one JSON file each under
+``<results>/beyond_sb3_runs/`` and reused (``--fresh`` removes them).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing
+import os
+import shutil
+import sys
+import traceback
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from paper_repro.artefacts import load_experiment
+from paper_repro.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims, sb3_labels, sb3_level
+from paper_repro.context import Context
+from paper_repro.jsonsafe import json_safe
+from paper_repro.measures import SIGNAL_COLUMN, calibrate_threshold
+from paper_repro.plotting import figure
+from paper_repro.provenance import provenance, registry_hash
+from paper_repro.scales import SB3_ORDER_SEED, SB3_SCALES, SB3Scale
+from paper_repro.scripts import cli_main
+from paper_repro.store import write_atomic
+
+NAME = "beyond_sb3"
+CLAIMS: list[str] = []  # not claims of the paper: claims.SB3_COMPARISONS
+ARMS = ("zoo", "lazy", "rate")
+COLORS = {"zoo": "#4c72b0", "lazy": "#dd8452", "rate": "#55a868"}
+RUNS_DIR = "beyond_sb3_runs"
+MAX_WORKERS = 2
+#: the curves' and the survival figure's x axes: (key in a run's evaluations, label)
+CLOCKS = (("env_steps", "env steps"), ("updates", "gradient updates"), ("train_s", "training wall s"))
+
+beyond = load_experiment("beyond_classic_control")  # its IQM band (rliable) is reused
+
+
+def add_arguments(parser: Any) -> None:
+    parser.add_argument("--envs", default=None, help="comma-separated Gymnasium ids (default: the scale's)")
+    parser.add_argument(
+        "--expect",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="compare with a committed record (e.g. expectations/beyond_sb3_quick.json) within its "
+        "tolerances; exit 1 on a mismatch",
+    )
+
+
+def scale_of(ctx: Context, args: Any) -> SB3Scale:
+    """The study's scale (``--scale``), with ``--envs``, ``--seeds``, ``--calibration-seeds`` applied."""
+    name = ctx.protocol.name
+    if name not in SB3_SCALES:
+        raise ValueError(f"the SB3 study has the scales {', '.join(SB3_SCALES)}, not {name!r}")
+    s = SB3_SCALES[name]
+    envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
+    seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
+    calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
+    if set(seeds) & set(calib):
+        raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
+    return replace(s, envs=envs, seeds=seeds, calibration_seeds=calib)
+
+
+# ------------------------------------------------------------------------------------ runs
+
+
+def _spec(env: str, arm: str, seed: int, scale: SB3Scale, **arm_value: float) -> Any:
+    from paper_repro.sb3_runs import SB3Run, zoo_hyperparams
+
+    budget = scale.n_timesteps or zoo_hyperparams(env)["n_timesteps"]
+    return SB3Run(env, arm, seed, n_timesteps=scale.n_timesteps, net_arch=scale.net_arch,
+                  eval_every=max(1, budget // scale.eval_points), eval_episodes=scale.eval_episodes,
+                  **arm_value)  # fmt: skip
+
+
+def _init_worker() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+
+
+def _run(spec: Any) -> dict[str, Any] | str:
+    from paper_repro.sb3_runs import run
+
+    try:
+        return run(spec)
+    except Exception:  # the sweep goes on; the failure is reported with its traceback
+        return traceback.format_exc()
+
+
+def sweep(ctx: Context, specs: Sequence[Any], desc: str) -> dict[Any, dict[str, Any]]:
+    """The records of ``specs``: stored ones loaded, the others run in the order given on at most
+    :data:`MAX_WORKERS` processes (a process pool takes its tasks in submission order), each saved
+    as it arrives."""
+    store = ctx.results_dir / RUNS_DIR
+    store.mkdir(parents=True, exist_ok=True)
+    out: dict[Any, dict[str, Any]] = {}
+    todo = []
+    for s in specs:
+        path = store / f"{s.key()}.json"
+        if path.exists():
+            out[s] = json.loads(path.read_text())
+        else:
+            todo.append(s)
+    if not todo:
+        return out
+    workers = max(1, min(MAX_WORKERS, int(ctx.sweep.get("workers") or 1)))
+    bar = tqdm(total=len(todo), desc=desc, disable=not ctx.sweep.get("progress", True))
+    fork = multiprocessing.get_context("fork")
+    with cf.ProcessPoolExecutor(workers, mp_context=fork, initializer=_init_worker) as pool:
+        futures = {pool.submit(_run, s): (i, s) for i, s in enumerate(todo)}
+        for f in cf.as_completed(futures):
+            i, s = futures[f]
+            got = f.result()
+            bar.update(1)
+            if isinstance(got, str):
+                ctx.failures[s] = got
+                print(f"FAILED {s.label}:\n{got}", file=sys.stderr)
+                continue
+            got["sweep"] = {"desc": desc, "position": i, "of": len(todo), "workers": workers}
+            write_atomic(store / f"{s.key()}.json", json.dumps(json_safe(got), allow_nan=False))
+            out[s] = got
+    bar.close()
+    return out
+
+
+def reward_threshold(env: str) -> float:
+    """Gymnasium's ``reward_threshold`` of the env's registered spec (A59)."""
+    import gymnasium
+
+    t = gymnasium.spec(env).reward_threshold
+    if t is None:
+        raise ValueError(f"{env} has no reward_threshold in its Gymnasium spec")
+    return float(t)
+
+
+def solved_index(rec: dict[str, Any], threshold: float) -> int | None:
+    """The first evaluation whose mean return reaches ``threshold``, or None."""
+    hits = [i for i, r in enumerate(rec["evals"]["return"]) if r >= threshold]
+    return hits[0] if hits else None
+
+
+def _for_calibration(rec: dict[str, Any], threshold: float) -> Any:
+    """A zoo run as ``measures.calibrate_threshold`` reads a run: per-episode signal, solved episode."""
+    signal = np.array([math.nan if x is None else x for x in rec["episode_signal"]], dtype=float)
+    i = solved_index(rec, threshold)
+    solved_episode = 0
+    if i is not None:
+        step = rec["evals"]["env_steps"][i]
+        solved_episode = int(sum(s <= step for s in rec["episode_end_step"]))
+    return SimpleNamespace(episodes={SIGNAL_COLUMN["td_loss"]: signal}, counters={"solved_episode": solved_episode})
+
+
+def calibrate(ctx: Context, scale: SB3Scale) -> dict[str, dict[str, Any]]:
+    """Per env, T from the zoo arm's calibration runs and r from the lazy arm's with that T (A60)."""
+    zoo = {e: [_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
+    got = sweep(ctx, [s for v in zoo.values() for s in v], "calibration (zoo)")
+    out: dict[str, dict[str, Any]] = {}
+    for e, v in zoo.items():
+        thr = reward_threshold(e)
+        cal = calibrate_threshold([_for_calibration(got[s], thr) for s in v if s in got])
+        out[e] = {"T": round(cal["T"], 6), "T_levels": cal["levels"], "threshold": thr}
+    lazy = {e: [_spec(e, "lazy", s, scale, threshold=out[e]["T"]) for s in scale.calibration_seeds] for e in scale.envs}
+    got = sweep(ctx, [s for v in lazy.values() for s in v], "calibration (lazy)")
+    from paper_repro.sb3_runs import learning_phase_steps
+
+    for e, v in lazy.items():
+        recs = [got[s] for s in v if s in got]
+        steps, updates = sum(learning_phase_steps(r) for r in recs), sum(r["updates"] for r in recs)
+        out[e]["rate"] = round(min(1.0, updates / steps), 6) if updates and steps else 1.0
+    return out
+
+
+def run_arms(ctx: Context, scale: SB3Scale) -> tuple[dict[str, Any], dict[str, dict[str, list[dict[str, Any]]]]]:
+    """Calibration, then every evaluation run in one randomised order: (calibration, {env: {arm: runs}})."""
+    cal = calibrate(ctx, scale)
+    value = {"zoo": lambda e: {}, "lazy": lambda e: {"threshold": cal[e]["T"]}, "rate": lambda e: {"rate": cal[e]["rate"]}}
+    specs = {(e, a): [_spec(e, a, s, scale, **value[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
+    flat = [s for v in specs.values() for s in v]
+    order = np.random.default_rng(SB3_ORDER_SEED).permutation(len(flat))
+    got = sweep(ctx, [flat[i] for i in order], "SB3 runs (interleaved)")
+    runs = {e: {a: [got[s] for s in specs[e, a] if s in got] for a in ARMS} for e in scale.envs}
+    return cal, runs
+
+
+# ------------------------------------------------------------------------------- measures
+
+
+def time_to_threshold(recs: Sequence[dict[str, Any]], clock: str, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """(the clock's value at the first evaluation at the threshold, else at the end; censored) per run."""
+    values, censored = [], []
+    for r in recs:
+        i = solved_index(r, threshold)
+        values.append(r["evals"][clock][-1 if i is None else i])
+        censored.append(i is None)
+    return np.asarray(values, dtype=float), np.asarray(censored)
+
+
+def _paired(runs: dict[str, list[dict[str, Any]]], key: str, base: str, treat: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per-seed values of ``key`` of two arms on the seeds both have."""
+    b = {r["spec"]["seed"]: r[key] for r in runs[base]}
+    t = {r["spec"]["seed"]: r[key] for r in runs[treat]}
+    seeds = sorted(set(b) & set(t))
+    return np.array([b[s] for s in seeds], dtype=float), np.array([t[s] for s in seeds], dtype=float)
+
+
+def _final(recs: Sequence[dict[str, Any]]) -> np.ndarray:
+    return np.array([r["evals"]["return"][-1] for r in recs], dtype=float)
+
+
+def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, Any]]], scale: SB3Scale,
+                n_envs: int) -> dict[str, Any]:  # fmt: skip
+    """One env's numbers: per arm counts, times and final IQM; every claim's estimate, CI (at the
+    Bonferroni level over ``n_envs``) and labels."""
+    from paper_repro.aggregate import iqm, probability_of_improvement
+    from paper_repro.sb3_runs import learning_phase_steps
+    from paper_repro.stats import compare_paired
+
+    thr = cal["threshold"]
+    level = sb3_level(n_envs)
+    final = {a: _final(v) for a, v in runs.items() if v}
+    q = iqm(final, reps=scale.reps) if final else {}
+    arms: dict[str, Any] = {}
+    for a, v in runs.items():
+        if not v:
+            continue
+        rate = [r["updates"] / max(1, learning_phase_steps(r)) for r in v]
+        arms[a] = {
+            "n": len(v),
+            "updates_mean": float(np.mean([r["updates"] for r in v])),
+            "env_steps_mean": float(np.mean([r["env_steps"] for r in v])),
+            "train_s_mean": float(np.mean([r["train_s"] for r in v])),
+            "updates_per_learning_step": float(np.mean(rate)),
+            "final_return": final[a].tolist(),
+            "final_iqm": q[a].to_dict(),
+            "solved": int(sum(solved_index(r, thr) is not None for r in v)),
+            "target_period": v[0]["target_period"],
+        }
+    claims = sb3_claims([env])
+    out_claims: dict[str, Any] = {}
+    for comp, (_, _, rule, _) in SB3_COMPARISONS.items():
+        cid = f"sb3.{comp}.{env}"
+        kind, pair = comp.split(".")[0], ("lazy", "zoo") if "zoo" in comp else ("lazy", "rate")
+        if comp == "rate_match":
+            pair = ("rate", "lazy")
+        treat, base = pair
+        if not (runs.get(treat) and runs.get(base)) or min(len(runs[treat]), len(runs[base])) < 2:
+            continue
+        details: dict[str, Any] = {}
+        if kind == "final":
+            e = probability_of_improvement(final[treat], final[base], reps=scale.reps, confidence=level)
+            est, ci = e.point, (e.ci_low, e.ci_high)
+        else:
+            key = "train_s" if kind == "wall" else "updates"
+            b, t = _paired(runs, key, base, treat)
+            c = compare_paired(b, t, confidence=level, n_resamples=scale.n_resamples, seed=0)
+            est, ci = c.mean_rel_change, (c.ci_low, c.ci_high)
+            details = {"n": c.n, "baseline_mean": c.baseline_mean, "treatment_mean": c.treatment_mean,
+                       "p_value": c.p_value}  # fmt: skip
+            if comp == "rate_match":
+                details["rate_ratio"] = arms["rate"]["updates_per_learning_step"] / arms["lazy"]["updates_per_learning_step"]
+        out_claims[cid] = {"estimate": est, "ci": list(ci), "level": level, **sb3_labels(claims[cid], ci),
+                           "rule": rule, "details": details}  # fmt: skip
+    return {"env": env, "T": cal["T"], "rate": cal["rate"], "threshold": thr, "arms": arms, "claims": out_claims}
+
+
+def expectations(measured: dict[str, Any]) -> dict[str, Any]:
+    """The numbers ``--expect`` compares (``beyond_classic_control.check_expectations``' format)."""
+    return {
+        "tolerance": SB3_CHECK_TOLERANCE,
+        "envs": {
+            e: {"T": m["T"], "rate": m["rate"], "threshold": m["threshold"],
+                "arms": {a: {"updates_mean": v["updates_mean"], "final_iqm": v["final_iqm"]["point"]}
+                         for a, v in m["arms"].items()}}
+            for e, m in measured.items()
+        },
+    }  # fmt: skip
+
+
+# ------------------------------------------------------------------------------------ table
+
+
+def _ci(c: dict[str, Any], pct: bool) -> str:
+    f = (lambda x: f"{100 * x:.0f}") if pct else (lambda x: f"{x:.2f}")
+    return f"{f(c['estimate'])} [{f(c['ci'][0])}, {f(c['ci'][1])}]" + (" %" if pct else "")
+
+
+def claim_cell(m: dict[str, Any], comp: str) -> str:
+    """A claim's estimate, CI and labels (``n/a`` if not measured)."""
+    c = m["claims"].get(f"sb3.{comp}.{m['env']}")
+    if c is None:
+        return "n/a"
+    text = f"{_ci(c, not comp.startswith('final'))} {c['direction']}"
+    return text + (f", {c['match']}" if "match" in c else "")
+
+
+def table(measured: dict[str, Any]) -> str:
+    level = next((c["level"] for m in measured.values() for c in m["claims"].values()), math.nan)
+    lines = [
+        f"CIs at the {100 * level:.2f} % level (Bonferroni over the envs); labels from where they lie.",
+        "",
+        "| env | T | r | updates zoo / lazy / rate | updates lazy vs zoo | wall s lazy vs zoo | P(lazy > zoo) | "
+        "wall s lazy vs rate | P(lazy > rate) | updates rate vs lazy | final IQM zoo / lazy / rate | solved |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env, m in measured.items():
+        a = m["arms"]
+        ks = [k for k in ARMS if k in a]
+        cells = [claim_cell(m, c) for c in SB3_COMPARISONS]
+        lines.append(
+            f"| {env} | {m['T']:.4g} | {m['rate']:.4g} | {' / '.join(format(a[k]['updates_mean'], '.0f') for k in ks)} | "
+            + " | ".join(cells)
+            + f" | {' / '.join(beyond.ci_text(a[k]['final_iqm']['point'], a[k]['final_iqm']['ci_low'], a[k]['final_iqm']['ci_high'], '{:.1f}') for k in ks)}"
+            + f" | {' / '.join(str(a[k]['solved']) + '/' + str(a[k]['n']) for k in ks)} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------- figures
+
+
+def on_grid(recs: Sequence[dict[str, Any]], clock: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every run's evaluation return as a step function of ``clock`` on a common grid up to the
+    smallest final value of the runs (no extrapolation): (grid, runs × grid)."""
+    curves = [(np.asarray(r["evals"][clock], dtype=float), np.asarray(r["evals"]["return"])) for r in recs]
+    end = min(x[-1] for x, _ in curves)
+    grid = np.linspace(0.0, end, n)
+    values = np.array([y[np.maximum(np.searchsorted(x, grid, side="right") - 1, 0)] for x, y in curves])
+    return grid, values
+
+
+def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measured: dict[str, Any],
+         scale: SB3Scale) -> list[Path]:  # fmt: skip
+    from paper_repro.survival import km
+
+    envs = [e for e in runs if all(runs[e][a] for a in ARMS)]
+    paths: list[Path] = []
+    if not envs:
+        return paths
+    fig, axes = figure(3, len(envs), width=3.3, height=2.4)
+    for row, env in enumerate(envs):
+        for col, (clock, label) in enumerate(CLOCKS):
+            ax = axes[row, col]
+            for arm in ARMS:
+                grid, values = on_grid(runs[env][arm], clock, scale.grid)
+                band = beyond.iqm_band(values, scale.reps)
+                ax.plot(grid, band[0], color=COLORS[arm], lw=1.2, label=arm)
+                ax.fill_between(grid, band[1], band[2], color=COLORS[arm], alpha=0.2, lw=0)
+            ax.axhline(measured[env]["threshold"], color="0.4", lw=0.8, ls=":")
+            ax.set_xlabel(label)
+            ax.set_ylabel(f"{env}\nIQM eval return" if col == 0 else "")
+        axes[row, 0].legend(fontsize=7)
+    axes[0, 1].set_title("SB3 DQN: IQM greedy return, 95 % stratified-bootstrap band (rliable)")
+    paths += ctx.savefig(fig, f"{NAME}_curves")
+
+    fig, axes = figure(3, len(envs), width=3.3, height=2.4)
+    for row, env in enumerate(envs):
+        for col, (clock, label) in enumerate(CLOCKS):
+            ax = axes[row, col]
+            for arm in ARMS:
+                k = km(*time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]))
+                t, p = k.steps()
+                ax.plot(t, p, drawstyle="steps-post", color=COLORS[arm], label=arm)
+                ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=COLORS[arm], alpha=0.15, lw=0)
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel(f"{label} to threshold")
+            ax.set_ylabel(f"{env}\nP(reached)" if col == 0 else "")
+        axes[row, 0].legend(fontsize=7)
+    axes[0, 1].set_title("SB3 DQN: Kaplan–Meier time to the reward threshold")
+    paths += ctx.savefig(fig, f"{NAME}_survival")
+
+    fig, axes = figure(2, 1, width=4.2, height=2.8)
+    width = 0.25
+    for i, arm in enumerate(ARMS):
+        qs = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
+        pts = np.array([v["point"] for v in qs])
+        err = np.array([[v["point"] - v["ci_low"] for v in qs], [v["ci_high"] - v["point"] for v in qs]])
+        axes[0, 0].bar(np.arange(len(envs)) + (i - 1) * width, pts, width, yerr=err, color=COLORS[arm], label=arm)
+    axes[0, 0].set_xticks(range(len(envs)), envs, fontsize=7)
+    axes[0, 0].set_ylabel("final IQM eval return (95 % CI)")
+    axes[0, 0].legend(fontsize=7)
+    for i, base in enumerate(("zoo", "rate")):
+        cs = [measured[e]["claims"].get(f"sb3.final.lazy_vs_{base}.{e}") for e in envs]
+        ys = [c["estimate"] if c else np.nan for c in cs]
+        lo = [c["estimate"] - c["ci"][0] if c else 0 for c in cs]
+        hi = [c["ci"][1] - c["estimate"] if c else 0 for c in cs]
+        axes[0, 1].errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=COLORS[base],
+                            label=f"P(lazy > {base})")  # fmt: skip
+    axes[0, 1].axhline(0.5, color="0.4", lw=0.8, ls=":")
+    axes[0, 1].set_xticks(range(len(envs)), envs, fontsize=7)
+    axes[0, 1].set_ylim(0, 1)
+    axes[0, 1].set_ylabel("probability of improvement (family CI)")
+    axes[0, 1].legend(fontsize=7)
+    paths += ctx.savefig(fig, f"{NAME}_final")
+    return paths
+
+
+# --------------------------------------------------------------------------------- command
+
+
+def run(ctx: Context, args: Any) -> int:
+    scale = scale_of(ctx, args)
+    if not args.resume:
+        shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
+    cal, runs = run_arms(ctx, scale)
+    measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in scale.envs}
+    figures = draw(ctx, runs, measured, scale)
+    text = table(measured)
+    if scale.name != "full":
+        text = f"> {scale.name} scale ({len(scale.seeds)} seeds, {scale.n_timesteps} steps): the plumbing, not an answer.\n\n" + text
+    record = {
+        "experiment": NAME,
+        "scale": scale.name,
+        "envs": list(scale.envs),
+        "seeds": list(scale.seeds),
+        "calibration_seeds": list(scale.calibration_seeds),
+        "n_timesteps": scale.n_timesteps,
+        "net_arch": scale.net_arch,
+        "calibration": cal,
+        "measured": measured,
+        "expect": expectations(measured),
+        "figures": [str(p) for p in figures],
+        "claims_registry": registry_hash(),
+        "provenance": provenance(),
+    }
+    out = ctx.results_dir / f"{NAME}.json"
+    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
+    write_atomic(out.with_suffix(".md"), text)
+    print(text, end="")
+    print(f"wrote {out} and {out.with_suffix('.md')}")
+    if args.expect is not None:
+        bad = beyond.check_expectations(record["expect"], json.loads(args.expect.read_text())["expect"])
+        for line in bad:
+            print(f"FAIL  {line}")
+        print(f"expectations {args.expect}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
+        return 1 if bad else 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli_main(sys.modules[__name__]))

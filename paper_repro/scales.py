@@ -12,6 +12,7 @@ __all__ = [
     "MAZE_IDS",
     "PAPER_MAZES",
     "POWERED_SEEDS",
+    "SB3_FULL_DEADLINE_UTC",
     "SB3_ORDER_SEED",
     "SB3_SCALES",
     "SCALES",
@@ -111,15 +112,22 @@ class SB3Scale:
     grid: int = 40  # points of the curves against updates and seconds
 
 
-#: The seed of the one randomised order of the evaluation sweep (every env, arm and seed interleaved).
+#: The seed of the evaluation sweep's order: seed blocks in seed order, each block every (env, arm) of its
+#: seed in an order drawn from ``default_rng([SB3_ORDER_SEED, seed])`` (A61).
 SB3_ORDER_SEED = 20_261_217
+#: The full scale's stopping rule (A61), fixed before its evaluation runs: the sweep is stopped at this
+#: time (UTC) if it has not finished; only the seeds whose whole block (every env and arm) is stored by
+#: then are compared, up to the declared 5. Blind to the results: a block is kept or dropped whole.
+SB3_FULL_DEADLINE_UTC = "2026-12-17T14:10:00"
 
 #: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm, T and r calibrated on
 #: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,
 #: from one run per env measured before this declaration (SB3's update of the zoo's [256, 256]
 #: network costs 3.7-4.3 ms on one torch thread): the declared design of 10 seeds x 3 arms x 4 envs at
 #: the zoo budget with calibration is about 32,000 CPU-s (4.4 h on 2 workers); these 5 seeds on 3
-#: envs about 10,100 CPU-s (85 min). LunarLander-v3 builds here (box2d 2.3.10) but is not run at
+#: envs about 10,100 CPU-s (85 min) on an idle machine; it was not idle when the calibration began
+#: (load 6-7 on 2 cores from other jobs, each of the 2 workers got about a quarter of a core), hence the
+#: seed blocks and the deadline (SB3_FULL_DEADLINE_UTC). LunarLander-v3 builds here (box2d 2.3.10) but is not run at
 #: full scale: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
 #: plus evaluation episodes of up to 1,000 steps). Left open: n = 10, and LunarLander-v3.
 #: quick: the plumbing for CI (2 envs, 3,000 steps, a [64, 64] network, 2 seeds): not an answer.

@@ -22,14 +22,10 @@ at full scale, else under the results directory. The runs are stored one JSON fi
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import math
-import multiprocessing
-import os
 import shutil
 import sys
-import traceback
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -37,7 +33,6 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from paper_repro.artefacts import load_experiment
 from paper_repro.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims, sb3_labels, sb3_level
@@ -64,6 +59,12 @@ beyond = load_experiment("beyond_classic_control")  # its IQM band (rliable) is 
 
 def add_arguments(parser: Any) -> None:
     parser.add_argument("--envs", default=None, help="comma-separated Gymnasium ids (default: the scale's)")
+    parser.add_argument(
+        "--stored-only",
+        action="store_true",
+        help="run nothing new: measure and draw from the stored runs, on the seeds whose every env and "
+        "arm is stored (the full scale's stopping rule, register A61)",
+    )
     parser.add_argument(
         "--expect",
         type=Path,
@@ -100,53 +101,17 @@ def _spec(env: str, arm: str, seed: int, scale: SB3Scale, **arm_value: float) ->
                   **arm_value)  # fmt: skip
 
 
-def _init_worker() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
-    os.environ["MKL_NUM_THREADS"] = "1"
+def sweep(ctx: Context, specs: Sequence[Any], desc: str, stored_only: bool = False) -> dict[Any, dict[str, Any]]:
+    """The records of ``specs`` (``sb3_runs.sweep``: stored ones loaded, the others run in the order
+    given on at most :data:`MAX_WORKERS` processes, none with ``stored_only``); failures go to
+    ``ctx.failures``."""
+    from paper_repro.sb3_runs import sweep as run_sweep
 
-
-def _run(spec: Any) -> dict[str, Any] | str:
-    from paper_repro.sb3_runs import run
-
-    try:
-        return run(spec)
-    except Exception:  # the sweep goes on; the failure is reported with its traceback
-        return traceback.format_exc()
-
-
-def sweep(ctx: Context, specs: Sequence[Any], desc: str) -> dict[Any, dict[str, Any]]:
-    """The records of ``specs``: stored ones loaded, the others run in the order given on at most
-    :data:`MAX_WORKERS` processes (a process pool takes its tasks in submission order), each saved
-    as it arrives."""
-    store = ctx.results_dir / RUNS_DIR
-    store.mkdir(parents=True, exist_ok=True)
-    out: dict[Any, dict[str, Any]] = {}
-    todo = []
-    for s in specs:
-        path = store / f"{s.key()}.json"
-        if path.exists():
-            out[s] = json.loads(path.read_text())
-        else:
-            todo.append(s)
-    if not todo:
-        return out
-    workers = max(1, min(MAX_WORKERS, int(ctx.sweep.get("workers") or 1)))
-    bar = tqdm(total=len(todo), desc=desc, disable=not ctx.sweep.get("progress", True))
-    fork = multiprocessing.get_context("fork")
-    with cf.ProcessPoolExecutor(workers, mp_context=fork, initializer=_init_worker) as pool:
-        futures = {pool.submit(_run, s): (i, s) for i, s in enumerate(todo)}
-        for f in cf.as_completed(futures):
-            i, s = futures[f]
-            got = f.result()
-            bar.update(1)
-            if isinstance(got, str):
-                ctx.failures[s] = got
-                print(f"FAILED {s.label}:\n{got}", file=sys.stderr)
-                continue
-            got["sweep"] = {"desc": desc, "position": i, "of": len(todo), "workers": workers}
-            write_atomic(store / f"{s.key()}.json", json.dumps(json_safe(got), allow_nan=False))
-            out[s] = got
-    bar.close()
+    workers = 0 if stored_only else max(1, min(MAX_WORKERS, int(ctx.sweep.get("workers") or 1)))
+    out, failed = run_sweep(specs, ctx.results_dir / RUNS_DIR, workers, desc, ctx.sweep.get("progress", True))
+    for s, text in failed.items():
+        ctx.failures[s] = text
+        print(f"FAILED {s.label}:\n{text}", file=sys.stderr)
     return out
 
 
@@ -197,16 +162,34 @@ def calibrate(ctx: Context, scale: SB3Scale) -> dict[str, dict[str, Any]]:
     return out
 
 
-def run_arms(ctx: Context, scale: SB3Scale) -> tuple[dict[str, Any], dict[str, dict[str, list[dict[str, Any]]]]]:
-    """Calibration, then every evaluation run in one randomised order: (calibration, {env: {arm: runs}})."""
+def sweep_order(envs: Sequence[str], seeds: Sequence[int]) -> list[tuple[str, str, int]]:
+    """The evaluation sweep's order (A61): seed blocks in seed order, each block every (env, arm) of
+    its seed in a randomised order (``SB3_ORDER_SEED`` and the seed)."""
+    out = []
+    for seed in seeds:
+        block = [(e, a, seed) for e in envs for a in ARMS]
+        out += [block[i] for i in np.random.default_rng([SB3_ORDER_SEED, seed]).permutation(len(block))]
+    return out
+
+
+def complete_seeds(got: dict[Any, dict[str, Any]], specs: dict[tuple[str, str], list[Any]], seeds: Sequence[int]) -> list[int]:
+    """The seeds whose whole block (every env and arm) is stored: only they are compared (A61)."""
+    return [s for i, s in enumerate(seeds) if all(v[i] in got for v in specs.values())]
+
+
+def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[dict[str, Any], dict[str, Any], list[int]]:
+    """Calibration, then every evaluation run in :func:`sweep_order` (with ``stored_only``: the stored
+    runs only): (calibration, {env: {arm: runs of the complete seeds}}, the complete seeds)."""
     cal = calibrate(ctx, scale)
     value = {"zoo": lambda e: {}, "lazy": lambda e: {"threshold": cal[e]["T"]}, "rate": lambda e: {"rate": cal[e]["rate"]}}
     specs = {(e, a): [_spec(e, a, s, scale, **value[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
-    flat = [s for v in specs.values() for s in v]
-    order = np.random.default_rng(SB3_ORDER_SEED).permutation(len(flat))
-    got = sweep(ctx, [flat[i] for i in order], "SB3 runs (interleaved)")
-    runs = {e: {a: [got[s] for s in specs[e, a] if s in got] for a in ARMS} for e in scale.envs}
-    return cal, runs
+    index = {s: i for i, s in enumerate(scale.seeds)}
+    ordered = [specs[e, a][index[s]] for e, a, s in sweep_order(scale.envs, scale.seeds)]
+    got = sweep(ctx, ordered, "SB3 runs (interleaved)", stored_only)
+    seeds = complete_seeds(got, specs, scale.seeds)
+    keep = [index[s] for s in seeds]
+    runs = {e: {a: [got[specs[e, a][i]] for i in keep] for a in ARMS} for e in scale.envs}
+    return cal, runs, seeds
 
 
 # ------------------------------------------------------------------------------- measures
@@ -428,7 +411,7 @@ def run(ctx: Context, args: Any) -> int:
     scale = scale_of(ctx, args)
     if not args.resume:
         shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
-    cal, runs = run_arms(ctx, scale)
+    cal, runs, seeds = run_arms(ctx, scale, args.stored_only)
     measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in scale.envs}
     figures = draw(ctx, runs, measured, scale)
     text = table(measured)
@@ -438,7 +421,8 @@ def run(ctx: Context, args: Any) -> int:
         "experiment": NAME,
         "scale": scale.name,
         "envs": list(scale.envs),
-        "seeds": list(scale.seeds),
+        "seeds": seeds,
+        "seeds_declared": list(scale.seeds),
         "calibration_seeds": list(scale.calibration_seeds),
         "n_timesteps": scale.n_timesteps,
         "net_arch": scale.net_arch,

@@ -111,6 +111,10 @@ FIGURE_SOURCES: dict[str, tuple[str, str]] = {
         stem: ("experiments/beyond_classic_control.py", "expectations/beyond_full.json")
         for stem in ("beyond_curves", "beyond_survival", "beyond_final")
     },
+    **{
+        stem: ("experiments/beyond_sb3.py", "expectations/beyond_sb3_full.json")
+        for stem in ("beyond_sb3_curves", "beyond_sb3_survival", "beyond_sb3_final")
+    },
 }  # fmt: skip
 #: the metadata keys :func:`save` writes (PNG text chunks; PDF info dictionary)
 SOURCE_KEYS = ("Experiment", "Summary", "GitRevision")

@@ -598,6 +598,48 @@ def block_beyond(root: Path, _: str | None = None) -> str:
     return "\n".join(rows)
 
 
+#: The SB3 study's columns: (claim comparison, header, whether the estimate is a fraction shown in %)
+SB3_COLUMNS = (
+    ("updates.lazy_vs_zoo", "updates lazy vs zoo", True),
+    ("wall.lazy_vs_zoo", "wall s lazy vs zoo", True),
+    ("final.lazy_vs_zoo", "P(lazy > zoo)", False),
+    ("wall.lazy_vs_rate", "wall s lazy vs rate", True),
+    ("final.lazy_vs_rate", "P(lazy > rate)", False),
+    ("rate_match", "updates rate vs lazy", True),
+)
+
+
+def _sb3_cell(c: dict[str, Any] | None, pct: bool) -> str:
+    if c is None:
+        return "n/a"
+    f = (lambda x: f"{100 * x:.0f}") if pct else (lambda x: f"{x:.2f}")
+    labels = c["direction"] + (f", {c['match']}" if "match" in c else "")
+    return f"{f(c['estimate'])} [{f(c['ci'][0])}, {f(c['ci'][1])}]{' %' if pct else ''} {labels}"
+
+
+def block_beyond_sb3(root: Path, _: str | None = None) -> str:
+    """The study inside SB3 (``beyond_sb3_full.json``): per env the labels of its claims with their
+    CIs (``claims.SB3_COMPARISONS``), and the updates of each arm."""
+    name = "expectations/beyond_sb3_full.json"
+    d = _load(root, name)
+    if d is None:
+        return _missing(name, "The SB3 study")
+    level = next((c["level"] for m in d["measured"].values() for c in m["claims"].values()), float("nan"))
+    rows = [
+        f"`{name}`: {len(d['seeds'])} seeds per env and arm at the zoo budget, {_when(d.get('provenance') or {})}, "
+        f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs).",
+        "",
+        "| env | updates zoo / lazy / rate | " + " | ".join(h for _, h, _ in SB3_COLUMNS) + " |",
+        "|---|---|" + "---|" * len(SB3_COLUMNS),
+    ]
+    for env, m in d["measured"].items():
+        a = m["arms"]
+        cells = [_sb3_cell(m["claims"].get(f"sb3.{comp}.{env}"), pct) for comp, _, pct in SB3_COLUMNS]
+        updates = " / ".join(format(a[k]["updates_mean"], ".0f") for k in ("zoo", "lazy", "rate") if k in a)
+        rows.append(f"| {env} | {updates} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 ABLATION_METHODS = ("lazy", "norep", "combined")
 
 
@@ -741,6 +783,7 @@ BLOCKS: dict[str, Block] = {
             "expectations/beyond_cartpole_quiet.json",
         ),
     ),
+    "beyond-sb3": Block(block_beyond_sb3, ("expectations/beyond_sb3_full.json",)),
     "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
     "ablations-previous": Block(
         block_ablations_previous, ("expectations/ablations_full_previous_protocol.json",)

@@ -25,17 +25,31 @@ LunarLander-v3).
 from __future__ import annotations
 
 import ast
+import concurrent.futures as cf
 import hashlib
 import json
 import math
+import multiprocessing
+import os
 import time
+import traceback
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ZOO_RELEASE", "SB3Run", "intervals", "learning_phase_steps", "run", "zoo_hyperparams"]
+__all__ = [
+    "ZOO_RELEASE",
+    "SB3Run",
+    "intervals",
+    "learning_phase_steps",
+    "run",
+    "sweep",
+    "zoo_hyperparams",
+]
 
 #: The RL Zoo release whose ``hyperparams/dqn.yml`` the study reads (pyproject's ``zoo`` extra).
 ZOO_RELEASE = "2.9.2"
@@ -245,3 +259,57 @@ def run(spec: SB3Run) -> dict[str, Any]:
         "episode_end_step": rec.episode_end_step,
         "torch_threads": torch.get_num_threads(),
     }
+
+
+def _init_worker() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"  # before torch is imported in the worker
+    os.environ["MKL_NUM_THREADS"] = "1"
+
+
+def _run_or_traceback(spec: SB3Run) -> dict[str, Any] | str:
+    try:
+        return run(spec)
+    except Exception:  # the sweep goes on; the failure is reported with its traceback
+        return traceback.format_exc()
+
+
+def sweep(
+    specs: Sequence[SB3Run], store: Path, workers: int, desc: str = "SB3 runs", progress: bool = True
+) -> tuple[dict[SB3Run, dict[str, Any]], dict[SB3Run, str]]:
+    """``(records, failures)`` of ``specs``: a record stored under ``store`` (``<key>.json``) is
+    loaded, the others run in the order given on ``workers`` forked processes (a process pool takes
+    its tasks in submission order), each saved atomically as it arrives with its place in the sweep
+    (``record["sweep"]``); ``workers = 0`` runs nothing (the stored records only)."""
+    from tqdm.auto import tqdm
+
+    from paper_repro.jsonsafe import json_safe
+    from paper_repro.store import write_atomic
+
+    store.mkdir(parents=True, exist_ok=True)
+    out: dict[SB3Run, dict[str, Any]] = {}
+    failed: dict[SB3Run, str] = {}
+    todo = []
+    for s in specs:
+        path = store / f"{s.key()}.json"
+        if path.exists():
+            out[s] = json.loads(path.read_text())
+        else:
+            todo.append(s)
+    if not todo or workers == 0:
+        return out, failed
+    bar = tqdm(total=len(todo), desc=desc, disable=not progress)
+    fork = multiprocessing.get_context("fork")
+    with cf.ProcessPoolExecutor(workers, mp_context=fork, initializer=_init_worker) as pool:
+        futures = {pool.submit(_run_or_traceback, s): (i, s) for i, s in enumerate(todo)}
+        for f in cf.as_completed(futures):
+            i, s = futures[f]
+            got = f.result()
+            bar.update(1)
+            if isinstance(got, str):
+                failed[s] = got
+                continue
+            got["sweep"] = {"desc": desc, "position": i, "of": len(todo), "workers": workers}
+            write_atomic(store / f"{s.key()}.json", json.dumps(json_safe(got), allow_nan=False))
+            out[s] = got
+    bar.close()
+    return out, failed

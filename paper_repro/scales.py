@@ -116,8 +116,10 @@ class SB3Scale:
 #: seed in an order drawn from ``default_rng([SB3_ORDER_SEED, seed])`` (A61).
 SB3_ORDER_SEED = 20_261_217
 #: The full scale's stopping rule (A61), fixed before its evaluation runs: the sweep is stopped at this
-#: time (UTC) if it has not finished; only the seeds whose whole block (every env and arm) is stored by
-#: then are compared, up to the declared 5. Blind to the results: a block is kept or dropped whole.
+#: time (UTC) if it has not finished; per env, only the seeds whose three arms are all stored by then
+#: are compared, up to the declared 5. Blind to the results: an (env, seed) is kept or dropped whole.
+#: Run in two invocations, CartPole-v1 and MountainCar-v0 first (their calibration, then their seed
+#: blocks), then Acrobot-v1 (58 % of a three-env block's compute) with what is left before the deadline.
 SB3_FULL_DEADLINE_UTC = "2026-12-17T14:10:00"
 
 #: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm, T and r calibrated on

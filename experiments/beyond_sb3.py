@@ -172,14 +172,15 @@ def sweep_order(envs: Sequence[str], seeds: Sequence[int]) -> list[tuple[str, st
     return out
 
 
-def complete_seeds(got: dict[Any, dict[str, Any]], specs: dict[tuple[str, str], list[Any]], seeds: Sequence[int]) -> list[int]:
-    """The seeds whose whole block (every env and arm) is stored: only they are compared (A61)."""
-    return [s for i, s in enumerate(seeds) if all(v[i] in got for v in specs.values())]
+def complete_seeds(got: dict[Any, dict[str, Any]], specs: dict[tuple[str, str], list[Any]], seeds: Sequence[int]) -> dict[str, list[int]]:
+    """Per env, the seeds whose three arms are all stored: only they are compared (A61)."""
+    envs = dict.fromkeys(e for e, _ in specs)
+    return {e: [s for i, s in enumerate(seeds) if all(specs[e, a][i] in got for a in ARMS)] for e in envs}
 
 
-def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[dict[str, Any], dict[str, Any], list[int]]:
+def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[dict[str, Any], dict[str, Any], dict[str, list[int]]]:
     """Calibration, then every evaluation run in :func:`sweep_order` (with ``stored_only``: the stored
-    runs only): (calibration, {env: {arm: runs of the complete seeds}}, the complete seeds)."""
+    runs only): (calibration, {env: {arm: runs of the env's complete seeds}}, {env: those seeds})."""
     cal = calibrate(ctx, scale)
     value = {"zoo": lambda e: {}, "lazy": lambda e: {"threshold": cal[e]["T"]}, "rate": lambda e: {"rate": cal[e]["rate"]}}
     specs = {(e, a): [_spec(e, a, s, scale, **value[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
@@ -187,8 +188,7 @@ def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[
     ordered = [specs[e, a][index[s]] for e, a, s in sweep_order(scale.envs, scale.seeds)]
     got = sweep(ctx, ordered, "SB3 runs (interleaved)", stored_only)
     seeds = complete_seeds(got, specs, scale.seeds)
-    keep = [index[s] for s in seeds]
-    runs = {e: {a: [got[specs[e, a][i]] for i in keep] for a in ARMS} for e in scale.envs}
+    runs = {e: {a: [got[specs[e, a][index[s]]] for s in seeds[e]] for a in ARMS} for e in scale.envs}
     return cal, runs, seeds
 
 
@@ -211,6 +211,28 @@ def _paired(runs: dict[str, list[dict[str, Any]]], key: str, base: str, treat: s
     t = {r["spec"]["seed"]: r[key] for r in runs[treat]}
     seeds = sorted(set(b) & set(t))
     return np.array([b[s] for s in seeds], dtype=float), np.array([t[s] for s in seeds], dtype=float)
+
+
+def train_calls(r: dict[str, Any], hp: dict[str, Any]) -> int:
+    """SB3 ``train()`` calls of a run: one per update for lazy and rate (one gradient step each),
+    one per rollout of ``train_freq`` env steps that ends after ``learning_starts`` for zoo."""
+    if r["spec"]["arm"] != "zoo":
+        return int(r["updates"])
+    freq, ls = int(hp["train_freq"]), int(r["learning_starts"])
+    return sum(1 for k in range(1, -(-int(r["env_steps"]) // freq) + 1) if k * freq > ls)
+
+
+def wall_fit(runs: dict[str, list[dict[str, Any]]], hp: dict[str, Any]) -> dict[str, float]:
+    """Least squares over the env's runs (descriptive, not a claim): training wall µs per gradient
+    step, per ``train()`` call and per env step, ``train_s ≈ a updates + b calls + c env steps``."""
+    recs = [r for v in runs.values() for r in v]
+    if len(recs) < 4:
+        return {}
+    x = np.array([[r["updates"], train_calls(r, hp), r["env_steps"]] for r in recs], dtype=float)
+    y = np.array([r["train_s"] for r in recs])
+    coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+    return {"us_per_update": 1e6 * coef[0], "us_per_train_call": 1e6 * coef[1], "us_per_env_step": 1e6 * coef[2],
+            "runs": len(recs)}  # fmt: skip
 
 
 def _final(recs: Sequence[dict[str, Any]]) -> np.ndarray:
@@ -270,7 +292,11 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
                 details["rate_ratio"] = arms["rate"]["updates_per_learning_step"] / arms["lazy"]["updates_per_learning_step"]
         out_claims[cid] = {"estimate": est, "ci": list(ci), "level": level, **sb3_labels(claims[cid], ci),
                            "rule": rule, "details": details}  # fmt: skip
-    return {"env": env, "T": cal["T"], "rate": cal["rate"], "threshold": thr, "arms": arms, "claims": out_claims}
+    from paper_repro.sb3_runs import zoo_hyperparams
+
+    fit = wall_fit(runs, zoo_hyperparams(env))
+    return {"env": env, "T": cal["T"], "rate": cal["rate"], "threshold": thr, "arms": arms, "claims": out_claims,
+            "wall_fit": fit}  # fmt: skip
 
 
 def expectations(measured: dict[str, Any]) -> dict[str, Any]:

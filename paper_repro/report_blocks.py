@@ -626,7 +626,7 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
         return _missing(name, "The SB3 study")
     level = next((c["level"] for m in d["measured"].values() for c in m["claims"].values()), float("nan"))
     rows = [
-        f"`{name}`: {len(d['seeds'])} seeds per env and arm at the zoo budget, {_when(d.get('provenance') or {})}, "
+        f"`{name}`: seeds per env and arm {', '.join(f'{e} {len(v)}' for e, v in d['seeds'].items())} at the zoo budget, {_when(d.get('provenance') or {})}, "
         f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs).",
         "",
         "| env | updates zoo / lazy / rate | " + " | ".join(h for _, h, _ in SB3_COLUMNS) + " |",

@@ -135,6 +135,7 @@ def _rec(seed: int, arm: str, updates: int, train_s: float, returns: list[float]
     }  # fmt: skip
 
 
+@needs_sb3
 def test_measures_and_labels_of_one_env() -> None:
     rng = np.random.default_rng(0)
     runs = {
@@ -160,6 +161,11 @@ def test_measures_and_labels_of_one_env() -> None:
     assert values[0] == pytest.approx(runs["zoo"][0]["train_s"]) and values[6] == runs["lazy"][0]["train_s"]
     grid, vals = sb3.on_grid(runs["zoo"], "updates", 5)
     assert grid[-1] == 900 and vals.shape == (6, 5) and vals[0, 0] == 0 and vals[0, -1] == 500
+    hp = {"train_freq": 256}
+    assert sb3.train_calls(runs["zoo"][0], hp) == 4  # rollouts ending at 256, 512, 768, 1024 > 100
+    assert sb3.train_calls({**runs["zoo"][0], "learning_starts": 600}, hp) == 2
+    assert sb3.train_calls(runs["lazy"][0], hp) == 450  # one gradient step a call
+    assert set(m["wall_fit"]) == {"us_per_update", "us_per_train_call", "us_per_env_step", "runs"}
     cal = sb3._for_calibration(runs["zoo"][0], 475.0)
     assert cal.counters["solved_episode"] == 5  # solved at the last evaluation, env step 1000
     from paper_repro.measures import SIGNAL_COLUMN
@@ -216,7 +222,7 @@ def test_tiny_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     (results / sb3.RUNS_DIR / f"{SB3Run(**{**cut['spec'], 'net_arch': (8, 8)}).key()}.json").unlink()
     assert sb3.cli_main(sb3, [*argv, "--stored-only"]) == 0
     again = json.loads((results / "beyond_sb3.json").read_text())
-    assert again["seeds"] == [0] and again["seeds_declared"] == [0, 1]
+    assert again["seeds"] == {"CartPole-v1": [0]} and again["seeds_declared"] == [0, 1]
     assert len(list((results / sb3.RUNS_DIR).glob("*.json"))) == 7
 
 

@@ -142,21 +142,26 @@ def _for_calibration(rec: dict[str, Any], threshold: float) -> Any:
     return SimpleNamespace(episodes={SIGNAL_COLUMN["td_loss"]: signal}, counters={"solved_episode": solved_episode})
 
 
-def calibrate(ctx: Context, scale: SB3Scale) -> dict[str, dict[str, Any]]:
-    """Per env, T from the zoo arm's calibration runs and r from the lazy arm's with that T (A60)."""
+def calibrate(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> dict[str, dict[str, Any]]:
+    """Per env, T from the zoo arm's calibration runs and r from the lazy arm's with that T (A60).
+    With ``stored_only`` an env whose calibration runs are not all stored is left out."""
+    from paper_repro.sb3_runs import learning_phase_steps
+
     zoo = {e: [_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
-    got = sweep(ctx, [s for v in zoo.values() for s in v], "calibration (zoo)")
+    got = sweep(ctx, [s for v in zoo.values() for s in v], "calibration (zoo)", stored_only)
+    zoo = {e: v for e, v in zoo.items() if all(s in got for s in v)}
     out: dict[str, dict[str, Any]] = {}
     for e, v in zoo.items():
         thr = reward_threshold(e)
-        cal = calibrate_threshold([_for_calibration(got[s], thr) for s in v if s in got])
+        cal = calibrate_threshold([_for_calibration(got[s], thr) for s in v])
         out[e] = {"T": round(cal["T"], 6), "T_levels": cal["levels"], "threshold": thr}
-    lazy = {e: [_spec(e, "lazy", s, scale, threshold=out[e]["T"]) for s in scale.calibration_seeds] for e in scale.envs}
-    got = sweep(ctx, [s for v in lazy.values() for s in v], "calibration (lazy)")
-    from paper_repro.sb3_runs import learning_phase_steps
-
+    lazy = {e: [_spec(e, "lazy", s, scale, threshold=out[e]["T"]) for s in scale.calibration_seeds] for e in zoo}
+    got = sweep(ctx, [s for v in lazy.values() for s in v], "calibration (lazy)", stored_only)
     for e, v in lazy.items():
         recs = [got[s] for s in v if s in got]
+        if len(recs) < len(v):
+            del out[e]
+            continue
         steps, updates = sum(learning_phase_steps(r) for r in recs), sum(r["updates"] for r in recs)
         out[e]["rate"] = round(min(1.0, updates / steps), 6) if updates and steps else 1.0
     return out
@@ -181,7 +186,8 @@ def complete_seeds(got: dict[Any, dict[str, Any]], specs: dict[tuple[str, str], 
 def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[dict[str, Any], dict[str, Any], dict[str, list[int]]]:
     """Calibration, then every evaluation run in :func:`sweep_order` (with ``stored_only``: the stored
     runs only): (calibration, {env: {arm: runs of the env's complete seeds}}, {env: those seeds})."""
-    cal = calibrate(ctx, scale)
+    cal = calibrate(ctx, scale, stored_only)
+    scale = replace(scale, envs=tuple(e for e in scale.envs if e in cal))
     value = {"zoo": lambda e: {}, "lazy": lambda e: {"threshold": cal[e]["T"]}, "rate": lambda e: {"rate": cal[e]["rate"]}}
     specs = {(e, a): [_spec(e, a, s, scale, **value[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
     index = {s: i for i, s in enumerate(scale.seeds)}
@@ -438,7 +444,8 @@ def run(ctx: Context, args: Any) -> int:
     if not args.resume:
         shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
     cal, runs, seeds = run_arms(ctx, scale, args.stored_only)
-    measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in scale.envs}
+    # the Bonferroni level counts the scale's envs, measured or not (A61)
+    measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in runs}
     figures = draw(ctx, runs, measured, scale)
     text = table(measured)
     if scale.name != "full":
@@ -449,6 +456,7 @@ def run(ctx: Context, args: Any) -> int:
         "envs": list(scale.envs),
         "seeds": seeds,
         "seeds_declared": list(scale.seeds),
+        "not_run": [e for e in scale.envs if e not in runs],
         "calibration_seeds": list(scale.calibration_seeds),
         "n_timesteps": scale.n_timesteps,
         "net_arch": scale.net_arch,

@@ -224,6 +224,11 @@ def test_tiny_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     again = json.loads((results / "beyond_sb3.json").read_text())
     assert again["seeds"] == {"CartPole-v1": [0]} and again["seeds_declared"] == [0, 1]
     assert len(list((results / sb3.RUNS_DIR).glob("*.json"))) == 7
+    # an env without stored calibration runs is left out under --stored-only, and nothing runs
+    assert sb3.cli_main(sb3, [*argv, "--stored-only", "--envs", "CartPole-v1,Acrobot-v1"]) == 0
+    again = json.loads((results / "beyond_sb3.json").read_text())
+    assert again["not_run"] == ["Acrobot-v1"] and list(again["measured"]) == ["CartPole-v1"]
+    assert len(list((results / sb3.RUNS_DIR).glob("*.json"))) == 7
 
 
 def test_a_maze_only_scale_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

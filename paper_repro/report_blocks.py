@@ -637,6 +637,8 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
         cells = [_sb3_cell(m["claims"].get(f"sb3.{comp}.{env}"), pct) for comp, _, pct in SB3_COLUMNS]
         updates = " / ".join(format(a[k]["updates_mean"], ".0f") for k in ("zoo", "lazy", "rate") if k in a)
         rows.append(f"| {env} | {updates} | " + " | ".join(cells) + " |")
+    if d.get("not_run"):
+        rows += ["", f"Not run by the declared deadline (register A61): {', '.join(d['not_run'])}."]
     return "\n".join(rows)
 
 

@@ -235,3 +235,26 @@ def test_a_maze_only_scale_is_one_clear_error(tmp_path: Path, capsys: pytest.Cap
     with pytest.raises(SystemExit) as e:
         sb3.cli_main(sb3, ["--scale", "powered", "--results-dir", str(tmp_path)])
     assert e.value.code == 2 and "the SB3 study has the scales full, quick" in capsys.readouterr().err
+
+
+def test_the_report_block_shows_every_label_with_its_interval(tmp_path: Path) -> None:
+    from paper_repro.report_blocks import block_beyond_sb3, render
+
+    assert "is not committed yet" in block_beyond_sb3(tmp_path)
+    claims = {
+        f"sb3.{comp}.CartPole-v1": {"estimate": 0.5 if comp.startswith("final") else -0.4,
+                                    "ci": [0.3, 0.7] if comp.startswith("final") else [-0.5, -0.3],
+                                    "level": 1 - 0.05 / 3, "direction": "undetermined" if comp.startswith("final") else "decrease",
+                                    **({"match": "not matched"} if comp == "rate_match" else {})}
+        for comp in SB3_COMPARISONS
+    }  # fmt: skip
+    arms = {a: {"updates_mean": u} for a, u in (("zoo", 24704), ("lazy", 10920), ("rate", 10116))}
+    record = {"seeds": {"CartPole-v1": [0, 1, 2]}, "not_run": ["Acrobot-v1"], "claims_registry": "abc",
+              "measured": {"CartPole-v1": {"arms": arms, "claims": claims}}, "provenance": {}}  # fmt: skip
+    (tmp_path / "expectations").mkdir()
+    (tmp_path / "expectations" / "beyond_sb3_full.json").write_text(json.dumps(record))
+    text = render(tmp_path, "beyond-sb3")
+    row = next(line for line in text.splitlines() if line.startswith("| CartPole-v1"))
+    assert "| 24704 / 10920 / 10116 |" in row and row.count("decrease") == 4 and row.count("undetermined") == 2
+    assert "-40 [-50, -30] % decrease, not matched" in row and "0.50 [0.30, 0.70] undetermined" in row
+    assert "98.33 % level" in text and "CartPole-v1 3" in text and "Acrobot-v1." in text

@@ -451,8 +451,8 @@ def run(ctx: Context, args: Any) -> int:
         shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
     cal, runs, seeds = run_arms(ctx, scale, args.stored_only)
     # the Bonferroni level counts the scale's envs, measured or not (A61)
-    measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in runs}
-    figures = draw(ctx, runs, measured, scale)
+    measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in runs if seeds[e]}
+    figures = draw(ctx, {e: runs[e] for e in measured}, measured, scale)
     text = table(measured)
     if scale.name != "full":
         text = f"> {scale.name} scale ({len(scale.seeds)} seeds, {scale.n_timesteps} steps): the plumbing, not an answer.\n\n" + text
@@ -460,9 +460,9 @@ def run(ctx: Context, args: Any) -> int:
         "experiment": NAME,
         "scale": scale.name,
         "envs": list(scale.envs),
-        "seeds": seeds,
+        "seeds": {e: seeds[e] for e in measured},
         "seeds_declared": list(scale.seeds),
-        "not_run": [e for e in scale.envs if e not in runs],
+        "not_run": [e for e in scale.envs if e not in measured],  # no calibration, or no seed complete
         "calibration_seeds": list(scale.calibration_seeds),
         "n_timesteps": scale.n_timesteps,
         "net_arch": scale.net_arch,

@@ -225,28 +225,6 @@ def _paired(runs: dict[str, list[dict[str, Any]]], key: str, base: str, treat: s
     return np.array([b[s] for s in seeds], dtype=float), np.array([t[s] for s in seeds], dtype=float)
 
 
-def train_calls(r: dict[str, Any], hp: dict[str, Any]) -> int:
-    """SB3 ``train()`` calls of a run: one per update for lazy and rate (one gradient step each),
-    one per rollout of ``train_freq`` env steps that ends after ``learning_starts`` for zoo."""
-    if r["spec"]["arm"] != "zoo":
-        return int(r["updates"])
-    freq, ls = int(hp["train_freq"]), int(r["learning_starts"])
-    return sum(1 for k in range(1, -(-int(r["env_steps"]) // freq) + 1) if k * freq > ls)
-
-
-def wall_fit(runs: dict[str, list[dict[str, Any]]], hp: dict[str, Any]) -> dict[str, float]:
-    """Least squares over the env's runs (descriptive, not a claim): training wall µs per gradient
-    step, per ``train()`` call and per env step, ``train_s ≈ a updates + b calls + c env steps``."""
-    recs = [r for v in runs.values() for r in v]
-    if len(recs) < 4:
-        return {}
-    x = np.array([[r["updates"], train_calls(r, hp), r["env_steps"]] for r in recs], dtype=float)
-    y = np.array([r["train_s"] for r in recs])
-    coef, *_ = np.linalg.lstsq(x, y, rcond=None)
-    return {"us_per_update": 1e6 * coef[0], "us_per_train_call": 1e6 * coef[1], "us_per_env_step": 1e6 * coef[2],
-            "runs": len(recs)}  # fmt: skip
-
-
 def _final(recs: Sequence[dict[str, Any]]) -> np.ndarray:
     return np.array([r["evals"]["return"][-1] for r in recs], dtype=float)
 
@@ -274,6 +252,8 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
             "env_steps_mean": float(np.mean([r["env_steps"] for r in v])),
             "train_s_mean": float(np.mean([r["train_s"] for r in v])),
             "updates_per_learning_step": float(np.mean(rate)),
+            # descriptive: training wall seconds (env steps included) per gradient update, mean over runs
+            "train_us_per_update": float(np.mean([1e6 * r["train_s"] / max(1, r["updates"]) for r in v])),
             "final_return": final[a].tolist(),
             "final_iqm": q[a].to_dict(),
             "solved": int(sum(solved_index(r, thr) is not None for r in v)),
@@ -304,11 +284,7 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
                 details["rate_ratio"] = arms["rate"]["updates_per_learning_step"] / arms["lazy"]["updates_per_learning_step"]
         out_claims[cid] = {"estimate": est, "ci": list(ci), "level": level, **sb3_labels(claims[cid], ci),
                            "rule": rule, "details": details}  # fmt: skip
-    from paper_repro.sb3_runs import zoo_hyperparams
-
-    fit = wall_fit(runs, zoo_hyperparams(env))
-    return {"env": env, "T": cal["T"], "rate": cal["rate"], "threshold": thr, "arms": arms, "claims": out_claims,
-            "wall_fit": fit}  # fmt: skip
+    return {"env": env, "T": cal["T"], "rate": cal["rate"], "threshold": thr, "arms": arms, "claims": out_claims}
 
 
 def expectations(measured: dict[str, Any]) -> dict[str, Any]:

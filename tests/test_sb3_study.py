@@ -161,11 +161,8 @@ def test_measures_and_labels_of_one_env() -> None:
     assert values[0] == pytest.approx(runs["zoo"][0]["train_s"]) and values[6] == runs["lazy"][0]["train_s"]
     grid, vals = sb3.on_grid(runs["zoo"], "updates", 5)
     assert grid[-1] == 900 and vals.shape == (6, 5) and vals[0, 0] == 0 and vals[0, -1] == 500
-    hp = {"train_freq": 256}
-    assert sb3.train_calls(runs["zoo"][0], hp) == 4  # rollouts ending at 256, 512, 768, 1024 > 100
-    assert sb3.train_calls({**runs["zoo"][0], "learning_starts": 600}, hp) == 2
-    assert sb3.train_calls(runs["lazy"][0], hp) == 450  # one gradient step a call
-    assert set(m["wall_fit"]) == {"us_per_update", "us_per_train_call", "us_per_env_step", "runs"}
+    zoo_us = np.mean([1e6 * r["train_s"] / 900 for r in runs["zoo"]])
+    assert m["arms"]["zoo"]["train_us_per_update"] == pytest.approx(zoo_us)
     cal = sb3._for_calibration(runs["zoo"][0], 475.0)
     assert cal.counters["solved_episode"] == 5  # solved at the last evaluation, env step 1000
     from paper_repro.measures import SIGNAL_COLUMN

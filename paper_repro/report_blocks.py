@@ -627,7 +627,8 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
     level = next((c["level"] for m in d["measured"].values() for c in m["claims"].values()), float("nan"))
     rows = [
         f"`{name}`: seeds per env and arm {', '.join(f'{e} {len(v)}' for e, v in d['seeds'].items())} at the zoo budget, {_when(d.get('provenance') or {})}, "
-        f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs).",
+        f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs); "
+        "figures `figures/beyond_sb3_{curves,survival,final}.png`.",
         "",
         "| env | updates zoo / lazy / rate | " + " | ".join(h for _, h, _ in SB3_COLUMNS) + " |",
         "|---|---|" + "---|" * len(SB3_COLUMNS),

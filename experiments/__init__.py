@@ -38,8 +38,9 @@ REPRODUCTION = (
     "cost_ratio",
     "claims_forest",  # from the committed summaries (expectations/)
 )
-#: Studies with their own sessions: ``nox -s ablations``, ``nox -s beyond`` (and its rate control).
-STUDIES = ("ablations", "beyond_classic_control", "beyond_rate_control")
+#: Studies with their own sessions: ``nox -s ablations``, ``nox -s beyond`` (and its rate control),
+#: ``nox -s beyond_sb3``.
+STUDIES = ("ablations", "beyond_classic_control", "beyond_rate_control", "beyond_sb3")
 #: Trainer comparisons (``python experiments/<name>.py``): the numpy oracle, the fused kernel.
 CHECKS = ("trainer_equivalence", "kernel_equivalence")
 #: Every experiment module.

@@ -361,6 +361,21 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
 # ---------------------------------------------------------------------------------- figures
 
 
+def final_iqm_bars(ax: Any, measured: dict[str, Any], envs: Sequence[str], arms: Sequence[str],
+                   colors: dict[str, str], ylabel: str) -> None:
+    """Bars of each arm's final IQM return per env with its 95 % CI (``measured[env]["arms"][arm]
+    ["final_iqm"]``), the arms side by side; this study's and the SB3 study's figures."""
+    width = 0.25
+    for i, arm in enumerate(arms):
+        q = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
+        pts = np.array([v["point"] for v in q])
+        err = np.array([[v["point"] - v["ci_low"] for v in q], [v["ci_high"] - v["point"] for v in q]])
+        ax.bar(np.arange(len(envs)) + (i - 1) * width, pts, width, yerr=err, color=colors[arm], label=arm)
+    ax.set_xticks(range(len(envs)), envs, fontsize=7)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+
+
 def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
     from paper_repro.stats.survival import km
 
@@ -405,15 +420,7 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
     paths += ctx.savefig(fig, "beyond_survival")
 
     fig, axes = figure(2, 1, width=4.2, height=2.8)
-    width = 0.25
-    for i, arm in enumerate(ARMS):
-        q = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
-        pts = np.array([v["point"] for v in q])
-        err = np.array([[v["point"] - v["ci_low"] for v in q], [v["ci_high"] - v["point"] for v in q]])
-        axes[0, 0].bar(np.arange(len(envs)) + (i - 1) * width, pts, width, yerr=err, color=COLORS[arm], label=arm)
-    axes[0, 0].set_xticks(range(len(envs)), envs, fontsize=7)
-    axes[0, 0].set_ylabel("final IQM eval return")
-    axes[0, 0].legend(fontsize=7)
+    final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return")
     for i, base in enumerate(("zoo", "fixed")):
         vs = [measured[e].get(f"lazy_vs_{base}") for e in envs]
         ys = [v["p_improvement"] if v else np.nan for v in vs]

@@ -393,15 +393,7 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measure
     paths += ctx.savefig(fig, f"{NAME}_survival")
 
     fig, axes = figure(2, 1, width=4.2, height=2.8)
-    width = 0.25
-    for i, arm in enumerate(ARMS):
-        qs = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
-        pts = np.array([v["point"] for v in qs])
-        err = np.array([[v["point"] - v["ci_low"] for v in qs], [v["ci_high"] - v["point"] for v in qs]])
-        axes[0, 0].bar(np.arange(len(envs)) + (i - 1) * width, pts, width, yerr=err, color=COLORS[arm], label=arm)
-    axes[0, 0].set_xticks(range(len(envs)), envs, fontsize=7)
-    axes[0, 0].set_ylabel("final IQM eval return (95 % CI)")
-    axes[0, 0].legend(fontsize=7)
+    beyond.final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return (95 % CI)")
     for i, base in enumerate(("zoo", "rate")):
         cs = [measured[e]["claims"].get(f"sb3.final.lazy_vs_{base}.{e}") for e in envs]
         ys = [c["estimate"] if c else np.nan for c in cs]

@@ -12,6 +12,7 @@ __all__ = [
     "MAZE_IDS",
     "PAPER_MAZES",
     "POWERED_SEEDS",
+    "SB3_EXTENSION_DEADLINE_UTC",
     "SB3_FULL_DEADLINE_UTC",
     "SB3_ORDER_SEED",
     "SB3_SCALES",
@@ -121,8 +122,11 @@ SB3_ORDER_SEED = 20_261_217
 #: Run in two invocations, CartPole-v1 and MountainCar-v0 first (their calibration, then their seed
 #: blocks), then Acrobot-v1 (58 % of a three-env block's compute) with what is left before the deadline.
 SB3_FULL_DEADLINE_UTC = "2026-12-17T14:10:00"
+#: The second sweep's deadline (A61, declared before its runs): seeds 5-9 of every env and seeds 1-4 of
+#: Acrobot-v1, after the first sweep's stored runs, in the same seed-block order, stopped at this time.
+SB3_EXTENSION_DEADLINE_UTC = "2026-12-17T17:15:00"
 
-#: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm, T and r calibrated on
+#: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm in the first sweep, T and r calibrated on
 #: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,
 #: from one run per env measured before this declaration (SB3's update of the zoo's [256, 256]
 #: network costs 3.7-4.3 ms on one torch thread): the declared design of 10 seeds x 3 arms x 4 envs at
@@ -131,10 +135,11 @@ SB3_FULL_DEADLINE_UTC = "2026-12-17T14:10:00"
 #: (load 6-7 on 2 cores from other jobs, each of the 2 workers got about a quarter of a core), hence the
 #: seed blocks and the deadline (SB3_FULL_DEADLINE_UTC). LunarLander-v3 builds here (box2d 2.3.10) but is not run at
 #: full scale: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
-#: plus evaluation episodes of up to 1,000 steps). Left open: n = 10, and LunarLander-v3.
+#: plus evaluation episodes of up to 1,000 steps). Extended to 10 seeds by a second sweep
+#: (SB3_EXTENSION_DEADLINE_UTC), the same calibration. Left open: LunarLander-v3.
 #: quick: the plumbing for CI (2 envs, 3,000 steps, a [64, 64] network, 2 seeds): not an answer.
 SB3_SCALES: dict[str, SB3Scale] = {
-    "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0"), tuple(range(5)),
+    "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0"), tuple(range(10)),
                      CALIBRATION_SEEDS[:1]),
     "quick": SB3Scale("quick", ("CartPole-v1", "Acrobot-v1"), (0, 1), CALIBRATION_SEEDS[:1],
                       n_timesteps=3000, net_arch=(64, 64), eval_points=6, reps=200, n_resamples=999, grid=12),

@@ -55,7 +55,7 @@ plt.rcParams.update(
         "axes.grid": True,
         "grid.alpha": 0.3,
         "legend.frameon": False,
-        "pdf.fonttype": 42,
+        "pdf.fonttype": 3,  # matplotlib's default; Type 42 embedding costs about 0.7 s more per PDF
         "svg.hashsalt": "paper_repro",
     }
 )

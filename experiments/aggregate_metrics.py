@@ -30,6 +30,14 @@ NAME = "aggregate_metrics"
 CLAIMS: list[str] = []
 METHODS = ("traditional", "lazy", "norep", "combined")
 REPS = 2000  # bootstrap replications (declared with the metric)
+#: The quick scale (3 seeds, the plumbing, no claim reads it) draws fewer: rliable's P(improvement)
+#: runs one Mann-Whitney test per task and replication, most of a quick reproduction's analysis time.
+QUICK_REPS = 200
+
+
+def reps(ctx: Context) -> int:
+    """The bootstrap replications at the context's scale."""
+    return QUICK_REPS if ctx.protocol.name == "quick" else REPS
 RHO = 32.0  # the cost ratio of the compute axis (claims.RHOS: a compiled trainer)
 
 
@@ -58,10 +66,11 @@ def report(ctx: Context) -> dict[str, Any]:
 
 def _compute(ctx: Context) -> dict[str, Any]:
     s = scores(ctx)
-    iqm = aggregate.iqm(s, normalise_by="traditional", reps=REPS, seed=0)
+    n = reps(ctx)
+    iqm = aggregate.iqm(s, normalise_by="traditional", reps=n, seed=0)
     poi = {
         m: aggregate.probability_of_improvement(
-            s[m], s["traditional"], lower_is_better=True, reps=REPS, seed=0
+            s[m], s["traditional"], lower_is_better=True, reps=n, seed=0
         )
         for m in METHODS[1:]
     }

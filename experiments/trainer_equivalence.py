@@ -27,7 +27,7 @@ from paper_repro.core.config import METHODS, make_config
 from paper_repro.core.paths import EXPECTATIONS
 from paper_repro.store.provenance import provenance
 
-COUNTS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions",
+COUNTS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions_back",
           "repetitions_stay", "resamples_rejected", "solved", "solved_episode", "solved_step", "solved_updates")  # fmt: skip
 EXACT_RECORDS = ("steps", "return", "qsum", "net_diff", "path_length", "updates", "env_steps")
 MAZES = ("10x10", "15x15", "20x20")

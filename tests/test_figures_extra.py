@@ -13,9 +13,9 @@ import pytest
 import torch
 
 from paper_repro.agent.exploration import NoRepetition
-from paper_repro.agent.policy import greedy_actions, greedy_path_length, greedy_trace, run_layout
+from paper_repro.agent.policy import greedy_actions, greedy_trace, run_layout
 from paper_repro.agent.qnet import build_mlp, init_params, q_table
-from paper_repro.agent.trainer import train
+from paper_repro.agent.trainer import greedy_path, train
 from paper_repro.core.config import ConfigError, MazeConfig, make_config
 from paper_repro.env.maze import bfs_distances, generate_layout, render_layout, shortest_path
 from paper_repro.store.result import RunResult
@@ -92,10 +92,6 @@ def _greedy(default: int, **cells: int) -> np.ndarray:
     return g
 
 
-def _one_hot(greedy: np.ndarray) -> np.ndarray:
-    return np.eye(4)[greedy]
-
-
 @pytest.mark.parametrize(
     ("greedy", "end", "cells", "end_cell"),
     [
@@ -112,7 +108,9 @@ def test_greedy_trace_endings_on_a_hand_made_layout(
     assert (t.end, t.cells, t.end_cell, t.moves) == (end, cells, end_cell, len(cells))
     assert t.actions == tuple(int(greedy[c]) for c in cells)
     # the same verdict as the trainer's solved check
-    assert greedy_path_length(LAYOUT4, _one_hot(greedy)) == (t.moves if end == "goal" else -1)
+    lay = LAYOUT4
+    path = greedy_path(lay.next_cell, lay.obstacles.ravel(), lay.start_cell, lay.goal_cell, greedy.astype(np.int64))
+    assert path == (t.moves if end == "goal" else -1)
 
 
 def test_greedy_trace_too_long_and_bad_input() -> None:

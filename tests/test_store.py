@@ -117,6 +117,19 @@ def test_non_finite_counters_are_stored_as_null(store: ResultStore, result: RunR
     assert loaded is not None and loaded.counters["extra"] is None
 
 
+def test_a_stored_run_with_the_retired_repetitions_counter_loads(store: ResultStore, result: RunResult) -> None:
+    """Runs stored before ``repetitions`` (a copy of ``repetitions_back``) was dropped still load,
+    valid (checksum and header intact), and read as a run recorded today."""
+    assert "repetitions" not in result.counters
+    old = RunResult(result.config, 0, {**result.counters, "repetitions": result.counters["repetitions_back"]},
+                    result.episodes, result.final_state)  # fmt: skip
+    path = store.save(old, VERSION)
+    assert json.loads(path.read_text())["payload"]["counters"]["repetitions"] == result.counters["repetitions_back"]
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert messages == [] and loaded is not None
+    assert loaded.counters == result.counters and loaded.summary() == result.summary()
+
+
 def test_clear(store: ResultStore, results: list[RunResult]) -> None:
     for r in results:
         store.save(r, VERSION)

@@ -13,9 +13,8 @@ from gymnasium.utils import seeding
 import paper_repro.agent.trainer as trainer_mod
 from paper_repro.agent import qnet
 from paper_repro.agent.numerics import pairwise_sum as _pairwise_sum
-from paper_repro.agent.oracle import train_oracle
-from paper_repro.agent.policy import greedy_path_length
-from paper_repro.agent.trainer import maze_step, seed_streams, train
+from paper_repro.agent.oracle import _greedy_path_length, train_oracle
+from paper_repro.agent.trainer import greedy_path, maze_step, seed_streams, train
 from paper_repro.core.config import (
     METHODS,
     ConfigError,
@@ -129,7 +128,6 @@ def check_consistency(r: RunResult, cfg: TrainConfig) -> None:
     assert ep["updates"][-1] == c["updates"]
     assert c["greedy_forwards"] + c["random_actions"] == c["env_steps"]
     assert c["forward_passes"] == c["greedy_forwards"] + 2 * c["updates"] + 2 * c["episodes"]
-    assert c["repetitions"] == c["repetitions_back"]
     assert 0 <= c["repetitions_back"] <= c["random_actions"]
     assert 0 <= c["repetitions_stay"] <= c["random_actions"]
     assert all(s <= cfg.maze.max_episode_steps for s in ep["steps"])
@@ -228,6 +226,15 @@ def q_towards_goal(layout) -> np.ndarray:
             if nxt != cell and dist[nxt] >= 0:
                 q[cell, a] = -dist[nxt]
     return q
+
+
+def greedy_path_length(layout, q_all: np.ndarray) -> int:
+    """The solved check's greedy path length of Q table ``q_all`` (cells x actions), from the
+    compiled ``trainer.greedy_path``, asserted equal to the numpy oracle's."""
+    greedy = np.ascontiguousarray(np.asarray(q_all).argmax(axis=1), dtype=np.int64)
+    n = int(greedy_path(layout.next_cell, layout.obstacles.ravel(), layout.start_cell, layout.goal_cell, greedy))
+    assert n == _greedy_path_length(layout, np.asarray(q_all))
+    return n
 
 
 def test_greedy_path_length_hand_cases() -> None:
@@ -492,7 +499,7 @@ def test_pairwise_sum_is_numpys_sum() -> None:
         assert _pairwise_sum(x) == x.sum()
 
 
-ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions",
+ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions_back",
                "repetitions_stay", "resamples_rejected", "solved", "solved_step", "solved_updates")  # fmt: skip
 
 

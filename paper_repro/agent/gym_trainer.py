@@ -94,7 +94,7 @@ def evaluate_policy(env: gym.Env, net: np.ndarray, sizes: np.ndarray, episodes: 
     return total / episodes
 
 
-def _gradient_steps(c: TrainConfig, schedule: schedules.EveryN | schedules.Rate) -> int:
+def _gradient_steps(c: TrainConfig, schedule: schedules.EveryN | schedules.Lazy | schedules.Rate) -> int:
     """Gradient steps per training event: the zoo's ``env.gradient_steps`` on its every-N
     schedule, one on Algorithm 1's and on the fixed rate's."""
     assert c.env is not None
@@ -218,7 +218,6 @@ def train_gym(config: TrainConfig, seed: int) -> RunResult:
         forward_passes=greedy + 2 * updates,
         greedy_forwards=greedy,
         random_actions=random_actions,
-        repetitions=0,
         repetitions_back=0,
         repetitions_stay=0,
         resamples_rejected=0,

@@ -10,6 +10,7 @@ products are the kernel's fixed-order chains in elementwise numpy (:func:`chain_
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -49,13 +50,14 @@ class EveryN:
 
 
 @dataclass
-class Lazy(EveryN):
+class Lazy:
     """Algorithm 1: N = C1 while ``signal > threshold``, else C2; train when step % N == 0.
 
     ``reverse=True`` swaps the two sides (A1's literal "C1 is bigger than C2" reading). A signal
     that does not exist yet (no update so far) is ``inf``: the high-loss side.
     """
 
+    learning_starts: int = 0
     threshold: float = 0.0
     c1: int = 2
     c2: int = 6
@@ -66,6 +68,8 @@ class Lazy(EveryN):
         if self.reverse:
             high = not high
         return self.c1 if high else self.c2
+
+    should_train = EveryN.should_train
 
 
 # ---------------------------------------------------------------------- explorers
@@ -308,7 +312,7 @@ class DQNLearner:
         generator: torch.Generator,
     ) -> None:
         eval_module = build_mlp(hidden, init, generator)
-        target_module = build_mlp(hidden, init, generator)
+        target_module = copy.deepcopy(eval_module)  # the target net starts as a copy: nothing drawn
         # Both networks' parameters in one (2, n) array, row 0 the evaluate net and row 1 the
         # target net, so that update() runs the two forward passes as one stacked matmul per layer
         # (numpy calls the same BLAS gemm on each slice, so the numbers are those of two calls).
@@ -527,8 +531,7 @@ def train_oracle(config: TrainConfig, seed: int) -> RunResult:
     memory = ReplayMemory(c.memory_size)
     if c.uses_lazy:
         lz = c.lazy
-        schedule: EveryN = Lazy(
-            n=1,
+        schedule: EveryN | Lazy = Lazy(
             learning_starts=c.learning_starts,
             threshold=lz.threshold,
             c1=lz.c1,
@@ -657,7 +660,6 @@ def train_oracle(config: TrainConfig, seed: int) -> RunResult:
         forward_passes=greedy_forwards + 2 * updates + 2 * len(ep_rec["steps"]) + signal_forwards,
         greedy_forwards=greedy_forwards,
         random_actions=random_actions,
-        repetitions=rep_back,
         repetitions_back=rep_back,
         repetitions_stay=rep_stay,
         resamples_rejected=explorer.rejected,

@@ -1,8 +1,8 @@
 """What a trained agent does: its greedy path from the start, traced on the maze's move table.
 
 ``greedy_trace(layout, greedy_actions)`` follows the greedy action of every cell from the start
-and says how the path ends, with the rules of :func:`greedy_path_length` (the
-solved check, ``trainer.greedy_path``): ``goal``; ``wall`` (the move bumps the border and stays put); ``obstacle`` (the
+and says how the path ends, with the rules of the solved check
+(``trainer.greedy_path``): ``goal``; ``wall`` (the move bumps the border and stays put); ``obstacle`` (the
 move enters an obstacle, which ends an episode, A5); ``loop`` (it re-enters a cell it visited);
 ``too long`` (more than ``max_steps`` moves without any of these).
 """
@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from paper_repro.agent.qnet import q_table
-from paper_repro.agent.trainer import greedy_path, seed_streams
+from paper_repro.agent.trainer import seed_streams
 from paper_repro.core.config import MazeConfig, TrainConfig
 from paper_repro.env.maze import Layout, MazeEnv
 
-__all__ = ["ENDINGS", "Trace", "greedy_actions", "greedy_path_length", "greedy_trace", "run_env", "run_layout"]
+__all__ = ["ENDINGS", "Trace", "greedy_actions", "greedy_trace", "run_env", "run_layout"]
 
 ENDINGS = ("goal", "wall", "obstacle", "loop", "too long")
 
@@ -90,11 +90,3 @@ def greedy_actions(config: TrainConfig, flat: Sequence[float], layout: Layout) -
     ``final_state["eval_net"]``), with the trainer's observations and tie-break (first maximum)."""
     obs = layout.observation(np.arange(layout.size * layout.size)).astype(np.float64)
     return q_table(flat, config.hidden, obs).argmax(axis=1)
-
-
-def greedy_path_length(layout: Layout, q_all: np.ndarray) -> int:
-    """Steps the greedy policy takes from the start to the goal, or -1 if it never arrives
-    (hits an obstacle, bumps a wall, or loops): the solved check's rule. ``q_all`` holds Q for
-    every cell."""
-    greedy = np.ascontiguousarray(np.asarray(q_all).argmax(axis=1), dtype=np.int64)
-    return int(greedy_path(layout.next_cell, layout.obstacles.ravel(), layout.start_cell, layout.goal_cell, greedy))

@@ -113,8 +113,20 @@ class _Asked:
         return bool(should_train(compiled(self), int(step), float(signal)))
 
 
+class _Interval(_Asked):
+    """A schedule that trains every N steps, N read from its parameter vector (:func:`interval`)."""
+
+    KIND: int
+
+    def params(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def interval(self, signal: float) -> int:
+        return int(interval(self.KIND, self.params(), signal))
+
+
 @dataclass
-class EveryN(_Asked):
+class EveryN(_Interval):
     """Train every ``n`` steps once ``step > learning_starts`` (the traditional method is n = 1)."""
 
     KIND = EVERY_N
@@ -125,12 +137,9 @@ class EveryN(_Asked):
     def params(self) -> np.ndarray:
         return np.array([self.n, self.learning_starts, 0.0, 1, 1, 0, 0.0], dtype=np.float64)
 
-    def interval(self, signal: float) -> int:
-        return int(interval(self.KIND, self.params(), signal))
-
 
 @dataclass
-class Lazy(EveryN):
+class Lazy(_Interval):
     """Algorithm 1: N = C1 while ``signal > threshold``, else C2; train when step % N == 0.
 
     ``reverse=True`` swaps the two sides (A1's literal "C1 is bigger than C2" reading). A signal
@@ -139,14 +148,16 @@ class Lazy(EveryN):
 
     KIND = LAZY
     RULE = _lazy_rule
+    learning_starts: int = 0
     threshold: float = 0.0
     c1: int = 2
     c2: int = 6
     reverse: bool = False
 
     def params(self) -> np.ndarray:
+        # slot N is not read by the lazy rule (N is C1 or C2); 1 keeps the vector of every stored run
         return np.array(
-            [self.n, self.learning_starts, self.threshold, self.c1, self.c2, float(self.reverse), 0.0],
+            [1, self.learning_starts, self.threshold, self.c1, self.c2, float(self.reverse), 0.0],
             dtype=np.float64,
         )
 
@@ -171,7 +182,7 @@ class Rate(_Asked):
         return np.array([1, self.learning_starts, 0.0, 1, 1, 0, self.rate], dtype=np.float64)
 
 
-def from_config(config: TrainConfig) -> EveryN | Rate:
+def from_config(config: TrainConfig) -> EveryN | Lazy | Rate:
     """The schedule of a run: Algorithm 1 (:class:`Lazy`) for the lazy methods, else the fixed
     rate when one is set (the maze's ``train_rate``, a Gymnasium env's ``env.train_rate``), else
     every N steps (the maze's ``train_every``, a Gymnasium env's ``env.train_freq``). C3 is
@@ -179,7 +190,7 @@ def from_config(config: TrainConfig) -> EveryN | Rate:
     c = config
     if c.uses_lazy:
         lz = c.lazy
-        return Lazy(n=1, learning_starts=c.learning_starts, threshold=lz.threshold, c1=lz.c1, c2=lz.c2,
+        return Lazy(learning_starts=c.learning_starts, threshold=lz.threshold, c1=lz.c1, c2=lz.c2,
                     reverse=lz.reverse)  # fmt: skip
     rate = c.train_rate if c.env is None else (c.env.train_rate or None)
     if rate is not None:

@@ -379,7 +379,6 @@ def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) ->
         forward_passes=greedy + int(2 * counts[Count.CHECKS] + counts[Count.SIGNAL_FORWARDS]) + 2 * updates,
         greedy_forwards=greedy,
         random_actions=random_actions,
-        repetitions=int(counts[Count.REP_BACK]),
         repetitions_back=int(counts[Count.REP_BACK]),
         repetitions_stay=int(counts[Count.REP_STAY]),
         resamples_rejected=explorer.rejected,
@@ -425,12 +424,7 @@ def _maze(c: TrainConfig, env: MazeEnv) -> Maze:
 def _learner(c: TrainConfig, init: np.random.SeedSequence, n_cells: int, n_free: int) -> Learner:
     """Both nets from the init stream, the optimiser state and every workspace, allocated once."""
     gen = torch.Generator().manual_seed(int(init.generate_state(1)[0]))
-    eval_net = qnet.init_params(c.hidden, c.init, gen)
-    # The target net's own draw, discarded (the target net starts as a copy of the evaluate net).
-    # It is kept so that the init stream is drawn exactly as the numpy oracle and every stored
-    # run drew it. Nothing is drawn from ``gen`` after it, so it does not change this run's
-    # initial weights; anything drawn from ``gen`` later would depend on it.
-    qnet.init_params(c.hidden, c.init, gen)
+    eval_net = qnet.init_params(c.hidden, c.init, gen)  # the target net starts as its copy
     sizes = qnet.layer_sizes(c.hidden)
     return Learner(
         eval_net=eval_net,

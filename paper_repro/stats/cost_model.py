@@ -162,7 +162,7 @@ def gym_unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, floa
     rng = np.random.default_rng(0)
     obs = np.asarray(env.reset(seed=0)[0], dtype=np.float64)
 
-    lazy = schedules.Lazy(n=1, learning_starts=10**9)  # asked, never trains
+    lazy = schedules.Lazy(learning_starts=10**9)  # asked, never trains
 
     def env_steps() -> None:  # the loop's per-step work besides the update and the greedy forward
         nonlocal obs

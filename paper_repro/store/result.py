@@ -38,6 +38,10 @@ EPISODE_FIELDS: tuple[str, ...] = (
     "eval_time_s",  # episode-end evaluation seconds so far (solved check + Fig 4/9 diagnostics)
 )
 
+#: Counters a stored run may still carry that no run records any more; :meth:`RunResult.from_dict`
+#: drops them. ``repetitions`` was ``repetitions_back`` under its first name.
+RETIRED_COUNTERS: frozenset[str] = frozenset({"repetitions"})
+
 #: Keys of ``RunResult.summary()``; ``--json`` prints these.
 SUMMARY_KEYS: tuple[str, ...] = (
     "maze",
@@ -49,7 +53,6 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "forward_passes",
     "greedy_forwards",
     "random_actions",
-    "repetitions",
     "repetitions_back",
     "repetitions_stay",
     "resamples_rejected",
@@ -136,4 +139,5 @@ class RunResult:
         state = {
             k: [math.nan if v is None else v for v in vals] for k, vals in d.get("final_state", {}).items()
         }
-        return cls(TrainConfig.from_dict(d["config"]), int(d["seed"]), dict(d["counters"]), episodes, state)
+        counters = {k: v for k, v in d["counters"].items() if k not in RETIRED_COUNTERS}
+        return cls(TrainConfig.from_dict(d["config"]), int(d["seed"]), counters, episodes, state)

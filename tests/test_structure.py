@@ -181,3 +181,51 @@ def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> 
         if bad in p.read_text() and p.name != "test_structure.py"
     ]
     assert offenders == []
+
+
+#: The modules (or the class's module) of the names README's run path uses.
+_RUN_PATH_MODULES = {
+    "cli": "paper_repro.cli",
+    "reproduce": "paper_repro.study.reproduce",
+    "Context": "paper_repro.study.context",
+    "runner": "paper_repro.study.runner",
+    "trainer": "paper_repro.agent.trainer",
+}
+
+
+def test_the_run_path_readme_names_is_at_most_six_calls_each_one_real() -> None:
+    """README's Layout names the path from ``nox -s reproduce`` to the step loop as one chain of
+    functions: at most six calls, each function there, and each calling the next (``run_sweep``
+    trains with ``trainer.train``, its default run function, through the pool or in-process)."""
+    import ast
+    import importlib
+    import inspect
+    import re
+    import textwrap
+
+    from paper_repro.agent.trainer import train
+    from paper_repro.study.runner import run_sweep
+
+    readme = (ROOT / "README.md").read_text()
+    [chain] = re.findall(r"`(cli\.main(?: → [\w.]+)+)`", readme)
+    assert "A run goes `nox -s reproduce`" in readme and '"paper_repro", "reproduce"' in (ROOT / "noxfile.py").read_text()
+    names = chain.split(" → ")
+    assert names[0] == "cli.main" and names[-1] == "trainer.run_episode"  # the loop over steps
+    assert len(names) - 1 <= 6, f"{len(names) - 1} calls from the command line to the step loop"
+    funcs = []
+    for name in names:
+        head, attr = name.split(".")
+        module = importlib.import_module(_RUN_PATH_MODULES[head])
+        func = getattr(getattr(module, head) if head[0].isupper() else module, attr)
+        funcs.append(inspect.unwrap(getattr(func, "py_func", func)))  # a numba kernel's Python source
+    assert inspect.signature(run_sweep).parameters["run_fn"].default is train
+    for caller, name, callee in zip(funcs, names, names[1:], strict=False):
+        if name == "runner.run_sweep":
+            continue  # checked above: the run function it submits
+        tree = ast.parse(textwrap.dedent(inspect.getsource(caller)))
+        called = {
+            n.func.attr if isinstance(n.func, ast.Attribute) else getattr(n.func, "id", None)
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Call)
+        }
+        assert callee.split(".")[-1] in called, f"{name} does not call {callee}"

@@ -290,29 +290,28 @@ class Streams(NamedTuple):
 # ------------------------------------------------------------------------ Algorithm 3: the run
 
 
+@qnet.one_blas_thread()
+@qnet.flush_subnormals()  # A50
 def train(config: TrainConfig, seed: int, *, schedule: Any = None, explorer: Any = None) -> RunResult:
     """Train one DQN run; stop when solved (``config.stop_when_solved``), at a budget
     (``max_env_steps``, ``max_cost``, ``max_episodes``). A config with ``env`` set is a
-    Gymnasium task: ``paper_repro.agent.gym_trainer.train_gym`` runs it (dispatched through
-    ``paper_repro.dispatch``). Wide layers multiply through BLAS (:data:`qnet.BLAS_MIN_WEIGHTS`),
+    Gymnasium task: ``paper_repro.agent.gym_trainer.train_gym`` runs it. Wide layers multiply through BLAS (:data:`qnet.BLAS_MIN_WEIGHTS`),
     on one thread, and subnormal floats are flushed to zero (:func:`qnet.flush_subnormals`, A50).
 
     ``schedule`` / ``explorer``: run this schedule object (a class with ``RULE`` and ``params()``,
     see ``schedules``) or explorer object (a class with ``FORBID`` and ``compiled()``, see
     ``exploration``) on the maze instead of the config's (not part of the config, so not of a
-    stored run's key: for experiments and tests)."""
-    with qnet.one_blas_thread(), qnet.flush_subnormals():  # A50
-        if config.env is not None:
-            from paper_repro.agent.gym_trainer import train_gym
+    stored run's key: for experiments and tests).
 
-            if schedule is not None or explorer is not None:
-                raise ValueError("schedule= and explorer= overrides apply to the maze only")
-            return train_gym(config, seed)
-        return _train_maze(config, seed, schedule, explorer)
+    On the maze, the config takes its one other form here: the kernels' records (:class:`Hyper`,
+    :class:`Protocol`, :class:`Maze`, :class:`Learner`, the schedule's and the explorer's
+    ``Compiled``), built once before the episode loop."""
+    if config.env is not None:
+        from paper_repro.agent.gym_trainer import train_gym
 
-
-def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) -> RunResult:
-    """:func:`train` on the maze: Algorithm 3."""
+        if schedule is not None or explorer is not None:
+            raise ValueError("schedule= and explorer= overrides apply to the maze only")
+        return train_gym(config, seed)
     compile_s = warm_up()
     streams = seed_streams(seed)
     c = config
@@ -346,6 +345,8 @@ def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) ->
     streams_ = Streams(
         np.random.default_rng(streams["explore"]), np.random.default_rng(streams["replay"]), env.np_random
     )
+    hyper, memory_ = _hyper(c), Memory(memory.table, memory.actions, memory.state)
+    schedule_, explorer_ = schedules.compiled(schedule), explorer.compiled()
 
     result = RunResult.empty(c, seed, layout.shortest_path_length)
     ep_rec: dict[str, list] = {k: [] for k in EPISODE_FIELDS}
@@ -356,10 +357,7 @@ def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) ->
     clocks[Clock.LOOP] = t_loop = time.perf_counter()
 
     while not counts[Count.DONE] and counts[Count.EPISODES] < c.max_episodes:
-        n, n_policy = run_episodes(
-            _hyper(c), protocol, maze, learner, Memory(memory.table, memory.actions, memory.state),
-            schedules.compiled(schedule), explorer.compiled(), run, streams_,
-        )  # fmt: skip
+        n, n_policy = run_episodes(hyper, protocol, maze, learner, memory_, schedule_, explorer_, run, streams_)
         for j, name in enumerate(EPISODE_FIELDS):
             column = run.records[:n, j]
             ep_rec[name].extend(column.astype(np.int64).tolist() if name in INT_FIELDS else column.tolist())

@@ -43,7 +43,8 @@ __all__ = [
     "arms",
     "calibration_runs",
     "cmd_figures",
-    "cmd_reproduce",
+    "exit_code",
+    "reproduce_context",
     "run_all",
     "run_experiment",
     "sweep_order",
@@ -215,7 +216,9 @@ class StoredRunsPresent(FileExistsError):
     them) or ``--fresh`` (delete them): hours of runs are not deleted by default. One line, exit 2."""
 
 
-def cmd_reproduce(args: argparse.Namespace) -> int:
+def reproduce_context(args: argparse.Namespace) -> Context:
+    """``reproduce``'s context, its results directory ready: a checkout, stored runs only with
+    ``--resume`` (kept) or ``--fresh`` (deleted here). ``cli.main`` hands it to :func:`run_all`."""
     require_checkout("reproduce", EXPERIMENT_ORDER)  # before anything is written
     ctx = build_context(args)
     if args.resume is None and (n := ResultStore(ctx.results_dir).stored_runs()):
@@ -224,7 +227,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         )
     if not args.resume:
         ResultStore(ctx.results_dir).clear()  # start from an empty results directory
-    summary = run_all(ctx, update_docs=args.update_docs is not False)
+    return ctx
+
+
+def exit_code(summary: dict[str, Any]) -> int:
+    """``reproduce``'s exit code for the summary :func:`run_all` returned: 1 (the failed runs
+    named on stderr) if any run failed, else 0."""
     if summary["failures"]:
         print(f"{len(summary['failures'])} runs failed: {', '.join(summary['failures'])}", file=sys.stderr)
         return 1

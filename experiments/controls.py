@@ -32,13 +32,13 @@ def measure(ctx: Context) -> list[Measurement]:
     for name, (_, method, _) in CONTROLS.items():
         runs = paired_runs(ctx, (method, {}), lambda maze, name=name: ctx.control_arm(name, maze))
         for maze, pair in runs.items():
-            m = compare(ctx, f"ctrl.{name}.{MAZE_IDS[maze]}", {maze: pair}, ".modelled")
+            m = compare(ctx, f"ctrl.{name}.{MAZE_IDS[maze]}", {maze: pair}, "modelled")
             m.details["control_arm"] = dict(
                 zip(("method", "overrides"), ctx.control_arm(name, maze), strict=True)
             )
             out.append(m)
         if len(runs) == len(MAZE_IDS):
-            out.append(compare(ctx, f"ctrl.{name}.mean", runs, ".modelled"))
+            out.append(compare(ctx, f"ctrl.{name}.mean", runs, "modelled"))
     return out
 
 

@@ -16,25 +16,25 @@ from scipy import stats as st
 from paper_repro.plotting import MAZE_COLORS, figure
 from paper_repro.scripts import cli_main
 from paper_repro.stats.paired import mean_t_interval
-from paper_repro.study.claims import Measurement
+from paper_repro.study.claims import Measurement, reading_id
 from paper_repro.study.comparisons import time_functions
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, counts_summary, until_solved
 
 NAME = "fig5_step_sweep"
-CLAIMS = ["fig5.step_sweep", "fig5.step_sweep.modelled"]
+CLAIMS = [reading_id("fig5.step_sweep", r) for r in ("wall", "modelled")]
 
 
 def arm(ctx: Context, maze: str, n: int):
     return ctx.by_seed("traditional", maze) if n == 1 else ctx.by_seed("traditional", maze, train_every=n)
 
 
-def sweep_times(ctx: Context, maze: str, reading: str = "") -> dict[int, list[float]]:
+def sweep_times(ctx: Context, maze: str, reading: str = "wall") -> dict[int, list[float]]:
     until = time_functions(ctx, reading)[0]
     return {n: column(arm(ctx, maze, n), until) for n in ctx.protocol.sweep_n}
 
 
-def step_sweep(ctx: Context, reading: str = "") -> Measurement:
+def step_sweep(ctx: Context, reading: str = "wall") -> Measurement:
     ns = ctx.protocol.sweep_n
     per_maze: dict[str, dict] = {}
     for maze in ctx.protocol.mazes:
@@ -51,7 +51,7 @@ def step_sweep(ctx: Context, reading: str = "") -> Measurement:
     rel2 = [d["rel_to_n1"].get(2, np.nan) for d in per_maze.values()]
     details = {"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1", "per_maze": per_maze}
     return Measurement(
-        "fig5.step_sweep" + reading,
+        reading_id("fig5.step_sweep", reading),
         float(np.nanmean(rel2)),
         None,
         None,
@@ -61,7 +61,7 @@ def step_sweep(ctx: Context, reading: str = "") -> Measurement:
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return [step_sweep(ctx), step_sweep(ctx, ".modelled")]
+    return [step_sweep(ctx), step_sweep(ctx, "modelled")]
 
 
 def draw(ctx: Context) -> list[Path]:

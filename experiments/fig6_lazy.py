@@ -21,7 +21,7 @@ from scipy import stats as st
 
 from paper_repro.plotting import time_until_solved_figure
 from paper_repro.scripts import cli_main
-from paper_repro.study.claims import READINGS, Measurement
+from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.comparisons import (
     relative_change_measurements,
     time_functions,
@@ -33,13 +33,12 @@ from paper_repro.study.scales import PAPER_MAZES
 
 NAME = "fig6_lazy"
 CLAIMS = [
-    *(f"fig6.lazy.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean")),
-    "claim.scaling",
-    "claim.scaling.modelled",
+    *(reading_id(f"fig6.lazy.{m}", r) for r in READINGS for m in ("10", "15", "20", "mean")),
+    *(reading_id("claim.scaling", r) for r in ("wall", "modelled")),
 ]
 
 
-def scaling(ctx: Context, reading: str = "") -> Measurement:
+def scaling(ctx: Context, reading: str = "wall") -> Measurement:
     """claim.scaling: the traditional runs' mean time per paper maze, in size order."""
     until = time_functions(ctx, reading)[0]
     per = {
@@ -55,11 +54,11 @@ def scaling(ctx: Context, reading: str = "") -> Measurement:
         p = float(st.wilcoxon(d).pvalue) if np.any(d != 0) else float("nan")
         ratio = means["20x20"] / means["10x10"]
     details = {"ours_is": "mean time 20x20 / mean time 10x10", "mean_time_s": means, "wilcoxon_p_20_vs_10": p}
-    return Measurement("claim.scaling" + reading, ratio, None, None, len(ctx.protocol.seeds), details=details)
+    return Measurement(reading_id("claim.scaling", reading), ratio, None, None, len(ctx.protocol.seeds), details=details)
 
 
 def measure(ctx: Context) -> list[Measurement]:
-    return [*relative_change_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx), scaling(ctx, ".modelled")]
+    return [*relative_change_measurements(ctx, "lazy", "fig6.lazy"), scaling(ctx), scaling(ctx, "modelled")]
 
 
 def draw(ctx: Context) -> list[Path]:

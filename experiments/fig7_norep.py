@@ -12,12 +12,12 @@ from pathlib import Path
 
 from paper_repro.plotting import time_until_solved_figure
 from paper_repro.scripts import cli_main
-from paper_repro.study.claims import READINGS, Measurement
+from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.comparisons import relative_change_measurements, time_until_solved_columns
 from paper_repro.study.context import Context
 
 NAME = "fig7_norep"
-CLAIMS = [*(f"fig7.norep.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean"))]
+CLAIMS = [*(reading_id(f"fig7.norep.{m}", r) for r in READINGS for m in ("10", "15", "20", "mean"))]
 
 
 def measure(ctx: Context) -> list[Measurement]:

@@ -17,13 +17,13 @@ from paper_repro.plotting import time_until_solved_figure
 from paper_repro.scripts import cli_main
 from paper_repro.stats import paired as stats
 from paper_repro.study.claims import CLAIMS as REGISTRY
-from paper_repro.study.claims import READINGS, Measurement
+from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.comparisons import relative_change_measurements, time_until_solved_columns
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, optimality, success
 
 NAME = "fig8_combined"
-CLAIMS = [*(f"fig8.combined.{m}{r}" for r in READINGS for m in ("10", "15", "20", "mean")), "claim.no_loss"]
+CLAIMS = [*(reading_id(f"fig8.combined.{m}", r) for r in READINGS for m in ("10", "15", "20", "mean")), "claim.no_loss"]
 
 
 def no_loss(ctx: Context) -> Measurement:

@@ -56,6 +56,22 @@ def test_registry_covers_every_claim_of_claims_md() -> None:
     assert sorted(declared) == sorted(CLAIMS)  # every claim measured by exactly one experiment
 
 
+def test_every_reading_has_a_name_and_the_wall_reading_keeps_the_bare_id() -> None:
+    from paper_repro.core.paths import EXPECTATIONS
+    from paper_repro.study.claims import READINGS, TIME_CLAIMS, reading_id
+    from paper_repro.study.comparisons import time_functions
+
+    assert list(READINGS) == ["wall", "modelled", "rmst"] and all(READINGS.values())
+    committed = json.loads((EXPECTATIONS / "quick.json").read_text())["claims"]
+    for cid in TIME_CLAIMS:
+        ids = [reading_id(cid, r) for r in READINGS]
+        assert ids == [cid, f"{cid}.modelled", f"{cid}.rmst"]  # the ids committed summaries use
+        assert set(ids) <= set(CLAIMS) and set(ids) <= set(committed)
+    assert reading_id("claim.scaling", "modelled") in committed
+    with pytest.raises(ValueError, match=r"reading '\.modelled'"):
+        time_functions(None, ".modelled")  # type: ignore[arg-type]  # a suffix is not a reading
+
+
 @pytest.mark.parametrize(
     ("ours", "lo", "hi", "mde", "expected"),
     [

@@ -63,10 +63,11 @@ Rules (``Claim.rule``; parameters in ``Claim.params``):
     lies below 0; ``not reproduced`` if it lies above 0 or inside [-tol, tol] (equivalence: no
     difference worth the name); else ``inconclusive``.
 
-Every training-time claim is read three ways (:data:`READINGS`): wall seconds (the paper's
-reading, machine-dependent), modelled seconds (``<id>.modelled``: Σ count × unit cost with the
-committed unit costs, deterministic, checked strictly by CI) and the restricted mean modelled time
-to solve under censoring (``<id>.rmst``).
+Every training-time claim is read three ways (:data:`READINGS`): ``wall`` seconds (the paper's
+reading, machine-dependent; the bare ``<id>``), ``modelled`` seconds (``<id>.modelled``: Σ count ×
+unit cost with the committed unit costs, deterministic, checked strictly by CI) and ``rmst``, the
+restricted mean modelled time to solve under censoring (``<id>.rmst``); :func:`reading_id` spells
+the id of a claim under a reading.
 """
 
 from __future__ import annotations
@@ -85,12 +86,15 @@ __all__ = [
     "CALIBRATION_SEEDS_B",
     "CLAIMS",
     "COUNT_KEYS",
+    "READINGS",
+    "READING_SUFFIXES",
     "SB3_COMPARISONS",
     "TIMING_NOISE",
     "VERDICTS",
     "Claim",
     "Measurement",
     "decide",
+    "reading_id",
     "sb3_claims",
     "sb3_labels",
     "sb3_level",
@@ -620,38 +624,48 @@ _claims += [
 ]
 
 # -- the other readings of every training-time claim (deconfounding and survival issues) ---------------
-#: Reading suffix -> what the claim's number is computed from. The wall-clock reading (no suffix) is
-#: the paper's; ``.modelled`` is Σ count × unit cost with the committed unit costs (deterministic, so
-#: CI checks it strictly); ``.rmst`` is the restricted mean of the modelled time to solve under
+#: Reading -> what the claim's number is computed from. ``wall`` is the paper's reading (the training
+#: clock); ``modelled`` is Σ count × unit cost with the committed unit costs (deterministic, so CI
+#: checks it strictly); ``rmst`` is the restricted mean of the modelled time to solve under
 #: right-censoring (Kaplan-Meier; capped runs are censored at the budget).
 READINGS: dict[str, str] = {
-    "": "wall",
-    ".modelled": "modelled training seconds (Σ count × unit cost, expectations/unit_costs.json; the "
+    "wall": "wall seconds until solved (the training clock, machine-dependent)",
+    "modelled": "modelled training seconds (Σ count × unit cost, expectations/unit_costs.json; the "
     "episode-end check excluded)",
-    ".rmst": "restricted mean modelled seconds to solve (area under the Kaplan-Meier curve of P(not yet "
+    "rmst": "restricted mean modelled seconds to solve (area under the Kaplan-Meier curve of P(not yet "
     "solved) up to tau = the longest modelled time both arms' runs reach on that maze; capped runs censored)",
 }
+#: Reading -> what it appends to a claim id. The wall reading's claims keep the bare id, the one the
+#: paper's claims list and every committed summary use.
+READING_SUFFIXES: dict[str, str] = {"wall": "", "modelled": ".modelled", "rmst": ".rmst"}
+assert READING_SUFFIXES.keys() == READINGS.keys()
 
 
-def _reading(c: Claim, suffix: str) -> Claim:
-    metric = c.metric.replace("wall seconds until solved", READINGS[suffix])
-    if suffix == ".rmst":
+def reading_id(cid: str, reading: str) -> str:
+    """The id of claim ``cid`` under ``reading`` (a key of :data:`READINGS`)."""
+    return cid + READING_SUFFIXES[reading]
+
+
+def _reading(c: Claim, reading: str) -> Claim:
+    metric = c.metric.replace("wall seconds until solved", READINGS[reading])
+    if reading == "rmst":
         metric = (
-            "relative change of the " + READINGS[suffix] + ", vs traditional, paired bootstrap over seeds"
+            "relative change of the " + READINGS[reading] + ", vs traditional, paired bootstrap over seeds"
         )
         metric += "; mean over mazes" if c.id.endswith(".mean") else ""
     return replace(
-        c, id=c.id + suffix, what=f"{c.what} ({READINGS[suffix].split(' (')[0]})", metric=metric, timing=False
-    )
+        c, id=reading_id(c.id, reading), what=f"{c.what} ({READINGS[reading].split(' (')[0]})", metric=metric,
+        timing=False,
+    )  # fmt: skip
 
 
 #: The Fig 6/7/8 claims, each read three ways.
 TIME_CLAIMS = tuple(c.id for c in _claims if c.rule == "effect" and c.timing)
-_claims += [_reading(c, suffix) for c in _claims if c.id in TIME_CLAIMS for suffix in (".modelled", ".rmst")]
+_claims += [_reading(c, reading) for c in _claims if c.id in TIME_CLAIMS for reading in ("modelled", "rmst")]
 _claims += [
     replace(
         c,
-        id=c.id + ".modelled",
+        id=reading_id(c.id, "modelled"),
         what=f"{c.what} (modelled seconds)",
         metric=c.metric + "; on the modelled training seconds",
         timing=False,

@@ -1,7 +1,8 @@
 """The training-time comparisons of Figs 6, 7 and 8 and of the matched controls: one arm against
 another, paired by seed, per maze and averaged over the mazes, in the paper's statistic (the
-relative change of the mean time), read three ways (``claims.READINGS``): wall seconds, modelled
-seconds (Σ count × unit cost) and the restricted mean modelled time to solve under censoring.
+relative change of the mean time), read three ways (``claims.READINGS``): ``wall`` seconds,
+``modelled`` seconds (Σ count × unit cost) and ``rmst``, the restricted mean modelled time to solve
+under censoring.
 Each measurement carries the counts that explain it."""
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from paper_repro.stats import paired as stats
 from paper_repro.stats import survival
 from paper_repro.store.result import RunResult
 from paper_repro.study import verdicts
-from paper_repro.study.claims import Measurement
+from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.context import Context
 from paper_repro.study.endpoints import paired_bootstrap
 from paper_repro.study.measures import budget_time, column, counts_summary, time_to_solve, until_solved
@@ -30,9 +31,12 @@ Runs = dict[str, tuple[list[RunResult | None], list[RunResult | None]]]
 def time_functions(
     ctx: Context, reading: str
 ) -> tuple[Callable[[RunResult], float], Callable[[RunResult], float]]:
-    """(time until solved, time of the fixed episode budget) of a run under ``reading``."""
-    if reading == "":
+    """(time until solved, time of the fixed episode budget) of a run under ``reading`` (``wall`` or
+    ``modelled``)."""
+    if reading == "wall":
         return time_to_solve, budget_time
+    if reading != "modelled":
+        raise ValueError(f"no time function for reading {reading!r}; use wall or modelled")
     return (lambda r: ctx.modelled(r, "solved")), (
         lambda r: ctx.modelled(r, "budget") if _has_budget(r) else np.nan
     )
@@ -84,15 +88,15 @@ def _every_seed(m: Measurement, estimate: float, lo: float, hi: float, n: int) -
     m.ours, m.ci_low, m.ci_high, m.n = estimate, lo, hi, n
 
 
-def compare(ctx: Context, claim: str, runs: Runs, reading: str = "") -> Measurement:
+def compare(ctx: Context, claim: str, runs: Runs, reading: str = "wall") -> Measurement:
     """``claim`` (one maze, or the mean over several) of the treatment against the baseline runs,
-    paired by seed, under ``reading`` ("" wall, ".modelled", ".rmst").
+    paired by seed, under ``reading`` (a key of ``claims.READINGS``: ``wall``, ``modelled``, ``rmst``).
 
     The number is the paper's statistic, the relative change of the mean time over seeds ("reduced
     from 464.639 to 242.567, about 47.79 %"), averaged over the mazes for a ``.mean`` claim; the
     fixed-budget reading (A11), the per-seed relative changes and the counts are in the details.
     """
-    if reading == ".rmst":
+    if reading == "rmst":
         return _rmst_measurement(ctx, claim, runs)
     until, budget = time_functions(ctx, reading)
     common = min(len(b) for b, _ in runs.values())  # the seeds every maze has
@@ -140,17 +144,18 @@ def claim_family(ctx: Context, prefix: str, runs: Runs, readings: Sequence[str])
     out = []
     for reading in readings:
         out += [
-            compare(ctx, f"{prefix}.{MAZE_IDS[maze]}{reading}", {maze: pair}, reading) for maze, pair in runs.items()
+            compare(ctx, reading_id(f"{prefix}.{MAZE_IDS[maze]}", reading), {maze: pair}, reading)
+            for maze, pair in runs.items()
         ]
         if len(runs) == len(MAZE_IDS):
-            out.append(compare(ctx, f"{prefix}.mean{reading}", runs, reading))
+            out.append(compare(ctx, reading_id(f"{prefix}.mean", reading), runs, reading))
     return out
 
 
 def relative_change_measurements(ctx: Context, method: str, prefix: str) -> list[Measurement]:
     """``<prefix>.<size>[reading]`` and ``<prefix>.mean[reading]`` for ``method`` vs traditional."""
     runs = paired_runs(ctx, (method, {}), lambda maze: ("traditional", {}))
-    return claim_family(ctx, prefix, runs, ("", ".modelled", ".rmst"))
+    return claim_family(ctx, prefix, runs, tuple(READINGS))
 
 
 def time_until_solved_columns(ctx: Context, method: str) -> dict[str, dict[str, list[list[float]]]]:

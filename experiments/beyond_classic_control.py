@@ -1,7 +1,7 @@
 """Beyond the maze: does lazy learning transfer to CartPole-v1, Acrobot-v1 and MountainCar-v0
 against RL Baselines3 Zoo's tuned DQN? Not in the paper; not part of the reproduction.
 
-Arms, per env (``paper_repro.agent.gym_trainer``; the zoo's values in ``config.ZOO_DQN``):
+Arms, per env (``paper_repro.agent.gym_trainer``; the zoo's values in ``zoo.ZOO_DQN``):
 
 - ``zoo``: the zoo's own schedule (``env.gradient_steps`` every ``env.train_freq`` env steps);
 - ``lazy``: Algorithm 1, one gradient step every C1 env steps while the latest TD loss is above T,

@@ -73,16 +73,18 @@ def table_markdown(ctx: Context) -> str:
 
 
 def _field_docs(cls: type) -> dict[str, str]:
-    """The string literal under each field (the CleanRL/SB3 convention used in config.py)."""
+    """The string literal under each field (the CleanRL/SB3 convention used in config.py), the
+    fields of its base classes too (``DQNConfig``'s shared fields)."""
     import ast
+    import dataclasses
     import inspect
 
-    tree = ast.parse(inspect.getsource(cls))
-    body = tree.body[0].body  # type: ignore[attr-defined]
     docs: dict[str, str] = {}
-    for a, b in itertools.pairwise(body):
-        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
-            docs[a.target.id] = " ".join(str(b.value.value).split())  # type: ignore[union-attr]
+    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
+        body = ast.parse(inspect.getsource(klass)).body[0].body  # type: ignore[attr-defined]
+        for a, b in itertools.pairwise(body):
+            if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
+                docs[a.target.id] = " ".join(str(b.value.value).split())  # type: ignore[union-attr]
     return docs
 
 

@@ -38,13 +38,30 @@ def _numba_cache_dir() -> None:
 
 _numba_cache_dir()
 
-from paper_repro.core.config import LazyConfig, MazeConfig, TrainConfig, make_config  # noqa: E402
+from paper_repro.core.config import (  # noqa: E402
+    GymConfig,
+    LazyConfig,
+    MazeConfig,
+    TrainConfig,
+    make_config,
+    make_env_config,
+)
 
 __version__ = "0.1.0"
 
 _LAZY = {"MazeEnv": "paper_repro.env.maze", "RunResult": "paper_repro.store.result", "train": "paper_repro.agent.trainer"}
 
-__all__ = ["LazyConfig", "MazeConfig", "MazeEnv", "RunResult", "TrainConfig", "make_config", "train"]
+__all__ = [
+    "GymConfig",
+    "LazyConfig",
+    "MazeConfig",
+    "MazeEnv",
+    "RunResult",
+    "TrainConfig",
+    "make_config",
+    "make_env_config",
+    "train",
+]
 
 if "gymnasium" in sys.modules:
     importlib.import_module("paper_repro.env.maze")

@@ -51,7 +51,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=nonneg_int, default=0, help="the run's seed (default 0)")
     p.add_argument("--threshold", type=nonneg_float, default=None, help="lazy threshold T (our units)")
-    p.add_argument("--max-episodes", type=nonneg_int, default=None, help="episode budget")
+    p.add_argument("--max-episodes", type=nonneg_int, default=None, help="the maze's episode budget (not with --env)")
     p.add_argument(
         "--set",
         dest="overrides",
@@ -110,8 +110,7 @@ def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dic
     make_env(args.env).close()  # an unknown id or unsupported spaces: one line, before any work
     config = make_env_config(args.env, args.method, **overrides)
     result = train(config, args.seed)
-    s = {"env": args.env, **result.summary()}
-    del s["maze"]
+    s = result.summary()
     for k in ("reward_threshold", "final_eval_return"):
         s[k] = result.counters[k]
     verdict = (

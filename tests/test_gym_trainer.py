@@ -3,6 +3,7 @@ repetition removal rejected, the zoo's transcribed values."""
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -10,7 +11,20 @@ import pytest
 
 from paper_repro.agent.trainer import train
 from paper_repro.cli import main
-from paper_repro.core.config import ZOO_DQN, ConfigError, EnvConfig, TrainConfig, make_config, make_env_config
+from paper_repro.core.config import (
+    ConfigError,
+    DQNConfig,
+    EnvConfig,
+    GymConfig,
+    TrainConfig,
+    check_seed,
+    config_from_dict,
+    config_hash,
+    make_config,
+    make_env_config,
+)
+from paper_repro.core.zoo import ZOO_DQN
+from paper_repro.study.runner import RunSpec
 
 SMALL = {"hidden": (16, 16), "max_env_steps": 400, "learning_starts": 100, "env.eval_every": 200,
          "env.eval_episodes": 2}  # fmt: skip
@@ -108,14 +122,71 @@ def test_linear_epsilon_schedule():
     assert e.epsilon(40_000, 50_000) == pytest.approx(0.04)
 
 
-def test_env_config_round_trip_and_maze_key_unchanged():
+def test_env_config_round_trip():
     c = make_env_config("Acrobot-v1", "lazy", **{"env.eval_every": 500})
-    assert TrainConfig.from_dict(json.loads(json.dumps(c.to_dict()))) == c
-    assert "env" not in make_config("10x10", "lazy").to_dict()  # maze run keys do not see the field
+    assert isinstance(c, GymConfig)
+    assert GymConfig.from_dict(json.loads(json.dumps(c.to_dict()))) == c
+    assert config_from_dict(json.loads(json.dumps(c.to_dict()))) == c
+    maze = make_config("10x10", "lazy")
+    assert config_from_dict(json.loads(json.dumps(maze.to_dict()))) == maze
+    assert "env" not in maze.to_dict()
     with pytest.raises(ConfigError, match=r"env\.eval_every"):
         make_env_config("CartPole-v1", **{"env.eval_every": 0})
-    with pytest.raises(ConfigError, match="need a Gymnasium env"):
+
+
+def test_maze_config_hash_unchanged_by_the_split():
+    # config_hash(config, seed, "") of maze configs as they were when TrainConfig also held `env`
+    assert config_hash(make_config("10x10"), 0) == "6596cd0e44f642f1f7f3"
+    cost = make_config("10x10", "lazy", max_cost=100.0, cost_weights=(1.0, 2.0, 0.0, 0.0))
+    assert config_hash(cost, 0) == "459c6062112d66ede8bd"
+    fid = {"optimizer": "tf1_rmsprop", "loss": "morvan", "target_update_unit": "env_steps", "hidden": [16, 8]}
+    assert config_hash(make_config("10x10", "combined", **fid), 0) == "d62b017e4e4c8c65fe2a"
+
+
+#: The maze's own fields: none is a field of a Gymnasium task (its loop reads none of them).
+MAZE_ONLY = ("maze", "epsilon", "train_every", "train_rate", "loss", "target_update", "target_update_unit",
+             "exploring_starts", "norep_rule", "solved_k", "check_every", "max_episodes", "stop_when_solved",
+             "min_episodes", "record_policy_every", "max_cost", "cost_weights")  # fmt: skip
+
+
+def test_a_field_that_does_not_apply_cannot_be_set():
+    gym_fields = set(make_env_config("CartPole-v1").to_dict())
+    assert gym_fields.isdisjoint(MAZE_ONLY) and "env" in gym_fields
+    maze_fields = set(make_config("10x10").to_dict()) | {"train_rate", "max_cost", "cost_weights"}
+    assert set(MAZE_ONLY) <= maze_fields and "env" not in maze_fields
+    assert gym_fields - {"env"} <= maze_fields  # the rest is the shared DQNConfig
+    for name in MAZE_ONLY:
+        kw = {name: getattr(make_config("10x10"), name)}
+        for build in (functools.partial(make_env_config, "CartPole-v1", **kw), functools.partial(GymConfig, **kw)):
+            with pytest.raises(ConfigError, match=rf"^{name} does not apply to a Gymnasium task") as e:
+                build()
+            assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match=r"^env does not apply to the maze"):
+        TrainConfig(env=EnvConfig())
+    with pytest.raises(ConfigError, match=r"^env\.train_freq does not apply to the maze"):
         make_config("10x10").replace(**{"env.train_freq": 4})
+    with pytest.raises(ConfigError, match=r"^maze\.size does not apply to a Gymnasium task"):
+        make_env_config("CartPole-v1", **{"maze.size": 5})
+    with pytest.raises(ConfigError, match=r"^epsilon does not apply to a Gymnasium task"):
+        GymConfig.from_dict({**make_env_config("CartPole-v1").to_dict(), "epsilon": 0.1})
+    with pytest.raises(ConfigError, match="unknown config key 'nope'"):
+        make_env_config("CartPole-v1", nope=1)
+    with pytest.raises(ConfigError, match="shared base"):
+        DQNConfig()
+    with pytest.raises(ConfigError, match="net_diff signal needs the maze"):
+        make_env_config("CartPole-v1", "lazy", **{"lazy.signal": "net_diff"})
+
+
+def test_one_seed_check_everywhere():
+    assert check_seed(np.int64(3)) == 3 and type(check_seed(np.int64(3))) is int
+    for bad in (-1, True, 1.0, "1", None):
+        with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0"):
+            check_seed(bad)
+    with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0"):
+        train(make_env_config("CartPole-v1", **SMALL), -1)
+    with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0"):
+        train(make_config("5x5:2", max_env_steps=10), True)
+    assert RunSpec(make_env_config("CartPole-v1"), np.int64(2)).seed == 2
 
 
 def test_solved_is_first_eval_at_threshold():

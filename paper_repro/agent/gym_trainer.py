@@ -11,7 +11,7 @@ the shared pieces are warmed by ``paper_repro.agent.warm``.
 What differs from the maze, each as SB3's DQN does it (the zoo's protocol):
 
 - ε falls linearly from ``env.exploration_initial_eps`` to ``env.exploration_final_eps`` over
-  ``env.exploration_fraction`` of the budget (:meth:`EnvConfig.epsilon`); before
+  ``env.exploration_fraction`` of the budget (:meth:`~paper_repro.core.config.EnvConfig.epsilon`); before
   ``learning_starts`` env steps every action is random (``random_before_learning``).
 - The target net is copied every ``env.target_update_interval`` ENV steps.
 - ``traditional`` is the zoo's schedule: every ``env.train_freq`` env steps (once more than
@@ -26,7 +26,7 @@ What differs from the maze, each as SB3's DQN does it (the zoo's protocol):
   the training clock. ``solved`` = the first evaluation whose mean return reaches the threshold
   (``env.reward_threshold``, else the spec's); the maze's path check does not apply.
 - Repetition removal (§3.2) needs a transition model, so ``norep`` / ``combined`` are rejected
-  when the config is built (``TrainConfig.__post_init__``).
+  when the config is built (``GymConfig.__post_init__``), as is the maze's ``net_diff`` signal.
 
 Streams: ``SeedSequence(seed).spawn(5)``: env resets, ε coin and random actions, mini-batch
 indices, network init (the first four are ``trainer.seed_streams``'), and the eval env.
@@ -46,7 +46,7 @@ import torch
 
 from paper_repro.agent import qnet, replay, schedules
 from paper_repro.agent.warm import warm_shared
-from paper_repro.core.config import ConfigError, TrainConfig
+from paper_repro.core.config import ConfigError, GymConfig, check_seed
 from paper_repro.store.result import EPISODE_FIELDS, RunResult
 
 __all__ = ["EVAL_FIELDS", "evaluate_policy", "make_env", "reward_threshold", "train_gym"]
@@ -68,9 +68,8 @@ def make_env(env_id: str) -> gym.Env:
     return env
 
 
-def reward_threshold(config: TrainConfig) -> float:
+def reward_threshold(config: GymConfig) -> float:
     """The solved level: ``env.reward_threshold`` if set, else the env spec's (A42)."""
-    assert config.env is not None
     if config.env.reward_threshold is not None:
         return float(config.env.reward_threshold)
     t = gym.spec(config.env.id).reward_threshold
@@ -94,25 +93,20 @@ def evaluate_policy(env: gym.Env, net: np.ndarray, sizes: np.ndarray, episodes: 
     return total / episodes
 
 
-def _gradient_steps(c: TrainConfig, schedule: schedules.EveryN | schedules.Rate) -> int:
+def _gradient_steps(c: GymConfig, schedule: schedules.EveryN | schedules.Rate) -> int:
     """Gradient steps per training event: the zoo's ``env.gradient_steps`` on its every-N
     schedule, one on Algorithm 1's and on the fixed rate's."""
-    assert c.env is not None
     return c.env.gradient_steps if type(schedule) is schedules.EveryN else 1
 
 
-def train_gym(config: TrainConfig, seed: int) -> RunResult:
+def train_gym(config: GymConfig, seed: int) -> RunResult:
     """Train one DQN run on ``config.env`` for ``config.max_env_steps`` env steps (Algorithm 3)."""
-    c, e = config, config.env
-    if e is None:
-        raise ConfigError("train_gym needs a config with env set (make_env_config)")
-    if c.lazy.signal != "td_loss":
-        raise ConfigError("the net_diff signal needs the maze's free cells; use lazy.signal=td_loss on a gym env")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if not isinstance(config, GymConfig):
+        raise ConfigError("train_gym needs a GymConfig (make_env_config)")
+    c, e, seed = config, config.env, check_seed(seed)
     compile_s = warm_shared()  # the compiled pieces it shares with the maze
     t_start = time.perf_counter()
-    env_ss, explore_ss, replay_ss, init_ss, eval_ss = np.random.SeedSequence(int(seed)).spawn(5)
+    env_ss, explore_ss, replay_ss, init_ss, eval_ss = np.random.SeedSequence(seed).spawn(5)
     env, eval_env = make_env(e.id), make_env(e.id)
     threshold = reward_threshold(c)
     obs_dim, n_actions = int(env.observation_space.shape[0]), int(env.action_space.n)

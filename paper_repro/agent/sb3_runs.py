@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from paper_repro.core.config import check_seed
+
 __all__ = [
     "ZOO_RELEASE",
     "SB3Run",
@@ -112,6 +114,7 @@ class SB3Run:
     eval_episodes: int = 10
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "seed", check_seed(self.seed))  # a numpy integer becomes an int
         if self.arm not in ARMS:
             raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
         if (self.arm == "lazy") != (self.threshold is not None) or (self.arm == "rate") != (self.rate is not None):

@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numba import carray, cfunc, njit, types
 
+from paper_repro.core.config import GymConfig
+
 if TYPE_CHECKING:
     from paper_repro.core.config import TrainConfig
 
@@ -171,7 +173,7 @@ class Rate(_Asked):
         return np.array([1, self.learning_starts, 0.0, 1, 1, 0, self.rate], dtype=np.float64)
 
 
-def from_config(config: TrainConfig) -> EveryN | Rate:
+def from_config(config: TrainConfig | GymConfig) -> EveryN | Rate:
     """The schedule of a run: Algorithm 1 (:class:`Lazy`) for the lazy methods, else the fixed
     rate when one is set (the maze's ``train_rate``, a Gymnasium env's ``env.train_rate``), else
     every N steps (the maze's ``train_every``, a Gymnasium env's ``env.train_freq``). C3 is
@@ -181,7 +183,8 @@ def from_config(config: TrainConfig) -> EveryN | Rate:
         lz = c.lazy
         return Lazy(n=1, learning_starts=c.learning_starts, threshold=lz.threshold, c1=lz.c1, c2=lz.c2,
                     reverse=lz.reverse)  # fmt: skip
-    rate = c.train_rate if c.env is None else (c.env.train_rate or None)
+    gym = isinstance(c, GymConfig)
+    rate = (c.env.train_rate or None) if gym else c.train_rate
     if rate is not None:
         return Rate(rate=rate, learning_starts=c.learning_starts)
-    return EveryN(n=c.train_every if c.env is None else c.env.train_freq, learning_starts=c.learning_starts)
+    return EveryN(n=c.env.train_freq if gym else c.train_every, learning_starts=c.learning_starts)

@@ -67,7 +67,7 @@ from numba import njit, objmode
 
 from paper_repro.agent import exploration, qnet, replay, schedules
 from paper_repro.agent.numerics import argmax, pairwise_sum
-from paper_repro.core.config import TrainConfig
+from paper_repro.core.config import GymConfig, TrainConfig, check_seed
 from paper_repro.env.maze import GOAL, MOVE, OBSTACLE, MazeEnv
 from paper_repro.store.result import EPISODE_FIELDS, RunResult
 
@@ -184,10 +184,8 @@ assert len(Column) == len(EPISODE_FIELDS)
 
 def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     """The independent streams of one run, all derived from ``seed``."""
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     names = ("layout", "explore", "replay", "init")
-    return dict(zip(names, np.random.SeedSequence(int(seed)).spawn(len(names)), strict=True))
+    return dict(zip(names, np.random.SeedSequence(check_seed(seed)).spawn(len(names)), strict=True))
 
 
 # --------------------------------------------------------------------- the records the kernels take
@@ -290,9 +288,9 @@ class Streams(NamedTuple):
 # ------------------------------------------------------------------------ Algorithm 3: the run
 
 
-def train(config: TrainConfig, seed: int, *, schedule: Any = None, explorer: Any = None) -> RunResult:
+def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, explorer: Any = None) -> RunResult:
     """Train one DQN run; stop when solved (``config.stop_when_solved``), at a budget
-    (``max_env_steps``, ``max_cost``, ``max_episodes``). A config with ``env`` set is a
+    (``max_env_steps``, ``max_cost``, ``max_episodes``). A :class:`GymConfig` is a
     Gymnasium task: ``paper_repro.agent.gym_trainer.train_gym`` runs it (dispatched through
     ``paper_repro.dispatch``). Wide layers multiply through BLAS (:data:`qnet.BLAS_MIN_WEIGHTS`),
     on one thread, and subnormal floats are flushed to zero (:func:`qnet.flush_subnormals`, A50).
@@ -302,7 +300,7 @@ def train(config: TrainConfig, seed: int, *, schedule: Any = None, explorer: Any
     ``exploration``) on the maze instead of the config's (not part of the config, so not of a
     stored run's key: for experiments and tests)."""
     with qnet.one_blas_thread(), qnet.flush_subnormals():  # A50
-        if config.env is not None:
+        if isinstance(config, GymConfig):
             from paper_repro.agent.gym_trainer import train_gym
 
             if schedule is not None or explorer is not None:

@@ -1,3 +1,4 @@
 """What every layer shares (layer 0, imports nothing of the package): the run's configuration
-(``config``), JSON-safe values (``jsonsafe``), the repository's paths (``paths``).
+(``config``), RL Zoo's tuned DQN table (``zoo``), JSON-safe values (``jsonsafe``), the
+repository's paths (``paths``).
 """

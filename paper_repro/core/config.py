@@ -1,33 +1,43 @@
 """Configuration: frozen dataclasses whose defaults are the paper's Table I.
 
 Every field says where its value comes from: ``Table I``, a section of the paper, the RL Baselines3
-Zoo's tuned DQN entry (``ZOO_SOURCE``, for the Gymnasium tasks), or ``not in paper: ...`` with the
-id of its point in the ambiguity register, ``docs/ambiguities.md`` (A1-A20: the points of the
-paper's list of ambiguities; A21 onwards: found while writing the code), and the reason for the
-choice.
+Zoo's tuned DQN entry (``ZOO_SOURCE`` of :mod:`paper_repro.core.zoo`, for the Gymnasium tasks), or
+``not in paper: ...`` with the id of its point in the ambiguity register, ``docs/ambiguities.md``
+(A1-A20: the points of the paper's list of ambiguities; A21 onwards: found while writing the code),
+and the reason for the choice.
 
-A run is fully described by a :class:`TrainConfig` plus an integer seed.
+A run is fully described by a config plus an integer seed (:func:`check_seed`): a maze run by a
+:class:`TrainConfig` (``make_config``), a Gymnasium run by a :class:`GymConfig`
+(``make_env_config``). Both are a :class:`DQNConfig`, the fields the two loops share; each adds only
+the fields its own loop reads, so a field that does not apply cannot be set (:class:`ConfigError`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
+
+from paper_repro.core.zoo import ZOO_DQN
 
 __all__ = [
     "MAX_MAZE_SIZE",
     "MAZE_PRESETS",
     "METHODS",
-    "ZOO_DQN",
     "ConfigError",
+    "DQNConfig",
     "EnvConfig",
+    "GymConfig",
     "LazyConfig",
     "MazeConfig",
     "TrainConfig",
+    "check_seed",
+    "config_from_dict",
     "config_hash",
     "make_config",
     "make_env_config",
@@ -55,6 +65,17 @@ def _is_int(x: Any) -> bool:
 
 def _is_real(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def check_seed(seed: Any) -> int:
+    """A run's seed, checked once for every entry point (the maze and Gymnasium trainers,
+    ``runner.RunSpec``, ``sb3_runs.SB3Run``): an integer >= 0 (Python's or numpy's, not a bool),
+    returned as a Python int. Every random stream of the run is derived from it."""
+    _check(
+        isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0,
+        f"seed must be an integer >= 0, got {seed!r}",
+    )
+    return int(seed)
 
 
 #: not in paper: the largest maze side accepted (§4.1 uses 10, 15 and 20). A layout's move tables,
@@ -163,17 +184,12 @@ class LazyConfig:
         _check_bools(self, "reverse")
 
 
-#: Where the zoo's values come from: transcribed by hand (not read at run time, so the core does not
-#: need rl-zoo3) from this file of this release (``pip download --no-deps rl-zoo3==2.9.2``).
-ZOO_SOURCE = "RL Baselines3 Zoo 2.9.2, rl_zoo3/hyperparams/dqn.yml (transcribed)"
-
-
 @dataclass(frozen=True)
 class EnvConfig:
-    """A Gymnasium task with a ``Box`` observation and a ``Discrete`` action space (the classic-control study), and
-    the parts of the zoo's DQN protocol the maze has no field for. The zoo's other values land in
-    :class:`TrainConfig`'s own fields (``make_env_config``, :data:`ZOO_DQN`). The defaults are the
-    zoo's CartPole-v1 entry (``ZOO_SOURCE``)."""
+    """A Gymnasium task with a ``Box`` observation and a ``Discrete`` action space (the classic-control
+    study), and the parts of the zoo's DQN protocol the maze has no field for: :class:`GymConfig`'s
+    ``env``. The zoo's other values land in the shared :class:`DQNConfig` fields (``make_env_config``,
+    ``zoo.ZOO_DQN``). The defaults are the zoo's CartPole-v1 entry (``ZOO_SOURCE``, :mod:`.zoo`)."""
 
     id: str = "CartPole-v1"
     """Any registered Gymnasium id (the study's: CartPole-v1, Acrobot-v1, MountainCar-v0)."""
@@ -193,7 +209,7 @@ class EnvConfig:
     target_update_interval: int = 10
     """ZOO_SOURCE ``target_update_interval``, in ENV STEPS as SB3 counts it (CartPole-v1 10,
     Acrobot-v1 250, MountainCar-v0 600); :attr:`TrainConfig.target_update` (in updates) is the
-    maze's and is ignored here."""
+    maze's."""
     exploration_initial_eps: float = 1.0
     """SB3 DQN's default (the zoo does not set it): ε at step 0."""
     exploration_final_eps: float = 0.04
@@ -233,45 +249,205 @@ class EnvConfig:
         return self.exploration_initial_eps + frac * (self.exploration_final_eps - self.exploration_initial_eps)
 
 
-#: RL Baselines3 Zoo's tuned DQN entries (ZOO_SOURCE), transcribed: the zoo key -> our field
-#: (``env.*`` = :class:`EnvConfig`). Every entry: policy 'MlpPolicy', policy_kwargs
-#: "dict(net_arch=[256, 256])" -> hidden (256, 256). ``n_timesteps`` -> max_env_steps,
-#: ``buffer_size`` -> memory_size. Acrobot-v1's ``gradient_steps: -1`` is written out as its
-#: train_freq (SB3: -1 = as many gradient steps as env steps collected). ``lazy.c1`` / ``lazy.c2``
-#: are not the zoo's: A40 maps them to the zoo's ratio gradient_steps / train_freq.
-ZOO_DQN: dict[str, dict[str, Any]] = {
-    "CartPole-v1": {
-        "max_env_steps": 50_000, "learning_rate": 2.3e-3, "batch_size": 64, "memory_size": 100_000,
-        "learning_starts": 1000, "gamma": 0.99, "env.target_update_interval": 10, "env.train_freq": 256,
-        "env.gradient_steps": 128, "env.exploration_fraction": 0.16, "env.exploration_final_eps": 0.04,
-        "env.eval_every": 1000, "lazy.c1": 2, "lazy.c2": 6,
-    },
-    "Acrobot-v1": {
-        "max_env_steps": 100_000, "learning_rate": 6.3e-4, "batch_size": 128, "memory_size": 50_000,
-        "learning_starts": 0, "gamma": 0.99, "env.target_update_interval": 250, "env.train_freq": 4,
-        "env.gradient_steps": 4, "env.exploration_fraction": 0.12, "env.exploration_final_eps": 0.1,
-        "env.eval_every": 2000, "lazy.c1": 1, "lazy.c2": 3,
-    },
-    "MountainCar-v0": {
-        "max_env_steps": 120_000, "learning_rate": 4e-3, "batch_size": 128, "memory_size": 10_000,
-        "learning_starts": 1000, "gamma": 0.98, "env.target_update_interval": 600, "env.train_freq": 16,
-        "env.gradient_steps": 8, "env.exploration_fraction": 0.2, "env.exploration_final_eps": 0.07,
-        "env.eval_every": 2400, "lazy.c1": 2, "lazy.c2": 6,
-    },
-}  # fmt: skip
-
 #: The four methods of the paper: traditional DQN, §3.1, §3.2 and §3.3.
 METHODS: tuple[str, ...] = ("traditional", "lazy", "norep", "combined")
 
 
-@dataclass(frozen=True)
-class TrainConfig:
-    """One DQN training run. Defaults are Table I; the rest is marked ``not in paper``."""
+
+def _strict(cls: type) -> type:
+    """Make the dataclass ``cls`` reject a keyword it has no field for with a :class:`ConfigError`
+    that says where the field belongs (a maze field on a Gymnasium config, or the reverse)."""
+    init = cls.__init__  # type: ignore[misc]
+    names = frozenset(f.name for f in dataclasses.fields(cls))
+
+    @functools.wraps(init)
+    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+        for key in kwargs:
+            if key not in names:
+                raise ConfigError(_misplaced(cls, key))
+        init(self, *args, **kwargs)
+
+    cls.__init__ = __init__  # type: ignore[misc]
+    return cls
+
+
+def _misplaced(cls: type, key: str) -> str:
+    """The error for config key ``key`` (dotted or not) that ``cls`` has no field for."""
+    what = getattr(cls, "_WHAT", cls.__name__)
+    for other in (TrainConfig, GymConfig):
+        if other is not cls and (key in _field_names(other) or other._has(key)):
+            return f"{key} does not apply to {what}: it is a field of {other._WHAT}"
+    return f"unknown config key {key!r}"
+
+
+#: The fields that are tuples in a config and lists in its JSON.
+_TUPLES = ("hidden", "cost_weights")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DQNConfig:
+    """The fields of one DQN run that the maze (:class:`TrainConfig`) and a Gymnasium task
+    (:class:`GymConfig`) share, each read by both loops. Defaults are Table I; ``make_env_config``
+    sets the zoo's values on a Gymnasium task. Build one of the two subclasses, not this."""
+
+    method: str = "traditional"
+    """One of ``traditional``, ``lazy`` (§3.1), ``norep`` (§3.2), ``combined`` (§3.3); a Gymnasium
+    task takes ``traditional`` or ``lazy`` (repetition removal needs the maze's transition model)."""
+    lazy: LazyConfig = field(default_factory=LazyConfig)
+    """Algorithm 1 (§3.1): the lazy schedule of the ``lazy`` and ``combined`` methods."""
+    learning_rate: float = 0.01
+    """Table I."""
+    gamma: float = 0.9
+    """Table I: discount factor."""
+    batch_size: int = 32
+    """Table I: mini-batch size."""
+    memory_size: int = 5000
+    """Table I: replay memory size."""
+    learning_starts: int = 200
+    """not in paper (A3): C3, train only after this many stored transitions (Morvan's 200)."""
+    random_before_learning: bool = False
+    """not in paper (A19): False keeps ε = 0.1 from step 0 (Table I); a Gymnasium task takes every
+    action at random before ``learning_starts``, as SB3 does (``make_env_config``)."""
+    hidden: tuple[int, ...] = (10, 10)
+    """§4.1 / Fig 3 (A7): 2 -> 10 -> 10 -> 4, ReLU hidden layers."""
+    optimizer: Literal["rmsprop", "adam", "sgd", "tf1_rmsprop"] = "rmsprop"
+    """not in paper (A9, A45): ``rmsprop`` = torch's RMSprop (alpha 0.99, eps 1e-8 outside the square
+    root, square average from zeros), which is NOT Morvan's; ``tf1_rmsprop`` = TF1's
+    ``tf.train.RMSPropOptimizer`` defaults as Morvan's code uses them (decay 0.9, eps 1e-10 inside
+    the square root, accumulator from ones, no momentum); ``adam`` / ``sgd`` in torch semantics."""
+    init: Literal["morvan", "torch"] = "morvan"
+    """not in paper (A9): weight initialisation. ``morvan`` = N(0, 0.3) weights, 0.1 biases, as in
+    Morvan's maze code (and the traditional method solved more seeds with it than with ``torch`` =
+    PyTorch's Linear default, see REPRODUCE.md's baseline notes)."""
+    terminal_mask: bool = True
+    """not in paper (A10): y = r at a terminal transition (Morvan does not mask)."""
+    max_env_steps: int = 300_000
+    """not in paper (A11): env-step budget, checked at every step; on the maze whichever budget ends
+    first ends the run (300,000 steps: the budget of the outside prototype quoted in A18/A20); a
+    Gymnasium run always runs it out (ZOO_SOURCE ``n_timesteps``)."""
+
+    #: The nested configs: field name -> class (``replace``'s dotted keys, ``from_dict``).
+    _NESTED: ClassVar[dict[str, type]] = {"lazy": LazyConfig}
+    #: Fields ``to_dict`` leaves out at these values, so that every run stored before they existed
+    #: keeps its key (``config_hash``).
+    _OMITTED_AT_DEFAULT: ClassVar[dict[str, Any]] = {}
+    #: What this config describes, for error messages.
+    _WHAT: ClassVar[str] = "DQNConfig"
+
+    def __post_init__(self) -> None:
+        _check(
+            type(self) is not DQNConfig,
+            "DQNConfig is the shared base: build a TrainConfig (make_config) or a GymConfig (make_env_config)",
+        )
+        _check(isinstance(self.lazy, LazyConfig), "lazy must be a LazyConfig")
+        _check(self.method in METHODS, f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        for name in ("batch_size", "memory_size", "max_env_steps"):
+            v = getattr(self, name)
+            _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
+        v = self.learning_starts
+        _check(_is_int(v) and v >= 0, f"learning_starts must be an integer >= 0, got {v!r}")
+        _check(self.batch_size <= self.memory_size, "batch_size must not exceed memory_size")
+        _check(
+            _is_real(self.learning_rate) and math.isfinite(self.learning_rate) and self.learning_rate > 0,
+            f"learning_rate must be a finite number > 0, got {self.learning_rate!r}",
+        )
+        _check(_is_real(self.gamma) and 0 <= self.gamma < 1, f"gamma must be in [0, 1), got {self.gamma!r}")
+        _check(
+            isinstance(self.hidden, tuple)
+            and len(self.hidden) >= 1
+            and all(_is_int(h) and h >= 1 for h in self.hidden),
+            f"hidden must be a non-empty tuple of positive integers, got {self.hidden!r}",
+        )
+        _check(
+            self.optimizer in ("rmsprop", "adam", "sgd", "tf1_rmsprop"),
+            f"unknown optimizer {self.optimizer!r}",
+        )
+        _check(self.init in ("morvan", "torch"), f"unknown init {self.init!r}")
+        _check_bools(self, "terminal_mask", "random_before_learning")
+
+    # -- method helpers -------------------------------------------------------------------
+    @property
+    def uses_lazy(self) -> bool:
+        return self.method in ("lazy", "combined")
+
+    @property
+    def uses_norep(self) -> bool:
+        return self.method in ("norep", "combined")
+
+    # -- (de)serialisation ----------------------------------------------------------------
+    @classmethod
+    def _has(cls, key: str) -> bool:
+        """Whether ``key`` (``name`` or ``nested.name``) is a field of this config."""
+        head, dot, leaf = key.partition(".")
+        if not dot:
+            return head in _field_names(cls) and head not in cls._NESTED
+        return head in cls._NESTED and leaf in _field_names(cls._NESTED[head])
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        for name, default in self._OMITTED_AT_DEFAULT.items():
+            if getattr(self, name) == default:
+                del d[name]
+        for name in _TUPLES:
+            if name in d:
+                d[name] = list(d[name])
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Any:
+        """The config ``to_dict`` wrote. On :class:`DQNConfig` itself: a :class:`GymConfig` if the
+        dict has an ``env``, else a :class:`TrainConfig` (:func:`config_from_dict`)."""
+        if cls is DQNConfig:
+            cls = GymConfig if "env" in d else TrainConfig
+        d = dict(d)
+        for key in d:
+            if key not in _field_names(cls):
+                raise ConfigError(_misplaced(cls, key))
+        for name, kind in cls._NESTED.items():
+            if name in d:
+                sub = d[name]
+                _check(isinstance(sub, dict), f"{name} must be an object, got {sub!r}")
+                for key in sub:
+                    if key not in _field_names(kind):
+                        raise ConfigError(f"unknown config key {name}.{key!r}")
+                d[name] = kind(**sub)
+        for name in _TUPLES:
+            if name in d:
+                d[name] = tuple(d[name])
+        return cls(**d)
+
+    def replace(self, **overrides: Any) -> Any:
+        """A copy with overrides; dotted keys reach nested configs: ``{"lazy.threshold": 0.1}``.
+
+        Works on the dataclasses themselves (``dataclasses.replace``), so every override is
+        validated by the constructors, as a config built by hand is. A key of the other kind of
+        config (``epsilon`` on a Gymnasium task, ``env.*`` on the maze) is a :class:`ConfigError`."""
+        top: dict[str, Any] = {}
+        nested: dict[str, dict[str, Any]] = {name: {} for name in self._NESTED}
+        for key, value in overrides.items():
+            if not self._has(key):
+                raise ConfigError(_misplaced(type(self), key))
+            head, dot, leaf = key.partition(".")
+            target, name = (nested[head], leaf) if dot else (top, key)
+            target[name] = tuple(value) if name in _TUPLES and isinstance(value, list) else value
+        for name, changes in nested.items():
+            if changes:
+                top[name] = dataclasses.replace(getattr(self, name), **changes)
+        return dataclasses.replace(self, **top)
+
+
+def _field_names(cls: type) -> frozenset[str]:
+    return frozenset(f.name for f in dataclasses.fields(cls))
+
+
+@_strict
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig(DQNConfig):
+    """One DQN training run on the maze: the shared fields (:class:`DQNConfig`) and the maze's own.
+    Defaults are Table I; the rest is marked ``not in paper``."""
 
     maze: MazeConfig = field(default_factory=MazeConfig)
-    method: str = "traditional"
-    """One of ``traditional``, ``lazy`` (§3.1), ``norep`` (§3.2), ``combined`` (§3.3)."""
-    lazy: LazyConfig = field(default_factory=LazyConfig)
+    """§4.1: the grid world."""
     train_every: int = 1
     """Training interval N for the fixed schedule (traditional DQN trains every step, §3.1;
     Fig 5 sweeps N = 1..10). Ignored by the lazy schedule."""
@@ -281,35 +457,12 @@ class TrainConfig:
     floor(r k) updates by then (the replay ratio of another arm, e.g. lazy's, with the traditional
     or norep method). Not with the lazy methods, nor with ``train_every`` > 1. Hashed into the run
     key only when set (``to_dict`` leaves None out)."""
-    learning_rate: float = 0.01
-    """Table I."""
-    gamma: float = 0.9
-    """Table I: discount factor."""
     epsilon: float = 0.1
     """Table I / §4.3 (A8): probability of a random action."""
-    batch_size: int = 32
-    """Table I: mini-batch size."""
-    memory_size: int = 5000
-    """Table I: replay memory size."""
-    learning_starts: int = 200
-    """not in paper (A3): C3, train only after this many stored transitions (Morvan's 200)."""
-    random_before_learning: bool = False
-    """not in paper (A19): False keeps ε = 0.1 from step 0 (Table I)."""
-    hidden: tuple[int, ...] = (10, 10)
-    """§4.1 / Fig 3 (A7): 2 -> 10 -> 10 -> 4, ReLU hidden layers."""
-    optimizer: Literal["rmsprop", "adam", "sgd", "tf1_rmsprop"] = "rmsprop"
-    """not in paper (A9, A45): ``rmsprop`` = torch's RMSprop (alpha 0.99, eps 1e-8 outside the square
-    root, square average from zeros), which is NOT Morvan's; ``tf1_rmsprop`` = TF1's
-    ``tf.train.RMSPropOptimizer`` defaults as Morvan's code uses them (decay 0.9, eps 1e-10 inside
-    the square root, accumulator from ones, no momentum); ``adam`` / ``sgd`` in torch semantics."""
     loss: Literal["mse", "morvan"] = "mse"
     """not in paper (A9, A45): ``mse`` = mean over the batch of (y - Q(s, a))^2; ``morvan`` = Morvan's
     mean over batch x actions of squared_difference(q_target, q_eval) with q_target = q_eval off
     the taken action, i.e. mse / 4 (so gradients / 4). The lazy td_loss signal is this loss."""
-    init: Literal["morvan", "torch"] = "morvan"
-    """not in paper (A9): weight initialisation. ``morvan`` = N(0, 0.3) weights, 0.1 biases, as in
-    Morvan's maze code (and the traditional method solved more seeds with it than with ``torch`` =
-    PyTorch's Linear default, see REPRODUCE.md's baseline notes)."""
     target_update: int = 200
     """not in paper (A9): copy the evaluate net into the target net every this many updates
     (Morvan's replace_target_iter = 200), or env steps (``target_update_unit``)."""
@@ -317,8 +470,6 @@ class TrainConfig:
     """not in paper (A46): ``updates`` = the copy counts gradient updates (Morvan's learn-step
     counter); ``env_steps`` = copy every ``target_update`` env steps after C3 (at steps C3 + k ·
     target_update), the same refresh rate in env steps for every schedule."""
-    terminal_mask: bool = True
-    """not in paper (A10): y = r at a terminal transition (Morvan does not mask)."""
     exploring_starts: bool = True
     """not in paper (A18): each training episode starts on a uniformly drawn free cell other than
     the goal; the solved check always starts from the fixed start corner."""
@@ -339,9 +490,6 @@ class TrainConfig:
     episode's path_length / qsum / net_diff record is the latest check's (-1 / NaN before one)."""
     max_episodes: int = 100_000
     """not in paper (A11): episode budget; a run that is not solved by then counts as unsolved."""
-    max_env_steps: int = 300_000
-    """not in paper (A11): env-step budget, checked at every step; whichever budget ends first
-    ends the run (300,000 steps: the budget of the outside prototype quoted in A18/A20)."""
     stop_when_solved: bool = True
     """not in paper (A11): stop at the solved point ("training time until solved")."""
     min_episodes: int = 0
@@ -360,68 +508,38 @@ class TrainConfig:
     """not in paper: the cost of one (env step, update, greedy forward pass, random action), for
     ``max_cost`` and the counters' ``cost``; non-negative and finite. Hashed into the run key only
     when not all zero."""
-    env: EnvConfig | None = None
-    """not in paper: None = the maze; an :class:`EnvConfig` = that Gymnasium task (``maze`` and the
-    maze-only fields are then ignored: ``epsilon``, ``train_every``, ``target_update``,
-    ``exploring_starts``, ``norep_rule``, ``solved_k``, ``min_episodes``, ``record_policy_every``).
-    Hashed into the run key only when set (``to_dict`` leaves a None out), so every maze run keeps
-    its key."""
+
+    _NESTED: ClassVar[dict[str, type]] = {"maze": MazeConfig, "lazy": LazyConfig}
+    _OMITTED_AT_DEFAULT: ClassVar[dict[str, Any]] = {
+        "train_rate": None,
+        "max_cost": 0.0,
+        "cost_weights": (0.0, 0.0, 0.0, 0.0),
+    }
+    _WHAT: ClassVar[str] = "the maze (TrainConfig, make_config)"
 
     def __post_init__(self) -> None:
         _check(isinstance(self.maze, MazeConfig), "maze must be a MazeConfig")
-        _check(self.env is None or isinstance(self.env, EnvConfig), "env must be an EnvConfig or None")
-        _check(
-            self.env is None or not self.uses_norep,
-            f"method {self.method!r} needs a transition model (repetition removal, §3.2): "
-            f"it applies to the maze only, not to {self.env.id if self.env else ''}; use traditional or lazy",
-        )
-        _check(isinstance(self.lazy, LazyConfig), "lazy must be a LazyConfig")
-        _check(self.method in METHODS, f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        for name in (
-            "train_every",
-            "batch_size",
-            "memory_size",
-            "target_update",
-            "solved_k",
-            "max_episodes",
-            "max_env_steps",
-        ):
+        super().__post_init__()
+        for name in ("train_every", "target_update", "solved_k", "max_episodes"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
-        for name in ("learning_starts", "min_episodes", "record_policy_every", "check_every"):
+        for name in ("min_episodes", "record_policy_every", "check_every"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"{name} must be an integer >= 0, got {v!r}")
-        _check(self.batch_size <= self.memory_size, "batch_size must not exceed memory_size")
-        _check(
-            _is_real(self.learning_rate) and math.isfinite(self.learning_rate) and self.learning_rate > 0,
-            f"learning_rate must be a finite number > 0, got {self.learning_rate!r}",
-        )
-        _check(_is_real(self.gamma) and 0 <= self.gamma < 1, f"gamma must be in [0, 1), got {self.gamma!r}")
         _check(
             _is_real(self.epsilon) and 0 <= self.epsilon <= 1,
             f"epsilon must be in [0, 1], got {self.epsilon!r}",
-        )
-        _check(
-            isinstance(self.hidden, tuple)
-            and len(self.hidden) >= 1
-            and all(_is_int(h) and h >= 1 for h in self.hidden),
-            f"hidden must be a non-empty tuple of positive integers, got {self.hidden!r}",
-        )
-        _check(
-            self.optimizer in ("rmsprop", "adam", "sgd", "tf1_rmsprop"),
-            f"unknown optimizer {self.optimizer!r}",
         )
         _check(self.loss in ("mse", "morvan"), f"unknown loss {self.loss!r}")
         _check(
             self.target_update_unit in ("updates", "env_steps"),
             f"unknown target_update_unit {self.target_update_unit!r}",
         )
-        _check(self.init in ("morvan", "torch"), f"unknown init {self.init!r}")
         _check(
             self.norep_rule in ("back", "back_or_stay", "skip_store"),
             f"unknown norep_rule {self.norep_rule!r}",
         )
-        _check_bools(self, "stop_when_solved", "terminal_mask", "exploring_starts", "random_before_learning")
+        _check_bools(self, "stop_when_solved", "exploring_starts")
         r = self.train_rate
         _check(
             r is None or (_is_real(r) and 0 < r <= 1),
@@ -429,7 +547,6 @@ class TrainConfig:
         )
         _check(r is None or not self.uses_lazy, f"train_rate replaces the schedule: not with method {self.method!r}")
         _check(r is None or self.train_every == 1, "train_rate and train_every > 1 are two schedules: set one")
-        _check(r is None or self.env is None, "train_rate is the maze's; a Gymnasium env has env.train_rate")
         w = self.cost_weights
         _check(
             isinstance(w, tuple) and len(w) == 4 and all(_is_real(x) and math.isfinite(x) and x >= 0 for x in w),
@@ -442,87 +559,41 @@ class TrainConfig:
         )
         _check(m == 0 or any(x > 0 for x in w), "max_cost > 0 needs a positive cost weight (cost_weights)")
 
-    # -- method helpers -------------------------------------------------------------------
-    @property
-    def uses_lazy(self) -> bool:
-        return self.method in ("lazy", "combined")
 
-    @property
-    def uses_norep(self) -> bool:
-        return self.method in ("norep", "combined")
+@_strict
+@dataclass(frozen=True, kw_only=True)
+class GymConfig(DQNConfig):
+    """One DQN training run on a Gymnasium task (the classic-control study,
+    ``paper_repro.agent.gym_trainer``): the shared fields (:class:`DQNConfig`) and the task with
+    the zoo's protocol (:class:`EnvConfig`). ``make_env_config`` builds it with the zoo's values.
+    The run always lasts ``max_env_steps`` (the zoo's fixed budget) and is evaluated every
+    ``env.eval_every`` env steps; the maze's episode budget, solved check, ε, target period in
+    updates and repetition rules are not its fields."""
 
-    # -- (de)serialisation ----------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["hidden"] = list(self.hidden)
-        if self.env is None:
-            del d["env"]  # maze runs keep the keys they had before the env field existed
-        for name, default in _OMITTED_AT_DEFAULT.items():  # likewise for the fields added later
-            if getattr(self, name) == default:
-                del d[name]
-        if "cost_weights" in d:
-            d["cost_weights"] = list(self.cost_weights)
-        return d
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """not in paper: the Gymnasium task and the zoo's schedule, exploration and evaluation."""
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
-        d = dict(d)
-        _reject_unknown(cls, d, "")
-        maze = d.pop("maze", {})
-        lazy = d.pop("lazy", {})
-        env = d.pop("env", None)
-        _reject_unknown(MazeConfig, maze, "maze.")
-        _reject_unknown(LazyConfig, lazy, "lazy.")
-        if env is not None:
-            _reject_unknown(EnvConfig, env, "env.")
-        if "hidden" in d:
-            d["hidden"] = tuple(d["hidden"])
-        if "cost_weights" in d:
-            d["cost_weights"] = tuple(d["cost_weights"])
-        return cls(
-            maze=MazeConfig(**maze), lazy=LazyConfig(**lazy), env=None if env is None else EnvConfig(**env), **d
+    _NESTED: ClassVar[dict[str, type]] = {"env": EnvConfig, "lazy": LazyConfig}
+    _WHAT: ClassVar[str] = "a Gymnasium task (GymConfig, make_env_config)"
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.env, EnvConfig), "env must be an EnvConfig")
+        _check(
+            not self.uses_norep,
+            f"method {self.method!r} needs a transition model (repetition removal, §3.2): "
+            f"it applies to the maze only, not to {self.env.id}; use traditional or lazy",
+        )
+        super().__post_init__()
+        _check(
+            self.lazy.signal == "td_loss",
+            "the net_diff signal needs the maze's free cells; use lazy.signal=td_loss on a gym env",
         )
 
-    def replace(self, **overrides: Any) -> TrainConfig:
-        """A copy with overrides; dotted keys reach nested configs: ``{"lazy.threshold": 0.1}``.
 
-        Works on the dataclasses themselves (``dataclasses.replace``), so every override is
-        validated by the constructors, as a config built by hand is."""
-        top: dict[str, Any] = {}
-        nested: dict[str, dict[str, Any]] = {"maze": {}, "lazy": {}, "env": {}}
-        for key, value in overrides.items():
-            head, dot, leaf = key.partition(".")
-            target, name = (nested.get(head), leaf) if dot else (top, key)
-            if target is None or name not in _FIELDS[head if dot else ""] or name in nested:
-                raise ConfigError(f"unknown config key {key!r}")
-            target[name] = tuple(value) if name in ("hidden", "cost_weights") and isinstance(value, list) else value
-        maze = dataclasses.replace(self.maze, **nested["maze"]) if nested["maze"] else self.maze
-        lazy = dataclasses.replace(self.lazy, **nested["lazy"]) if nested["lazy"] else self.lazy
-        env = top.pop("env", self.env)
-        if nested["env"]:
-            _check(env is not None, "env.* overrides need a Gymnasium env (make_env_config)")
-            env = dataclasses.replace(env, **nested["env"])
-        return dataclasses.replace(self, maze=maze, lazy=lazy, env=env, **top)
-
-
-#: Fields ``to_dict`` leaves out at these values, so that every run stored before they existed keeps
-#: its key (``config_hash``).
-_OMITTED_AT_DEFAULT: dict[str, Any] = {"train_rate": None, "max_cost": 0.0, "cost_weights": (0.0, 0.0, 0.0, 0.0)}
-
-
-def _reject_unknown(cls: type, d: dict[str, Any], prefix: str) -> None:
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise ConfigError(f"unknown config key {prefix}{unknown[0]!r}")
-
-
-_FIELDS: dict[str, frozenset[str]] = {
-    "": frozenset(f.name for f in dataclasses.fields(TrainConfig)),
-    "maze": frozenset(f.name for f in dataclasses.fields(MazeConfig)),
-    "lazy": frozenset(f.name for f in dataclasses.fields(LazyConfig)),
-    "env": frozenset(f.name for f in dataclasses.fields(EnvConfig)),
-}
+def config_from_dict(d: dict[str, Any]) -> TrainConfig | GymConfig:
+    """The config a stored run's ``config`` dict describes: a :class:`GymConfig` if it has an
+    ``env``, else a :class:`TrainConfig`."""
+    return DQNConfig.from_dict(d)  # type: ignore[no-any-return]
 
 
 def make_config(maze: str = "10x10", method: str = "traditional", **overrides: Any) -> TrainConfig:
@@ -533,21 +604,18 @@ def make_config(maze: str = "10x10", method: str = "traditional", **overrides: A
     return base.replace(**overrides) if overrides else base
 
 
-def make_env_config(env_id: str, method: str = "traditional", **overrides: Any) -> TrainConfig:
+def make_env_config(env_id: str, method: str = "traditional", **overrides: Any) -> GymConfig:
     """The configuration of Gymnasium task ``env_id`` for ``traditional`` (the zoo's own schedule)
-    or ``lazy``: the zoo's tuned DQN values (:data:`ZOO_DQN`) where it has an entry, its CartPole
+    or ``lazy``: the zoo's tuned DQN values (``zoo.ZOO_DQN``) where it has an entry, its CartPole
     values otherwise, Adam and PyTorch's init as SB3's DQN, random actions before learning starts
-    (SB3), no stop when solved (the zoo's fixed budget)."""
-    env = EnvConfig(id=env_id)
-    base = TrainConfig(
-        env=env,
+    (SB3)."""
+    base = GymConfig(
+        env=EnvConfig(id=env_id),
         method=method,
         hidden=(256, 256),
         optimizer="adam",
         init="torch",
         random_before_learning=True,
-        stop_when_solved=False,
-        max_episodes=10**9,
     )
     zoo = ZOO_DQN.get(env_id, ZOO_DQN["CartPole-v1"])
     return base.replace(**{**zoo, **overrides})
@@ -574,7 +642,7 @@ def parse_maze(spec: str) -> tuple[int, int]:
     return size, n_obstacles
 
 
-def config_hash(config: TrainConfig, seed: int, code_version: str = "") -> str:
+def config_hash(config: DQNConfig, seed: int, code_version: str = "") -> str:
     """A stable key for (config, seed, code version): the result cache's file name."""
     payload = json.dumps({"config": config.to_dict(), "seed": seed, "code": code_version}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from paper_repro.core.config import TrainConfig
+from paper_repro.core.config import GymConfig, TrainConfig, config_from_dict
 from paper_repro.core.jsonsafe import json_safe
 
 __all__ = ["EPISODE_FIELDS", "SUMMARY_KEYS", "RunResult"]
@@ -80,14 +80,14 @@ SUMMARY_KEYS: tuple[str, ...] = (
 class RunResult:
     """One training run: its config and seed, run counters, and per-episode records."""
 
-    config: TrainConfig
+    config: TrainConfig | GymConfig
     seed: int
     counters: dict[str, Any] = field(default_factory=dict)
     episodes: dict[str, list] = field(default_factory=dict)
     final_state: dict[str, list] = field(default_factory=dict)
 
     @classmethod
-    def empty(cls, config: TrainConfig, seed: int, shortest_path_length: int) -> RunResult:
+    def empty(cls, config: TrainConfig | GymConfig, seed: int, shortest_path_length: int) -> RunResult:
         counters: dict[str, Any] = {
             "solved": False,
             "solved_episode": None,
@@ -111,12 +111,13 @@ class RunResult:
         raise AttributeError(name)
 
     def summary(self) -> dict[str, Any]:
-        m = self.config.maze
-        d: dict[str, Any] = {
-            "maze": f"{m.size}x{m.size}:{m.n_obstacles}",
-            "method": self.config.method,
-            "seed": self.seed,
-        }
+        """The run's :data:`SUMMARY_KEYS`; a Gymnasium run names its ``env`` instead of a maze."""
+        c = self.config
+        if isinstance(c, GymConfig):
+            where = {"env": c.env.id}
+        else:
+            where = {"maze": f"{c.maze.size}x{c.maze.size}:{c.maze.n_obstacles}"}
+        d: dict[str, Any] = {**where, "method": c.method, "seed": self.seed}
         for k in SUMMARY_KEYS[3:]:
             d[k] = self.counters.get(k)
         return d
@@ -136,4 +137,4 @@ class RunResult:
         state = {
             k: [math.nan if v is None else v for v in vals] for k, vals in d.get("final_state", {}).items()
         }
-        return cls(TrainConfig.from_dict(d["config"]), int(d["seed"]), dict(d["counters"]), episodes, state)
+        return cls(config_from_dict(d["config"]), int(d["seed"]), dict(d["counters"]), episodes, state)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from paper_repro.core.config import TrainConfig
 from paper_repro.core.paths import FIGURES
 from paper_repro.store.cache import ResultStore
 from paper_repro.store.provenance import code_version
@@ -77,7 +78,7 @@ class Context:
         A followed run on 20x20 can have hundreds of thousands of episodes, and a powered scale
         holds about a hundred such runs."""
         for r in results.values():
-            if r.config.env is None and r.config.max_env_steps > self.budget:
+            if isinstance(r.config, TrainConfig) and r.config.max_env_steps > self.budget:
                 keep = max(r.config.min_episodes, 1)
                 r.episodes = {k: v[:keep] for k, v in r.episodes.items()}
         return results
@@ -169,8 +170,6 @@ class Context:
     @property
     def budget(self) -> int:
         """The scale's env-step budget B (the traditional arm's): the equal-compute horizon's base."""
-        from paper_repro.core.config import TrainConfig
-
         return int(dict(self.protocol.overrides).get("max_env_steps", TrainConfig.max_env_steps))
 
     @property
@@ -184,7 +183,6 @@ class Context:
     def follow_budget(self) -> dict[str, int]:
         """The budgets of the arms followed to the horizon: ``claims.FOLLOW_FACTOR`` × the scale's
         env steps and × its episodes."""
-        from paper_repro.core.config import TrainConfig
         from paper_repro.study.claims import FOLLOW_FACTOR
 
         episodes = int(dict(self.protocol.overrides).get("max_episodes", TrainConfig.max_episodes))

@@ -26,7 +26,16 @@ from tqdm.auto import tqdm
 
 from paper_repro.agent.trainer import train, warm_up
 from paper_repro.argtypes import usable_cores
-from paper_repro.core.config import ConfigError, MazeConfig, TrainConfig, make_config, parse_maze
+from paper_repro.core.config import (
+    ConfigError,
+    DQNConfig,
+    GymConfig,
+    MazeConfig,
+    TrainConfig,
+    check_seed,
+    make_config,
+    parse_maze,
+)
 from paper_repro.store.cache import ResultStore, run_key
 from paper_repro.store.provenance import code_version
 from paper_repro.store.result import RunResult
@@ -41,7 +50,7 @@ __all__ = [
 ]
 
 #: A worker function: (config, seed) -> RunResult. Must be importable (module level).
-RunFn = Callable[[TrainConfig, int], RunResult]
+RunFn = Callable[[TrainConfig | GymConfig, int], RunResult]
 
 _DASK_MISSING = "the dask executor needs dask.distributed; install the dask extra: pip install -e '.[dask]'"
 
@@ -49,17 +58,17 @@ _DASK_MISSING = "the dask executor needs dask.distributed; install the dask extr
 # -- run specifications ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a sweep: its config and seed (``label`` names it in progress and error lines)."""
+    """One run of a sweep: its config (the maze's or a Gymnasium task's) and seed (``label`` names
+    it in progress and error lines)."""
 
-    config: TrainConfig
+    config: TrainConfig | GymConfig
     seed: int
     label: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if not isinstance(self.config, TrainConfig):
-            raise TypeError(f"config must be a TrainConfig, got {type(self.config).__name__}")
+        object.__setattr__(self, "seed", check_seed(self.seed))  # a numpy integer becomes an int
+        if not isinstance(self.config, DQNConfig):
+            raise TypeError(f"config must be a TrainConfig or a GymConfig, got {type(self.config).__name__}")
 
 
 def spec(maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:

@@ -28,10 +28,12 @@ from scipy import optimize, stats
 from paper_repro.core.jsonsafe import JsonRecord
 
 __all__ = [
+    "BootstrapInterval",
     "PairedComparison",
     "RatioComparison",
     "TostResult",
     "bootstrap_ci",
+    "bootstrap_interval",
     "compare_paired",
     "compare_ratio_of_means",
     "mean_ci_over_runs",
@@ -141,28 +143,52 @@ def bootstrap_ci(
     """
     x = _as_1d(values, "values")
     x = x[~np.isnan(x)]
-    if x.size < 2:
-        return (math.nan, math.nan)
-    if np.all(x == x[0]):
+    if x.size >= 2 and np.all(x == x[0]):
         s = float(statistic(x))
         return (s, s)
-    return _bootstrap_interval(
+    ci = bootstrap_interval(
         (x,), statistic, confidence=confidence, n_resamples=n_resamples, seed=seed, method=method
     )
+    return (ci.low, ci.high)
 
 
-def _bootstrap_interval(
-    data: tuple[np.ndarray, ...],
+@dataclass(frozen=True)
+class BootstrapInterval:
+    """A bootstrap CI and the bootstrap distribution it is read from (empty when nothing was drawn)."""
+
+    low: float
+    high: float
+    distribution: np.ndarray
+
+
+def bootstrap_interval(
+    samples: Sequence[np.ndarray],
     statistic: Callable[..., Any],
     *,
-    confidence: float,
-    n_resamples: int,
-    seed: SeedLike,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    seed: SeedLike = 0,
     method: str = "BCa",
-    **kwargs: Any,
-) -> tuple[float, float]:
-    """``scipy.stats.bootstrap``'s interval; if BCa is undefined (NaN), the percentile interval of
-    the same bootstrap distribution (no new resamples are drawn)."""
+    paired: bool = False,
+    vectorized: bool | None = None,
+    batch: int | None = None,
+) -> BootstrapInterval:
+    """The package's one call of ``scipy.stats.bootstrap``: every bootstrap CI goes through here.
+
+    ``samples`` are the data (the last axis resampled): several equal-length arrays with
+    ``paired=True`` (one resample of indices for all), or one array of row indices per stratum with
+    ``paired=False`` (each resampled on its own, the statistic indexing its columns with them).
+    ``statistic``, ``n_resamples``, ``method``, ``vectorized`` and ``batch`` are scipy's;
+    ``confidence`` its ``confidence_level``; ``seed`` (an int or a Generator) its ``rng``.
+
+    Degenerate cases: a sample with fewer than 2 entries gives ``(nan, nan)`` and an empty
+    distribution (no draw). If BCa is undefined (NaN), the percentile interval of the same bootstrap
+    distribution is returned instead (no new resamples are drawn).
+    """
+    if min(np.shape(x)[-1] for x in samples) < 2:
+        return BootstrapInterval(math.nan, math.nan, np.empty(0))
+    data = tuple(samples)
+    options: dict[str, Any] = {"paired": paired, "vectorized": vectorized, "batch": batch}
     with warnings.catch_warnings():
         # scipy warns (DegenerateDataWarning) when BCa is undefined; we fall back below.
         warnings.simplefilter("ignore", category=stats.DegenerateDataWarning)
@@ -174,7 +200,7 @@ def _bootstrap_interval(
             confidence_level=confidence,
             method=method,
             rng=_rng(seed),
-            **kwargs,
+            **options,
         )
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
         if method.lower() == "bca" and (math.isnan(low) or math.isnan(high)):
@@ -186,10 +212,10 @@ def _bootstrap_interval(
                 method="percentile",
                 bootstrap_result=res,
                 rng=_rng(seed),
-                **kwargs,
+                **options,
             )
             low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return (low, high)
+    return BootstrapInterval(low, high, np.asarray(res.bootstrap_distribution, dtype=float))
 
 
 # --------------------------------------------------------------------------- power
@@ -636,17 +662,10 @@ def compare_ratio_of_means(
         return RatioComparison(n, k, nan, nan, nan, nan, nan, (), nan, nan)
     point = float(statistic(*flat))
     per_task = tuple(float(np.mean(t) / np.mean(b) - 1.0) for b, t in arrays)
-    lo = hi = nan
-    if n >= 2:
-        lo, hi = _bootstrap_interval(
-            tuple(flat),
-            statistic,
-            confidence=confidence,
-            n_resamples=n_resamples,
-            seed=seed,
-            paired=True,
-            vectorized=True,
-        )
+    ci = bootstrap_interval(
+        flat, statistic, confidence=confidence, n_resamples=n_resamples, seed=seed, paired=True,
+        vectorized=True,
+    )  # fmt: skip
     # The reported statistic is linear in the per-seed differences once each task's baseline mean is
     # held fixed: rel_change = mean_i w_i with w_i = mean_k (t_ki - b_ki) / mean(b_k). The test and the
     # MDE are those of w (for one task: the differences in units of the baseline mean).
@@ -659,8 +678,8 @@ def compare_ratio_of_means(
         float(np.mean([np.mean(b) for b, _ in arrays])),
         float(np.mean([np.mean(t) for _, t in arrays])),
         point,
-        lo,
-        hi,
+        ci.low,
+        ci.high,
         per_task,
         _wilcoxon_p(w),
         mde,

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from scipy import stats
 
 from paper_repro.core.jsonsafe import JsonRecord, json_safe
-from paper_repro.stats.paired import SeedLike, _bootstrap_interval, _rng
+from paper_repro.stats.paired import SeedLike, _rng, bootstrap_interval
 
 __all__ = [
     "KaplanMeier",
@@ -381,22 +381,17 @@ def compare_rmst_over_tasks(
     per_task = tuple(float(t / b - 1.0) for b, t in zip(rb0, rt0, strict=True))
     point_rel = float(np.mean(per_task))
     point_diff = float(np.mean([t - b for b, t in zip(rb0, rt0, strict=True)]))
-    lo = hi = dlo = dhi = p = nan
+
+    def boot(statistic: Any) -> Any:
+        # Resampling seed indices i keeps each seed's baseline (i) and treatment (n + i) together.
+        return bootstrap_interval(
+            (ib0,), lambda i, axis=-1: statistic(i, i + n), confidence=confidence, n_resamples=n_resamples,
+            seed=seed, vectorized=True,
+        )  # fmt: skip
+
+    rel_ci, diff_ci = boot(rel), boot(diff)
+    p = nan
     if n >= 2:
-
-        def boot(statistic: Any) -> tuple[float, float]:
-            # Resampling seed indices i keeps each seed's baseline (i) and treatment (n + i) together.
-            return _bootstrap_interval(
-                (ib0,),
-                lambda i, axis=-1: statistic(i, i + n),
-                confidence=confidence,
-                n_resamples=n_resamples,
-                seed=seed,
-                vectorized=True,
-            )
-
-        lo, hi = boot(rel)
-        dlo, dhi = boot(diff)
         perm = stats.permutation_test(
             (ib0, it0),
             lambda ib, it, axis=-1: diff(ib, it),
@@ -414,11 +409,11 @@ def compare_rmst_over_tasks(
         baseline_rmst=float(np.mean(rb0)),
         treatment_rmst=float(np.mean(rt0)),
         rel_change=point_rel,
-        ci_low=lo,
-        ci_high=hi,
+        ci_low=rel_ci.low,
+        ci_high=rel_ci.high,
         difference=point_diff,
-        diff_ci_low=dlo,
-        diff_ci_high=dhi,
+        diff_ci_low=diff_ci.low,
+        diff_ci_high=diff_ci.high,
         p_value=p,
         per_task=per_task,
     )

@@ -24,8 +24,8 @@ from collections.abc import Hashable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy import stats as sps
 
+from paper_repro.stats.paired import bootstrap_interval
 from paper_repro.store.result import RunResult
 
 __all__ = [
@@ -185,25 +185,18 @@ def paired_bootstrap(
     def on_indices(*idx: np.ndarray, axis: int = -1) -> np.ndarray:
         return stat([(b[i], t[i]) for (b, t), i in zip(pairs, idx, strict=True)])
 
-    res = sps.bootstrap(
-        tuple(np.arange(b.size) for b, _ in pairs),
-        on_indices,
-        n_resamples=n_resamples,
-        vectorized=True,
-        paired=False,
-        method="percentile",
-        confidence_level=0.95,
-        rng=np.random.default_rng(seed),
-    )
-    dist = np.asarray(res.bootstrap_distribution, dtype=float)
-    dist = dist[np.isfinite(dist)]
+    ci = bootstrap_interval(
+        tuple(np.arange(b.size) for b, _ in pairs), on_indices, n_resamples=n_resamples, seed=seed,
+        method="percentile", vectorized=True,
+    )  # fmt: skip
+    dist = ci.distribution[np.isfinite(ci.distribution)]
     level = 1.0 - alpha / family_size
     ci_family = [float(np.quantile(dist, (1 - level) / 2)), float(np.quantile(dist, 1 - (1 - level) / 2))]
     p = min(1.0, 2.0 * min(float(np.mean(dist <= 0)), float(np.mean(dist >= 0))))
     return {
         **out,
         "estimate": estimate,
-        "ci": [float(res.confidence_interval.low), float(res.confidence_interval.high)],
+        "ci": [ci.low, ci.high],
         "ci_family": ci_family,
         "family_level": level,
         "p_value": p,

@@ -22,7 +22,7 @@ seed's run) staying together, and a statistic over all strata is recomputed per 
 ``scipy.stats.bootstrap`` with one index array per stratum as the samples (``paired=False``
 resamples each sample independently: exactly the stratified bootstrap), so the interval is scipy's
 BCa (jackknife acceleration over every stratum), with the percentile interval of the same bootstrap
-distribution where BCa is undefined (:func:`paper_repro.stats.paired._bootstrap_interval`). rliable's
+distribution where BCa is undefined (:func:`paper_repro.stats.paired.bootstrap_interval`). rliable's
 ``StratifiedBootstrap`` is not used: its runs × tasks matrix needs equal runs per task, and it draws
 from numpy's global generator. Randomness only from an explicit seed or
 :class:`numpy.random.Generator`.
@@ -52,7 +52,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from paper_repro.stats.paired import SeedLike, _bootstrap_interval
+from paper_repro.stats.paired import SeedLike, bootstrap_interval
 from paper_repro.stats.survival import _arm, _drop_nan, _rmst_rows, rmst
 
 __all__ = [
@@ -308,8 +308,6 @@ def stratified_bootstrap(
     if min(sizes) == 0:
         return Estimate(math.nan, math.nan, math.nan)
     point = float(np.asarray(statistic(data)))
-    if min(sizes) < 2:
-        return Estimate(point, math.nan, math.nan)
 
     def on_indices(*idx: np.ndarray, axis: int = -1) -> np.ndarray:
         return np.asarray(
@@ -321,17 +319,11 @@ def stratified_bootstrap(
             )
         )
 
-    lo, hi = _bootstrap_interval(
-        tuple(np.arange(n) for n in sizes),
-        on_indices,
-        confidence=confidence,
-        n_resamples=n_resamples,
-        seed=seed,
-        method=method,
-        vectorized=True,
-        batch=batch,
-    )
-    return Estimate(point, lo, hi)
+    ci = bootstrap_interval(
+        tuple(np.arange(n) for n in sizes), on_indices, confidence=confidence, n_resamples=n_resamples, seed=seed,
+        method=method, vectorized=True, batch=batch,
+    )  # fmt: skip
+    return Estimate(point, ci.low, ci.high)
 
 
 def _paired_strata(baseline: Mapping[Hashable, ArrayLike], treatment: Mapping[Hashable, ArrayLike]) -> Strata:

@@ -24,8 +24,8 @@ import sys
 from typing import Any
 
 import numpy as np
-from paper_repro.experiments import beyond_classic_control as beyond
 
+from paper_repro.experiments import beyond_classic_control as beyond
 from paper_repro.scripts import cli_main
 from paper_repro.stats.cost_model import gym_unit_costs
 from paper_repro.study.context import Context

@@ -39,9 +39,9 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-from paper_repro.experiments import beyond_classic_control as beyond  # its IQM band (rliable) is reused
 
 from paper_repro.core.jsonsafe import json_safe
+from paper_repro.experiments import beyond_classic_control as beyond  # its IQM band (rliable) is reused
 from paper_repro.plotting import figure
 from paper_repro.scripts import cli_main
 from paper_repro.store.cache import write_atomic

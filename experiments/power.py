@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.experiments import primary_endpoints
-
 from paper_repro.scripts import cli_main
 from paper_repro.stats.paired import seeds_needed
 from paper_repro.store.cache import write_atomic

@@ -22,11 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from paper_repro.experiments import policies
 
 from paper_repro.agent.policy import greedy_actions, greedy_trace, run_layout
 from paper_repro.argtypes import positive_int
 from paper_repro.core.config import parse_maze
+from paper_repro.experiments import policies
 from paper_repro.plotting import METHOD_COLORS, describe_trace, draw_maze, draw_trace, figure
 from paper_repro.scripts import cli_main
 from paper_repro.store.result import RunResult

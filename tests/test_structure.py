@@ -164,7 +164,6 @@ def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> 
     """Experiments import each other and are imported by name (``paper_repro.experiments``); no
     module of the package, its experiments or its tests loads a file by path or edits sys.path."""
     import paper_repro.experiments as experiments
-
     from paper_repro.study.artefacts import load_experiment
 
     files = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if p.stem != "__init__")

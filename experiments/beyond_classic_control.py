@@ -73,14 +73,7 @@ def add_arguments(parser: Any) -> None:
     parser.add_argument(
         "--envs", default=None, help=f"comma-separated Gymnasium ids (default: {','.join(ENVS)})"
     )
-    parser.add_argument(
-        "--expect",
-        type=Path,
-        default=None,
-        metavar="JSON",
-        help="compare with committed expectations (e.g. expectations/beyond_quick.json) within "
-        "their tolerances; exit 1 on a mismatch",
-    )
+    add_expect_argument(parser, "committed expectations (e.g. expectations/beyond_quick.json)")
     parser.add_argument(
         "--write-expect", type=Path, default=None, metavar="JSON", help="write this run's expectations"
     )
@@ -92,6 +85,12 @@ def add_arguments(parser: Any) -> None:
     )
 
 
+def add_expect_argument(parser: Any, what: str) -> None:
+    """``--expect JSON``: compare with ``what`` within its tolerances (this study's and the SB3 study's)."""
+    parser.add_argument(
+        "--expect", type=Path, default=None, metavar="JSON",
+        help=f"compare with {what} within its tolerances; exit 1 on a mismatch",
+    )  # fmt: skip
 
 
 def expectations(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -130,15 +129,34 @@ def check_expectations(got: dict[str, Any], expected: dict[str, Any]) -> list[st
     return bad
 
 
-def scale_of(ctx: Context, args: Any) -> ClassicScale:
-    """This experiment's scale from the shared options (``--seeds`` / ``--calibration-seeds`` /
-    ``--envs`` replace its seeds and envs)."""
-    s = CLASSIC_SCALES[ctx.protocol.name]
+def compare_expectations(got: dict[str, Any], path: Path, key: str | None = None) -> int:
+    """:func:`check_expectations` of ``got`` against the JSON at ``path`` (its ``key`` entry if given),
+    one ``FAIL`` line per mismatch and a summary printed: the exit code (1 on a mismatch)."""
+    expected = json.loads(path.read_text())
+    bad = check_expectations(got, expected if key is None else expected[key])
+    for line in bad:
+        print(f"FAIL  {line}")
+    print(f"expectations {path}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
+    return 1 if bad else 0
+
+
+def chosen(s: Any, args: Any) -> tuple[tuple[str, ...], tuple[int, ...], tuple[int, ...]]:
+    """The envs, seeds and calibration seeds of scale ``s`` with ``--envs`` / ``--seeds`` /
+    ``--calibration-seeds`` applied (``ValueError`` if the seeds overlap); this study's and the SB3
+    study's."""
     envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
     seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
     calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
     if set(seeds) & set(calib):
         raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
+    return envs, seeds, calib
+
+
+def scale_of(ctx: Context, args: Any) -> ClassicScale:
+    """This experiment's scale from the shared options (``--seeds`` / ``--calibration-seeds`` /
+    ``--envs`` replace its seeds and envs)."""
+    s = CLASSIC_SCALES[ctx.protocol.name]
+    envs, seeds, calib = chosen(s, args)
     return ClassicScale(seeds, calib, envs, s.overrides, s.reps, s.grid)
 
 
@@ -217,9 +235,17 @@ def on_grid(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every run's eval return as a step function of ``x`` on a common grid up to the smallest
     final ``x`` of the runs (no extrapolation): (grid, runs × grid)."""
-    curves = [eval_curve(r, x, costs) for r in runs]
-    end = min(c[0][-1] for c in curves)
-    grid = np.linspace(0.0, end, n) if x != "eval_step" else curves[0][0][curves[0][0] <= end]
+    return step_grid([eval_curve(r, x, costs) for r in runs], n, own_x=x == "eval_step")
+
+
+def step_grid(
+    curves: Sequence[tuple[np.ndarray, np.ndarray]], n: int, own_x: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Curves ``(x, y)`` as step functions of x on a common grid up to the smallest final x (no
+    extrapolation): ``n`` even points from 0, or with ``own_x`` the first curve's x up there; (grid,
+    curves × grid). This study's and the SB3 study's."""
+    end = min(xv[-1] for xv, _ in curves)
+    grid = curves[0][0][curves[0][0] <= end] if own_x else np.linspace(0.0, end, n)
     values = np.array([yv[np.maximum(np.searchsorted(xv, grid, side="right") - 1, 0)] for xv, yv in curves])
     return grid, values
 
@@ -376,9 +402,53 @@ def final_iqm_bars(ax: Any, measured: dict[str, Any], envs: Sequence[str], arms:
     ax.legend(fontsize=7)
 
 
-def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
+def iqm_panel(ax: Any, curves: dict[str, tuple[np.ndarray, np.ndarray]], reps: int, colors: dict[str, str],
+              threshold: float, xlabel: str, ylabel: str) -> None:  # fmt: skip
+    """Each arm's IQM eval return with its 95 % band (:func:`iqm_band`) from ``curves[arm]`` = (grid,
+    runs × grid), the reward threshold dotted; this study's and the SB3 study's curves."""
+    for arm, (grid, values) in curves.items():
+        band = iqm_band(values, reps)
+        ax.plot(grid, band[0], color=colors[arm], lw=1.2, label=arm)
+        ax.fill_between(grid, band[1], band[2], color=colors[arm], alpha=0.2, lw=0)
+    ax.axhline(threshold, color="0.4", lw=0.8, ls=":")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+
+
+def km_panel(ax: Any, times: dict[str, tuple[np.ndarray, np.ndarray]], colors: dict[str, str], xlabel: str,
+             ylabel: str) -> None:  # fmt: skip
+    """Each arm's Kaplan–Meier P(reached the threshold) from ``times[arm]`` = (values, censored), a step
+    curve with its pointwise CI; this study's and the SB3 study's survival figures."""
     from paper_repro.stats.survival import km
 
+    for arm, (values, censored) in times.items():
+        k = km(values, censored)
+        t, p = k.steps()
+        ax.plot(t, p, drawstyle="steps-post", color=colors[arm], label=arm)
+        ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=colors[arm], alpha=0.15, lw=0)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel(f"{xlabel} to threshold")
+    ax.set_ylabel(ylabel)
+
+
+def improvement_points(ax: Any, envs: Sequence[str], points: dict[str, list[tuple[float, float, float] | None]],
+                       colors: dict[str, str], ylabel: str) -> None:  # fmt: skip
+    """P(lazy > base) per env, ``points[base]`` = (estimate, CI low, CI high) or None per env, with
+    0.5 dotted; this study's and the SB3 study's final figures."""
+    for i, (base, ps) in enumerate(points.items()):
+        ys = [p[0] if p else np.nan for p in ps]
+        lo = [p[0] - p[1] if p else 0 for p in ps]
+        hi = [p[2] - p[0] if p else 0 for p in ps]
+        ax.errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=colors[base],
+                    label=f"P(lazy > {base})")  # fmt: skip
+    ax.axhline(0.5, color="0.4", lw=0.8, ls=":")
+    ax.set_xticks(range(len(envs)), envs, fontsize=7)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+
+
+def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
     envs = [e for e in blocks if measured[e]["seeds"]]
     paths: list[Path] = []
     if not envs:
@@ -389,15 +459,9 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
         for col, (x, label) in enumerate(
             (("eval_step", "env steps"), ("eval_updates", "gradient updates"), ("modelled", "modelled training s"))
         ):
-            ax = axes[row, col]
-            for arm, rs in runs.items():
-                grid, values = on_grid(rs, x, scale.grid, measured[env]["unit_costs_s"])
-                band = iqm_band(values, scale.reps)
-                ax.plot(grid, band[0], color=COLORS[arm], lw=1.2, label=arm)
-                ax.fill_between(grid, band[1], band[2], color=COLORS[arm], alpha=0.2, lw=0)
-            ax.axhline(measured[env]["arms"]["zoo"]["reward_threshold"], color="0.4", lw=0.8, ls=":")
-            ax.set_xlabel(label)
-            ax.set_ylabel(f"{env}\nIQM eval return" if col == 0 else "")
+            curves = {arm: on_grid(rs, x, scale.grid, measured[env]["unit_costs_s"]) for arm, rs in runs.items()}
+            iqm_panel(axes[row, col], curves, scale.reps, COLORS, measured[env]["arms"]["zoo"]["reward_threshold"],
+                      label, f"{env}\nIQM eval return" if col == 0 else "")  # fmt: skip
         axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("IQM greedy return, 95 % stratified-bootstrap band (rliable)")
     paths += ctx.savefig(fig, "beyond_curves")
@@ -405,34 +469,23 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
     fig, axes = figure(2, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
         for col, (clock, label) in enumerate((("steps", "env steps"), ("modelled", "modelled training s"))):
-            ax = axes[row, col]
-            for arm in ARMS:
-                rs = [r for r in blocks[env]["runs"][arm] if r is not None]
-                k = km(*time_to_threshold(rs, clock, measured[env]["unit_costs_s"]))
-                t, p = k.steps()
-                ax.plot(t, p, drawstyle="steps-post", color=COLORS[arm], label=arm)
-                ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=COLORS[arm], alpha=0.15, lw=0)
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_xlabel(f"{label} to threshold")
-            ax.set_ylabel(f"{env}\nP(reached)" if col == 0 else "")
+            times = {
+                arm: time_to_threshold([r for r in blocks[env]["runs"][arm] if r is not None], clock,
+                                       measured[env]["unit_costs_s"])
+                for arm in ARMS
+            }  # fmt: skip
+            km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
         axes[row, 0].legend(fontsize=7)
     axes[0, 0].set_title("Kaplan–Meier time to threshold")
     paths += ctx.savefig(fig, "beyond_survival")
 
     fig, axes = figure(2, 1, width=4.2, height=2.8)
     final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return")
-    for i, base in enumerate(("zoo", "fixed")):
+    points = {}
+    for base in ("zoo", "fixed"):
         vs = [measured[e].get(f"lazy_vs_{base}") for e in envs]
-        ys = [v["p_improvement"] if v else np.nan for v in vs]
-        lo = [v["p_improvement"] - v["p_improvement_ci"][0] if v else 0 for v in vs]
-        hi = [v["p_improvement_ci"][1] - v["p_improvement"] if v else 0 for v in vs]
-        axes[0, 1].errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=COLORS[base],
-                            label=f"P(lazy > {base})")  # fmt: skip
-    axes[0, 1].axhline(0.5, color="0.4", lw=0.8, ls=":")
-    axes[0, 1].set_xticks(range(len(envs)), envs, fontsize=7)
-    axes[0, 1].set_ylim(0, 1)
-    axes[0, 1].set_ylabel("probability of improvement")
-    axes[0, 1].legend(fontsize=7)
+        points[base] = [(v["p_improvement"], *v["p_improvement_ci"]) if v else None for v in vs]
+    improvement_points(axes[0, 1], envs, points, COLORS, "probability of improvement")
     paths += ctx.savefig(fig, "beyond_final")
     return paths
 
@@ -469,6 +522,12 @@ def write_record(ctx: Context, name: str, scale: ClassicScale, table: str, **fie
         "claims_registry": registry_hash(),
         "provenance": provenance(),
     }
+    return save_record(ctx, name, record, table)
+
+
+def save_record(ctx: Context, name: str, record: dict[str, Any], table: str) -> Path:
+    """``record`` as ``<results>/<name>.json`` and ``table`` as ``<name>.md``, both atomically; the
+    table is printed. This study's and the SB3 study's."""
     out = ctx.results_dir / f"{name}.json"
     write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
     write_atomic(out.with_suffix(".md"), table)
@@ -498,13 +557,7 @@ def run(ctx: Context, args: Any) -> int:
     if args.write_expect is not None:
         write_atomic(args.write_expect, json.dumps(json_safe(got), indent=1, allow_nan=False))
         print(f"wrote {args.write_expect}")
-    if args.expect is not None:
-        bad = check_expectations(got, json.loads(args.expect.read_text()))
-        for line in bad:
-            print(f"FAIL  {line}")
-        print(f"expectations {args.expect}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
-        return 1 if bad else 0
-    return 0
+    return 0 if args.expect is None else compare_expectations(got, args.expect)
 
 
 if __name__ == "__main__":

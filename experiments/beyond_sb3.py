@@ -28,7 +28,6 @@ at full scale, else under the results directory. The runs are stored one JSON fi
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 import sys
@@ -40,11 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro.core.jsonsafe import json_safe
-from paper_repro.experiments import beyond_classic_control as beyond  # its IQM band (rliable) is reused
+from paper_repro.experiments import beyond_classic_control as beyond  # its shared pieces
 from paper_repro.plotting import figure
 from paper_repro.scripts import cli_main
-from paper_repro.store.cache import write_atomic
 from paper_repro.store.provenance import provenance, registry_hash
 from paper_repro.study.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims, sb3_labels, sb3_level
 from paper_repro.study.context import Context
@@ -71,14 +68,7 @@ def add_arguments(parser: Any) -> None:
         help="run nothing new: measure and draw from the stored runs, on the seeds whose every env and "
         "arm is stored (the full scale's stopping rule, register A61)",
     )
-    parser.add_argument(
-        "--expect",
-        type=Path,
-        default=None,
-        metavar="JSON",
-        help="compare with a committed record (e.g. expectations/beyond_sb3_quick.json) within its "
-        "tolerances; exit 1 on a mismatch",
-    )
+    beyond.add_expect_argument(parser, "a committed record (e.g. expectations/beyond_sb3_quick.json)")
 
 
 def scale_of(ctx: Context, args: Any) -> SB3Scale:
@@ -87,11 +77,7 @@ def scale_of(ctx: Context, args: Any) -> SB3Scale:
     if name not in SB3_SCALES:
         raise ValueError(f"the SB3 study has the scales {', '.join(SB3_SCALES)}, not {name!r}")
     s = SB3_SCALES[name]
-    envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
-    seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
-    calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
-    if set(seeds) & set(calib):
-        raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
+    envs, seeds, calib = beyond.chosen(s, args)
     return replace(s, envs=envs, seeds=seeds, calibration_seeds=calib)
 
 
@@ -346,16 +332,11 @@ def on_grid(recs: Sequence[dict[str, Any]], clock: str, n: int) -> tuple[np.ndar
     """Every run's evaluation return as a step function of ``clock`` on a common grid up to the
     smallest final value of the runs (no extrapolation): (grid, runs × grid)."""
     curves = [(np.asarray(r["evals"][clock], dtype=float), np.asarray(r["evals"]["return"])) for r in recs]
-    end = min(x[-1] for x, _ in curves)
-    grid = np.linspace(0.0, end, n)
-    values = np.array([y[np.maximum(np.searchsorted(x, grid, side="right") - 1, 0)] for x, y in curves])
-    return grid, values
+    return beyond.step_grid(curves, n)
 
 
 def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measured: dict[str, Any],
          scale: SB3Scale) -> list[Path]:  # fmt: skip
-    from paper_repro.stats.survival import km
-
     envs = [e for e in runs if all(runs[e][a] for a in ARMS)]
     paths: list[Path] = []
     if not envs:
@@ -363,15 +344,9 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measure
     fig, axes = figure(3, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
         for col, (clock, label) in enumerate(CLOCKS):
-            ax = axes[row, col]
-            for arm in ARMS:
-                grid, values = on_grid(runs[env][arm], clock, scale.grid)
-                band = beyond.iqm_band(values, scale.reps)
-                ax.plot(grid, band[0], color=COLORS[arm], lw=1.2, label=arm)
-                ax.fill_between(grid, band[1], band[2], color=COLORS[arm], alpha=0.2, lw=0)
-            ax.axhline(measured[env]["threshold"], color="0.4", lw=0.8, ls=":")
-            ax.set_xlabel(label)
-            ax.set_ylabel(f"{env}\nIQM eval return" if col == 0 else "")
+            curves = {arm: on_grid(runs[env][arm], clock, scale.grid) for arm in ARMS}
+            beyond.iqm_panel(axes[row, col], curves, scale.reps, COLORS, measured[env]["threshold"], label,
+                             f"{env}\nIQM eval return" if col == 0 else "")  # fmt: skip
         axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: IQM greedy return, 95 % stratified-bootstrap band (rliable)")
     paths += ctx.savefig(fig, f"{NAME}_curves")
@@ -379,33 +354,19 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measure
     fig, axes = figure(3, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
         for col, (clock, label) in enumerate(CLOCKS):
-            ax = axes[row, col]
-            for arm in ARMS:
-                k = km(*time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]))
-                t, p = k.steps()
-                ax.plot(t, p, drawstyle="steps-post", color=COLORS[arm], label=arm)
-                ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=COLORS[arm], alpha=0.15, lw=0)
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_xlabel(f"{label} to threshold")
-            ax.set_ylabel(f"{env}\nP(reached)" if col == 0 else "")
+            times = {arm: time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]) for arm in ARMS}
+            beyond.km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
         axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: Kaplan–Meier time to the reward threshold")
     paths += ctx.savefig(fig, f"{NAME}_survival")
 
     fig, axes = figure(2, 1, width=4.2, height=2.8)
     beyond.final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return (95 % CI)")
-    for i, base in enumerate(("zoo", "rate")):
+    points = {}
+    for base in ("zoo", "rate"):
         cs = [measured[e]["claims"].get(f"sb3.final.lazy_vs_{base}.{e}") for e in envs]
-        ys = [c["estimate"] if c else np.nan for c in cs]
-        lo = [c["estimate"] - c["ci"][0] if c else 0 for c in cs]
-        hi = [c["ci"][1] - c["estimate"] if c else 0 for c in cs]
-        axes[0, 1].errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=COLORS[base],
-                            label=f"P(lazy > {base})")  # fmt: skip
-    axes[0, 1].axhline(0.5, color="0.4", lw=0.8, ls=":")
-    axes[0, 1].set_xticks(range(len(envs)), envs, fontsize=7)
-    axes[0, 1].set_ylim(0, 1)
-    axes[0, 1].set_ylabel("probability of improvement (family CI)")
-    axes[0, 1].legend(fontsize=7)
+        points[base] = [(c["estimate"], *c["ci"]) if c else None for c in cs]
+    beyond.improvement_points(axes[0, 1], envs, points, COLORS, "probability of improvement (family CI)")
     paths += ctx.savefig(fig, f"{NAME}_final")
     return paths
 
@@ -441,18 +402,9 @@ def run(ctx: Context, args: Any) -> int:
         "claims_registry": registry_hash(),
         "provenance": provenance(),
     }
-    out = ctx.results_dir / f"{NAME}.json"
-    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
-    write_atomic(out.with_suffix(".md"), text)
-    print(text, end="")
+    out = beyond.save_record(ctx, NAME, record, text)
     print(f"wrote {out} and {out.with_suffix('.md')}")
-    if args.expect is not None:
-        bad = beyond.check_expectations(record["expect"], json.loads(args.expect.read_text())["expect"])
-        for line in bad:
-            print(f"FAIL  {line}")
-        print(f"expectations {args.expect}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
-        return 1 if bad else 0
-    return 0
+    return 0 if args.expect is None else beyond.compare_expectations(record["expect"], args.expect, "expect")
 
 
 if __name__ == "__main__":

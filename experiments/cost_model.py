@@ -1,7 +1,7 @@
 """Does the modelled training time predict the measured one? (not in the paper)
 
 Modelled time = Σ count × unit cost (``paper_repro.stats.cost_model``, unit costs measured one by one by
-``python -m paper_repro.bench --calibrate``). Over every run of the reproduction it is compared with
+``python -m paper_repro calibrate-costs``). Over every run of the reproduction it is compared with
 the measured training wall time: R² (of measured against modelled, no fitting: the model has no free
 parameter), the least-squares line of measured on modelled seconds (``scipy.stats.linregress``:
 slope 1 and intercept 0 where the model is right; a slope below 1 where the unit costs, measured

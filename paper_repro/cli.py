@@ -1,4 +1,4 @@
-"""Command line: ``python -m paper_repro train|reproduce|check|figures|report ...``.
+"""Command line: ``python -m paper_repro train|reproduce|check|figures|report|pool|calibrate-costs ...``.
 
 Bad input gets one line on stderr and exit code 2, never a traceback.
 """
@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from paper_repro.argtypes import OneLineParser, add_sweep_arguments, nonneg_float, nonneg_int
+from paper_repro.argtypes import OneLineParser, add_sweep_arguments, nonneg_float, nonneg_int, positive_int
 from paper_repro.core.config import METHODS, ConfigError, make_config, make_env_config
 
 __all__ = ["main"]
@@ -152,7 +152,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         ),
         ("figures", "cmd_figures", "redraw every figure and the summary from stored runs, without training"),
     ):
-        p = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
+        p = _subcommand(sub, name, text)
         add_sweep_arguments(p, resume=None if name == "figures" else "ask")
         p.add_argument(
             "--figures-dir",
@@ -193,19 +193,56 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_check)
 
 
+def _subcommand(sub: argparse._SubParsersAction, name: str, text: str, more: str = ".") -> OneLineParser:
+    """A subcommand whose help is ``text`` and whose description is ``text`` capitalised, then ``more``."""
+    return sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + more)
+
+
 def _add_report(sub: argparse._SubParsersAction) -> None:
-    text = "rebuild every generated block of REPRODUCE.md and README.md from committed files"
-    p = sub.add_parser(
+    p = _subcommand(
+        sub,
         "report",
-        help=text,
-        description=text[0].upper() + text[1:] + " (expectations/*.json, docs/ambiguities.md, the "
-        "figures' metadata): no stored runs, no training.",
+        "rebuild every generated block of REPRODUCE.md and README.md from committed files",
+        " (expectations/*.json, docs/ambiguities.md, the figures' metadata): no stored runs, no training.",
     )
     p.add_argument("--check", action="store_true", help="write nothing; exit 1 if any block would change")
     from paper_repro.core.paths import REPO_ROOT
 
     p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
     p.set_defaults(func=("paper_repro.study.report_blocks", "cmd_report"))
+
+
+def _add_calibrate_costs(sub: argparse._SubParsersAction) -> None:
+    from paper_repro.core.paths import EXPECTATIONS
+
+    p = _subcommand(
+        sub,
+        "calibrate-costs",
+        "measure the unit costs of the modelled time on this machine and write them as JSON",
+        " (stats.cost_calibration: each piece of the compiled loop repeated alone, for every maze; SB3's "
+        "step and update where it is installed).",
+    )
+    p.add_argument(
+        "--units", type=positive_int, default=20_000, help="repetitions per unit cost (default 20000)"
+    )
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the measured pieces (default 0)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=EXPECTATIONS / "unit_costs.json",
+        help="the JSON file (default: the committed one)",
+    )
+    p.set_defaults(func=_cmd_calibrate_costs)
+
+
+def _cmd_calibrate_costs(args: argparse.Namespace) -> int:
+    from paper_repro.stats.cost_calibration import calibrate
+
+    doc = calibrate(args.out, args.units, args.seed)
+    for k, v in doc["costs"].items():
+        print(f"{k}: {v:.3f}")
+    print(f"wrote {args.out}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -227,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--b", required=True, metavar="JSON", help="set B's summary, e.g. expectations/powered_b.json")
     p.add_argument("--out", required=True, metavar="JSON", help="where the pooled summary goes")
     p.set_defaults(func=("paper_repro.study.pooling", "cmd_pool"))
+    _add_calibrate_costs(sub)
     return parser
 
 

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import json
 import re
-from pathlib import Path
 
 import pytest
 
@@ -28,32 +26,10 @@ def test_bench_runs_and_ends_with_the_speedup_line(
     assert "compile time" in out and "peak RSS" in out
 
 
-def test_unit_costs_and_calibrate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    out = tmp_path / "costs.json"
-    assert bench.main(["--calibrate", "--units", "200", "--out", str(out)]) == 0
-    doc = json.loads(out.read_text())
-    costs = doc["costs"]
-    assert set(costs) == {
-        "us_per_update",
-        "us_per_greedy_action",
-        "us_per_random_action",
-        "us_per_random_action_norep",
-        "us_per_env_step",
-        "us_per_episode_end_check_10x10",
-        "us_per_episode_end_check_15x15",
-        "us_per_episode_end_check_20x20",
-        "us_per_episode",
-    }
-    assert all(v > 0 for v in costs.values())
-    assert doc["repetitions"] == 200
-    assert {"git_revision", "packages", "machine", "date_utc"} <= set(doc["provenance"])
-    assert f"wrote {out}" in capsys.readouterr().out
-
-
 @pytest.mark.parametrize(
     "argv",
     [["--reps", "0"], ["--reps", "x"], ["--steps", "-5"], ["--steps", "10"], ["--seed", "-1"], ["--bogus"],
-     ["--units", "0"]],
+     ["--calibrate"]],
 )  # fmt: skip
 def test_bad_arguments_exit_2_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:

@@ -167,7 +167,7 @@ def test_every_experiment_script_bad_input(
     assert_nothing_written(workdir)
 
 
-HELP_COMMANDS = [[], ["train"], ["reproduce"], ["figures"], ["check"], ["pool"], ["report"]]
+HELP_COMMANDS = [[], ["train"], ["reproduce"], ["figures"], ["check"], ["pool"], ["report"], ["calibrate-costs"]]
 
 
 @pytest.mark.parametrize("name", [*CLI_EXPERIMENTS, "trainer_equivalence", "kernel_equivalence"])
@@ -189,7 +189,13 @@ def test_bench_has_help(capsys: pytest.CaptureFixture[str]) -> None:
     from paper_repro import bench
 
     code, out, _ = call(bench.main, ["--help"], capsys)
-    assert code == 0 and out.startswith("usage:") and "--calibrate" in out
+    assert code == 0 and out.startswith("usage:") and "calibrate-costs" in out and "--calibrate " not in out
+
+
+@pytest.mark.parametrize("argv", [["--units", "0"], ["--units", "x"], ["--seed", "-1"]])
+def test_calibrate_costs_bad_arguments(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    line = assert_one_line_error(*call(main, ["calibrate-costs", *argv], capsys))
+    assert "integer" in line
 
 
 @pytest.mark.skipif(

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -83,3 +85,24 @@ def test_matched_interval_is_pooled_steps_over_updates(tmp_path) -> None:
     assert n == round(steps / updates) and 2 <= n <= 6  # between C1 and C2
     assert ctx.control_arm("matched", "6x6:3") == ("traditional", {"train_every": n})
     assert ctx.control_arm("combined_fixed6", "6x6:3") == ("norep", {"train_every": 6})
+
+
+def test_calibrate_costs_writes_the_committed_format(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``python -m paper_repro calibrate-costs`` (stats.cost_calibration) writes what the committed
+    file holds, keys and units alike, and the cost model reads it back."""
+    from paper_repro.cli import main
+    from paper_repro.stats.cost_model import UNIT_COSTS
+
+    out = tmp_path / "costs.json"
+    assert main(["calibrate-costs", "--units", "200", "--out", str(out)]) == 0
+    doc, committed = json.loads(out.read_text()), json.loads(UNIT_COSTS.read_text())
+    assert set(doc) - {"sb3"} == set(committed) - {"sb3"}
+    assert doc["units"] == committed["units"] and set(doc["costs"]) == set(committed["costs"])
+    assert all(v > 0 for v in doc["costs"].values())
+    assert doc["repetitions"] == 200
+    assert {"git_revision", "packages", "machine", "date_utc"} <= set(doc["provenance"])
+    assert set(doc.get("sb3", committed["sb3"])) == set(committed["sb3"])
+    assert load_unit_costs(out).update == doc["costs"]["us_per_update"]
+    assert f"wrote {out}" in capsys.readouterr().out

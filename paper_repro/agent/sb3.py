@@ -74,12 +74,16 @@ except ImportError as exc:  # one clear line instead of SB3's module path
         "(or the 'bench' extra, which also carries stable-baselines3==2.9.2)"
     ) from exc
 
+import gymnasium as gym
+
 from paper_repro.agent.schedules import Lazy, Rate
 
 __all__ = [
     "LazyDQN",
     "LazyTrainFreq",
+    "RandomStarts",
     "RateTrainFreq",
+    "maze_dqn",
     "next_rate_step",
     "next_update_step",
     "restore_schedule",
@@ -511,3 +515,50 @@ class LazyDQN(DQN):
         else:  # a plain function, as SB3 accepts
             callbacks = CallbackList([lazy, ConvertCallback(callback)])
         return super().learn(total_timesteps, callback=callbacks, **kwargs)
+
+
+# -- SB3's DQN on the package's maze (the bench's baseline) --------------------------------------
+
+
+class RandomStarts(gym.Wrapper):
+    """Every reset starts on a random free cell (our exploring starts, A18) of the layout the env
+    already has: SB3's reset seed is not passed on, so SB3 trains on our run's maze."""
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        return self.env.reset(options={"random_start": True})
+
+
+def maze_dqn(seed: int = 0, learning_starts: int = 200) -> DQN:
+    """SB3's DQN with the paper's hyperparameters on the package's 10×10 maze (through the Gymnasium
+    API), the layout ``train()`` draws for ``seed``: the bench's baseline and the SB3 unit costs of
+    ``stats.cost_calibration``."""
+    import torch
+
+    from paper_repro.agent.trainer import seed_streams
+    from paper_repro.env.maze import MazeEnv
+
+    maze = MazeEnv(size=10, n_obstacles=9)
+    maze.reset(seed=int(seed_streams(seed)["layout"].generate_state(1)[0]))  # train()'s layout
+    env = RandomStarts(maze)
+    return DQN(
+        "MlpPolicy",
+        env,
+        learning_rate=0.01,
+        gamma=0.9,
+        batch_size=32,
+        buffer_size=5000,
+        learning_starts=learning_starts,
+        target_update_interval=200,  # env steps; = 200 updates with train_freq 1, 1 gradient step
+        train_freq=1,
+        gradient_steps=1,
+        exploration_initial_eps=0.1,
+        exploration_final_eps=0.1,
+        exploration_fraction=1.0,  # ε = 0.1
+        policy_kwargs=dict(
+            net_arch=[10, 10], optimizer_class=torch.optim.RMSprop, activation_fn=torch.nn.ReLU
+        ),
+        max_grad_norm=1e9,  # effectively no clipping
+        device="cpu",
+        seed=seed,
+        verbose=0,
+    )

@@ -576,7 +576,7 @@ def block_speed(root: Path, _: str | None = None) -> str:
         out += [
             "",
             f"Unit costs of the secondary modelled time, µs (`expectations/unit_costs.json`, `python -m "
-            f"paper_repro.bench --calibrate`; {_machine(prov)}, {_when(prov)}, training code "
+            f"paper_repro calibrate-costs`; {_machine(prov)}, {_when(prov)}, training code "
             f"`{prov.get('code_version')}`): {units}" + (f"; Stable-Baselines3 DQN: {sb3}" if sb3 else "") + ".",
         ]
     return "\n".join(out).strip()

@@ -290,29 +290,28 @@ class Streams(NamedTuple):
 # ------------------------------------------------------------------------ Algorithm 3: the run
 
 
+@qnet.one_blas_thread()
+@qnet.flush_subnormals()  # A50
 def train(config: TrainConfig, seed: int, *, schedule: Any = None, explorer: Any = None) -> RunResult:
     """Train one DQN run; stop when solved (``config.stop_when_solved``), at a budget
     (``max_env_steps``, ``max_cost``, ``max_episodes``). A config with ``env`` set is a
-    Gymnasium task: ``paper_repro.agent.gym_trainer.train_gym`` runs it (dispatched through
-    ``paper_repro.dispatch``). Wide layers multiply through BLAS (:data:`qnet.BLAS_MIN_WEIGHTS`),
+    Gymnasium task: ``paper_repro.agent.gym_trainer.train_gym`` runs it. Wide layers multiply through BLAS (:data:`qnet.BLAS_MIN_WEIGHTS`),
     on one thread, and subnormal floats are flushed to zero (:func:`qnet.flush_subnormals`, A50).
 
     ``schedule`` / ``explorer``: run this schedule object (a class with ``RULE`` and ``params()``,
     see ``schedules``) or explorer object (a class with ``FORBID`` and ``compiled()``, see
     ``exploration``) on the maze instead of the config's (not part of the config, so not of a
-    stored run's key: for experiments and tests)."""
-    with qnet.one_blas_thread(), qnet.flush_subnormals():  # A50
-        if config.env is not None:
-            from paper_repro.agent.gym_trainer import train_gym
+    stored run's key: for experiments and tests).
 
-            if schedule is not None or explorer is not None:
-                raise ValueError("schedule= and explorer= overrides apply to the maze only")
-            return train_gym(config, seed)
-        return _train_maze(config, seed, schedule, explorer)
+    On the maze, the config takes its one other form here: the kernels' records (:class:`Hyper`,
+    :class:`Protocol`, :class:`Maze`, :class:`Learner`, the schedule's and the explorer's
+    ``Compiled``), built once before the episode loop."""
+    if config.env is not None:
+        from paper_repro.agent.gym_trainer import train_gym
 
-
-def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) -> RunResult:
-    """:func:`train` on the maze: Algorithm 3."""
+        if schedule is not None or explorer is not None:
+            raise ValueError("schedule= and explorer= overrides apply to the maze only")
+        return train_gym(config, seed)
     compile_s = warm_up()
     streams = seed_streams(seed)
     c = config
@@ -346,6 +345,8 @@ def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) ->
     streams_ = Streams(
         np.random.default_rng(streams["explore"]), np.random.default_rng(streams["replay"]), env.np_random
     )
+    hyper, memory_ = _hyper(c), Memory(memory.table, memory.actions, memory.state)
+    schedule_, explorer_ = schedules.compiled(schedule), explorer.compiled()
 
     result = RunResult.empty(c, seed, layout.shortest_path_length)
     ep_rec: dict[str, list] = {k: [] for k in EPISODE_FIELDS}
@@ -356,10 +357,7 @@ def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) ->
     clocks[Clock.LOOP] = t_loop = time.perf_counter()
 
     while not counts[Count.DONE] and counts[Count.EPISODES] < c.max_episodes:
-        n, n_policy = run_episodes(
-            _hyper(c), protocol, maze, learner, Memory(memory.table, memory.actions, memory.state),
-            schedules.compiled(schedule), explorer.compiled(), run, streams_,
-        )  # fmt: skip
+        n, n_policy = run_episodes(hyper, protocol, maze, learner, memory_, schedule_, explorer_, run, streams_)
         for j, name in enumerate(EPISODE_FIELDS):
             column = run.records[:n, j]
             ep_rec[name].extend(column.astype(np.int64).tolist() if name in INT_FIELDS else column.tolist())
@@ -379,7 +377,6 @@ def _train_maze(config: TrainConfig, seed: int, schedule: Any, explorer: Any) ->
         forward_passes=greedy + int(2 * counts[Count.CHECKS] + counts[Count.SIGNAL_FORWARDS]) + 2 * updates,
         greedy_forwards=greedy,
         random_actions=random_actions,
-        repetitions=int(counts[Count.REP_BACK]),
         repetitions_back=int(counts[Count.REP_BACK]),
         repetitions_stay=int(counts[Count.REP_STAY]),
         resamples_rejected=explorer.rejected,
@@ -425,12 +422,7 @@ def _maze(c: TrainConfig, env: MazeEnv) -> Maze:
 def _learner(c: TrainConfig, init: np.random.SeedSequence, n_cells: int, n_free: int) -> Learner:
     """Both nets from the init stream, the optimiser state and every workspace, allocated once."""
     gen = torch.Generator().manual_seed(int(init.generate_state(1)[0]))
-    eval_net = qnet.init_params(c.hidden, c.init, gen)
-    # The target net's own draw, discarded (the target net starts as a copy of the evaluate net).
-    # It is kept so that the init stream is drawn exactly as the numpy oracle and every stored
-    # run drew it. Nothing is drawn from ``gen`` after it, so it does not change this run's
-    # initial weights; anything drawn from ``gen`` later would depend on it.
-    qnet.init_params(c.hidden, c.init, gen)
+    eval_net = qnet.init_params(c.hidden, c.init, gen)  # the target net starts as its copy
     sizes = qnet.layer_sizes(c.hidden)
     return Learner(
         eval_net=eval_net,

@@ -43,9 +43,10 @@ from paper_repro.experiments import beyond_classic_control as beyond  # its shar
 from paper_repro.plotting import figure
 from paper_repro.scripts import cli_main
 from paper_repro.store.provenance import provenance, registry_hash
-from paper_repro.study.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims, sb3_labels, sb3_level
+from paper_repro.study.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims
 from paper_repro.study.context import Context
 from paper_repro.study.measures import SIGNAL_COLUMN, calibrate_threshold
+from paper_repro.study.rules import sb3_labels, sb3_level
 from paper_repro.study.scales import SB3_ORDER_SEED, SB3_SCALES, SB3Scale
 
 NAME = "beyond_sb3"

@@ -17,11 +17,11 @@ from pathlib import Path
 
 from paper_repro.plotting import figure, paired_bars
 from paper_repro.scripts import cli_main
-from paper_repro.study.claims import CONTROLS, Measurement
+from paper_repro.study.claims import Measurement
 from paper_repro.study.comparisons import compare, paired_runs
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, until_solved
-from paper_repro.study.scales import MAZE_IDS
+from paper_repro.study.scales import CONTROLS, MAZE_IDS
 
 NAME = "controls"
 CLAIMS = [f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")]

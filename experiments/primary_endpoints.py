@@ -1,5 +1,5 @@
 """The primary endpoints (register A54-A57): lazy, no repetition and combined against traditional,
-per maze and averaged over the mazes, each family corrected with Holm (``claims.decide_families``).
+per maze and averaged over the mazes, each family corrected with Holm (``rules.decide_families``).
 
 * compute to solve at equal compute, env steps + ρ × updates at ρ = 2 (the paper's setting) and
   ρ = 32 (a compiled trainer), every arm followed to the horizon the traditional arm's budget costs;

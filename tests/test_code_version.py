@@ -74,7 +74,7 @@ def test_the_installed_version_is_the_copy_of_it(copy: Path) -> None:
         ("agent/trainer.py", "CHUNK = 1024", "CHUNK = (\n    1024\n)"),
         # a module that no training loop imports
         ("stats/paired.py", "import math\n", "import math\n\nEDITED = 1\n"),
-        ("study/claims.py", "import math\n", "import math\n\nEDITED = 1\n"),
+        ("study/claims.py", "from __future__ import annotations\n", "from __future__ import annotations\n\nEDITED = 1\n"),
     ],
 )
 def test_edits_that_keep_the_version(copy: Path, name: str, old: str, new: str) -> None:
@@ -121,5 +121,5 @@ def test_registry_hash_stays_byte_based(monkeypatch: pytest.MonkeyPatch, tmp_pat
         (tmp_path / name).write_bytes((PACKAGE / name).read_bytes())
     monkeypatch.setattr(provenance, "_PACKAGE_DIR", tmp_path)
     assert provenance._hash_files(provenance.REGISTRY_MODULES) == before
-    edit(tmp_path / "study/claims.py", "import math\n", "import math  # a comment\n")
+    edit(tmp_path / "study/claims.py", "from __future__ import annotations\n", "from __future__ import annotations  # a comment\n")
     assert provenance._hash_files(provenance.REGISTRY_MODULES) != before

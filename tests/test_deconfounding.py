@@ -11,7 +11,8 @@ import pytest
 from paper_repro.core.config import make_config
 from paper_repro.stats.cost_model import UnitCosts, counts_at, load_unit_costs, modelled_seconds
 from paper_repro.store.result import RunResult
-from paper_repro.study.claims import Measurement, decide
+from paper_repro.study.claims import Measurement
+from paper_repro.study.rules import decide
 
 COSTS = UnitCosts(update=10.0, greedy_action=0.5, random_action=0.25, random_action_norep=0.5, env_step=0.1,
                   episode=2.0, episode_end_check={10: 8.0, 20: 40.0})  # fmt: skip

@@ -10,7 +10,7 @@ import pytest
 
 from paper_repro.core.config import make_config
 from paper_repro.store.result import RunResult
-from paper_repro.study.claims import CLAIMS, Measurement, decide_families
+from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.endpoints import (
     compute_horizon,
     compute_to_solve,
@@ -21,6 +21,7 @@ from paper_repro.study.endpoints import (
     success_after_fixed_schedule,
     updates_to_solve,
 )
+from paper_repro.study.rules import decide_families
 
 B = 1000  # a budget of 1000 env steps; C3 = 200, so the traditional arm makes 800 updates
 

@@ -11,9 +11,10 @@ import pytest
 
 from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.check import check_summary
-from paper_repro.study.claims import CLAIMS, Measurement, decide
+from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.context import Context, MissingRuns
 from paper_repro.study.reproduce import reproduction_runs, run_all
+from paper_repro.study.rules import decide
 from paper_repro.study.scales import MAZE_IDS, Protocol
 
 #: The per-maze suffixes of the registry's ids (``scales.MAZE_IDS``) and their average.
@@ -36,7 +37,8 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
-    from paper_repro.study.claims import CONTROLS, PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS
+    from paper_repro.study.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS
+    from paper_repro.study.scales import CONTROLS
 
     assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
     readings = {f"{c}{r}" for c in TIME_CLAIMS for r in (".modelled", ".rmst")}

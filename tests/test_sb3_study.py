@@ -15,7 +15,8 @@ import pytest
 from paper_repro.agent.schedules import Rate
 from paper_repro.study import verdicts
 from paper_repro.study.artefacts import load_experiment
-from paper_repro.study.claims import CLAIMS, SB3_COMPARISONS, sb3_claims, sb3_labels, sb3_level
+from paper_repro.study.claims import CLAIMS, SB3_COMPARISONS, sb3_claims
+from paper_repro.study.rules import sb3_labels, sb3_level
 from paper_repro.study.scales import SB3_SCALES
 
 needs_sb3 = pytest.mark.skipif(

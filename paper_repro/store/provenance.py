@@ -53,7 +53,7 @@ RECORDED_PACKAGES: tuple[str, ...] = (
 
 #: The files that declare what is claimed, how it is decided and what each scale runs: their hash is
 #: recorded in every summary, so a verdict can be traced to the rules that were declared before it.
-REGISTRY_MODULES: tuple[str, ...] = ("study/claims.py", "study/scales.py", "study/verdicts.py")
+REGISTRY_MODULES: tuple[str, ...] = ("study/claims.py", "study/rules.py", "study/scales.py", "study/verdicts.py")
 
 
 def _hash_files(names: tuple[str, ...]) -> str:

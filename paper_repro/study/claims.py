@@ -1,67 +1,17 @@
 """The claims registry: every number of ``shared/paper/claims.md``, its metric, its verdict rule and
 its check tolerance, fixed in code *before* any measurement and never tuned afterwards.
 
-This module is the one place where verdicts are decided. An experiment measures (a
-:class:`Measurement`: our number, its CI and, in ``details``, the quantities a rule reads); the
-claim's rule turns that into one of :data:`VERDICTS` (:func:`decide`); ``check`` compares a re-run
+An experiment measures (a :class:`Measurement`: our number, its CI and, in ``details``, the
+quantities a rule reads); the claim's declared rule turns that into one of :data:`VERDICTS`
+(:func:`paper_repro.study.rules.decide`); ``check`` compares a re-run
 with committed expectations within the claim's check tolerance (:func:`check_summary` in
 ``paper_repro.study.check`` reads them from here).
 
 Verdicts: ``reproduced``, ``partly``, ``not reproduced``, ``inconclusive`` (the data cannot say).
 
-Rules (``Claim.rule``; parameters in ``Claim.params``):
-
-``effect``
-    A paired relative change (treatment vs traditional, a fraction: -0.4779 is a 47.79 % cut), the
-    paper's statistic: mean time of the treatment over mean time of the traditional method, minus 1
-    (for an average over mazes, the mean of the per-maze changes). With m that change, [lo, hi] its
-    95 % paired bootstrap CI over seeds, p the paper's value, tol the tolerance (absolute, in the
-    same fraction units) and mde the smallest change of the reported statistic the paired design
-    detects with 80 % power:
-
-    * the CI excludes 0 on the paper's side: ``reproduced`` if |m - p| <= tol, else ``partly``
-      (the direction holds, the size does not);
-    * the CI excludes 0 on the other side: ``not reproduced``;
-    * the CI contains 0: ``not reproduced`` if the CI also excludes [p - tol, p + tol] (the
-      paper's effect is ruled out) and mde <= |p|; otherwise ``inconclusive``.
-``value``
-    A level (e.g. a percentage as a fraction): ``reproduced`` if |m - p| <= tol, ``partly`` if
-    |m - p| <= 2 tol, ``not reproduced`` if the CI lies entirely outside [p - 2 tol, p + 2 tol],
-    otherwise ``inconclusive``.
-``ratio``
-    A count whose absolute size depends on run length: ``reproduced`` if ours / paper lies in
-    [1/tol, tol], ``partly`` within [1/tol², tol²], else ``not reproduced``.
-``config``
-    A setting: ``reproduced`` if ours equals the paper's, else ``not reproduced``.
-``subset``
-    A list setting (``a,b,c``): ``reproduced`` if equal, ``partly`` if ours is a proper subset of the
-    paper's, else ``not reproduced``.
-``count``
-    A count of repetitions: ``reproduced`` if equal to the paper's, else ``partly``.
-``share``
-    ``details["share_settled"]`` (a fraction of runs): ``reproduced`` if >= ``reproduced_at``,
-    ``partly`` if >= ``partly_at``, else ``not reproduced``.
-``step_sweep``
-    Per maze, from ``details["per_maze"][maze]`` (``mean_time_s`` per N and ``n2_vs_n1_p``) three
-    tests: (1) N = 2 is faster than N = 1 (lower mean and Wilcoxon p < ``alpha``); (2) the largest
-    drop of the mean between consecutive N is the one to N = 2; (3) every N >= 6 is within
-    ``flat_within`` of N = 6. All three on every maze: ``reproduced``; (1) on every maze: ``partly``;
-    else ``not reproduced``.
-``equivalence``
-    ``details["success_tost"]`` / ``["optimality_tost"]`` (paired TOST within the margins
-    ``success_margin`` / ``optimality_margin``): both equivalent ``reproduced``, one ``partly``,
-    success lower by more than its margin (upper TOST bound below -margin) ``not reproduced``, else
-    ``inconclusive``.
-``increasing``
-    ``details["mean_time_s"]`` per maze in size order and ``details["wilcoxon_p_20_vs_10"]``: strictly
-    increasing and p < ``alpha`` ``reproduced``; increasing only ``partly``; fewer than two mazes
-    ``inconclusive``; else ``not reproduced``.
-``ci_below_zero``
-    ``reproduced`` if the CI lies below 0, ``not reproduced`` if above, else ``inconclusive``.
-``superiority``
-    A claim the paper implies but does not measure (the matched controls): ``reproduced`` if the CI
-    lies below 0; ``not reproduced`` if it lies above 0 or inside [-tol, tol] (equivalence: no
-    difference worth the name); else ``inconclusive``.
+The rules that turn a measurement into a verdict (``Claim.rule``) are in
+:mod:`paper_repro.study.rules`; the seeds T is calibrated on and the control arms are the
+protocol's (:mod:`paper_repro.study.scales`).
 
 Every training-time claim is read three ways (:data:`READINGS`): ``wall`` seconds (the paper's
 reading, machine-dependent; the bare ``<id>``), ``modelled`` seconds (``<id>.modelled``: Σ count ×
@@ -72,18 +22,13 @@ the id of a claim under a reading.
 
 from __future__ import annotations
 
-import itertools
-import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from paper_repro.core.jsonsafe import json_safe
-from paper_repro.study import verdicts as labels
+from paper_repro.study.scales import CONTROLS
 
 __all__ = [
-    "CALIBRATION_SEEDS",
-    "CALIBRATION_SEEDS_B",
     "CLAIMS",
     "COUNT_KEYS",
     "READINGS",
@@ -93,11 +38,8 @@ __all__ = [
     "VERDICTS",
     "Claim",
     "Measurement",
-    "decide",
     "reading_id",
     "sb3_claims",
-    "sb3_labels",
-    "sb3_level",
 ]
 
 VERDICTS = ("reproduced", "partly", "not reproduced", "inconclusive")
@@ -210,243 +152,6 @@ class Measurement:
             "equivalence": self.equivalence,
             "details": json_safe(self.details),
         }
-
-
-# -- the rules --------------------------------------------------------------------------------------
-def _fin(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _effect(c: Claim, m: Measurement) -> str:
-    p, tol, x, lo, hi = c.paper, c.tolerance, m.ours, m.ci_low, m.ci_high
-    assert isinstance(p, (int, float)) and tol is not None
-    if not (_fin(x) and _fin(lo) and _fin(hi)):
-        return "inconclusive"
-    sign = 1.0 if p > 0 else -1.0
-    if sign * lo > 0 and sign * hi > 0:  # CI excludes 0 on the paper's side
-        return "reproduced" if abs(x - p) <= tol else "partly"
-    if sign * lo < 0 and sign * hi < 0:  # CI excludes 0 on the other side
-        return "not reproduced"
-    powered = _fin(m.mde) and m.mde <= abs(p)
-    rules_out_paper = hi < p - tol or lo > p + tol
-    return "not reproduced" if rules_out_paper and powered else "inconclusive"
-
-
-def _value(c: Claim, m: Measurement) -> str:
-    p, tol, x, lo, hi = c.paper, c.tolerance, m.ours, m.ci_low, m.ci_high
-    assert isinstance(p, (int, float)) and tol is not None
-    if not _fin(x):
-        return "inconclusive"
-    if abs(x - p) <= tol:
-        return "reproduced"
-    if abs(x - p) <= 2 * tol:
-        return "partly"
-    if _fin(lo) and _fin(hi) and (hi < p - 2 * tol or lo > p + 2 * tol):
-        return "not reproduced"
-    return "inconclusive"
-
-
-def _ratio(c: Claim, m: Measurement) -> str:
-    p, tol, x = c.paper, c.tolerance, m.ours
-    assert isinstance(p, (int, float)) and tol is not None
-    if not _fin(x) or p == 0:
-        return "inconclusive"
-    r = x / p
-    if 1 / tol <= r <= tol:
-        return "reproduced"
-    return "partly" if 1 / tol**2 <= r <= tol**2 else "not reproduced"
-
-
-def _config(c: Claim, m: Measurement) -> str:
-    return "reproduced" if m.ours == c.paper else "not reproduced"
-
-
-def _subset(c: Claim, m: Measurement) -> str:
-    ours, paper = set(str(m.ours).split(",")), set(str(c.paper).split(","))
-    return "reproduced" if ours == paper else "partly" if ours < paper else "not reproduced"
-
-
-def _count(c: Claim, m: Measurement) -> str:
-    return "reproduced" if m.ours == c.paper else "partly"
-
-
-def _share(c: Claim, m: Measurement) -> str:
-    share = m.details.get("share_settled")
-    if not _fin(share):
-        return "inconclusive"
-    return (
-        "reproduced"
-        if share >= c.param("reproduced_at")
-        else "partly"
-        if share >= c.param("partly_at")
-        else "not reproduced"
-    )
-
-
-def step_sweep_tests(per_maze: dict[str, Any], alpha: float, flat_within: float) -> dict[str, dict[str, Any]]:
-    """The three Fig 5 tests of every maze, from its mean times per N and the N = 2 vs 1 p-value."""
-    out = {}
-    for maze, d in per_maze.items():
-        means = {int(n): float(v) for n, v in d["mean_time_s"].items()}
-        ns = sorted(means)
-        p = d.get("n2_vs_n1_p")
-        faster = 1 in means and 2 in means and means[2] < means[1] and _fin(p) and p < alpha
-        drops = {b: means[a] - means[b] for a, b in itertools.pairwise(ns)}
-        biggest = max(drops, key=drops.__getitem__) if drops else None
-        flat = 6 in means and all(abs(means[n] - means[6]) <= flat_within * means[6] for n in ns if n >= 6)
-        out[maze] = {"n2_faster": bool(faster), "biggest_drop_at": biggest, "flat_from_6": bool(flat)}
-    return out
-
-
-def _step_sweep(c: Claim, m: Measurement) -> str:
-    tests = step_sweep_tests(m.details["per_maze"], c.param("alpha"), c.param("flat_within"))
-    m.details["tests"] = tests  # what the verdict was read from, kept in the summary
-    if not tests:
-        return "inconclusive"
-    if all(t["n2_faster"] and t["biggest_drop_at"] == 2 and t["flat_from_6"] for t in tests.values()):
-        return "reproduced"
-    return "partly" if all(t["n2_faster"] for t in tests.values()) else "not reproduced"
-
-
-def _equivalence(c: Claim, m: Measurement) -> str:
-    s, o = m.details["success_tost"], m.details["optimality_tost"]
-    if s["equivalent"] and o["equivalent"]:
-        return "reproduced"
-    if s["equivalent"] or o["equivalent"]:
-        return "partly"
-    if _fin(s["ci_high"]) and s["ci_high"] < -c.param("success_margin"):
-        return "not reproduced"
-    return "inconclusive"
-
-
-def _increasing(c: Claim, m: Measurement) -> str:
-    means = list(m.details["mean_time_s"].values())  # in maze-size order
-    if len(means) < 2:
-        return "inconclusive"
-    increasing = all(a < b for a, b in itertools.pairwise(means))
-    p = m.details.get("wilcoxon_p_20_vs_10")
-    if increasing and _fin(p) and p < c.param("alpha"):
-        return "reproduced"
-    return "partly" if increasing else "not reproduced"
-
-
-def _ci_below_zero(c: Claim, m: Measurement) -> str:
-    lo, hi = m.ci_low, m.ci_high
-    if _fin(hi) and hi < 0:
-        return "reproduced"
-    if _fin(lo) and lo > 0:
-        return "not reproduced"
-    return "inconclusive"
-
-
-def _superiority(c: Claim, m: Measurement) -> str:
-    lo, hi, tol = m.ci_low, m.ci_high, c.tolerance
-    assert tol is not None
-    if not (_fin(lo) and _fin(hi)):
-        return "inconclusive"
-    if hi < 0:
-        return "reproduced"
-    if lo > 0 or (-tol <= lo and hi <= tol):
-        return "not reproduced"
-    return "inconclusive"
-
-
-RULES: dict[str, Callable[[Claim, Measurement], str]] = {
-    "effect": _effect,
-    "value": _value,
-    "ratio": _ratio,
-    "config": _config,
-    "subset": _subset,
-    "count": _count,
-    "share": _share,
-    "step_sweep": _step_sweep,
-    "equivalence": _equivalence,
-    "increasing": _increasing,
-    "ci_below_zero": _ci_below_zero,
-    "superiority": _superiority,
-}
-
-
-def _interval(c: Claim, m: Measurement) -> str:
-    """A primary claim: its labels come from :func:`decide_families` (Holm within the family)."""
-    return "pending"
-
-
-def _yoked(c: Claim, m: Measurement) -> str:
-    """The yoked control: ``adaptive faster`` (95 % CI below 0), ``control faster`` (above), else
-    ``no difference detected`` (no equivalence zone is claimed: A55)."""
-    lo, hi = m.ci_low, m.ci_high
-    if not (_fin(lo) and _fin(hi)):
-        return "inconclusive"
-    return "adaptive faster" if hi < 0 else "control faster" if lo > 0 else "no difference detected"
-
-
-RULES["interval"] = _interval
-RULES["yoked"] = _yoked
-
-
-def decide(m: Measurement) -> str:
-    """The verdict of ``m`` under its claim's declared rule; also stored in ``m.verdict``. A
-    secondary claim with a numeric CI also gets the interval labels of its 95 % CI (no correction
-    for multiplicity: secondary), beside its verdict."""
-    c = CLAIMS[m.claim]
-    m.verdict = RULES[c.rule](c, m)
-    if not c.primary and _fin(m.ci_low) and _fin(m.ci_high) and c.unit == "%":
-        m.direction = labels.direction((m.ci_low, m.ci_high))
-        if isinstance(c.paper, (int, float)) and c.tolerance is not None and c.rule == "effect":
-            m.size = labels.size((m.ci_low, m.ci_high), float(c.paper), c.tolerance)
-    return m.verdict
-
-
-def decide_families(measurements: list[Measurement], alpha: float = FAMILY_ALPHA) -> None:
-    """The labels of every primary claim, family by family (register A56).
-
-    ``direction`` is ``decrease`` / ``increase`` where Holm's step-down test over the family rejects
-    "no change" (each claim's p-value is ``details["p_value"]``, the bootstrap p-value dual to its
-    percentile CI, so a rejection is the CI at the claim's Holm level lying on one side of 0), else
-    ``undetermined``. ``size`` is read from the CI at the Bonferroni level ``1 - alpha / m``
-    (``details["ci_family"]``), against the paper's value ± the tolerance; None without a paper
-    value. A no-loss claim's ``equivalence`` is ``no loss`` when that CI's lower end lies above
-    minus its margin, ``loss`` when its upper end lies below it, else ``undetermined``. ``verdict``
-    then holds the labels as one string, so ``check`` compares them."""
-    by_family: dict[str, list[Measurement]] = {}
-    for m in measurements:
-        c = CLAIMS[m.claim]
-        if c.primary:
-            assert c.family is not None
-            by_family.setdefault(c.family, []).append(m)
-    for ms in by_family.values():
-        p = {m.claim: m.details.get("p_value", math.nan) for m in ms}
-        p = {k: (v if _fin(v) else math.nan) for k, v in p.items()}
-        tested = labels.holm(p, alpha)
-        for m in ms:
-            c = CLAIMS[m.claim]
-            t = tested[m.claim]
-            m.details["p_holm"] = t["p_adjusted"]
-            m.details["family_size"] = len(ms)
-            if t["reject"] and _fin(m.ours):
-                m.direction = "decrease" if m.ours < 0 else "increase"
-            else:
-                m.direction = "undetermined"
-            lo, hi = m.details.get("ci_family", (math.nan, math.nan))
-            if c.rule == "interval" and c.id.startswith("primary.no_loss"):
-                margin = c.param("margin")
-                m.equivalence = (
-                    "no loss" if _fin(lo) and lo > -margin else "loss" if _fin(hi) and hi < -margin else "undetermined"
-                )
-            elif isinstance(c.paper, (int, float)) and c.tolerance is not None:
-                m.size = labels.size((lo, hi), float(c.paper), c.tolerance) if _fin(lo) and _fin(hi) else "undetermined"
-            m.verdict = ", ".join(x for x in (m.direction, m.size, m.equivalence) if x is not None)
-
-
-# -- declared with the claims: what T is calibrated on ------------------------------------------------
-#: The seeds T is calibrated on (Fig 4, §4.2): disjoint from every scale's evaluation seeds, so that
-#: the threshold is never fitted on the runs it is then compared on (register A30). A scale that
-#: calibrates on n seeds uses the first n.
-CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
-#: The second powered seed set's own calibration seeds (register A58): set B calibrates T and the
-#: matched N afresh, so that the replication includes the calibration's variance.
-CALIBRATION_SEEDS_B: tuple[int, ...] = tuple(range(20_000, 20_100))
 
 
 # -- check tolerances -------------------------------------------------------------------------------
@@ -676,20 +381,6 @@ _claims += [
 ]
 
 # -- matched controls: is it the adaptivity, or just fewer updates? -------------------------------------
-#: Control arm -> (what it is, the method it is compared with, its fixed-N arm). ``matched`` trains every
-#: N steps with N = the realised mean interval (env steps / updates) of the compared lazy method on the
-#: calibration seeds, per maze, rounded (register A33).
-CONTROLS: dict[str, tuple[str, str, str]] = {
-    "matched": ("lazy vs fixed N matched to lazy's realised interval", "lazy", "matched"),
-    "fixed6": ("lazy vs fixed N = C2 = 6", "lazy", "6"),
-    "fixed2": ("lazy vs fixed N = C1 = 2", "lazy", "2"),
-    "combined_matched": (
-        "combined vs no repetition at a fixed N matched to combined's interval",
-        "combined",
-        "matched",
-    ),
-    "combined_fixed6": ("combined vs no repetition at fixed N = 6", "combined", "6"),
-}
 _CTRL = (
     "relative change of the mean modelled training seconds until solved, {method} vs the control arm, paired "
     "by seed; updates to solve and success rates in the details. reproduced: the adaptive schedule is faster "
@@ -874,21 +565,4 @@ def sb3_claims(envs: tuple[str, ...] | list[str]) -> dict[str, Claim]:
             cid = f"sb3.{comp}.{env}"
             tol = SB3_RATE_TOLERANCE if rule == "match" else None
             out[cid] = Claim(cid, f"{what}, {env}", None, metric, f"sb3_{rule}", tol, params=(("centre", centre),))
-    return out
-
-
-def sb3_level(n_envs: int) -> float:
-    """The CI level of every SB3 label: Bonferroni over the envs of one comparison."""
-    return labels.bonferroni_level(n_envs, SB3_ALPHA)
-
-
-def sb3_labels(claim: Claim, ci: tuple[float, float]) -> dict[str, str]:
-    """The labels of an SB3 claim from its CI at :func:`sb3_level`: ``direction`` (about the
-    claim's centre) and, for a ``sb3_match`` claim, ``match``."""
-    centre = claim.param("centre")
-    lo, hi = (float(v) for v in ci)
-    out = {"direction": labels.direction((lo - centre, hi - centre))}
-    if claim.rule == "sb3_match":
-        assert claim.tolerance is not None
-        out["match"] = labels.match((lo, hi), claim.tolerance, centre)
     return out

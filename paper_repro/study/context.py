@@ -142,9 +142,9 @@ class Context:
         return int(self._calibrated[key])
 
     def control_arm(self, control: str, maze: str) -> tuple[str, dict[str, Any]]:
-        """(method, overrides) of a control arm of ``claims.CONTROLS``: the fixed-N schedule, with
+        """(method, overrides) of a control arm of ``scales.CONTROLS``: the fixed-N schedule, with
         no repetition removal for the lazy method's controls and with it for the combined one's."""
-        from paper_repro.study.claims import CONTROLS
+        from paper_repro.study.scales import CONTROLS
 
         _, method, n = CONTROLS[control]
         every = self.matched_interval(method, maze) if n == "matched" else int(n)

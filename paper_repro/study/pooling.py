@@ -20,8 +20,9 @@ from typing import Any
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.stats.paired import seeds_needed
 from paper_repro.store.provenance import provenance, registry_hash
-from paper_repro.study.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS, Measurement, decide_families
+from paper_repro.study.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS, Measurement
 from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
+from paper_repro.study.rules import decide_families
 from paper_repro.study.scales import MAZE_IDS
 from paper_repro.study.verdicts import replication
 

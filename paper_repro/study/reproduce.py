@@ -31,10 +31,11 @@ from paper_repro.core.paths import EXPECTATIONS, require_checkout
 from paper_repro.store.cache import ResultStore, write_atomic
 from paper_repro.store.provenance import code_version, provenance, registry_hash
 from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
-from paper_repro.study.claims import CLAIMS, Measurement, decide, decide_families
+from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.context import Context, MissingRuns, build_context, committed_summary
 from paper_repro.study.report import print_measurements, verdict_table
 from paper_repro.study.report_blocks import regenerate
+from paper_repro.study.rules import decide, decide_families
 from paper_repro.study.runner import RunSpec
 from paper_repro.study.scales import SWEEP_ORDER_SEED
 
@@ -71,7 +72,7 @@ def matching_runs(ctx: Context) -> list[RunSpec]:
 def arms(ctx: Context, maze: str) -> list[tuple[str, dict[str, Any]]]:
     """Every arm a reproduction runs on ``maze``: (method, overrides). The lazy arms carry T,
     calibrated on the calibration runs."""
-    from paper_repro.study.claims import CONTROLS
+    from paper_repro.study.scales import CONTROLS
 
     sweep = [("traditional", {"train_every": n}) for n in ctx.protocol.sweep_n if n > 1]
     lazy = [(m, ctx.method_overrides(m, maze)) for m in ("lazy", "combined")]

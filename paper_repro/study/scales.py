@@ -6,9 +6,36 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from paper_repro.study.claims import CALIBRATION_SEEDS, CALIBRATION_SEEDS_B
+# -- the seeds T is calibrated on (register A30, A58) -------------------------------------------------
+#: The seeds T is calibrated on (Fig 4, §4.2): disjoint from every scale's evaluation seeds, so that
+#: the threshold is never fitted on the runs it is then compared on (register A30). A scale that
+#: calibrates on n seeds uses the first n.
+CALIBRATION_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
+#: The second powered seed set's own calibration seeds (register A58): set B calibrates T and the
+#: matched N afresh, so that the replication includes the calibration's variance.
+CALIBRATION_SEEDS_B: tuple[int, ...] = tuple(range(20_000, 20_100))
+
+# -- the matched controls' arms (register A33) ----------------------------------------------------------
+#: Control arm -> (what it is, the method it is compared with, its fixed-N arm). ``matched`` trains every
+#: N steps with N = the realised mean interval (env steps / updates) of the compared lazy method on the
+#: calibration seeds, per maze, rounded (register A33).
+CONTROLS: dict[str, tuple[str, str, str]] = {
+    "matched": ("lazy vs fixed N matched to lazy's realised interval", "lazy", "matched"),
+    "fixed6": ("lazy vs fixed N = C2 = 6", "lazy", "6"),
+    "fixed2": ("lazy vs fixed N = C1 = 2", "lazy", "2"),
+    "combined_matched": (
+        "combined vs no repetition at a fixed N matched to combined's interval",
+        "combined",
+        "matched",
+    ),
+    "combined_fixed6": ("combined vs no repetition at fixed N = 6", "combined", "6"),
+}
+
 
 __all__ = [
+    "CALIBRATION_SEEDS",
+    "CALIBRATION_SEEDS_B",
+    "CONTROLS",
     "MAZE_IDS",
     "PAPER_MAZES",
     "POWERED_SEEDS",

@@ -446,6 +446,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"update alone: {costs['us_per_update']:.3f} µs (sample + dqn_update + target test, "
         f"{min(20_000, 4 * steps):,} updates)"
     )
+    # What the ratio to SB3 could be with the update at its floor and the rest of a step as measured:
+    # the bound the two targets share on this CPU.
+    rest_us = 1e6 / med["compiled"] - costs["us_per_update"]
+    at_floor = (1e6 / med["sb3"]) / (rest_us + floor_us)
+    print(
+        f"speedup_vs_sb3 with the update at the floor: {at_floor:.0f} (the rest of a step {rest_us:.2f} µs as "
+        f"measured, {floor_us:.2f} µs for the update)"
+    )
     if args.json is not None:
         from paper_repro.store.cache import write_atomic
         from paper_repro.store.provenance import provenance
@@ -457,7 +465,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                        "us_per_update": costs["us_per_update"], "update_vs_floor": costs["us_per_update"] / floor_us},
             "lazy_rate": {"updates_per_s": [r["updates_per_s"] for r in quarter],
                           "steps_per_s": [r["steps_per_s"] for r in quarter]},
-            "speedup_vs_sb3": med["compiled"] / med["sb3"], "provenance": provenance(),
+            "speedup_vs_sb3": med["compiled"] / med["sb3"], "speedup_vs_sb3_at_floor": at_floor,
+            "provenance": provenance(),
         }  # fmt: skip
         write_atomic(args.json, json.dumps(doc, indent=1))
         print(f"wrote {args.json}")

@@ -554,7 +554,13 @@ def block_speed(root: Path, _: str | None = None) -> str:
                 f"One update: {upd['us_per_update']:.2f} µs; the arithmetic floor {upd['floor_us']:.2f} µs "
                 f"({upd['flops']['total']:,} FLOP at the {median(upd['probe_gflops']):.1f} GFLOP/s an in-cache "
                 f"probe measured in the same run): `update_vs_floor` {upd['update_vs_floor']:.2f}, "
-                f"`speedup_vs_sb3` {bench.get('speedup_vs_sb3', float('nan')):.0f}."
+                f"`speedup_vs_sb3` {bench.get('speedup_vs_sb3', float('nan')):.0f}"
+                + (
+                    f" ({bench['speedup_vs_sb3_at_floor']:.0f} with the update at its floor and the rest of a "
+                    "step as measured)."
+                    if "speedup_vs_sb3_at_floor" in bench
+                    else "."
+                )
                 + (
                     f" At lazy's rate (one update per 4 env steps): {median(lazy['updates_per_s']):,.0f} "
                     f"updates/s, {median(lazy['steps_per_s']):,.0f} env-steps/s."

@@ -47,6 +47,7 @@ import numpy as np
 
 from paper_repro.core.config import make_env_config
 from paper_repro.core.jsonsafe import json_safe
+from paper_repro.core.paths import repo_relative
 from paper_repro.plotting import figure
 from paper_repro.scripts import cli_main
 from paper_repro.stats.cost_model import gym_modelled_seconds, gym_unit_costs
@@ -529,6 +530,8 @@ def save_record(ctx: Context, name: str, record: dict[str, Any], table: str) -> 
     """``record`` as ``<results>/<name>.json`` and ``table`` as ``<name>.md``, both atomically; the
     table is printed. This study's and the SB3 study's."""
     out = ctx.results_dir / f"{name}.json"
+    if "figures" in record:
+        record = {**record, "figures": [repo_relative(f) for f in record["figures"]]}
     write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
     write_atomic(out.with_suffix(".md"), table)
     print(table, end="")

@@ -49,3 +49,10 @@ def test_every_committed_figure_has_a_known_script_and_summary() -> None:
         assert Path(script).parent == Path(EXPERIMENTS.name)
         for name in summary.split(", "):
             assert (REPO_ROOT / name).is_file(), name
+
+
+def test_records_name_their_figures_relative_to_the_checkout(tmp_path: Path) -> None:
+    from paper_repro.core.paths import REPO_ROOT, repo_relative
+
+    assert repo_relative(REPO_ROOT / "figures" / "beyond_sb3_curves.png") == "figures/beyond_sb3_curves.png"
+    assert repo_relative(tmp_path / "a.png") == str(tmp_path / "a.png")  # outside the checkout: unchanged

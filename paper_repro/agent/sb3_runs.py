@@ -219,6 +219,7 @@ def run(spec: SB3Run) -> dict[str, Any]:
     """Train and evaluate one run; its record (a JSON-ready dict)."""
     import torch
     from stable_baselines3 import DQN
+    from stable_baselines3.common.logger import Logger
 
     from paper_repro.agent.sb3 import LazyTrainFreq, RateTrainFreq
 
@@ -230,6 +231,9 @@ def run(spec: SB3Run) -> dict[str, Any]:
         hp["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "net_arch": list(spec.net_arch)}
     policy = hp.pop("policy")
     model = DQN(policy, spec.env, seed=spec.seed, device="cpu", verbose=0, **hp)
+    # A logger that writes nothing, as verbose=0 does, set up front: left to learn(), SB3 makes an
+    # empty folder /tmp/SB3-<time> for every run.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     rec = _Recorder(spec, model)
     c1, c2 = intervals(hp)
     schedule: Any = None

@@ -19,6 +19,7 @@ __all__ = [
     "REPO_ROOT",
     "REPRODUCE_MD",
     "CheckoutMissing",
+    "repo_relative",
     "require_checkout",
 ]
 
@@ -28,6 +29,13 @@ EXPERIMENTS: Path = REPO_ROOT / "experiments"
 DEFAULT_RESULTS: Path = REPO_ROOT / "results"
 REPRODUCE_MD: Path = REPO_ROOT / "REPRODUCE.md"
 EXPECTATIONS: Path = REPO_ROOT / "expectations"
+
+
+def repo_relative(path: str | Path) -> str:
+    """``path`` relative to the checkout when it lies inside it (as records name their figures, so
+    that a committed record does not carry one machine's absolute paths), else unchanged."""
+    p = Path(path).resolve()
+    return str(p.relative_to(REPO_ROOT)) if p.is_relative_to(REPO_ROOT) else str(path)
 
 
 class CheckoutMissing(FileNotFoundError):

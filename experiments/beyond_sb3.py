@@ -10,11 +10,9 @@ every env, arm and seed in one randomised order on at most 2 workers, one torch 
 wall seconds compared are from that one sweep, each stored with the env steps and updates of the
 same moment.
 
-Envs: the full scale runs CartPole-v1, Acrobot-v1 and MountainCar-v0 at the zoo's budget (A61: what
-fits the compute; per env the seeds whose three arms finished before the declared deadline).
-LunarLander-v3, the zoo's fourth DQN task, needs ``pip install 'gymnasium[box2d]'`` (box2d 2.3.10
-and pygame-ce install from their wheels here; not in the lock): ``--envs LunarLander-v3`` runs it,
-but the full run leaves it out for compute (about 1,200 CPU-s a seed over its three arms).
+Envs: the full scale runs CartPole-v1, Acrobot-v1, MountainCar-v0 and LunarLander-v3 (box2d, in the
+``sb3`` extra) at the zoo's budget (A61: per env the seeds whose three arms finished before the
+declared deadline of its sweep; LunarLander-v3 costs about 1,200 CPU-s a seed over its three arms).
 
 This script only measures and draws. Its scales are ``paper_repro.study.scales.SB3_SCALES``, its claims
 and labels ``paper_repro.study.claims.SB3_COMPARISONS`` / ``sb3_labels`` (A61), declared before the runs.

@@ -8,6 +8,7 @@ import importlib.util
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -256,3 +257,22 @@ def test_the_report_block_shows_every_label_with_its_interval(tmp_path: Path) ->
     assert "| 24704 / 10920 / 10116 |" in row and row.count("decrease") == 4 and row.count("undetermined") == 2
     assert "-40 [-50, -30] % decrease, not matched" in row and "0.50 [0.30, 0.70] undetermined" in row
     assert "98.33 % level" in text and "CartPole-v1 3" in text and "Acrobot-v1." in text
+
+
+def test_the_report_block_lists_the_labels_that_change_with_the_level(tmp_path: Path) -> None:
+    from paper_repro.study.report_blocks import render
+
+    def record(level: float, direction: str) -> dict[str, Any]:
+        c = {"estimate": -0.1, "ci": [-0.2, 0.01], "level": level, "direction": direction}
+        m = {"arms": {"zoo": {"updates_mean": 10}}, "claims": {"sb3.updates.lazy_vs_zoo.CartPole-v1": c}}
+        return {"seeds": {"CartPole-v1": [0]}, "measured": {"CartPole-v1": m}, "provenance": {}}
+
+    (tmp_path / "expectations").mkdir()
+    for name, level, direction in (("full", 1 - 0.05 / 4, "undetermined"), ("full_3envs", 1 - 0.05 / 3, "decrease")):
+        (tmp_path / "expectations" / f"beyond_sb3_{name}.json").write_text(json.dumps(record(level, direction)))
+    text = render(tmp_path, "beyond-sb3")
+    assert "At the three-env level (98.33 %" in text
+    assert "every label of those envs is the same except: `sb3.updates.lazy_vs_zoo.CartPole-v1` direction decrease → undetermined." in text
+    # at one level there is nothing to compare
+    (tmp_path / "expectations" / "beyond_sb3_full.json").write_text(json.dumps(record(1 - 0.05 / 3, "decrease")))
+    assert "three-env level" not in render(tmp_path, "beyond-sb3")

@@ -774,7 +774,29 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
         rows.append(f"| {env} | {updates} | " + " | ".join(cells) + " |")
     if d.get("not_run"):
         rows += ["", f"Not run by the declared deadline (register A61): {', '.join(d['not_run'])}."]
-    return "\n".join(rows)
+    return "\n".join(rows + _sb3_level_change(root, d, level))
+
+
+def _sb3_level_change(root: Path, d: dict[str, Any], level: float) -> list[str]:
+    """Every label of the three-env record (``beyond_sb3_full_3envs.json``, CIs at 1 - 0.05/3) that
+    differs at this record's level (register A61: the level changed when LunarLander-v3 joined)."""
+    name = "expectations/beyond_sb3_full_3envs.json"
+    old = _load(root, name)
+    if old is None:
+        return []
+    old_level = next((c["level"] for m in old["measured"].values() for c in m["claims"].values()), float("nan"))
+    if old_level == level:
+        return []
+    changed = []
+    for env, m in old["measured"].items():
+        new = d["measured"].get(env, {}).get("claims", {})
+        for cid, c in m["claims"].items():
+            for key in ("direction", "match"):
+                if key in c and cid in new and new[cid].get(key) != c[key]:
+                    changed.append(f"`{cid}` {key} {c[key]} → {new[cid][key]}")
+    head = (f"At the three-env level ({100 * old_level:.2f} %, `{name}`, the record before LunarLander-v3 "
+            f"joined; register A61) every label of those envs is {'the same' if not changed else 'the same except'}")
+    return ["", head + (": " + "; ".join(changed) + "." if changed else ".")]
 
 
 ABLATION_METHODS = ("lazy", "norep", "combined")
@@ -962,7 +984,7 @@ BLOCKS: dict[str, Block] = {
             "expectations/beyond_cartpole_quiet.json",
         ),
     ),
-    "beyond-sb3": Block(block_beyond_sb3, ("expectations/beyond_sb3_full.json",)),
+    "beyond-sb3": Block(block_beyond_sb3, ("expectations/beyond_sb3_full.json", "expectations/beyond_sb3_full_3envs.json")),
     "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
     "power": Block(block_power, (POOLED,)),
     "logrank": Block(block_logrank, (SET_A, SET_B)),

@@ -152,6 +152,9 @@ SB3_FULL_DEADLINE_UTC = "2026-12-17T14:10:00"
 #: The second sweep's deadline (A61, declared before its runs): seeds 5-9 of every env and seeds 1-4 of
 #: Acrobot-v1, after the first sweep's stored runs, in the same seed-block order, stopped at this time.
 SB3_EXTENSION_DEADLINE_UTC = "2026-12-17T17:15:00"
+#: The third sweep's deadline (A61, declared before its runs): LunarLander-v3's calibration, then its
+#: seed blocks 0-9 (its three arms in a randomised order each), stopped at this time if not finished.
+SB3_LUNAR_DEADLINE_UTC = "2026-12-17T20:00:00"
 
 #: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm in the first sweep, T and r calibrated on
 #: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,
@@ -160,14 +163,17 @@ SB3_EXTENSION_DEADLINE_UTC = "2026-12-17T17:15:00"
 #: the zoo budget with calibration is about 32,000 CPU-s (4.4 h on 2 workers); these 5 seeds on 3
 #: envs about 10,100 CPU-s (85 min) on an idle machine; it was not idle when the calibration began
 #: (load 6-7 on 2 cores from other jobs, each of the 2 workers got about a quarter of a core), hence the
-#: seed blocks and the deadline (SB3_FULL_DEADLINE_UTC). LunarLander-v3 builds here (box2d 2.3.10) but is not run at
-#: full scale: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
+#: seed blocks and the deadline (SB3_FULL_DEADLINE_UTC). LunarLander-v3 builds here (box2d 2.3.10) but was not in the
+#: first two sweeps: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
 #: plus evaluation episodes of up to 1,000 steps). Extended to 10 seeds by a second sweep
-#: (SB3_EXTENSION_DEADLINE_UTC), the same calibration. Left open: LunarLander-v3.
+#: (SB3_EXTENSION_DEADLINE_UTC), the same calibration. Then LunarLander-v3 joins, the declared
+#: design's fourth env (box2d in the lock), by a third sweep of its own (SB3_LUNAR_DEADLINE_UTC); the
+#: Bonferroni level counts the four envs from then on (the three-env record at 1 - 0.05/3 is kept as
+#: expectations/beyond_sb3_full_3envs.json, A61).
 #: quick: the plumbing for CI (2 envs, 3,000 steps, a [64, 64] network, 2 seeds): not an answer.
 SB3_SCALES: dict[str, SB3Scale] = {
-    "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0"), tuple(range(10)),
-                     CALIBRATION_SEEDS[:1]),
+    "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3"),
+                     tuple(range(10)), CALIBRATION_SEEDS[:1]),
     "quick": SB3Scale("quick", ("CartPole-v1", "Acrobot-v1"), (0, 1), CALIBRATION_SEEDS[:1],
                       n_timesteps=3000, net_arch=(64, 64), eval_points=6, reps=200, n_resamples=999, grid=12),
 }  # fmt: skip

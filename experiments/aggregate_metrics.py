@@ -29,15 +29,6 @@ from paper_repro.study.measures import column
 NAME = "aggregate_metrics"
 CLAIMS: list[str] = []
 METHODS = ("traditional", "lazy", "norep", "combined")
-REPS = 2000  # bootstrap replications (declared with the metric)
-#: The quick scale (3 seeds, the plumbing, no claim reads it) draws fewer: rliable's P(improvement)
-#: runs one Mann-Whitney test per task and replication, most of a quick reproduction's analysis time.
-QUICK_REPS = 200
-
-
-def reps(ctx: Context) -> int:
-    """The bootstrap replications at the context's scale."""
-    return QUICK_REPS if ctx.protocol.name == "quick" else REPS
 RHO = 32.0  # the cost ratio of the compute axis (claims.RHOS: a compiled trainer)
 
 
@@ -66,7 +57,7 @@ def report(ctx: Context) -> dict[str, Any]:
 
 def _compute(ctx: Context) -> dict[str, Any]:
     s = scores(ctx)
-    n = reps(ctx)
+    n = ctx.protocol.reps
     iqm = aggregate.iqm(s, normalise_by="traditional", reps=n, seed=0)
     poi = {
         m: aggregate.probability_of_improvement(

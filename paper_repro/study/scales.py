@@ -72,6 +72,10 @@ class Protocol:
     calibration_seeds: tuple[int, ...] = CALIBRATION_SEEDS[:10]
     maze_seeds: tuple[tuple[str, int], ...] = ()
     """Mazes that run only the first n of ``seeds`` (the powered scale's per-maze counts)."""
+    reps: int = 2000
+    """rliable's bootstrap replications (``experiments/aggregate_metrics.py``, descriptive). The quick
+    scale (the plumbing, no claim reads it) draws 200: rliable's P(improvement) runs one
+    Mann-Whitney test per task and replication, most of a quick reproduction's analysis time."""
 
     def seeds_for(self, maze: str) -> tuple[int, ...]:
         """The evaluation seeds of ``maze``: the first n of ``seeds`` if ``maze_seeds`` names it."""
@@ -114,6 +118,7 @@ SCALES: dict[str, Protocol] = {
         (("min_episodes", 300), ("max_env_steps", 30_000)),
         n_resamples=1999,
         calibration_seeds=CALIBRATION_SEEDS[:3],
+        reps=200,
     ),
     "powered": _powered("powered", 1000, CALIBRATION_SEEDS[:10]),
     "powered_b": _powered("powered_b", 2000, CALIBRATION_SEEDS_B[:10]),

@@ -67,6 +67,21 @@ def test_cli_report_check_exits_1_when_stale(tmp_path: Path, capsys: pytest.Capt
     assert main(["report", "--root", str(root), "--check"]) == 0
 
 
+def test_a_block_with_several_arguments_is_regenerated(tmp_path: Path) -> None:
+    """A marker the pattern skipped was never rewritten: the ``moved OLD NEW WHICH`` blocks (three
+    arguments) stayed as typed. Every marker now pairs, or ``report`` refuses (exit 2)."""
+    root = _tiny_root(tmp_path)
+    (root / "expectations" / "superseded").mkdir()
+    shutil.copy(REPO_ROOT / "expectations" / "full.json", root / "expectations" / "superseded" / "old.json")
+    key = "moved old full primary"
+    (root / "README.md").write_text(f"<!-- BEGIN GENERATED {key} -->\nstale\n<!-- END GENERATED {key} -->\n")
+    assert main(["report", "--root", str(root)]) == 0
+    text = (root / "README.md").read_text()
+    assert "stale" not in text and re.search(r"\n\d+ primary claims kept their labels; 0 moved\.\n", text)
+    (root / "README.md").write_text(f"<!-- BEGIN GENERATED {key} -->\nx\n<!-- END GENERATED moved -->\n")
+    assert main(["report", "--root", str(root)]) == 2
+
+
 def test_an_unknown_block_is_one_line_and_exit_2(tmp_path: Path) -> None:
     root = _tiny_root(tmp_path)
     (root / "README.md").write_text("<!-- BEGIN GENERATED nonsense -->\n<!-- END GENERATED nonsense -->\n")

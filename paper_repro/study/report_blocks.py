@@ -55,7 +55,7 @@ BENCH_SHAPE = {
 }
 
 MARKER = re.compile(
-    r"<!-- BEGIN GENERATED (?P<key>[\w.-]+(?: [\w.-]+)?) -->\n(?P<body>.*?)<!-- END GENERATED (?P=key) -->",
+    r"<!-- BEGIN GENERATED (?P<key>[\w.-]+(?: [\w.-]+)*) -->\n(?P<body>.*?)<!-- END GENERATED (?P=key) -->",
     re.S,
 )
 
@@ -1017,6 +1017,11 @@ def regenerate_text(text: str, root: Path) -> str:
         body = render(root, key).rstrip("\n")
         return f"<!-- BEGIN GENERATED {key} -->\n{body}\n<!-- END GENERATED {key} -->"
 
+    begun = text.count("<!-- BEGIN GENERATED ")
+    if len(MARKER.findall(text)) != begun:  # a block the pattern skips would never be regenerated
+        raise UnknownBlock(
+            f"{begun} generated blocks begin but {len(MARKER.findall(text))} pair with their END marker"
+        )
     return MARKER.sub(sub, text)
 
 

@@ -12,7 +12,8 @@ same moment.
 
 Envs: the full scale runs CartPole-v1, Acrobot-v1, MountainCar-v0 and LunarLander-v3 (box2d, in the
 ``sb3`` extra) at the zoo's budget (A61: per env the seeds whose three arms finished before the
-declared deadline of its sweep; LunarLander-v3 costs about 1,200 CPU-s a seed over its three arms).
+declared deadline of its sweep; LunarLander-v3's three arms took about 2,000 worker-seconds a seed in
+its sweep).
 
 This script only measures and draws. Its scales are ``paper_repro.study.scales.SB3_SCALES``, its claims
 and labels ``paper_repro.study.claims.SB3_COMPARISONS`` / ``sb3_labels`` (A61), declared before the runs.

@@ -751,6 +751,11 @@ def _sb3_cell(c: dict[str, Any] | None, pct: bool) -> str:
     return f"{f(c['estimate'])} [{f(c['ci'][0])}, {f(c['ci'][1])}]{' %' if pct else ''} {labels}"
 
 
+def _sb3_level(d: dict[str, Any]) -> float:
+    """The CI level of an SB3 record's claims (one level per record: Bonferroni over its envs)."""
+    return next((c["level"] for m in d["measured"].values() for c in m["claims"].values()), float("nan"))
+
+
 def block_beyond_sb3(root: Path, _: str | None = None) -> str:
     """The study inside SB3 (``beyond_sb3_full.json``): per env the labels of its claims with their
     CIs (``claims.SB3_COMPARISONS``), and the updates of each arm."""
@@ -758,7 +763,7 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
     d = _load(root, name)
     if d is None:
         return _missing(name, "The SB3 study")
-    level = next((c["level"] for m in d["measured"].values() for c in m["claims"].values()), float("nan"))
+    level = _sb3_level(d)
     rows = [
         f"`{name}`: seeds per env and arm {', '.join(f'{e} {len(v)}' for e, v in d['seeds'].items())} at the zoo budget, {_when(d.get('provenance') or {})}, "
         f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs); "
@@ -784,7 +789,7 @@ def _sb3_level_change(root: Path, d: dict[str, Any], level: float) -> list[str]:
     old = _load(root, name)
     if old is None:
         return []
-    old_level = next((c["level"] for m in old["measured"].values() for c in m["claims"].values()), float("nan"))
+    old_level = _sb3_level(old)
     if old_level == level:
         return []
     changed = []
@@ -1017,11 +1022,9 @@ def regenerate_text(text: str, root: Path) -> str:
         body = render(root, key).rstrip("\n")
         return f"<!-- BEGIN GENERATED {key} -->\n{body}\n<!-- END GENERATED {key} -->"
 
-    begun = text.count("<!-- BEGIN GENERATED ")
-    if len(MARKER.findall(text)) != begun:  # a block the pattern skips would never be regenerated
-        raise UnknownBlock(
-            f"{begun} generated blocks begin but {len(MARKER.findall(text))} pair with their END marker"
-        )
+    begun, paired = text.count("<!-- BEGIN GENERATED "), len(MARKER.findall(text))
+    if paired != begun:  # a block the pattern skips would never be regenerated
+        raise UnknownBlock(f"{begun} generated blocks begin but {paired} pair with their END marker")
     return MARKER.sub(sub, text)
 
 

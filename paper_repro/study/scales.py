@@ -41,6 +41,7 @@ __all__ = [
     "POWERED_SEEDS",
     "SB3_EXTENSION_DEADLINE_UTC",
     "SB3_FULL_DEADLINE_UTC",
+    "SB3_LUNAR_EXTENSION_DEADLINE_UTC",
     "SB3_ORDER_SEED",
     "SB3_SCALES",
     "SCALES",
@@ -160,6 +161,11 @@ SB3_EXTENSION_DEADLINE_UTC = "2026-12-17T17:15:00"
 #: The third sweep's deadline (A61, declared before its runs): LunarLander-v3's calibration, then its
 #: seed blocks 0-9 (its three arms in a randomised order each), stopped at this time if not finished.
 SB3_LUNAR_DEADLINE_UTC = "2026-12-17T20:00:00"
+#: The fourth sweep's deadline (A61, declared before its runs): LunarLander-v3's seed blocks 5-9 after
+#: the third sweep's stored runs (its calibration and seeds 0-4 loaded, not rerun), stopped at this time
+#: if not finished. Seed 5's two arms stored by the third sweep (zoo, rate) are set aside unread, so
+#: that every compared block's three arms share one sweep (their wall seconds are compared).
+SB3_LUNAR_EXTENSION_DEADLINE_UTC = "2026-12-17T23:00:00"
 
 #: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm in the first sweep, T and r calibrated on
 #: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,

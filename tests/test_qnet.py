@@ -278,6 +278,37 @@ def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, relu: bool)
         assert np.array_equal(np.signbit(got), np.signbit(oracle))
 
 
+@pytest.mark.parametrize("n_out", [*qnet.CONSTANT_OUTER, 3, 5])
+def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> None:
+    """_input_grads compiles _input_chains for the constant output widths; the run-time loop is the
+    same chains. Both equal the chain advanced over whole rows in numpy (0 + W[0, i] d[0] + W[1, i]
+    d[1] + ..., each product rounded, then times the ReLU derivative), signed zeros, infinities and
+    NaNs included, so no BLAS and the same bits on every CPU."""
+    rng = np.random.default_rng(n_out)
+    n_in, rows = 6, 37
+    w = rng.standard_normal((n_out, n_in))
+    w[0, 1] = -0.0
+    d = rng.standard_normal((n_out, rows))
+    d[:, :3] = 0.0
+    d[0, 3], d[-1, 4], d[0, 5] = -0.0, math.inf, math.nan
+    a = rng.standard_normal((n_in, rows))  # the layer's input: the ReLU derivative reads its sign
+    a[:, 6] = 0.0
+    expected = np.zeros((n_in, rows))
+    for o in range(n_out):
+        expected = expected + w[o][:, None] * d[o]
+    with np.errstate(invalid="ignore"):  # inf * 0
+        expected = expected * np.where(a > 0.0, 1.0, 0.0)
+    params = np.concatenate([np.full(3, 5.0), w.ravel()])  # the weights at offset 3
+    for kernel in (qnet._input_grads, qnet._input_chains):
+        deltas = np.concatenate([np.full(2, 7.0), np.full(n_in * rows, 9.0), d.ravel()])  # below at 2
+        acts = np.concatenate([np.full(2, 7.0), a.ravel(), np.full(n_out * rows, 7.0)])
+        kernel(params, 3, n_in, n_out, deltas, 2 + n_in * rows, acts, 2, rows)
+        got = deltas[2 : 2 + n_in * rows].reshape(n_in, rows)
+        np.testing.assert_array_equal(got, expected)
+        assert np.array_equal(np.signbit(got), np.signbit(expected))
+        assert np.all(deltas[:2] == 7.0) and np.array_equal(deltas[2 + n_in * rows :], d.ravel(), equal_nan=True)
+
+
 def test_the_chains_are_not_fused() -> None:
     """Each product is rounded before it is added (no fused multiply-add, which a CPU without FMA
     units computes differently): with e = 2**-30, -1 + (1 + e)(1 - e) is -1 + 1.0 = 0 when the

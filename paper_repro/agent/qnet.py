@@ -480,12 +480,17 @@ def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no
             grad[_u(bias + o)] += deltas[_u(out + o * m + r)]
 
 
+#: The output widths :func:`_input_grads` runs :func:`_input_chains` for as a compile-time constant:
+#: the paper's net's 10 hidden units and 4 actions (as :data:`CONSTANT_INNER` for the forward pass).
+CONSTANT_OUTER = (4, 10)
+
+
 @njit(cache=True)
 def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
     """dL/d(input) of a hidden layer into ``deltas[inp:]``: dh[i, r] = (0 + W[o=0, i] d[0, r] +
     W[1, i] d[1, r] + ...) times the ReLU derivative (1 where the input a[i, r] > 0, else 0), the
-    chains over the outputs in order and the rows in SIMD lanes; BLAS's W.T @ d (plus 0) for a
-    layer of >= BLAS_MIN_WEIGHTS weights."""
+    chains over the outputs in order (:func:`_input_chains`, the output width a constant where it is
+    one of :data:`CONSTANT_OUTER`); BLAS's W.T @ d (plus 0) for a layer of >= BLAS_MIN_WEIGHTS weights."""
     if n_out * n_in >= BLAS_MIN_WEIGHTS:
         below = deltas[inp : inp + n_in * m].reshape(n_in, m)
         np.dot(params[w : w + n_out * n_in].reshape(n_out, n_in).T, deltas[out : out + n_out * m].reshape(n_out, m),
@@ -493,17 +498,36 @@ def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: 
         for i in range(n_in):
             for r in range(m):
                 below[i, r] += 0.0
+        for j in range(inp, inp + n_in * m):
+            deltas[_u(j)] *= 1.0 if acts[_u(j)] > 0.0 else 0.0  # ReLU derivative
+    elif n_out == 4:  # numba.literally needs each constant spelled out at its call site
+        _input_chains_constant(params, w, n_in, 4, deltas, out, acts, inp, m)
+    elif n_out == 10:
+        _input_chains_constant(params, w, n_in, 10, deltas, out, acts, inp, m)
     else:
-        for i in range(n_in):
-            row = inp + i * m
-            for r in range(m):
-                deltas[_u(row + r)] = 0.0
+        _input_chains(params, w, n_in, n_out, deltas, out, acts, inp, m)
+
+
+@njit(cache=True)
+def _input_chains(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
+    """:func:`_input_grads`' chains: for each input i and row r, one chain from 0 over the outputs in
+    order, then the ReLU derivative. Compiled for a constant ``n_out``
+    (:func:`_input_chains_constant`), LLVM unrolls the chain and runs the rows in SIMD lanes, the
+    chain in registers (the same bits as the chain advanced over a whole row at a time:
+    ``tests/test_qnet.py``)."""
+    for i in range(n_in):
+        row = inp + i * m
+        for r in range(m):
+            s = 0.0
             for o in range(n_out):
-                wi, do = params[w + o * n_in + i], out + o * m
-                for r in range(m):
-                    deltas[_u(row + r)] += wi * deltas[_u(do + r)]
-    for j in range(inp, inp + n_in * m):
-        deltas[_u(j)] *= 1.0 if acts[_u(j)] > 0.0 else 0.0  # ReLU derivative
+                s += params[_u(w + o * n_in + i)] * deltas[_u(out + o * m + r)]
+            deltas[_u(row + r)] = s * (1.0 if acts[_u(row + r)] > 0.0 else 0.0)  # ReLU derivative
+
+
+@njit(cache=True)
+def _input_chains_constant(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
+    """:func:`_input_chains` compiled for this value of ``n_out`` (numba.literally)."""
+    _input_chains(params, w, n_in, literally(n_out), deltas, out, acts, inp, m)
 
 
 @njit(cache=True)

@@ -280,10 +280,11 @@ def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, relu: bool)
 
 @pytest.mark.parametrize("n_out", [*qnet.CONSTANT_OUTER, 3, 5])
 def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> None:
-    """_input_grads compiles _input_chains for the constant output widths; the run-time loop is the
-    same chains. Both equal the chain advanced over whole rows in numpy (0 + W[0, i] d[0] + W[1, i]
-    d[1] + ..., each product rounded, then times the ReLU derivative), signed zeros, infinities and
-    NaNs included, so no BLAS and the same bits on every CPU."""
+    """_input_grads compiles _input_chains for the constant output widths and runs _input_rows for
+    the others: the same chains, one (input, row) at a time or a whole row at a time. All equal the
+    chain advanced over whole rows in numpy (0 + W[0, i] d[0] + W[1, i] d[1] + ..., each product
+    rounded, then times the ReLU derivative), signed zeros, infinities and NaNs included, so no BLAS
+    and the same bits on every CPU."""
     rng = np.random.default_rng(n_out)
     n_in, rows = 6, 37
     w = rng.standard_normal((n_out, n_in))
@@ -299,7 +300,7 @@ def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> 
     with np.errstate(invalid="ignore"):  # inf * 0
         expected = expected * np.where(a > 0.0, 1.0, 0.0)
     params = np.concatenate([np.full(3, 5.0), w.ravel()])  # the weights at offset 3
-    for kernel in (qnet._input_grads, qnet._input_chains):
+    for kernel in (qnet._input_grads, qnet._input_chains, qnet._input_rows):
         deltas = np.concatenate([np.full(2, 7.0), np.full(n_in * rows, 9.0), d.ravel()])  # below at 2
         acts = np.concatenate([np.full(2, 7.0), a.ravel(), np.full(n_out * rows, 7.0)])
         kernel(params, 3, n_in, n_out, deltas, 2 + n_in * rows, acts, 2, rows)

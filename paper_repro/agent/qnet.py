@@ -505,16 +505,31 @@ def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: 
     elif n_out == 10:
         _input_chains_constant(params, w, n_in, 10, deltas, out, acts, inp, m)
     else:
-        _input_chains(params, w, n_in, n_out, deltas, out, acts, inp, m)
+        _input_rows(params, w, n_in, n_out, deltas, out, acts, inp, m)
+
+
+@njit(cache=True)
+def _input_rows(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
+    """:func:`_input_grads`' chains for a run-time ``n_out``: each chain advances one output at a time
+    over an input's whole row of m values (rows innermost: contiguous, SIMD), then the ReLU derivative."""
+    for i in range(n_in):
+        row = inp + i * m
+        for r in range(m):
+            deltas[_u(row + r)] = 0.0
+        for o in range(n_out):
+            wi, do = params[w + o * n_in + i], out + o * m
+            for r in range(m):
+                deltas[_u(row + r)] += wi * deltas[_u(do + r)]
+        for r in range(m):
+            deltas[_u(row + r)] *= 1.0 if acts[_u(row + r)] > 0.0 else 0.0  # ReLU derivative
 
 
 @njit(cache=True)
 def _input_chains(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
-    """:func:`_input_grads`' chains: for each input i and row r, one chain from 0 over the outputs in
-    order, then the ReLU derivative. Compiled for a constant ``n_out``
-    (:func:`_input_chains_constant`), LLVM unrolls the chain and runs the rows in SIMD lanes, the
-    chain in registers (the same bits as the chain advanced over a whole row at a time:
-    ``tests/test_qnet.py``)."""
+    """:func:`_input_grads`' chains for a constant ``n_out`` (:func:`_input_chains_constant`): for each
+    input i and row r, one chain from 0 over the outputs in order, then the ReLU derivative; LLVM
+    unrolls the chain and runs the rows in SIMD lanes, the chain in registers (the same bits as
+    :func:`_input_rows`: ``tests/test_qnet.py``)."""
     for i in range(n_in):
         row = inp + i * m
         for r in range(m):

@@ -498,8 +498,7 @@ def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: 
         for i in range(n_in):
             for r in range(m):
                 below[i, r] += 0.0
-        for j in range(inp, inp + n_in * m):
-            deltas[_u(j)] *= 1.0 if acts[_u(j)] > 0.0 else 0.0  # ReLU derivative
+        _relu_derivative(deltas, acts, inp, inp + n_in * m)
     elif n_out == 4:  # numba.literally needs each constant spelled out at its call site
         _input_chains_constant(params, w, n_in, 4, deltas, out, acts, inp, m)
     elif n_out == 10:
@@ -520,8 +519,15 @@ def _input_rows(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: n
             wi, do = params[w + o * n_in + i], out + o * m
             for r in range(m):
                 deltas[_u(row + r)] += wi * deltas[_u(do + r)]
-        for r in range(m):
-            deltas[_u(row + r)] *= 1.0 if acts[_u(row + r)] > 0.0 else 0.0  # ReLU derivative
+    _relu_derivative(deltas, acts, inp, inp + n_in * m)
+
+
+@njit(cache=True)
+def _relu_derivative(deltas, acts, start, stop):  # pragma: no cover - compiled
+    """deltas[j] times the ReLU derivative at the layer's input, for start <= j < stop: 1 where
+    acts[j] > 0, else 0 (so a NaN or infinite delta there becomes NaN, as numpy's product)."""
+    for j in range(start, stop):
+        deltas[_u(j)] *= 1.0 if acts[_u(j)] > 0.0 else 0.0
 
 
 @njit(cache=True)

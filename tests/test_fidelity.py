@@ -102,7 +102,7 @@ def _update(loss_kind: int, rows: np.ndarray, actions: np.ndarray) -> tuple[floa
     target = params.copy()
     target[:8] += 0.05  # a target net that differs from the evaluate net
     opt = qnet.new_optimizer_state(params.size, "sgd")
-    scratch = np.empty((3, qnet.work_size(sizes, len(rows))))
+    scratch = qnet.update_workspace(sizes, len(rows))
     before = params.copy()
     loss = qnet.dqn_update(
         params, target, sizes, rows, actions, qnet.UpdateRule(0.9, True, qnet.SGD, 0.01, loss_kind), opt, 1, scratch
@@ -230,7 +230,7 @@ def test_skip_store_on_a_hand_made_corridor(skip: bool) -> None:
     )  # fmt: skip
     learner = Learner(
         eval_net=net, target_net=target, sizes=sizes, update=qnet.UpdateRule(0.9, True, qnet.RMSPROP, 0.01),
-        opt=qnet.new_optimizer_state(net.size), scratch=np.empty((3, qnet.work_size(sizes, 2))),
+        opt=qnet.new_optimizer_state(net.size), scratch=qnet.update_workspace(sizes, 2),
         rows=np.empty((2, replay.ROW)), batch_actions=np.empty(2, dtype=np.int64), act_buf=np.empty((2, 4)),
         all_buf=np.empty((2, qnet.work_size(sizes, 4))), diff_buf=np.empty((2, qnet.work_size(sizes, 4))),
     )  # fmt: skip

@@ -3,6 +3,7 @@ and the numpy oracle (bit for bit, on any CPU)."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -45,7 +46,7 @@ class Learner:
         rows = np.column_stack([obs, next_obs, rewards, terminated]).astype(np.float64)
         n = len(rows)
         if n not in self.scratch:
-            self.scratch[n] = np.empty((3, qnet.work_size(self.sizes, n)))
+            self.scratch[n] = qnet.update_workspace(self.sizes, n)
         self.steps += 1
         rule = qnet.UpdateRule(GAMMA, self.terminal_mask, self.optimizer, LR)
         return qnet.dqn_update(
@@ -310,6 +311,71 @@ def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> 
         assert np.all(deltas[:2] == 7.0) and np.array_equal(deltas[2 + n_in * rows :], d.ravel(), equal_nan=True)
 
 
+@pytest.mark.parametrize(("n_out", "n_in"), [(4, 10), (10, 10), (7, 10), (10, 2), (5, 3)])
+def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int) -> None:
+    """_param_grads runs _weight_chains (the units in SIMD lanes) for 10 inputs on a batch of 32,
+    compiled for those constants, and _weight_rows (four chains interleaved) otherwise: the same
+    chains. Each equals dW[o, i] = 0 + d[o, 0] a[i, 0] + d[o, 1] a[i, 1] + ... advanced one row at
+    a time in numpy (each product rounded, then added), and db[o] = 0 + d[o, 0] + d[o, 1] + ...,
+    signed zeros, infinities and NaNs included; the padding lanes write nothing outside the layer."""
+    rng = np.random.default_rng(100 * n_out + n_in)
+    rows = 32
+    d = rng.standard_normal((n_out, rows))
+    d[:, :2] = 0.0
+    d[0, 2], d[-1, 3], d[0, 4] = -0.0, math.inf, math.nan
+    a = rng.standard_normal((n_in, rows))
+    a[:, 5] = 0.0
+    a[-1, 6] = -0.0
+    dw, db = np.zeros((n_out, n_in)), np.zeros(n_out)
+    with np.errstate(invalid="ignore"):  # inf * 0
+        for r in range(rows):
+            dw = dw + d[:, r][:, None] * a[:, r][None, :]
+            db = db + d[:, r]
+    sizes = qnet.layer_sizes((n_out,), n_in=n_in, n_out=1)
+    spare = qnet.update_workspace(sizes, rows)[3]
+    for kernel in ("_param_grads", "_weight_chains", "_weight_rows"):
+        deltas = np.concatenate([np.full(2, 7.0), d.ravel()])  # d at 2
+        acts = np.concatenate([np.full(3, 7.0), a.ravel()])  # a at 3
+        grad = np.full(5 + n_out * n_in + n_out + 4, 6.0)  # the layer at 5
+        args = (deltas, 2, acts, 3, grad, 5, n_out, n_in, rows)
+        if kernel == "_weight_rows":
+            qnet._weight_rows(*args)
+        else:
+            getattr(qnet, kernel)(*args, spare)
+        got = grad[5 : 5 + n_out * n_in].reshape(n_out, n_in)
+        np.testing.assert_array_equal(got, dw, err_msg=kernel)
+        assert np.array_equal(np.signbit(got), np.signbit(dw)), kernel
+        if kernel == "_param_grads":
+            np.testing.assert_array_equal(grad[5 + n_out * n_in : 5 + n_out * n_in + n_out], db)
+        assert np.all(grad[:5] == 6.0) and np.all(grad[5 + n_out * n_in + n_out :] == 6.0), kernel
+
+
+@pytest.mark.parametrize("optimizer", ["rmsprop", "adam"])
+def test_the_constant_batch_update_is_the_run_time_one(optimizer: str) -> None:
+    """dqn_update compiles _update for Table I's batch of 32 as a constant (qnet.CONSTANT_BATCH);
+    called from Python, _update takes the batch size at run time: 40 updates on random batches give
+    the same parameters, optimiser state and losses, bit for bit."""
+    runs = []
+    for constant in (True, False):
+        learner = Learner(optimizer=optimizer, seed=3)
+        scratch = qnet.update_workspace(learner.sizes, 32)
+        rule = qnet.UpdateRule(GAMMA, True, learner.optimizer, LR)
+        losses = []
+        for step in range(1, 41):
+            batch = np.random.default_rng(step)
+            rows = np.column_stack([batch.integers(0, 10, (32, 4)) / 10, batch.choice([-1.0, 0.0, 1.0], 32),
+                                    batch.random(32) < 0.1]).astype(np.float64)  # fmt: skip
+            actions = batch.integers(0, 4, 32)
+            update = qnet.dqn_update if constant else functools.partial(qnet._update, n=32)
+            losses.append(update(learner.eval, learner.target, learner.sizes, rows, actions, rule, learner.opt,
+                                 step, scratch))  # fmt: skip
+            if step % 10 == 0:
+                learner.target[:] = learner.eval
+        runs.append((learner.eval, learner.opt, np.array(losses)))
+    for a, b in zip(runs[0], runs[1], strict=True):
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
 def test_the_chains_are_not_fused() -> None:
     """Each product is rounded before it is added (no fused multiply-add, which a CPU without FMA
     units computes differently): with e = 2**-30, -1 + (1 + e)(1 - e) is -1 + 1.0 = 0 when the
@@ -367,7 +433,7 @@ def test_flush_subnormals_zeroes_adams_stuck_first_moment_and_restores_ieee() ->
     def one_step() -> float:
         opt[2, 0] = tiny
         qnet.dqn_update(p, p.copy(), sizes, rows, np.zeros(1, dtype=np.int64), qnet.UpdateRule(0.9, True, qnet.ADAM,
-                        1e-3), opt, 1, np.empty((3, qnet.work_size(sizes, 1))))  # fmt: skip
+                        1e-3), opt, 1, qnet.update_workspace(sizes, 1))  # fmt: skip
         return float(opt[2, 0])
 
     assert one_step() == tiny  # IEEE: 0.9 * tiny rounds back to tiny

@@ -117,7 +117,7 @@ def train_gym(config: GymConfig, seed: int) -> RunResult:
     target_net = eval_net.copy()
     sizes = qnet.layer_sizes(c.hidden, obs_dim, n_actions)
     opt = qnet.new_optimizer_state(eval_net.size)
-    scratch = np.empty((3, qnet.work_size(sizes, c.batch_size)))
+    scratch = qnet.update_workspace(sizes, c.batch_size)
     act_buf = np.empty((2, int(sizes.max())))
     rows = np.empty((c.batch_size, 2 * obs_dim + 2))
     batch_actions = np.empty(c.batch_size, dtype=np.int64)

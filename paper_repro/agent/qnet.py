@@ -50,6 +50,7 @@ __all__ = [
     "new_optimizer_state",
     "one_blas_thread",
     "q_table",
+    "update_workspace",
     "work_size",
 ]
 
@@ -183,8 +184,11 @@ def flush_subnormals() -> Iterator[None]:
 # Layout, and why it is fast. Activations are feature-major, (width, rows), in one flat workspace
 # (activation j of m rows at ``work[m * sum(sizes[:j]):]``, unit o's m values contiguous): the
 # forward and dL/dh chains of the m rows are independent and side by side in memory, so they run
-# in SIMD lanes. dL/dW and dL/db chain over the rows, so their independent chains (four weight
-# chains at a time, every unit's bias chain) are interleaved instead. The kernels index the flat
+# in SIMD lanes. dL/dW and dL/db chain over the rows, so their chains run side by side over the
+# units instead: dL/dW in SIMD lanes over a row-major copy of dL/d(output) for the paper's 10-input
+# layers (:func:`_weight_chains`), else four weight chains at a time, interleaved; every unit's
+# bias chain side by side. Table I's batch of 32 is a compile-time constant of the whole update
+# (:data:`CONSTANT_BATCH`), so LLVM knows every row loop's length. The kernels index the flat
 # parameter vector, workspaces and gradient with offsets, never through 2-D views: numba's
 # reshape calls a C helper (about 20 ns; an update made about 25 of them), and a computed index
 # goes through :func:`_u` (unsigned), which drops numba's negative-index test that otherwise keeps
@@ -328,14 +332,14 @@ def work_size(sizes: np.ndarray, rows: int) -> int:
 
 
 @njit(cache=True)
-def _forward_flat(params, sizes, x, work):  # pragma: no cover - compiled
-    """The forward pass of :func:`forward` on the rows of ``x``; returns where the Q-values start
+def _forward_flat(params, sizes, x, work, m):  # pragma: no cover - compiled
+    """The forward pass of :func:`forward` on the m rows of ``x``; returns where the Q-values start
     in ``work`` (activation j of the m rows at ``work[m * sum(sizes[:j]):]``, unit o's row at
-    ``+ o m``)."""
-    m, d = x.shape[0], sizes[0]
-    for r in range(m):
-        for i in range(d):
-            work[i * m + r] = x[r, i]
+    ``+ o m``). ``m`` is ``x.shape[0]``, passed on its own so that it can be a compile-time
+    constant (:data:`CONSTANT_BATCH`)."""
+    for i in range(sizes[0]):
+        for r in range(m):
+            work[_u(i * m + r)] = x[r, i]
     n_layers = sizes.shape[0] - 1
     w, inp = 0, 0
     for k in range(n_layers):
@@ -352,7 +356,7 @@ def forward(params, sizes, x, work):  # pragma: no cover - compiled
     the 1-D ``work`` (length :func:`work_size`) that keeps every layer's output (activation j at
     ``work[m * sum(sizes[:j]):]``, unit o's m values contiguous)."""
     m, n_actions = x.shape[0], sizes[sizes.shape[0] - 1]
-    q = _forward_flat(params, sizes, x, work)
+    q = _forward_flat(params, sizes, x, work, m)
     return work[q : q + n_actions * m].reshape(n_actions, m)
 
 
@@ -391,19 +395,39 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     (y - Q(s, a))^2, y = r + gamma max_a' Q_target(s', a') (times 1 - terminated when
     ``terminal_mask``); :data:`MORVAN` = the same sum over B x n_actions (the off-action terms are
     0), i.e. MSE / n_actions, and its gradient. ``opt`` is :func:`new_optimizer_state`, ``step``
-    the 1-based optimiser step (Adam's bias correction), ``scratch`` three workspaces of
-    :func:`work_size` (B) as rows of one array: the evaluate net's activations, the target net's,
-    and dL/d(activation), each at the same offsets.
+    the 1-based optimiser step (Adam's bias correction), ``scratch`` the workspaces of
+    :func:`update_workspace` (B) as rows of one array: the evaluate net's activations, the target
+    net's and dL/d(activation), each at the same offsets, then the weight gradients' workspace.
     """
-    gamma, terminal_mask, optimizer, lr, loss_kind = rule
     n = rows.shape[0]
+    if n == 32:  # numba.literally needs each constant spelled out at its call site
+        return _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, 32)
+    return _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n)
+
+
+#: The batch sizes :func:`dqn_update` compiles :func:`_update` for as a compile-time constant:
+#: Table I's 32. LLVM then knows every row loop's trip count (no remainder loops or run-time
+#: checks). Any other batch runs the same code with a run-time size (the same bits).
+CONSTANT_BATCH = (32,)
+
+
+@njit(cache=True)
+def _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n):  # pragma: no cover
+    """:func:`_update` compiled for this batch size (numba.literally)."""
+    return _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, literally(n))
+
+
+@njit(cache=True)
+def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n):  # pragma: no cover
+    """:func:`dqn_update` on its batch of n = ``rows.shape[0]`` rows."""
+    gamma, terminal_mask, optimizer, lr, loss_kind = rule
     n_layers = sizes.shape[0] - 1
     n_actions = sizes[n_layers]
-    acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]
+    acts, target_acts, deltas, spare = scratch[0], scratch[1], scratch[2], scratch[3]
     d = sizes[0]  # observation size
     # Q(s, .) and Q_target(s', .), (actions, n) from ``top`` in both workspaces (the same offsets)
-    top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts)
-    _forward_flat(target_params, sizes, rows[:, d : 2 * d], target_acts)
+    top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts, n)
+    _forward_flat(target_params, sizes, rows[:, d : 2 * d], target_acts, n)
     # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r
     for j in range(top, top + n_actions * n):
         deltas[j] = 0.0
@@ -432,7 +456,7 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
         n_in, n_out = sizes[k], sizes[k + 1]
         w -= n_out * n_in + n_out
         inp = out - n_in * n
-        _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, n)
+        _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, n, spare)
         if k > 0:
             _input_grads(eval_params, w, n_in, n_out, deltas, out, acts, inp, n)
         out = inp
@@ -440,44 +464,102 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     return loss
 
 
+#: :func:`_weight_chains` runs the units in SIMD lanes: their count is padded to a multiple of this
+#: (zeros in the padding, discarded). 4 float64 lanes fill an AVX2 register (two SSE2 ones).
+SIMD_LANES = 4
+
+
+def grads_workspace_size(sizes: np.ndarray, rows: int) -> int:
+    """Length of :func:`_weight_chains`' workspace for ``rows`` batch rows, the largest layer's:
+    dL/d(output) row-major (rows x padded units), then the chains' sums (inputs x padded units)."""
+    return max((rows + n_in) * -(-n_out // SIMD_LANES) * SIMD_LANES
+               for n_in, n_out in itertools.pairwise(int(v) for v in sizes))  # fmt: skip
+
+
+def update_workspace(sizes: np.ndarray, rows: int) -> np.ndarray:
+    """The workspaces :func:`dqn_update` takes for a batch of ``rows``, as the rows of one array: the
+    evaluate net's activations, the target net's, dL/d(activation) (each :func:`work_size`), and
+    :func:`_weight_chains`' (:func:`grads_workspace_size`)."""
+    return np.zeros((4, max(work_size(sizes, rows), grads_workspace_size(sizes, rows))))
+
+
 @njit(cache=True)
-def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
+def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pragma: no cover - compiled
     """A layer's dL/dW and dL/db into ``grad[w:]`` (the parameter layout): dW[o, i] = 0 + d[o, 0]
     a[i, 0] + d[o, 1] a[i, 1] + ... and db[o] = 0 + d[o, 0] + d[o, 1] + ..., chains over the rows
     in order; d = dL/d(output) at ``deltas[out:]``, a = the input at ``acts[inp:]``, both
-    feature-major. Four weight chains run interleaved (one chain alone waits on its additions),
-    the bias chains side by side over the units; BLAS for a layer of >= BLAS_MIN_WEIGHTS weights."""
+    feature-major. dW: :func:`_weight_chains` for the paper's 10-input layers on Table I's batch
+    (both compile-time constants), else :func:`_weight_rows`; BLAS for a layer of >=
+    BLAS_MIN_WEIGHTS weights. db: the units' chains side by side, over the rows."""
     bias = w + n_out * n_in
     if n_out * n_in >= BLAS_MIN_WEIGHTS:
         delta = deltas[out : out + n_out * m].reshape(n_out, m)
         a = acts[inp : inp + n_in * m].reshape(n_in, m)
         np.dot(delta, a.T, grad[w:bias].reshape(n_out, n_in))
+    elif n_in == 10 and m == 32:  # numba.literally needs each constant spelled out at its call site
+        _weight_chains_constant(deltas, out, acts, inp, grad, w, n_out, 10, 32, spare)
     else:
-        for o in range(n_out):
-            do, go = out + o * m, w + o * n_in
-            i = 0
-            while i + 4 <= n_in:
-                a0, a1, a2, a3 = inp + i * m, inp + (i + 1) * m, inp + (i + 2) * m, inp + (i + 3) * m
-                s0 = s1 = s2 = s3 = 0.0
-                for r in range(m):
-                    v = deltas[_u(do + r)]
-                    s0 += v * acts[_u(a0 + r)]
-                    s1 += v * acts[_u(a1 + r)]
-                    s2 += v * acts[_u(a2 + r)]
-                    s3 += v * acts[_u(a3 + r)]
-                grad[go + i], grad[go + i + 1], grad[go + i + 2], grad[go + i + 3] = s0, s1, s2, s3
-                i += 4
-            while i < n_in:
-                s, ai = 0.0, inp + i * m
-                for r in range(m):
-                    s += deltas[_u(do + r)] * acts[_u(ai + r)]
-                grad[go + i] = s
-                i += 1
+        _weight_rows(deltas, out, acts, inp, grad, w, n_out, n_in, m)
     for o in range(n_out):
         grad[bias + o] = 0.0
     for r in range(m):
         for o in range(n_out):
             grad[_u(bias + o)] += deltas[_u(out + o * m + r)]
+
+
+@njit(cache=True)
+def _weight_chains(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pragma: no cover - compiled
+    """:func:`_param_grads`' dW for a constant input width and batch (:func:`_weight_chains_constant`):
+    d copied row-major into ``spare`` (m rows of the units padded to :data:`SIMD_LANES`, zeros in
+    the padding), then for each input i one chain per unit from 0 over the rows in order, the units
+    in SIMD lanes, the chain unrolled (the same bits as :func:`_weight_rows`: ``tests/test_qnet.py``)."""
+    lanes = (n_out + SIMD_LANES - 1) // SIMD_LANES * SIMD_LANES
+    for o in range(lanes):
+        for r in range(m):
+            spare[_u(r * lanes + o)] = deltas[_u(out + o * m + r)] if o < n_out else 0.0
+    sums = m * lanes
+    for i in range(n_in):
+        a, row = inp + i * m, sums + i * lanes
+        for o in range(lanes):  # SIMD lanes
+            s = 0.0
+            for r in range(m):  # the chain
+                s += spare[_u(r * lanes + o)] * acts[_u(a + r)]
+            spare[_u(row + o)] = s
+    for o in range(n_out):
+        for i in range(n_in):
+            grad[_u(w + o * n_in + i)] = spare[_u(sums + i * lanes + o)]
+
+
+@njit(cache=True)
+def _weight_chains_constant(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pragma: no cover
+    """:func:`_weight_chains` compiled for these values of ``n_in`` and ``m`` (numba.literally)."""
+    _weight_chains(deltas, out, acts, inp, grad, w, n_out, literally(n_in), literally(m), spare)
+
+
+@njit(cache=True)
+def _weight_rows(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
+    """:func:`_param_grads`' dW for any shape: four weight chains interleaved (one chain alone waits
+    on its additions), each over the rows in order."""
+    for o in range(n_out):
+        do, go = out + o * m, w + o * n_in
+        i = 0
+        while i + 4 <= n_in:
+            a0, a1, a2, a3 = inp + i * m, inp + (i + 1) * m, inp + (i + 2) * m, inp + (i + 3) * m
+            s0 = s1 = s2 = s3 = 0.0
+            for r in range(m):
+                v = deltas[_u(do + r)]
+                s0 += v * acts[_u(a0 + r)]
+                s1 += v * acts[_u(a1 + r)]
+                s2 += v * acts[_u(a2 + r)]
+                s3 += v * acts[_u(a3 + r)]
+            grad[go + i], grad[go + i + 1], grad[go + i + 2], grad[go + i + 3] = s0, s1, s2, s3
+            i += 4
+        while i < n_in:
+            s, ai = 0.0, inp + i * m
+            for r in range(m):
+                s += deltas[_u(do + r)] * acts[_u(ai + r)]
+            grad[go + i] = s
+            i += 1
 
 
 #: The output widths :func:`_input_grads` runs :func:`_input_chains` for as a compile-time constant:

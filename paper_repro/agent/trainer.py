@@ -434,7 +434,7 @@ def _learner(c: TrainConfig, init: np.random.SeedSequence, n_cells: int, n_free:
             loss_kind=qnet.LOSSES[c.loss],
         ),
         opt=qnet.new_optimizer_state(eval_net.size, c.optimizer),
-        scratch=np.empty((3, qnet.work_size(sizes, c.batch_size))),
+        scratch=qnet.update_workspace(sizes, c.batch_size),
         rows=np.empty((c.batch_size, replay.ROW)),
         batch_actions=np.empty(c.batch_size, dtype=np.int64),
         act_buf=np.empty((2, int(sizes.max()))),

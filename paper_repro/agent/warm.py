@@ -33,7 +33,7 @@ def warm_shared() -> float:
     rows, acts = np.empty((batch, 6)), np.empty(batch, dtype=np.int64)
     replay.sample(np.random.default_rng(0), memory.table, memory.actions, memory.state[1], rows, acts)
     qnet.forward_one(net, sizes, obs, np.empty((2, int(sizes.max()))))
-    scratch = np.empty((3, qnet.work_size(sizes, batch)))
+    scratch = qnet.update_workspace(sizes, batch)
     for optimizer in qnet.OPTIMIZERS.values():
         rule = qnet.UpdateRule(0.9, True, optimizer, 0.01)
         qnet.dqn_update(net, target, sizes, rows, acts, rule, qnet.new_optimizer_state(net.size), 1, scratch)

@@ -119,7 +119,7 @@ def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0
     schedule = schedules.compiled(schedules.EveryN(1, 200))
     _loop_env(6000, rng, env_args, memory.table, memory.actions, memory.state, schedule)  # fills D
     upd = (net, target, sizes, memory.table, memory.actions, memory.size, np.empty((32, replay.ROW)),
-           np.empty(32, dtype=np.int64), opt, np.empty((3, qnet.work_size(sizes, 32))), rng)  # fmt: skip
+           np.empty(32, dtype=np.int64), opt, qnet.update_workspace(sizes, 32), rng)  # fmt: skip
     work1 = np.empty((2, int(sizes.max())))
     pieces = {
         "update": (_loop_updates, upd),

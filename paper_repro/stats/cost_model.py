@@ -156,7 +156,7 @@ def gym_unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, floa
     sizes = qnet.layer_sizes(config.hidden, d, k)
     net = qnet.init_params(config.hidden, config.init, torch.Generator().manual_seed(0), d, k)
     target, opt = net.copy(), qnet.new_optimizer_state(net.size)
-    scratch, buf = np.empty((3, qnet.work_size(sizes, config.batch_size))), np.empty((2, int(sizes.max())))
+    scratch, buf = qnet.update_workspace(sizes, config.batch_size), np.empty((2, int(sizes.max())))
     memory = replay.ReplayMemory(max(config.batch_size, 2 * n), d)
     rows, acts = np.empty((config.batch_size, 2 * d + 2)), np.empty(config.batch_size, dtype=np.int64)
     rng = np.random.default_rng(0)

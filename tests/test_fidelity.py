@@ -54,7 +54,7 @@ def test_tf1_rmsprop_steps_by_hand() -> None:
     assert before[0] - p[0] == pytest.approx(0.005 / math.sqrt(0.8575), rel=1e-12)
     # epsilon is inside the square root: with ms = 0 and g = 0 the step is 0 / sqrt(1e-10) = 0
     q = np.zeros(1)
-    opt0 = np.zeros((3, 1))
+    opt0 = qnet.new_optimizer_state(1)  # zeros (rmsprop's start)
     qnet._optimizer_step(q, opt0, qnet.TF1_RMSPROP, lr, 1)
     assert q[0] == 0.0
 

@@ -10,9 +10,10 @@ import math
 import numpy as np
 import pytest
 import torch
+from numba import njit
 from torch import nn
 
-from paper_repro.agent import qnet
+from paper_repro.agent import numerics, qnet
 from paper_repro.agent.oracle import DQNLearner, chain_matmul
 from paper_repro.agent.qnet import build_mlp
 
@@ -374,6 +375,45 @@ def test_the_constant_batch_update_is_the_run_time_one(optimizer: str) -> None:
         runs.append((learner.eval, learner.opt, np.array(losses)))
     for a, b in zip(runs[0], runs[1], strict=True):
         assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def test_the_sqrt_intrinsic_is_libms_sqrt() -> None:
+    """numerics.sqrt (LLVM's llvm.sqrt.f64, which the optimiser's loops vectorise) gives math.sqrt's
+    bits: on random magnitudes across the exponent range, subnormals, zeros of both signs,
+    infinity, NaN and a negative number (NaN)."""
+    rng = np.random.default_rng(11)
+    x = np.concatenate([np.exp(rng.uniform(-700.0, 700.0, 2000)), rng.random(2000),
+                        [0.0, -0.0, 5e-324, 2.2e-308, 1.0, 2.0, math.inf, math.nan, -1.0]])  # fmt: skip
+    got = _sqrts(x)
+    expected = np.array([math.sqrt(v) if v >= 0.0 or math.isnan(v) else math.nan for v in x])
+    assert np.array_equal(np.isnan(got), np.isnan(expected))
+    keep = ~np.isnan(expected)
+    assert np.array_equal(got[keep].view(np.int64), expected[keep].view(np.int64))
+
+
+@njit
+def _sqrts(x):  # pragma: no cover - compiled
+    out = np.empty_like(x)
+    for j in range(x.shape[0]):
+        out[j] = numerics.sqrt(x[j])
+    return out
+
+
+def test_a_short_workspace_or_optimiser_state_is_refused() -> None:
+    """The kernels index without bounds checks, so dqn_update checks what it is given: a workspace
+    of 3 rows (the layout before the weight chains' row) or too short, or an optimiser state of 3
+    rows, is a ValueError, not a write past the array."""
+    learner = Learner()
+    rows = np.zeros((32, 6))
+    actions = np.zeros(32, dtype=np.int64)
+    rule = qnet.UpdateRule(GAMMA, True, learner.optimizer, LR)
+    good = qnet.update_workspace(learner.sizes, 32)
+    for scratch, opt in ((good[:3], learner.opt), (good[:, :-1], learner.opt), (good, learner.opt[:3])):
+        with pytest.raises(ValueError, match=r"update_workspace|new_optimizer_state"):
+            qnet.dqn_update(learner.eval, learner.target, learner.sizes, rows, actions, rule, np.ascontiguousarray(opt),
+                            1, np.ascontiguousarray(scratch))  # fmt: skip
+    assert np.isfinite(qnet.dqn_update(learner.eval, learner.target, learner.sizes, rows, actions, rule, learner.opt,
+                                       1, good))  # fmt: skip
 
 
 def test_the_chains_are_not_fused() -> None:

@@ -1,5 +1,5 @@
 """Small compiled numeric helpers of the kernels: numpy's argmax and numpy's pairwise summation,
-bit for bit, in nopython mode.
+bit for bit, and IEEE 754's square root as a SIMD-friendly intrinsic, in nopython mode.
 
 They live apart from the trainer so that ``trainer.py`` reads as Algorithm 3 and nothing else.
 """
@@ -7,9 +7,29 @@ They live apart from the trainer so that ``trainer.py`` reads as Algorithm 3 and
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
-__all__ = ["argmax", "pairwise_sum"]
+__all__ = ["argmax", "pairwise_sum", "sqrt"]
+
+
+@intrinsic
+def sqrt(typingctx, x):  # pragma: no cover - compiled
+    """IEEE 754's correctly rounded square root of a float64, as LLVM's ``llvm.sqrt.f64``: the same
+    value as ``math.sqrt`` (libm's ``sqrt``, correctly rounded too), but numba calls libm's as a
+    function with an errno branch, which keeps a loop scalar, where the intrinsic runs in SIMD lanes.
+    ``tests/test_qnet.py`` checks the two agree bit for bit."""
+    if not (isinstance(x, types.Float) and x.bitwidth == 64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.DoubleType(), [ir.DoubleType()]),
+                                            "llvm.sqrt.f64")  # fmt: skip
+        return builder.call(fn, args)
+
+    return types.float64(types.float64), codegen
 
 
 @njit(cache=True)

@@ -27,6 +27,8 @@ import torch
 from numba import literally, njit, types
 from torch import nn
 
+from paper_repro.agent import numerics
+
 __all__ = [
     "ADAM",
     "LOSSES",
@@ -125,9 +127,10 @@ def init_params(
 
 
 def new_optimizer_state(n_params: int, optimizer: str = "rmsprop") -> np.ndarray:
-    """Rows: gradient, square average (RMSprop) / second moment (Adam), first moment (Adam).
-    TF1's RMSProp starts its square average ("rms" slot) at ones, the others at zeros."""
-    opt = np.zeros((3, n_params))
+    """Rows: gradient, square average (RMSprop) / second moment (Adam), first moment (Adam), and the
+    step's square roots (a workspace: nothing carries over in it). TF1's RMSProp starts its square
+    average ("rms" slot) at ones, the others at zeros."""
+    opt = np.zeros((4, n_params))
     if optimizer == "tf1_rmsprop":
         opt[1] = 1.0
     return opt
@@ -298,28 +301,31 @@ def _dense(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover -
 def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     """Q-values of one observation ``x`` (d,), the same numbers as :func:`forward` on one row,
     without its workspace views (the greedy action's forward pass, most env steps); ``buf`` is
-    (2, >= max width). Returns a (4,) view of ``buf``."""
+    (2, >= max width), C-contiguous, indexed flat by offsets (a row view per layer cost more than
+    the arithmetic). Returns a (4,) view of ``buf``."""
     n_layers = sizes.shape[0] - 1
-    copy_into(buf[0], x)
+    flat, width = buf.ravel(), buf.shape[1]
+    for i in range(x.shape[0]):
+        flat[_u(i)] = x[i]
     src, offset = 0, 0
     for k in range(n_layers):
         n_in, n_out = sizes[k], sizes[k + 1]
-        inp, out = buf[src], buf[1 - src]
+        inp, out = src * width, (1 - src) * width
         bias = offset + n_out * n_in
         wide = n_out * n_in >= BLAS_MIN_WEIGHTS
         if wide:  # BLAS's gemv (the zoo's 256 x 256 layer: 10x faster than the loop below)
-            np.dot(params[offset:bias].reshape(n_out, n_in), inp[:n_in], out[:n_out])
+            np.dot(params[offset:bias].reshape(n_out, n_in), flat[inp : inp + n_in], flat[out : out + n_out])
         for o in range(n_out):
             if wide:
-                v = out[o] + params[bias + o]
+                v = flat[_u(out + o)] + params[_u(bias + o)]
             else:  # the chain of _affine: from the bias, over the inputs in order
-                v = params[bias + o]
+                v = params[_u(bias + o)]
                 w = offset + o * n_in
                 for i in range(n_in):
-                    v += params[w + i] * inp[i]
+                    v += params[_u(w + i)] * flat[_u(inp + i)]
             if k < n_layers - 1 and v < 0.0:
                 v = 0.0
-            out[o] = v
+            flat[_u(out + o)] = v
         offset = bias + n_out
         src = 1 - src
     return buf[src, : sizes[n_layers]]
@@ -400,6 +406,8 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     net's and dL/d(activation), each at the same offsets, then the weight gradients' workspace.
     """
     n = rows.shape[0]
+    if scratch.shape[0] < 4 or scratch.shape[1] < _workspace_length(sizes, n):
+        raise ValueError("scratch must be update_workspace(sizes, batch size)")
     if n == 32:  # numba.literally needs each constant spelled out at its call site
         return _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, 32)
     return _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n)
@@ -469,18 +477,23 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
 SIMD_LANES = 4
 
 
-def grads_workspace_size(sizes: np.ndarray, rows: int) -> int:
-    """Length of :func:`_weight_chains`' workspace for ``rows`` batch rows, the largest layer's:
-    dL/d(output) row-major (rows x padded units), then the chains' sums (inputs x padded units)."""
-    return max((rows + n_in) * -(-n_out // SIMD_LANES) * SIMD_LANES
-               for n_in, n_out in itertools.pairwise(int(v) for v in sizes))  # fmt: skip
+@njit(cache=True)
+def _workspace_length(sizes, rows):  # pragma: no cover - compiled
+    """The row length of :func:`update_workspace`: :func:`work_size`'s, or the largest layer's
+    need in :func:`_weight_chains` (dL/d(output) row-major, rows x the units padded to
+    :data:`SIMD_LANES`, then the chains' sums, inputs x padded units), if larger."""
+    need = rows * sizes.sum()
+    for k in range(sizes.shape[0] - 1):
+        lanes = (sizes[k + 1] + SIMD_LANES - 1) // SIMD_LANES * SIMD_LANES
+        need = max(need, (rows + sizes[k]) * lanes)
+    return need
 
 
 def update_workspace(sizes: np.ndarray, rows: int) -> np.ndarray:
     """The workspaces :func:`dqn_update` takes for a batch of ``rows``, as the rows of one array: the
-    evaluate net's activations, the target net's, dL/d(activation) (each :func:`work_size`), and
-    :func:`_weight_chains`' (:func:`grads_workspace_size`)."""
-    return np.zeros((4, max(work_size(sizes, rows), grads_workspace_size(sizes, rows))))
+    evaluate net's activations, the target net's, dL/d(activation) (each laid out as
+    :func:`work_size` says), and :func:`_weight_chains`'."""
+    return np.zeros((4, int(_workspace_length(sizes, rows))))
 
 
 @njit(cache=True)
@@ -636,19 +649,28 @@ def _input_chains_constant(params, w, n_in, n_out, deltas, out, acts, inp, m):  
 @njit(cache=True)
 def _optimizer_step(p, opt, optimizer, lr, step):  # pragma: no cover - compiled
     """torch.optim's SGD / RMSprop / Adam, each operation rounded as the numpy oracle rounds it,
-    and TF1's RMSPropOptimizer (:data:`TF1_RMSPROP`) as its CPU kernel rounds it."""
-    g, sq, m = opt[0], opt[1], opt[2]
+    and TF1's RMSPropOptimizer (:data:`TF1_RMSPROP`) as its CPU kernel rounds it. A first loop
+    updates the averages and takes the square roots (SIMD), a second divides (LLVM leaves a loop
+    with a division scalar on some CPUs, so the roots are not made to wait for it); the roots
+    pass through ``opt[3]``."""
+    if opt.shape[0] < 4 or opt.shape[1] < p.shape[0]:
+        raise ValueError("opt must be new_optimizer_state(n_params): 4 rows of n_params")
+    g, sq, m, root = opt[0], opt[1], opt[2], opt[3]
     if optimizer == SGD:
         for j in range(p.shape[0]):
             p[j] -= g[j] * lr
     elif optimizer == RMSPROP:  # v = a v + (1-a) g^2; p -= lr g / (sqrt(v) + eps)
         for j in range(p.shape[0]):
             sq[j] = sq[j] * _ALPHA + (g[j] * g[j]) * (1.0 - _ALPHA)
-            p[j] -= (g[j] / (math.sqrt(sq[j]) + _EPS)) * lr
+            root[j] = numerics.sqrt(sq[j]) + _EPS
+        for j in range(p.shape[0]):
+            p[j] -= (g[j] / root[j]) * lr
     elif optimizer == TF1_RMSPROP:  # TF1's ApplyRMSProp, momentum 0: ms += (g^2 - ms)(1 - rho)
         for j in range(p.shape[0]):
             sq[j] += (g[j] * g[j] - sq[j]) * (1.0 - _TF1_RHO)
-            p[j] -= (g[j] * lr) / math.sqrt(sq[j] + _TF1_EPS)
+            root[j] = numerics.sqrt(sq[j] + _TF1_EPS)
+        for j in range(p.shape[0]):
+            p[j] -= (g[j] * lr) / root[j]
     else:  # Adam
         bc1 = 1.0 - _BETA1 ** float(step)
         bc2 = 1.0 - _BETA2 ** float(step)
@@ -657,7 +679,9 @@ def _optimizer_step(p, opt, optimizer, lr, step):  # pragma: no cover - compiled
         for j in range(p.shape[0]):
             m[j] = m[j] * _BETA1 + (1.0 - _BETA1) * g[j]
             sq[j] = sq[j] * _BETA2 + (g[j] * g[j]) * (1.0 - _BETA2)
-            p[j] -= (m[j] / (math.sqrt(sq[j]) / root_bc2 + _EPS)) * step_size
+            root[j] = numerics.sqrt(sq[j])
+        for j in range(p.shape[0]):
+            p[j] -= (m[j] / (root[j] / root_bc2 + _EPS)) * step_size
 
 
 def q_table(flat: np.ndarray | list[float], hidden: tuple[int, ...], obs: np.ndarray) -> np.ndarray:

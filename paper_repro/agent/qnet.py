@@ -305,8 +305,7 @@ def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     the arithmetic). Returns a (4,) view of ``buf``."""
     n_layers = sizes.shape[0] - 1
     flat, width = buf.ravel(), buf.shape[1]
-    for i in range(x.shape[0]):
-        flat[_u(i)] = x[i]
+    copy_into(flat, x)
     src, offset = 0, 0
     for k in range(n_layers):
         n_in, n_out = sizes[k], sizes[k + 1]
@@ -477,6 +476,12 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
 SIMD_LANES = 4
 
 
+@njit(cache=True, inline="always")
+def _lanes(n_out):  # pragma: no cover - compiled
+    """``n_out`` units padded to a multiple of :data:`SIMD_LANES`."""
+    return (n_out + SIMD_LANES - 1) // SIMD_LANES * SIMD_LANES
+
+
 @njit(cache=True)
 def _workspace_length(sizes, rows):  # pragma: no cover - compiled
     """The row length of :func:`update_workspace`: :func:`work_size`'s, or the largest layer's
@@ -484,8 +489,7 @@ def _workspace_length(sizes, rows):  # pragma: no cover - compiled
     :data:`SIMD_LANES`, then the chains' sums, inputs x padded units), if larger."""
     need = rows * sizes.sum()
     for k in range(sizes.shape[0] - 1):
-        lanes = (sizes[k + 1] + SIMD_LANES - 1) // SIMD_LANES * SIMD_LANES
-        need = max(need, (rows + sizes[k]) * lanes)
+        need = max(need, (rows + sizes[k]) * _lanes(sizes[k + 1]))
     return need
 
 
@@ -526,7 +530,7 @@ def _weight_chains(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # p
     d copied row-major into ``spare`` (m rows of the units padded to :data:`SIMD_LANES`, zeros in
     the padding), then for each input i one chain per unit from 0 over the rows in order, the units
     in SIMD lanes, the chain unrolled (the same bits as :func:`_weight_rows`: ``tests/test_qnet.py``)."""
-    lanes = (n_out + SIMD_LANES - 1) // SIMD_LANES * SIMD_LANES
+    lanes = _lanes(n_out)
     for o in range(lanes):
         for r in range(m):
             spare[_u(r * lanes + o)] = deltas[_u(out + o * m + r)] if o < n_out else 0.0

@@ -312,15 +312,16 @@ def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> 
         assert np.all(deltas[:2] == 7.0) and np.array_equal(deltas[2 + n_in * rows :], d.ravel(), equal_nan=True)
 
 
-@pytest.mark.parametrize(("n_out", "n_in"), [(4, 10), (10, 10), (7, 10), (10, 2), (5, 3)])
-def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int) -> None:
-    """_param_grads runs _weight_chains (the units in SIMD lanes) for 10 inputs on a batch of 32,
-    compiled for those constants, and _weight_rows (four chains interleaved) otherwise: the same
-    chains. Each equals dW[o, i] = 0 + d[o, 0] a[i, 0] + d[o, 1] a[i, 1] + ... advanced one row at
-    a time in numpy (each product rounded, then added), and db[o] = 0 + d[o, 0] + d[o, 1] + ...,
-    signed zeros, infinities and NaNs included; the padding lanes write nothing outside the layer."""
+@pytest.mark.parametrize(("n_out", "n_in", "rows"), [(4, 10, 32), (10, 10, 32), (7, 10, 32), (10, 2, 32), (5, 3, 7),
+                                                    (1, 13, 9)])  # fmt: skip
+def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int, rows: int) -> None:
+    """_param_grads runs _layer_chains (explicit SIMD registers, compiled for the shape) for the
+    shapes of qnet.CONSTANT_WEIGHT_SHAPES, and _weight_rows (four chains interleaved) plus the bias
+    chains otherwise; _layer_chains runs for any shape it is called with. All give dW[o, i] = 0 +
+    d[o, 0] a[i, 0] + d[o, 1] a[i, 1] + ... advanced one row at a time in numpy (each product
+    rounded, then added), and db[o] = 0 + d[o, 0] + d[o, 1] + ..., signed zeros, infinities and
+    NaNs included; nothing is written outside the layer."""
     rng = np.random.default_rng(100 * n_out + n_in)
-    rows = 32
     d = rng.standard_normal((n_out, rows))
     d[:, :2] = 0.0
     d[0, 2], d[-1, 3], d[0, 4] = -0.0, math.inf, math.nan
@@ -332,22 +333,18 @@ def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int) ->
         for r in range(rows):
             dw = dw + d[:, r][:, None] * a[:, r][None, :]
             db = db + d[:, r]
-    sizes = qnet.layer_sizes((n_out,), n_in=n_in, n_out=1)
-    spare = qnet.update_workspace(sizes, rows)[3]
-    for kernel in ("_param_grads", "_weight_chains", "_weight_rows"):
-        deltas = np.concatenate([np.full(2, 7.0), d.ravel()])  # d at 2
-        acts = np.concatenate([np.full(3, 7.0), a.ravel()])  # a at 3
+    for kernel in ("_param_grads", "_layer_chains", "_weight_rows"):
+        deltas = np.concatenate([np.full(2, 7.0), d.ravel(), np.full(3, 8.0)])  # d at 2
+        acts = np.concatenate([np.full(3, 7.0), a.ravel(), np.full(3, 8.0)])  # a at 3
         grad = np.full(5 + n_out * n_in + n_out + 4, 6.0)  # the layer at 5
-        args = (deltas, 2, acts, 3, grad, 5, n_out, n_in, rows)
-        if kernel == "_weight_rows":
-            qnet._weight_rows(*args)
-        else:
-            getattr(qnet, kernel)(*args, spare)
+        getattr(qnet, kernel)(deltas, 2, acts, 3, grad, 5, n_out, n_in, rows)
         got = grad[5 : 5 + n_out * n_in].reshape(n_out, n_in)
         np.testing.assert_array_equal(got, dw, err_msg=kernel)
         assert np.array_equal(np.signbit(got), np.signbit(dw)), kernel
-        if kernel == "_param_grads":
-            np.testing.assert_array_equal(grad[5 + n_out * n_in : 5 + n_out * n_in + n_out], db)
+        if kernel != "_weight_rows":
+            got_db = grad[5 + n_out * n_in : 5 + n_out * n_in + n_out]
+            np.testing.assert_array_equal(got_db, db, err_msg=kernel)
+            assert np.array_equal(np.signbit(got_db), np.signbit(db)), kernel
         assert np.all(grad[:5] == 6.0) and np.all(grad[5 + n_out * n_in + n_out :] == 6.0), kernel
 
 
@@ -401,14 +398,14 @@ def _sqrts(x):  # pragma: no cover - compiled
 
 def test_a_short_workspace_or_optimiser_state_is_refused() -> None:
     """The kernels index without bounds checks, so dqn_update checks what it is given: a workspace
-    of 3 rows (the layout before the weight chains' row) or too short, or an optimiser state of 3
-    rows, is a ValueError, not a write past the array."""
+    of 2 rows or too short, or an optimiser state of 3 rows (the layout before the optimisers' row
+    of square roots), is a ValueError, not a write past the array."""
     learner = Learner()
     rows = np.zeros((32, 6))
     actions = np.zeros(32, dtype=np.int64)
     rule = qnet.UpdateRule(GAMMA, True, learner.optimizer, LR)
     good = qnet.update_workspace(learner.sizes, 32)
-    for scratch, opt in ((good[:3], learner.opt), (good[:, :-1], learner.opt), (good, learner.opt[:3])):
+    for scratch, opt in ((good[:2], learner.opt), (good[:, :-1], learner.opt), (good, learner.opt[:3])):
         with pytest.raises(ValueError, match=r"update_workspace|new_optimizer_state"):
             qnet.dqn_update(learner.eval, learner.target, learner.sizes, rows, actions, rule, np.ascontiguousarray(opt),
                             1, np.ascontiguousarray(scratch))  # fmt: skip

@@ -1,5 +1,6 @@
 """Small compiled numeric helpers of the kernels: numpy's argmax and numpy's pairwise summation,
-bit for bit, and IEEE 754's square root as a SIMD-friendly intrinsic, in nopython mode.
+bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, and the weight gradient's
+chains in explicit SIMD registers (:func:`layer_chains`), in nopython mode.
 
 They live apart from the trainer so that ``trainer.py`` reads as Algorithm 3 and nothing else.
 """
@@ -12,7 +13,10 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["argmax", "pairwise_sum", "sqrt"]
+__all__ = ["LANE_REGISTERS", "argmax", "layer_chains", "pairwise_sum", "sqrt"]
+
+_F64, _I64 = ir.DoubleType(), ir.IntType(64)
+_VEC = ir.VectorType(_F64, 4)  # 4 float64 lanes: one AVX2 register (two SSE2 ones)
 
 
 @intrinsic
@@ -30,6 +34,103 @@ def sqrt(typingctx, x):  # pragma: no cover - compiled
         return builder.call(fn, args)
 
     return types.float64(types.float64), codegen
+
+
+#: How many 4-lane sums :func:`layer_chains` keeps in registers in one pass over the rows: 12,
+#: with the pass's vectors of d and a broadcast input, fills AVX2's 16 vector registers.
+LANE_REGISTERS = 12
+
+
+@intrinsic
+def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragma: no cover - compiled
+    """A dense layer's gradient from its m rows, into ``grad`` in the parameter layout (W (n_out,
+    n_in) row-major at ``grad[w:]``, then b): dW[o, i] = 0 + d[o, 0] a[i, 0] + d[o, 1] a[i, 1] + ...
+    and db[o] = 0 + d[o, 0] + d[o, 1] + ..., one chain per weight and bias from 0 over the rows in
+    order, each product rounded, then added (nothing fused). d = dL/d(output) (n_out rows of m values
+    at ``d[d_at:]``) and a = the input (n_in rows of m at ``a[a_at:]``) are feature-major; all three
+    arrays 1-D C-contiguous float64, indexed without bounds checks.
+
+    The chains run in explicit 4-lane vectors (LLVM's ``<4 x double>``), four units to a vector
+    (the last one padded with zeros): per row, each vector of d (gathered from its units' rows)
+    times the broadcast a[i, r] is added to its (i, vector) sum, and d itself to the bias sums, up
+    to :data:`LANE_REGISTERS` sums in registers in one pass over the rows (the inputs in groups).
+    Why written in LLVM IR: numba's loop vectoriser leaves chains this short scalar, and LLVM's SLP
+    vectoriser, which would pack them, is off in numba (known miscompilations). Each lane is the
+    scalar chain, so the bits do not depend on the CPU or its SIMD width (``tests/test_qnet.py``
+    ties them to numpy's chain). ``n_in`` and ``n_out`` must be compile-time constants
+    (``numba.literally``): the generated code unrolls over them."""
+    if not (isinstance(n_in, types.IntegerLiteral) and isinstance(n_out, types.IntegerLiteral)):
+        return None
+    inputs, units = n_in.literal_value, n_out.literal_value
+    vectors = -(-units // 4)
+    group = max(1, LANE_REGISTERS // vectors)
+    sig = types.void(d, types.intp, a, types.intp, grad, types.intp, types.intp, n_in, n_out)
+
+    def codegen(context, builder, signature, args):
+        d_ptr, a_ptr, g_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data for j in (0, 2, 4))
+        d_at, a_at, w, m = args[1], args[3], args[5], args[6]
+        const = lambda v: ir.Constant(_I64, v)  # noqa: E731
+        zero = ir.Constant(_VEC, [0.0] * 4)
+        splat = ir.Constant(ir.VectorType(ir.IntType(32), 4), [0] * 4)
+
+        def load(ptr, *terms):
+            index = terms[0]
+            for t in terms[1:]:
+                index = builder.add(index, t)
+            return builder.load(builder.gep(ptr, [index], inbounds=True))
+
+        def store(value, *terms):
+            index = terms[0]
+            for t in terms[1:]:
+                index = builder.add(index, t)
+            builder.store(value, builder.gep(g_ptr, [index], inbounds=True))
+
+        # the chains' inputs: 0..n_in-1 the weights' (times a[i, r]), n_in the bias's (times 1)
+        for first in range(0, inputs + 1, group):  # one pass over the rows per group of inputs
+            group_inputs = range(first, min(inputs + 1, first + group))
+            chains = [(i, v) for i in group_inputs for v in range(vectors)]
+            before = builder.basic_block
+            loop, done = builder.append_basic_block("chains"), builder.append_basic_block("chains.done")
+            builder.cbranch(builder.icmp_signed(">", m, const(0)), loop, done)
+            builder.position_at_end(loop)
+            r = builder.phi(_I64)
+            sums = {key: builder.phi(_VEC) for key in chains}
+            d_r = []  # d[4v : 4v + 4, r]
+            for v in range(vectors):
+                vec = zero
+                for lane in range(min(4, units - 4 * v)):
+                    vec = builder.insert_element(vec, load(d_ptr, d_at, builder.mul(const(4 * v + lane), m), r),
+                                                 const(lane))  # fmt: skip
+                d_r.append(vec)
+            added = {}
+            for i in group_inputs:
+                if i == inputs:  # the bias: 0 + d[o, 0] + d[o, 1] + ...
+                    for v in range(vectors):
+                        added[i, v] = builder.fadd(sums[i, v], d_r[v])
+                    continue
+                x = load(a_ptr, a_at, builder.mul(const(i), m), r)
+                x4 = builder.shuffle_vector(builder.insert_element(zero, x, const(0)), zero, splat)
+                for v in range(vectors):
+                    added[i, v] = builder.fadd(sums[i, v], builder.fmul(d_r[v], x4))
+            r_next = builder.add(r, const(1))
+            r.add_incoming(const(0), before)
+            r.add_incoming(r_next, loop)
+            for key in chains:
+                sums[key].add_incoming(zero, before)
+                sums[key].add_incoming(added[key], loop)
+            builder.cbranch(builder.icmp_signed("<", r_next, m), loop, done)
+            builder.position_at_end(done)
+            final = {key: builder.phi(_VEC) for key in chains}
+            for (i, v), value in final.items():
+                value.add_incoming(zero, before)
+                value.add_incoming(added[i, v], loop)
+                for lane in range(min(4, units - 4 * v)):  # the padding lanes are dropped
+                    o = 4 * v + lane
+                    at = units * inputs + o if i == inputs else o * inputs + i
+                    store(builder.extract_element(value, const(lane)), w, const(at))
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @njit(cache=True)

@@ -188,8 +188,8 @@ def flush_subnormals() -> Iterator[None]:
 # (activation j of m rows at ``work[m * sum(sizes[:j]):]``, unit o's m values contiguous): the
 # forward and dL/dh chains of the m rows are independent and side by side in memory, so they run
 # in SIMD lanes. dL/dW and dL/db chain over the rows, so their chains run side by side over the
-# units instead: dL/dW in SIMD lanes over a row-major copy of dL/d(output) for the paper's 10-input
-# layers (:func:`_weight_chains`), else four weight chains at a time, interleaved; every unit's
+# units instead: for the paper's layers in explicit SIMD registers, four units to a vector
+# (:func:`numerics.layer_chains`), else four weight chains at a time, interleaved, and every unit's
 # bias chain side by side. Table I's batch of 32 is a compile-time constant of the whole update
 # (:data:`CONSTANT_BATCH`), so LLVM knows every row loop's length. The kernels index the flat
 # parameter vector, workspaces and gradient with offsets, never through 2-D views: numba's
@@ -402,10 +402,10 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     0), i.e. MSE / n_actions, and its gradient. ``opt`` is :func:`new_optimizer_state`, ``step``
     the 1-based optimiser step (Adam's bias correction), ``scratch`` the workspaces of
     :func:`update_workspace` (B) as rows of one array: the evaluate net's activations, the target
-    net's and dL/d(activation), each at the same offsets, then the weight gradients' workspace.
+    net's and dL/d(activation), each at the same offsets.
     """
     n = rows.shape[0]
-    if scratch.shape[0] < 4 or scratch.shape[1] < _workspace_length(sizes, n):
+    if scratch.shape[0] < 3 or scratch.shape[1] < n * sizes.sum():
         raise ValueError("scratch must be update_workspace(sizes, batch size)")
     if n == 32:  # numba.literally needs each constant spelled out at its call site
         return _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, 32)
@@ -430,7 +430,7 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
     gamma, terminal_mask, optimizer, lr, loss_kind = rule
     n_layers = sizes.shape[0] - 1
     n_actions = sizes[n_layers]
-    acts, target_acts, deltas, spare = scratch[0], scratch[1], scratch[2], scratch[3]
+    acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]
     d = sizes[0]  # observation size
     # Q(s, .) and Q_target(s', .), (actions, n) from ``top`` in both workspaces (the same offsets)
     top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts, n)
@@ -463,7 +463,7 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
         n_in, n_out = sizes[k], sizes[k + 1]
         w -= n_out * n_in + n_out
         inp = out - n_in * n
-        _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, n, spare)
+        _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, n)
         if k > 0:
             _input_grads(eval_params, w, n_in, n_out, deltas, out, acts, inp, n)
         out = inp
@@ -471,50 +471,41 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
     return loss
 
 
-#: :func:`_weight_chains` runs the units in SIMD lanes: their count is padded to a multiple of this
-#: (zeros in the padding, discarded). 4 float64 lanes fill an AVX2 register (two SSE2 ones).
-SIMD_LANES = 4
-
-
-@njit(cache=True, inline="always")
-def _lanes(n_out):  # pragma: no cover - compiled
-    """``n_out`` units padded to a multiple of :data:`SIMD_LANES`."""
-    return (n_out + SIMD_LANES - 1) // SIMD_LANES * SIMD_LANES
-
-
-@njit(cache=True)
-def _workspace_length(sizes, rows):  # pragma: no cover - compiled
-    """The row length of :func:`update_workspace`: :func:`work_size`'s, or the largest layer's
-    need in :func:`_weight_chains` (dL/d(output) row-major, rows x the units padded to
-    :data:`SIMD_LANES`, then the chains' sums, inputs x padded units), if larger."""
-    need = rows * sizes.sum()
-    for k in range(sizes.shape[0] - 1):
-        need = max(need, (rows + sizes[k]) * _lanes(sizes[k + 1]))
-    return need
-
-
 def update_workspace(sizes: np.ndarray, rows: int) -> np.ndarray:
     """The workspaces :func:`dqn_update` takes for a batch of ``rows``, as the rows of one array: the
-    evaluate net's activations, the target net's, dL/d(activation) (each laid out as
-    :func:`work_size` says), and :func:`_weight_chains`'."""
-    return np.zeros((4, int(_workspace_length(sizes, rows))))
+    evaluate net's activations, the target net's and dL/d(activation), each laid out as
+    :func:`work_size` says."""
+    return np.zeros((3, work_size(sizes, rows)))
+
+
+#: The layer shapes (inputs, outputs) whose gradient :func:`_param_grads` computes in explicit SIMD
+#: registers (:func:`numerics.layer_chains`), both compile-time constants: the paper's 2 -> 10 ->
+#: 10 -> 4 net. Any other layer runs :func:`_weight_rows` (the same chains).
+CONSTANT_WEIGHT_SHAPES = ((2, 10), (10, 10), (10, 4))
 
 
 @njit(cache=True)
-def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pragma: no cover - compiled
+def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
     """A layer's dL/dW and dL/db into ``grad[w:]`` (the parameter layout): dW[o, i] = 0 + d[o, 0]
     a[i, 0] + d[o, 1] a[i, 1] + ... and db[o] = 0 + d[o, 0] + d[o, 1] + ..., chains over the rows
     in order; d = dL/d(output) at ``deltas[out:]``, a = the input at ``acts[inp:]``, both
-    feature-major. dW: :func:`_weight_chains` for the paper's 10-input layers on Table I's batch
-    (both compile-time constants), else :func:`_weight_rows`; BLAS for a layer of >=
-    BLAS_MIN_WEIGHTS weights. db: the units' chains side by side, over the rows."""
+    feature-major. :func:`_layer_chains` for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`; else dW
+    by :func:`_weight_rows` (BLAS for a layer of >= BLAS_MIN_WEIGHTS weights) and db by the units'
+    chains side by side, over the rows."""
+    if n_in == 2 and n_out == 10:  # numba.literally needs each constant spelled out at its call site
+        _layer_chains(deltas, out, acts, inp, grad, w, 10, 2, m)
+        return
+    if n_in == 10 and n_out == 10:
+        _layer_chains(deltas, out, acts, inp, grad, w, 10, 10, m)
+        return
+    if n_in == 10 and n_out == 4:
+        _layer_chains(deltas, out, acts, inp, grad, w, 4, 10, m)
+        return
     bias = w + n_out * n_in
     if n_out * n_in >= BLAS_MIN_WEIGHTS:
         delta = deltas[out : out + n_out * m].reshape(n_out, m)
         a = acts[inp : inp + n_in * m].reshape(n_in, m)
         np.dot(delta, a.T, grad[w:bias].reshape(n_out, n_in))
-    elif n_in == 10 and m == 32:  # numba.literally needs each constant spelled out at its call site
-        _weight_chains_constant(deltas, out, acts, inp, grad, w, n_out, 10, 32, spare)
     else:
         _weight_rows(deltas, out, acts, inp, grad, w, n_out, n_in, m)
     for o in range(n_out):
@@ -525,32 +516,11 @@ def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pra
 
 
 @njit(cache=True)
-def _weight_chains(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pragma: no cover - compiled
-    """:func:`_param_grads`' dW for a constant input width and batch (:func:`_weight_chains_constant`):
-    d copied row-major into ``spare`` (m rows of the units padded to :data:`SIMD_LANES`, zeros in
-    the padding), then for each input i one chain per unit from 0 over the rows in order, the units
-    in SIMD lanes, the chain unrolled (the same bits as :func:`_weight_rows`: ``tests/test_qnet.py``)."""
-    lanes = _lanes(n_out)
-    for o in range(lanes):
-        for r in range(m):
-            spare[_u(r * lanes + o)] = deltas[_u(out + o * m + r)] if o < n_out else 0.0
-    sums = m * lanes
-    for i in range(n_in):
-        a, row = inp + i * m, sums + i * lanes
-        for o in range(lanes):  # SIMD lanes
-            s = 0.0
-            for r in range(m):  # the chain
-                s += spare[_u(r * lanes + o)] * acts[_u(a + r)]
-            spare[_u(row + o)] = s
-    for o in range(n_out):
-        for i in range(n_in):
-            grad[_u(w + o * n_in + i)] = spare[_u(sums + i * lanes + o)]
-
-
-@njit(cache=True)
-def _weight_chains_constant(deltas, out, acts, inp, grad, w, n_out, n_in, m, spare):  # pragma: no cover
-    """:func:`_weight_chains` compiled for these values of ``n_in`` and ``m`` (numba.literally)."""
-    _weight_chains(deltas, out, acts, inp, grad, w, n_out, literally(n_in), literally(m), spare)
+def _layer_chains(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
+    """:func:`_param_grads` for a compile-time constant shape (numba.literally): the weights' and
+    biases' chains in explicit SIMD registers, :func:`numerics.layer_chains` (the same bits as
+    :func:`_weight_rows` and the bias chains: ``tests/test_qnet.py``)."""
+    numerics.layer_chains(deltas, out, acts, inp, grad, w, m, literally(n_in), literally(n_out))
 
 
 @njit(cache=True)

@@ -396,6 +396,29 @@ def _sqrts(x):  # pragma: no cover - compiled
     return out
 
 
+@pytest.mark.parametrize("n", [0, 1, 3, 4, 7, 184, 4003])
+def test_the_simd_division_is_numpys_division(n: int) -> None:
+    """numerics.divide (four quotients at a time in a vector division, the rest one by one) gives
+    numpy's quotients bit for bit, zeros, subnormals, infinities and NaNs included, writes nothing
+    past n, and may write over its denominator (as RMSprop's step does)."""
+    rng = np.random.default_rng(n)
+    specials = [0.0, -0.0, 5e-324, -2.2e-308, 1.0, math.inf, -math.inf, math.nan, 3.0]
+    num = np.concatenate([rng.standard_normal(n) * np.exp(rng.uniform(-300, 300, n)), specials])
+    den = np.concatenate([rng.standard_normal(n) * np.exp(rng.uniform(-300, 300, n)), specials[::-1]])
+    with np.errstate(all="ignore"):
+        expected = num[:n] / den[:n]
+    out = np.full(n + 9, 4.0)
+    numerics_divide(num, den, out, n)
+    assert np.array_equal(out[:n].view(np.int64), expected.view(np.int64)) and np.all(out[n:] == 4.0)
+    numerics_divide(num, den, den, n)  # in place, over the denominator
+    assert np.array_equal(den[:n].view(np.int64), expected.view(np.int64))
+
+
+@njit
+def numerics_divide(num, den, out, n):  # pragma: no cover - compiled
+    numerics.divide(num, den, out, n)
+
+
 def test_a_short_workspace_or_optimiser_state_is_refused() -> None:
     """The kernels index without bounds checks, so dqn_update checks what it is given: a workspace
     of 2 rows or too short, or an optimiser state of 3 rows (the layout before the optimisers' row

@@ -13,7 +13,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["LANE_REGISTERS", "argmax", "layer_chains", "pairwise_sum", "sqrt"]
+__all__ = ["LANE_REGISTERS", "argmax", "divide", "layer_chains", "pairwise_sum", "sqrt"]
 
 _F64, _I64 = ir.DoubleType(), ir.IntType(64)
 _VEC = ir.VectorType(_F64, 4)  # 4 float64 lanes: one AVX2 register (two SSE2 ones)
@@ -34,6 +34,45 @@ def sqrt(typingctx, x):  # pragma: no cover - compiled
         return builder.call(fn, args)
 
     return types.float64(types.float64), codegen
+
+
+@intrinsic
+def divide(typingctx, num, den, out, n):  # pragma: no cover - compiled
+    """out[j] = num[j] / den[j] for j < n, each quotient correctly rounded (IEEE 754), four at a time
+    in an explicit ``<4 x double>`` division, the last n % 4 one by one; 1-D C-contiguous float64
+    arrays, indexed without bounds checks (``out`` may be ``num`` or ``den``). The same bits as
+    the scalar loop, but LLVM's vectoriser leaves a loop with a division scalar on CPUs whose
+    vector division it prices high, where a vector division of four still costs about two scalar
+    ones (``tests/test_qnet.py``)."""
+    sig = types.void(num, den, out, types.intp)
+
+    def codegen(context, builder, signature, args):
+        num_ptr, den_ptr, out_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data
+                                     for j in range(3))  # fmt: skip
+        n = args[3]
+        const = lambda v: ir.Constant(_I64, v)  # noqa: E731
+        blocks = builder.and_(n, const(-4))  # the elements in whole vectors of 4
+
+        def quotients(step, kind, stop):  # out[j : j + step] = num / den for j < stop, in steps of `step`
+            before = builder.basic_block
+            loop, done = builder.append_basic_block(f"divide.{step}"), builder.append_basic_block(f"divide.{step}.done")
+            start = blocks if step == 1 else const(0)
+            builder.cbranch(builder.icmp_signed("<", start, stop), loop, done)
+            builder.position_at_end(loop)
+            j = builder.phi(_I64)
+            j.add_incoming(start, before)
+            at = [builder.bitcast(builder.gep(p, [j], inbounds=True), kind.as_pointer()) for p in (num_ptr, den_ptr, out_ptr)]
+            builder.store(builder.fdiv(builder.load(at[0], align=8), builder.load(at[1], align=8)), at[2], align=8)
+            j_next = builder.add(j, const(step))
+            j.add_incoming(j_next, loop)
+            builder.cbranch(builder.icmp_signed("<", j_next, stop), loop, done)
+            builder.position_at_end(done)
+
+        quotients(4, _VEC, blocks)
+        quotients(1, _F64, n)
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 #: How many 4-lane sums :func:`layer_chains` keeps in registers in one pass over the rows: 12,

@@ -625,8 +625,8 @@ def _optimizer_step(p, opt, optimizer, lr, step):  # pragma: no cover - compiled
     """torch.optim's SGD / RMSprop / Adam, each operation rounded as the numpy oracle rounds it,
     and TF1's RMSPropOptimizer (:data:`TF1_RMSPROP`) as its CPU kernel rounds it. A first loop
     updates the averages and takes the square roots (SIMD), a second divides (LLVM leaves a loop
-    with a division scalar on some CPUs, so the roots are not made to wait for it); the roots
-    pass through ``opt[3]``."""
+    with a division scalar on some CPUs, so the roots are not made to wait for it; Table I's
+    RMSprop divides in SIMD, :func:`numerics.divide`); the roots pass through ``opt[3]``."""
     if opt.shape[0] < 4 or opt.shape[1] < p.shape[0]:
         raise ValueError("opt must be new_optimizer_state(n_params): 4 rows of n_params")
     g, sq, m, root = opt[0], opt[1], opt[2], opt[3]
@@ -637,8 +637,9 @@ def _optimizer_step(p, opt, optimizer, lr, step):  # pragma: no cover - compiled
         for j in range(p.shape[0]):
             sq[j] = sq[j] * _ALPHA + (g[j] * g[j]) * (1.0 - _ALPHA)
             root[j] = numerics.sqrt(sq[j]) + _EPS
+        numerics.divide(g, root, root, p.shape[0])  # g / (sqrt(v) + eps), in SIMD
         for j in range(p.shape[0]):
-            p[j] -= (g[j] / root[j]) * lr
+            p[j] -= root[j] * lr
     elif optimizer == TF1_RMSPROP:  # TF1's ApplyRMSProp, momentum 0: ms += (g^2 - ms)(1 - rho)
         for j in range(p.shape[0]):
             sq[j] += (g[j] * g[j] - sq[j]) * (1.0 - _TF1_RHO)

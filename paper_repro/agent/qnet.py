@@ -435,18 +435,23 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
     # Q(s, .) and Q_target(s', .), (actions, n) from ``top`` in both workspaces (the same offsets)
     top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts, n)
     _forward_flat(target_params, sizes, rows[:, d : 2 * d], target_acts, n)
-    # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r
+    # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r. The max
+    # over the actions as column_max (np.maximum.reduce: NaN propagates), for all rows at once (a
+    # select in SIMD lanes, no branch), into the target workspace's input slot (s', already used)
+    best = target_acts
+    for b in range(n):
+        best[_u(b)] = target_acts[_u(top + b)]
+    for j in range(1, n_actions):
+        for b in range(n):
+            y, v = best[_u(b)], target_acts[_u(top + j * n + b)]
+            best[_u(b)] = v if y == y and (v > y or v != v) else y
     for j in range(top, top + n_actions * n):
         deltas[j] = 0.0
     loss = 0.0
     denominator = n if loss_kind == MSE else n * n_actions  # Morvan: batch x actions
     scale = 2.0 / denominator
     for b in range(n):
-        y = target_acts[top + b]  # max over the actions as column_max (np.maximum.reduce: NaN propagates)
-        for j in range(1, n_actions):
-            v = target_acts[top + j * n + b]
-            if y == y and (v > y or v != v):
-                y = v
+        y = best[b]
         if terminal_mask:
             y *= 1.0 - rows[b, 2 * d + 1]
         y *= gamma

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+import time
 from typing import ClassVar
 
 import numpy as np
@@ -11,7 +13,7 @@ import pytest
 from gymnasium.utils import seeding
 
 import paper_repro.agent.trainer as trainer_mod
-from paper_repro.agent import qnet
+from paper_repro.agent import numerics, qnet
 from paper_repro.agent.numerics import pairwise_sum as _pairwise_sum
 from paper_repro.agent.oracle import _greedy_path_length, train_oracle
 from paper_repro.agent.trainer import greedy_path, maze_step, seed_streams, train
@@ -549,3 +551,20 @@ def test_record_policy_every() -> None:
     assert "policy_greedy" not in train(small(max_episodes=5), 0).final_state  # 0 = off
     with pytest.raises(ConfigError):
         small(record_policy_every=-1)
+
+
+def test_the_compiled_clock_is_perf_counters_clock() -> None:
+    """trainer._clock (numerics.perf_counter: clock_gettime called from compiled code where
+    perf_counter reads CLOCK_MONOTONIC) reads the clock time.perf_counter reads, since a run's
+    training clock subtracts one from the other: each reading lies between two perf_counter
+    readings taken around it, and readings never go back."""
+    if sys.platform.startswith("linux"):
+        assert numerics.PERF_COUNTER_IS_MONOTONIC
+    trainer_mod._clock()  # compiled (or loaded) before the readings
+    last = -math.inf
+    for _ in range(200):
+        before = time.perf_counter()
+        now = trainer_mod._clock()
+        after = time.perf_counter()
+        assert before <= now <= after and now >= last
+        last = now

@@ -1,19 +1,22 @@
 """Small compiled numeric helpers of the kernels: numpy's argmax and numpy's pairwise summation,
-bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, and the weight gradient's
-chains in explicit SIMD registers (:func:`layer_chains`), in nopython mode.
+bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, the weight gradient's chains
+and a division in explicit SIMD registers (:func:`layer_chains`, :func:`divide`), and
+``time.perf_counter``'s clock (:func:`perf_counter`), in nopython mode.
 
 They live apart from the trainer so that ``trainer.py`` reads as Algorithm 3 and nothing else.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import njit, objmode, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["LANE_REGISTERS", "argmax", "divide", "layer_chains", "pairwise_sum", "sqrt"]
+__all__ = ["LANE_REGISTERS", "argmax", "divide", "layer_chains", "pairwise_sum", "perf_counter", "sqrt"]
 
 _F64, _I64 = ir.DoubleType(), ir.IntType(64)
 _VEC = ir.VectorType(_F64, 4)  # 4 float64 lanes: one AVX2 register (two SSE2 ones)
@@ -230,3 +233,45 @@ def pairwise_sum(a):  # pragma: no cover - compiled
                 top += 1
                 nodes[top, 0], nodes[top, 1], nodes[top, 2] = row
     return values[0]
+
+
+#: Whether ``time.perf_counter`` reads ``clock_gettime(CLOCK_MONOTONIC)`` (Linux), which compiled
+#: code can then call itself (:func:`perf_counter`).
+PERF_COUNTER_IS_MONOTONIC = time.get_clock_info("perf_counter").implementation == "clock_gettime(CLOCK_MONOTONIC)"
+
+
+@intrinsic
+def _monotonic_seconds(typingctx):  # pragma: no cover - compiled
+    """libc's ``clock_gettime(CLOCK_MONOTONIC)`` in seconds, as CPython's perf_counter converts it
+    (the nanoseconds as a double, divided by 1e9)."""
+    i32 = ir.IntType(32)
+
+    def codegen(context, builder, signature, args):
+        timespec = ir.LiteralStructType([_I64, _I64])  # (tv_sec, tv_nsec): two 64-bit fields on LP64
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(i32, [i32, timespec.as_pointer()]),
+                                            "clock_gettime")  # fmt: skip
+        ts = cgutils.alloca_once(builder, timespec)
+        builder.call(fn, [ir.Constant(i32, time.CLOCK_MONOTONIC), ts])
+        sec, nsec = (builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, k)])) for k in (0, 1))
+        ns = builder.add(builder.mul(sec, ir.Constant(_I64, 10**9)), nsec)
+        return builder.fdiv(builder.sitofp(ns, _F64), ir.Constant(_F64, 1e9))
+
+    return types.float64(), codegen
+
+
+if PERF_COUNTER_IS_MONOTONIC:
+
+    @njit(cache=True)
+    def perf_counter():  # pragma: no cover - compiled
+        """``time.perf_counter()`` from compiled code: the same clock, read by calling
+        ``clock_gettime`` directly (about 0.03 µs, where an ``objmode`` block costs about 0.4)."""
+        return _monotonic_seconds()
+
+else:
+
+    @njit(cache=True)
+    def perf_counter():  # pragma: no cover - compiled
+        """``time.perf_counter()`` from compiled code, through an ``objmode`` block (about 0.4 µs)."""
+        with objmode(t="float64"):
+            t = time.perf_counter()
+        return t

@@ -46,8 +46,9 @@ Clocks: compilation happens in an untimed warm-up (:func:`warm_up`), once per ma
 of the sources (numba's disk cache, in a directory keyed by the package's sources:
 ``paper_repro/__init__``), and in a sweep once, in its parent, whose forked workers inherit the
 compiled kernels (``runner.run_sweep``). numba has
-no clock in nopython mode, so :func:`_clock` reads ``time.perf_counter`` in an ``objmode`` block
-(about 0.5 µs) right before and after each episode-end check. A run's
+no clock in nopython mode, so :func:`_clock` reads ``time.perf_counter``'s clock through
+:func:`numerics.perf_counter` (``clock_gettime`` called directly on Linux, about 0.03 µs; elsewhere
+an ``objmode`` block, about 0.4 µs) right before and after each episode-end check. A run's
 ``wall_time_s`` (and ``solved_time_s``, ``budget_time_s``, the per-episode ``wall_time_s``) is the
 TRAINING clock, the episode loop without the episode-end evaluation, whose seconds are kept apart
 in ``eval_time_s`` (and ``solved_eval_time_s``, ``budget_eval_time_s``, per-episode
@@ -63,10 +64,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import torch
-from numba import njit, objmode
+from numba import njit
 
 from paper_repro.agent import exploration, qnet, replay, schedules
-from paper_repro.agent.numerics import argmax, pairwise_sum
+from paper_repro.agent.numerics import argmax, pairwise_sum, perf_counter
 from paper_repro.core.config import GymConfig, TrainConfig, check_seed
 from paper_repro.env.maze import GOAL, MOVE, OBSTACLE, MazeEnv
 from paper_repro.store.result import EPISODE_FIELDS, RunResult
@@ -795,7 +796,6 @@ def _mark(point, episode, counts, wall, eval_s):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _clock():  # pragma: no cover - compiled
-    """time.perf_counter from compiled code (numba has no clock in nopython mode)."""
-    with objmode(t="float64"):
-        t = time.perf_counter()
-    return t
+    """time.perf_counter from compiled code (:func:`numerics.perf_counter`: numba has no clock in
+    nopython mode)."""
+    return perf_counter()

@@ -460,6 +460,23 @@ def test_forward_one_is_forward_on_one_row() -> None:
             np.testing.assert_array_equal(
                 qnet.forward_one(learner.eval, learner.sizes, x, buf), learner.q(x)[0]
             )
+            assert qnet.greedy_action(learner.eval, learner.sizes, x, buf) == np.argmax(learner.q(x)[0])
+
+
+def test_the_row_argmax_is_numpys_argmax() -> None:
+    """numerics.argmax(a, row, n), the greedy action's argmax without a view, is np.argmax(a[row, :n]):
+    the first of tied maxima, the first NaN, -inf and a single entry."""
+    cases = [[1.0, 3.0, 3.0, 2.0], [0.0, -0.0, 0.0, -1.0], [1.0, math.nan, 5.0, math.nan], [-math.inf] * 4,
+             [2.0, 1.0, math.inf, math.inf], [7.0]]  # fmt: skip
+    for case in cases:
+        a = np.full((3, 6), 9.0)  # the other rows and the tail hold larger values
+        a[1, : len(case)] = case
+        assert numerics_argmax(a, 1, len(case)) == np.argmax(np.array(case)), case
+
+
+@njit
+def numerics_argmax(a, row, n):  # pragma: no cover - compiled
+    return numerics.argmax(a, row, n)
 
 
 def test_wide_layers_go_through_blas_and_still_equal_torch_autograd() -> None:

@@ -2,7 +2,7 @@
 
 A Gymnasium env is a Python object, so its episode loop cannot live in the maze's compiled kernel
 (``trainer.run_episodes``). :func:`train_gym` is that loop in plain Python, top to bottom, and it
-calls the SAME compiled pieces the maze kernel calls: ``qnet.forward_one`` (the greedy action),
+calls the SAME compiled pieces the maze kernel calls: ``qnet.greedy_action`` (the greedy action),
 ``replay.store`` / ``replay.sample`` (memory D), ``schedules.should_train`` on the schedule
 ``schedules.from_config`` builds (when to learn) and ``qnet.dqn_update`` (the gradient step). There
 is no second copy of the numerics. It imports nothing of ``trainer`` (which dispatches here):
@@ -86,8 +86,8 @@ def evaluate_policy(env: gym.Env, net: np.ndarray, sizes: np.ndarray, episodes: 
         obs, _ = env.reset()
         done = False
         while not done:
-            q = qnet.forward_one(net, sizes, np.asarray(obs, dtype=np.float64), buf)
-            obs, reward, terminated, truncated, _ = env.step(int(np.argmax(q)))
+            action = int(qnet.greedy_action(net, sizes, np.asarray(obs, dtype=np.float64), buf))
+            obs, reward, terminated, truncated, _ = env.step(action)
             total += float(reward)
             done = terminated or truncated
     return total / episodes
@@ -162,7 +162,7 @@ def train_gym(config: GymConfig, seed: int) -> RunResult:
             action = int(rng.integers(0, n_actions))
             random_actions += 1
         else:
-            action = int(np.argmax(qnet.forward_one(eval_net, sizes, obs, act_buf)))
+            action = int(qnet.greedy_action(eval_net, sizes, obs, act_buf))
             greedy += 1
         next_obs, reward, terminated, truncated, _ = env.step(action)
         next_obs = np.asarray(next_obs, dtype=np.float64)

@@ -176,13 +176,15 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
 
 
 @njit(cache=True)
-def argmax(q):  # pragma: no cover - compiled
-    """np.argmax of a vector: the first maximum (the first NaN if there is one)."""
+def argmax(a, row, n):  # pragma: no cover - compiled
+    """np.argmax(a[row, :n]) of a 2-D array, without the view (about 40 ns a call on the greedy
+    action's path): the first maximum (the first NaN if there is one)."""
     best = 0
-    for j in range(q.shape[0]):
-        if q[j] != q[j]:
+    for j in range(n):
+        v = a[row, j]
+        if v != v:
             return j
-        if q[j] > q[best]:
+        if v > a[row, best]:
             best = j
     return best
 

@@ -47,6 +47,7 @@ __all__ = [
     "flush_subnormals",
     "forward",
     "forward_one",
+    "greedy_action",
     "init_params",
     "layer_sizes",
     "new_optimizer_state",
@@ -300,34 +301,54 @@ def _dense(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover -
 @njit(cache=True)
 def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     """Q-values of one observation ``x`` (d,), the same numbers as :func:`forward` on one row,
-    without its workspace views (the greedy action's forward pass, most env steps); ``buf`` is
-    (2, >= max width), C-contiguous, indexed flat by offsets (a row view per layer cost more than
-    the arithmetic). Returns a (4,) view of ``buf``."""
+    without its workspace; ``buf`` is (2, >= max width). Returns a (4,) view of ``buf`` (the greedy
+    action takes :func:`greedy_action`, without the view)."""
+    return buf[_forward_one(params, sizes, x, buf), : sizes[sizes.shape[0] - 1]]
+
+
+@njit(cache=True)
+def greedy_action(params, sizes, x, buf):  # pragma: no cover - compiled
+    """np.argmax(forward_one(params, sizes, x, buf)), the greedy action of most env steps, without
+    a view of ``buf`` (a view and a reshape cost more than the arithmetic)."""
+    return numerics.argmax(buf, _forward_one(params, sizes, x, buf), sizes[sizes.shape[0] - 1])
+
+
+@njit(cache=True)
+def _forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
+    """:func:`forward_one`'s pass, the layers' outputs alternating between the two rows of ``buf``
+    (indexed in place, no views); returns the row holding the Q-values."""
     n_layers = sizes.shape[0] - 1
-    flat, width = buf.ravel(), buf.shape[1]
-    copy_into(flat, x)
+    for i in range(x.shape[0]):
+        buf[0, _u(i)] = x[i]
     src, offset = 0, 0
     for k in range(n_layers):
         n_in, n_out = sizes[k], sizes[k + 1]
-        inp, out = src * width, (1 - src) * width
-        bias = offset + n_out * n_in
-        wide = n_out * n_in >= BLAS_MIN_WEIGHTS
-        if wide:  # BLAS's gemv (the zoo's 256 x 256 layer: 10x faster than the loop below)
-            np.dot(params[offset:bias].reshape(n_out, n_in), flat[inp : inp + n_in], flat[out : out + n_out])
-        for o in range(n_out):
-            if wide:
-                v = flat[_u(out + o)] + params[_u(bias + o)]
-            else:  # the chain of _affine: from the bias, over the inputs in order
+        dst, bias = 1 - src, offset + n_out * n_in
+        relu = k < n_layers - 1
+        if n_out * n_in >= BLAS_MIN_WEIGHTS:  # the zoo's 256 x 256 layer: BLAS is 10x faster
+            _gemv_one(params, offset, n_in, n_out, buf, src, relu)
+        else:
+            for o in range(n_out):  # the chain of _affine: from the bias, over the inputs in order
                 v = params[_u(bias + o)]
                 w = offset + o * n_in
                 for i in range(n_in):
-                    v += params[_u(w + i)] * flat[_u(inp + i)]
-            if k < n_layers - 1 and v < 0.0:
-                v = 0.0
-            flat[_u(out + o)] = v
+                    v += params[_u(w + i)] * buf[_u(src), _u(i)]
+                buf[_u(dst), _u(o)] = 0.0 if relu and v < 0.0 else v
         offset = bias + n_out
-        src = 1 - src
-    return buf[src, : sizes[n_layers]]
+        src = dst
+    return src
+
+
+@njit(cache=True)
+def _gemv_one(params, w, n_in, n_out, buf, src, relu):  # pragma: no cover - compiled
+    """:func:`_forward_one`'s layer through BLAS's gemv, then the bias (and the ReLU), from row
+    ``src`` of ``buf`` into the other row: a function of its own, so that its views and reshape
+    stay out of the loops' path."""
+    bias, dst = w + n_out * n_in, 1 - src
+    np.dot(params[w:bias].reshape(n_out, n_in), buf[src, :n_in], buf[dst, :n_out])
+    for o in range(n_out):
+        v = buf[dst, o] + params[bias + o]
+        buf[dst, o] = 0.0 if relu and v < 0.0 else v
 
 
 def work_size(sizes: np.ndarray, rows: int) -> int:

@@ -21,7 +21,7 @@ check runs after every M-th env step instead: :func:`run_episode` returns there 
 kept in ``Run.walk``) and :func:`run_episodes` checks and resumes it. The TF1-lineage options are
 branches of the same kernels: ``tf1_rmsprop`` and the ``morvan`` loss in ``qnet.dqn_update``,
 ``target_update_unit`` and the ``skip_store`` norep rule in :func:`run_episode`. The numeric
-helpers (argmax, numpy's pairwise sum) are in ``paper_repro.agent.numerics``.
+helpers (numpy's pairwise sum, the clock) are in ``paper_repro.agent.numerics``.
 
 The schedule and the explorer are records of a compiled rule and its numbers
 (``schedules.Compiled``, ``exploration.Compiled``), built from the config by
@@ -67,7 +67,7 @@ import torch
 from numba import njit
 
 from paper_repro.agent import exploration, qnet, replay, schedules
-from paper_repro.agent.numerics import argmax, pairwise_sum, perf_counter
+from paper_repro.agent.numerics import pairwise_sum, perf_counter
 from paper_repro.core.config import GymConfig, TrainConfig, check_seed
 from paper_repro.env.maze import GOAL, MOVE, OBSTACLE, MazeEnv
 from paper_repro.store.result import EPISODE_FIELDS, RunResult
@@ -632,7 +632,7 @@ def run_episode(hyper, maze, learner, memory, schedule, explorer, run, streams):
             counts[Count.RANDOM] += 1
             counts[Count.FIRST_STEP_RANDOM] += elapsed == 0  # Table II's other denominator (A49)
         else:
-            action = argmax(qnet.forward_one(learner.eval_net, learner.sizes, obs, learner.act_buf))
+            action = qnet.greedy_action(learner.eval_net, learner.sizes, obs, learner.act_buf)
             counts[Count.GREEDY] += 1
         new_cell, reward, terminated = maze_step(
             maze.next_cell, maze.outcome, maze.reward_of, maze.terminal_of, cell, action

@@ -32,7 +32,7 @@ def warm_shared() -> float:
     replay.store(memory.table, memory.actions, memory.state, obs, 1, 1.0, obs, False)
     rows, acts = np.empty((batch, 6)), np.empty(batch, dtype=np.int64)
     replay.sample(np.random.default_rng(0), memory.table, memory.actions, memory.state[1], rows, acts)
-    qnet.forward_one(net, sizes, obs, np.empty((2, int(sizes.max()))))
+    qnet.greedy_action(net, sizes, obs, np.empty((2, int(sizes.max()))))
     scratch = qnet.update_workspace(sizes, batch)
     for optimizer in qnet.OPTIMIZERS.values():
         rule = qnet.UpdateRule(0.9, True, optimizer, 0.01)

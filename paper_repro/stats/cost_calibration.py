@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from numba import njit
 
-from paper_repro.agent import exploration, numerics, qnet, replay, schedules, trainer
+from paper_repro.agent import exploration, qnet, replay, schedules, trainer
 from paper_repro.core.config import MAZE_PRESETS, make_config
 from paper_repro.env.maze import MazeEnv
 from paper_repro.stats.cost_model import UNIT_COSTS
@@ -50,7 +50,7 @@ def _loop_greedy(n, net, sizes, obs_table, work):
     total = 0
     for k in range(n):
         c = k % obs_table.shape[0]
-        total += numerics.argmax(qnet.forward_one(net, sizes, obs_table[c], work))
+        total += qnet.greedy_action(net, sizes, obs_table[c], work)
     return total
 
 

@@ -183,7 +183,7 @@ def gym_unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, floa
 
     def forwards() -> None:
         for _ in range(n):
-            qnet.forward_one(net, sizes, obs, buf)
+            qnet.greedy_action(net, sizes, obs, buf)
 
     out = {}
     env_steps()  # fills the memory before any update samples it

@@ -312,8 +312,8 @@ def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> 
         assert np.all(deltas[:2] == 7.0) and np.array_equal(deltas[2 + n_in * rows :], d.ravel(), equal_nan=True)
 
 
-@pytest.mark.parametrize(("n_out", "n_in", "rows"), [(4, 10, 32), (10, 10, 32), (7, 10, 32), (10, 2, 32), (5, 3, 7),
-                                                    (1, 13, 9)])  # fmt: skip
+@pytest.mark.parametrize(("n_out", "n_in", "rows"), [*((o, i, 32) for i, o in qnet.CONSTANT_WEIGHT_SHAPES), (7, 10, 32),
+                                                    (5, 3, 7), (1, 13, 9)])  # fmt: skip
 def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int, rows: int) -> None:
     """_param_grads runs _layer_chains (explicit SIMD registers, compiled for the shape) for the
     shapes of qnet.CONSTANT_WEIGHT_SHAPES, and _weight_rows (four chains interleaved) plus the bias

@@ -22,6 +22,11 @@ _F64, _I64 = ir.DoubleType(), ir.IntType(64)
 _VEC = ir.VectorType(_F64, 4)  # 4 float64 lanes: one AVX2 register (two SSE2 ones)
 
 
+def _i64(value: int) -> ir.Constant:
+    """An int64 constant of the generated IR."""
+    return ir.Constant(_I64, value)
+
+
 @intrinsic
 def sqrt(typingctx, x):  # pragma: no cover - compiled
     """IEEE 754's correctly rounded square root of a float64, as LLVM's ``llvm.sqrt.f64``: the same
@@ -32,8 +37,7 @@ def sqrt(typingctx, x):  # pragma: no cover - compiled
         return None
 
     def codegen(context, builder, signature, args):
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.DoubleType(), [ir.DoubleType()]),
-                                            "llvm.sqrt.f64")  # fmt: skip
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_F64, [_F64]), "llvm.sqrt.f64")
         return builder.call(fn, args)
 
     return types.float64(types.float64), codegen
@@ -53,20 +57,19 @@ def divide(typingctx, num, den, out, n):  # pragma: no cover - compiled
         num_ptr, den_ptr, out_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data
                                      for j in range(3))  # fmt: skip
         n = args[3]
-        const = lambda v: ir.Constant(_I64, v)  # noqa: E731
-        blocks = builder.and_(n, const(-4))  # the elements in whole vectors of 4
+        blocks = builder.and_(n, _i64(-4))  # the elements in whole vectors of 4
 
         def quotients(step, kind, stop):  # out[j : j + step] = num / den for j < stop, in steps of `step`
             before = builder.basic_block
             loop, done = builder.append_basic_block(f"divide.{step}"), builder.append_basic_block(f"divide.{step}.done")
-            start = blocks if step == 1 else const(0)
+            start = blocks if step == 1 else _i64(0)
             builder.cbranch(builder.icmp_signed("<", start, stop), loop, done)
             builder.position_at_end(loop)
             j = builder.phi(_I64)
             j.add_incoming(start, before)
             at = [builder.bitcast(builder.gep(p, [j], inbounds=True), kind.as_pointer()) for p in (num_ptr, den_ptr, out_ptr)]
             builder.store(builder.fdiv(builder.load(at[0], align=8), builder.load(at[1], align=8)), at[2], align=8)
-            j_next = builder.add(j, const(step))
+            j_next = builder.add(j, _i64(step))
             j.add_incoming(j_next, loop)
             builder.cbranch(builder.icmp_signed("<", j_next, stop), loop, done)
             builder.position_at_end(done)
@@ -111,21 +114,14 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
     def codegen(context, builder, signature, args):
         d_ptr, a_ptr, g_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data for j in (0, 2, 4))
         d_at, a_at, w, m = args[1], args[3], args[5], args[6]
-        const = lambda v: ir.Constant(_I64, v)  # noqa: E731
         zero = ir.Constant(_VEC, [0.0] * 4)
         splat = ir.Constant(ir.VectorType(ir.IntType(32), 4), [0] * 4)
 
-        def load(ptr, *terms):
+        def element(ptr, *terms):  # &ptr[sum of terms]
             index = terms[0]
             for t in terms[1:]:
                 index = builder.add(index, t)
-            return builder.load(builder.gep(ptr, [index], inbounds=True))
-
-        def store(value, *terms):
-            index = terms[0]
-            for t in terms[1:]:
-                index = builder.add(index, t)
-            builder.store(value, builder.gep(g_ptr, [index], inbounds=True))
+            return builder.gep(ptr, [index], inbounds=True)
 
         # the chains' inputs: 0..n_in-1 the weights' (times a[i, r]), n_in the bias's (times 1)
         for first in range(0, inputs + 1, group):  # one pass over the rows per group of inputs
@@ -133,7 +129,7 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
             chains = [(i, v) for i in group_inputs for v in range(vectors)]
             before = builder.basic_block
             loop, done = builder.append_basic_block("chains"), builder.append_basic_block("chains.done")
-            builder.cbranch(builder.icmp_signed(">", m, const(0)), loop, done)
+            builder.cbranch(builder.icmp_signed(">", m, _i64(0)), loop, done)
             builder.position_at_end(loop)
             r = builder.phi(_I64)
             sums = {key: builder.phi(_VEC) for key in chains}
@@ -141,8 +137,8 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
             for v in range(vectors):
                 vec = zero
                 for lane in range(min(4, units - 4 * v)):
-                    vec = builder.insert_element(vec, load(d_ptr, d_at, builder.mul(const(4 * v + lane), m), r),
-                                                 const(lane))  # fmt: skip
+                    x = builder.load(element(d_ptr, d_at, builder.mul(_i64(4 * v + lane), m), r))
+                    vec = builder.insert_element(vec, x, _i64(lane))
                 d_r.append(vec)
             added = {}
             for i in group_inputs:
@@ -150,12 +146,12 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
                     for v in range(vectors):
                         added[i, v] = builder.fadd(sums[i, v], d_r[v])
                     continue
-                x = load(a_ptr, a_at, builder.mul(const(i), m), r)
-                x4 = builder.shuffle_vector(builder.insert_element(zero, x, const(0)), zero, splat)
+                x = builder.load(element(a_ptr, a_at, builder.mul(_i64(i), m), r))
+                x4 = builder.shuffle_vector(builder.insert_element(zero, x, _i64(0)), zero, splat)
                 for v in range(vectors):
                     added[i, v] = builder.fadd(sums[i, v], builder.fmul(d_r[v], x4))
-            r_next = builder.add(r, const(1))
-            r.add_incoming(const(0), before)
+            r_next = builder.add(r, _i64(1))
+            r.add_incoming(_i64(0), before)
             r.add_incoming(r_next, loop)
             for key in chains:
                 sums[key].add_incoming(zero, before)
@@ -169,7 +165,7 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
                 for lane in range(min(4, units - 4 * v)):  # the padding lanes are dropped
                     o = 4 * v + lane
                     at = units * inputs + o if i == inputs else o * inputs + i
-                    store(builder.extract_element(value, const(lane)), w, const(at))
+                    builder.store(builder.extract_element(value, _i64(lane)), element(g_ptr, w, _i64(at)))
         return context.get_dummy_value()
 
     return sig, codegen

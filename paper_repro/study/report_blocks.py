@@ -42,7 +42,7 @@ __all__ = [
 #: the documents whose generated blocks :func:`regenerate` rewrites
 DOCUMENTS = ("REPRODUCE.md", "README.md", "docs/verdicts.md")
 
-#: what ``expectations/bench.json`` is read as (``python -m paper_repro.bench`` does not write it yet)
+#: what ``expectations/bench.json`` is read as (``python -m paper_repro.bench --json`` writes it)
 BENCH_SHAPE = {
     "maze": "10x10",
     "steps": 20000,

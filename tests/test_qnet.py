@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from numba import njit
+from numba import literally, njit
 from torch import nn
 
 from paper_repro.agent import numerics, qnet
@@ -252,64 +252,88 @@ def _dense(kernel, w: np.ndarray, bias: np.ndarray, x: np.ndarray, relu: bool, f
     return work[2 + n_in * rows :].reshape(n_out, rows)
 
 
-@pytest.mark.parametrize("n_in", [*qnet.CONSTANT_INNER, 4, 5])
+@njit
+def _affine_chains(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+    """numerics.affine_chains compiled for the shape it is called with, in _affine's argument order."""
+    numerics.affine_chains(params, w, work, x, out, m, relu, literally(n_in), literally(n_out))
+
+
+@njit
+def _input_chains_simd(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
+    """numerics.input_chains compiled for the shape it is called with, in _input_grads' argument order."""
+    numerics.input_chains(params, w, deltas, out, acts, inp, m, literally(n_in), literally(n_out))
+
+
+#: Shapes (n_in, n_out) the forward and dL/d(input) tests run: the paper's layers (explicit SIMD
+#: registers), the other constant lengths and run-time ones.
+KERNEL_SHAPES = [*qnet.CONSTANT_WEIGHT_SHAPES, *((i, 7) for i in (*qnet.CONSTANT_INNER, 4, 5)), (3, 1)]
+
+
+@pytest.mark.parametrize(("n_in", "n_out"), KERNEL_SHAPES)
+@pytest.mark.parametrize("rows", [32, 37, 5])
 @pytest.mark.parametrize("relu", [False, True])
-def test_constant_and_run_time_products_agree_bit_for_bit(n_in: int, relu: bool) -> None:
-    """_dense compiles _affine for the constant inner lengths; _affine_any is the run-time loop.
-    Same chains, so the same bits, signed zeros, infinities and NaNs included; and both are the
-    oracle's elementwise chains (no BLAS), so the same on every CPU."""
-    rng = np.random.default_rng(n_in)
-    n_out, rows = 7, 37
+def test_the_forward_kernels_agree_bit_for_bit(n_in: int, n_out: int, rows: int, relu: bool) -> None:
+    """_dense runs numerics.affine_chains (explicit SIMD vectors of numerics.ROW_LANES rows, then the
+    rest one by one) for the shapes of qnet.CONSTANT_WEIGHT_SHAPES, _affine compiled for the
+    constant inner lengths, and _affine_any (the run-time loop) otherwise; affine_chains runs for any
+    shape it is called with. Same chains, so the same bits, signed zeros, infinities and NaNs
+    included; and all are the oracle's elementwise chains (no BLAS), so the same on every CPU."""
+    rng = np.random.default_rng(100 * n_in + n_out + rows)
     w = rng.standard_normal((n_out, n_in))
     bias = rng.standard_normal(n_out)
     x = rng.standard_normal((n_in, rows))
-    x[:, :4] = 0.0
-    x[0, 4], x[-1, 5], x[0, 6] = -0.0, math.inf, math.nan
+    x[:, :2] = 0.0
+    x[0, 2], x[-1, 3], x[0, 4] = -0.0, math.inf, math.nan
     w_neg0 = w.copy()
     w_neg0[0, :] = -0.0
     for weights, start in ((w, bias), (w_neg0, bias), (w, np.zeros(n_out)), (w_neg0, np.full(n_out, -0.0))):
-        got = _dense(qnet._dense, weights, start, x, relu, 7.0)
         ref = _dense(qnet._affine_any, weights, start, x, relu, 9.0)
-        np.testing.assert_array_equal(got, ref)
-        assert np.array_equal(np.signbit(got), np.signbit(ref))
         with np.errstate(invalid="ignore"):  # inf * 0
             oracle = chain_matmul(x.T, weights.T, start, np.empty((rows, n_out))).T
         if relu:
             oracle = np.where(oracle < 0.0, 0.0, oracle)  # np.maximum(h, 0) keeps NaN and -0.0
-        np.testing.assert_array_equal(got, oracle)
-        assert np.array_equal(np.signbit(got), np.signbit(oracle))
+        np.testing.assert_array_equal(ref, oracle)
+        assert np.array_equal(np.signbit(ref), np.signbit(oracle))
+        for kernel in (qnet._dense, _affine_chains):
+            got = _dense(kernel, weights, start, x, relu, 7.0)
+            np.testing.assert_array_equal(got, ref)
+            assert np.array_equal(np.signbit(got), np.signbit(ref))
 
 
-@pytest.mark.parametrize("n_out", [*qnet.CONSTANT_OUTER, 3, 5])
-def test_constant_and_run_time_input_gradients_agree_bit_for_bit(n_out: int) -> None:
-    """_input_grads compiles _input_chains for the constant output widths and runs _input_rows for
-    the others: the same chains, one (input, row) at a time or a whole row at a time. All equal the
-    chain advanced over whole rows in numpy (0 + W[0, i] d[0] + W[1, i] d[1] + ..., each product
-    rounded, then times the ReLU derivative), signed zeros, infinities and NaNs included, so no BLAS
-    and the same bits on every CPU."""
-    rng = np.random.default_rng(n_out)
-    n_in, rows = 6, 37
+@pytest.mark.parametrize(("n_in", "n_out"), [(10, 10), (10, 4), *((6, o) for o in (*qnet.CONSTANT_OUTER, 3, 5)), (1, 3)])
+@pytest.mark.parametrize("rows", [32, 37, 5])
+def test_the_input_gradient_kernels_agree_bit_for_bit(n_in: int, n_out: int, rows: int) -> None:
+    """_input_grads runs numerics.input_chains (explicit SIMD vectors) for the hidden layers of
+    qnet.CONSTANT_WEIGHT_SHAPES, _input_chains compiled for the constant output widths and
+    _input_rows for the others: the same chains, one (input, row) at a time, a vector of rows at a
+    time or a whole row at a time. All equal the chain advanced over whole rows in numpy (0 + W[0, i]
+    d[0] + W[1, i] d[1] + ..., each product rounded, then times the ReLU derivative), signed zeros,
+    infinities and NaNs included, so no BLAS and the same bits on every CPU; nothing else in the
+    workspace is written."""
+    rng = np.random.default_rng(100 * n_in + n_out + rows)
     w = rng.standard_normal((n_out, n_in))
-    w[0, 1] = -0.0
+    w[0, -1] = -0.0
     d = rng.standard_normal((n_out, rows))
-    d[:, :3] = 0.0
-    d[0, 3], d[-1, 4], d[0, 5] = -0.0, math.inf, math.nan
+    d[:, :2] = 0.0
+    d[0, 2], d[-1, 3], d[0, 4] = -0.0, math.inf, math.nan
     a = rng.standard_normal((n_in, rows))  # the layer's input: the ReLU derivative reads its sign
-    a[:, 6] = 0.0
+    a[:, min(rows - 1, 6)] = 0.0
     expected = np.zeros((n_in, rows))
     for o in range(n_out):
         expected = expected + w[o][:, None] * d[o]
     with np.errstate(invalid="ignore"):  # inf * 0
         expected = expected * np.where(a > 0.0, 1.0, 0.0)
     params = np.concatenate([np.full(3, 5.0), w.ravel()])  # the weights at offset 3
-    for kernel in (qnet._input_grads, qnet._input_chains, qnet._input_rows):
-        deltas = np.concatenate([np.full(2, 7.0), np.full(n_in * rows, 9.0), d.ravel()])  # below at 2
+    for kernel in (qnet._input_grads, qnet._input_chains, qnet._input_rows, _input_chains_simd):
+        deltas = np.concatenate([np.full(2, 7.0), np.full(n_in * rows, 9.0), d.ravel(), np.full(3, 7.0)])  # below at 2
         acts = np.concatenate([np.full(2, 7.0), a.ravel(), np.full(n_out * rows, 7.0)])
         kernel(params, 3, n_in, n_out, deltas, 2 + n_in * rows, acts, 2, rows)
         got = deltas[2 : 2 + n_in * rows].reshape(n_in, rows)
         np.testing.assert_array_equal(got, expected)
         assert np.array_equal(np.signbit(got), np.signbit(expected))
-        assert np.all(deltas[:2] == 7.0) and np.array_equal(deltas[2 + n_in * rows :], d.ravel(), equal_nan=True)
+        rest = deltas[2 + n_in * rows : -3]
+        assert np.all(deltas[:2] == 7.0) and np.all(deltas[-3:] == 7.0)
+        assert np.array_equal(rest, d.ravel(), equal_nan=True)
 
 
 @pytest.mark.parametrize(("n_out", "n_in", "rows"), [*((o, i, 32) for i, o in qnet.CONSTANT_WEIGHT_SHAPES), (7, 10, 32),

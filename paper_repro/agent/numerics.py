@@ -1,7 +1,13 @@
 """Small compiled numeric helpers of the kernels: numpy's argmax and numpy's pairwise summation,
-bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, the weight gradient's chains
-and a division in explicit SIMD registers (:func:`layer_chains`, :func:`divide`), and
+bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, a dense layer's chains and a
+division in explicit SIMD registers (forward :func:`affine_chains`, dL/d(input)
+:func:`input_chains`, dL/dW and dL/db :func:`layer_chains`, :func:`divide`), and
 ``time.perf_counter``'s clock (:func:`perf_counter`), in nopython mode.
+
+The explicit-SIMD helpers are LLVM IR written with llvmlite's builder. Each vector lane computes one
+scalar chain in the order the readable loops in ``paper_repro.agent.qnet`` write it, so the bits do
+not depend on the lane count, the CPU or its SIMD width: ``tests/test_qnet.py`` ties each to those
+loops and to numpy.
 
 They live apart from the trainer so that ``trainer.py`` reads as Algorithm 3 and nothing else.
 """
@@ -16,7 +22,18 @@ from numba import njit, objmode, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["LANE_REGISTERS", "argmax", "divide", "layer_chains", "pairwise_sum", "perf_counter", "sqrt"]
+__all__ = [
+    "LANE_REGISTERS",
+    "ROW_LANES",
+    "affine_chains",
+    "argmax",
+    "divide",
+    "input_chains",
+    "layer_chains",
+    "pairwise_sum",
+    "perf_counter",
+    "sqrt",
+]
 
 _F64, _I64 = ir.DoubleType(), ir.IntType(64)
 _VEC = ir.VectorType(_F64, 4)  # 4 float64 lanes: one AVX2 register (two SSE2 ones)
@@ -25,6 +42,43 @@ _VEC = ir.VectorType(_F64, 4)  # 4 float64 lanes: one AVX2 register (two SSE2 on
 def _i64(value: int) -> ir.Constant:
     """An int64 constant of the generated IR."""
     return ir.Constant(_I64, value)
+
+
+def _element(builder: ir.IRBuilder, ptr: ir.Value, *terms: ir.Value) -> ir.Value:
+    """&ptr[sum of terms] in the generated IR."""
+    index = terms[0]
+    for t in terms[1:]:
+        index = builder.add(index, t)
+    return builder.gep(ptr, [index], inbounds=True)
+
+
+def _splat(builder: ir.IRBuilder, x: ir.Value, lanes: int) -> ir.Value:
+    """``x`` in every lane of a vector of ``lanes`` (``x`` itself for one lane)."""
+    if lanes == 1:
+        return x
+    vec = ir.VectorType(x.type, lanes)
+    one = builder.insert_element(ir.Constant(vec, None), x, _i64(0))
+    return builder.shuffle_vector(one, ir.Constant(vec, None), ir.Constant(ir.VectorType(ir.IntType(32), lanes), [0] * lanes))
+
+
+def _lanes_of(lanes: int) -> ir.Type:
+    """float64 in ``lanes`` lanes: a vector type, or float64 itself for one lane."""
+    return ir.VectorType(_F64, lanes) if lanes > 1 else _F64
+
+
+def _compiled_cpu_features() -> list[str]:
+    """The CPU features numba compiles for, as numba reads them (``NUMBA_CPU_FEATURES``, else the
+    host's), e.g. ``["+avx2", "-avx512f", ...]``."""
+    from numba.core import codegen, config
+
+    features = config.CPU_FEATURES if config.CPU_FEATURES is not None else codegen.get_host_cpu_features()
+    return features.split(",")
+
+
+#: float64 lanes of :func:`affine_chains`' and :func:`input_chains`' vectors: 8 (one AVX-512
+#: register) where numba compiles for a CPU with AVX-512F, else 4 (one AVX2 register, two SSE2
+#: ones). A choice of speed only: every lane is one scalar chain, so the bits do not depend on it.
+ROW_LANES = 8 if "+avx512f" in _compiled_cpu_features() else 4
 
 
 @intrinsic
@@ -115,13 +169,9 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
         d_ptr, a_ptr, g_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data for j in (0, 2, 4))
         d_at, a_at, w, m = args[1], args[3], args[5], args[6]
         zero = ir.Constant(_VEC, [0.0] * 4)
-        splat = ir.Constant(ir.VectorType(ir.IntType(32), 4), [0] * 4)
 
         def element(ptr, *terms):  # &ptr[sum of terms]
-            index = terms[0]
-            for t in terms[1:]:
-                index = builder.add(index, t)
-            return builder.gep(ptr, [index], inbounds=True)
+            return _element(builder, ptr, *terms)
 
         # the chains' inputs: 0..n_in-1 the weights' (times a[i, r]), n_in the bias's (times 1)
         for first in range(0, inputs + 1, group):  # one pass over the rows per group of inputs
@@ -147,7 +197,7 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
                         added[i, v] = builder.fadd(sums[i, v], d_r[v])
                     continue
                 x = builder.load(element(a_ptr, a_at, builder.mul(_i64(i), m), r))
-                x4 = builder.shuffle_vector(builder.insert_element(zero, x, _i64(0)), zero, splat)
+                x4 = _splat(builder, x, 4)
                 for v in range(vectors):
                     added[i, v] = builder.fadd(sums[i, v], builder.fmul(d_r[v], x4))
             r_next = builder.add(r, _i64(1))
@@ -166,6 +216,120 @@ def layer_chains(typingctx, d, d_at, a, a_at, grad, w, m, n_in, n_out):  # pragm
                     o = 4 * v + lane
                     at = units * inputs + o if i == inputs else o * inputs + i
                     builder.store(builder.extract_element(value, _i64(lane)), element(g_ptr, w, _i64(at)))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+def _row_loops(builder: ir.IRBuilder, m: ir.Value, lanes: int, body) -> None:
+    """``body(lanes, r)`` for the rows r < m: ``lanes`` rows at a time, then the last m % lanes one by
+    one (``body(1, r)``); ``lanes`` a power of two."""
+    blocks = builder.and_(m, _i64(-lanes))
+    for step, start, stop in ((lanes, _i64(0), blocks), (1, blocks, m)):
+        before = builder.basic_block
+        loop, done = builder.append_basic_block(f"rows.{step}"), builder.append_basic_block(f"rows.{step}.done")
+        builder.cbranch(builder.icmp_signed("<", start, stop), loop, done)
+        builder.position_at_end(loop)
+        r = builder.phi(_I64)
+        r.add_incoming(start, before)
+        body(step, r)
+        r_next = builder.add(r, _i64(step))
+        r.add_incoming(r_next, builder.basic_block)
+        builder.cbranch(builder.icmp_signed("<", r_next, stop), loop, done)
+        builder.position_at_end(done)
+
+
+def _rows(builder: ir.IRBuilder, ptr: ir.Value, lanes: int, *terms: ir.Value) -> ir.Value:
+    """The address of ``ptr[sum of terms :]`` as a pointer to ``lanes`` float64 (a vector, or one)."""
+    return builder.bitcast(_element(builder, ptr, *terms), _lanes_of(lanes).as_pointer())
+
+
+def _literal_shape(n_in, n_out) -> tuple[int, int] | None:
+    if isinstance(n_in, types.IntegerLiteral) and isinstance(n_out, types.IntegerLiteral):
+        return n_in.literal_value, n_out.literal_value
+    return None
+
+
+@intrinsic
+def affine_chains(typingctx, p, w, work, x, out, m, relu, n_in, n_out):  # pragma: no cover - compiled
+    """A dense layer forward on m rows, feature-major in ``work``: work[out + o m + r] = b[o] + W[o, 0]
+    work[x + r] + W[o, 1] work[x + m + r] + ..., one chain per unit and row from the bias over the
+    inputs in order, each product rounded, then added (nothing fused); then, if ``relu``, a value
+    below 0 becomes 0 (NaN and -0.0 stay). W (n_out, n_in) row-major at ``p[w:]``, b right after
+    it; ``p`` and ``work`` 1-D C-contiguous float64 arrays, indexed without bounds checks; the
+    input and output rows must not overlap.
+
+    The rows run in explicit vectors of :data:`ROW_LANES` (LLVM's ``<8 x double>`` on AVX-512: numba's
+    loop vectoriser stays at 4 lanes there), the inputs of a block of rows loaded once and every
+    unit's chain unrolled in registers; the last m % ROW_LANES rows one by one. Each lane is the
+    scalar chain of ``qnet._affine`` (``tests/test_qnet.py``). ``n_in`` and ``n_out`` must be
+    compile-time constants (``numba.literally``): the generated code unrolls over them."""
+    shape = _literal_shape(n_in, n_out)
+    if shape is None:
+        return None
+    inputs, units = shape
+    sig = types.void(p, types.intp, work, types.intp, types.intp, types.intp, types.boolean, n_in, n_out)
+
+    def codegen(context, builder, signature, args):
+        p_ptr, work_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data for j in (0, 2))
+        w, x, out, m, relu = args[1], args[3], args[4], args[5], args[6]
+
+        def rows(lanes, r):
+            zero = ir.Constant(_lanes_of(lanes), None)
+            xs = [builder.load(_rows(builder, work_ptr, lanes, x, builder.mul(_i64(i), m), r), align=8)
+                  for i in range(inputs)]  # fmt: skip
+            relu_lanes = _splat(builder, relu, lanes)
+            for o in range(units):
+                s = _splat(builder, builder.load(_element(builder, p_ptr, w, _i64(units * inputs + o))), lanes)
+                for i in range(inputs):
+                    weight = builder.load(_element(builder, p_ptr, w, _i64(o * inputs + i)))
+                    s = builder.fadd(s, builder.fmul(_splat(builder, weight, lanes), xs[i]))
+                s = builder.select(builder.and_(builder.fcmp_ordered("<", s, zero), relu_lanes), zero, s)
+                builder.store(s, _rows(builder, work_ptr, lanes, out, builder.mul(_i64(o), m), r), align=8)
+
+        _row_loops(builder, m, ROW_LANES, rows)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def input_chains(typingctx, p, w, deltas, d_at, acts, a_at, m, n_in, n_out):  # pragma: no cover - compiled
+    """A hidden layer's dL/d(input) on m rows, feature-major: deltas[a_at + i m + r] = (0 + W[0, i]
+    deltas[d_at + r] + W[1, i] deltas[d_at + m + r] + ...) times the ReLU derivative (1 where
+    acts[a_at + i m + r] > 0, else 0: a NaN or infinite sum there becomes NaN), one chain per input
+    and row from 0 over the outputs in order, each product rounded, then added (nothing fused). W
+    (n_out, n_in) row-major at ``p[w:]``; ``deltas[d_at:]`` holds dL/d(output) (n_out rows of m);
+    all 1-D C-contiguous float64 arrays, indexed without bounds checks; the two ranges of
+    ``deltas`` must not overlap.
+
+    The rows run in explicit vectors of :data:`ROW_LANES`, as in :func:`affine_chains`. Each lane
+    is the scalar chain of ``qnet._input_chains`` (``tests/test_qnet.py``). ``n_in`` and ``n_out``
+    must be compile-time constants (``numba.literally``)."""
+    shape = _literal_shape(n_in, n_out)
+    if shape is None:
+        return None
+    inputs, units = shape
+    sig = types.void(p, types.intp, deltas, types.intp, acts, types.intp, types.intp, n_in, n_out)
+
+    def codegen(context, builder, signature, args):
+        p_ptr, d_ptr, a_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data for j in (0, 2, 4))
+        w, d_at, a_at, m = args[1], args[3], args[5], args[6]
+
+        def rows(lanes, r):
+            zero, one = ir.Constant(_lanes_of(lanes), None), _splat(builder, ir.Constant(_F64, 1.0), lanes)
+            ds = [builder.load(_rows(builder, d_ptr, lanes, d_at, builder.mul(_i64(o), m), r), align=8)
+                  for o in range(units)]  # fmt: skip
+            for i in range(inputs):
+                s = zero
+                for o in range(units):
+                    weight = builder.load(_element(builder, p_ptr, w, _i64(o * inputs + i)))
+                    s = builder.fadd(s, builder.fmul(_splat(builder, weight, lanes), ds[o]))
+                at = (a_at, builder.mul(_i64(i), m), r)
+                active = builder.fcmp_ordered(">", builder.load(_rows(builder, a_ptr, lanes, *at), align=8), zero)
+                builder.store(builder.fmul(s, builder.select(active, one, zero)), _rows(builder, d_ptr, lanes, *at), align=8)
+
+        _row_loops(builder, m, ROW_LANES, rows)
         return context.get_dummy_value()
 
     return sig, codegen

@@ -188,8 +188,11 @@ def flush_subnormals() -> Iterator[None]:
 # Layout, and why it is fast. Activations are feature-major, (width, rows), in one flat workspace
 # (activation j of m rows at ``work[m * sum(sizes[:j]):]``, unit o's m values contiguous): the
 # forward and dL/dh chains of the m rows are independent and side by side in memory, so they run
-# in SIMD lanes. dL/dW and dL/db chain over the rows, so their chains run side by side over the
-# units instead: for the paper's layers in explicit SIMD registers, four units to a vector
+# in SIMD lanes: for the paper's layers (:data:`CONSTANT_WEIGHT_SHAPES`) in explicit vectors of
+# :data:`numerics.ROW_LANES` rows (:func:`numerics.affine_chains`, :func:`numerics.input_chains`:
+# 8 on AVX-512, where LLVM's own vectoriser stops at 4), else as LLVM vectorises the loops.
+# dL/dW and dL/db chain over the rows, so their chains run side by side over the units instead: for
+# the paper's layers in explicit SIMD registers, four units to a vector
 # (:func:`numerics.layer_chains`), else four weight chains at a time, interleaved, and every unit's
 # bias chain side by side. Table I's batch of 32 is a compile-time constant of the whole update
 # (:data:`CONSTANT_BATCH`), so LLVM knows every row loop's length. The kernels index the flat
@@ -278,9 +281,11 @@ CONSTANT_INNER = (2, 10)
 
 @njit(cache=True)
 def _dense(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
-    """One layer forward on m rows, feature-major in the flat ``work``: :func:`_affine`'s chains
-    (the inner length a constant where it is one of :data:`CONSTANT_INNER`), or BLAS's product
-    plus the bias for a layer of >= BLAS_MIN_WEIGHTS weights."""
+    """One layer forward on m rows, feature-major in the flat ``work``: :func:`_affine`'s chains, in
+    explicit SIMD vectors for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`
+    (:func:`numerics.affine_chains`), else with the inner length a constant where it is one of
+    :data:`CONSTANT_INNER`; or BLAS's product plus the bias for a layer of >= BLAS_MIN_WEIGHTS
+    weights."""
     if n_out * n_in >= BLAS_MIN_WEIGHTS:
         bias = w + n_out * n_in
         h = work[out : out + n_out * m].reshape(n_out, m)
@@ -290,6 +295,12 @@ def _dense(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover -
             for r in range(m):
                 v = h[o, r] + b
                 h[o, r] = 0.0 if relu and v < 0.0 else v
+    elif n_in == 2 and n_out == 10:  # CONSTANT_WEIGHT_SHAPES: the constants spelled out at the call
+        numerics.affine_chains(params, w, work, x, out, m, relu, 2, 10)
+    elif n_in == 10 and n_out == 10:
+        numerics.affine_chains(params, w, work, x, out, m, relu, 10, 10)
+    elif n_in == 10 and n_out == 4:
+        numerics.affine_chains(params, w, work, x, out, m, relu, 10, 4)
     elif n_in == 2:  # numba.literally needs each constant spelled out at its call site
         _affine_constant(params, w, 2, n_out, work, x, out, m, relu)
     elif n_in == 10:
@@ -504,9 +515,12 @@ def update_workspace(sizes: np.ndarray, rows: int) -> np.ndarray:
     return np.zeros((3, work_size(sizes, rows)))
 
 
-#: The layer shapes (inputs, outputs) whose gradient :func:`_param_grads` computes in explicit SIMD
-#: registers (:func:`numerics.layer_chains`), both compile-time constants: the paper's 2 -> 10 ->
-#: 10 -> 4 net. Any other layer runs :func:`_weight_rows` (the same chains).
+#: The layer shapes (inputs, outputs) whose chains run in explicit SIMD registers, both compile-time
+#: constants: the paper's 2 -> 10 -> 10 -> 4 net. Forward (:func:`_dense`:
+#: :func:`numerics.affine_chains`), dL/d(input) (:func:`_input_grads`: :func:`numerics.input_chains`)
+#: and dL/dW, dL/db (:func:`_param_grads`: :func:`numerics.layer_chains`). Any other layer runs
+#: :func:`_affine`, :func:`_input_chains` or :func:`_input_rows`, and :func:`_weight_rows` (the same
+#: chains). Each shape costs compile time (once per machine); to add one, add its branch in the three.
 CONSTANT_WEIGHT_SHAPES = ((2, 10), (10, 10), (10, 4))
 
 
@@ -584,8 +598,10 @@ CONSTANT_OUTER = (4, 10)
 def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
     """dL/d(input) of a hidden layer into ``deltas[inp:]``: dh[i, r] = (0 + W[o=0, i] d[0, r] +
     W[1, i] d[1, r] + ...) times the ReLU derivative (1 where the input a[i, r] > 0, else 0), the
-    chains over the outputs in order (:func:`_input_chains`, the output width a constant where it is
-    one of :data:`CONSTANT_OUTER`); BLAS's W.T @ d (plus 0) for a layer of >= BLAS_MIN_WEIGHTS weights."""
+    chains over the outputs in order (:func:`_input_chains`: in explicit SIMD vectors for the shapes
+    of :data:`CONSTANT_WEIGHT_SHAPES`, :func:`numerics.input_chains`, else with the output width a
+    constant where it is one of :data:`CONSTANT_OUTER`); BLAS's W.T @ d (plus 0) for a layer of >=
+    BLAS_MIN_WEIGHTS weights."""
     if n_out * n_in >= BLAS_MIN_WEIGHTS:
         below = deltas[inp : inp + n_in * m].reshape(n_in, m)
         np.dot(params[w : w + n_out * n_in].reshape(n_out, n_in).T, deltas[out : out + n_out * m].reshape(n_out, m),
@@ -594,6 +610,10 @@ def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: 
             for r in range(m):
                 below[i, r] += 0.0
         _relu_derivative(deltas, acts, inp, inp + n_in * m)
+    elif n_in == 10 and n_out == 10:  # CONSTANT_WEIGHT_SHAPES: the constants spelled out at the call
+        numerics.input_chains(params, w, deltas, out, acts, inp, m, 10, 10)
+    elif n_in == 10 and n_out == 4:
+        numerics.input_chains(params, w, deltas, out, acts, inp, m, 10, 4)
     elif n_out == 4:  # numba.literally needs each constant spelled out at its call site
         _input_chains_constant(params, w, n_in, 4, deltas, out, acts, inp, m)
     elif n_out == 10:

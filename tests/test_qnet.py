@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 import torch
-from numba import literally, njit
+from numba import literally, njit, types
+from numba.extending import intrinsic
 from torch import nn
 
 from paper_repro.agent import numerics, qnet
@@ -553,3 +554,37 @@ def test_forward_one_of_a_wide_net_is_forward_on_one_row() -> None:
     buf = np.empty((2, 128))
     for r in range(5):
         np.testing.assert_allclose(qnet.forward_one(p, sizes, x[r], buf), q_all[:, r], rtol=1e-12, atol=1e-14)
+
+
+@intrinsic
+def _meminfo_address(typingctx, a):  # pragma: no cover - compiled
+    """The address of array ``a``'s meminfo (numba's reference count), 0 for none."""
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.ptrtoint(ary.meminfo, context.get_value_type(types.intp))
+
+    return types.intp(a), codegen
+
+
+@njit
+def _borrow_and_write(record):  # pragma: no cover - compiled
+    """Writes through numerics.borrowed's copy of ``record`` = (a, (b, n)); returns the meminfo
+    addresses before and after, and the borrowed arrays' sums."""
+    before = (_meminfo_address(record[0]), _meminfo_address(record[1][0]))
+    a, (b, n) = numerics.borrowed(record)
+    a[0] = 5.0
+    b[1, 2] = n
+    view = b[1]  # a view of a borrowed array: no reference count either
+    view[0] += 1.0
+    return before, (_meminfo_address(a), _meminfo_address(b), _meminfo_address(view)), a.sum() + b.sum()
+
+
+def test_borrowed_records_share_the_arrays_without_reference_counts() -> None:
+    """numerics.borrowed keeps an array's data, shape and type and drops its meminfo (NULL), in
+    nested tuples too; scalars pass through; writes reach the caller's arrays."""
+    a, b = np.zeros(3), np.zeros((2, 4))
+    before, after, total = _borrow_and_write((a, (b, 7)))
+    assert all(address != 0 for address in before) and after == (0, 0, 0)
+    assert a[0] == 5.0 and b[1, 2] == 7.0 and b[1, 0] == 1.0 and total == 13.0
+    assert np.count_nonzero(a) == 1 and np.count_nonzero(b) == 2

@@ -1,8 +1,9 @@
 """Small compiled numeric helpers of the kernels: numpy's argmax and numpy's pairwise summation,
 bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, a dense layer's chains and a
 division in explicit SIMD registers (forward :func:`affine_chains`, dL/d(input)
-:func:`input_chains`, dL/dW and dL/db :func:`layer_chains`, :func:`divide`), and
-``time.perf_counter``'s clock (:func:`perf_counter`), in nopython mode.
+:func:`input_chains`, dL/dW and dL/db :func:`layer_chains`, :func:`divide`),
+``time.perf_counter``'s clock (:func:`perf_counter`), in nopython mode, and a kernel's records
+without numba's reference counting (:func:`borrowed`).
 
 The explicit-SIMD helpers are LLVM IR written with llvmlite's builder. Each vector lane computes one
 scalar chain in the order the readable loops in ``paper_repro.agent.qnet`` write it, so the bits do
@@ -27,6 +28,7 @@ __all__ = [
     "ROW_LANES",
     "affine_chains",
     "argmax",
+    "borrowed",
     "divide",
     "input_chains",
     "layer_chains",
@@ -333,6 +335,40 @@ def input_chains(typingctx, p, w, deltas, d_at, acts, a_at, m, n_in, n_out):  # 
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+def _borrow(context, builder, ty: types.Type, value: ir.Value) -> ir.Value:
+    """``value`` (of numba type ``ty``) with every array's meminfo and parent NULL, in (named)
+    tuples too, nested or not; anything else as it is."""
+    if isinstance(ty, types.Array):
+        ary = context.make_array(ty)(context, builder, value)
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+    if isinstance(ty, types.BaseTuple):
+        for k, member in enumerate(ty.types):
+            value = builder.insert_value(value, _borrow(context, builder, member, builder.extract_value(value, k)), k)
+    return value
+
+
+@intrinsic
+def borrowed(typingctx, record):  # pragma: no cover - compiled
+    """``record`` (an array, or a tuple or named tuple holding arrays) with no reference counting:
+    each array's meminfo (numba's reference count) and parent set to NULL, the same data, shape,
+    strides and type. numba increments and decrements an array's count around every call of a
+    function that can fail (allocate, raise, call one that can) and does not get inlined: an atomic
+    add each, for every array of every record passed, dozens per env step. On NULL it does
+    nothing. The kernels entered from Python borrow their records first (``trainer.run_episodes``):
+    the caller's arrays stay alive until the kernel returns, and a borrowed array must not be
+    returned or kept past that. Arrays allocated inside (a mini-batch's indices) are counted as
+    usual."""
+    if not isinstance(record, types.Array | types.BaseTuple):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return _borrow(context, builder, signature.args[0], args[0])
+
+    return record(record), codegen
 
 
 @njit(cache=True)

@@ -16,7 +16,10 @@ The module reads top-down as Algorithm 3:
   :func:`learn` (a gradient step, the target copy).
 
 All are numba ``@njit(cache=True)`` kernels over arrays and scalars, serial per run: a skipped
-update really is skipped (lazy learning's saving). With ``check_every`` = M > 0 (A47) the solved
+update really is skipped (lazy learning's saving). :func:`run_episodes` first borrows its
+records' arrays (``numerics.borrowed``: :func:`train` keeps them alive), so that the calls below
+it skip numba's reference counting, an atomic add and subtract per array per call, which cost
+more than a quarter of the step. With ``check_every`` = M > 0 (A47) the solved
 check runs after every M-th env step instead: :func:`run_episode` returns there (its walk state
 kept in ``Run.walk``) and :func:`run_episodes` checks and resumes it. The TF1-lineage options are
 branches of the same kernels: ``tf1_rmsprop`` and the ``morvan`` loss in ``qnet.dqn_update``,
@@ -67,7 +70,7 @@ import torch
 from numba import njit
 
 from paper_repro.agent import exploration, qnet, replay, schedules
-from paper_repro.agent.numerics import pairwise_sum, perf_counter
+from paper_repro.agent.numerics import borrowed, pairwise_sum, perf_counter
 from paper_repro.core.config import GymConfig, TrainConfig, check_seed
 from paper_repro.env.maze import GOAL, MOVE, OBSTACLE, MazeEnv
 from paper_repro.store.result import EPISODE_FIELDS, RunResult
@@ -541,6 +544,9 @@ def run_episodes(hyper, protocol, maze, learner, memory, schedule, explorer, run
     record carries the latest check's path / Q-sum / net_diff (-1 / NaN before the first check);
     a run that stops when solved stops right after the check that completes the streak (that
     episode is recorded, cut short)."""
+    # the records' arrays, borrowed: no reference counting in the calls below (train holds them)
+    maze, learner, memory, run = borrowed(maze), borrowed(learner), borrowed(memory), borrowed(run)
+    schedule, explorer = borrowed(schedule), borrowed(explorer)
     counts, clocks, walk, latest = run.counts, run.clocks, run.walk, run.latest
     solved_at, budget_at = run.solved_at, run.budget_at
     check_every = hyper.check_every

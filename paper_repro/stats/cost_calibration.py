@@ -23,6 +23,7 @@ import torch
 from numba import njit
 
 from paper_repro.agent import exploration, qnet, replay, schedules, trainer
+from paper_repro.agent.numerics import borrowed
 from paper_repro.core.config import MAZE_PRESETS, make_config
 from paper_repro.env.maze import MazeEnv
 from paper_repro.stats.cost_model import UNIT_COSTS
@@ -36,7 +37,11 @@ _RULE = qnet.UpdateRule(0.9, True, qnet.RMSPROP, 0.01)
 
 @njit(cache=True)
 def _loop_updates(n, net, target, sizes, table, actions, size, rows, batch_actions, opt, scratch, rng):
-    """n mini-batch updates (sample + step + the target-copy test), as run_episode does them."""
+    """n mini-batch updates (sample + step + the target-copy test), as run_episode does them (on
+    borrowed arrays, as trainer.run_episodes runs it: numerics.borrowed)."""
+    net, target, sizes, table, actions, rows, batch_actions, opt, scratch = borrowed(
+        (net, target, sizes, table, actions, rows, batch_actions, opt, scratch)
+    )
     for k in range(n):
         replay.sample(rng, table, actions, size, rows, batch_actions)
         qnet.dqn_update(net, target, sizes, rows, batch_actions, _RULE, opt, k + 1, scratch)
@@ -47,6 +52,7 @@ def _loop_updates(n, net, target, sizes, table, actions, size, rows, batch_actio
 @njit(cache=True)
 def _loop_greedy(n, net, sizes, obs_table, work):
     """n greedy actions (one forward pass + argmax) over the cells in turn."""
+    net, sizes, obs_table, work = borrowed((net, sizes, obs_table, work))
     total = 0
     for k in range(n):
         c = k % obs_table.shape[0]
@@ -58,6 +64,7 @@ def _loop_greedy(n, net, sizes, obs_table, work):
 def _loop_random(n, rng, explorer):
     """n random actions (uniform draws, or Algorithm 2's with its redraws)."""
     total, cell, prev = 0, 0, -1
+    explorer = borrowed(explorer)
     next_cell = explorer.next_cell
     for _ in range(n):
         a = exploration.draw_random_action(rng, explorer, cell, prev)
@@ -71,6 +78,7 @@ def _loop_env(n, rng, maze, table, actions, memory, schedule):
     """n env steps as run_episode does them apart from choosing the action: the ε coin, the move,
     storing the transition and asking the schedule."""
     cell, total = 0, 0
+    maze, table, actions, memory, schedule = borrowed((maze, table, actions, memory, schedule))
     next_cell, outcome, reward_of, terminal_of, obs_table = maze
     for k in range(n):
         coin = rng.random() < 0.1

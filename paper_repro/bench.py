@@ -26,7 +26,7 @@ machine) and with the cache filled (every later process).
 The arithmetic floor of one update: its FLOP count (:func:`update_flops`, exact from the layer
 sizes: about 43 kFLOP for 2-10-10-4 on 32 rows with RMSprop) over the core's throughput measured in
 the same run by a small in-cache probe (:func:`probe_gflops`: independent unfused multiply-add
-pairs, SIMD, in L1). The compiled trainer also runs at lazy's rate (``train_rate`` = 0.25: one
+pairs, in L1, in the widest SIMD vectors the kernels use: ``numerics.ROW_LANES`` float64). The compiled trainer also runs at lazy's rate (``train_rate`` = 0.25: one
 update every 4 env steps), interleaved with the others, and its updates/s and env-steps/s are
 printed for both rates.
 
@@ -52,9 +52,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
-from paper_repro.agent import trainer
+from paper_repro.agent import numerics, trainer
+from paper_repro.agent.numerics import _row_loops, _rows, _splat
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.core.config import TrainConfig, make_config
 from paper_repro.core.paths import REPO_ROOT
@@ -245,20 +248,44 @@ def update_flops(hidden: tuple[int, ...] = (10, 10), batch: int = 32, n_in: int 
             "total": forward + td + backward + optimiser, "params": n_params}  # fmt: skip
 
 
+@intrinsic
+def _multiply_add(typingctx, y, a, b):  # pragma: no cover - compiled
+    """y[i] = y[i] * a + b for every i of a 1-D C-contiguous float64 array (unfused), in explicit
+    vectors of :data:`numerics.ROW_LANES` float64, four at a time (the widest the update's kernels
+    use: 8 lanes on AVX-512, where LLVM's own vectoriser would stop at 4), the rest one by one."""
+    sig = types.void(y, types.float64, types.float64)
+    lanes = numerics.ROW_LANES
+
+    def codegen(context, builder, signature, args):
+        y_ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr, n = y_ary.data, builder.extract_value(y_ary.shape, 0)
+
+        def block(width, i):  # four vectors of `lanes`, or one element
+            for k in range(4 if width > 1 else 1):
+                step = lanes if width > 1 else 1
+                at = _rows(builder, ptr, step, i, ir.Constant(i.type, k * step))
+                x = builder.fmul(builder.load(at, align=8), _splat(builder, args[1], step))
+                builder.store(builder.fadd(x, _splat(builder, args[2], step)), at, align=8)
+
+        _row_loops(builder, n, 4 * lanes, block)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def _probe(y, a, b, reps):  # pragma: no cover - compiled
     """reps passes of y = y * a + b over y: independent multiply-then-add pairs (2 FLOP an
-    element, unfused: no fastmath), vectorised across the elements, y in L1."""
+    element, unfused), in the kernels' widest SIMD vectors (:func:`_multiply_add`), y in L1."""
     for _ in range(reps):
-        for i in range(y.shape[0]):
-            y[i] = y[i] * a + b
+        _multiply_add(y, a, b)
     return y[0]
 
 
 def probe_gflops(n: int = 2048, reps: int = 20_000, repeats: int = 7) -> list[float]:
     """GFLOP/s of :func:`_probe` on a 16 KiB array (in L1), one per repeat: the core's throughput
-    for the kernels' kind of arithmetic (unfused multiply and add, SIMD across independent data,
-    loads and stores included)."""
+    for the kernels' kind of arithmetic (unfused multiply and add, SIMD across independent data in
+    the widest vectors they use, loads and stores included)."""
     y = np.full(n, 0.5)
     _probe(y, 0.5, 0.25, 2)
     out = []
@@ -432,7 +459,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{flops['optimiser']:,}"
     )
     print(
-        f"probe (y = y*a + b over 16 KiB in L1, unfused, SIMD): {gf:.2f} GFLOP/s median "
+        f"probe (y = y*a + b over 16 KiB in L1, unfused, {numerics.ROW_LANES}-lane SIMD): {gf:.2f} GFLOP/s median "
         f"({_spread(gflops, '.2f')}, {len(gflops)} timings); floor = {floor_us:.2f} µs per update"
     )
     for label, rs in (("every step", runs["compiled"]), ("rate 1/4 (lazy's)", quarter)):

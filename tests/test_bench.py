@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from paper_repro import bench
@@ -52,3 +53,15 @@ def test_halves_of_a_flat_run() -> None:
     episodes = {"env_steps": steps, "wall_time_s": [s / 1000 for s in steps]}
     h1, h2 = bench.halves(episodes, learning_starts=200)
     assert h1 == pytest.approx(1000.0) and h2 == pytest.approx(1000.0)
+
+
+@pytest.mark.parametrize("n", [0, 1, 31, 32, 37, 2048])
+def test_the_floor_probe_computes_y_times_a_plus_b(n: int) -> None:
+    """The probe's kernel (explicit vectors of numerics.ROW_LANES, four at a time, then one by one)
+    does y = y * a + b on every element, unfused, as numpy does, and nothing else."""
+    y = np.linspace(-1.0, 1.0, n)
+    expected = y.copy()
+    for _ in range(3):
+        expected = expected * 0.5 + 0.25
+    bench._probe(y, 0.5, 0.25, 3)
+    assert np.array_equal(y.view(np.int64), expected.view(np.int64))

@@ -301,7 +301,8 @@ _COMPILE_CHILD = "from paper_repro.agent.trainer import warm_up; print(warm_up()
 
 def compile_seconds() -> dict[str, float]:
     """First-call seconds of the kernels in fresh processes: ``cold`` with an empty numba cache
-    (what a new machine pays once), ``cached`` with the package's cache (every later process)."""
+    (what a new machine pays once), ``cached`` with the package's cache (every later process; the
+    bench calls this after its warm-up, which fills that cache)."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, env in (("cold", {"NUMBA_CACHE_DIR": tmp}), ("cached", {})):
@@ -359,8 +360,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"interleaved, 1 thread",
         flush=True,
     )
-    compile_s = compile_seconds()
-    run_ours(min(steps, 1000), seed)  # warm-up, untimed
+    run_ours(min(steps, 1000), seed)  # warm-up, untimed (it also fills numba's cache, if empty)
+    compile_s = compile_seconds()  # after the warm-up, so that "cached" finds the cache filled
     run_numpy(min(steps, 1000), seed)
     run_sb3(min(steps, 300), seed)
     runs: dict[str, list[dict[str, Any]]] = {"compiled": [], "numpy": [], "sb3": []}

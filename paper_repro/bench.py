@@ -52,12 +52,9 @@ from typing import Any
 
 import numpy as np
 import torch
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 
 from paper_repro.agent import numerics, trainer
-from paper_repro.agent.numerics import _row_loops, _rows, _splat
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.core.config import TrainConfig, make_config
 from paper_repro.core.paths import REPO_ROOT
@@ -248,37 +245,12 @@ def update_flops(hidden: tuple[int, ...] = (10, 10), batch: int = 32, n_in: int 
             "total": forward + td + backward + optimiser, "params": n_params}  # fmt: skip
 
 
-@intrinsic
-def _multiply_add(typingctx, y, a, b):  # pragma: no cover - compiled
-    """y[i] = y[i] * a + b for every i of a 1-D C-contiguous float64 array (unfused), in explicit
-    vectors of :data:`numerics.ROW_LANES` float64, four at a time (the widest the update's kernels
-    use: 8 lanes on AVX-512, where LLVM's own vectoriser would stop at 4), the rest one by one."""
-    sig = types.void(y, types.float64, types.float64)
-    lanes = numerics.ROW_LANES
-
-    def codegen(context, builder, signature, args):
-        y_ary = context.make_array(signature.args[0])(context, builder, args[0])
-        ptr, n = y_ary.data, builder.extract_value(y_ary.shape, 0)
-
-        def block(width, i):  # four vectors of `lanes`, or one element
-            for k in range(4 if width > 1 else 1):
-                step = lanes if width > 1 else 1
-                at = _rows(builder, ptr, step, i, ir.Constant(i.type, k * step))
-                x = builder.fmul(builder.load(at, align=8), _splat(builder, args[1], step))
-                builder.store(builder.fadd(x, _splat(builder, args[2], step)), at, align=8)
-
-        _row_loops(builder, n, 4 * lanes, block)
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
 @njit(cache=True)
 def _probe(y, a, b, reps):  # pragma: no cover - compiled
     """reps passes of y = y * a + b over y: independent multiply-then-add pairs (2 FLOP an
-    element, unfused), in the kernels' widest SIMD vectors (:func:`_multiply_add`), y in L1."""
+    element, unfused), in the kernels' widest SIMD vectors (:func:`numerics.multiply_add`), y in L1."""
     for _ in range(reps):
-        _multiply_add(y, a, b)
+        numerics.multiply_add(y, a, b)
     return y[0]
 
 

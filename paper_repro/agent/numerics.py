@@ -1,7 +1,8 @@
 """Small compiled numeric helpers of the kernels: numpy's argmax and numpy's pairwise summation,
 bit for bit, IEEE 754's square root as a SIMD-friendly intrinsic, a dense layer's chains and a
 division in explicit SIMD registers (forward :func:`affine_chains`, dL/d(input)
-:func:`input_chains`, dL/dW and dL/db :func:`layer_chains`, :func:`divide`),
+:func:`input_chains`, dL/dW and dL/db :func:`layer_chains`, :func:`divide`, and the bench's
+floor probe :func:`multiply_add`),
 ``time.perf_counter``'s clock (:func:`perf_counter`), in nopython mode, and a kernel's records
 without numba's reference counting (:func:`borrowed`).
 
@@ -32,6 +33,7 @@ __all__ = [
     "divide",
     "input_chains",
     "layer_chains",
+    "multiply_add",
     "pairwise_sum",
     "perf_counter",
     "sqrt",
@@ -112,26 +114,12 @@ def divide(typingctx, num, den, out, n):  # pragma: no cover - compiled
     def codegen(context, builder, signature, args):
         num_ptr, den_ptr, out_ptr = (context.make_array(signature.args[j])(context, builder, args[j]).data
                                      for j in range(3))  # fmt: skip
-        n = args[3]
-        blocks = builder.and_(n, _i64(-4))  # the elements in whole vectors of 4
 
-        def quotients(step, kind, stop):  # out[j : j + step] = num / den for j < stop, in steps of `step`
-            before = builder.basic_block
-            loop, done = builder.append_basic_block(f"divide.{step}"), builder.append_basic_block(f"divide.{step}.done")
-            start = blocks if step == 1 else _i64(0)
-            builder.cbranch(builder.icmp_signed("<", start, stop), loop, done)
-            builder.position_at_end(loop)
-            j = builder.phi(_I64)
-            j.add_incoming(start, before)
-            at = [builder.bitcast(builder.gep(p, [j], inbounds=True), kind.as_pointer()) for p in (num_ptr, den_ptr, out_ptr)]
-            builder.store(builder.fdiv(builder.load(at[0], align=8), builder.load(at[1], align=8)), at[2], align=8)
-            j_next = builder.add(j, _i64(step))
-            j.add_incoming(j_next, loop)
-            builder.cbranch(builder.icmp_signed("<", j_next, stop), loop, done)
-            builder.position_at_end(done)
+        def quotients(lanes, j):  # out[j : j + lanes] = num / den
+            num, den = (builder.load(_rows(builder, ptr, lanes, j), align=8) for ptr in (num_ptr, den_ptr))
+            builder.store(builder.fdiv(num, den), _rows(builder, out_ptr, lanes, j), align=8)
 
-        quotients(4, _VEC, blocks)
-        quotients(1, _F64, n)
+        _row_loops(builder, args[3], 4, quotients)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -332,6 +320,32 @@ def input_chains(typingctx, p, w, deltas, d_at, acts, a_at, m, n_in, n_out):  # 
                 builder.store(builder.fmul(s, builder.select(active, one, zero)), _rows(builder, d_ptr, lanes, *at), align=8)
 
         _row_loops(builder, m, ROW_LANES, rows)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def multiply_add(typingctx, y, a, b):  # pragma: no cover - compiled
+    """y[i] = y[i] * a + b for every i of a 1-D C-contiguous float64 array (unfused), in explicit
+    vectors of :data:`ROW_LANES` float64, four at a time (the widest the update's kernels use: 8
+    lanes on AVX-512, where LLVM's own vectoriser would stop at 4), the rest one by one: the
+    bench's floor probe (``paper_repro.bench.probe_gflops``)."""
+    sig = types.void(y, types.float64, types.float64)
+    lanes = ROW_LANES
+
+    def codegen(context, builder, signature, args):
+        y_ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr, n = y_ary.data, builder.extract_value(y_ary.shape, 0)
+
+        def block(width, i):  # four vectors of `lanes`, or one element
+            for k in range(4 if width > 1 else 1):
+                step = lanes if width > 1 else 1
+                at = _rows(builder, ptr, step, i, ir.Constant(i.type, k * step))
+                x = builder.fmul(builder.load(at, align=8), _splat(builder, args[1], step))
+                builder.store(builder.fadd(x, _splat(builder, args[2], step)), at, align=8)
+
+        _row_loops(builder, n, 4 * lanes, block)
         return context.get_dummy_value()
 
     return sig, codegen

@@ -545,8 +545,7 @@ def run_episodes(hyper, protocol, maze, learner, memory, schedule, explorer, run
     a run that stops when solved stops right after the check that completes the streak (that
     episode is recorded, cut short)."""
     # the records' arrays, borrowed: no reference counting in the calls below (train holds them)
-    maze, learner, memory, run = borrowed(maze), borrowed(learner), borrowed(memory), borrowed(run)
-    schedule, explorer = borrowed(schedule), borrowed(explorer)
+    maze, learner, memory, schedule, explorer, run = borrowed((maze, learner, memory, schedule, explorer, run))
     counts, clocks, walk, latest = run.counts, run.clocks, run.walk, run.latest
     solved_at, budget_at = run.solved_at, run.budget_at
     check_every = hyper.check_every

@@ -111,6 +111,13 @@ def _timed(fn, *args) -> float:
     return time.perf_counter() - t0
 
 
+def _loop_seconds(loop, n, *args) -> float:
+    """Seconds of a compiled loop's n repetitions: ``loop(n, *args)`` minus ``loop(0, *args)`` (the
+    call itself: dispatch and unboxing the arguments, tens of µs, which would swamp a small n)."""
+    call = min(_timed(loop, 0, *args) for _ in range(3))
+    return max(_timed(loop, n, *args) - call, 0.0)
+
+
 def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0) -> dict[str, float]:
     """µs per unit, each piece of the compiled loop repeated alone ``n`` times (the episode-end
     check n / 20 times per maze); every loop runs once untimed first (compilation, caches)."""
@@ -139,7 +146,7 @@ def unit_costs(n: int = 20_000, mazes: Sequence[str] = ("10x10",), seed: int = 0
     out: dict[str, float] = {}
     for name, (fn, args) in pieces.items():
         fn(10, *args)
-        out[f"us_per_{name}"] = 1e6 * _timed(fn, n, *args) / n
+        out[f"us_per_{name}"] = 1e6 * _loop_seconds(fn, n, *args) / n
     for maze in mazes:
         a = _maze_arrays(maze, seed)
         env = MazeEnv(config=make_config(maze).maze)

@@ -112,9 +112,10 @@ def common_overrides(variant: str, method: str) -> dict[str, Any]:
 
 
 def arm_overrides(ctx: Context, method: str, maze: str, variant: str) -> dict[str, Any]:
-    """The variant's overrides for one arm; the lazy arms get T recalibrated under the variant."""
+    """The variant's overrides for one arm; the lazy arms get T recalibrated under the variant, on the
+    first calibration draw (every seed of a variant's arm shares one T, as at full scale)."""
     _, _, lazy = VARIANTS[variant]
-    return ctx.method_overrides(method, maze, **common_overrides(variant, method), **lazy)
+    return ctx.method_overrides(method, maze, draw=0, **common_overrides(variant, method), **lazy)
 
 
 def variant_rows(ctx: Context, variant: str) -> dict[str, Any]:

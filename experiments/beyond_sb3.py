@@ -211,6 +211,12 @@ def _paired(runs: dict[str, list[dict[str, Any]]], key: str, base: str, treat: s
     return np.array([b[s] for s in seeds], dtype=float), np.array([t[s] for s in seeds], dtype=float)
 
 
+def _at_threshold(rec: dict[str, Any], threshold: float) -> int | None:
+    """Env steps at the first evaluation at the threshold (None: never reached)."""
+    i = solved_index(rec, threshold)
+    return None if i is None else int(rec["evals"]["env_steps"][i])
+
+
 def _final(recs: Sequence[dict[str, Any]]) -> np.ndarray:
     return np.array([r["evals"]["return"][-1] for r in recs], dtype=float)
 
@@ -221,7 +227,8 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
     Bonferroni level over ``n_envs``) and labels."""
     from paper_repro.agent.sb3_runs import learning_phase_steps
     from paper_repro.stats.aggregate import iqm, probability_of_improvement
-    from paper_repro.stats.paired import compare_paired
+    from paper_repro.study.claims import SB3_ALPHA
+    from paper_repro.study.endpoints import paired_bootstrap
 
     thr = cal["threshold"]
     level = sb3_level(n_envs)
@@ -244,6 +251,12 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
             "final_iqm": q[a].to_dict(),
             "solved": int(sum(solved_index(r, thr) is not None for r in v)),
             "target_period": v[0]["target_period"],
+            # per seed (A70): what the wall and updates claims are recomputed from
+            "seeds": [r["spec"]["seed"] for r in v],
+            "train_s": [float(r["train_s"]) for r in v],
+            "updates": [int(r["updates"]) for r in v],
+            "reached_threshold": [solved_index(r, thr) is not None for r in v],
+            "env_steps_to_threshold": [_at_threshold(r, thr) for r in v],
         }
     claims = sb3_claims([env])
     out_claims: dict[str, Any] = {}
@@ -262,10 +275,11 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
         else:
             key = "train_s" if kind == "wall" else "updates"
             b, t = _paired(runs, key, base, treat)
-            c = compare_paired(b, t, confidence=level, n_resamples=scale.n_resamples, seed=0)
-            est, ci = c.mean_rel_change, (c.ci_low, c.ci_high)
-            details = {"n": c.n, "baseline_mean": c.baseline_mean, "treatment_mean": c.treatment_mean,
-                       "p_value": c.p_value}  # fmt: skip
+            # the declared statistic, the change of the mean (A70), through the one engine
+            c = paired_bootstrap({env: (b, t)}, family_size=n_envs, alpha=SB3_ALPHA, n_resamples=scale.n_resamples, seed=0)
+            est, ci = c["estimate"], tuple(c["ci_family"])
+            details = {"n": c["n"], "baseline_mean": float(np.mean(b)), "treatment_mean": float(np.mean(t)),
+                       "p_value": c["p_value"], "mean_of_ratios": float(np.mean(t / b - 1.0))}  # fmt: skip
             if comp == "rate_match":
                 details["rate_ratio"] = arms["rate"]["updates_per_learning_step"] / arms["lazy"]["updates_per_learning_step"]
         out_claims[cid] = {"estimate": est, "ci": list(ci), "level": level, **sb3_labels(claims[cid], ci),

@@ -29,13 +29,14 @@ CLAIMS = [f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")]
 
 def measure(ctx: Context) -> list[Measurement]:
     out = []
-    for name, (_, method, _) in CONTROLS.items():
-        runs = paired_runs(ctx, (method, {}), lambda maze, name=name: ctx.control_arm(name, maze))
+    for name in ctx.protocol.controls:
+        method = CONTROLS[name][1]
+        runs = paired_runs(ctx, lambda maze, m=method: ctx.arm(m, maze), lambda maze, n=name: ctx.control(n, maze))
         for maze, pair in runs.items():
             m = compare(ctx, f"ctrl.{name}.{MAZE_IDS[maze]}", {maze: pair}, "modelled")
-            m.details["control_arm"] = dict(
-                zip(("method", "overrides"), ctx.control_arm(name, maze), strict=True)
-            )
+            arms = [ctx.control_arm(name, maze, s) for s in ctx.protocol.seeds_for(maze)]
+            m.details["control_arm"] = {"method": arms[0][0], "overrides": [dict(o) for o in dict.fromkeys(
+                tuple(sorted(ov.items())) for _, ov in arms)]}  # fmt: skip
             out.append(m)
         if len(runs) == len(MAZE_IDS):
             out.append(compare(ctx, f"ctrl.{name}.mean", runs, "modelled"))
@@ -46,13 +47,10 @@ def draw(ctx: Context) -> list[Path]:
     mazes = [m for m in ctx.protocol.mazes if m in MAZE_IDS]
     fig, axes = figure(2, 2, width=4.6, height=2.6)
     for row, method in enumerate(("lazy", "combined")):
-        names = [n for n, (_, meth, _) in CONTROLS.items() if meth == method]
+        names = [n for n in ctx.protocol.controls if CONTROLS[n][1] == method]
         arms = {method: [ctx.arm(method, m) for m in mazes]}
         for n in names:
-            label = n.replace("combined_", "")
-            arms[label] = [
-                ctx.by_seed(*ctx.control_arm(n, m)[:1], m, **ctx.control_arm(n, m)[1]) for m in mazes
-            ]
+            arms[n.replace("combined_", "")] = [ctx.control(n, m) for m in mazes]
         base = "traditional" if method == "lazy" else "norep"
         arms = {base: [ctx.arm(base, m) for m in mazes], **arms}
         times = {k: [column(r, lambda x: ctx.modelled(x, "solved")) for r in v] for k, v in arms.items()}

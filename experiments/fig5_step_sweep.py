@@ -20,6 +20,7 @@ from paper_repro.study.claims import Measurement, reading_id
 from paper_repro.study.comparisons import time_functions
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, counts_summary, until_solved
+from paper_repro.study.scales import POWERED_SWEEP
 
 NAME = "fig5_step_sweep"
 CLAIMS = [reading_id("fig5.step_sweep", r) for r in ("wall", "modelled")]
@@ -60,11 +61,19 @@ def step_sweep(ctx: Context, reading: str = "wall") -> Measurement:
     )
 
 
+def swept(ctx: Context) -> bool:
+    """Does the scale run a step sweep to read (the powered sets run N = 1, 2 and 6 only, the fixed
+    controls' arms: Fig 5 is not measured there, A69)?"""
+    return ctx.protocol.sweep_n != POWERED_SWEEP
+
+
 def measure(ctx: Context) -> list[Measurement]:
-    return [step_sweep(ctx), step_sweep(ctx, "modelled")]
+    return [step_sweep(ctx), step_sweep(ctx, "modelled")] if swept(ctx) else []
 
 
 def draw(ctx: Context) -> list[Path]:
+    if not swept(ctx):
+        return []
     fig, axes = figure(2, 1, width=3.6, height=2.7)
     for maze in ctx.protocol.mazes:
         times = sweep_times(ctx, maze)

@@ -3,7 +3,9 @@
 The paper shows the proposed method's Q-sum curves beside Fig 4's and calls them smoother. Our
 stability number (A16, declared before measuring): the normalised total variation of a run's
 Q-sum curve after a 20 % warm-up (mean |first difference| / mean |value|; lower = smoother),
-compared per seed, combined vs traditional, with a bootstrap CI and a Wilcoxon test.
+compared per seed, combined vs traditional, with a bootstrap CI and a Wilcoxon test, on the runs of
+the calibration seeds, the ones that record the Q-sum (A63: Fig 4's traditional runs, and the
+combined runs the matched controls read).
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ def tv(r) -> float:
 def measure(ctx: Context) -> list[Measurement]:
     base, treat = [], []
     for maze in ctx.protocol.mazes:
-        base += column(ctx.arm("traditional", maze), tv)
-        treat += column(ctx.arm("combined", maze), tv)
+        base += column(ctx.calibration_arm("traditional", maze), tv)
+        treat += column(ctx.calibration_arm("combined", maze, **ctx.method_overrides("combined", maze)), tv)
     c = stats.compare_paired(base, treat, n_resamples=ctx.protocol.n_resamples, seed=0)
     return [
         Measurement(
@@ -53,7 +55,7 @@ def draw(ctx: Context) -> list[Path]:
     for i, maze in enumerate(mazes):
         ax = axes[0, i]
         for method in ("traditional", "combined"):
-            runs = [r for r in ctx.arm(method, maze) if r is not None]
+            runs = [r for r in ctx.calibration_arm(method, maze, **ctx.method_overrides(method, maze)) if r is not None]
             band(
                 ax,
                 [np.asarray(r.episodes["qsum"], float) for r in runs],

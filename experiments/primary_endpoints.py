@@ -26,22 +26,35 @@ from paper_repro.scripts import cli_main
 from paper_repro.stats import survival
 from paper_repro.store.result import RunResult
 from paper_repro.study.claims import CLAIMS as REGISTRY
-from paper_repro.study.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, Measurement
+from paper_repro.study.claims import (
+    INFORMATIVE_SUCCESS,
+    MONTE_CARLO_SEEDS,
+    NO_LOSS_FAMILIES,
+    PRIMARY_ENDPOINTS,
+    PRIMARY_METHODS,
+    RHOS,
+    WHY_POINTS,
+    Measurement,
+)
 from paper_repro.study.context import Context
 from paper_repro.study.endpoints import (
     ENDPOINT_FUNCTIONS,
+    PairedClaim,
     compute_horizon,
     compute_to_solve,
-    paired_bootstrap,
+    estimate_claims,
+    paired_claim,
     realised_rate,
+    sensitivity_statistics,
 )
-from paper_repro.study.scales import MAZE_IDS
+from paper_repro.study.scales import MAZE_IDS, WHY_MAZE
 from paper_repro.study.verdicts import p_faster_censored
 
 NAME = "primary_endpoints"
-CLAIMS: list[str] = [c for c in REGISTRY if c.startswith(("primary.", "ctrl.yoked."))]
+CLAIMS: list[str] = [c for c in REGISTRY if c.startswith(("primary.", "ctrl.yoked.", "why."))]
 ARMS = ("traditional", *PRIMARY_METHODS)
 _MISSING = (math.nan, False, False)
+Arms = dict[str, tuple[list[RunResult | None], list[RunResult | None]]]
 
 
 def _mazes(ctx: Context) -> list[str]:
@@ -58,14 +71,18 @@ def _values(runs: list[RunResult | None], fn: Any, budget: int) -> tuple[np.ndar
 def _maze_details(
     ctx: Context, maze: str, base: list[RunResult | None], treat: list[RunResult | None], fn: Any, censored: bool
 ) -> dict[str, Any]:
-    """What a per-maze claim keeps beside its number: the per-seed values (for pooling seed sets),
-    and for a restricted endpoint the success within it, the runs at risk at tau, whether every run
-    reached tau, the log-rank test and P(treatment solves sooner) with capped-vs-capped ties."""
+    """What a per-maze claim keeps beside its number: the per-seed values of both arms and the
+    calibration draw of each seed (for pooling seed sets and for recomputing the claim), and for a
+    restricted endpoint whether each run solved within it, the success within it, the runs at risk at
+    tau, whether every run reached tau, the log-rank test and P(treatment solves sooner) with
+    capped-vs-capped ties."""
     (b, eb, hb), (t, et, ht) = _values(base, fn, ctx.budget), _values(treat, fn, ctx.budget)
-    out: dict[str, Any] = {
-        "values": {"seeds": list(ctx.protocol.seeds_for(maze)), "baseline": b.tolist(), "treatment": t.tolist()}
-    }
+    seeds = list(ctx.protocol.seeds_for(maze))
+    values: dict[str, Any] = {"seeds": seeds, "baseline": b.tolist(), "treatment": t.tolist(),
+                              "draws": [ctx.draw_of(maze, s) for s in seeds]}  # fmt: skip
+    out: dict[str, Any] = {"values": values}
     if censored:
+        values["baseline_solved"], values["treatment_solved"] = eb.tolist(), et.tolist()
         ok = ~(np.isnan(b) | np.isnan(t))
         out["success_within"] = {"baseline": float(eb[ok].mean()) if ok.any() else None,
                                  "treatment": float(et[ok].mean()) if ok.any() else None}  # fmt: skip
@@ -78,48 +95,99 @@ def _maze_details(
     return out
 
 
-def _measurement(claim: str, est: dict[str, Any], details: dict[str, Any]) -> Measurement:
-    lo, hi = est["ci"]
-    return Measurement(claim, est["estimate"], lo, hi, est["n"], details={**est, **details})
+def _success_rates(strata: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[dict[str, Any], bool]:
+    """A no-loss claim's success rates per maze (the shares of the kept seeds) and whether every maze's
+    traditional arm succeeds often enough to say anything (A67)."""
+    rates = {m: {"baseline": float(np.mean(b)) if b.size else None, "treatment": float(np.mean(t)) if t.size else None}
+             for m, (b, t) in strata.items()}  # fmt: skip
+    informative = all(r["baseline"] is not None and r["baseline"] >= INFORMATIVE_SUCCESS for r in rates.values())
+    return rates, informative
 
 
 def _family(
-    ctx: Context, prefix: str, arms: dict[str, tuple[list[RunResult | None], list[RunResult | None]]], fn: Any,
-    kind: str, censored: bool, family_size: int,
-) -> list[Measurement]:  # fmt: skip
-    """``<prefix>.<maze>`` per maze and ``<prefix>.mean`` over every seed of every maze."""
-    out, strata = [], {}
+    ctx: Context, prefix: str, arms: Arms, fn: Any, kind: str, censored: bool, family_size: int, *,
+    rho: float | None = None, family: str | None = None, mean: bool = True,
+) -> list[tuple[PairedClaim, dict[str, Any]]]:  # fmt: skip
+    """``<prefix>.<maze>`` per maze and ``<prefix>.mean`` over every seed of every maze: the claims to
+    estimate, each with the details it keeps (``rho``: a compute endpoint's cost ratio, whose claims
+    carry the horizon-sensitivity readings; ``family``: a no-loss family's name)."""
+    out, per_maze = [], {}
     for maze, (base, treat) in arms.items():
-        details = _maze_details(ctx, maze, base, treat, fn, censored)
-        v = details["values"]
-        strata[maze] = (v["baseline"], v["treatment"])
-        est = paired_bootstrap({maze: strata[maze]}, kind=kind, family_size=family_size,
-                               n_resamples=ctx.protocol.n_resamples, seed=0)  # fmt: skip
-        out.append(_measurement(f"{prefix}.{MAZE_IDS[maze]}", est, details))
-    if len(strata) == len(MAZE_IDS):
-        est = paired_bootstrap(strata, kind=kind, family_size=family_size, n_resamples=ctx.protocol.n_resamples, seed=0)
-        out.append(_measurement(f"{prefix}.mean", est, {"mazes": list(strata)}))
+        d = _maze_details(ctx, maze, base, treat, fn, censored)
+        v = d["values"]
+        claim, kept = paired_claim(f"{prefix}.{MAZE_IDS[maze]}", {maze: (v["baseline"], v["treatment"])},
+                                   draws={maze: v["draws"]}, kind=kind, family_size=family_size)  # fmt: skip
+        per_maze[maze] = (d, claim, kept[maze])
+    horizon = {m: compute_horizon(rho, ctx.budget, _c3(arms[m])) for m in arms} if rho is not None else {}
+
+    def extras(mazes: list[str]) -> dict[str, Any]:
+        if rho is None:
+            return {}
+        cols = {}
+        for m in mazes:
+            v, keep = per_maze[m][0]["values"], per_maze[m][2]
+            cols[m] = tuple(np.asarray(v[k])[keep] for k in ("baseline", "treatment", "baseline_solved", "treatment_solved"))
+        return sensitivity_statistics(cols, {m: horizon[m] for m in mazes})
+
+    for maze, (d, claim, _) in per_maze.items():
+        if family in NO_LOSS_FAMILIES:
+            rates, d["informative"] = _success_rates(claim.pairs)
+            d["success_rates"] = rates[maze]
+        if rho is not None:
+            d["horizon"] = horizon[maze]
+        out.append((PairedClaim(**{**claim.__dict__, "extra": extras([maze])}), d))
+    if mean and len(per_maze) == len(MAZE_IDS):
+        pairs = {m: c.pairs[m] for m, (_, c, _) in per_maze.items()}
+        clusters = {m: c.clusters[m] for m, (_, c, _) in per_maze.items()} if all(
+            c.clusters is not None for _, c, _ in per_maze.values()) else None  # fmt: skip
+        claim = PairedClaim(f"{prefix}.mean", pairs, kind, clusters, family_size=family_size, extra=extras(list(per_maze)))
+        d = {"mazes": list(per_maze)}
+        if family in NO_LOSS_FAMILIES:
+            d["success_rates"], d["informative"] = _success_rates(pairs)
+        out.append((claim, d))
     return out
+
+
+def _c3(pair: tuple[list[RunResult | None], list[RunResult | None]]) -> int:
+    """C3 (learning_starts) of the runs of an arm pair: the horizon's traditional updates start there."""
+    return next(r.config.learning_starts for arm in pair for r in arm if r is not None)
 
 
 def measure(ctx: Context) -> list[Measurement]:
     mazes = _mazes(ctx)
-    out: list[Measurement] = []
+    planned: list[tuple[PairedClaim, dict[str, Any]]] = []
     for endpoint in PRIMARY_ENDPOINTS:
         fn, kind = ENDPOINT_FUNCTIONS[endpoint]
         size = sum(1 for c in REGISTRY.values() if c.family == endpoint)
         censored = endpoint.startswith(("compute.", "updates", "env_steps"))
+        rho = RHOS[endpoint.split(".")[1]] if endpoint.startswith("compute.") else None
         for method in PRIMARY_METHODS:
             arms = {m: (ctx.followed("traditional", m), ctx.followed(method, m)) for m in mazes}
-            out += _family(ctx, f"primary.{endpoint}.{method}", arms, fn, kind, censored, size)
+            planned += _family(ctx, f"primary.{endpoint}.{method}", arms, fn, kind, censored, size, rho=rho,
+                               family=endpoint)  # fmt: skip
     for r, rho in RHOS.items():
         arms = {m: (ctx.yoked(m), ctx.followed("lazy", m)) for m in mazes}
-        for m in _family(ctx, f"ctrl.yoked.{r}", arms, lambda x, b, rho=rho: compute_to_solve(x, rho, b),
-                         "relative", True, 1):  # fmt: skip
-            maze = next((k for k in mazes if m.claim.endswith("." + MAZE_IDS[k])), None)
+        got = _family(ctx, f"ctrl.yoked.{r}", arms, lambda x, b, rho=rho: compute_to_solve(x, rho, b), "relative", True, 1)
+        for claim, d in got:
+            maze = next((k for k in mazes if claim.claim.endswith("." + MAZE_IDS[k])), None)
             if maze is not None:
-                m.details["rate_ratio"] = _rate_ratio(*arms[maze])
-            out.append(m)
+                d["rate_ratio"] = _rate_ratio(*arms[maze])
+        planned += got
+    if WHY_MAZE in mazes and ctx.protocol.why_factors:
+        size = sum(1 for c in REGISTRY.values() if c.family == "why")
+        for r, rho in RHOS.items():
+            for name, factor in WHY_POINTS.items():
+                arms = {WHY_MAZE: (ctx.yoked(WHY_MAZE, factor), ctx.followed("lazy", WHY_MAZE, factor))}
+                [(claim, d)] = _family(ctx, "why", arms, lambda x, b, rho=rho: compute_to_solve(x, rho, b), "relative",
+                                       True, size, mean=False)  # fmt: skip
+                d["rate_ratio"], d["t_factor"] = _rate_ratio(*arms[WHY_MAZE]), factor
+                planned.append((PairedClaim(**{**claim.__dict__, "claim": f"why.{r}.{name}"}), d))
+    est = estimate_claims([c for c, _ in planned], seeds=MONTE_CARLO_SEEDS, n_resamples=ctx.protocol.n_resamples)
+    out = []
+    for claim, d in planned:
+        e = est[claim.claim]
+        lo, hi = e["ci"]
+        out.append(Measurement(claim.claim, e["estimate"], lo, hi, e["n"], details={**e, **d}))
     return out
 
 

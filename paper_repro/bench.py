@@ -62,10 +62,13 @@ from paper_repro.stats import cost_model
 from paper_repro.stats.cost_calibration import unit_costs
 
 __all__ = [
+    "END_TO_END",
     "FULL_REPRO_ENV_STEPS",
     "compile_seconds",
+    "end_to_end",
     "estimate_full_repro_hours",
     "main",
+    "profile",
     "run_numpy",
     "run_ours",
     "run_sb3",
@@ -117,7 +120,6 @@ def run_ours(steps: int, seed: int = 0, train_rate: float | None = None) -> dict
         "updates_per_s": c["updates"] / c["wall_time_s"],
         "steps_per_s_with_checks": c["env_steps"] / (c["wall_time_s"] + c["eval_time_s"]),
         "counters": c,
-        "episodes": r.episodes,
         "result": r,
     }
 
@@ -205,21 +207,101 @@ def peak_rss_mib(jobs: Sequence[tuple[str, int]]) -> list[float]:
     return [int(out.split()[-1]) / 1024.0 for out in outs]
 
 
-def halves(episodes: dict[str, list], learning_starts: int = 200) -> tuple[float, float]:
-    """µs per env step in the first and second half of a run, from the episode records
-    (``wall_time_s`` against ``env_steps``), counted from the first episode end after
-    ``learning_starts`` so that both halves train every step."""
-    wall, steps = episodes["wall_time_s"], episodes["env_steps"]
-    first = next(i for i, s in enumerate(steps) if s > learning_starts)
-    target = (steps[first] + steps[-1]) / 2
-    mid = min(range(first, len(steps)), key=lambda i: abs(steps[i] - target))
-    if not first < mid < len(steps) - 1:
-        raise ValueError("run too short to split in two halves")
+def halves(short: dict[str, Any], long: dict[str, Any]) -> tuple[float, float]:
+    """µs per env step of the first half and of the second half of a run: ``short`` and ``long`` are
+    the counters of two runs with one seed and config but for the budget (``long`` twice
+    ``short``'s), so that ``long`` repeats ``short``'s steps and then goes on; the second half is
+    what ``long`` adds (training clocks, ``wall_time_s``)."""
+    n1, n2 = short["env_steps"], long["env_steps"]
+    if not 0 < n1 < n2:
+        raise ValueError(f"the longer run ({n2} steps) must go past the shorter one ({n1})")
+    t1, t2 = short["wall_time_s"], long["wall_time_s"]
+    return 1e6 * t1 / n1, 1e6 * (t2 - t1) / (n2 - n1)
 
-    def rate(a: int, b: int) -> float:
-        return 1e6 * (wall[b] - wall[a]) / (steps[b] - steps[a])
 
-    return rate(first, mid), rate(mid, len(steps) - 1)
+# ------------------------------------------------------------------------ a study's run, end to end
+
+#: The end-to-end run: a followed 20x20 lazy run as the powered seed sets run it (the equal-compute
+#: arm, 6 x the 300,000-step budget and 6 x the episode budget, at least 300 episodes), seed 1000 (set
+#: A's first 20x20 seed) at set A's committed 20x20 threshold, 0.0941 (``expectations/powered.json``).
+END_TO_END = {"maze": "20x20", "seed": 1000, "threshold": 0.0941, "max_env_steps": 1_800_000, "max_episodes": 600_000}
+
+
+def end_to_end(record_signals: bool = False, seed: int | None = None) -> dict[str, Any]:
+    """One followed 20x20 lazy run (:data:`END_TO_END`) timed phase by phase: ``setup`` (the maze and
+    the arrays), ``training`` (the compiled episode loop without its checks), ``evaluation`` (the
+    solved checks), ``recording`` (everything else ``train`` does: the per-episode records copied out
+    of the kernel between its calls, the counters), ``storing`` (``ResultStore.save``) and
+    ``loading`` (``ResultStore.load``), in seconds; with the env steps, episodes and the run file's
+    bytes. ``record_signals`` also records the Fig 4/9 signals, every cell through both nets at each
+    check (what every check did before the path walk)."""
+    from paper_repro.store.cache import ResultStore
+    from paper_repro.store.provenance import code_version
+
+    e = END_TO_END
+    cfg = make_config(
+        str(e["maze"]), "lazy", min_episodes=300, max_env_steps=int(e["max_env_steps"]),
+        max_episodes=int(e["max_episodes"]), record_signals=record_signals, **{"lazy.threshold": e["threshold"]},
+    )  # fmt: skip
+    seed = int(e["seed"]) if seed is None else seed
+    trainer.warm_up()
+    kernel = [0.0]
+    run_episodes = trainer.run_episodes
+
+    def timed(*args: Any) -> Any:
+        t = time.perf_counter()
+        out = run_episodes(*args)
+        kernel[0] += time.perf_counter() - t
+        return out
+
+    trainer.run_episodes = timed
+    try:
+        t0 = time.perf_counter()
+        r = trainer.train(cfg, seed)
+        total = time.perf_counter() - t0
+    finally:
+        trainer.run_episodes = run_episodes
+    c = r.counters
+    with tempfile.TemporaryDirectory() as d:
+        store, version = ResultStore(d), code_version()
+        t0 = time.perf_counter()
+        path = store.save(r, version)
+        t1 = time.perf_counter()
+        loaded = store.load(cfg, seed, version)
+        t2 = time.perf_counter()
+        size = path.stat().st_size
+    if loaded is None or loaded.counters != r.counters:
+        raise RuntimeError("the stored run did not load back as it was saved")
+    phases = {
+        "setup": c["setup_time_s"],
+        "training": kernel[0] - c["eval_time_s"],
+        "evaluation": c["eval_time_s"],
+        "recording": total - kernel[0] - c["setup_time_s"],
+        "storing": t1 - t0,
+        "loading": t2 - t1,
+    }
+    return {
+        "record_signals": record_signals, "seed": seed, "phases_s": phases, "total_s": sum(phases.values()),
+        "env_steps": c["env_steps"], "updates": c["updates"], "episodes": c["episodes"], "solved": c["solved"],
+        "eval_checks": c["eval_checks"], "check_forwards": c["check_forwards"], "store_bytes": size,
+        "env_steps_per_s": c["env_steps"] / sum(phases.values()),
+        "training_env_steps_per_s": c["env_steps"] / phases["training"],
+    }  # fmt: skip
+
+
+def profile(reps: int = 3) -> dict[str, Any]:
+    """:func:`end_to_end` with the path walk and with the full check (``record_signals``),
+    interleaved, ``reps`` times each: the table of ``docs/profile.md``."""
+    runs: dict[str, list[dict[str, Any]]] = {"path": [], "signals": []}
+    load = [os.getloadavg()]
+    for _ in range(reps):
+        runs["path"].append(end_to_end(False))
+        runs["signals"].append(end_to_end(True))
+    load.append(os.getloadavg())
+    from paper_repro.store.provenance import provenance
+
+    return {"run": END_TO_END, "reps": reps, "runs": runs, "load_average": {"start": load[0], "end": load[1]},
+            "provenance": provenance()}  # fmt: skip
 
 
 # ------------------------------------------------------------------------ the arithmetic floor
@@ -310,6 +392,12 @@ def _parser() -> OneLineParser:
         "--json", type=Path, default=None, metavar="PATH",
         help="also write the measurements as JSON (REPRODUCE.md's speed table reads expectations/bench.json)",
     )  # fmt: skip
+    p.add_argument(
+        "--profile", type=Path, default=None, metavar="PATH",
+        help="only profile the end-to-end run (a followed 20x20 lazy run, phase by phase, with the path walk and "
+        "with the full check, --reps times each) and write it as JSON (docs/profile.md reads "
+        "expectations/profile.json); no SB3 needed",
+    )  # fmt: skip
     return p
 
 
@@ -317,8 +405,30 @@ def _spread(xs: Sequence[float], fmt: str = ",.0f") -> str:
     return f"{statistics.median(xs):{fmt}} ({min(xs):{fmt}}–{max(xs):{fmt}})"
 
 
+def _print_end_to_end(r: dict[str, Any]) -> None:
+    ph = r["phases_s"]
+    print(
+        f"end to end, a followed 20x20 lazy run ({r['env_steps']:,} env steps, {r['episodes']:,} episodes): "
+        + ", ".join(f"{k} {v:.2f} s" for k, v in ph.items())
+        + f"; evaluation {100 * ph['evaluation'] / r['total_s']:.1f} % of it, store {r['store_bytes'] / r['episodes']:.1f} "
+        f"bytes/episode"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.profile is not None:
+        from paper_repro.store.cache import write_atomic
+
+        torch.set_num_threads(1)
+        doc = profile(args.reps)
+        for name, rs in doc["runs"].items():
+            print(f"-- {name}")
+            for r in rs:
+                _print_end_to_end(r)
+        write_atomic(args.profile, json.dumps(doc, indent=1))
+        print(f"wrote {args.profile}")
+        return 0
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
@@ -350,6 +460,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             + " env-steps/s",
             flush=True,
         )
+    e2e = end_to_end()
+    _print_end_to_end(e2e)
     costs = unit_costs(min(20_000, 4 * steps), (MAZE,), seed)
     rss_steps = min(steps, RSS_STEPS_CAP)
     rss = dict(
@@ -366,8 +478,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             strict=True,
         )
     )
-    long = run_ours(2 * steps, seed)
-    h1, h2 = halves(long["episodes"])
+    h1, h2 = halves(run_ours(steps, seed)["counters"], run_ours(2 * steps, seed)["counters"])
 
     rates = {name: [r["steps_per_s"] for r in rs] for name, rs in runs.items()}
     med = {name: statistics.median(v) for name, v in rates.items()}
@@ -417,8 +528,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{FULL_REPRO_ENV_STEPS:,} env steps (390 runs x ~100k), one process, training every step."
     )
     print(
-        f"Per-step cost over one {2 * steps:,}-step compiled run (from its episode records, after "
-        f"learning starts): first half {h1:.2f} µs/step, second half {h2:.2f} µs/step "
+        f"Per-step cost of one {2 * steps:,}-step compiled run (its first {steps:,} steps are a "
+        f"{steps:,}-step run with the same seed): first half {h1:.2f} µs/step, second half {h2:.2f} µs/step "
         f"(ratio {h2 / h1:.2f}; ~1 = flat)."
     )
     print(SB3_REMAINING_DIFFERENCES)
@@ -466,10 +577,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             "lazy_rate": {"updates_per_s": [r["updates_per_s"] for r in quarter],
                           "steps_per_s": [r["steps_per_s"] for r in quarter]},
             "speedup_vs_sb3": med["compiled"] / med["sb3"], "speedup_vs_sb3_at_floor": at_floor,
-            "provenance": provenance(),
+            "end_to_end": e2e, "provenance": provenance(),
         }  # fmt: skip
         write_atomic(args.json, json.dumps(doc, indent=1))
         print(f"wrote {args.json}")
+    print(
+        f"end_to_end_env_steps_per_s: {e2e['env_steps_per_s']:,.0f} (a followed 20x20 lazy run with its checks, "
+        f"records, store and load; training alone {e2e['training_env_steps_per_s']:,.0f})"
+    )
     print(f"update_vs_floor: {costs['us_per_update'] / floor_us:.3f}")
     print(f"speedup_vs_sb3: {med['compiled'] / med['sb3']:.3f}")
     return 0

@@ -108,10 +108,10 @@ def test_norep_only_overrides_stay_out_of_the_other_arms() -> None:
 def test_rerun_is_served_from_the_cache_with_identical_rows(tiny: tuple[Path, Path, int]) -> None:
     out, figs, _ = tiny
     before = json.loads((out / "ablations.json").read_text())["rows"]
-    runs = sorted(p.name for p in (out / "runs").glob("*.json"))
+    runs = sorted(p.name for p in (out / "runs").glob("*.npz"))
     rc = _tiny_ablation(out, figs)
     assert rc == 0
-    assert sorted(p.name for p in (out / "runs").glob("*.json")) == runs  # nothing recomputed
+    assert sorted(p.name for p in (out / "runs").glob("*.npz")) == runs  # nothing recomputed
     assert json.loads((out / "ablations.json").read_text())["rows"] == before
 
 

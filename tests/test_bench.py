@@ -47,12 +47,14 @@ def test_full_repro_estimate_is_steps_over_rate() -> None:
         bench.estimate_full_repro_hours(0.0)
 
 
-def test_halves_of_a_flat_run() -> None:
+def test_halves_of_a_flat_and_of_a_slowing_run() -> None:
     # 1 ms per step throughout: both halves 1000 µs/step
-    steps = list(range(100, 2001, 100))
-    episodes = {"env_steps": steps, "wall_time_s": [s / 1000 for s in steps]}
-    h1, h2 = bench.halves(episodes, learning_starts=200)
+    h1, h2 = bench.halves({"env_steps": 1000, "wall_time_s": 1.0}, {"env_steps": 2000, "wall_time_s": 2.0})
     assert h1 == pytest.approx(1000.0) and h2 == pytest.approx(1000.0)
+    # the second 1000 steps take 3 s: 3000 µs/step there
+    assert bench.halves({"env_steps": 1000, "wall_time_s": 1.0}, {"env_steps": 2000, "wall_time_s": 4.0})[1] == pytest.approx(3000.0)
+    with pytest.raises(ValueError):
+        bench.halves({"env_steps": 1000, "wall_time_s": 1.0}, {"env_steps": 1000, "wall_time_s": 1.0})
 
 
 @pytest.mark.parametrize("n", [0, 1, 31, 32, 37, 2048])

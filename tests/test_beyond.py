@@ -84,8 +84,8 @@ def test_rate_control_tiny(tmp_path, monkeypatch):
     assert m["reading"] in ("lazy keeps more", "lazy keeps less", "no difference detected")
     assert "CartPole-v1" in (results / f"{rate.NAME}.md").read_text()
     # the beyond experiment in the same directory reuses the calibration and lazy runs
-    n_runs = len(list((results / "runs").glob("*.json")))
+    n_runs = len(list((results / "runs").glob("*.npz")))
     assert beyond.cli_main(beyond, argv) == 0
-    assert len(list((results / "runs").glob("*.json"))) == n_runs + 2 * 2  # only zoo and fixed are new
+    assert len(list((results / "runs").glob("*.npz"))) == n_runs + 2 * 2  # only zoo and fixed are new
     lazy = json.loads((results / f"{beyond.NAME}.json").read_text())["envs"]["CartPole-v1"]["arms"]["lazy"]
     assert lazy["final_return"] == m["arms"]["lazy"]["final_return"]

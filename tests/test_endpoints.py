@@ -174,3 +174,45 @@ def test_pooled_power_by_hand() -> None:
     assert r["seeds_to_settle"] == {"direction": 160, "size": max(40, math.ceil(40 * (0.2 / gap) ** 2))}
     assert r["affordable"]["direction"] == (160 <= AFFORDABLE_SEEDS_PER_MAZE)
     assert out["claims"]["primary.updates.lazy.10"]["seeds_to_settle"] == {"direction": 0}  # no size: no paper value
+
+
+def test_a_no_loss_label_where_the_baseline_rarely_succeeds_is_not_informative() -> None:
+    ids = [c.id for c in CLAIMS.values() if c.family == "no_loss_h"]
+    ms = [_m(ids[0], 0.0, 1.0, (-0.05, 0.05)), _m(ids[1], -0.3, 0.001, (-0.4, -0.2))]
+    ms[0].details["informative"] = False  # the CI [-0.05, 0.05] would read "no loss"
+    decide_families(ms)
+    assert [m.equivalence for m in ms] == ["not informative", "loss"]
+
+
+def test_a_label_that_changes_with_the_bootstrap_seed_reads_borderline() -> None:
+    family = [c for c in CLAIMS.values() if c.family == "compute.rho2"]
+    ms = [_m(c.id, -0.5, 0.5, (-0.6, 0.1)) for c in family]
+    # claim 0 rejected under every seed (p * 12 < 0.05); claim 1 under one seed of three
+    ms[0].details["monte_carlo"] = {"p_value": [0.001] * 3, "ci_family": [[-0.6, -0.41]] * 3}
+    ms[1].details["monte_carlo"] = {"p_value": [0.001, 0.5, 0.5], "ci_family": [[-0.6, -0.41], [-0.6, 0.1], [-0.6, 0.1]]}
+    for m in ms[2:]:
+        m.details["monte_carlo"] = {"p_value": [0.5] * 3, "ci_family": [[-0.6, 0.1]] * 3}
+    decide_families(ms)
+    assert ms[0].direction == "decrease" and ms[0].details["monte_carlo"]["agreement"] == 1.0
+    assert ms[1].direction == "borderline" and ms[1].details["monte_carlo"]["bootstrap_seeds"] == 3
+    assert ms[1].details["monte_carlo"]["labels"]["direction"] == {"decrease": 1, "undetermined": 2}
+    assert ms[1].details["monte_carlo"]["agreement"] == pytest.approx(2 / 3)
+
+
+def test_pool_resamples_the_calibration_draws_and_checks_the_yoked_control() -> None:
+    from paper_repro.study.pooling import pool
+
+    a = _summary([1, 2, 3, 4], [10], [10.0, 20.0, 30.0, 40.0], [5.0, 10.0, 15.0, 25.0], ("decrease", "as paper"))
+    b = _summary([5, 6, 7, 8], [20], [10.0, 10.0, 10.0, 12.0], [5.0, 5.0, 6.0, 5.0], ("decrease", "as paper"))
+    for s, labels in ((a, "adaptive faster"), (b, "control faster")):
+        v = s["claims"]["primary.compute.rho2.lazy.10"]["details"]["values"]
+        v["draws"] = [0, 0, 1, 1]
+        s["claims"]["ctrl.yoked.rho2.10"] = {"ours": -0.1, "ci_low": -0.2, "ci_high": 0.1, "verdict": labels,
+                                             "details": {"values": dict(v)}}  # fmt: skip
+    out = pool(a, b, n_resamples=199)
+    m = out["claims"]["primary.compute.rho2.lazy.10"]
+    assert m["details"]["ci_fixed_T"] and m["details"]["calibration_widening"] > 0  # two draws per set
+    assert m["details"]["monte_carlo"]["bootstrap_seeds"] >= 20
+    rep = out["replication"]
+    assert rep["claims"]["ctrl.yoked.rho2.10"]["flip"] == {"verdict": "hard"}
+    assert "ctrl.yoked.rho2.10" in rep["hard_flips"]

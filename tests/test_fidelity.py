@@ -12,6 +12,7 @@ import torch
 
 from paper_repro.agent import exploration, qnet, replay, schedules
 from paper_repro.agent.trainer import (
+    Column,
     Count,
     Hyper,
     Learner,
@@ -147,7 +148,8 @@ def test_morvan_loss_is_mse_over_four_and_its_gradient_a_quarter() -> None:
 
 def _net_diff_zero_at_episode_ends(**overrides) -> tuple[list[int], list[int], list[bool]]:
     cfg = make_config(
-        "5x5:2", "traditional", max_episodes=60, stop_when_solved=False, learning_starts=20, **overrides
+        "5x5:2", "traditional", max_episodes=60, stop_when_solved=False, learning_starts=20, record_signals=True,
+        **overrides,
     )
     r = train(cfg, 0)
     zero = [d == 0.0 for d in r.episodes["net_diff"]]
@@ -237,7 +239,8 @@ def test_skip_store_on_a_hand_made_corridor(skip: bool) -> None:
     run = Run(
         counts=np.zeros(len(Count), dtype=np.int64), clocks=np.array([0.0, 0.0, math.inf]),
         walk=np.array([1, -1, 0], dtype=np.int64), tally=np.zeros(4), latest=np.zeros(3),
-        greedy=np.zeros(4, dtype=np.int64), records=np.zeros((1, 12)), policy_episodes=np.zeros(1, dtype=np.int64),
+        greedy=np.zeros(4, dtype=np.int64), visited=np.full(4, -1, dtype=np.int64),
+        records=np.zeros((1, len(Column))), policy_episodes=np.zeros(1, dtype=np.int64),
         policy_greedy=np.zeros((1, 4), dtype=np.int64), solved_at=np.full(5, -1.0), budget_at=np.full(5, -1.0),
     )  # fmt: skip
     streams = Streams(np.random.default_rng(7), np.random.default_rng(8), np.random.default_rng(9))
@@ -291,7 +294,8 @@ def test_skip_store_in_train_counts_and_never_redraws() -> None:
 def test_check_every_m_env_steps() -> None:
     """Not stopping: floor(steps / M) checks, none at episode ends; the episode records carry
     the latest check's path (-1 before the first one)."""
-    cfg = make_config("6x6:3", "traditional", check_every=50, max_env_steps=1234, stop_when_solved=False)
+    cfg = make_config("6x6:3", "traditional", check_every=50, max_env_steps=1234, stop_when_solved=False,
+                      record_signals=True)  # fmt: skip
     r = train(cfg, 1)
     assert r.counters["env_steps"] == 1234 and r.counters["eval_checks"] == 1234 // 50
     ends = r.episodes["env_steps"]

@@ -18,9 +18,11 @@ import textwrap
 import time
 import tokenize
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 import paper_repro.study.runner as runner_mod
@@ -32,8 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Runs are keyed by this code version, in the test and in its driver processes: the real one
 #: hashes the compute modules, which other people may be editing while the tests run.
 VERSION = "reliabilitytest01"
-#: The name write_atomic gives its temp file: ``.<key>.json.<random>.tmp``.
-TEMP_NAME = re.compile(r"\.[0-9a-f]{20}\.json\.[^/]+\.tmp")
+#: The name write_atomic gives its temp file: ``.<key>.npz.<random>.tmp``.
+TEMP_NAME = re.compile(r"\.[0-9a-f]{20}\.npz\.[^/]+\.tmp")
 
 # Runs for the kill test: a fixed budget of 6000 env steps, not stopping when solved (about 0.7 s
 # each on one core), so that the pool workers are busy when they are killed. When the kill comes is
@@ -96,7 +98,7 @@ def driver_env() -> dict[str, str]:
 
 
 def check_runs_dir(results: Path, specs: list[RunSpec]) -> list[RunSpec]:
-    """Every ``*.json`` in runs/ validates (no CacheWarning); anything else is a temp file whose
+    """Every ``*.npz`` in runs/ validates (no CacheWarning); anything else is a temp file whose
     name cannot be taken for a result. Returns the specs whose run is stored."""
     store = ResultStore(results)
     version = VERSION
@@ -106,14 +108,14 @@ def check_runs_dir(results: Path, specs: list[RunSpec]) -> list[RunSpec]:
     with warnings.catch_warnings():
         warnings.simplefilter("error", CacheWarning)  # an invalid file fails the test
         for path in entries:
-            if path.suffix == ".json":
+            if path.suffix == ".npz":
                 s = by_key[path.stem]
                 assert store.load(s.config, s.seed, version) is not None, path
                 stored.append(s)
             else:
-                assert TEMP_NAME.fullmatch(path.name), path  # hidden, ends in .tmp, not .json
-                assert not path.name.endswith(".json")
-        assert len(list(store.runs_dir.glob("*.json"))) == len(stored)  # temp files are not *.json
+                assert TEMP_NAME.fullmatch(path.name), path  # hidden, ends in .tmp, not .npz
+                assert not path.name.endswith(".npz")
+        assert len(list(store.runs_dir.glob("*.npz"))) == len(stored)  # temp files are not *.npz
     assert not store.quarantine_dir.exists()
     return stored
 
@@ -244,10 +246,10 @@ def test_kill_mid_write_then_resume(tmp_path: Path, tiny_reference: dict[RunSpec
     )
     assert done.returncode == 9, done.stderr
 
-    temps = [p for p in (results / "runs").iterdir() if p.suffix != ".json"]
+    temps = [p for p in (results / "runs").iterdir() if p.suffix != ".npz"]
     assert len(temps) == 1 and TEMP_NAME.fullmatch(temps[0].name)  # the half-written one
-    with pytest.raises(ValueError):
-        json.loads(temps[0].read_text())
+    with pytest.raises((ValueError, OSError, EOFError, zipfile.BadZipFile)):
+        np.load(temps[0], allow_pickle=False)["record"]  # not a whole archive
     stored = check_runs_dir(results, TINY_SPECS)
     assert stored == sorted(TINY_SPECS[:2], key=lambda s: run_key(s.config, s.seed, VERSION))
     store = ResultStore(results)
@@ -313,7 +315,7 @@ def test_disk_full_stops_the_sweep_and_keeps_earlier_runs(
     paths = {str(store.path_for(run_key(s.config, s.seed, VERSION))) for s in TINY_SPECS}
     failed_path = re.search(r"cannot write results to (\S+):", message)
     assert failed_path and failed_path.group(1) in paths  # names the run file it could not write
-    assert sorted(p.suffix for p in store.runs_dir.iterdir()) == [".json", ".json"]  # no temp file left
+    assert sorted(p.suffix for p in store.runs_dir.iterdir()) == [".npz", ".npz"]  # no temp file left
     assert len(check_runs_dir(results, TINY_SPECS)) == 2
     assert not Path(failed_path.group(1)).exists()
     deadline = time.monotonic() + 20  # the pool was shut down, not left running

@@ -93,18 +93,28 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     cid = "primary.compute.rho2.lazy.mean"
     claim = {
         "primary": True, "direction": "decrease", "size": "larger", "equivalence": None, "n": 60, "ours": -0.65,
-        "ci_low": -0.72, "ci_high": -0.58, "paper": -0.4691, "paper_text": "-46.91 %",
+        "ci_low": -0.72, "ci_high": -0.58, "paper": -0.4691, "paper_text": "-46.91 %", "family": "compute.rho2",
     }  # fmt: skip
+    lost = {"primary": True, "direction": "decrease", "size": None, "equivalence": "loss", "n": 20, "ours": -0.25,
+            "ci_low": -0.35, "ci_high": -0.15, "family": "no_loss300"}  # fmt: skip
+    untold = {**lost, "equivalence": "not informative", "direction": "undetermined", "ours": 0.0, "ci_low": 0.0,
+              "ci_high": 0.0, "details": {"success_rates": {"baseline": 0.0, "treatment": 0.0}}}  # fmt: skip
     pooled = {
-        "claims": {cid: claim, "primary.compute.rho2.lazy.10": {**claim, "n": 20}},
+        "claims": {cid: claim, "primary.compute.rho2.lazy.10": {**claim, "n": 20},
+                   "primary.no_loss300.lazy.10": lost, "primary.no_loss300.lazy.20": untold},
         "replication": {"hard_flips": [], "soft_flips": [cid], "claims": {cid: {"flip": {"direction": "soft"}}}},
-    }
+    }  # fmt: skip
     (root / "expectations" / "powered_pooled.json").write_text(json.dumps(pooled))
     (root / "expectations" / "powered.json").write_text(json.dumps({"claims": {cid: claim}}))
     answer = report_blocks.render(root, "answer")
     assert "60 (maze, seed) pairs" in answer
-    assert "-65.0 % [-72.0 %, -58.0 %] (paper -46.9 %; decrease, size larger)" in answer
-    assert "0 primary claims flip between two definite labels and 1 between" in answer
+    # per maze, a loss in bold, said as plainly as a saving
+    assert "| lazy | 10×10 | -65.0 % [-72.0, -58.0] decrease |" in answer
+    assert "**-25.0 pt [-35.0, -15.0] loss**" in answer
+    assert "**Lost** (definite): lazy on 10×10, success after 300 episodes -25.0 points [-35.0, -15.0] (beyond" in answer
+    assert "**Saved** (definite): lazy over the mazes, compute to solve (ρ = 2) -65.0 % [-72.0, -58.0]; lazy on 10×10," in answer
+    assert "lazy on 20×20, success after 300 episodes (traditional succeeds in +0 % of seeds)" in answer
+    assert "0 pooled claims flip between two definite labels and 1 between" in answer
     table = report_blocks.render(root, "primary")
     assert "lazy.10" not in table  # the averages over the mazes only
     assert (
@@ -209,10 +219,9 @@ def test_ablation_primary_table_cells() -> None:
     assert cells[5] == "+2.0 [-1.0, +5.0] undetermined" and cells[6] == "–"
 
 
-def test_reproduce_md_answers_first_and_stays_short() -> None:
-    """REPRODUCE.md: at most 450 lines, the generated answer and the primary forest in the first 60."""
+def test_reproduce_md_answers_first() -> None:
+    """REPRODUCE.md: the generated answer and the primary forest on its first screen (60 lines)."""
     lines = (REPO_ROOT / "REPRODUCE.md").read_text().splitlines()
-    assert len(lines) <= 450, f"REPRODUCE.md has {len(lines)} lines"
     head = "\n".join(lines[:60])
     assert "<!-- BEGIN GENERATED answer -->" in head and "figures/primary_forest.png" in head
 

@@ -37,7 +37,7 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
-    from paper_repro.study.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS
+    from paper_repro.study.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS, WHY_POINTS
     from paper_repro.study.scales import CONTROLS
 
     assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
@@ -45,6 +45,7 @@ def test_registry_covers_every_claim_of_claims_md() -> None:
     readings |= {"fig5.step_sweep.modelled", "claim.scaling.modelled"}
     controls = {f"ctrl.{c}.{m}" for c in CONTROLS for m in PER_MAZE}
     controls |= {f"ctrl.yoked.{r}.{m}" for r in RHOS for m in PER_MAZE}
+    why = {f"why.{r}.{p}" for r in RHOS for p in WHY_POINTS}
     primary = {
         f"primary.{e}.{method}.{m}"
         for e in PRIMARY_ENDPOINTS
@@ -52,7 +53,7 @@ def test_registry_covers_every_claim_of_claims_md() -> None:
         for m in PER_MAZE
     }
     assert {cid for cid, c in CLAIMS.items() if c.primary} == primary
-    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls | primary
+    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls | primary | why
     assert len(TIME_CLAIMS) == 12
     declared = [cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS]
     assert sorted(declared) == sorted(CLAIMS)  # every claim measured by exactly one experiment
@@ -346,13 +347,15 @@ def test_timing_counts_mode_compares_counts_exactly_and_times_loosely() -> None:
 def test_committed_expectations_cover_every_claim() -> None:
     from paper_repro.core.paths import EXPECTATIONS
 
-    for name in ("full.json", "quick.json"):
+    # the why's dose-response runs on the scales with why factors (quick and the powered sets, A68)
+    why = {cid for cid, c in CLAIMS.items() if c.family == "why"}
+    for name, absent in (("full.json", why), ("quick.json", set())):
         data = json.loads((EXPECTATIONS / name).read_text())
-        assert set(data["claims"]) == set(CLAIMS), name
+        assert set(data["claims"]) == set(CLAIMS) - absent, name
         assert all(
             m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive")
             for cid, m in data["claims"].items()
-            if not CLAIMS[cid].primary and CLAIMS[cid].rule != "yoked"
+            if CLAIMS[cid].family is None and CLAIMS[cid].rule != "yoked"
         )
 
 
@@ -365,15 +368,17 @@ def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_
 
     sweep = {"results_dir": tmp_path, "workers": 1, "executor": None, "scheduler": None, "progress": False}
     quick = Context(SCALES["quick"], sweep)
-    quick._calibrated.update({repr((m, "td_loss", [])): 0.1 for m in quick.protocol.mazes})  # no runs needed
-    quick._calibrated.update({repr(("matched", meth, m)): 5 for m in quick.protocol.mazes for meth in ("lazy", "combined")})
+    draws = range(quick.protocol.calibration_draws)
+    quick._calibrated.update({repr((m, "td_loss", d, [])): 0.1 + d for m in quick.protocol.mazes for d in draws})  # no runs
+    quick._calibrated.update({repr(("matched", meth, m, d)): 5 for m in quick.protocol.mazes
+                              for meth in ("lazy", "combined") for d in draws})  # fmt: skip
     order = sweep_order(quick)
-    n_arms = {m: len(arms(quick, m)) for m in quick.protocol.mazes}
-    assert len(order) == len(set(order)) == 3 * sum(n_arms.values()) and order == sweep_order(quick)  # seeded
+    n_arms = {(m, s): len(arms(quick, m, s)) for m in quick.protocol.mazes for s in quick.protocol.seeds_for(m)}
+    assert len(order) == len(set(order)) == sum(n_arms.values()) and order == sweep_order(quick)  # seeded
     groups = [(k, list(g)) for k, g in itertools.groupby(order, key=lambda s: (s.config.maze.size, s.seed))]
     assert len(groups) == len({k for k, _ in groups}) == 9  # each (maze, seed) block runs together, once
-    for (size, _), g in groups:
-        assert len(g) == n_arms[f"{size}x{size}"]
+    for (size, seed), g in groups:
+        assert len(g) == n_arms[(f"{size}x{size}", seed)]
     arm_orders = {tuple(s.config.method + str(s.config.train_every) for s in g) for _, g in groups}
     assert len(arm_orders) > 1  # arms shuffled inside blocks, not one fixed order
     sizes = [size for (size, _), _ in groups]

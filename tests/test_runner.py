@@ -288,7 +288,7 @@ def test_sweep_deduplicates(tmp_path: Path) -> None:
 def test_sweep_recomputes_a_corrupt_file(tmp_path: Path) -> None:
     run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, progress=False)
     victim = sorted(ResultStore(tmp_path).runs_dir.iterdir())[0]
-    victim.write_text(victim.read_text()[:100])
+    victim.write_bytes(victim.read_bytes()[:100])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sweep = run_sweep(tiny_specs(), results_dir=tmp_path, workers=1, progress=False)

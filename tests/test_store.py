@@ -1,4 +1,4 @@
-"""Tests for paper_repro.store.cache: atomic writes, validation, quarantine."""
+"""Tests for paper_repro.store.cache: the typed run files, atomic writes, validation, quarantine."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import shutil
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from paper_repro.agent.trainer import train
@@ -19,6 +20,8 @@ from paper_repro.store.cache import (
     CacheWarning,
     ResultStore,
     StoreError,
+    decode_episodes,
+    encode_episodes,
     payload_checksum,
     run_key,
 )
@@ -59,36 +62,75 @@ def assert_quarantined(store: ResultStore, path: Path, messages: list[str], reas
     assert len(list(store.quarantine_dir.iterdir())) == 1
 
 
-def rewrite(path: Path, edit) -> None:
-    record = json.loads(path.read_text())
+def members(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+def read_record(path: Path) -> dict:
+    return json.loads(members(path)["record"].tobytes().decode())
+
+
+def rewrite(path: Path, edit, edit_arrays=None) -> None:
+    """Edit a run file's record (and optionally its arrays) and write it back as a valid archive."""
+    m = members(path)
+    record = json.loads(m.pop("record").tobytes().decode())
     edit(record)
-    path.write_text(json.dumps(record))
+    if edit_arrays is not None:
+        edit_arrays(m)
+    with open(path, "wb") as f:
+        np.savez_compressed(f, record=np.frombuffer(json.dumps(record).encode(), dtype=np.uint8), **m)
 
 
 # -- round trip -----------------------------------------------------------------------------
 def test_round_trip(store: ResultStore, result: RunResult) -> None:
     path = store.save(result, VERSION)
-    assert path == store.runs_dir / f"{run_key(CONFIG, 0, VERSION)}.json"
+    assert path == store.runs_dir / f"{run_key(CONFIG, 0, VERSION)}.npz"
     loaded, messages = load_warned(store, CONFIG, 0, VERSION)
     assert messages == []
     assert loaded is not None
     assert loaded.to_dict() == result.to_dict()
     assert loaded.counters == result.counters
-    record = json.loads(path.read_text())
+    record = read_record(path)
     assert record["schema"] == SCHEMA_VERSION
     assert record["seed"] == 0 and record["code_version"] == VERSION
-    assert record["checksum"] == payload_checksum(record["payload"])
+    arrays = {k.removeprefix("episodes."): v for k, v in members(path).items() if k != "record"}
+    assert record["checksum"] == payload_checksum(record["payload"], arrays)
     assert set(record["provenance"]) >= {"git_revision", "packages", "machine", "date_utc"}
 
 
-def test_saved_text_is_the_canonical_json_of_the_record(store: ResultStore, result: RunResult) -> None:
-    """save() serialises the payload once and splices it in: the bytes must be exactly those of
-    json.dumps(record, sort_keys=True, separators=(",", ":")) of the whole record."""
-    path = store.save(result, VERSION)
-    text = path.read_text()
-    record = json.loads(text)
-    assert text == json.dumps(record, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
-    assert record["payload"]["counters"]["env_steps"] == result.counters["env_steps"]
+def test_the_columns_are_typed_and_decode_to_the_same_numbers() -> None:
+    """Integers in the smallest type, the cumulative counts as increments, env_steps as the running
+    sum of steps, floats (NaN, -0.0, infinities) as float64: the same Python values back."""
+    episodes = {
+        "steps": [3, 5, 400],
+        "return": [-1.0, math.nan, 5.0],
+        "loss": [math.nan, -0.0, math.inf],
+        "path_length": [-1, -1, 18],
+        "updates": [0, 4, 70_000],
+        "env_steps": [3, 8, 408],
+        "random_actions": [1, 1, 2],
+    }
+    spec, arrays = encode_episodes(episodes)
+    assert spec["env_steps"] == {"encoding": "cumsum", "of": "steps"} and "env_steps" not in arrays
+    assert spec["updates"] == {"encoding": "increments"} and arrays["updates"].tolist() == [0, 4, 69_996]
+    assert arrays["updates"].dtype == np.int32 and arrays["random_actions"].dtype == np.int8
+    assert arrays["steps"].dtype == np.int16 and arrays["path_length"].dtype == np.int8
+    assert arrays["loss"].dtype == np.float64
+    back = decode_episodes(spec, arrays)
+    assert list(back) == list(episodes)
+    for k, v in episodes.items():
+        assert [type(x) for x in back[k]] == [type(x) for x in v], k
+        assert np.array_equal(np.asarray(back[k]), np.asarray(v), equal_nan=True), k
+    assert math.copysign(1.0, back["loss"][1]) == -1.0
+    spec, _ = encode_episodes({**episodes, "env_steps": [3, 9, 409]})  # not the running sum: stored
+    assert spec["env_steps"] == {"encoding": "increments"}
+
+
+def test_a_followed_run_takes_a_few_bytes_an_episode(store: ResultStore) -> None:
+    r = train(make_config("10x10", "lazy", max_env_steps=20_000, stop_when_solved=False), 0)
+    path = store.save(r, VERSION)
+    assert path.stat().st_size / r.counters["episodes"] <= 20
 
 
 def test_json_safe_float_lists_fast_path_matches_the_general_rule() -> None:
@@ -124,7 +166,7 @@ def test_a_stored_run_with_the_retired_repetitions_counter_loads(store: ResultSt
     old = RunResult(result.config, 0, {**result.counters, "repetitions": result.counters["repetitions_back"]},
                     result.episodes, result.final_state)  # fmt: skip
     path = store.save(old, VERSION)
-    assert json.loads(path.read_text())["payload"]["counters"]["repetitions"] == result.counters["repetitions_back"]
+    assert read_record(path)["payload"]["counters"]["repetitions"] == result.counters["repetitions_back"]
     loaded, messages = load_warned(store, CONFIG, 0, VERSION)
     assert messages == [] and loaded is not None
     assert loaded.counters == result.counters and loaded.summary() == result.summary()
@@ -134,7 +176,9 @@ def test_clear(store: ResultStore, results: list[RunResult]) -> None:
     for r in results:
         store.save(r, VERSION)
     store.save(results[0], "otherversion")
-    assert len(list(store.runs_dir.glob("*.json"))) == 3
+    assert len(list(store.runs_dir.glob("*.npz"))) == 3 == store.stored_runs()
+    (store.runs_dir / "0123abcd.json").write_text("{}")  # a run in the retired format counts too
+    assert store.stored_runs() == 4
     store.save_failure("somekey", "a run", "Traceback: boom")
     store.clear()
     assert not store.runs_dir.exists() and not store.failures_dir.exists()
@@ -153,11 +197,11 @@ def test_failures(store: ResultStore) -> None:
 # -- invalid files --------------------------------------------------------------------------
 def test_truncated(store: ResultStore, result: RunResult) -> None:
     path = store.save(result, VERSION)
-    text = path.read_text()
-    path.write_text(text[: len(text) // 2])
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
     loaded, messages = load_warned(store, CONFIG, 0, VERSION)
     assert loaded is None
-    assert_quarantined(store, path, messages, "not valid JSON")
+    assert_quarantined(store, path, messages, "not a valid run file")
 
 
 def test_garbage_bytes(store: ResultStore, result: RunResult) -> None:
@@ -165,15 +209,38 @@ def test_garbage_bytes(store: ResultStore, result: RunResult) -> None:
     path.write_bytes(b"\x00\xff\xfe garbage \x80")
     loaded, messages = load_warned(store, CONFIG, 0, VERSION)
     assert loaded is None
-    assert_quarantined(store, path, messages, "not valid JSON")
+    assert_quarantined(store, path, messages, "not a valid run file")
 
 
 def test_not_an_object(store: ResultStore, result: RunResult) -> None:
     path = store.save(result, VERSION)
-    path.write_text("[1, 2, 3]")
+    with open(path, "wb") as f:
+        np.savez_compressed(f, record=np.frombuffer(b"[1, 2, 3]", dtype=np.uint8))
     loaded, messages = load_warned(store, CONFIG, 0, VERSION)
     assert loaded is None
     assert_quarantined(store, path, messages, "not a run record")
+
+
+def test_a_pickled_member_is_refused(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+    m = members(path)
+    with open(path, "wb") as f:
+        np.savez_compressed(f, **m, **{"episodes.extra": np.array([{"a": 1}], dtype=object)})
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "not a valid run file")
+
+
+def test_checksum_covers_the_columns(store: ResultStore, result: RunResult) -> None:
+    path = store.save(result, VERSION)
+
+    def bump(m):
+        m["episodes.steps"] = m["episodes.steps"] + 1
+
+    rewrite(path, lambda r: None, bump)
+    loaded, messages = load_warned(store, CONFIG, 0, VERSION)
+    assert loaded is None
+    assert_quarantined(store, path, messages, "checksum mismatch")
 
 
 def test_checksum_mismatch(store: ResultStore, result: RunResult) -> None:
@@ -206,8 +273,14 @@ def test_foreign_seed_in_header(store: ResultStore, result: RunResult) -> None:
 def test_foreign_payload(store: ResultStore, results: list[RunResult]) -> None:
     """A payload swapped in under a valid header (checksum recomputed) is caught too."""
     path = store.save(results[0], VERSION)
-    other = results[1].to_dict()
-    rewrite(path, lambda r: r.update(payload=other, checksum=payload_checksum(other)))
+    spec, arrays = encode_episodes(results[1].episodes)
+    other = {**results[1].to_dict(), "episodes": spec}
+
+    def swap(m):
+        m.clear()
+        m.update({"episodes." + k: v for k, v in arrays.items()})
+
+    rewrite(path, lambda r: r.update(payload=other, checksum=payload_checksum(other, arrays)), swap)
     loaded, messages = load_warned(store, CONFIG, 0, VERSION)
     assert loaded is None
     assert_quarantined(store, path, messages, "foreign")
@@ -242,7 +315,7 @@ def test_oversize(store: ResultStore, result: RunResult, monkeypatch: pytest.Mon
 def test_quarantine_names_are_unique(store: ResultStore, result: RunResult) -> None:
     for _ in range(3):
         path = store.save(result, VERSION)
-        path.write_text("{")
+        path.write_bytes(b"{")
         with pytest.warns(CacheWarning):
             assert store.load(CONFIG, 0, VERSION) is None
     assert len(list(store.quarantine_dir.iterdir())) == 3
@@ -252,11 +325,38 @@ def test_read_only_store_reports_but_moves_nothing(tmp_path: Path, results: list
     """An archive opened read only (``figures``) warns about a bad file and leaves it in place."""
     store = ResultStore(tmp_path)
     bad = store.save(results[1], VERSION)
-    bad.write_text("not json")
+    bad.write_bytes(b"not a run file")
     archive = ResultStore(tmp_path, writable=False)
     with pytest.warns(CacheWarning, match="left in place"):
         assert archive.load(results[1].config, results[1].seed, VERSION) is None
     assert bad.exists() and not archive.quarantine_dir.exists()
+
+
+def test_iter_results_yields_every_valid_run(store: ResultStore, results: list[RunResult]) -> None:
+    for r in results:
+        store.save(r, VERSION)
+    store.save(results[0], "otherversion")
+    got = list(store.iter_results())
+    assert len(got) == 3
+    assert sorted(r.seed for r in got) == [0, 0, 1]
+    for r in got:
+        assert {"wall_time_s", "eval_time_s", "episodes"} <= set(r.counters)
+    bad = store.save(results[1], "brokenversion")
+    bad.write_bytes(b"junk")
+    with pytest.warns(CacheWarning, match="not a valid run file"):
+        assert len(list(store.iter_results())) == 3
+
+
+def test_runs_in_the_retired_json_format_are_named_once_and_not_read(store: ResultStore, result: RunResult) -> None:
+    store.save(result, VERSION)
+    (store.runs_dir / "0123abcd.json").write_text("{}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert store.load(CONFIG, 0, VERSION) is not None
+        assert store.load(CONFIG, 0, VERSION) is not None
+        assert len(list(store.iter_results())) == 1
+    said = [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]
+    assert len(said) == 1 and "1 runs" in said[0] and "retired JSON format" in said[0]
 
 
 # -- write failures and bad directories -----------------------------------------------------

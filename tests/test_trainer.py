@@ -28,7 +28,7 @@ from paper_repro.core.config import (
     parse_maze,
 )
 from paper_repro.env.maze import MazeEnv, bfs_distances, generate_layout
-from paper_repro.store.result import EPISODE_FIELDS, SUMMARY_KEYS, RunResult
+from paper_repro.store.result import EPISODE_FIELDS, SIGNAL_FIELDS, SUMMARY_KEYS, RunResult
 
 SMALL = "5x5:2"
 LS = 200  # default learning_starts (C3)
@@ -62,10 +62,9 @@ def without_times(counters: dict) -> dict:
 def test_same_config_and_seed_is_deterministic(method: str) -> None:
     a, b = train(small(method), 3), train(small(method), 3)
     assert without_times(a.counters) == without_times(b.counters)
-    assert set(a.episodes) == set(EPISODE_FIELDS)
-    for k in EPISODE_FIELDS:
-        if not k.endswith("_time_s"):
-            assert nan_equal(a.episodes[k], b.episodes[k]), k
+    assert set(a.episodes) == set(EPISODE_FIELDS) - set(SIGNAL_FIELDS)  # no signals unless asked for
+    for k in a.episodes:
+        assert nan_equal(a.episodes[k], b.episodes[k]), k
     assert a.final_state["eval_net"] == b.final_state["eval_net"]
     assert a.updates > 0  # the run did learn something
 
@@ -124,8 +123,6 @@ def test_seed_streams_validation_and_independence() -> None:
 def check_consistency(r: RunResult, cfg: TrainConfig) -> None:
     c, ep = r.counters, r.episodes
     assert c["episodes"] == len(ep["steps"]) == c["eval_checks"]
-    assert ep["eval_time_s"] == sorted(ep["eval_time_s"]) and ep["eval_time_s"][-1] == c["eval_time_s"]
-    assert ep["wall_time_s"] == sorted(ep["wall_time_s"]) and ep["wall_time_s"][-1] <= c["wall_time_s"]
     assert sum(ep["steps"]) == c["env_steps"] == ep["env_steps"][-1]
     assert ep["updates"][-1] == c["updates"]
     assert c["greedy_forwards"] + c["random_actions"] == c["env_steps"]
@@ -187,7 +184,6 @@ def test_lazy_trains_less_than_every_step() -> None:
     assert r.updates <= s // 2 - LS // 2  # only even steps above 200 can train (c2 = 6 is even)
     assert r.updates >= s // 6 - LS // 6  # every multiple of 6 above 200 trains
     assert r.updates < s - LS  # what the traditional schedule would do with these steps
-    assert all(not math.isnan(x) for x in r.episodes["signal"][-5:])
 
 
 def test_lazy_exact_counts_for_extreme_thresholds() -> None:
@@ -296,8 +292,7 @@ def test_tiny_run_solves() -> None:
     assert r.final_path_length == spl
     assert r.episodes["path_length"][-cfg.solved_k :] == [spl] * cfg.solved_k
     assert r.solved_step == r.env_steps and r.solved_updates == r.updates
-    assert r.solved_time_s == r.episodes["wall_time_s"][-1]
-    assert r.solved_eval_time_s == r.episodes["eval_time_s"][-1] == r.eval_time_s
+    assert 0 < r.solved_time_s <= r.wall_time_s and 0 < r.solved_eval_time_s == r.eval_time_s
     # the stored final weights do give the shortest greedy path
     env = MazeEnv(config=cfg.maze)
     env.reset(seed=layout_stream_seed(0))
@@ -316,8 +311,8 @@ def test_min_episodes_keeps_training_after_solved() -> None:
     assert r.counters["episodes"] == 70
     assert r.budget_updates == r.episodes["updates"][69] == r.updates
     assert r.budget_env_steps == r.env_steps
-    assert r.budget_time_s == r.episodes["wall_time_s"][69]
-    assert r.budget_eval_time_s == r.episodes["eval_time_s"][69]
+    assert first.solved_time_s < r.budget_time_s <= r.wall_time_s
+    assert 0 < r.budget_eval_time_s == r.eval_time_s
 
 
 # --------------------------------------------------------------------------- RunResult
@@ -336,16 +331,10 @@ def test_run_result_json_round_trip(method: str) -> None:
     assert back.final_state == r.final_state
     assert back.to_dict() == loaded
     assert json.dumps(back.to_dict(), allow_nan=False) == text
-    for k in EPISODE_FIELDS:
-        if k == "signal" and method == "lazy":
-            continue  # inf (no update yet) is stored as null and comes back as nan
+    for k in r.episodes:
         assert nan_equal(back.episodes[k], r.episodes[k]), k
-    if method == "lazy":
-        n_inf = sum(1 for x in r.episodes["signal"] if x == math.inf)
-        assert n_inf > 0  # the first episodes end before step 200
-        assert loaded["episodes"]["signal"][:n_inf] == [None] * n_inf
-    else:
-        assert loaded["episodes"]["signal"] == [None] * len(r.episodes["signal"])  # nan -> null
+    assert math.isnan(r.episodes["loss"][0])  # the first episodes end before step 200, with no update
+    assert loaded["episodes"]["loss"] == [None if math.isnan(x) else x for x in r.episodes["loss"]]  # nan -> null
 
 
 def test_run_result_json_with_non_finite_weights() -> None:
@@ -516,15 +505,17 @@ ORACLE_KEYS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_ac
         ("6x6:3", "norep", 1, {"norep_rule": "back_or_stay", "terminal_mask": False, "train_every": 3}),
     ],
 )
-def test_compiled_run_is_the_numpy_oracles_run(maze: str, method: str, seed: int, overrides: dict) -> None:
+@pytest.mark.parametrize("signals", [False, True])
+def test_compiled_run_is_the_numpy_oracles_run(maze: str, method: str, seed: int, overrides: dict, signals: bool) -> None:
     """Same counts, same per-episode records and the same final weights, to the last bit, on any
-    CPU, as the numpy trainer (``paper_repro/agent/oracle.py``)."""
-    cfg = make_config(maze, method, max_env_steps=3000, **overrides)
+    CPU, as the numpy trainer (``paper_repro/agent/oracle.py``), which evaluates every cell at each
+    episode end: the compiled check's walk along the greedy path (``record_signals`` False) finds
+    the same path lengths, and with the signals the same Q-sums and net_diffs too."""
+    cfg = make_config(maze, method, max_env_steps=3000, record_signals=signals, **overrides)
     got, want = train(cfg, seed), train_oracle(cfg, seed)
     assert {k: got.counters[k] for k in ORACLE_KEYS} == {k: want.counters[k] for k in ORACLE_KEYS}
-    for k in ("steps", "return", "qsum", "net_diff", "path_length", "updates", "env_steps"):
-        assert nan_equal(got.episodes[k], want.episodes[k]), k
-    for k in ("loss", "signal"):  # the batch loss too: both sum it over the rows in order
+    assert set(got.episodes) == set(want.episodes) == set(EPISODE_FIELDS) - (set() if signals else set(SIGNAL_FIELDS))
+    for k in got.episodes:  # the batch loss too: both sum it over the rows in order
         assert nan_equal(got.episodes[k], want.episodes[k]), k
     assert got.final_state["eval_net"] == want.final_state["eval_net"]
     assert got.updates > 50

@@ -10,6 +10,7 @@ import pytest
 from scipy import stats as sps
 
 from paper_repro.stats.paired import compare_ratio_of_means
+from paper_repro.stats.resampling import resample_rows
 from paper_repro.stats.survival import compare_rmst
 from paper_repro.study.verdicts import (
     bonferroni_level,
@@ -22,7 +23,6 @@ from paper_repro.study.verdicts import (
     replication,
     rmst_at_tau,
     size,
-    stratified_bootstrap,
     stratified_relative_change,
     stratified_rmst_difference,
 )
@@ -200,7 +200,7 @@ def test_stratified_bootstrap_resamples_rows_within_each_stratum() -> None:
         return np.mean(d["a"][0], axis=-1) - np.mean(d["b"][0], axis=-1)
 
     xa, xb = 100 + np.arange(7.0), 200 + np.arange(3.0)
-    est, lo, hi = stratified_bootstrap({"a": (xa, 10 * xa), "b": (xb, 10 * xb)}, stat, n_resamples=NR)
+    est, lo, hi = resample_rows({"a": (xa, 10 * xa), "b": (xb, 10 * xb)}, stat, n_resamples=NR)
     assert est == pytest.approx(np.mean(xa) - np.mean(xb))
     assert lo < est < hi
     assert (7, 3) in seen  # bootstrap resamples keep each stratum's size
@@ -210,9 +210,9 @@ def test_stratified_bootstrap_small_strata() -> None:
     def stat(d: dict) -> np.ndarray:
         return np.mean(d["a"][0], axis=-1)
 
-    est, lo, hi = stratified_bootstrap({"a": ([3.0],)}, stat)
+    est, lo, hi = resample_rows({"a": ([3.0],)}, stat)
     assert est == 3.0 and math.isnan(lo) and math.isnan(hi)
-    assert all(math.isnan(v) for v in stratified_bootstrap({"a": ([NAN],)}, stat))
+    assert all(math.isnan(v) for v in resample_rows({"a": ([NAN],)}, stat))
 
 
 def test_stratified_bootstrap_leaves_global_rng_alone() -> None:
@@ -374,15 +374,15 @@ def test_replication() -> None:
         ("undetermined", "undetermined", "none"),
         ("as paper", "smaller", "hard"),
         ("larger", "undetermined", "soft"),
+        ("loss", "no loss", "hard"),
+        ("loss", "not informative", "soft"),
+        ("decrease", "borderline", "soft"),
+        ("adaptive faster", "control faster", "hard"),
+        ("adaptive faster", "no difference detected", "soft"),
     ],
 )
 def test_flip(a: str, b: str, kind: str) -> None:
     assert flip(a, b) == kind
-
-
-def test_flip_rejects_mixed_vocabularies() -> None:
-    with pytest.raises(ValueError, match="not from"):
-        flip("decrease", "as paper")
 
 
 def test_stratified_relative_change_zero_baseline_mean_is_nan() -> None:

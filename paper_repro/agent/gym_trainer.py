@@ -47,12 +47,15 @@ import torch
 from paper_repro.agent import qnet, replay, schedules
 from paper_repro.agent.warm import warm_shared
 from paper_repro.core.config import ConfigError, GymConfig, check_seed
-from paper_repro.store.result import EPISODE_FIELDS, RunResult
+from paper_repro.store.result import RunResult
 
 __all__ = ["EVAL_FIELDS", "evaluate_policy", "make_env", "reward_threshold", "train_gym"]
 
 #: The evaluation curve a gym run records in ``final_state`` (one entry per evaluation).
 EVAL_FIELDS: tuple[str, ...] = ("eval_step", "eval_updates", "eval_wall_s", "eval_return")
+#: A Gymnasium run's per-episode records: the maze's (``result.EPISODE_FIELDS``) without the solved
+#: check's path and signals.
+GYM_EPISODE_FIELDS: tuple[str, ...] = ("steps", "return", "loss", "updates", "env_steps", "random_actions")
 
 
 def make_env(env_id: str) -> gym.Env:
@@ -129,7 +132,7 @@ def train_gym(config: GymConfig, seed: int) -> RunResult:
     replay_rng = np.random.default_rng(replay_ss)
 
     result = RunResult.empty(c, seed, -1)
-    ep: dict[str, list] = {k: [] for k in EPISODE_FIELDS}
+    ep: dict[str, list] = {k: [] for k in GYM_EPISODE_FIELDS}
     curve: dict[str, list] = {k: [] for k in EVAL_FIELDS}
     step = updates = greedy = random_actions = 0
     signal = math.inf  # no loss yet: the high-loss side
@@ -184,13 +187,9 @@ def train_gym(config: GymConfig, seed: int) -> RunResult:
                 signal = loss
         obs = next_obs
         if terminated or truncated or step >= c.max_env_steps:
-            now = time.perf_counter()
             for k, v in (("steps", ep_steps), ("return", ep_return),
                          ("loss", ep_loss / ep_updates if ep_updates else math.nan),
-                         ("signal", signal if c.uses_lazy and math.isfinite(signal) else math.nan),
-                         ("qsum", math.nan), ("net_diff", math.nan), ("path_length", -1), ("updates", updates),
-                         ("env_steps", step), ("random_actions", random_actions),
-                         ("wall_time_s", now - t_loop - t_eval), ("eval_time_s", t_eval)):  # fmt: skip
+                         ("updates", updates), ("env_steps", step), ("random_actions", random_actions)):  # fmt: skip
                 ep[k].append(v)
             ep_steps, ep_return, ep_loss, ep_updates = 0, 0.0, 0.0, 0
             obs = np.asarray(env.reset()[0], dtype=np.float64)

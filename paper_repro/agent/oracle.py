@@ -24,13 +24,7 @@ from paper_repro.agent.qnet import build_mlp
 from paper_repro.agent.trainer import seed_streams
 from paper_repro.core.config import TrainConfig
 from paper_repro.env.maze import Layout, MazeEnv
-from paper_repro.store.result import RunResult
-
-#: The old per-episode records (the compiled trainer adds ``eval_time_s``), with the random actions.
-ORACLE_EPISODE_FIELDS = (
-    "steps", "return", "loss", "signal", "qsum", "net_diff", "path_length", "updates", "env_steps",
-    "random_actions", "wall_time_s",
-)  # fmt: skip
+from paper_repro.store.result import EPISODE_FIELDS, SIGNAL_FIELDS, RunResult
 
 # ---------------------------------------------------------------------- schedules
 
@@ -546,7 +540,8 @@ def train_oracle(config: TrainConfig, seed: int) -> RunResult:
 
     result = RunResult.empty(c, seed, layout.shortest_path_length)
     counters = result.counters
-    ep_rec: dict[str, list] = {k: [] for k in ORACLE_EPISODE_FIELDS}
+    fields = [k for k in EPISODE_FIELDS if c.record_signals or k not in SIGNAL_FIELDS]
+    ep_rec: dict[str, list] = {k: [] for k in fields}
     result.episodes = ep_rec
 
     step = updates = greedy_forwards = signal_forwards = 0
@@ -629,14 +624,13 @@ def train_oracle(config: TrainConfig, seed: int) -> RunResult:
         ep_rec["steps"].append(ep_steps)
         ep_rec["return"].append(ep_return)
         ep_rec["loss"].append(ep_loss_sum / ep_updates if ep_updates else math.nan)
-        ep_rec["signal"].append(signal if c.uses_lazy else math.nan)
-        ep_rec["qsum"].append(float(q_free.sum()))
-        ep_rec["net_diff"].append(float(np.abs(q_free - q_target_free).mean()))
+        if c.record_signals:
+            ep_rec["qsum"].append(float(q_free.sum()))
+            ep_rec["net_diff"].append(float(np.abs(q_free - q_target_free).mean()))
         ep_rec["path_length"].append(path)
         ep_rec["updates"].append(updates)
         ep_rec["env_steps"].append(step)
         ep_rec["random_actions"].append(random_actions)
-        ep_rec["wall_time_s"].append(wall)
         if solved_episode < 0 and streak >= c.solved_k:
             solved_episode = episode + 1
             counters.update(

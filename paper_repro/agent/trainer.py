@@ -73,7 +73,7 @@ from paper_repro.agent import exploration, qnet, replay, schedules
 from paper_repro.agent.numerics import borrowed, pairwise_sum, perf_counter
 from paper_repro.core.config import GymConfig, TrainConfig, check_seed
 from paper_repro.env.maze import GOAL, MOVE, OBSTACLE, MazeEnv
-from paper_repro.store.result import EPISODE_FIELDS, RunResult
+from paper_repro.store.result import EPISODE_FIELDS, SIGNAL_FIELDS, RunResult
 
 __all__ = [
     "STOP_REASONS",
@@ -115,6 +115,8 @@ class Count(IntEnum):
     FIRST_STEP_RANDOM = 11  # random actions at an episode's first step (A49)
     CHECKS = 12  # solved checks run
     STOPPED_BY = 13  # why the run stopped: an index into STOP_REASONS
+    CHECKED_UPDATES = 14  # updates at the latest solved check (no update since: the same path)
+    CHECK_FORWARDS = 15  # greedy forward passes the solved checks' walks ran
 
 
 #: ``Count.STOPPED_BY``'s values, in the counters' ``stopped_by``.
@@ -136,15 +138,12 @@ class Column(IntEnum):
     STEPS = 0
     RETURN = 1
     LOSS = 2
-    SIGNAL = 3
-    QSUM = 4
-    NET_DIFF = 5
-    PATH = 6
-    UPDATES = 7
-    ENV_STEPS = 8
-    RANDOM = 9
-    WALL = 10
-    EVAL = 11
+    QSUM = 3
+    NET_DIFF = 4
+    PATH = 5
+    UPDATES = 6
+    ENV_STEPS = 7
+    RANDOM = 8
 
 
 class Point(IntEnum):
@@ -175,7 +174,7 @@ class Tally(IntEnum):
 
 
 class Check(IntEnum):
-    """Slots of the latest step-cadence check's results (A47)."""
+    """Slots of the latest solved check's results (at episode ends, or every M env steps: A47)."""
 
     PATH = 0
     QSUM = 1
@@ -183,7 +182,8 @@ class Check(IntEnum):
 
 
 INT_FIELDS = frozenset({"steps", "path_length", "updates", "env_steps", "random_actions"})
-assert len(Column) == len(EPISODE_FIELDS)
+assert tuple(c.name for c in Column) == ("STEPS", "RETURN", "LOSS", "QSUM", "NET_DIFF", "PATH", "UPDATES",
+                                          "ENV_STEPS", "RANDOM") and len(Column) == len(EPISODE_FIELDS)
 
 
 def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
@@ -222,6 +222,7 @@ class Protocol(NamedTuple):
     max_episodes: int
     record_every: int  # record the greedy policy every this many episodes (0: never)
     exploring_starts: bool
+    record_signals: bool  # the Fig 4/9 signals (Q-sum, net_diff) at every check; else the path alone
 
 
 class Maze(NamedTuple):
@@ -273,7 +274,8 @@ class Run(NamedTuple):
     walk: np.ndarray  # int64, Walk slots
     tally: np.ndarray  # float64, Tally slots
     latest: np.ndarray  # float64, Check slots
-    greedy: np.ndarray  # the greedy action of every cell at the latest check
+    greedy: np.ndarray  # the greedy action of every cell at the latest full check (signals, policies)
+    visited: np.ndarray  # int64 per cell: the number of the check whose path walk last reached it
     records: np.ndarray  # (episodes, Column) a chunk's episode records
     policy_episodes: np.ndarray
     policy_greedy: np.ndarray
@@ -343,6 +345,7 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
         max_episodes=c.max_episodes,
         record_every=c.record_policy_every,
         exploring_starts=c.exploring_starts,
+        record_signals=c.record_signals,
     )
     streams_ = Streams(
         np.random.default_rng(streams["explore"]), np.random.default_rng(streams["replay"]), env.np_random
@@ -351,7 +354,8 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
     schedule_, explorer_ = schedules.compiled(schedule), explorer.compiled()
 
     result = RunResult.empty(c, seed, layout.shortest_path_length)
-    ep_rec: dict[str, list] = {k: [] for k in EPISODE_FIELDS}
+    fields = [(j, k) for j, k in enumerate(EPISODE_FIELDS) if c.record_signals or k not in SIGNAL_FIELDS]
+    ep_rec: dict[str, list] = {k: [] for _, k in fields}
     result.episodes = ep_rec
     run = _new_run(c, len(maze.obs_table))
     counts, clocks = run.counts, run.clocks
@@ -360,7 +364,7 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
 
     while not counts[Count.DONE] and counts[Count.EPISODES] < c.max_episodes:
         n, n_policy = run_episodes(hyper, protocol, maze, learner, memory_, schedule_, explorer_, run, streams_)
-        for j, name in enumerate(EPISODE_FIELDS):
+        for j, name in fields:
             column = run.records[:n, j]
             ep_rec[name].extend(column.astype(np.int64).tolist() if name in INT_FIELDS else column.tolist())
         policies[0].extend(run.policy_episodes[:n_policy].tolist())
@@ -386,6 +390,7 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
         skipped_stores=int(counts[Count.SKIPPED_STORES]),
         first_step_random_actions=int(counts[Count.FIRST_STEP_RANDOM]),
         eval_checks=int(counts[Count.CHECKS]),
+        check_forwards=int(counts[Count.CHECK_FORWARDS]),
         final_path_length=ep_rec["path_length"][-1] if n_episodes else -1,
         stopped_by=STOP_REASONS[int(counts[Count.STOPPED_BY])] if counts[Count.DONE] else "episodes",
         cost=((step * w[0] + updates * w[1]) + greedy * w[2]) + random_actions * w[3],
@@ -458,6 +463,7 @@ def _new_run(c: TrainConfig, n_cells: int) -> Run:
         tally=np.zeros(len(Tally)),
         latest=np.array([-1.0, np.nan, np.nan]),  # path, Q-sum, net_diff: none yet
         greedy=np.zeros(n_cells, dtype=np.int64),
+        visited=np.full(n_cells, -1, dtype=np.int64),
         records=records,
         policy_episodes=policy_episodes,
         policy_greedy=np.zeros((len(policy_episodes) if k else 1, n_cells), dtype=np.int64),
@@ -564,10 +570,9 @@ def run_episodes(hyper, protocol, maze, learner, memory, schedule, explorer, run
             if check_every > 0 and counts[Count.STEP] % check_every == 0:
                 # -- the step-cadence solved check (A47), on the evaluation clock ---------------
                 t0 = _clock()
-                path, qsum, net_diff = evaluate(maze, learner, run.greedy)
+                path = solved_check(protocol, maze, learner, run)
                 t1 = _clock()
                 clocks[Clock.EVAL] += t1 - t0
-                latest[Check.PATH], latest[Check.QSUM], latest[Check.NET_DIFF] = path, qsum, net_diff
                 _count_check(counts, path == maze.shortest)
                 if solved_at[Point.EPISODE] < 0 and counts[Count.STREAK] >= protocol.solved_k:
                     wall = t1 - clocks[Clock.LOOP] - clocks[Clock.EVAL]
@@ -576,19 +581,18 @@ def run_episodes(hyper, protocol, maze, learner, memory, schedule, explorer, run
                         and counts[Count.EPISODES] + 1 >= protocol.min_episodes):  # fmt: skip
                     ended = True  # stop now, mid-episode
         if check_every > 0:
-            path, qsum, net_diff = int(latest[Check.PATH]), latest[Check.QSUM], latest[Check.NET_DIFF]
             wall = _clock() - clocks[Clock.LOOP] - clocks[Clock.EVAL]
         else:
-            # -- episode end: the solved check (A12) and the Fig 4/9 signals, on their own clock ---
+            # -- episode end: the solved check (A12) (and the Fig 4/9 signals), on its own clock ---
             t0 = _clock()
-            path, qsum, net_diff = evaluate(maze, learner, run.greedy)
+            path = solved_check(protocol, maze, learner, run)
             t1 = _clock()
             clocks[Clock.EVAL] += t1 - t0
             wall = t1 - clocks[Clock.LOOP] - clocks[Clock.EVAL]
             _count_check(counts, path == maze.shortest)
         counts[Count.EPISODES] += 1
         episode = counts[Count.EPISODES]
-        _record(run.records[n], run.tally, counts, clocks, hyper.signal_kind, path, qsum, net_diff, wall)
+        _record(run.records[n], run.tally, counts, latest)
         n += 1
         if protocol.record_every > 0 and episode % protocol.record_every == 0:
             run.policy_episodes[n_policy] = episode
@@ -719,6 +723,53 @@ def maze_step(next_cell, outcome, reward_of, terminal_of, cell, action):  # prag
 
 
 @njit(cache=True)
+def solved_check(protocol, maze, learner, run):  # pragma: no cover - compiled
+    """The solved check (A12): the length of the greedy path from the start, into
+    ``run.latest`` with (when ``protocol.record_signals``) the Fig 4/9 signals.
+
+    Without the signals, the path is walked cell by cell from the start, one greedy forward pass
+    (``qnet.greedy_action``, the acting kernel) per step, stopping where :func:`greedy_path` stops
+    (the goal, a bump, an obstacle or a loop): the same length as :func:`greedy_path` on the full
+    greedy map, since each cell's greedy action is the same chain of the same weights. The path is a
+    function of the evaluate net's weights alone, so when no update has happened since the latest
+    check it is that check's. With the signals (or a policy to record, ``record_every``) every cell
+    is evaluated, as :func:`evaluate` does."""
+    counts, latest = run.counts, run.latest
+    if protocol.record_signals or protocol.record_every > 0:
+        path, qsum, net_diff = evaluate(maze, learner, run.greedy)
+        latest[Check.QSUM], latest[Check.NET_DIFF] = qsum, net_diff
+    elif counts[Count.CHECKS] > 0 and counts[Count.UPDATES] == counts[Count.CHECKED_UPDATES]:
+        path = int(latest[Check.PATH])
+    else:
+        path = walk_greedy_path(maze, learner, run.visited, counts)
+    counts[Count.CHECKED_UPDATES] = counts[Count.UPDATES]
+    latest[Check.PATH] = path
+    return path
+
+
+@njit(cache=True)
+def walk_greedy_path(maze, learner, visited, counts):  # pragma: no cover - compiled
+    """:func:`greedy_path` of the evaluate net's greedy actions, each computed when the walk reaches
+    its cell (``qnet.greedy_action``); ``visited[cell]`` holds the number of the check that last
+    walked it (no clearing between checks). Counts its forward passes in ``Count.CHECK_FORWARDS``."""
+    next_cell, obstacles, goal = maze.next_cell, maze.obstacles, maze.goal_cell
+    net, sizes, buf, obs = learner.eval_net, learner.sizes, learner.act_buf, maze.obs_table
+    mark = counts[Count.CHECKS]  # this check's number: no earlier check wrote it
+    cell = maze.start_cell
+    visited[cell] = mark
+    for steps in range(1, next_cell.shape[0] + 1):
+        counts[Count.CHECK_FORWARDS] += 1
+        nxt = next_cell[cell, qnet.greedy_action(net, sizes, obs[cell], buf)]
+        if nxt == goal:
+            return steps
+        if nxt == cell or obstacles[nxt] or visited[nxt] == mark:
+            return -1
+        visited[nxt] = mark
+        cell = nxt
+    return -1
+
+
+@njit(cache=True)
 def evaluate(maze, learner, greedy):  # pragma: no cover - compiled
     """The episode-end solved check (A12) and the Fig 4/9 signals: (greedy path length from the
     start, Q-sum over free cells, mean |Q_eval - Q_target| over free cells); the greedy action of
@@ -782,15 +833,15 @@ def _count_check(counts, on_shortest):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _record(r, tally, counts, clocks, signal_kind, path, qsum, net_diff, wall):  # pragma: no cover
-    """One episode's record (``Column`` slots)."""
+def _record(r, tally, counts, latest):  # pragma: no cover - compiled
+    """One episode's record (``Column`` slots): its sums, the latest check's path and signals (NaN
+    when not recorded), the run's counts so far."""
     r[Column.STEPS], r[Column.RETURN] = tally[Tally.STEPS], tally[Tally.RETURN]
     n_updates = tally[Tally.UPDATES]
     r[Column.LOSS] = tally[Tally.LOSS_SUM] / n_updates if n_updates > 0 else np.nan
-    r[Column.SIGNAL] = clocks[Clock.SIGNAL] if signal_kind != NO_SIGNAL else np.nan
-    r[Column.QSUM], r[Column.NET_DIFF], r[Column.PATH] = qsum, net_diff, path
+    r[Column.QSUM], r[Column.NET_DIFF], r[Column.PATH] = latest[Check.QSUM], latest[Check.NET_DIFF], latest[Check.PATH]
     r[Column.UPDATES], r[Column.ENV_STEPS] = counts[Count.UPDATES], counts[Count.STEP]
-    r[Column.RANDOM], r[Column.WALL], r[Column.EVAL] = counts[Count.RANDOM], wall, clocks[Clock.EVAL]
+    r[Column.RANDOM] = counts[Count.RANDOM]
 
 
 @njit(cache=True)

@@ -498,6 +498,12 @@ class TrainConfig(DQNConfig):
     ``max_env_steps`` first; 0 disables."""
     record_policy_every: int = 0
     """not in paper: record the greedy policy every K episodes for the training animation; 0 = off."""
+    record_signals: bool = False
+    """not in paper (A24, A63): record the Fig 4/9 signals at every solved check (the per-episode
+    ``qsum`` and ``net_diff``: every cell through both nets); False = the check walks the greedy path
+    from the start alone, and the records have no ``qsum`` / ``net_diff``. The runs Fig 4, Fig 9 and
+    the net_diff calibration read (the calibration seeds') set it. Hashed into the run key only when
+    set (``to_dict`` leaves False out)."""
     max_cost: float = 0.0
     """not in paper: a compute budget; 0 = none. When > 0 the run also ends at the end of the step
     where env_steps w0 + updates w1 + greedy_forwards w2 + random_actions w3 >= max_cost (w =
@@ -512,6 +518,7 @@ class TrainConfig(DQNConfig):
     _NESTED: ClassVar[dict[str, type]] = {"maze": MazeConfig, "lazy": LazyConfig}
     _OMITTED_AT_DEFAULT: ClassVar[dict[str, Any]] = {
         "train_rate": None,
+        "record_signals": False,
         "max_cost": 0.0,
         "cost_weights": (0.0, 0.0, 0.0, 0.0),
     }
@@ -539,7 +546,7 @@ class TrainConfig(DQNConfig):
             self.norep_rule in ("back", "back_or_stay", "skip_store"),
             f"unknown norep_rule {self.norep_rule!r}",
         )
-        _check_bools(self, "stop_when_solved", "exploring_starts")
+        _check_bools(self, "stop_when_solved", "exploring_starts", "record_signals")
         r = self.train_rate
         _check(
             r is None or (_is_real(r) and 0 < r <= 1),

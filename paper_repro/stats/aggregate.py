@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from paper_repro.core.jsonsafe import JsonRecord
-from paper_repro.stats.paired import SeedLike
+from paper_repro.stats.resampling import SeedLike
 
 __all__ = ["IntervalEstimate", "iqm", "normalise", "probability_of_improvement"]
 

@@ -16,16 +16,15 @@ deterministic given the seed. Global RNG state is never used.
 from __future__ import annotations
 
 import math
-import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, stats
 
 from paper_repro.core.jsonsafe import JsonRecord
+from paper_repro.stats.resampling import BootstrapInterval, SeedLike, bootstrap_ci, bootstrap_interval
 
 __all__ = [
     "BootstrapInterval",
@@ -46,7 +45,6 @@ __all__ = [
     "tost_proportions_paired",
 ]
 
-SeedLike = int | np.random.Generator
 
 
 # --------------------------------------------------------------------------- helpers
@@ -67,10 +65,6 @@ def _paired(baseline: ArrayLike, treatment: ArrayLike) -> tuple[np.ndarray, np.n
         raise ValueError(f"length mismatch: baseline {b.size} vs treatment {t.size}")
     keep = ~(np.isnan(b) | np.isnan(t))
     return b[keep], t[keep]
-
-
-def _rng(seed: SeedLike) -> np.random.Generator:
-    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
 def _check_alpha(alpha: float) -> None:
@@ -106,116 +100,6 @@ def relative_change(baseline: ArrayLike, treatment: ArrayLike) -> np.ndarray:
     if np.any(b == 0):
         raise ValueError("baseline contains 0; relative change undefined")
     return (t - b) / b
-
-
-def bootstrap_ci(
-    values: ArrayLike,
-    statistic: Callable[..., Any] = np.mean,
-    *,
-    confidence: float = 0.95,
-    n_resamples: int = 9999,
-    seed: SeedLike = 0,
-    method: str = "BCa",
-) -> tuple[float, float]:
-    """Bootstrap confidence interval of a one-sample statistic (``scipy.stats.bootstrap``).
-
-    Parameters
-    ----------
-    values : array_like
-        1-D sample; NaNs are dropped.
-    statistic : callable
-        ``statistic(sample)`` (or ``statistic(sample, axis=...)``) -> scalar.
-    confidence : float
-        Two-sided confidence level.
-    n_resamples : int
-        Number of bootstrap resamples.
-    seed : int or numpy.random.Generator
-        Passed to scipy as ``rng``.
-    method : {"BCa", "percentile", "basic"}
-        Interval method. If BCa yields NaN, the percentile interval of the same bootstrap
-        distribution is returned instead.
-
-    Returns
-    -------
-    (low, high) : tuple of float
-        ``(nan, nan)`` if fewer than 2 values; ``(s, s)`` with ``s = statistic(values)`` if
-        all values are identical.
-    """
-    x = _as_1d(values, "values")
-    x = x[~np.isnan(x)]
-    if x.size >= 2 and np.all(x == x[0]):
-        s = float(statistic(x))
-        return (s, s)
-    ci = bootstrap_interval(
-        (x,), statistic, confidence=confidence, n_resamples=n_resamples, seed=seed, method=method
-    )
-    return (ci.low, ci.high)
-
-
-@dataclass(frozen=True)
-class BootstrapInterval:
-    """A bootstrap CI and the bootstrap distribution it is read from (empty when nothing was drawn)."""
-
-    low: float
-    high: float
-    distribution: np.ndarray
-
-
-def bootstrap_interval(
-    samples: Sequence[np.ndarray],
-    statistic: Callable[..., Any],
-    *,
-    confidence: float = 0.95,
-    n_resamples: int = 9999,
-    seed: SeedLike = 0,
-    method: str = "BCa",
-    paired: bool = False,
-    vectorized: bool | None = None,
-    batch: int | None = None,
-) -> BootstrapInterval:
-    """The package's one call of ``scipy.stats.bootstrap``: every bootstrap CI goes through here.
-
-    ``samples`` are the data (the last axis resampled): several equal-length arrays with
-    ``paired=True`` (one resample of indices for all), or one array of row indices per stratum with
-    ``paired=False`` (each resampled on its own, the statistic indexing its columns with them).
-    ``statistic``, ``n_resamples``, ``method``, ``vectorized`` and ``batch`` are scipy's;
-    ``confidence`` its ``confidence_level``; ``seed`` (an int or a Generator) its ``rng``.
-
-    Degenerate cases: a sample with fewer than 2 entries gives ``(nan, nan)`` and an empty
-    distribution (no draw). If BCa is undefined (NaN), the percentile interval of the same bootstrap
-    distribution is returned instead (no new resamples are drawn).
-    """
-    if min(np.shape(x)[-1] for x in samples) < 2:
-        return BootstrapInterval(math.nan, math.nan, np.empty(0))
-    data = tuple(samples)
-    options: dict[str, Any] = {"paired": paired, "vectorized": vectorized, "batch": batch}
-    with warnings.catch_warnings():
-        # scipy warns (DegenerateDataWarning) when BCa is undefined; we fall back below.
-        warnings.simplefilter("ignore", category=stats.DegenerateDataWarning)
-        warnings.simplefilter("ignore", category=RuntimeWarning)
-        res = stats.bootstrap(
-            data,
-            statistic,
-            n_resamples=n_resamples,
-            confidence_level=confidence,
-            method=method,
-            rng=_rng(seed),
-            **options,
-        )
-        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-        if method.lower() == "bca" and (math.isnan(low) or math.isnan(high)):
-            res = stats.bootstrap(
-                data,
-                statistic,
-                n_resamples=0,
-                confidence_level=confidence,
-                method="percentile",
-                bootstrap_result=res,
-                rng=_rng(seed),
-                **options,
-            )
-            low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return BootstrapInterval(low, high, np.asarray(res.bootstrap_distribution, dtype=float))
 
 
 # --------------------------------------------------------------------------- power

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from scipy import stats
 
 from paper_repro.core.jsonsafe import JsonRecord, json_safe
-from paper_repro.stats.paired import SeedLike, _rng, bootstrap_interval
+from paper_repro.stats.resampling import SeedLike, _rng, resample_rows
 
 __all__ = [
     "KaplanMeier",
@@ -384,10 +384,11 @@ def compare_rmst_over_tasks(
 
     def boot(statistic: Any) -> Any:
         # Resampling seed indices i keeps each seed's baseline (i) and treatment (n + i) together.
-        return bootstrap_interval(
-            (ib0,), lambda i, axis=-1: statistic(i, i + n), confidence=confidence, n_resamples=n_resamples,
-            seed=seed, vectorized=True,
+        est = resample_rows(
+            {"seeds": (ib0,)}, lambda d: statistic(d["seeds"][0], d["seeds"][0] + n), confidence=confidence,
+            n_resamples=n_resamples, seed=seed,
         )  # fmt: skip
+        return est
 
     rel_ci, diff_ci = boot(rel), boot(diff)
     p = nan
@@ -409,11 +410,11 @@ def compare_rmst_over_tasks(
         baseline_rmst=float(np.mean(rb0)),
         treatment_rmst=float(np.mean(rt0)),
         rel_change=point_rel,
-        ci_low=rel_ci.low,
-        ci_high=rel_ci.high,
+        ci_low=rel_ci.lo,
+        ci_high=rel_ci.hi,
         difference=point_diff,
-        diff_ci_low=diff_ci.low,
-        diff_ci_high=diff_ci.high,
+        diff_ci_low=diff_ci.lo,
+        diff_ci_high=diff_ci.hi,
         p_value=p,
         per_task=per_task,
     )

@@ -1,10 +1,10 @@
 """What a run records: ``RunResult``, JSON-serialisable (no pickle).
 
-Times: ``wall_time_s``, ``solved_time_s``, ``budget_time_s`` and the per-episode ``wall_time_s``
-are the TRAINING clock (the episode loop; compilation and the evaluation excluded). The evaluation
+Times (run totals in ``counters``; the per-episode records hold counts only, register A63):
+``wall_time_s``, ``solved_time_s`` and ``budget_time_s`` are the TRAINING clock (the episode loop; compilation and the evaluation excluded). The evaluation
 is the maze's solved check (at every episode end, or every ``check_every`` env steps) and a
 Gymnasium run's greedy evaluation every ``env.eval_every`` env steps (``gym_trainer``).
-``eval_time_s`` (total and per episode, cumulative), ``solved_eval_time_s`` and
+``eval_time_s``, ``solved_eval_time_s`` and
 ``budget_eval_time_s`` are the evaluation's seconds up to the same points, so the
 evaluation-included time is the sum. ``compile_time_s`` is the one-off warm-up this run paid (0
 unless it was the process's first run); ``setup_time_s`` builds the env (the maze, or the
@@ -20,23 +20,23 @@ from typing import Any
 from paper_repro.core.config import GymConfig, TrainConfig, config_from_dict
 from paper_repro.core.jsonsafe import json_safe
 
-__all__ = ["EPISODE_FIELDS", "SUMMARY_KEYS", "RunResult"]
+__all__ = ["EPISODE_FIELDS", "SIGNAL_FIELDS", "SUMMARY_KEYS", "RunResult"]
 
-#: Per-episode columns (one entry per episode, in order).
+#: Per-episode columns (one entry per episode, in order). ``qsum`` and ``net_diff`` are recorded only by
+#: a run with ``record_signals`` (:data:`SIGNAL_FIELDS`); a Gymnasium run has neither, nor a path.
 EPISODE_FIELDS: tuple[str, ...] = (
     "steps",  # env steps in the episode
     "return",  # undiscounted return
     "loss",  # mean TD loss of the episode's updates (nan if none)
-    "signal",  # the lazy schedule's loss signal at episode end (nan for non-lazy methods)
-    "qsum",  # Fig 4/9 signal: sum over free cells of the sum of the four Q-values (A2, A16)
+    "qsum",  # Fig 4/9 signal: sum over free cells of the sum of the four Q-values (A2, A16, A24)
     "net_diff",  # mean |Q_eval - Q_target| over free cells and actions
     "path_length",  # greedy path length from the start (-1: does not reach the goal)
     "updates",  # gradient updates so far
     "env_steps",  # env steps so far
     "random_actions",  # random (exploratory) actions so far: with env_steps, the modelled time's counts
-    "wall_time_s",  # training seconds so far (the episode loop, episode-end evaluation excluded)
-    "eval_time_s",  # episode-end evaluation seconds so far (solved check + Fig 4/9 diagnostics)
 )
+#: The per-episode signals only a run with ``TrainConfig.record_signals`` records (Fig 4, Fig 9, A2).
+SIGNAL_FIELDS: tuple[str, ...] = ("qsum", "net_diff")
 
 #: Counters a stored run may still carry that no run records any more; :meth:`RunResult.from_dict`
 #: drops them. ``repetitions`` was ``repetitions_back`` under its first name.
@@ -72,6 +72,7 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "final_path_length",
     "shortest_path_length",
     "eval_checks",
+    "check_forwards",
     "wall_time_s",
     "eval_time_s",
     "setup_time_s",

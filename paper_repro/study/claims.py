@@ -29,11 +29,18 @@ from paper_repro.core.jsonsafe import json_safe
 from paper_repro.study.scales import CONTROLS
 
 __all__ = [
+    "BORDERLINE",
     "CLAIMS",
     "COUNT_KEYS",
+    "INFORMATIVE_SUCCESS",
+    "MONTE_CARLO_SEEDS",
+    "NOT_INFORMATIVE",
+    "NO_LOSS_FAMILIES",
+    "POOLED_CLAIMS",
     "READINGS",
     "READING_SUFFIXES",
     "SB3_COMPARISONS",
+    "SENSITIVITY",
     "TIMING_NOISE",
     "VERDICTS",
     "Claim",
@@ -63,6 +70,24 @@ FOLLOW_FACTOR = 6
 FIXED_EPISODES = 300
 #: Family-wise error rate of each primary family (Holm within the family; register A56).
 FAMILY_ALPHA = 0.05
+#: The bootstrap seeds every bootstrap-decided label is repeated under (register A64): a label is
+#: definite only when all of them give it, else it reads ``borderline``; the committed estimate and
+#: intervals are those of the first seed. Each bootstrap draws ``Protocol.n_resamples`` resamples.
+MONTE_CARLO_SEEDS: tuple[int, ...] = tuple(range(20))
+BORDERLINE = "borderline"
+#: A no-loss label needs the traditional arm to succeed: where it succeeds in fewer than this share of
+#: a maze's seeds, the maze's no-loss label is ``not informative`` (and so is a mean over mazes that
+#: includes it; register A67).
+INFORMATIVE_SUCCESS = 0.25
+NOT_INFORMATIVE = "not informative"
+#: The secondary readings of endpoint (a) every primary compute claim carries (register A66):
+#: reading -> the restriction tau as a share of the horizon H (None: not a restricted mean).
+SENSITIVITY: dict[str, float | None] = {
+    "tau_0.1H": 0.1,
+    "tau_0.25H": 0.25,
+    "km_median_ratio": None,
+    "both_solved_ratio": None,
+}
 #: Power (``experiments/power.py`` on a pilot, ``pooling`` on both seed sets): a size label needs a
 #: 95 % CI half-width of at most this (the tolerance's scale, fractions), and a claim that needs more
 #: seeds per maze than :data:`AFFORDABLE_SEEDS_PER_MAZE` to settle is one no affordable n settles
@@ -102,12 +127,12 @@ class Claim:
     timing: bool = False
     """The number is computed from wall-clock times (see :data:`TIMING_NOISE`)."""
     family: str | None = None
-    """A primary claim's family (:data:`PRIMARY_FAMILIES`): Holm's correction runs within it.
-    None: a secondary claim."""
+    """The family Holm's correction runs within (:data:`PRIMARY_FAMILIES`, or ``why``, A68). None: a
+    claim labelled on its own."""
 
     @property
     def primary(self) -> bool:
-        return self.family is not None
+        return self.family in PRIMARY_FAMILIES
 
     def param(self, name: str) -> float:
         return dict(self.params)[name]
@@ -446,7 +471,16 @@ PRIMARY_ENDPOINTS: dict[str, tuple[str, str, bool]] = {
         "training episodes, method minus traditional, paired by seed; equivalence: no loss beyond the margin",
         False,
     ),
+    "no_loss_h": (
+        "no performance loss at equal compute",
+        "difference of the success rates within the equal-compute horizon (solved, the declared A12 rule, "
+        "before env steps + 2 × updates reach what the traditional arm's 300,000 steps cost; every arm "
+        "followed to it), method minus traditional, paired by seed; equivalence: no loss beyond the margin",
+        False,
+    ),
 }
+#: The families whose equivalence label reads "no performance loss" (A57, A67).
+NO_LOSS_FAMILIES = ("no_loss300", "no_loss_h")
 #: The no-loss margin of each maze: a loss of one run in ten (register A57).
 NO_LOSS_MARGIN = 0.10
 #: The families Holm corrects within: one per endpoint (12 claims each: 3 methods × 3 mazes + means).
@@ -456,7 +490,7 @@ for endpoint, (what, metric, sized) in PRIMARY_ENDPOINTS.items():
         for i, mz in enumerate((*_MAZES, "mean")):
             where = f"{mz}x{mz}" if mz != "mean" else "average over mazes"
             paper = (per_maze[i] if mz != "mean" else mean) if sized else None
-            no_loss = endpoint == "no_loss300"
+            no_loss = endpoint in NO_LOSS_FAMILIES
             _claims.append(
                 Claim(
                     f"primary.{endpoint}.{method}.{mz}",
@@ -497,9 +531,39 @@ for _r, _rho in RHOS.items():
             )
         )
 
+# -- the why, as a dose-response (register A68) ---------------------------------------------------------
+#: The T factors of the dose-response and their names in claim ids (factor 1: the primary followed arm).
+WHY_POINTS: dict[str, float] = {"half": 0.5, "one": 1.0, "double": 2.0}
+_WHY = (
+    "relative change of the restricted mean compute to solve (env steps + {rho:g} × updates, to the horizon) "
+    "on {maze}, lazy at {factor:g} × the calibrated T vs its yoked control (a fixed rate at each lazy run's "
+    "realised updates per env step), paired by seed; decrease: the adaptive schedule solves on less compute "
+    "than a fixed schedule at its own rate"
+)
+for _r, _rho in RHOS.items():
+    for _name, _f in WHY_POINTS.items():
+        _claims.append(
+            Claim(
+                f"why.{_r}.{_name}",
+                f"the why: lazy at T × {_f:g} vs its yoked control ({_r}), 15x15",
+                "adaptive faster",
+                _WHY.format(rho=_rho, maze="15x15", factor=_f),
+                "interval",
+                None,
+                "adaptive faster (implied)",
+                unit="%",
+                check_tol=1e-9,
+                check_relative=True,
+                family="why",
+            )
+        )
+
 #: claim id -> Claim, in the order of claims.md (then the other readings, the controls, the primary
-#: endpoints).
+#: endpoints, the why).
 CLAIMS: dict[str, Claim] = {c.id: c for c in _claims}
+#: The claims ``pool`` analyses over both seed sets and puts in the replication check (A58, A68): the
+#: primary ones, the yoked control and the why.
+POOLED_CLAIMS = tuple(cid for cid, c in CLAIMS.items() if c.primary or c.rule == "yoked" or c.family == "why")
 
 # -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
 # Not claims of the paper: does Algorithm 1's schedule, put into SB3's own DQN by

@@ -8,7 +8,6 @@ Each measurement carries the counts that explain it."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 
@@ -127,16 +126,12 @@ def compare(ctx: Context, claim: str, runs: Runs, reading: str = "wall") -> Meas
 
 
 def paired_runs(
-    ctx: Context, treatment: tuple[str, dict[str, Any]], baseline: Callable[[str], tuple[str, dict[str, Any]]]
+    ctx: Context,
+    treatment: Callable[[str], list[RunResult | None]],
+    baseline: Callable[[str], list[RunResult | None]],
 ) -> Runs:
-    """Per paper maze of the protocol: (baseline runs, treatment runs); ``baseline(maze)`` gives the
-    baseline arm (method, overrides) of that maze."""
-    out: Runs = {}
-    for maze in ctx.protocol.mazes:
-        if maze in MAZE_IDS:
-            method, ov = baseline(maze)
-            out[maze] = (ctx.by_seed(method, maze, **ov), ctx.arm(treatment[0], maze, **treatment[1]))
-    return out
+    """Per paper maze of the protocol: (baseline runs, treatment runs), each ``f(maze)`` in seed order."""
+    return {maze: (baseline(maze), treatment(maze)) for maze in ctx.protocol.mazes if maze in MAZE_IDS}
 
 
 def claim_family(ctx: Context, prefix: str, runs: Runs, readings: Sequence[str]) -> list[Measurement]:
@@ -154,7 +149,7 @@ def claim_family(ctx: Context, prefix: str, runs: Runs, readings: Sequence[str])
 
 def relative_change_measurements(ctx: Context, method: str, prefix: str) -> list[Measurement]:
     """``<prefix>.<size>[reading]`` and ``<prefix>.mean[reading]`` for ``method`` vs traditional."""
-    runs = paired_runs(ctx, (method, {}), lambda maze: ("traditional", {}))
+    runs = paired_runs(ctx, lambda maze: ctx.arm(method, maze), lambda maze: ctx.arm("traditional", maze))
     return claim_family(ctx, prefix, runs, tuple(READINGS))
 
 

@@ -52,6 +52,11 @@ class Context:
     def results_dir(self) -> Path:
         return Path(self.sweep["results_dir"])
 
+    @property
+    def results(self) -> dict[RunSpec, RunResult]:
+        """Every run this context holds (computed or loaded), by spec."""
+        return dict(self._results)
+
     # -- runs -------------------------------------------------------------------------------
     def spec(self, maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:
         return spec(maze, method, seed, **{**dict(self.protocol.overrides), **overrides})
@@ -100,55 +105,114 @@ class Context:
         """Runs of one arm in seed order (None where a run failed): the pairing unit. ``seeds``:
         the evaluation seeds of the protocol for that maze unless given."""
         seeds = self.protocol.seeds_for(maze) if seeds is None else seeds
-        specs = [self.spec(maze, method, s, **overrides) for s in seeds]
-        got = self.run(specs, desc=f"{maze} {method}")
-        return [got.get(s) for s in specs]
+        return self.results_of([self.spec(maze, method, s, **overrides) for s in seeds], f"{maze} {method}")
 
-    def calibration_runs(self, maze: str, **overrides: Any) -> list[RunResult]:
-        """The traditional runs of the calibration seeds, which T is read from (Fig 4)."""
-        runs = self.by_seed("traditional", maze, seeds=self.protocol.calibration_seeds, **overrides)
-        return [r for r in runs if r is not None]
+    def results_of(self, specs: Sequence[RunSpec | None], desc: str = "runs") -> list[RunResult | None]:
+        """The runs of ``specs`` in their order (None for a None spec or a failed run)."""
+        got = self.run([s for s in specs if s is not None], desc=desc)
+        return [None if s is None else got.get(s) for s in specs]
 
-    # -- the lazy threshold (Fig 4's calibration, §4.2) ---------------------------------------
-    def threshold(self, maze: str, signal: str = "td_loss", **overrides: Any) -> float:
-        """T for ``maze``, calibrated on the calibration seeds' traditional runs' record of the lazy
-        ``signal`` (with ``overrides`` applied to those runs, as an ablation variant needs)."""
-        key = repr((maze, signal, sorted(overrides.items())))
+    # -- the calibration (Fig 4's, §4.2; its draws, A65) -----------------------------------------
+    def calibration_arm(self, method: str, maze: str, draw: int = 0, **overrides: Any) -> list[RunResult | None]:
+        """``by_seed`` of ``method`` on calibration draw ``draw``'s seeds, in seed order. The first
+        draw's runs record the Fig 4/9 signals (``record_signals``, A63): Fig 4, Fig 9 and the
+        net_diff calibration read them."""
+        seeds = self.protocol.calibration_blocks()[draw]
+        signals = {"record_signals": True} if draw == 0 else {}
+        return self.by_seed(method, maze, seeds=seeds, **signals, **overrides)
+
+    def calibration_runs(self, maze: str, draw: int = 0, **overrides: Any) -> list[RunResult]:
+        """The traditional runs of calibration draw ``draw``'s seeds, which its T is read from."""
+        return [r for r in self.calibration_arm("traditional", maze, draw, **overrides) if r is not None]
+
+    def threshold(self, maze: str, signal: str = "td_loss", draw: int = 0, **overrides: Any) -> float:
+        """T for ``maze`` from calibration draw ``draw``: calibrated on its traditional runs' record of
+        the lazy ``signal`` (with ``overrides`` applied to those runs, as an ablation variant needs)."""
+        key = repr((maze, signal, draw, sorted(overrides.items())))
         if key not in self._calibrated:
-            self._calibrated[key] = calibrate_threshold(self.calibration_runs(maze, **overrides), signal)["T"]
+            runs = self.calibration_runs(maze, draw, **overrides)
+            self._calibrated[key] = calibrate_threshold(runs, signal)["T"]
         return self._calibrated[key]
 
-    def method_overrides(self, method: str, maze: str, **common: Any) -> dict[str, Any]:
-        """The overrides of ``method``'s arm on ``maze``: ``common`` (an ablation variant's; its
-        ``lazy.*`` keys reach the lazy methods only) plus, for the lazy methods, T calibrated on
-        this maze's traditional runs under the same overrides (Fig 4)."""
+    def thresholds(self, maze: str) -> list[float]:
+        """T of every calibration draw of ``maze``, in draw order."""
+        return [self.threshold(maze, draw=d) for d in range(self.protocol.calibration_draws)]
+
+    def draw_of(self, maze: str, seed: int | None) -> int:
+        """The calibration draw ``seed`` takes its T from (``seed`` None: the only draw)."""
+        if seed is None:
+            if self.protocol.calibration_draws != 1:
+                raise ValueError(f"{self.protocol.calibration_draws} calibration draws: name the seed whose T is meant")
+            return 0
+        if seed in self.protocol.seeds_for(maze):
+            return self.protocol.draw_of(maze, seed)
+        for d, block in enumerate(self.protocol.calibration_blocks()):
+            if seed in block:
+                return d  # a calibration seed: its own draw's T
+        raise ValueError(f"seed {seed} is neither an evaluation nor a calibration seed of {maze}")
+
+    def method_overrides(
+        self, method: str, maze: str, *, seed: int | None = None, draw: int | None = None, t_factor: float = 1.0,
+        **common: Any,
+    ) -> dict[str, Any]:  # fmt: skip
+        """The overrides of ``method``'s arm on ``maze`` for ``seed`` (or calibration ``draw``):
+        ``common`` (an ablation variant's; its ``lazy.*`` keys reach the lazy methods only) plus, for
+        the lazy methods, T of the seed's calibration draw under the same overrides (Fig 4), times
+        ``t_factor`` (the dose-response of the why, A68)."""
         base = {k: v for k, v in common.items() if not k.startswith("lazy.")}
         if method not in ("lazy", "combined"):
             return base  # the lazy settings do not touch these arms, which keeps their runs shared
         signal = common.get("lazy.signal", "td_loss")
-        return {**common, "lazy.threshold": round(self.threshold(maze, signal, **base), 6)}
+        d = self.draw_of(maze, seed) if draw is None else draw
+        return {**common, "lazy.threshold": round(t_factor * self.threshold(maze, signal, d, **base), 6)}
 
-    def matched_interval(self, method: str, maze: str) -> int:
-        """The control arm's N for ``method`` (lazy or combined) on ``maze``: the method's realised
-        mean training interval on the calibration seeds, Σ env steps / Σ updates, rounded (A33)."""
-        key = repr(("matched", method, maze))
+    def arm_specs(self, method: str, maze: str, *, followed: bool = False, t_factor: float = 1.0,
+                  **common: Any) -> list[RunSpec]:  # fmt: skip
+        """One spec per evaluation seed of ``maze``: ``method`` with each seed's
+        :meth:`method_overrides` (and, ``followed``, the budgets of the arms followed to the horizon)."""
+        extra = self.follow_budget if followed and method in ("lazy", "combined") else {}
+        return [
+            self.spec(maze, method, s, **self.method_overrides(method, maze, seed=s, t_factor=t_factor, **common), **extra)
+            for s in self.protocol.seeds_for(maze)
+        ]
+
+    def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
+        """The runs of ``method`` on ``maze`` (:meth:`arm_specs`), in seed order."""
+        return self.results_of(self.arm_specs(method, maze, **common), f"{maze} {method}")
+
+    def matched_interval(self, method: str, maze: str, draw: int = 0) -> int:
+        """The control arm's N for ``method`` (lazy or combined) on ``maze`` and calibration draw
+        ``draw``: the method's realised mean training interval on that draw's seeds, Σ env steps /
+        Σ updates, rounded (A33)."""
+        key = repr(("matched", method, maze, draw))
         if key not in self._calibrated:
-            runs = self.by_seed(
-                method, maze, seeds=self.protocol.calibration_seeds, **self.method_overrides(method, maze)
-            )
+            runs = self.calibration_arm(method, maze, draw, **self.method_overrides(method, maze, draw=draw))
             steps = sum(r.counters["env_steps"] for r in runs if r is not None)
             updates = sum(r.counters["updates"] for r in runs if r is not None)
             self._calibrated[key] = max(1, round(steps / updates)) if updates else 1
         return int(self._calibrated[key])
 
-    def control_arm(self, control: str, maze: str) -> tuple[str, dict[str, Any]]:
-        """(method, overrides) of a control arm of ``scales.CONTROLS``: the fixed-N schedule, with
-        no repetition removal for the lazy method's controls and with it for the combined one's."""
+    def control_arm(self, control: str, maze: str, seed: int | None = None) -> tuple[str, dict[str, Any]]:
+        """(method, overrides) of a control arm of ``scales.CONTROLS`` for ``seed``: the fixed-N
+        schedule (a matched N from the seed's calibration draw), with no repetition removal for the
+        lazy method's controls and with it for the combined one's."""
         from paper_repro.study.scales import CONTROLS
 
         _, method, n = CONTROLS[control]
-        every = self.matched_interval(method, maze) if n == "matched" else int(n)
+        every = self.matched_interval(method, maze, self.draw_of(maze, seed)) if n == "matched" else int(n)
         return ("traditional" if method == "lazy" else "norep", {"train_every": every} if every != 1 else {})
+
+    def control_specs(self, control: str, maze: str) -> list[RunSpec]:
+        """The control arm's spec for every evaluation seed of ``maze``."""
+        out = []
+        for s in self.protocol.seeds_for(maze):
+            method, ov = self.control_arm(control, maze, s)
+            out.append(self.spec(maze, method, s, **ov))
+        return out
+
+    def control(self, control: str, maze: str) -> list[RunResult | None]:
+        """The runs of :meth:`control_specs`, in seed order."""
+        return self.results_of(self.control_specs(control, maze), f"{maze} {control}")
 
     @property
     def unit_costs(self) -> Any:
@@ -161,10 +225,6 @@ class Context:
         from paper_repro.stats.cost_model import modelled_seconds
 
         return modelled_seconds(r, self.unit_costs, point, with_eval=with_eval)
-
-    def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
-        """``by_seed`` of ``method`` with its :meth:`method_overrides`."""
-        return self.by_seed(method, maze, **self.method_overrides(method, maze, **common))
 
     # -- the primary endpoints' arms (register A54, A55) ---------------------------------------
     @property
@@ -188,25 +248,20 @@ class Context:
         episodes = int(dict(self.protocol.overrides).get("max_episodes", TrainConfig.max_episodes))
         return {"max_env_steps": self.follow_steps, "max_episodes": FOLLOW_FACTOR * episodes}
 
-    def followed_overrides(self, method: str, maze: str) -> dict[str, Any]:
-        """``method``'s arm followed to the equal-compute horizon: the lazy methods with the larger
-        budgets (:attr:`follow_budget`); the others train every step, so their budget already costs
-        the horizon and their arm is the usual one."""
-        ov = self.method_overrides(method, maze)
-        return {**ov, **self.follow_budget} if method in ("lazy", "combined") else ov
+    def followed(self, method: str, maze: str, t_factor: float = 1.0) -> list[RunResult | None]:
+        """``method``'s arm followed to the equal-compute horizon, in seed order: the lazy methods with
+        the larger budgets (:attr:`follow_budget`); the others train every step, so their budget
+        already costs the horizon and their arm is the usual one."""
+        return self.results_of(self.arm_specs(method, maze, followed=True, t_factor=t_factor), f"{maze} {method}")
 
-    def followed(self, method: str, maze: str) -> list[RunResult | None]:
-        """The runs of :meth:`followed_overrides`, in seed order."""
-        return self.by_seed(method, maze, **self.followed_overrides(method, maze))
-
-    def yoked_specs(self, maze: str) -> list[RunSpec | None]:
-        """Per seed, the yoked control of the followed lazy run: the traditional method trained at
-        exactly that run's realised updates per env step (``schedules.Rate``, A55), followed to the
-        horizon too; None where the lazy run failed."""
+    def yoked_specs(self, maze: str, t_factor: float = 1.0) -> list[RunSpec | None]:
+        """Per seed, the yoked control of the followed lazy run (at T × ``t_factor``): the
+        traditional method trained at exactly that run's realised updates per env step
+        (``schedules.Rate``, A55), followed to the horizon too; None where the lazy run failed."""
         from paper_repro.study.endpoints import realised_rate
 
         out: list[RunSpec | None] = []
-        for seed, r in zip(self.protocol.seeds_for(maze), self.followed("lazy", maze), strict=True):
+        for seed, r in zip(self.protocol.seeds_for(maze), self.followed("lazy", maze, t_factor), strict=True):
             rate = realised_rate(r) if r is not None else float("nan")
             ok = rate == rate and 0 < rate <= 1
             out.append(
@@ -216,11 +271,9 @@ class Context:
             )
         return out
 
-    def yoked(self, maze: str) -> list[RunResult | None]:
+    def yoked(self, maze: str, t_factor: float = 1.0) -> list[RunResult | None]:
         """The runs of :meth:`yoked_specs`, in seed order."""
-        specs = self.yoked_specs(maze)
-        got = self.run([s for s in specs if s is not None], desc=f"{maze} yoked")
-        return [None if s is None else got.get(s) for s in specs]
+        return self.results_of(self.yoked_specs(maze, t_factor), f"{maze} yoked")
 
     def memo(self, key: str, compute: Callable[[], Any]) -> Any:
         """``compute()`` once per context under ``key``: an experiment's statistics that both its
@@ -247,7 +300,9 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
     if args.seeds is not None:
         protocol = replace(protocol, seeds=tuple(args.seeds))
     if getattr(args, "calibration_seeds", None) is not None:
-        protocol = replace(protocol, calibration_seeds=tuple(args.calibration_seeds))
+        cal = tuple(args.calibration_seeds)  # in the scale's draws, or the most that split them evenly
+        draws = max(d for d in range(1, protocol.calibration_draws + 1) if len(cal) % d == 0)
+        protocol = replace(protocol, calibration_seeds=cal, calibration_draws=draws)
     overlap = sorted(set(protocol.seeds) & set(protocol.calibration_seeds))
     if overlap and not getattr(args, "double_dip", False):
         raise ValueError(

@@ -1,5 +1,4 @@
-"""The primary endpoints of a run (register A54-A57) and the paired, stratified bootstrap their
-claims are read from.
+"""The primary endpoints of a run (register A54-A57, A67) and how their claims are estimated.
 
 Every endpoint is a count, so it is the same on every machine:
 
@@ -10,30 +9,38 @@ Every endpoint is a count, so it is the same on every machine:
   ``min(T, H)``: a run not solved within the horizon counts ``H``, in every arm alike;
 * updates and env steps to solve, restricted in the same way (tau = 299,800 updates, 300,000 steps);
 * the compute of the paper's fixed schedule (the first 300 episodes) and the success of the greedy
-  policy after it.
+  policy after it; the success within the equal-compute horizon (ρ = 2).
 
-:func:`paired_bootstrap` resamples seed pairs within strata (a maze, or a maze × seed set when two
-sets are pooled) with ``scipy.stats.bootstrap`` and returns the percentile CI at 95 % and at the
-family's Bonferroni level, and the bootstrap p-value dual to the percentile CI (Holm reads it).
+:func:`estimate_claims` estimates a set of :class:`PairedClaim` s: the paper's statistic over seed
+pairs stratified by maze (and seed set), its stratified bootstrap (``stats.resampling``), two-level
+over the calibration draws a stratum's seeds take their T from (A65), repeated under every bootstrap
+seed of ``claims.MONTE_CARLO_SEEDS`` (A64): the first seed's estimate and percentile CIs at 95 % and
+at the family's Bonferroni level, every seed's p-value (dual to the percentile CI; Holm reads it) and
+intervals, the CI with T held fixed (the draws not resampled), and the claim's secondary readings.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from paper_repro.stats.paired import bootstrap_interval
+from paper_repro.stats.resampling import bootstrap, median_event, paired_change
 from paper_repro.store.result import RunResult
 
 __all__ = [
     "ENDPOINT_FUNCTIONS",
     "Endpoint",
+    "PairedClaim",
     "compute_horizon",
+    "estimate_claims",
     "paired_bootstrap",
+    "paired_claim",
     "realised_rate",
+    "sensitivity_statistics",
     "success_after_fixed_schedule",
 ]
 
@@ -104,6 +111,13 @@ def realised_rate(r: RunResult) -> float:
     return updates / (steps - c3) if steps > c3 else math.nan
 
 
+def success_within_horizon(r: RunResult, budget: int, rho: float = 2.0) -> float:
+    """1 if the run solved before its compute reached the equal-compute horizon :func:`compute_horizon`
+    (every arm followed to it), 0 if not (A67)."""
+    _, solved_within, _ = compute_to_solve(r, rho, budget)
+    return 1.0 if solved_within else 0.0
+
+
 #: Endpoint name (``claims.PRIMARY_ENDPOINTS``) -> (value of a run given the scale's budget B:
 #: (value, solved within the restriction, reached the restriction), statistic kind).
 Endpoint = tuple[Any, str]
@@ -114,90 +128,184 @@ ENDPOINT_FUNCTIONS: dict[str, Endpoint] = {
     "updates": (updates_to_solve, "relative"),
     "env_steps": (env_steps_to_solve, "relative"),
     "no_loss300": (lambda r, b: (success_after_fixed_schedule(r), True, True), "difference"),
+    "no_loss_h": (lambda r, b: (success_within_horizon(r, b), True, True), "difference"),
 }
 
 
-def _statistic(kind: str, groups: Sequence[Sequence[int]], weights: Sequence[float]):
-    """sum over groups of weight × the group's pooled change (``sum t / sum b - 1``, or ``mean t -
-    mean b``): the mean over mazes with equal weights, a difference of two seed sets with ±."""
+# ------------------------------------------------------------------------- estimating claims
+Key = Hashable
 
-    def stat(pairs: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-        total = 0.0
-        for g, w in zip(groups, weights, strict=True):
-            b = np.concatenate([pairs[i][0] for i in g], axis=-1)
-            t = np.concatenate([pairs[i][1] for i in g], axis=-1)
-            if kind == "relative":
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    change = t.mean(axis=-1) / b.mean(axis=-1) - 1.0
-            else:
-                change = t.mean(axis=-1) - b.mean(axis=-1)
-            total = total + w * change
-        return np.asarray(total)
 
-    return stat
+@dataclass(frozen=True)
+class PairedClaim:
+    """One claim to estimate from seed pairs: per stratum (a maze, or a maze × seed set) the baseline
+    and treatment values of the seeds kept (no NaN), paired by index; the calibration draw of each seed
+    (``clusters``; None: T is fixed); the statistic (``kind``, ``group_of``, ``weights`` as in
+    ``stats.resampling.paired_change``); the size of its family (the Bonferroni level of ``ci_family``);
+    and secondary statistics read at the first seed (name -> a statistic of the counts)."""
+
+    claim: str
+    pairs: dict[Key, tuple[np.ndarray, np.ndarray]]
+    kind: str = "relative"
+    clusters: dict[Key, np.ndarray] | None = None
+    group_of: dict[Key, Key] | None = None
+    weights: dict[Key, float] | None = None
+    family_size: int = 1
+    extra: dict[str, Callable[[Mapping[Key, np.ndarray]], np.ndarray]] = field(default_factory=dict)
+
+    @property
+    def sizes(self) -> dict[Key, int]:
+        return {k: int(b.size) for k, (b, _) in self.pairs.items()}
+
+    def design(self) -> tuple:
+        """What its resamples depend on: the strata sizes and the draw labels."""
+        labels = self.clusters or {}
+        return tuple((repr(k), n, np.asarray(labels.get(k, [])).tobytes()) for k, n in self.sizes.items())
+
+
+def paired_claim(
+    claim: str,
+    strata: Mapping[Key, tuple[Sequence[float], Sequence[float]]],
+    *,
+    draws: Mapping[Key, Sequence[int]] | None = None,
+    keep: Mapping[Key, np.ndarray] | None = None,
+    **options: Any,
+) -> tuple[PairedClaim, dict[Key, np.ndarray]]:
+    """A :class:`PairedClaim` from per-seed values ``{key: (baseline, treatment)}`` (a pair with a
+    NaN is dropped) and, per stratum, the calibration draw of each seed; also the mask of the seeds
+    kept per stratum (for statistics that read more columns of the same seeds)."""
+    pairs, clusters, kept = {}, {}, {}
+    for k, (b, t) in strata.items():
+        b, t = np.asarray(b, dtype=float), np.asarray(t, dtype=float)
+        if b.shape != t.shape:
+            raise ValueError(f"stratum {k!r}: {b.shape} baseline vs {t.shape} treatment values")
+        ok = ~(np.isnan(b) | np.isnan(t))
+        if keep is not None:
+            ok &= keep[k]
+        kept[k] = ok
+        pairs[k] = (b[ok], t[ok])
+        if draws is not None:
+            clusters[k] = np.asarray(draws[k])[ok]
+    return PairedClaim(claim, pairs, clusters=clusters if draws is not None else None, **options), kept
+
+
+def sensitivity_statistics(
+    values: Mapping[Key, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+    horizon: Mapping[Key, float],
+    group_of: Mapping[Key, Key] | None = None,
+) -> dict[str, Callable[[Mapping[Key, np.ndarray]], np.ndarray]]:
+    """The secondary readings of a compute claim (A66) as statistics of the counts, from the kept seeds'
+    ``(baseline, treatment, baseline solved, treatment solved)`` per stratum (values restricted to the
+    stratum's ``horizon`` H): the restricted means at tau = 0.1 H and 0.25 H, the ratio of the
+    Kaplan-Meier medians, and the ratio of the means over the seeds both arms solved, each the change
+    of the treatment against the baseline, per group (maze) then the mean over groups."""
+    from paper_repro.study.claims import SENSITIVITY
+
+    group_of = dict(group_of or {k: k for k in values})
+    groups = list(dict.fromkeys(group_of[k] for k in values))
+    members = {g: [k for k in values if group_of[k] == g] for g in groups}
+
+    def restricted(share: float) -> Callable[[Mapping[Key, np.ndarray]], np.ndarray]:
+        pairs = {k: (np.minimum(b, share * horizon[k]), np.minimum(t, share * horizon[k]))
+                 for k, (b, t, _, _) in values.items()}  # fmt: skip
+        return paired_change(pairs, "relative", group_of)
+
+    def km_median(w: Mapping[Key, np.ndarray]) -> np.ndarray:
+        per = []
+        for g in groups:
+            ks = members[g]
+            cat = [np.concatenate([values[k][i] for k in ks]) for i in range(4)]
+            ww = np.concatenate([w[k] for k in ks], axis=-1)
+            mb, mt = median_event(ww, cat[0], cat[2]), median_event(ww, cat[1], cat[3])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                per.append(mt / mb - 1.0)
+        return np.mean(per, axis=0)
+
+    def both_solved(w: Mapping[Key, np.ndarray]) -> np.ndarray:
+        per = []
+        for g in groups:
+            sb = sum(w[k] @ (values[k][0] * (values[k][2] & values[k][3])) for k in members[g])
+            st = sum(w[k] @ (values[k][1] * (values[k][2] & values[k][3])) for k in members[g])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                per.append(st / sb - 1.0)
+        return np.mean(per, axis=0)
+
+    out: dict[str, Callable[[Mapping[Key, np.ndarray]], np.ndarray]] = {}
+    for name, share in SENSITIVITY.items():
+        if share is not None:
+            out[name] = restricted(share)
+    out["km_median_ratio"] = km_median
+    out["both_solved_ratio"] = both_solved
+    return out
+
+
+def _interval(est: Any, level: float) -> list[float]:
+    return list(est.interval(level))
+
+
+def estimate_claims(
+    claims: Sequence[PairedClaim], *, seeds: Sequence[int], n_resamples: int, alpha: float = 0.05
+) -> dict[str, dict[str, Any]]:
+    """Every claim's estimate and bootstrap under every seed of ``seeds`` (the first is the committed
+    one): per claim ``estimate``, ``n``, ``strata``, ``ci`` (95 %), ``ci_family`` (level ``1 - alpha /
+    family_size``), ``family_level``, ``p_value``; ``ci_fixed_T`` and ``calibration_widening`` (the
+    95 % CI's width over the width with the draws not resampled) where the seeds take T from several
+    draws; ``sensitivity`` (each extra statistic's estimate, 95 % CI and family-level CI); and
+    ``monte_carlo`` = every seed's ``p_value``, ``ci`` and ``ci_family``. Seeds run in the outer loop
+    and claims in the order of their designs, so that claims resampled alike share their resamples."""
+    order = sorted(claims, key=lambda c: c.design())
+    out: dict[str, dict[str, Any]] = {}
+    for i, seed in enumerate(seeds):
+        for c in order:
+            stat = paired_change(c.pairs, c.kind, c.group_of, c.weights)
+            est = bootstrap(c.sizes, stat, clusters=c.clusters, n_resamples=n_resamples, seed=seed)
+            level = 1.0 - alpha / c.family_size
+            row = out.setdefault(c.claim, {"monte_carlo": {"seeds": list(seeds), "p_value": [], "ci": [], "ci_family": []}})
+            mc = row["monte_carlo"]
+            mc["p_value"].append(est.p_value())
+            mc["ci"].append(list(est.ci))
+            mc["ci_family"].append(_interval(est, level))
+            if i:
+                continue
+            row.update(
+                estimate=est.estimate, n=est.n, strata={str(k): v for k, v in c.sizes.items()}, ci=list(est.ci),
+                ci_family=_interval(est, level), family_level=level, p_value=est.p_value(),
+                n_resamples=n_resamples, standard_error=est.standard_error,
+            )  # fmt: skip
+            if c.clusters is not None and any(len(np.unique(v)) > 1 for v in c.clusters.values()):
+                fixed = bootstrap(c.sizes, stat, n_resamples=n_resamples, seed=seed)
+                width, fixed_width = est.ci[1] - est.ci[0], fixed.ci[1] - fixed.ci[0]
+                row["ci_fixed_T"] = list(fixed.ci)
+                row["calibration_widening"] = width / fixed_width if fixed_width > 0 else math.nan
+            if c.extra:
+                row["sensitivity"] = {}
+                for name, extra in c.extra.items():
+                    e = bootstrap(c.sizes, extra, clusters=c.clusters, n_resamples=n_resamples, seed=seed)
+                    row["sensitivity"][name] = {
+                        "estimate": e.estimate, "ci": list(e.ci), "ci_family": _interval(e, level), "defined": e.defined,
+                    }  # fmt: skip
+    return out
 
 
 def paired_bootstrap(
-    strata: Mapping[Hashable, tuple[Sequence[float], Sequence[float]]],
+    strata: Mapping[Key, tuple[Sequence[float], Sequence[float]]],
     *,
     kind: str = "relative",
-    group_of: Mapping[Hashable, Hashable] | None = None,
-    weights: Mapping[Hashable, float] | None = None,
+    group_of: Mapping[Key, Key] | None = None,
+    weights: Mapping[Key, float] | None = None,
+    draws: Mapping[Key, Sequence[int]] | None = None,
     family_size: int = 12,
     alpha: float = 0.05,
     n_resamples: int = 9999,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """The change of ``treatment`` against ``baseline`` over strata, and its bootstrap CIs.
-
-    ``strata``: ``{key: (baseline, treatment)}``, per-seed values paired by index (a pair with a NaN
-    is dropped). ``group_of`` maps a stratum to its group, a maze (default: each stratum its own);
-    the statistic is the mean over groups of the group's change (or the sum with ``weights``, e.g.
-    +1 and -1 for set B minus set A), ``kind`` ``relative`` (ratio of the pooled means minus 1) or
-    ``difference`` (difference of the means). Pairs are resampled within
-    each stratum (``scipy.stats.bootstrap``, independent samples, percentile intervals) with
-    ``numpy.random.default_rng(seed)``. Returns the estimate, ``ci`` (95 %), ``ci_family`` (level
-    ``1 - alpha / family_size``), ``p_value`` (two-sided, dual to the percentile CI: the CI at level
-    ``1 - a`` excludes 0 exactly when ``p_value < a``) and ``n`` (pairs used)."""
-    keys = list(strata)
-    pairs = []
-    for k in keys:
-        b, t = (np.asarray(x, dtype=float) for x in strata[k])
-        if b.shape != t.shape:
-            raise ValueError(f"stratum {k!r}: {b.shape} baseline vs {t.shape} treatment values")
-        keep = ~(np.isnan(b) | np.isnan(t))
-        pairs.append((b[keep], t[keep]))
-    group_of = group_of or {k: k for k in keys}
-    mazes = list(dict.fromkeys(group_of[k] for k in keys))
-    groups = [[i for i, k in enumerate(keys) if group_of[k] == g] for g in mazes]
-    w = [1.0 / len(mazes)] * len(mazes) if weights is None else [float(weights[g]) for g in mazes]
-    stat = _statistic(kind, groups, w)
-    n = int(sum(b.size for b, _ in pairs))
-    out: dict[str, Any] = {"n": n, "strata": {str(k): int(p[0].size) for k, p in zip(keys, pairs, strict=True)}}
-    if any(b.size == 0 for b, _ in pairs):
-        return {**out, "estimate": math.nan, "ci": [math.nan, math.nan], "ci_family": [math.nan, math.nan],
-                "p_value": math.nan}  # fmt: skip
-    estimate = float(stat(pairs))
-    if any(b.size < 2 for b, _ in pairs) or not math.isfinite(estimate):
-        return {**out, "estimate": estimate, "ci": [math.nan, math.nan], "ci_family": [math.nan, math.nan],
-                "p_value": math.nan}  # fmt: skip
-
-    def on_indices(*idx: np.ndarray, axis: int = -1) -> np.ndarray:
-        return stat([(b[i], t[i]) for (b, t), i in zip(pairs, idx, strict=True)])
-
-    ci = bootstrap_interval(
-        tuple(np.arange(b.size) for b, _ in pairs), on_indices, n_resamples=n_resamples, seed=seed,
-        method="percentile", vectorized=True,
-    )  # fmt: skip
-    dist = ci.distribution[np.isfinite(ci.distribution)]
-    level = 1.0 - alpha / family_size
-    ci_family = [float(np.quantile(dist, (1 - level) / 2)), float(np.quantile(dist, 1 - (1 - level) / 2))]
-    p = min(1.0, 2.0 * min(float(np.mean(dist <= 0)), float(np.mean(dist >= 0))))
-    return {
-        **out,
-        "estimate": estimate,
-        "ci": [ci.low, ci.high],
-        "ci_family": ci_family,
-        "family_level": level,
-        "p_value": p,
-    }
+    """One claim's change of ``treatment`` against ``baseline`` over strata ``{key: (baseline,
+    treatment)}`` (per-seed values paired by index, a pair with a NaN dropped) under one bootstrap
+    seed: :func:`estimate_claims` of one :func:`paired_claim` (``kind``, ``group_of``, ``weights``,
+    ``draws`` as there), without the Monte-Carlo lists. Returns ``estimate``, ``ci`` (95 %),
+    ``ci_family`` (level ``1 - alpha / family_size``), ``p_value``, ``n`` and ``strata``."""
+    claim, _ = paired_claim("claim", strata, draws=draws, kind=kind, group_of=dict(group_of) if group_of else None,
+                            weights=dict(weights) if weights else None, family_size=family_size)  # fmt: skip
+    row = estimate_claims([claim], seeds=[seed], n_resamples=n_resamples, alpha=alpha)["claim"]
+    row.pop("monte_carlo")
+    return row

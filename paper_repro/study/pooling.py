@@ -1,13 +1,16 @@
-"""``pool``: the primary claims of two disjoint seed sets analysed together, and the replication
-check of one set against the other (register A58).
+"""``pool``: the pooled claims of two disjoint seed sets analysed together, and the replication
+check of one set against the other (register A58, A64, A65, A68).
 
-Both sets' summaries carry, in every per-maze primary claim, the per-seed values of both arms
-(``details.values``); nothing else is read, so pooling needs no stored run. The pooled claim
-resamples seed pairs within each (maze, set) stratum, so each set keeps its own calibration (its
-own T and N) and the pooled CI includes the calibration's variance. Per claim, the replication
-check asks whether the two sets' 95 % CIs overlap, whether the CI of B - A contains 0, and whether
-a label flips: *hard* (definite in both sets and different), *soft* (definite in one set only,
-with the seeds per maze that would make the pooled CI settle it).
+Both sets' summaries carry, in every per-maze pooled claim (``claims.POOLED_CLAIMS``: the primary
+endpoints, the yoked control, the why), the per-seed values of both arms and the calibration draw
+each seed took its T from (``details.values``); nothing else is read, so pooling needs no stored run.
+The pooled claim resamples within each (maze, set) stratum, two-level: first the calibration draws
+(each with the seeds it serves), then the seeds within each drawn draw, so the pooled CI includes the
+calibration's variance (the T of each set's draws; A65). Every label is repeated under the bootstrap
+seeds of ``claims.MONTE_CARLO_SEEDS`` (A64). Per claim, the replication check asks whether the two
+sets' 95 % CIs overlap, whether the CI of B - A contains 0, and whether a label flips
+(:func:`paper_repro.study.verdicts.flip`): *hard* (definite in both sets and different), *soft*
+(definite in one set only, with the seeds per maze that would make the pooled CI settle it).
 """
 
 from __future__ import annotations
@@ -17,37 +20,93 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.stats.paired import seeds_needed
 from paper_repro.store.provenance import provenance, registry_hash
-from paper_repro.study.claims import AFFORDABLE_SEEDS_PER_MAZE, CLAIMS, Measurement
-from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
-from paper_repro.study.rules import decide_families
+from paper_repro.study.claims import (
+    AFFORDABLE_SEEDS_PER_MAZE,
+    BORDERLINE,
+    CLAIMS,
+    MONTE_CARLO_SEEDS,
+    POOLED_CLAIMS,
+    Measurement,
+)
+from paper_repro.study.endpoints import (
+    ENDPOINT_FUNCTIONS,
+    PairedClaim,
+    estimate_claims,
+    paired_claim,
+    sensitivity_statistics,
+)
+from paper_repro.study.rules import decide, decide_families
 from paper_repro.study.scales import MAZE_IDS
-from paper_repro.study.verdicts import replication
+from paper_repro.study.verdicts import flip, replication
 
 __all__ = ["cmd_pool", "pool"]
 
-_MAZE_OF_ID = {v: k for k, v in MAZE_IDS.items()}
 SETS = ("A", "B")
+Key = tuple[str, str]
+_SOLVED = ("baseline_solved", "treatment_solved")
 
 
-def _values(summary: dict[str, Any], cid: str) -> tuple[list[float], list[float]]:
-    v = summary["claims"][cid]["details"]["values"]
-    return v["baseline"], v["treatment"]
+def _kind(cid: str) -> str:
+    family = CLAIMS[cid].family
+    return ENDPOINT_FUNCTIONS[family][1] if family in ENDPOINT_FUNCTIONS else "relative"
 
 
-def _strata(summaries: dict[str, dict[str, Any]], prefix: str, mazes: list[str]) -> dict[tuple[str, str], Any]:
-    return {(mz, s): _values(summaries[s], f"{prefix}.{mz}") for mz in mazes for s in SETS}
+def _family_size(cid: str) -> int:
+    family = CLAIMS[cid].family
+    return sum(1 for x in CLAIMS.values() if x.family == family) if family else 1
 
 
-def _flip(a: str, b: str) -> str:
-    """:func:`paper_repro.study.verdicts.flip` for any label vocabulary (the no-loss labels too): ``hard``
-    if both are definite (not ``undetermined``) and differ, ``soft`` if exactly one is definite."""
-    if a == b:
-        return "none"
-    definite = (a != "undetermined") + (b != "undetermined")
-    return "hard" if definite == 2 else "soft"
+def _per_maze(cid: str, summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """(maze id, the per-maze claim holding its values) of a pooled claim: itself, or for a
+    ``.mean`` the per-maze claims of its prefix."""
+    prefix, mz = cid.rsplit(".", 1)
+    if mz != "mean":
+        return [(mz if mz in MAZE_IDS.values() else "", cid)]
+    return [(m, f"{prefix}.{m}") for m in MAZE_IDS.values() if f"{prefix}.{m}" in summary["claims"]]
+
+
+def _claims(cid: str, summaries: dict[str, dict[str, Any]]) -> tuple[PairedClaim, PairedClaim]:
+    """The pooled claim (strata (maze, set), a group per maze) and its B - A difference (each
+    stratum its own group, weighted -1 / +1 per set over the mazes), from both sets' per-seed values."""
+    a = summaries["A"]
+    parts = _per_maze(cid, a)
+    strata: dict[Key, Any] = {}
+    draws: dict[Key, Any] | None = {}
+    solved: dict[Key, Any] = {}
+    horizon: dict[Key, float] = {}
+    for mz, source in parts:
+        for s in SETS:
+            d = summaries[s]["claims"][source]["details"]
+            v = d["values"]
+            strata[(mz, s)] = (v["baseline"], v["treatment"])
+            if draws is not None and "draws" in v:
+                draws[(mz, s)] = v["draws"]
+            else:
+                draws = None
+            if all(k in v for k in _SOLVED) and "horizon" in d:
+                solved[(mz, s)] = [np.asarray(v[k], dtype=bool) for k in _SOLVED]
+                horizon[(mz, s)] = float(d["horizon"])
+    kind, size = _kind(cid), _family_size(cid)
+    group = {k: k[0] for k in strata}
+    pooled, kept = paired_claim(cid, strata, draws=draws, kind=kind, group_of=group, family_size=size)
+    if len(solved) == len(strata):
+        cols = {k: (*pooled.pairs[k], solved[k][0][kept[k]], solved[k][1][kept[k]]) for k in strata}
+        pooled = PairedClaim(**{**pooled.__dict__, "extra": sensitivity_statistics(cols, horizon, group)})
+    per_set = {k: (-1.0 if k[1] == "A" else 1.0) / len(parts) for k in strata}
+    diff, _ = paired_claim(f"{cid} (B - A)", strata, draws=draws, kind=kind, group_of={k: k for k in strata},
+                           weights=per_set, family_size=size)  # fmt: skip
+    return pooled, diff
+
+
+def _labels(cid: str, row: dict[str, Any]) -> list[str | None]:
+    if CLAIMS[cid].family is None:
+        return [row["verdict"]]
+    return [row["direction"], row["size"], row["equivalence"]]
 
 
 def _n_to_settle(est: float, ci: list[float], edges: list[float], n: int) -> int | None:
@@ -62,7 +121,7 @@ def _n_to_settle(est: float, ci: list[float], edges: list[float], n: int) -> int
 
 def _to_settle(m: Measurement, label: str, edges: list[float]) -> int | None:
     """0 for a definite label; else the pairs per maze :func:`_n_to_settle` gives (None: no n)."""
-    return 0 if label != "undetermined" else _n_to_settle(m.ours, m.details["ci_family"], edges, m.n or 0)
+    return 0 if label not in ("undetermined", BORDERLINE) else _n_to_settle(m.ours, m.details["ci_family"], edges, m.n or 0)
 
 
 def power(measurements: list[Measurement]) -> dict[str, Any]:
@@ -86,7 +145,7 @@ def power(measurements: list[Measurement]) -> dict[str, Any]:
     return {"affordable_seeds_per_maze": AFFORDABLE_SEEDS_PER_MAZE, "claims": rows}
 
 
-def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> dict[str, Any]:
+def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 19_999) -> dict[str, Any]:
     """The pooled summary of seed sets ``a`` and ``b`` (two ``reproduce`` summaries of one registry)."""
     summaries = {"A": a, "B": b}
     if a.get("claims_registry") != b.get("claims_registry"):
@@ -97,61 +156,79 @@ def pool(a: dict[str, Any], b: dict[str, Any], *, n_resamples: int = 9999) -> di
     overlap = set(a["seeds"]) & set(b["seeds"])
     if overlap or set(a["calibration_seeds"]) & set(b["calibration_seeds"]):
         raise ValueError("the two seed sets (or their calibration seeds) overlap: a replication needs disjoint sets")
+    cids = [cid for cid in POOLED_CLAIMS if cid in a["claims"] and cid in b["claims"]]
+    planned = {cid: _claims(cid, summaries) for cid in cids}
+    est = estimate_claims([c for pair in planned.values() for c in pair], seeds=MONTE_CARLO_SEEDS,
+                          n_resamples=n_resamples)  # fmt: skip
     measurements, checks = [], {}
-    for cid, c in CLAIMS.items():
-        if not c.primary or cid not in a["claims"] or cid not in b["claims"]:
-            continue
-        assert c.family is not None
-        prefix, mz = cid.rsplit(".", 1)
-        mazes = [m for m in MAZE_IDS.values() if f"{prefix}.{m}" in a["claims"]] if mz == "mean" else [mz]
-        kind = ENDPOINT_FUNCTIONS[c.family][1]
-        size = sum(1 for x in CLAIMS.values() if x.family == c.family)
-        strata = _strata(summaries, prefix, mazes)
-        est = paired_bootstrap(strata, kind=kind, group_of={k: k[0] for k in strata}, family_size=size,
-                               n_resamples=n_resamples, seed=0)  # fmt: skip
-        per_set = {k: (-1.0 if k[1] == "A" else 1.0) / len(mazes) for k in strata}
-        diff = paired_bootstrap(strata, kind=kind, group_of={k: k for k in strata}, weights=per_set,
-                                family_size=size, n_resamples=n_resamples, seed=0)  # fmt: skip
-        lo, hi = est["ci"]
-        measurements.append(Measurement(cid, est["estimate"], lo, hi, est["n"], details={**est, "sets": list(SETS)}))
+    for cid in cids:
+        e, diff = est[cid], est[f"{cid} (B - A)"]
+        lo, hi = e["ci"]
+        m = Measurement(cid, e["estimate"], lo, hi, e["n"], details={**e, "sets": list(SETS)})
+        measurements.append(m)
         ra, rb = a["claims"][cid], b["claims"][cid]
-        la = [ra["direction"], ra["size"], ra["equivalence"]]
-        lb = [rb["direction"], rb["size"], rb["equivalence"]]
         rep = replication((ra["ci_low"], ra["ci_high"]), ra["ours"], (rb["ci_low"], rb["ci_high"]), rb["ours"],
                           tuple(diff["ci"]))  # fmt: skip
-        flips = {
-            name: _flip(x, y) if x is not None and y is not None else "none"
-            for name, x, y in zip(("direction", "size", "equivalence"), la, lb, strict=True)
-        }
+        la, lb = _labels(cid, ra), _labels(cid, rb)
+        names = ("verdict",) if CLAIMS[cid].family is None else ("direction", "size", "equivalence")
+        flips = {n: flip(x, y) if x is not None and y is not None else "none" for n, x, y in zip(names, la, lb, strict=True)}
         checks[cid] = {
             **rep,
             "difference_b_minus_a": {"estimate": diff["estimate"], "ci": diff["ci"]},
             "labels": {"A": la, "B": lb},
             "flip": flips,
         }
+    _informative(measurements, summaries)
     decide_families(measurements)
     for m in measurements:
+        if CLAIMS[m.claim].family is None:
+            decide(m)
+    for m in measurements:
         c, chk = CLAIMS[m.claim], checks[m.claim]
-        if any(f == "soft" for f in chk["flip"].values()):
+        if any(f == "soft" for f in chk["flip"].values()) and c.family is not None:
             band = [c.paper - c.tolerance, c.paper + c.tolerance] if isinstance(c.paper, float) and c.tolerance else []
-            edges = [0.0, *band] if chk["flip"]["size"] == "soft" else [0.0]
+            edges = [0.0, *band] if chk["flip"].get("size") == "soft" else [0.0]
             chk["pairs_to_settle"] = _n_to_settle(m.ours, m.details["ci_family"], edges, m.n or 0)
     hard = sorted(cid for cid, chk in checks.items() if "hard" in chk["flip"].values())
     soft = sorted(cid for cid, chk in checks.items() if "soft" in chk["flip"].values())
     return json_safe({
         "scale": "pooled",
         "sets": {k: {key: s.get(key) for key in ("scale", "seeds", "calibration_seeds", "code_version",
-                                                  "claims_registry", "thresholds")} for k, s in summaries.items()},
+                                                  "claims_registry", "thresholds", "calibration")}
+                 for k, s in summaries.items()},
         # the sets' registry; the pooled labels are decided by the current one (``registry_now``), which
         # may have grown by other studies' declarations since (REPRODUCE.md's changes after measuring)
         "claims_registry": a.get("claims_registry"),
         "registry_now": registry_hash(),
         "calibration_seeds": {k: s["calibration_seeds"] for k, s in summaries.items()},
+        "n_resamples": n_resamples,
         "provenance": provenance(),
         "claims": {m.claim: m.to_dict() for m in measurements},
         "replication": {"claims": checks, "hard_flips": hard, "soft_flips": soft},
         "power": power(measurements),
     })  # fmt: skip
+
+
+def _informative(measurements: list[Measurement], summaries: dict[str, dict[str, Any]]) -> None:
+    """A pooled no-loss claim is informative where every maze's traditional arm succeeds often enough
+    over both sets' seeds together (A67); its success rates are those of the pooled seeds."""
+    from paper_repro.study.claims import INFORMATIVE_SUCCESS, NO_LOSS_FAMILIES
+
+    for m in measurements:
+        if CLAIMS[m.claim].family not in NO_LOSS_FAMILIES:
+            continue
+        rates = {}
+        for mz, source in _per_maze(m.claim, summaries["A"]):
+            both = [summaries[s]["claims"][source]["details"]["values"] for s in SETS]
+            pairs = [(np.asarray(v["baseline"], dtype=float), np.asarray(v["treatment"], dtype=float)) for v in both]
+            ok = [~(np.isnan(x) | np.isnan(y)) for x, y in pairs]
+            base = np.concatenate([x[k] for (x, _), k in zip(pairs, ok, strict=True)])
+            treat = np.concatenate([y[k] for (_, y), k in zip(pairs, ok, strict=True)])
+            rates[mz] = {"baseline": float(base.mean()) if base.size else None,
+                         "treatment": float(treat.mean()) if treat.size else None}  # fmt: skip
+        m.details["success_rates"] = rates if m.claim.endswith(".mean") else next(iter(rates.values()))
+        m.details["informative"] = all(r["baseline"] is not None and r["baseline"] >= INFORMATIVE_SUCCESS
+                                       for r in rates.values())  # fmt: skip
 
 
 def cmd_pool(args: Any) -> int:

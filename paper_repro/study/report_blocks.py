@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 #: the documents whose generated blocks :func:`regenerate` rewrites
-DOCUMENTS = ("REPRODUCE.md", "README.md", "docs/verdicts.md")
+DOCUMENTS = ("REPRODUCE.md", "README.md", "docs/verdicts.md", "docs/profile.md")
 
 #: what ``expectations/bench.json`` is read as (``python -m paper_repro.bench --json`` writes it)
 BENCH_SHAPE = {
@@ -183,41 +183,174 @@ def _phrase(claims: dict[str, Any], cid: str, paper: bool = True, unit: str = " 
     return f"{text} ({ref}{_label(m)})"
 
 
+_MAZES = {"10": "10×10", "15": "15×15", "20": "20×20", "mean": "mean"}
+_INDEFINITE = ("undetermined", "borderline", "not informative", None)
+_ANSWER_COLUMNS = (
+    ("compute.rho2", "compute to solve, ρ = 2"),
+    ("compute.rho32", "compute to solve, ρ = 32"),
+    ("episodes300.rho2", "compute of 300 episodes"),
+    ("no_loss300", "success after 300 episodes"),
+    ("no_loss_h", "success at equal compute"),
+)
+_POINTS = ("no_loss300", "no_loss_h")
+
+
+def _short(m: dict[str, Any] | None, points: bool) -> str:
+    """``ours [lo, hi] label``: a claim's estimate, 95 % CI and its deciding label (the equivalence
+    of a no-loss claim, else the direction), in bold where it says a loss."""
+    if m is None:
+        return "–"
+    ci = _ci(m, True, 1)
+    ci = ci.replace(" %", " pt") if points else ci
+    label = (m.get("equivalence") or m.get("direction")) if points else m.get("direction")
+    lost = label == "loss" or (not points and label == "increase") or (points and m.get("direction") == "decrease")
+    text = f"{ci} {label or '–'}"
+    return f"**{text}**" if lost else text
+
+
+def _where(cid: str) -> str:
+    prefix, mz = cid.rsplit(".", 1)
+    method = prefix.rsplit(".", 1)[1]
+    return f"{method} on {_MAZES.get(mz, mz)}" if mz != "mean" else f"{method} over the mazes"
+
+
+def _answer_lists(c: dict[str, Any]) -> list[str]:
+    """The definite losses, the definite savings, and what the data cannot tell, each one line."""
+    lost, saved, untold = [], [], []
+    for cid, m in c.items():
+        fam = m.get("family") or ""
+        if not cid.startswith("primary."):
+            continue
+        what = {"compute.rho2": "compute to solve (ρ = 2)", "compute.rho32": "compute to solve (ρ = 32)",
+                "episodes300.rho2": "compute of 300 episodes", "updates": "updates to solve",
+                "env_steps": "env steps to solve", "no_loss300": "success after 300 episodes",
+                "no_loss_h": "success at equal compute"}.get(fam, fam)  # fmt: skip
+        points = fam in _POINTS
+        unit = " points" if points else " %"
+        num = _ci(m, True, 1).replace(" %", unit)
+        if points and (m.get("equivalence") == "loss" or m.get("direction") == "decrease"):
+            how = ("beyond the 10-point margin" if m.get("equivalence") == "loss"
+                   else "a definite drop; beyond the 10-point margin: undetermined")  # fmt: skip
+            lost.append(f"{_where(cid)}, {what} {num} ({how})")
+        elif not points and m.get("direction") == "increase":
+            lost.append(f"{_where(cid)}, {what} {num}")
+        elif not points and m.get("direction") == "decrease" and fam.startswith(("compute", "episodes")):
+            saved.append(f"{_where(cid)}, {what} {num}")
+        if m.get("equivalence") == "not informative" and not cid.endswith(".mean"):
+            base = (m.get("details") or {}).get("success_rates", {}).get("baseline")
+            untold.append(f"{_where(cid)}, {what} (traditional succeeds in {_num(base, True, 0)} of seeds)")
+        if "borderline" in (m.get("direction"), m.get("size"), m.get("equivalence")):
+            mc = (m.get("details") or {}).get("monte_carlo") or {}
+            untold.append(f"{_where(cid)}, {what}: borderline (the labels of {_num(mc.get('agreement'), True, 0)} "
+                          f"of {mc.get('bootstrap_seeds')} bootstrap seeds agree)")  # fmt: skip
+    return [
+        "**Lost** (definite): " + ("; ".join(lost) if lost else "nothing") + ".",
+        "**Saved** (definite): " + ("; ".join(saved) if saved else "nothing") + ".",
+        "**Cannot be told here**: " + ("; ".join(untold) if untold else "nothing") + ".",
+    ]
+
+
+def _sensitivity_line(c: dict[str, Any]) -> str:
+    """Which compute labels a secondary reading of endpoint (a) would change (A66)."""
+    changed: dict[str, list[str]] = {}
+    for cid, m in c.items():
+        sens = (m.get("details") or {}).get("sensitivity")
+        if not sens:
+            continue
+        for name, r in sens.items():
+            lo, hi = r.get("ci_family") or (None, None)
+            if lo is None or hi is None:
+                continue
+            label = "decrease" if hi < 0 else "increase" if lo > 0 else "undetermined"
+            if label != m.get("direction"):
+                changed.setdefault(name, []).append(f"{_where(cid)} {cid.split('.')[2]} → {label}")
+    if not any("sensitivity" in (m.get("details") or {}) for m in c.values()):
+        return ""
+    if not changed:
+        return "**Horizon:** no primary compute label changes under the other readings of endpoint (a) (the sensitivity block)."
+    return "**Horizon:** read with a shorter horizon or without it, these labels change (family-level CI of the reading; the sensitivity block): " + "; ".join(
+        f"{name}: {', '.join(v)}" for name, v in changed.items()) + "."  # fmt: skip
+
+
+def _why_line(c: dict[str, Any], rep: dict[str, Any]) -> str:
+    yoked = [f"{_MAZES.get(cid.rsplit('.', 1)[1])} {cid.split('.')[2]} {_ci(m, True, 1)} {m.get('verdict')}"
+             for cid, m in c.items() if cid.startswith("ctrl.yoked.")]  # fmt: skip
+    why = [f"T × {cid.rsplit('.', 1)[1]} {cid.split('.')[1]} {_ci(m, True, 1)} {m.get('direction')}"
+           for cid, m in c.items() if cid.startswith("why.")]  # fmt: skip
+    if not yoked and not why:
+        return ""
+    flips = [cid for cid in rep.get("hard_flips", []) if cid.startswith(("ctrl.yoked.", "why."))]
+    text = "**Why** (lazy against a fixed schedule at its own realised rate, the yoked control; − = the adaptive schedule needs less): "
+    text += "; ".join(yoked) if yoked else "not pooled"
+    if why:
+        text += ". On 15×15 at other T: " + "; ".join(why)
+    text += f". Between the sets it flips on {', '.join(flips)}." if flips else ". No label of it flips between the sets."
+    return text
+
+
 def block_answer(root: Path, _: str | None = None) -> str:
-    """The answer in plain sentences, from the pooled primary claims (averages over the mazes):
-    per method, compute to solve at equal compute (ρ = 2, ρ = 32), the fixed 300-episode schedule,
-    the counts to solve; then no performance loss; then the replication check."""
+    """The answer, per maze first: a table of every primary endpoint per method and maze (pooled
+    estimate, 95 % CI, deciding label, a loss in bold), the definite losses and savings and what
+    the data cannot tell, which labels the horizon decides, the why, and the replication check."""
     pooled = _load(root, POOLED)
     if pooled is None:
         return _missing(POOLED, "The pooled answer over both powered seed sets")
     c = pooled["claims"]
     n = max((m.get("n") or 0) for m in c.values())
-    lines = [
-        f"Pooled over both powered seed sets ({n} (maze, seed) pairs per average over the mazes), with "
-        "95 % CIs and labels corrected for the 12 claims of each family:"
-    ]
-    for method, word in _METHOD_WORDS.items():
-        lines.append(
-            f"**{word}** changes the compute to solve at equal compute by "
-            f"{_phrase(c, f'primary.compute.rho2.{method}.mean')} when an update costs 2 env steps, and by "
-            f"{_phrase(c, f'primary.compute.rho32.{method}.mean')} when it costs 32; the compute of the "
-            f"paper's fixed 300 episodes by {_phrase(c, f'primary.episodes300.rho2.{method}.mean')}; the "
-            f"updates to solve by {_phrase(c, f'primary.updates.{method}.mean', False)}, the env steps to "
-            f"solve by {_phrase(c, f'primary.env_steps.{method}.mean', False)}."
-        )
-    lines.append(
-        "**No performance loss** (success after the 300 episodes, method minus traditional, margin 10 "
-        "points): "
-        + "; ".join(f"{m} {_phrase(c, f'primary.no_loss300.{m}.mean', False, ' points')}" for m in _METHOD_WORDS)
-        + "."
-    )
+    mc = next((m["details"]["monte_carlo"] for m in c.values() if (m.get("details") or {}).get("monte_carlo")), None)
+    widen = [m["details"]["calibration_widening"] for m in c.values()
+             if isinstance((m.get("details") or {}).get("calibration_widening"), (int, float))]  # fmt: skip
+    how = f"Pooled over both powered seed sets ({n} (maze, seed) pairs per mean over the mazes), 95 % CIs"
+    if widen:
+        how += (f" that include the calibration's variance (T drawn {len(pooled['sets']['A'].get('calibration', {}).get('draws', {}).get('10x10', [])) or 'several'} "
+                f"times per set; the CIs are {min(widen):.2f}–{max(widen):.2f} × as wide as with T fixed)")  # fmt: skip
+    if mc:
+        how += f"; a label is definite only when all {mc.get('bootstrap_seeds')} bootstrap seeds give it, else `borderline`"
+    lines = [how + ". A loss is in bold."]
+    table = ["| method | maze | " + " | ".join(h for _, h in _ANSWER_COLUMNS) + " |", "|---|---|" + "---|" * len(_ANSWER_COLUMNS)]
+    for method in _METHOD_WORDS:
+        for mz, word in _MAZES.items():
+            cells = [_short(c.get(f"primary.{fam}.{method}.{mz}"), fam in _POINTS) for fam, _ in _ANSWER_COLUMNS]
+            table.append(f"| {method} | {word} | " + " | ".join(cells) + " |")
+    lines.append("\n".join(table))
+    lines += _answer_lists(c)
+    for extra in (_sensitivity_line(c), _why_line(c, pooled.get("replication", {}))):
+        if extra:
+            lines.append(extra)
     rep = pooled.get("replication", {})
     lines.append(
-        f"**Replication:** set B against set A, {len(rep.get('hard_flips', []))} primary claims flip between two "
-        f"definite labels and {len(rep.get('soft_flips', []))} between a definite label and an undetermined one "
+        f"**Replication:** set B against set A, {len(rep.get('hard_flips', []))} pooled claims flip between two "
+        f"definite labels and {len(rep.get('soft_flips', []))} between a definite label and an indefinite one "
         "(the table below and `expectations/powered_pooled.json`)."
     )
     return "\n\n".join(lines)
+
+
+def block_sensitivity(root: Path, _: str | None = None) -> str:
+    """The secondary readings of every pooled primary compute claim (register A66): the restricted
+    means at tau = 0.1 H and 0.25 H, the ratio of the Kaplan-Meier medians and the ratio of the means
+    over the seeds both arms solved, each estimate and 95 % CI, beside the claim's own."""
+    from paper_repro.study.claims import SENSITIVITY
+
+    pooled = _load(root, POOLED)
+    if pooled is None:
+        return _missing(POOLED, "The horizon sensitivity of the pooled compute claims")
+    c = pooled["claims"]
+    rows = ["| claim | restricted mean at H (primary) | " + " | ".join(f"`{k}`" for k in SENSITIVITY) + " |",
+            "|---|---|" + "---|" * len(SENSITIVITY)]  # fmt: skip
+    for cid, m in c.items():
+        sens = (m.get("details") or {}).get("sensitivity")
+        if not sens or not cid.startswith("primary.compute."):
+            continue
+        cells = []
+        for k in SENSITIVITY:
+            r = sens.get(k) or {}
+            ci = r.get("ci") or [None, None]
+            cells.append(_ci({"ours": r.get("estimate"), "ci_low": ci[0], "ci_high": ci[1]}, True, 1))
+        rows.append(f"| `{cid.removeprefix('primary.')}` | {_ci(m, True, 1)} {m.get('direction')} | " + " | ".join(cells) + " |")
+    if len(rows) == 2:
+        return "The pooled summary carries no sensitivity readings (it predates register A66)."
+    return "\n".join(rows)
 
 
 def block_primary(root: Path, _: str | None = None) -> str:
@@ -235,7 +368,7 @@ def block_primary(root: Path, _: str | None = None) -> str:
     for cid, m in primary.items():
         if not cid.endswith(".mean"):
             continue
-        points = m.get("family") == "no_loss300"  # the no-loss claims are differences: percentage points
+        points = m.get("family") in _POINTS  # the no-loss claims are differences: percentage points
 
         def ci(x: dict[str, Any], points: bool = points) -> str:
             return _ci(x, True, 1).replace(" %", " points") if points else _ci(x, True, 1)
@@ -331,23 +464,44 @@ def _seed_range(seeds: list[int]) -> str:
     return f"{seeds[0]}–{seeds[-1]}" if seeds else "–"
 
 
+def _load_cell(prov: dict[str, Any]) -> str:
+    """The 1-minute load average at the start and at the end of the invocation, or – if unrecorded."""
+    load = prov.get("load_average") or {}
+    if not load.get("start") or not load.get("end"):
+        return "–"
+    return f"{load['start'][0]:.2f} → {load['end'][0]:.2f}"
+
+
+def _costs_cell(s: dict[str, Any]) -> str:
+    c = s.get("run_costs")
+    if not c or c.get("evaluation_share") is None:
+        return "–"
+    per = c.get("store_bytes_per_episode")
+    return f"{100 * c['evaluation_share']:.1f} % / {per:.1f} B" if per is not None else f"{100 * c['evaluation_share']:.1f} % / –"
+
+
 def block_run_times(root: Path, _: str | None = None) -> str:
-    """Seeds, runs and the wall time of the invocation that wrote each committed summary."""
+    """Seeds, runs and the wall time of the invocation that wrote each committed summary, with the
+    machine's load at its start and end, the runs' evaluation share of their clocks and the run
+    store's bytes per episode."""
     rows = [
-        "| scale | summary | seeds | runs | wall time of the invocation | machine | written |",
-        "|---|---|---|---|---|---|---|",
+        "| scale | summary | seeds | runs | wall time of the invocation | load average (1 min), start → end "
+        "| evaluation share / store per episode | machine | written |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for label, name in RUN_SUMMARIES.items():
         s = _load(root, name)
         if s is None:
-            rows.append(f"| {label} | `{name}` (not committed) | | | | | |")
+            rows.append(f"| {label} | `{name}` (not committed) | | | | | | | |")
             continue
         prov = s.get("provenance") or {}
-        n_runs = ((s.get("reports") or {}).get("cost_model") or {}).get("n_runs", "–")
+        n_runs = (s.get("run_costs") or {}).get("runs") or ((s.get("reports") or {}).get("cost_model") or {}).get(
+            "n_runs", "–"
+        )
         rows.append(
             f"| {label} | `{name}` | {_seed_range(s['seeds'])} ({len(s['seeds'])}) | {n_runs} | "
-            f"{_minutes(s['total_wall_time_s'])}{' (offline)' if s.get('offline') else ''} | "
-            f"{_machine(prov)} | {_when(prov)} |"
+            f"{_minutes(s['total_wall_time_s'])}{' (offline)' if s.get('offline') else ''} | {_load_cell(prov)} | "
+            f"{_costs_cell(s)} | {_machine(prov)} | {_when(prov)} |"
         )
     return "\n".join(rows)
 
@@ -588,6 +742,52 @@ def block_speed(root: Path, _: str | None = None) -> str:
     return "\n".join(out).strip()
 
 
+_PHASES = ("setup", "training", "evaluation", "recording", "storing", "loading")
+
+
+def block_profile(root: Path, _: str | None = None) -> str:
+    """The end-to-end profile of a followed 20x20 lazy run (``expectations/profile.json``, written by
+    ``python -m paper_repro.bench --profile``): seconds per phase, median over the repetitions, with
+    the path walk (the default check) and with the full check of every cell (the Fig 4/9 signals)."""
+    from statistics import median
+
+    d = _load(root, "expectations/profile.json")
+    if d is None:
+        return _missing("expectations/profile.json", "The profile")
+    run, prov, load = d["run"], d.get("provenance") or {}, d.get("load_average") or {}
+    first = d["runs"]["path"][0]
+    out = [
+        f"`python -m paper_repro.bench --profile expectations/profile.json`: one followed {run['maze']} lazy run "
+        f"(seed {run['seed']}, T = {run['threshold']}, up to {run['max_env_steps']:,} env steps; "
+        f"{first['env_steps']:,} env steps, {first['updates']:,} updates, {first['episodes']:,} episodes, "
+        f"{'solved' if first['solved'] else 'not solved'}), {d['reps']} repetitions of each check interleaved, "
+        f"medians; {_machine(prov)}, {_when(prov)}; load average (1 min) {load.get('start', ['?'])[0]:.2f} at the "
+        f"start, {load.get('end', ['?'])[0]:.2f} at the end.",
+        "",
+        "| phase | " + " | ".join(_PROFILE_NAMES[k] for k in d["runs"]) + " |",
+        "|---|" + "---|" * len(d["runs"]),
+    ]
+    meds = {k: {p: median(r["phases_s"][p] for r in rs) for p in _PHASES} for k, rs in d["runs"].items()}
+    totals = {k: sum(v.values()) for k, v in meds.items()}
+    for phase in _PHASES:
+        out.append(f"| {phase} | " + " | ".join(
+            f"{meds[k][phase]:.2f} s ({100 * meds[k][phase] / totals[k]:.1f} %)" for k in d["runs"]) + " |")  # fmt: skip
+    out.append("| total | " + " | ".join(f"{totals[k]:.2f} s" for k in d["runs"]) + " |")
+    out.append("| env steps / s, end to end | " + " | ".join(
+        f"{median(r['env_steps_per_s'] for r in rs):,.0f}" for rs in d["runs"].values()) + " |")  # fmt: skip
+    out.append("| env steps / s, training alone | " + " | ".join(
+        f"{median(r['training_env_steps_per_s'] for r in rs):,.0f}" for rs in d["runs"].values()) + " |")  # fmt: skip
+    out.append("| forward passes of the checks / check | " + " | ".join(
+        f"{rs[0]['check_forwards'] / rs[0]['eval_checks']:.2f}" if rs[0]["check_forwards"] else "every cell, both nets"
+        for rs in d["runs"].values()) + " |")  # fmt: skip
+    out.append("| run file, bytes / episode | " + " | ".join(
+        f"{rs[0]['store_bytes'] / rs[0]['episodes']:.1f}" for rs in d["runs"].values()) + " |")  # fmt: skip
+    return "\n".join(out)
+
+
+_PROFILE_NAMES = {"path": "the path walk (default)", "signals": "every cell, both nets (`record_signals`)"}
+
+
 def block_logrank(root: Path, _: str | None = None) -> str:
     """Per method and maze, the log-rank test of time to solve on compute at equal compute (each
     set, each ρ: ``details.logrank`` of the per-maze primary claims), the success within the
@@ -769,14 +969,26 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
         f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs); "
         "figures `figures/beyond_sb3_{curves,survival,final}.png`.",
         "",
-        "| env | updates zoo / lazy / rate | " + " | ".join(h for _, h, _ in SB3_COLUMNS) + " |",
-        "|---|---|" + "---|" * len(SB3_COLUMNS),
+        "| env | reached the zoo's threshold zoo / lazy / rate | updates zoo / lazy / rate | "
+        + " | ".join(h for _, h, _ in SB3_COLUMNS) + " |",
+        "|---|---|---|" + "---|" * len(SB3_COLUMNS),
     ]
+    losses = []
     for env, m in d["measured"].items():
         a = m["arms"]
         cells = [_sb3_cell(m["claims"].get(f"sb3.{comp}.{env}"), pct) for comp, _, pct in SB3_COLUMNS]
-        updates = " / ".join(format(a[k]["updates_mean"], ".0f") for k in ("zoo", "lazy", "rate") if k in a)
-        rows.append(f"| {env} | {updates} | " + " | ".join(cells) + " |")
+        ks = [k for k in ("zoo", "lazy", "rate") if k in a]
+        updates = " / ".join(format(a[k]["updates_mean"], ".0f") for k in ks)
+        solved = " / ".join(f"{a[k].get('solved', '–')}/{a[k].get('n', '–')}" for k in ks)
+        rows.append(f"| {env} | {solved} | {updates} | " + " | ".join(cells) + " |")
+        if all("solved" in a.get(k, {}) for k in ("zoo", "lazy")) and a["lazy"]["solved"] < a["zoo"]["solved"]:
+            losses.append(f"{env} ({a['zoo']['solved']}/{a['zoo']['n']} → {a['lazy']['solved']}/{a['lazy']['n']})")
+    if losses:
+        rows += ["", f"**Where lazy reaches the zoo's threshold in fewer seeds than the zoo:** {', '.join(losses)}."]
+    if not any("train_s" in v for m in d["measured"].values() for v in m["arms"].values()):
+        rows += ["", "This record predates A70: it stores per-seed final returns but not each seed's `train_s` "
+                 "and `updates`, and its wall and updates estimates are means of per-seed ratios (a rerun of "
+                 "`experiments/beyond_sb3.py` stores both and estimates the change of the mean)."]  # fmt: skip
     if d.get("not_run"):
         rows += ["", f"Not run by the declared deadline (register A61): {', '.join(d['not_run'])}."]
     return "\n".join(rows + _sb3_level_change(root, d, level))
@@ -973,6 +1185,7 @@ def block_figure(root: Path, stem: str | None) -> str:
 BLOCKS: dict[str, Block] = {
     "answer": Block(block_answer, (POOLED,)),
     "primary": Block(block_primary, (POOLED, SET_A, SET_B)),
+    "sensitivity": Block(block_sensitivity, (POOLED,)),
     "run-times": Block(block_run_times, tuple(RUN_SUMMARIES.values())),
     "verdicts": Block(block_verdicts, ("expectations/full.json",)),
     "thresholds": Block(block_thresholds, ("expectations/full.json",)),
@@ -981,6 +1194,7 @@ BLOCKS: dict[str, Block] = {
     "powered-protocol": Block(block_powered_protocol, (SET_A, SET_B)),
     "cost-model": Block(block_cost_model, ("expectations/full.json",)),
     "speed": Block(block_speed, ("expectations/bench.json", "expectations/unit_costs.json")),
+    "profile": Block(block_profile, ("expectations/profile.json",)),
     "beyond": Block(
         block_beyond,
         (

@@ -17,6 +17,7 @@ import argparse
 import concurrent.futures as cf
 import json
 import multiprocessing as mp
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -28,7 +29,7 @@ import numpy as np
 from paper_repro.argtypes import usable_cores
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.core.paths import EXPECTATIONS, require_checkout
-from paper_repro.store.cache import ResultStore, write_atomic
+from paper_repro.store.cache import ResultStore, run_key, write_atomic
 from paper_repro.store.provenance import code_version, provenance, registry_hash
 from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.claims import CLAIMS, Measurement
@@ -37,7 +38,7 @@ from paper_repro.study.report import print_measurements, verdict_table
 from paper_repro.study.report_blocks import regenerate
 from paper_repro.study.rules import decide, decide_families
 from paper_repro.study.runner import RunSpec
-from paper_repro.study.scales import SWEEP_ORDER_SEED
+from paper_repro.study.scales import CONTROLS, SWEEP_ORDER_SEED
 
 __all__ = [
     "analyse",
@@ -53,33 +54,51 @@ __all__ = [
 
 
 def calibration_runs(ctx: Context) -> list[RunSpec]:
-    """The traditional runs of the calibration seeds, per maze: T is read from them (Fig 4)."""
-    return [ctx.spec(m, "traditional", s) for m in ctx.protocol.mazes for s in ctx.protocol.calibration_seeds]
-
-
-def matching_runs(ctx: Context) -> list[RunSpec]:
-    """The lazy and combined runs of the calibration seeds (with T): the matched controls' N is
-    their realised interval (A33)."""
+    """The traditional runs of every calibration draw's seeds, per maze: each draw's T is read from
+    its own (Fig 4, A65); the first draw's record the Fig 4/9 signals (A63)."""
     p = ctx.protocol
     return [
-        ctx.spec(m, method, s, **ctx.method_overrides(method, m))
+        ctx.spec(m, "traditional", s, **({"record_signals": True} if d == 0 else {}))
         for m in p.mazes
-        for method in ("lazy", "combined")
-        for s in p.calibration_seeds
+        for d, block in enumerate(p.calibration_blocks())
+        for s in block
     ]
 
 
-def arms(ctx: Context, maze: str) -> list[tuple[str, dict[str, Any]]]:
-    """Every arm a reproduction runs on ``maze``: (method, overrides). The lazy arms carry T,
-    calibrated on the calibration runs."""
-    from paper_repro.study.scales import CONTROLS
+def matching_runs(ctx: Context) -> list[RunSpec]:
+    """The lazy methods' runs on the calibration seeds, with their draw's T: the combined ones of the
+    first draw, which Fig 9 reads (A63), and, where the scale runs a matched control, the lazy and
+    combined runs of every draw, whose realised interval is its N (A33)."""
+    p = ctx.protocol
+    matched = any(CONTROLS[c][2] == "matched" for c in p.controls)
+    out: list[RunSpec] = []
+    for m in p.mazes:
+        for d, block in enumerate(p.calibration_blocks()):
+            for method in ("lazy", "combined"):
+                if not (matched or (d == 0 and method == "combined")):
+                    continue
+                signals = {"record_signals": True} if d == 0 else {}
+                out += [ctx.spec(m, method, s, **signals, **ctx.method_overrides(method, m, draw=d)) for s in block]
+    return out
 
-    sweep = [("traditional", {"train_every": n}) for n in ctx.protocol.sweep_n if n > 1]
-    lazy = [(m, ctx.method_overrides(m, maze)) for m in ("lazy", "combined")]
-    followed = [(m, ctx.followed_overrides(m, maze)) for m in ("lazy", "combined")]
-    controls = [ctx.control_arm(c, maze) for c in CONTROLS]
+
+def arms(ctx: Context, maze: str, seed: int) -> list[tuple[str, dict[str, Any]]]:
+    """Every arm a reproduction runs on ``maze`` for evaluation ``seed``: (method, overrides). The
+    lazy arms carry the T of the seed's calibration draw (A65); the step sweep and the controls are
+    the scale's (A69); on the why's maze, lazy followed at T times each of the scale's factors (A68)."""
+    from paper_repro.study.scales import WHY_MAZE
+
+    p = ctx.protocol
+    sweep = [("traditional", {"train_every": n}) for n in p.sweep_n if n > 1]
+    lazy = [(m, ctx.method_overrides(m, maze, seed=seed)) for m in ("lazy", "combined")]
+    followed = [(m, {**ctx.method_overrides(m, maze, seed=seed), **ctx.follow_budget}) for m in ("lazy", "combined")]
+    controls = [ctx.control_arm(c, maze, seed) for c in p.controls]
+    why = [
+        ("lazy", {**ctx.method_overrides("lazy", maze, seed=seed, t_factor=f), **ctx.follow_budget})
+        for f in (p.why_factors if maze == WHY_MAZE else ())
+    ]
     out: list[tuple[str, dict[str, Any]]] = []
-    for a in [("traditional", {}), ("norep", {}), *sweep, *lazy, *followed, *controls]:
+    for a in [("traditional", {}), ("norep", {}), *sweep, *lazy, *followed, *controls, *why]:
         if a not in out:  # a control may coincide with a step-sweep arm
             out.append(a)
     return out
@@ -94,15 +113,19 @@ def sweep_order(ctx: Context) -> list[RunSpec]:
     order: list[RunSpec] = []
     for i in rng.permutation(len(blocks)):
         maze, seed = blocks[i]
-        block = arms(ctx, maze)
+        block = arms(ctx, maze, seed)
         order += [ctx.spec(maze, block[j][0], seed, **block[j][1]) for j in rng.permutation(len(block))]
     return order
 
 
 def yoked_runs(ctx: Context) -> list[RunSpec]:
     """The yoked controls (A55): each trains at its seed's followed lazy run's realised rate, so
-    they run after the sweep, in the sweep's order of the (maze, seed) blocks."""
-    return [s for maze in ctx.protocol.mazes for s in ctx.yoked_specs(maze) if s is not None]
+    they run after the sweep; on the why's maze one per T factor of the dose-response too (A68)."""
+    from paper_repro.study.scales import WHY_MAZE
+
+    p = ctx.protocol
+    factors = {m: (1.0, *(p.why_factors if m == WHY_MAZE else ())) for m in p.mazes}
+    return [s for m in p.mazes for f in factors[m] for s in ctx.yoked_specs(m, f) if s is not None]
 
 
 def reproduction_runs(ctx: Context) -> list[RunSpec]:
@@ -162,9 +185,52 @@ def analyse(
         _FORKED = None
 
 
+def calibration_record(ctx: Context) -> dict[str, Any]:
+    """The calibration draws (A65): per maze, each draw's seeds, its T and the evaluation seeds it
+    serves (``thresholds`` keeps the first draw's T, the one the figures show)."""
+    p = ctx.protocol
+    return {
+        "draws": {
+            m: [
+                {"seeds": list(block), "threshold": ctx.threshold(m, draw=d), "serves": list(p.served_by(m, d))}
+                for d, block in enumerate(p.calibration_blocks())
+            ]
+            for m in p.mazes
+        }
+    }
+
+
+def load_average() -> list[float] | None:
+    """The machine's 1, 5 and 15 minute load averages (None where the OS has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
+
+
+def run_costs(ctx: Context) -> dict[str, Any]:
+    """What the runs of an invocation cost, from their counters and their run files: the training and
+    evaluation clocks summed over runs, the episodes, and the bytes of the run store."""
+    store, version = ResultStore(ctx.results_dir, writable=False), code_version()
+    runs = list(ctx.results.values())
+    train = sum(float(r.counters.get("wall_time_s") or 0.0) for r in runs)
+    evaluation = sum(float(r.counters.get("eval_time_s") or 0.0) for r in runs)
+    episodes = sum(int(r.counters.get("episodes") or 0) for r in runs)
+    size = 0
+    for r in runs:
+        path = store.path_for(run_key(r.config, r.seed, version))
+        size += path.stat().st_size if path.is_file() else 0
+    return {
+        "runs": len(runs), "training_s": train, "evaluation_s": evaluation,
+        "evaluation_share": evaluation / (train + evaluation) if train + evaluation > 0 else None,
+        "episodes": episodes, "store_bytes": size, "store_bytes_per_episode": size / episodes if episodes else None,
+    }  # fmt: skip
+
+
 def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     """Every experiment on one context; writes summary.json and verdicts.md in the results dir."""
     t0 = time.perf_counter()
+    load_at_start = load_average()
     # Every run first (offline: loaded, or MissingRuns before anything is drawn): the calibration
     # runs, which T comes from, then every evaluation run in one randomised sweep.
     ctx.run(calibration_runs(ctx), desc="calibration runs")
@@ -187,12 +253,14 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "mazes": list(ctx.protocol.mazes),
         "protocol": {"overrides": dict(ctx.protocol.overrides), "sweep_n": list(ctx.protocol.sweep_n)},
         "thresholds": {m: ctx.threshold(m) for m in ctx.protocol.mazes},
+        "calibration": calibration_record(ctx),
         "total_wall_time_s": elapsed,
         "offline": ctx.offline,
         "code_version": code_version(),
         "claims_registry": registry_hash(),
         "calibration_seeds": list(ctx.protocol.calibration_seeds),
-        "provenance": provenance(),
+        "provenance": {**provenance(), "load_average": {"start": load_at_start, "end": load_average()}},
+        "run_costs": run_costs(ctx),
         "failures": [s.label for s in ctx.failures],
         "claims": {m.claim: m.to_dict() for m in measurements},
         "reports": json_safe(reports),

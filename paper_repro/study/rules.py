@@ -64,9 +64,28 @@ from collections.abc import Callable
 from typing import Any
 
 from paper_repro.study import verdicts as labels
-from paper_repro.study.claims import CLAIMS, FAMILY_ALPHA, SB3_ALPHA, Claim, Measurement
+from paper_repro.study.claims import (
+    BORDERLINE,
+    CLAIMS,
+    FAMILY_ALPHA,
+    NO_LOSS_FAMILIES,
+    NOT_INFORMATIVE,
+    SB3_ALPHA,
+    Claim,
+    Measurement,
+)
 
-__all__ = ["RULES", "decide", "decide_families", "sb3_labels", "sb3_level", "step_sweep_tests"]
+__all__ = [
+    "RULES",
+    "decide",
+    "decide_families",
+    "family_labels",
+    "monte_carlo_labels",
+    "sb3_labels",
+    "sb3_level",
+    "step_sweep_tests",
+    "yoked_label",
+]
 
 
 # -- the rules --------------------------------------------------------------------------------------
@@ -231,11 +250,14 @@ def _interval(c: Claim, m: Measurement) -> str:
 
 def _yoked(c: Claim, m: Measurement) -> str:
     """The yoked control: ``adaptive faster`` (95 % CI below 0), ``control faster`` (above), else
-    ``no difference detected`` (no equivalence zone is claimed: A55)."""
-    lo, hi = m.ci_low, m.ci_high
-    if not (_fin(lo) and _fin(hi)):
-        return "inconclusive"
-    return "adaptive faster" if hi < 0 else "control faster" if lo > 0 else "no difference detected"
+    ``no difference detected`` (no equivalence zone is claimed: A55); under every bootstrap seed of
+    ``details.monte_carlo.ci`` (A64), ``borderline`` where they differ."""
+    cis = (m.details.get("monte_carlo") or {}).get("ci") or [(m.ci_low, m.ci_high)]
+    got = [yoked_label(tuple(ci)) for ci in cis]
+    if "monte_carlo" in m.details:
+        m.details["monte_carlo"].update(bootstrap_seeds=len(got), agreement=max(got.count(g) for g in got) / len(got),
+                                        labels={"verdict": {g: got.count(g) for g in dict.fromkeys(got)}})  # fmt: skip
+    return got[0] if len(set(got)) == 1 else BORDERLINE
 
 
 RULES["interval"] = _interval
@@ -248,52 +270,120 @@ def decide(m: Measurement) -> str:
     for multiplicity: secondary), beside its verdict."""
     c = CLAIMS[m.claim]
     m.verdict = RULES[c.rule](c, m)
-    if not c.primary and _fin(m.ci_low) and _fin(m.ci_high) and c.unit == "%":
+    if c.family is None and _fin(m.ci_low) and _fin(m.ci_high) and c.unit == "%":
         m.direction = labels.direction((m.ci_low, m.ci_high))
         if isinstance(c.paper, (int, float)) and c.tolerance is not None and c.rule == "effect":
             m.size = labels.size((m.ci_low, m.ci_high), float(c.paper), c.tolerance)
     return m.verdict
 
 
-def decide_families(measurements: list[Measurement], alpha: float = FAMILY_ALPHA) -> None:
-    """The labels of every primary claim, family by family (register A56).
+def family_labels(rows: dict[str, dict[str, Any]], alpha: float = FAMILY_ALPHA) -> dict[str, tuple[Any, ...]]:
+    """The (direction, size, equivalence) labels of one family's claims under one bootstrap seed.
 
-    ``direction`` is ``decrease`` / ``increase`` where Holm's step-down test over the family rejects
-    "no change" (each claim's p-value is ``details["p_value"]``, the bootstrap p-value dual to its
-    percentile CI, so a rejection is the CI at the claim's Holm level lying on one side of 0), else
-    ``undetermined``. ``size`` is read from the CI at the Bonferroni level ``1 - alpha / m``
-    (``details["ci_family"]``), against the paper's value ± the tolerance; None without a paper
-    value. A no-loss claim's ``equivalence`` is ``no loss`` when that CI's lower end lies above
-    minus its margin, ``loss`` when its upper end lies below it, else ``undetermined``. ``verdict``
-    then holds the labels as one string, so ``check`` compares them."""
+    ``rows``: per claim id ``{"estimate", "p_value", "ci_family", "informative"}``. ``direction`` is
+    ``decrease`` / ``increase`` where Holm's step-down test over the family rejects "no change" (the
+    p-value is the bootstrap p-value dual to the claim's percentile CI, so a rejection is the CI at
+    the claim's Holm level lying on one side of 0), else ``undetermined``. ``size`` is read from the
+    CI at the Bonferroni level ``1 - alpha / m`` (``ci_family``) against the paper's value ± the
+    tolerance; None without a paper value. A no-loss claim's ``equivalence`` is ``no loss`` when that
+    CI's lower end lies above minus its margin, ``loss`` when its upper end lies below it, ``not
+    informative`` where the traditional arm succeeds too rarely for the comparison to say anything
+    (``informative`` False, A67), else ``undetermined``."""
+    p = {cid: (r["p_value"] if _fin(r["p_value"]) else math.nan) for cid, r in rows.items()}
+    tested = labels.holm(p, alpha)
+    out: dict[str, tuple[Any, ...]] = {}
+    for cid, r in rows.items():
+        c = CLAIMS[cid]
+        direction = ("decrease" if r["estimate"] < 0 else "increase") if tested[cid]["reject"] and _fin(r["estimate"]) else labels.UNDETERMINED
+        lo, hi = r.get("ci_family") or (math.nan, math.nan)
+        size = equivalence = None
+        if c.family in NO_LOSS_FAMILIES:
+            margin = c.param("margin")
+            if not r.get("informative", True):
+                equivalence = NOT_INFORMATIVE
+            else:
+                equivalence = "no loss" if _fin(lo) and lo > -margin else "loss" if _fin(hi) and hi < -margin else labels.UNDETERMINED
+        elif isinstance(c.paper, (int, float)) and c.tolerance is not None:
+            size = labels.size((lo, hi), float(c.paper), c.tolerance) if _fin(lo) and _fin(hi) else labels.UNDETERMINED
+        out[cid] = (direction, size, equivalence, tested[cid]["p_adjusted"])
+    return out
+
+
+def monte_carlo_labels(per_seed: list[tuple[Any, ...]]) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    """The committed labels from one claim's labels under every bootstrap seed (A64): each kind of
+    label is the one every seed gave, else ``borderline``; with the record of what the seeds gave
+    (``agreement``: the share of seeds that gave the most frequent labels, 1 when all agree)."""
+    kinds = ("direction", "size", "equivalence")
+    committed = []
+    seen: dict[str, dict[str, int]] = {}
+    for i, kind in enumerate(kinds):
+        values = [row[i] for row in per_seed]
+        if values[0] is None:
+            committed.append(None)
+            continue
+        counts: dict[str, int] = {}
+        for v in values:
+            counts[v] = counts.get(v, 0) + 1
+        seen[kind] = counts
+        committed.append(values[0] if len(counts) == 1 else BORDERLINE)
+    triples = [tuple(row[:3]) for row in per_seed]
+    modal = max(set(triples), key=triples.count)
+    return tuple(committed), {
+        "bootstrap_seeds": len(per_seed),
+        "agreement": triples.count(modal) / len(per_seed),
+        "labels": seen,
+    }
+
+
+def decide_families(measurements: list[Measurement], alpha: float = FAMILY_ALPHA) -> None:
+    """The labels of every claim with a family (the primary ones and the why; register A56, A64),
+    family by family, under every bootstrap seed the claims were bootstrapped with
+    (``details.monte_carlo.p_value`` / ``.ci_family``, one entry a seed; a claim without them counts
+    its ``details.p_value`` / ``ci_family`` as its one seed): :func:`family_labels` per seed, then
+    :func:`monte_carlo_labels`. ``verdict`` then holds the labels as one string, so ``check`` compares
+    them; ``details.p_holm`` is the first seed's adjusted p-value, with the range over the seeds."""
     by_family: dict[str, list[Measurement]] = {}
     for m in measurements:
         c = CLAIMS[m.claim]
-        if c.primary:
-            assert c.family is not None
+        if c.family is not None:
             by_family.setdefault(c.family, []).append(m)
     for ms in by_family.values():
-        p = {m.claim: m.details.get("p_value", math.nan) for m in ms}
-        p = {k: (v if _fin(v) else math.nan) for k, v in p.items()}
-        tested = labels.holm(p, alpha)
+        seeds = {len((m.details.get("monte_carlo") or {}).get("p_value") or [None]) for m in ms}
+        if len(seeds) != 1:
+            raise ValueError(f"the claims of one family were bootstrapped under different numbers of seeds: {seeds}")
+        k = seeds.pop()
+        per_seed: dict[str, list[tuple[Any, ...]]] = {m.claim: [] for m in ms}
+        for i in range(k):
+            rows = {}
+            for m in ms:
+                mc = m.details.get("monte_carlo") or {}
+                rows[m.claim] = {
+                    "estimate": m.ours,
+                    "p_value": mc["p_value"][i] if "p_value" in mc else m.details.get("p_value", math.nan),
+                    "ci_family": mc["ci_family"][i] if "ci_family" in mc else m.details.get("ci_family"),
+                    "informative": m.details.get("informative", True),
+                }
+            for cid, got in family_labels(rows, alpha).items():
+                per_seed[cid].append(got)
         for m in ms:
-            c = CLAIMS[m.claim]
-            t = tested[m.claim]
-            m.details["p_holm"] = t["p_adjusted"]
+            (m.direction, m.size, m.equivalence), record = monte_carlo_labels(per_seed[m.claim])
+            adjusted = [row[3] for row in per_seed[m.claim] if _fin(row[3])]
+            m.details["p_holm"] = per_seed[m.claim][0][3]
             m.details["family_size"] = len(ms)
-            if t["reject"] and _fin(m.ours):
-                m.direction = "decrease" if m.ours < 0 else "increase"
-            else:
-                m.direction = "undetermined"
-            lo, hi = m.details.get("ci_family", (math.nan, math.nan))
-            if c.rule == "interval" and c.id.startswith("primary.no_loss"):
-                margin = c.param("margin")
-                m.equivalence = (
-                    "no loss" if _fin(lo) and lo > -margin else "loss" if _fin(hi) and hi < -margin else "undetermined"
-                )
-            elif isinstance(c.paper, (int, float)) and c.tolerance is not None:
-                m.size = labels.size((lo, hi), float(c.paper), c.tolerance) if _fin(lo) and _fin(hi) else "undetermined"
+            m.details["monte_carlo"] = {
+                **(m.details.get("monte_carlo") or {}), **record,
+                "p_holm_range": [min(adjusted), max(adjusted)] if adjusted else None,
+            }  # fmt: skip
             m.verdict = ", ".join(x for x in (m.direction, m.size, m.equivalence) if x is not None)
+
+
+def yoked_label(ci: tuple[float, float]) -> str:
+    """The yoked control's label from its 95 % CI (A55): ``adaptive faster`` (below 0), ``control
+    faster`` (above), else ``no difference detected``; ``inconclusive`` without a CI."""
+    lo, hi = ci
+    if not (_fin(lo) and _fin(hi)):
+        return "inconclusive"
+    return "adaptive faster" if hi < 0 else "control faster" if lo > 0 else "no difference detected"
 
 
 # -- the Stable-Baselines3 study's labels (register A61) ------------------------------------------------

@@ -38,7 +38,11 @@ __all__ = [
     "CONTROLS",
     "MAZE_IDS",
     "PAPER_MAZES",
+    "PAPER_SWEEP",
+    "POWERED_CALIBRATION_DRAWS",
+    "POWERED_CONTROLS",
     "POWERED_SEEDS",
+    "POWERED_SWEEP",
     "SB3_EXTENSION_DEADLINE_UTC",
     "SB3_FULL_DEADLINE_UTC",
     "SB3_LUNAR_EXTENSION_DEADLINE_UTC",
@@ -46,6 +50,8 @@ __all__ = [
     "SB3_SCALES",
     "SCALES",
     "SWEEP_ORDER_SEED",
+    "WHY_FACTORS",
+    "WHY_MAZE",
     "Protocol",
     "SB3Scale",
 ]
@@ -59,29 +65,69 @@ MAZE_IDS: dict[str, str] = {"10x10": "10", "15x15": "15", "20x20": "20"}
 SWEEP_ORDER_SEED = 20_261_215
 
 
+#: The step sweep of Fig 5 (the paper's N = 1..10) and the fixed N of the controls fixed2 / fixed6 (A33).
+PAPER_SWEEP: tuple[int, ...] = tuple(range(1, 11))
+#: The dose-response of the "why" (A68): lazy followed to the horizon at T times these factors, each
+#: with its yoked control, on :data:`WHY_MAZE` (factor 1 is the primary followed arm itself).
+WHY_FACTORS: tuple[float, ...] = (0.5, 2.0)
+WHY_MAZE = "15x15"
+
+
 @dataclass(frozen=True)
 class Protocol:
-    """What a scale runs. ``overrides`` apply to every run of the scale; T is calibrated on the
-    traditional runs of ``calibration_seeds``."""
+    """What a scale runs. ``overrides`` apply to every run of the scale. T (and the matched N) is
+    calibrated ``calibration_draws`` times, each on its own block of consecutive
+    ``calibration_seeds`` (:meth:`calibration_blocks`), and evaluation seed i of a maze takes block
+    i mod ``calibration_draws`` (:meth:`draw_of`, register A65)."""
 
     name: str
     seeds: tuple[int, ...]
     mazes: tuple[str, ...]
     sweep_n: tuple[int, ...]
     overrides: tuple[tuple[str, Any], ...] = ()
-    n_resamples: int = 9999
+    n_resamples: int = 19_999
+    """Resamples of every bootstrap whose interval decides a label (A64)."""
     calibration_seeds: tuple[int, ...] = CALIBRATION_SEEDS[:10]
+    calibration_draws: int = 1
+    """Independent calibrations of T, each on ``len(calibration_seeds) // calibration_draws`` seeds (A65)."""
     maze_seeds: tuple[tuple[str, int], ...] = ()
     """Mazes that run only the first n of ``seeds`` (the powered scale's per-maze counts)."""
+    controls: tuple[str, ...] = tuple(CONTROLS)
+    """The control arms of :data:`CONTROLS` the scale runs (A33, A69)."""
+    why_factors: tuple[float, ...] = ()
+    """The dose-response's T factors on :data:`WHY_MAZE` besides 1 (A68); () runs none."""
     reps: int = 2000
     """rliable's bootstrap replications (``experiments/aggregate_metrics.py``, descriptive). The quick
     scale (the plumbing, no claim reads it) draws 200: rliable's P(improvement) runs one
     Mann-Whitney test per task and replication, most of a quick reproduction's analysis time."""
 
+    def __post_init__(self) -> None:
+        if self.calibration_draws < 1 or len(self.calibration_seeds) % self.calibration_draws:
+            raise ValueError(
+                f"{len(self.calibration_seeds)} calibration seeds do not split into {self.calibration_draws} equal blocks"
+            )
+        unknown = set(self.controls) - set(CONTROLS)
+        if unknown:
+            raise ValueError(f"unknown control arms {sorted(unknown)}")
+
     def seeds_for(self, maze: str) -> tuple[int, ...]:
         """The evaluation seeds of ``maze``: the first n of ``seeds`` if ``maze_seeds`` names it."""
         n = dict(self.maze_seeds).get(maze)
         return self.seeds if n is None else self.seeds[:n]
+
+    def calibration_blocks(self) -> tuple[tuple[int, ...], ...]:
+        """The calibration seeds split into ``calibration_draws`` blocks of consecutive seeds."""
+        k = len(self.calibration_seeds) // self.calibration_draws
+        return tuple(self.calibration_seeds[d * k : (d + 1) * k] for d in range(self.calibration_draws))
+
+    def draw_of(self, maze: str, seed: int) -> int:
+        """The calibration draw evaluation ``seed`` of ``maze`` takes its T from: its index among the
+        maze's seeds, mod the number of draws (A65)."""
+        return self.seeds_for(maze).index(seed) % self.calibration_draws
+
+    def served_by(self, maze: str, draw: int) -> tuple[int, ...]:
+        """The evaluation seeds of ``maze`` that take their T from ``draw``."""
+        return tuple(s for i, s in enumerate(self.seeds_for(maze)) if i % self.calibration_draws == draw)
 
 
 #: The powered scale's seed counts (register A34): per maze, the smallest n at which a paired t-test
@@ -90,27 +136,38 @@ class Protocol:
 #: 1.71), 15x15 33 (0.93, 0.76), 20x20 9 (0.40, 0.47); at least 30 on every maze. Computed once from
 #: expectations/full.json before any powered run (REPRODUCE.md, "Powered scale").
 POWERED_SEEDS = {"10x10": 107, "15x15": 33, "20x20": 30}
+#: The powered sets' calibrations (A65): 5 draws of 10 seeds each, from the set's own pool.
+POWERED_CALIBRATION_DRAWS = 5
+#: What the powered sets run of the step sweep and the controls (A69): N = 1, 2 and 6 (the fixed
+#: controls), and the fixed controls only (the matched ones are superseded by the yoked control, A55).
+POWERED_SWEEP: tuple[int, ...] = (1, 2, 6)
+POWERED_CONTROLS: tuple[str, ...] = ("fixed6", "fixed2", "combined_fixed6")
+
 
 #: full = the paper's protocol; quick = the same artefacts on 3 seeds with a 30,000-step budget;
 #: powered = the full protocol on enough seeds (POWERED_SEEDS): set A = seeds 1000- calibrated on
-#: 10000-10009, set B (``powered_b``, disjoint) = seeds 2000- calibrated on its own 20000-20009.
-def _powered(name: str, first_seed: int, calibration_seeds: tuple[int, ...]) -> Protocol:
+#: 10000-10049 (5 draws), set B (``powered_b``, disjoint) = seeds 2000- calibrated on its own 20000-20049.
+def _powered(name: str, first_seed: int, pool: tuple[int, ...]) -> Protocol:
     """A powered seed set: :data:`POWERED_SEEDS` per maze from ``first_seed`` (A34), the paper's
-    protocol, T and N calibrated on its own ``calibration_seeds`` (A58)."""
+    protocol, T calibrated :data:`POWERED_CALIBRATION_DRAWS` times on its own ``pool`` (A58, A65),
+    with the dose-response of the why (A68) and without the arms no claim of it reads (A69)."""
     most = max(POWERED_SEEDS.values())
     return Protocol(
         name,
         tuple(range(first_seed, first_seed + most)),
         PAPER_MAZES,
-        tuple(range(1, 11)),
+        POWERED_SWEEP,
         (("min_episodes", 300),),
-        calibration_seeds=calibration_seeds,
+        calibration_seeds=pool[: 10 * POWERED_CALIBRATION_DRAWS],
+        calibration_draws=POWERED_CALIBRATION_DRAWS,
         maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < most),
+        controls=POWERED_CONTROLS,
+        why_factors=WHY_FACTORS,
     )
 
 
 SCALES: dict[str, Protocol] = {
-    "full": Protocol("full", tuple(range(10)), PAPER_MAZES, tuple(range(1, 11)), (("min_episodes", 300),)),
+    "full": Protocol("full", tuple(range(10)), PAPER_MAZES, PAPER_SWEEP, (("min_episodes", 300),)),
     "quick": Protocol(
         "quick",
         (0, 1, 2),
@@ -118,11 +175,13 @@ SCALES: dict[str, Protocol] = {
         (1, 2, 3, 4, 6, 8, 10),
         (("min_episodes", 300), ("max_env_steps", 30_000)),
         n_resamples=1999,
-        calibration_seeds=CALIBRATION_SEEDS[:3],
+        calibration_seeds=CALIBRATION_SEEDS[:6],
+        calibration_draws=2,
+        why_factors=WHY_FACTORS,
         reps=200,
     ),
-    "powered": _powered("powered", 1000, CALIBRATION_SEEDS[:10]),
-    "powered_b": _powered("powered_b", 2000, CALIBRATION_SEEDS_B[:10]),
+    "powered": _powered("powered", 1000, CALIBRATION_SEEDS),
+    "powered_b": _powered("powered_b", 2000, CALIBRATION_SEEDS_B),
 }
 
 

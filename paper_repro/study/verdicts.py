@@ -16,15 +16,11 @@ hit its budget unsolved, ``values`` its count there).
 
 Bootstrap
 ---------
-:func:`stratified_bootstrap` is the one resampling engine: every stratum (a maze, or a maze × arm
-for independent arms) is resampled with replacement on its own, rows of a stratum (a seed's pair, a
-seed's run) staying together, and a statistic over all strata is recomputed per resample. It is
-``scipy.stats.bootstrap`` with one index array per stratum as the samples (``paired=False``
-resamples each sample independently: exactly the stratified bootstrap), so the interval is scipy's
-BCa (jackknife acceleration over every stratum), with the percentile interval of the same bootstrap
-distribution where BCa is undefined (:func:`paper_repro.stats.paired.bootstrap_interval`). rliable's
-``StratifiedBootstrap`` is not used: its runs × tasks matrix needs equal runs per task, and it draws
-from numpy's global generator. Randomness only from an explicit seed or
+Every interval here is drawn by the package's one resampling engine, :mod:`paper_repro.stats.resampling`
+(:func:`~paper_repro.stats.resampling.resample_rows`: every stratum, a maze or a maze × arm for
+independent arms, resampled with replacement on its own, a seed's rows staying together; scipy's
+BCa interval, the percentile interval where BCa is undefined), and is one
+:class:`~paper_repro.stats.resampling.Estimate`. Randomness only from an explicit seed or
 :class:`numpy.random.Generator`.
 
 Which correction for labels
@@ -46,13 +42,13 @@ CI) it is approximate, and the CI decides.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Hashable, Mapping, Sequence
-from typing import Any, NamedTuple
+from collections.abc import Hashable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from paper_repro.stats.paired import SeedLike, bootstrap_interval
+from paper_repro.stats.resampling import Estimate, SeedLike, resample_rows, undefined
 from paper_repro.stats.survival import _arm, _drop_nan, _rmst_rows, rmst
 
 __all__ = [
@@ -71,7 +67,6 @@ __all__ = [
     "replication",
     "rmst_at_tau",
     "size",
-    "stratified_bootstrap",
     "stratified_relative_change",
     "stratified_rmst_difference",
     "transfers",
@@ -81,14 +76,6 @@ UNDETERMINED = "undetermined"
 DIRECTIONS = ("decrease", "increase", UNDETERMINED)
 SIZES = ("as paper", "larger", "smaller", UNDETERMINED)
 MATCHES = ("matched", "not matched", UNDETERMINED)
-
-
-class Estimate(NamedTuple):
-    """A point estimate and its CI; unpacks as ``(estimate, lo, hi)``."""
-
-    estimate: float
-    lo: float
-    hi: float
 
 
 # --------------------------------------------------------------------------- labels
@@ -243,87 +230,10 @@ def bonferroni_level(m: int, alpha: float = 0.05) -> float:
     return 1.0 - alpha / m
 
 
-# --------------------------------------------------------------------------- stratified bootstrap
+# --------------------------------------------------------------------------- stratified statistics
 
 
 Strata = Mapping[Hashable, Sequence[ArrayLike]]
-
-
-def _stratum(cols: Sequence[ArrayLike], key: Hashable) -> tuple[np.ndarray, ...]:
-    """Equal-length 1-D columns of one stratum, rows with a NaN in any float column dropped."""
-    arrays = tuple(np.asarray(c) for c in cols)
-    if not arrays:
-        raise ValueError(f"stratum {key!r} has no columns")
-    n = arrays[0].shape
-    for a in arrays:
-        if a.ndim != 1 or a.shape != n:
-            raise ValueError(
-                f"stratum {key!r}: columns must be 1-D of equal length, got {[x.shape for x in arrays]}"
-            )
-    keep = np.ones(n, dtype=bool)
-    for a in arrays:
-        if np.issubdtype(a.dtype, np.floating):
-            keep &= ~np.isnan(a)
-    return tuple(a[keep] for a in arrays)
-
-
-def stratified_bootstrap(
-    strata: Strata,
-    statistic: Callable[[dict[Hashable, tuple[np.ndarray, ...]]], ArrayLike],
-    *,
-    n_resamples: int = 9999,
-    confidence: float = 0.95,
-    seed: SeedLike = 0,
-    method: str = "BCa",
-    batch: int | None = None,
-) -> Estimate:
-    """A statistic over strata and its stratified-bootstrap CI (rows resampled within each stratum).
-
-    Parameters
-    ----------
-    strata : mapping
-        ``{key: (col_1, ..., col_c)}``: per stratum, equal-length 1-D columns whose row i is one
-        resampling unit (e.g. a maze's ``(baseline, treatment)`` per seed: the pair stays paired).
-        Strata may differ in length. A row with a NaN in any float column is dropped.
-    statistic : callable
-        ``statistic({key: (col_1[idx], ..., col_c[idx])})``: each column arrives indexed by the
-        same resampled rows, of shape ``(..., n_key)`` (leading batch axes shared by every
-        stratum); it returns an array of the leading shape (reduce over the last axis).
-    n_resamples, confidence, seed, batch
-        As in ``scipy.stats.bootstrap`` (``batch`` bounds the resamples evaluated at once).
-    method : {"BCa", "percentile", "basic"}
-        scipy's interval; BCa falls back to the percentile interval where it is undefined.
-
-    Returns
-    -------
-    Estimate
-        ``statistic`` of the data, and the CI; the CI is ``(nan, nan)`` if a stratum has fewer
-        than 2 rows, the estimate NaN if a stratum is empty.
-    """
-    if not strata:
-        raise ValueError("no strata")
-    keys = list(strata)
-    data = {k: _stratum(strata[k], k) for k in keys}
-    sizes = [data[k][0].size for k in keys]
-    if min(sizes) == 0:
-        return Estimate(math.nan, math.nan, math.nan)
-    point = float(np.asarray(statistic(data)))
-
-    def on_indices(*idx: np.ndarray, axis: int = -1) -> np.ndarray:
-        return np.asarray(
-            statistic(
-                {
-                    k: tuple(c[np.asarray(i, dtype=np.intp)] for c in data[k])
-                    for k, i in zip(keys, idx, strict=True)
-                }
-            )
-        )
-
-    ci = bootstrap_interval(
-        tuple(np.arange(n) for n in sizes), on_indices, confidence=confidence, n_resamples=n_resamples, seed=seed,
-        method=method, vectorized=True, batch=batch,
-    )  # fmt: skip
-    return Estimate(point, ci.low, ci.high)
 
 
 def _paired_strata(baseline: Mapping[Hashable, ArrayLike], treatment: Mapping[Hashable, ArrayLike]) -> Strata:
@@ -354,7 +264,7 @@ def stratified_relative_change(
     The statistic is ``mean_k(mean(treatment_k) / mean(baseline_k) - 1)`` (the paper's statistic
     per maze, averaged with equal weight per maze, whatever its number of seeds). ``baseline[k]``
     and ``treatment[k]`` are per-seed arrays of maze k in the same seed order; seed pairs are
-    resampled within each maze independently (:func:`stratified_bootstrap`, BCa). A maze whose
+    resampled within each maze independently (:func:`~paper_repro.stats.resampling.resample_rows`, BCa). A maze whose
     baseline mean is 0 gives a NaN estimate.
     """
     strata = _paired_strata(baseline, treatment)
@@ -366,8 +276,8 @@ def stratified_relative_change(
     for b, t in strata.values():
         keep = ~(np.isnan(b) | np.isnan(t))
         if keep.any() and np.mean(b[keep]) == 0:  # the maze's relative change is undefined
-            return Estimate(math.nan, math.nan, math.nan)
-    return stratified_bootstrap(
+            return undefined()
+    return resample_rows(
         strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
     )
 
@@ -449,7 +359,7 @@ def p_faster_ci(
 
     n_max = max(a[0].size for pair in arms.values() for a in pair)
     batch = max(1, 4_000_000 // max(1, n_max * n_max))  # bounds the (batch, n_x, n_y) pair arrays
-    return stratified_bootstrap(
+    return resample_rows(
         strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method, batch=batch
     )
 
@@ -515,7 +425,7 @@ def stratified_rmst_difference(
             if keep.any():
                 rmst(v[keep], c[keep], taus[k])  # raises if the data do not reach tau
         if relative and keep.any() and rmst(b[keep], cb[keep], taus[k]) == 0:
-            return Estimate(math.nan, math.nan, math.nan)
+            return undefined()
 
     def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
         per = []
@@ -525,7 +435,7 @@ def stratified_rmst_difference(
             per.append(rt / rb if relative else rt - rb)
         return np.mean(per, axis=0) - (1.0 if relative else 0.0)
 
-    return stratified_bootstrap(
+    return resample_rows(
         strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
     )
 
@@ -569,18 +479,19 @@ def replication(
     }
 
 
+#: Labels that say nothing was settled: a flip between one of them and a settled label is ``soft``.
+INDEFINITE = (UNDETERMINED, "borderline", "not informative", "no difference detected", "inconclusive")
+
+
 def flip(label_a: str, label_b: str) -> str:
-    """How a label changed between two seed sets: ``"hard"`` if both are definite (not
-    ``"undetermined"``) and differ (e.g. "decrease" vs "increase", "as paper" vs "smaller"),
-    ``"soft"`` if exactly one is definite, ``"none"`` if they are equal. Both labels must come from
-    the same vocabulary (:data:`DIRECTIONS` or :data:`SIZES`)."""
-    if not any(label_a in v and label_b in v for v in (DIRECTIONS, SIZES)):
-        raise ValueError(f"labels {label_a!r} and {label_b!r} are not from one of {DIRECTIONS}, {SIZES}")
+    """How a label changed between two seed sets: ``"hard"`` if both are definite (not in
+    :data:`INDEFINITE`) and differ (e.g. "decrease" vs "increase", "loss" vs "no loss", "adaptive
+    faster" vs "control faster"), ``"soft"`` if they differ and at least one is indefinite, ``"none"``
+    if they are equal (register A58; the rule ``pool`` has applied to every label kind, the no-loss
+    and yoked labels included, since its pooled results, disclosed in REPRODUCE.md)."""
     if label_a == label_b:
         return "none"
-    if UNDETERMINED in (label_a, label_b):
-        return "soft"
-    return "hard"
+    return "soft" if label_a in INDEFINITE or label_b in INDEFINITE else "hard"
 
 
 def transfers(time_saved_ci: Sequence[float], p_improvement_ci: Sequence[float]) -> dict[str, bool]:

@@ -1,0 +1,496 @@
+"""The package's resampling engine: every bootstrap of its statistics is drawn here.
+
+Two doors, one module:
+
+* :func:`bootstrap` is the **stratified, optionally clustered bootstrap** of any statistic of weighted
+  rows: every stratum (a maze, a maze × seed set, a maze × arm) is resampled on its own; within a
+  stratum the rows (a seed's pair, a run) are drawn with replacement, or, with ``clusters``, first the
+  clusters (a calibration draw and the seeds it serves) with replacement and then the rows within
+  each drawn cluster (a two-level bootstrap: the calibration's variance inside the CI). A resample is
+  a matrix of counts, how often each row was drawn (``(resamples, rows)`` per stratum), so a
+  statistic is a weighted one (:func:`weighted_mean`, :func:`paired_change`, :func:`km_rmst`,
+  :func:`median_event`) and every design takes the same statistic. It returns an :class:`Estimate`:
+  the point estimate, the percentile CI, the bootstrap distribution, its standard error, and the
+  two-sided p-value dual to the percentile CI (the CI at level ``1 - a`` excludes the null exactly
+  when ``p < a``).
+* :func:`bootstrap_interval` / :func:`bootstrap_ci` are the package's one call of
+  ``scipy.stats.bootstrap``, for one sample or equal-length paired samples (BCa), the secondary
+  claims' single-stratum intervals.
+
+Randomness only from an explicit seed or :class:`numpy.random.Generator`; a resample's counts are
+drawn in batches of :data:`BATCH` from one generator, so the result depends on the seed alone.
+rliable's ``StratifiedBootstrap`` is not used: it needs equal runs per task and draws from numpy's
+global generator.
+
+The labels the package reads off these intervals are repeated under several bootstrap seeds
+(``paper_repro.study.claims.MONTE_CARLO_SEEDS``, ``paper_repro.study.rules``): a label is definite
+only when every seed gives it.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Hashable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import stats
+
+__all__ = [
+    "BATCH",
+    "BootstrapInterval",
+    "Estimate",
+    "SeedLike",
+    "bootstrap",
+    "bootstrap_ci",
+    "bootstrap_interval",
+    "km_rmst",
+    "median_event",
+    "paired_change",
+    "percentile_interval",
+    "resample_counts",
+    "resample_rows",
+    "undefined",
+    "weighted_mean",
+]
+
+SeedLike = int | np.random.Generator
+Weights = Mapping[Hashable, np.ndarray]
+#: Resamples drawn and evaluated at once (bounds the count matrices in memory).
+BATCH = 2000
+
+
+def _rng(seed: SeedLike) -> np.random.Generator:
+    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+
+# --------------------------------------------------------------------------- the estimate
+
+
+def percentile_interval(distribution: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The percentile interval of a bootstrap distribution (its finite values) at ``confidence``."""
+    d = np.asarray(distribution, dtype=float)
+    d = d[np.isfinite(d)]
+    if d.size == 0:
+        return (math.nan, math.nan)
+    a = (1.0 - confidence) / 2.0
+    lo, hi = np.quantile(d, [a, 1.0 - a])
+    return (float(lo), float(hi))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A statistic of the data and its bootstrap: ``ci`` is the percentile interval at ``confidence``,
+    :meth:`interval` the one at any other level, :meth:`p_value` the two-sided p-value dual to them.
+    ``defined`` is the share of resamples where the statistic is finite (the others are left out)."""
+
+    estimate: float
+    ci: tuple[float, float]
+    confidence: float
+    n: int
+    n_resamples: int
+    distribution: np.ndarray = field(repr=False, compare=False)
+
+    @property
+    def standard_error(self) -> float:
+        d = self.distribution[np.isfinite(self.distribution)]
+        return float(np.std(d, ddof=1)) if d.size > 1 else math.nan
+
+    @property
+    def defined(self) -> float:
+        return float(np.mean(np.isfinite(self.distribution))) if self.distribution.size else math.nan
+
+    @property
+    def lo(self) -> float:
+        return self.ci[0]
+
+    @property
+    def hi(self) -> float:
+        return self.ci[1]
+
+    def __iter__(self) -> Any:
+        """Unpacks as ``(estimate, lo, hi)``."""
+        return iter((self.estimate, *self.ci))
+
+    def interval(self, confidence: float) -> tuple[float, float]:
+        return percentile_interval(self.distribution, confidence)
+
+    def p_value(self, null: float = 0.0) -> float:
+        """``min(1, 2 min(P*(d <= null), P*(d >= null)))`` over the finite bootstrap values ``d``:
+        the interval at level ``1 - a`` excludes ``null`` exactly when this is below ``a``."""
+        d = self.distribution[np.isfinite(self.distribution)]
+        if d.size == 0 or not math.isfinite(self.estimate):
+            return math.nan
+        return float(min(1.0, 2.0 * min(np.mean(d <= null), np.mean(d >= null))))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "estimate": self.estimate, "ci": list(self.ci), "confidence": self.confidence, "n": self.n,
+            "n_resamples": self.n_resamples, "standard_error": self.standard_error, "defined": self.defined,
+        }  # fmt: skip
+
+
+def _empty(estimate: float, n: int, confidence: float) -> Estimate:
+    return Estimate(estimate, (math.nan, math.nan), confidence, n, 0, np.empty(0))
+
+
+def undefined(estimate: float = math.nan, *, confidence: float = 0.95) -> Estimate:
+    """An estimate without an interval (a statistic undefined on the data, or too few rows)."""
+    return _empty(estimate, 0, confidence)
+
+
+# --------------------------------------------------------------------------- the resamples
+
+
+def _row_counts(rows: np.ndarray, n: int, valid: np.ndarray | None = None) -> np.ndarray:
+    """``(b, n)`` counts of the row indices ``rows`` (b, k) drawn per resample (``valid`` masks draws)."""
+    b = rows.shape[0]
+    flat = (rows + n * np.arange(b)[:, None]).ravel()
+    w = None if valid is None else valid.ravel().astype(np.float64)
+    return np.bincount(flat, weights=w, minlength=b * n).reshape(b, n).astype(np.int32)
+
+
+def resample_counts(
+    sizes: Mapping[Hashable, int],
+    n_resamples: int,
+    rng: np.random.Generator,
+    clusters: Mapping[Hashable, ArrayLike] | None = None,
+) -> dict[Hashable, np.ndarray]:
+    """Per stratum, a ``(n_resamples, rows)`` int array of how often each row was drawn.
+
+    Without a cluster labelling the stratum's n rows are drawn n times with replacement. With
+    ``clusters[key]`` (one label per row) the stratum's G clusters are drawn G times with
+    replacement, and each drawn cluster's m rows m times with replacement within it (a cluster drawn
+    twice is resampled twice): the two-level bootstrap, blocks then rows."""
+    out: dict[Hashable, np.ndarray] = {}
+    for key, n in sizes.items():
+        labels = None if clusters is None or key not in clusters else np.asarray(clusters[key])
+        if labels is None or len(np.unique(labels)) <= 1:
+            out[key] = _row_counts(rng.integers(0, n, size=(n_resamples, n)), n)
+            continue
+        if labels.shape != (n,):
+            raise ValueError(f"stratum {key!r}: {labels.shape} cluster labels for {n} rows")
+        _, cluster_of = np.unique(labels, return_inverse=True)
+        order = np.argsort(cluster_of, kind="stable")  # rows grouped by cluster
+        size = np.bincount(cluster_of)
+        offset = np.concatenate([[0], np.cumsum(size)[:-1]])
+        g, widest = size.size, int(size.max())
+        picks = rng.integers(0, g, size=(n_resamples, g))
+        counts = np.zeros((n_resamples, n), dtype=np.int32)
+        for j in range(g):
+            c = picks[:, j]
+            m = size[c]
+            local = np.floor(rng.random((n_resamples, widest)) * m[:, None]).astype(np.int64)
+            valid = np.arange(widest)[None, :] < m[:, None]
+            rows = order[np.minimum(offset[c][:, None] + local, n - 1)]
+            counts += _row_counts(rows, n, valid)
+        out[key] = counts
+    return out
+
+
+def bootstrap(
+    sizes: Mapping[Hashable, int],
+    statistic: Callable[[Weights], ArrayLike],
+    *,
+    clusters: Mapping[Hashable, ArrayLike] | None = None,
+    n_resamples: int = 9999,
+    confidence: float = 0.95,
+    seed: SeedLike = 0,
+) -> Estimate:
+    """A statistic of weighted rows over strata and its stratified (two-level with ``clusters``)
+    bootstrap.
+
+    ``sizes``: rows per stratum. ``statistic(weights)`` takes ``{key: (b, rows) counts}`` for every
+    stratum and returns ``(b,)`` values; the point estimate is its value at unit weights. A stratum
+    with fewer than 2 rows gives no interval (NaN); an empty one a NaN estimate too."""
+    n = int(sum(sizes.values()))
+    if not sizes or min(sizes.values()) == 0:
+        return _empty(math.nan, n, confidence)
+    point = float(np.asarray(statistic({k: np.ones((1, m), dtype=np.int32) for k, m in sizes.items()}))[0])
+    if min(sizes.values()) < 2 or n_resamples < 1:
+        return _empty(point, n, confidence)
+    parts = []
+    for counts in _batches(sizes, clusters, n_resamples, seed):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            parts.append(np.asarray(statistic(counts), dtype=float))
+    dist = np.concatenate(parts)
+    return Estimate(point, percentile_interval(dist, confidence), confidence, n, n_resamples, dist)
+
+
+def _design_key(sizes: Mapping[Hashable, int], clusters: Mapping[Hashable, ArrayLike] | None) -> tuple:
+    labels = {} if clusters is None else {k: np.asarray(v).tobytes() for k, v in clusters.items() if k in sizes}
+    return tuple((repr(k), int(n), labels.get(k, b"")) for k, n in sizes.items())
+
+
+_CACHE: dict[tuple, list[dict[Hashable, np.ndarray]]] = {}
+_CACHE_SIZE = 6
+
+
+def _batches(
+    sizes: Mapping[Hashable, int], clusters: Mapping[Hashable, ArrayLike] | None, n_resamples: int, seed: SeedLike
+) -> list[dict[Hashable, np.ndarray]]:
+    """The resamples' counts in batches of :data:`BATCH`, drawn from ``seed``. For an integer seed the
+    counts of the last few designs (strata sizes, clusters, resamples) are kept: the claims of one
+    family, bootstrapped under one seed on the same seeds, then share them (the same counts they would
+    draw again)."""
+    key = None
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        key = (int(seed), int(n_resamples), _design_key(sizes, clusters))
+        if key in _CACHE:
+            _CACHE[key] = _CACHE.pop(key)  # most recently used last
+            return _CACHE[key]
+    rng, out, done = _rng(seed), [], 0
+    while done < n_resamples:
+        b = min(BATCH, n_resamples - done)
+        out.append(resample_counts(sizes, b, rng, clusters))
+        done += b
+    if key is not None:
+        _CACHE[key] = out
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+    return out
+
+
+# --------------------------------------------------------------------------- weighted statistics
+
+
+def weighted_mean(w: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``sum(w x) / sum(w)`` over the last axis, per resample."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (w @ x) / w.sum(axis=-1)
+
+
+def paired_change(
+    pairs: Mapping[Hashable, tuple[np.ndarray, np.ndarray]],
+    kind: str = "relative",
+    group_of: Mapping[Hashable, Hashable] | None = None,
+    weights: Mapping[Hashable, float] | None = None,
+) -> Callable[[Weights], np.ndarray]:
+    """The paper's statistic over strata of seed pairs ``{key: (baseline, treatment)}`` (NaN-free,
+    equal length): per group (``group_of``, default each stratum its own) the change of the pooled
+    means of its strata, ``relative`` (``sum w t / sum w b - 1``) or ``difference`` (of the means);
+    then the mean over groups (or the sum with ``weights`` per group, e.g. +1 and -1 for B - A)."""
+    if kind not in ("relative", "difference"):
+        raise ValueError(f"kind must be 'relative' or 'difference', got {kind!r}")
+    group_of = group_of or {k: k for k in pairs}
+    groups = list(dict.fromkeys(group_of[k] for k in pairs))
+    members = {g: [k for k in pairs if group_of[k] == g] for g in groups}
+    w_group = {g: 1.0 / len(groups) for g in groups} if weights is None else {g: float(weights[g]) for g in groups}
+
+    def stat(w: Weights) -> np.ndarray:
+        total = 0.0
+        for g in groups:
+            sb = sum(w[k] @ pairs[k][0] for k in members[g])
+            st = sum(w[k] @ pairs[k][1] for k in members[g])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                if kind == "relative":
+                    change = st / sb - 1.0
+                else:
+                    n = sum(w[k].sum(axis=-1) for k in members[g])
+                    change = (st - sb) / n
+            total = total + w_group[g] * change
+        return np.asarray(total)
+
+    return stat
+
+
+def _sorted_events_first(values: np.ndarray, events: np.ndarray) -> np.ndarray:
+    """Row order by value, an event before a censoring at the same value (the Kaplan-Meier rule)."""
+    return np.lexsort((~events.astype(bool), values))
+
+
+def km_rmst(w: np.ndarray, values: np.ndarray, events: np.ndarray, tau: float) -> np.ndarray:
+    """The restricted mean of the Kaplan-Meier curve of weighted rows up to ``tau``, per resample.
+
+    ``values`` are times (solved at, or censored at), ``events`` whether the row solved there; a row
+    of weight k counts k times. The curve drops at each event by its weight over the weight at risk;
+    past the last row the curve keeps its last value (a resample that does not reach ``tau``)."""
+    order = _sorted_events_first(values, events)
+    x, e, ww = values[order], events[order].astype(bool), np.asarray(w, dtype=float)[..., order]
+    at_risk = np.cumsum(ww[..., ::-1], axis=-1)[..., ::-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        drop = np.where(e & (ww > 0), ww / at_risk, 0.0)
+    surv = np.cumprod(1.0 - drop, axis=-1)  # S just after each row
+    edges = np.minimum(np.concatenate([[0.0], x]), tau)
+    widths = np.diff(edges)  # the curve before row j is S after row j - 1
+    before = np.concatenate([np.ones((*surv.shape[:-1], 1)), surv[..., :-1]], axis=-1)
+    tail = max(0.0, tau - float(x[-1])) if x.size else tau
+    return np.sum(before * widths, axis=-1) + surv[..., -1] * tail
+
+
+def median_event(w: np.ndarray, values: np.ndarray, events: np.ndarray) -> np.ndarray:
+    """The Kaplan-Meier median of weighted rows whose only censoring is at the largest value (every
+    run followed to the horizon): the smallest event value at which the weighted share solved
+    reaches one half, NaN where fewer than half solved (the median lies past the horizon)."""
+    order = np.argsort(values, kind="stable")
+    x, e = values[order], events[order].astype(bool)
+    ww = np.asarray(w, dtype=float)[..., order]
+    share = np.cumsum(ww * e, axis=-1) / ww.sum(axis=-1, keepdims=True)
+    reached = share >= 0.5
+    first = np.argmax(reached, axis=-1)
+    return np.where(reached.any(axis=-1), x[first], np.nan)
+
+
+# --------------------------------------------------------------------------- scipy's bootstrap
+
+
+@dataclass(frozen=True)
+class BootstrapInterval:
+    """A bootstrap CI and the bootstrap distribution it is read from (empty when nothing was drawn)."""
+
+    low: float
+    high: float
+    distribution: np.ndarray
+
+
+def bootstrap_interval(
+    samples: Sequence[np.ndarray],
+    statistic: Callable[..., Any],
+    *,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+    paired: bool = False,
+    vectorized: bool | None = None,
+    batch: int | None = None,
+) -> BootstrapInterval:
+    """The package's one call of ``scipy.stats.bootstrap``, for one sample or equal-length samples
+    resampled together (``paired=True``).
+
+    ``statistic``, ``n_resamples``, ``method``, ``vectorized`` and ``batch`` are scipy's;
+    ``confidence`` its ``confidence_level``; ``seed`` (an int or a Generator) its ``rng``.
+
+    Degenerate cases: a sample with fewer than 2 entries gives ``(nan, nan)`` and an empty
+    distribution (no draw). If BCa is undefined (NaN), the percentile interval of the same bootstrap
+    distribution is returned instead (no new resamples are drawn).
+    """
+    if min(np.shape(x)[-1] for x in samples) < 2:
+        return BootstrapInterval(math.nan, math.nan, np.empty(0))
+    data = tuple(samples)
+    options: dict[str, Any] = {"paired": paired, "vectorized": vectorized, "batch": batch}
+    with warnings.catch_warnings():
+        # scipy warns (DegenerateDataWarning) when BCa is undefined; we fall back below.
+        warnings.simplefilter("ignore", category=stats.DegenerateDataWarning)
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        res = stats.bootstrap(
+            data, statistic, n_resamples=n_resamples, confidence_level=confidence, method=method,
+            rng=_rng(seed), **options,
+        )  # fmt: skip
+        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if method.lower() == "bca" and (math.isnan(low) or math.isnan(high)):
+            res = stats.bootstrap(
+                data, statistic, n_resamples=0, confidence_level=confidence, method="percentile",
+                bootstrap_result=res, rng=_rng(seed), **options,
+            )  # fmt: skip
+            low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return BootstrapInterval(low, high, np.asarray(res.bootstrap_distribution, dtype=float))
+
+
+def bootstrap_ci(
+    values: ArrayLike,
+    statistic: Callable[..., Any] = np.mean,
+    *,
+    confidence: float = 0.95,
+    n_resamples: int = 9999,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+) -> tuple[float, float]:
+    """Bootstrap confidence interval of a one-sample statistic (:func:`bootstrap_interval`); NaNs are
+    dropped; ``(nan, nan)`` with fewer than 2 values, ``(s, s)`` if all values are equal."""
+    x = np.asarray(values, dtype=float)
+    if x.ndim != 1:
+        raise ValueError(f"values must be 1-D, got shape {x.shape}")
+    x = x[~np.isnan(x)]
+    if x.size >= 2 and np.all(x == x[0]):
+        s = float(statistic(x))
+        return (s, s)
+    ci = bootstrap_interval((x,), statistic, confidence=confidence, n_resamples=n_resamples, seed=seed, method=method)
+    return (ci.low, ci.high)
+
+
+# --------------------------------------------------------------------------- rows through scipy
+Strata = Mapping[Hashable, Sequence[ArrayLike]]
+
+
+def _stratum(cols: Sequence[ArrayLike], key: Hashable) -> tuple[np.ndarray, ...]:
+    """Equal-length 1-D columns of one stratum, rows with a NaN in any float column dropped."""
+    arrays = tuple(np.asarray(c) for c in cols)
+    if not arrays:
+        raise ValueError(f"stratum {key!r} has no columns")
+    n = arrays[0].shape
+    for a in arrays:
+        if a.ndim != 1 or a.shape != n:
+            raise ValueError(
+                f"stratum {key!r}: columns must be 1-D of equal length, got {[x.shape for x in arrays]}"
+            )
+    keep = np.ones(n, dtype=bool)
+    for a in arrays:
+        if np.issubdtype(a.dtype, np.floating):
+            keep &= ~np.isnan(a)
+    return tuple(a[keep] for a in arrays)
+
+
+def resample_rows(
+    strata: Strata,
+    statistic: Callable[[dict[Hashable, tuple[np.ndarray, ...]]], ArrayLike],
+    *,
+    n_resamples: int = 9999,
+    confidence: float = 0.95,
+    seed: SeedLike = 0,
+    method: str = "BCa",
+    batch: int | None = None,
+) -> Estimate:
+    """A statistic of rows over strata and its stratified-bootstrap CI through scipy (rows resampled
+    within each stratum, the statistic evaluated on the resampled rows themselves; BCa by default):
+    the door for statistics that are not weighted sums (Gehan scores, Kaplan-Meier curves of
+    per-seed rows), where :func:`bootstrap` needs a statistic of counts.
+
+    Parameters
+    ----------
+    strata : mapping
+        ``{key: (col_1, ..., col_c)}``: per stratum, equal-length 1-D columns whose row i is one
+        resampling unit (e.g. a maze's ``(baseline, treatment)`` per seed: the pair stays paired).
+        Strata may differ in length. A row with a NaN in any float column is dropped.
+    statistic : callable
+        ``statistic({key: (col_1[idx], ..., col_c[idx])})``: each column arrives indexed by the
+        same resampled rows, of shape ``(..., n_key)`` (leading batch axes shared by every
+        stratum); it returns an array of the leading shape (reduce over the last axis).
+    n_resamples, confidence, seed, batch
+        As in ``scipy.stats.bootstrap`` (``batch`` bounds the resamples evaluated at once).
+    method : {"BCa", "percentile", "basic"}
+        scipy's interval; BCa falls back to the percentile interval where it is undefined.
+
+    Returns
+    -------
+    Estimate
+        ``statistic`` of the data, and the CI; the CI is ``(nan, nan)`` if a stratum has fewer
+        than 2 rows, the estimate NaN if a stratum is empty.
+    """
+    if not strata:
+        raise ValueError("no strata")
+    keys = list(strata)
+    data = {k: _stratum(strata[k], k) for k in keys}
+    sizes = [data[k][0].size for k in keys]
+    if min(sizes) == 0:
+        return undefined(confidence=confidence)
+    point = float(np.asarray(statistic(data)))
+
+    def on_indices(*idx: np.ndarray, axis: int = -1) -> np.ndarray:
+        return np.asarray(
+            statistic(
+                {
+                    k: tuple(c[np.asarray(i, dtype=np.intp)] for c in data[k])
+                    for k, i in zip(keys, idx, strict=True)
+                }
+            )
+        )
+
+    ci = bootstrap_interval(
+        tuple(np.arange(n) for n in sizes), on_indices, confidence=confidence, n_resamples=n_resamples, seed=seed,
+        method=method, vectorized=True, batch=batch,
+    )  # fmt: skip
+    return Estimate(point, (ci.low, ci.high), confidence, int(sum(sizes)), n_resamples, ci.distribution)

@@ -34,7 +34,7 @@ def measure(ctx: Context) -> list[Measurement]:
     base, treat = [], []
     for maze in ctx.protocol.mazes:
         base += column(ctx.calibration_arm("traditional", maze), tv)
-        treat += column(ctx.calibration_arm("combined", maze, **ctx.method_overrides("combined", maze)), tv)
+        treat += column(ctx.calibration_arm("combined", maze, **ctx.method_overrides("combined", maze, draw=0)), tv)
     c = stats.compare_paired(base, treat, n_resamples=ctx.protocol.n_resamples, seed=0)
     return [
         Measurement(
@@ -55,7 +55,7 @@ def draw(ctx: Context) -> list[Path]:
     for i, maze in enumerate(mazes):
         ax = axes[0, i]
         for method in ("traditional", "combined"):
-            runs = [r for r in ctx.calibration_arm(method, maze, **ctx.method_overrides(method, maze)) if r is not None]
+            runs = [r for r in ctx.calibration_arm(method, maze, **ctx.method_overrides(method, maze, draw=0)) if r is not None]
             band(
                 ax,
                 [np.asarray(r.episodes["qsum"], float) for r in runs],

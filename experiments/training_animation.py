@@ -71,7 +71,7 @@ def recorded_run(ctx: Context) -> tuple[RunResult, str]:
     and why its seed was picked."""
     maze = animation_maze(ctx)
     seed, why = animation_seed(ctx, maze)
-    ov = dict(ctx.method_overrides(METHOD, maze), record_policy_every=record_every(ctx))
+    ov = dict(ctx.method_overrides(METHOD, maze, seed=seed), record_policy_every=record_every(ctx))
     spec = next(s for s in ctx.specs(METHOD, [maze], **ov) if s.seed == seed)
     got = ctx.run([spec], desc=f"{maze} {METHOD} (recorded)")
     if spec not in got:

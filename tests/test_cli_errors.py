@@ -232,6 +232,31 @@ def test_unwritable_results_dir_faked(
     assert list(locked.iterdir()) == []
 
 
+def test_a_results_dir_that_fails_a_write_stops_reproduce_before_any_run(
+    workdir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A directory whose mode bits allow writing but where a write fails (a read-only mount, a full
+    disk; root passes every os.access test): reproduce stops in one line before it trains anything."""
+    import tempfile
+
+    from paper_repro.study import runner
+
+    target = workdir / "readonly"
+    target.mkdir()
+
+    def no_write(*args: object, **kwargs: object) -> None:
+        raise OSError(30, "Read-only file system")
+
+    def no_run(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(tempfile, "mkstemp", no_write)
+    monkeypatch.setattr(runner, "run_sweep", no_run)
+    argv = sweep_argv(["--results-dir", str(target), "--mazes", "5x5:2", "--seeds", "1"])
+    assert "not writable" in assert_one_line_error(*call(main, ["reproduce", *argv], capsys))
+    assert list(target.iterdir()) == []
+
+
 # -- check -----------------------------------------------------------------------------------------------
 def test_check_missing_and_bad_files(workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (workdir / "garbage.json").write_text("{not json")

@@ -67,6 +67,14 @@ def test_cli_report_check_exits_1_when_stale(tmp_path: Path, capsys: pytest.Capt
     assert main(["report", "--root", str(root), "--check"]) == 0
 
 
+def test_report_on_a_folder_without_reproduce_md_fails_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["report", "--root", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no REPRODUCE.md" in err[0]
+
+
 def test_a_block_with_several_arguments_is_regenerated(tmp_path: Path) -> None:
     """A marker the pattern skipped was never rewritten: the ``moved OLD NEW WHICH`` blocks (three
     arguments) stayed as typed. Every marker now pairs, or ``report`` refuses (exit 2)."""

@@ -11,7 +11,7 @@ table, its width, the cell, the previous cell (-1 at an episode's first step), t
 forbidden?) as the class's ``FORBID``. The compiled loop holds it as a :class:`Compiled` record
 (predicate, move table, counters) and calls :func:`draw_random_action`, the one draw loop; the
 Python classes call the same compiled functions. Adding an explorer is one class with a
-``FORBID`` cfunc (``tests/test_trainer.py`` runs a toy one on the maze).
+``FORBID`` cfunc (``tests/test_kernel_rules.py`` runs a toy one on the maze).
 """
 
 from __future__ import annotations

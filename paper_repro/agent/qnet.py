@@ -11,7 +11,7 @@ The same bits on every CPU: every product is a chain of correctly rounded multip
 additions in a fixed order, with nothing fused (the order is written out above :func:`_affine`),
 so a maze run's numbers do not depend on the CPU, its SIMD width or a BLAS kernel.
 ``tests/test_qnet.py`` checks the update against torch autograd + ``torch.optim`` (to 1e-12) and
-against the numpy oracle (``tests/oracle_numpy_trainer.py``, the same chains: bit for bit).
+against the numpy oracle (``paper_repro/agent/oracle.py``, the same chains: bit for bit).
 """
 
 from __future__ import annotations
@@ -180,7 +180,7 @@ def flush_subnormals() -> Iterator[None]:
 #
 # IEEE 754 rounds every product and every sum correctly, so each chain gives the same bits on any
 # CPU and SIMD width: the compiler may vectorise across chains (the batch rows of the forward
-# pass), never within one. The numpy oracle (``tests/oracle_numpy_trainer.py``) computes the same
+# pass), never within one. The numpy oracle (``paper_repro/agent/oracle.py``) computes the same
 # chains with elementwise numpy operations, so the two agree bit for bit on every machine. Only a
 # layer of at least :data:`BLAS_MIN_WEIGHTS` weights (the zoo's 256 x 256 nets, never the maze)
 # multiplies through BLAS, whose summation order depends on the CPU's kernel.

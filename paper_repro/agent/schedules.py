@@ -15,7 +15,7 @@ call the same compiled function.
 Adding a schedule: write one class with a ``RULE`` cfunc of :data:`RULE_SIGNATURE` and a
 ``params()`` method (a float64 vector the rule reads), and give :func:`from_config` the config
 value that selects it. The compiled kernels take any rule of that signature without being
-compiled again (``tests/test_trainer.py`` runs a toy prime-steps schedule on the maze).
+compiled again (``tests/test_kernel_rules.py`` runs a toy prime-steps schedule on the maze).
 """
 
 from __future__ import annotations

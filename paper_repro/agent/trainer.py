@@ -42,7 +42,7 @@ Every random draw comes from generators derived from the one ``seed`` with
 ε coin and random actions, the mini-batch indices, and the network initialisation (a
 ``torch.Generator``). numba's ``np.random.Generator`` methods draw the same streams as NumPy's,
 bit for bit (``tests/test_trainer.py``), so the compiled run is the numpy oracle's run
-(``tests/oracle_numpy_trainer.py``). The layout stream is the same for every method, so runs with
+(``paper_repro/agent/oracle.py``). The layout stream is the same for every method, so runs with
 one seed are paired on one maze.
 
 Clocks: compilation happens in an untimed warm-up (:func:`warm_up`), once per machine and version

@@ -159,9 +159,10 @@ class LazyConfig:
 
     threshold: float = 0.117
     """§4.2 / A2: T, in units of the ``td_loss`` signal. The paper's 2500 is on its own Q-sum
-    scale. This default is the level our full-scale run calibrated for the 10×10 maze
-    (``experiments/fig4_threshold_calibration.py``: 0.117; 15×15: 0.080, 20×20: 0.088); the
-    experiments always calibrate T afresh from their own traditional runs, per maze."""
+    scale. This default is the level the first full-scale run calibrated for the 10×10 maze
+    (``experiments/fig4_threshold_calibration.py``); the experiments always calibrate T afresh from
+    their own traditional runs, per maze and calibration draw (the committed full run's are its
+    summary's ``thresholds``, ``expectations/full.json``)."""
     c1: int = 2
     """§4.2: train every C1 steps while the loss signal is above T (A1: high loss -> train more)."""
     c2: int = 6

@@ -201,12 +201,24 @@ def write_atomic(path: Path, data: str | bytes) -> None:
         raise StoreError(f"cannot write results to {path}: {e.strerror or e}") from e
 
 
+def _probe(directory: Path) -> bool:
+    """Can a file be created in ``directory``? Tried, not read off the mode bits: root passes every
+    ``os.access`` test, and a read-only mount or a full disk fails only on a write."""
+    try:
+        fd, name = tempfile.mkstemp(dir=directory, prefix=".probe-")
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True
+
+
 def _check_usable(root: Path, writable: bool) -> None:
-    """Raise StoreError if ``root`` cannot serve as a results directory. Creates nothing."""
+    """Raise StoreError if ``root`` cannot serve as a results directory. Creates nothing that stays."""
     if root.exists():
         if not root.is_dir():
             raise StoreError(f"results directory {root} exists and is not a directory")
-        if writable and not os.access(root, os.W_OK | os.X_OK):
+        if writable and not (os.access(root, os.W_OK | os.X_OK) and _probe(root)):
             raise StoreError(f"results directory {root} is not writable")
         return
     if not writable:
@@ -216,7 +228,7 @@ def _check_usable(root: Path, writable: bool) -> None:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise StoreError(f"results directory {root} cannot be created: {ancestor} is not a directory")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
+    if not (os.access(ancestor, os.W_OK | os.X_OK) and _probe(ancestor)):
         raise StoreError(f"results directory {root} cannot be created: {ancestor} is not writable")
 
 

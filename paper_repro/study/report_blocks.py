@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -1270,6 +1271,9 @@ def regenerate(
 def cmd_report(args: Any) -> int:
     """``python -m paper_repro report [--check]``: exit 0, or with ``--check`` 1 if a block is stale."""
     root = Path(args.root)
+    if not (root / "REPRODUCE.md").is_file():
+        print(f"paper_repro: error: {root} has no REPRODUCE.md: --root names a checkout of this package", file=sys.stderr)
+        return 2
     changed = regenerate(root, check=args.check)
     for path in changed:
         rel = path.relative_to(root) if path.is_relative_to(root) else path

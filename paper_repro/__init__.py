@@ -17,9 +17,22 @@ from pathlib import Path
 from typing import Any
 
 
+#: The package folders whose modules compiled kernels call into (the learner, the config, the env).
+KERNEL_FOLDERS = ("agent", "core", "env")
+
+
+def _kernel_sources(here: Path) -> list[Path]:
+    """The sources a cached kernel can depend on: every module of :data:`KERNEL_FOLDERS` and every
+    other module that defines a cached kernel (the bench, the cost calibration). An edit elsewhere
+    (the statistics, the report, the plots) keeps the compiled cache."""
+    files = {f for d in KERNEL_FOLDERS for f in (here / d).rglob("*.py")}
+    files |= {f for f in here.rglob("*.py") if b"cache=True" in f.read_bytes()}
+    return sorted(files)
+
+
 def _numba_cache_dir() -> None:
-    """Point numba's on-disk cache at ``paper_repro/__pycache__/numba-<hash of this package's
-    sources>``, unless ``NUMBA_CACHE_DIR`` is set. numba checks only the stamp of the file that
+    """Point numba's on-disk cache at ``paper_repro/__pycache__/numba-<hash of the kernels'
+    sources>`` (:func:`_kernel_sources`), unless ``NUMBA_CACHE_DIR`` is set. numba checks only the stamp of the file that
     defines a cached kernel, not of the files of the kernels it calls: after an edit to qnet.py the
     trainer's cached kernel would still run the old qnet code. With one cache per version of the
     sources, an edit anywhere compiles afresh (once). If that directory is not writable, numba
@@ -28,7 +41,7 @@ def _numba_cache_dir() -> None:
         return
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for f in sorted(here.rglob("*.py")):
+    for f in _kernel_sources(here):
         h.update(f.relative_to(here).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     path = str(here / "__pycache__" / f"numba-{h.hexdigest()[:16]}")
     os.environ["NUMBA_CACHE_DIR"] = path  # read when numba is imported; worker processes inherit it

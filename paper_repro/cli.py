@@ -212,6 +212,29 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=("paper_repro.study.report_blocks", "cmd_report"))
 
 
+def _add_data(sub: argparse._SubParsersAction) -> None:
+    from paper_repro.argtypes import add_sweep_arguments
+    from paper_repro.core.paths import REPO_ROOT
+
+    p = _subcommand(
+        sub,
+        "verify-data",
+        "recompute every primary claim of every committed summary from the per-run tables in data/",
+        " (no run cache, no training) and compare it with the committed JSON: the same numbers and labels.",
+    )
+    p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
+    p.set_defaults(func=("paper_repro.study.dataset", "cmd_verify_data"))
+    p = _subcommand(
+        sub,
+        "export-data",
+        "write the per-run table of a scale's stored runs (data/<scale>.csv.gz) and data/MANIFEST.sha256",
+        " (the arms the primary endpoints read; reads the results directory, trains nothing).",
+    )
+    add_sweep_arguments(p, resume=None)
+    p.add_argument("--out", type=Path, default=None, help="the table (default: data/<scale>.csv.gz)")
+    p.set_defaults(func=("paper_repro.study.dataset", "cmd_export_data"))
+
+
 def _add_calibrate_costs(sub: argparse._SubParsersAction) -> None:
     from paper_repro.core.paths import EXPECTATIONS
 
@@ -264,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--b", required=True, metavar="JSON", help="set B's summary, e.g. expectations/powered_b.json")
     p.add_argument("--out", required=True, metavar="JSON", help="where the pooled summary goes")
     p.set_defaults(func=("paper_repro.study.pooling", "cmd_pool"))
+    _add_data(sub)
     _add_calibrate_costs(sub)
     return parser
 

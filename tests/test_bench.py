@@ -14,7 +14,7 @@ def test_bench_runs_and_ends_with_the_speedup_line(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     pytest.importorskip("stable_baselines3")
-    # the cold compile (a fresh process with an empty numba cache) takes ~15 s: not here
+    # the cold compile (a fresh process with an empty numba cache; its time is in the bench): not here
     monkeypatch.setattr(bench, "compile_seconds", lambda: {"cold": 1.0, "cached": 0.5})
     assert bench.main(["--reps", "1", "--steps", "500"]) == 0
     out = capsys.readouterr().out

@@ -175,3 +175,16 @@ def test_readme_layout_table_is_true() -> None:
     assert package - set(named) == set(), "modules the README's layout table does not name"
     wrong = {m: layer for m, layer in named.items() if LAYERS[layer_of(m)][0] != layer}
     assert wrong == {}
+
+
+def test_readme_names_the_modules_a_run_is_keyed_on() -> None:
+    """README's list of the modules the code version hashes is compute_modules(), no more, no less."""
+    import re
+
+    from paper_repro.store.provenance import compute_modules
+
+    text = (ROOT / "README.md").read_text()
+    listed = re.search(r"compute_modules\(\)`:\n?([a-z_, \n]+)\)", text)
+    assert listed is not None
+    names = {n.strip() for n in listed.group(1).replace("\n", " ").split(",")}
+    assert names == {Path(m).stem for m in compute_modules()}

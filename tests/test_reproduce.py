@@ -397,3 +397,25 @@ def ctx_spec(method: str, seed: int):
     from paper_repro.study.runner import spec
 
     return spec("5x5:2", method, seed, max_episodes=20)
+
+
+def test_the_per_run_table_recomputes_every_primary_claim(tmp_path: Path) -> None:
+    """data/: a summary's primary claims recomputed from its per-run table alone (no run store)
+    agree with it to the last bit, labels included; the manifest catches an edited table."""
+    from paper_repro.study import dataset
+
+    sweep = {"results_dir": tmp_path / "results", "workers": 1, "executor": None, "scheduler": None, "progress": False}
+    ctx = Context(TINY, sweep, figures_dir=tmp_path / "figures")
+    summary = json.loads(json.dumps(run_all(ctx, update_docs=False)))
+    table = tmp_path / "data" / "tiny.csv.gz"
+    rows = dataset.export_rows(ctx)
+    dataset.write_table(rows, table)
+    assert dataset.read_table(table) == json.loads(json.dumps(rows))  # the rows read back as written
+    got = dataset.recompute(dataset.read_table(table), summary)
+    primary = {cid for cid in summary["claims"] if CLAIMS[cid].family or cid.startswith("ctrl.yoked.")}
+    assert primary and primary <= set(got)
+    assert dataset._compare("tiny", got, summary, primary) == []
+    dataset.write_manifest(table.parent)
+    assert dataset.check_manifest(table.parent) == []
+    table.write_bytes(table.read_bytes() + b"\0")
+    assert dataset.check_manifest(table.parent) == ["tiny.csv.gz: its sha256 differs from the manifest's"]

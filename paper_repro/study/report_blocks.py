@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 #: the documents whose generated blocks :func:`regenerate` rewrites
-DOCUMENTS = ("REPRODUCE.md", "README.md", "docs/verdicts.md", "docs/profile.md")
+DOCUMENTS = ("REPRODUCE.md", "README.md", "docs/verdicts.md", "docs/profile.md", "docs/artifact.md")
 
 #: what ``expectations/bench.json`` is read as (``python -m paper_repro.bench --json`` writes it)
 BENCH_SHAPE = {
@@ -504,6 +504,51 @@ def block_run_times(root: Path, _: str | None = None) -> str:
             f"{_minutes(s['total_wall_time_s'])}{' (offline)' if s.get('offline') else ''} | {_load_cell(prov)} | "
             f"{_costs_cell(s)} | {_machine(prov)} | {_when(prov)} |"
         )
+    return "\n".join(rows)
+
+
+def _disk(n: float | None) -> str:
+    return "–" if not n else f"{n / 1e6:.0f} MB" if n >= 1e6 else f"{n / 1e3:.0f} kB"
+
+
+def block_artifact_commands(root: Path, _: str | None = None) -> str:
+    """The artifact appendix's commands: what each rebuilds, its wall time and the run store it
+    wrote, from the committed summaries (``run_costs``), with the machine they ran on."""
+    rows = ["| command | rebuilds | wall time | runs | run store | machine | written |", "|---|---|---|---|---|---|---|"]
+    commands = {
+        "quick": "nox -s reproduce -- --scale quick",
+        "full": "nox -s reproduce",
+        "powered, set A": "nox -s reproduce -- --scale powered",
+        "powered, set B": "nox -s reproduce -- --scale powered_b",
+    }
+    for label, name in RUN_SUMMARIES.items():
+        s = _load(root, name)
+        if s is None:
+            continue
+        prov, costs = s.get("provenance") or {}, s.get("run_costs") or {}
+        rows.append(
+            f"| `{commands[label]}` | `{name}` | {_minutes(s['total_wall_time_s'])} | {costs.get('runs', '–')} | "
+            f"{_disk(costs.get('store_bytes'))} | {_machine(prov)} | {_when(prov)} |"
+        )
+    pooled = _load(root, POOLED)
+    if pooled is not None:
+        rows.append(f"| `python -m paper_repro pool --a {SET_A} --b {SET_B} --out {POOLED}` | `{POOLED}` | "
+                    f"(no runs) | 0 | – | {_machine(pooled.get('provenance') or {})} | {_when(pooled.get('provenance') or {})} |")  # fmt: skip
+    return "\n".join(rows)
+
+
+def block_artifact_claims(root: Path, _: str | None = None) -> str:
+    """The declared claims by family, with their rule and tolerance, from the registry."""
+    from paper_repro.study.claims import CLAIMS
+
+    groups: dict[tuple[str, str, str], int] = {}
+    for c in CLAIMS.values():
+        kind = c.family or c.id.split(".")[0]
+        tol = "–" if c.tolerance is None else f"{c.tolerance:g}"
+        key = (kind, c.rule, tol)
+        groups[key] = groups.get(key, 0) + 1
+    rows = ["| family or group | rule | tolerance | claims |", "|---|---|---|---|"]
+    rows += [f"| `{k}` | {r} | {t} | {n} |" for (k, r, t), n in sorted(groups.items())]
     return "\n".join(rows)
 
 
@@ -1187,6 +1232,8 @@ BLOCKS: dict[str, Block] = {
     "answer": Block(block_answer, (POOLED,)),
     "primary": Block(block_primary, (POOLED, SET_A, SET_B)),
     "sensitivity": Block(block_sensitivity, (POOLED,)),
+    "artifact-commands": Block(block_artifact_commands, (*RUN_SUMMARIES.values(), POOLED)),
+    "artifact-claims": Block(block_artifact_claims, ("paper_repro/study/claims.py",)),
     "run-times": Block(block_run_times, tuple(RUN_SUMMARIES.values())),
     "verdicts": Block(block_verdicts, ("expectations/full.json",)),
     "thresholds": Block(block_thresholds, ("expectations/full.json",)),

@@ -251,7 +251,9 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "scale": ctx.protocol.name,
         "seeds": list(ctx.protocol.seeds),
         "mazes": list(ctx.protocol.mazes),
-        "protocol": {"overrides": dict(ctx.protocol.overrides), "sweep_n": list(ctx.protocol.sweep_n)},
+        "protocol": {"overrides": dict(ctx.protocol.overrides), "sweep_n": list(ctx.protocol.sweep_n),
+                     "n_resamples": ctx.protocol.n_resamples, "why_factors": list(ctx.protocol.why_factors),
+                     "calibration_draws": ctx.protocol.calibration_draws},  # fmt: skip
         "thresholds": {m: ctx.threshold(m) for m in ctx.protocol.mazes},
         "calibration": calibration_record(ctx),
         "total_wall_time_s": elapsed,

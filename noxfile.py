@@ -139,6 +139,14 @@ def check(session: nox.Session) -> None:
 
 
 @nox.session(default=False)
+def verify_data(session: nox.Session) -> None:
+    """Every primary claim of every committed summary recomputed from data/'s per-run tables (no
+    training, no run cache) and compared with the committed JSON."""
+    _install(session)
+    session.run("python", "-m", "paper_repro", "verify-data", *session.posargs)
+
+
+@nox.session(default=False)
 def bench(session: nox.Session) -> None:
     """Our trainer vs Stable-Baselines3 DQN, interleaved; last line `speedup_vs_sb3: X`."""
     _install(session, "bench")

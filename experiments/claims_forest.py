@@ -55,9 +55,62 @@ def draw(ctx: Context) -> list[Path]:
     data = summaries()
     ids = [cid for cid in REGISTRY if shown(cid) and any(cid in d for d in data.values())]
     paths = _forest(ctx, data, ids, "every measured claim (secondary)", NAME)
-    primary = summaries(PRIMARY_SETS)
-    pids = [c for c in REGISTRY if REGISTRY[c].primary and c.endswith(".mean") and any(c in d for d in primary.values())]
-    return paths + _forest(ctx, primary, pids, "the primary claims, averages over the mazes", "primary_forest")
+    return paths + _primary_forest(ctx, summaries(PRIMARY_SETS))
+
+
+_METHODS = {"lazy": "lazy", "norep": "no repetition", "combined": "combined"}
+_FAMILIES = {
+    "compute.rho2": "equal compute, ρ = 2", "compute.rho32": "equal compute, ρ = 32",
+    "episodes300.rho2": "300 episodes, ρ = 2", "updates": "updates to solve", "env_steps": "env steps to solve",
+    "no_loss300": "success after 300 episodes", "no_loss_h": "success at equal compute",
+}  # fmt: skip
+_MAZE_WORDS = {"10": "10×10", "15": "15×15", "20": "20×20", "mean": "mean"}
+
+
+def row_label(cid: str) -> str:
+    """A primary claim's row as a reader says it: "lazy, equal compute, ρ = 2" (and the maze)."""
+    parts = cid.removeprefix("primary.").split(".")
+    maze, method, family = parts[-1], parts[-2], ".".join(parts[:-2])
+    where = "" if maze == "mean" else f", {_MAZE_WORDS[maze]}"
+    return f"{_METHODS[method]}, {_FAMILIES[family]}{where}"
+
+
+def _primary_forest(ctx: Context, data: dict[str, dict[str, Any]]) -> list[Path]:
+    """The primary claims in two panels: the changes in % (averages over the mazes) and the no-loss
+    claims in success points, per maze (the margin of A57 dashed)."""
+    pct = [c for c in REGISTRY if REGISTRY[c].primary and REGISTRY[c].family not in ("no_loss300", "no_loss_h")
+           and c.endswith(".mean") and any(c in d for d in data.values())]  # fmt: skip
+    pts = [c for c in REGISTRY if REGISTRY[c].family in ("no_loss300", "no_loss_h") and any(c in d for d in data.values())]
+    fig, axes = figure(1, 2, width=11.0, height=0.2 * max(len(pct), len(pts)) + 1.4)
+    _rows(axes[0, 0], data, pct, 100.0)
+    axes[0, 0].set(xlabel="change, % (95 % CI; black tick: the paper)", title="the primary changes, averages over the mazes")
+    _rows(axes[0, 1], data, pts, 100.0)
+    axes[0, 1].axvline(-10.0, color="k", lw=0.6, ls="--")
+    axes[0, 1].set(xlabel="success, method minus traditional, points (95 % CI; dashed: the margin)",
+                   title="no performance loss, per maze")  # fmt: skip
+    for ax, ids in ((axes[0, 0], pct), (axes[0, 1], pts)):
+        ax.set_yticks(range(len(ids)), [row_label(c) for c in ids], fontsize=6)
+        ax.invert_yaxis()
+    if pct:
+        axes[0, 0].legend(fontsize=7, loc="lower left")
+    return ctx.savefig(fig, "primary_forest")
+
+
+def _rows(ax: Any, data: dict[str, dict[str, Any]], ids: list[str], scale: float) -> None:
+    for k, (label, claims) in enumerate(data.items()):
+        for i, cid in enumerate(ids):
+            m = claims.get(cid)
+            if m is None or m["ours"] is None or m["ci_low"] is None:
+                continue
+            y = i + (k - (len(data) - 1) / 2) * 0.2
+            x, lo, hi = (scale * m[key] for key in ("ours", "ci_low", "ci_high"))
+            ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", ms=2.5, color=COLORS[k], lw=0.8, capsize=1.5,
+                        label=label if i == 0 else None)  # fmt: skip
+    for i, cid in enumerate(ids):
+        p = REGISTRY[cid].paper
+        if isinstance(p, (int, float)):
+            ax.plot(scale * p, i, "k|", ms=9, mew=1.5)
+    ax.axvline(0, color="k", lw=0.5)
 
 
 def _forest(ctx: Context, data: dict[str, dict[str, Any]], ids: list[str], title: str, name: str) -> list[Path]:

@@ -14,6 +14,7 @@ curves of P(not solved) against compute at both ρ, per maze.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -207,28 +208,54 @@ def _rate_ratio(control: list[RunResult | None], lazy: list[RunResult | None]) -
     }
 
 
+def _pooled_sources(ctx: Context) -> list[Any] | None:
+    """The two powered sets' per-run tables as sources (``data/``), when both are committed and the
+    context is the full scale: the committed figure is drawn from the pooled powered seeds."""
+    from paper_repro.core.paths import EXPECTATIONS
+    from paper_repro.study.dataset import DATA, TableSource, read_table
+
+    tables = [DATA / "powered.csv.gz", DATA / "powered_b.csv.gz"]
+    if ctx.protocol.name != "full" or not all(t.is_file() for t in tables):
+        return None
+    summaries = [json.loads((EXPECTATIONS / f"{t.name.split('.')[0]}.json").read_text()) for t in tables]
+    return [TableSource(read_table(t), s) for t, s in zip(tables, summaries, strict=True)]
+
+
 def draw(ctx: Context) -> list[Path]:
+    """Kaplan-Meier curves of the compute to solve per maze and cost ratio, on a log compute axis
+    (as a share of the horizon): from the pooled powered sets' tables where committed, else from the
+    context's own runs."""
+    pooled = _pooled_sources(ctx)
+    sources: list[Any] = pooled if pooled is not None else [ctx]
     mazes = _mazes(ctx)
-    fig, axes = figure(len(mazes), len(RHOS), width=3.0, height=2.3)
+    fig, axes = figure(len(mazes), len(RHOS), width=3.0, height=2.3)  # columns: mazes; rows: ρ
     for j, maze in enumerate(mazes):
         for i, rho in enumerate(RHOS.values()):
             ax = axes[i, j]
             horizon = compute_horizon(rho, ctx.budget)
             for method in ARMS:
-                x, event, _ = _values(
-                    ctx.followed(method, maze), lambda r, b, rho=rho: compute_to_solve(r, rho, b), ctx.budget
-                )
+                parts = [_values(src.followed(method, maze), lambda r, b, rho=rho: compute_to_solve(r, rho, b), src.budget)
+                         for src in sources]  # fmt: skip
+                x = np.concatenate([p[0] for p in parts])
+                event = np.concatenate([p[1] for p in parts])
                 keep = ~np.isnan(x)
                 if not keep.any():
                     continue
                 t, p = survival.km(x[keep], ~event[keep]).steps()
-                ax.plot(t / horizon, 1 - p, drawstyle="steps-post", color=METHOD_COLORS[method], lw=1.1,
-                        label=METHOD_LABELS[method])  # fmt: skip
-            ax.set(xlabel=f"compute / horizon (ρ = {rho:g})", ylabel="P(not solved)", ylim=(-0.02, 1.02), xlim=(0, 1))
+                ax.plot(np.maximum(t / horizon, 1e-4), 1 - p, drawstyle="steps-post", color=METHOD_COLORS[method],
+                        lw=1.1, label=f"{METHOD_LABELS[method]} (n {int(keep.sum())})")  # fmt: skip
+            ax.set_xscale("log")
+            ax.set(xlabel=f"compute / horizon (ρ = {rho:g}, log)", ylabel="P(not solved)", ylim=(-0.02, 1.02),
+                   xlim=(1e-3, 1))  # fmt: skip
             if i == 0:
-                ax.set_title(f"{maze}: Kaplan-Meier at equal compute")
-    axes[0, 0].legend(fontsize=7)
-    return ctx.savefig(fig, "primary_survival")
+                where = "pooled powered sets" if pooled is not None else f"{ctx.protocol.name} scale"
+                ax.set_title(f"{maze}: Kaplan-Meier at equal compute ({where})", fontsize=8)
+            ax.legend(fontsize=6)
+    if pooled is None:
+        return ctx.savefig(fig, "primary_survival")
+    from paper_repro.plotting import save
+
+    return save(fig, ctx.figures_dir / "primary_survival", summary="data/powered.csv.gz, data/powered_b.csv.gz")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-
 #: The package folders whose modules compiled kernels call into (the learner, the config, the env).
 KERNEL_FOLDERS = ("agent", "core", "env")
 

@@ -146,7 +146,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     for name, func, text in (
         (
             "reproduce",
-            None,  # cli.main calls reproduce.run_all itself
+            "cmd_reproduce",
             "every paper table and figure from an empty results directory (--resume keeps stored runs, --fresh deletes them)",
         ),
         ("figures", "cmd_figures", "redraw every figure and the summary from stored runs, without training"),
@@ -169,7 +169,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             "report) at the end",
         )
         # imported when it runs: --help stays light
-        p.set_defaults(func=func and ("paper_repro.study.reproduce", func))
+        p.set_defaults(func=("paper_repro.study.reproduce", func))
     p = sub.add_parser(
         "check",
         help="compare a summary with committed expectations",
@@ -300,11 +300,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         module, name = func
         func = getattr(importlib.import_module(module), name)
     try:
-        if args.command == "reproduce":  # run_all straight from here: README's run path (Layout)
-            from paper_repro.study import reproduce
-
-            summary = reproduce.run_all(reproduce.reproduce_context(args), update_docs=args.update_docs is not False)
-            return reproduce.exit_code(summary)
         return int(func(args) or 0)
     except (ConfigError, ValueError, OSError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from paper_repro.stats.paired import mean_ci_over_runs, mean_t_interval
+from paper_repro.stats.paired import mean_ci_over_runs
 
 __all__ = [
     "CONTROL_COLORS",
@@ -104,7 +104,7 @@ FIGURE_SOURCES: dict[str, tuple[str, str]] = {
         "expectations/full.json, expectations/powered.json, expectations/powered_b.json, "
         "expectations/powered_pooled.json",
     ),
-    "primary_survival": ("experiments/primary_endpoints.py", "expectations/full.json"),
+    "primary_survival": ("experiments/primary_endpoints.py", "data/powered.csv.gz, data/powered_b.csv.gz"),
     "ablations": ("experiments/ablations.py", "expectations/ablations_full.json"),
     "ablations_quick": ("experiments/ablations.py", "expectations/ablations_quick.json"),
     **{
@@ -218,18 +218,28 @@ def read_source(path: Path) -> dict[str, str]:
     return out
 
 
-def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]], ylabel: str) -> None:
-    """Per maze, one bar per arm (mean, 95 % t-interval) and the per-seed values as dots.
-    ``arms[method][maze_index]`` is the per-seed list."""
+def paired_bars(
+    ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]], ylabel: str,
+    capped: dict[str, list[list[bool]]] | None = None,
+) -> None:  # fmt: skip
+    """Per maze, one bar per arm (mean, 95 % percentile bootstrap interval, never below 0 for a
+    count) and the per-seed values as dots: filled where the run solved, hollow at its cap where it
+    hit its budget unsolved (``capped``, the same shape). ``arms[method][maze_index]`` is the
+    per-seed list."""
+    from paper_repro.stats.resampling import bootstrap_ci
+
     width = 0.8 / max(len(arms), 1)
     for j, (method, per_maze) in enumerate(arms.items()):
         for i, values in enumerate(per_maze):
             v = np.asarray(values, float)
-            v = v[~np.isnan(v)]
+            cap = np.asarray(capped[method][i], bool) if capped is not None else np.zeros(v.size, bool)
+            ok = ~np.isnan(v)
+            v, cap = v[ok], cap[ok]
             if v.size == 0:
                 continue
             x = i + (j - (len(arms) - 1) / 2) * width
-            mean, lo, hi = mean_t_interval(v)
+            mean = float(v.mean())
+            lo, hi = bootstrap_ci(v, np.mean, n_resamples=1999, seed=0, method="percentile") if v.size > 1 else (np.nan, np.nan)
             ax.bar(
                 x,
                 mean,
@@ -240,7 +250,10 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
             )
             if np.isfinite(lo):
                 ax.errorbar(x, mean, yerr=[[mean - lo], [hi - mean]], color="k", lw=0.8, capsize=2)
-            ax.plot(np.full(v.size, x), v, ".", color="k", ms=2, alpha=0.5)
+            ax.plot(np.full(int((~cap).sum()), x), v[~cap], ".", color="k", ms=2, alpha=0.5)
+            if cap.any():
+                ax.plot(np.full(int(cap.sum()), x), v[cap], "o", mfc="none", mec="k", ms=3, mew=0.6, alpha=0.8,
+                        label="hit its budget unsolved" if i == 0 and j == 0 else None)  # fmt: skip
     ax.set_xticks(range(len(mazes)), mazes)
     ax.set_ylabel(ylabel)
     ax.legend()
@@ -249,11 +262,14 @@ def paired_bars(ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]
 def time_until_solved_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[float]]]], title: str) -> Any:
     """Figs 6-8: time until solved and the updates behind it, per maze and arm (paired seeds).
     ``columns`` is :func:`paper_repro.study.comparisons.time_until_solved_columns`'s output."""
-    fig, axes = figure(2, 1, width=3.4, height=2.7)
-    paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved")
+    fig, axes = figure(2, 1, width=3.4, height=2.9)
+    capped = columns.get("capped")
+    paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved", capped)
     axes[0, 0].set_title(title)
-    paired_bars(axes[0, 1], mazes, columns["updates"], "gradient updates until solved")
+    paired_bars(axes[0, 1], mazes, columns["updates"], "gradient updates until solved", capped)
     axes[0, 1].set_title("the updates behind it")
+    fig.text(0.5, 0.005, "The paper's reading (secondary): the primary endpoints, at equal compute, are REPRODUCE.md's answer.",
+             ha="center", va="bottom", fontsize=6)  # fmt: skip
     return fig
 
 

@@ -126,7 +126,7 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     table = report_blocks.render(root, "primary")
     assert "lazy.10" not in table  # the averages over the mazes only
     assert (
-        "| `compute.rho2.lazy` | -46.91 % | -65.0 % [-72.0, -58.0] | 60 | -65.0 % [-72.0, -58.0] | – | "
+        "| `compute.rho2.lazy` | -46.91 % | -65.0 % [-72.0, -58.0] | 60 | – | -65.0 % [-72.0, -58.0] | – | "
         "decrease, size larger | soft flip |" in table
     )
 

@@ -116,3 +116,17 @@ def test_the_two_level_bootstrap_carries_the_clusters_variance() -> None:
     assert (two.ci[1] - two.ci[0]) > 2 * (flat.ci[1] - flat.ci[0])
     same = bootstrap({"s": 40}, stat, n_resamples=3000, seed=0, clusters={"s": np.zeros(40)})
     assert np.array_equal(same.distribution, flat.distribution)
+
+
+def test_the_engine_leaves_numpy_global_generator_alone_and_depends_on_its_seed_only() -> None:
+    from paper_repro.stats.resampling import bootstrap, paired_change, resample_rows
+
+    np.random.seed(123)
+    before = np.random.get_state()[1].copy()
+    pairs = {"m": (np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.5, 1.5, 2.0, 2.0]))}
+    a = bootstrap({"m": 4}, paired_change(pairs), n_resamples=299, seed=5)
+    b = bootstrap({"m": 4}, paired_change(pairs), n_resamples=299, seed=np.random.default_rng(5))
+    rows = resample_rows({"m": pairs["m"]}, lambda d: d["m"][1].mean(axis=-1) / d["m"][0].mean(axis=-1) - 1,
+                         n_resamples=299, seed=5)  # fmt: skip
+    assert np.array_equal(np.random.get_state()[1], before)
+    assert a.ci == b.ci and a.estimate == rows.estimate

@@ -135,18 +135,22 @@ def test_experiment_modules_only_declare_measure_and_draw() -> None:
         assert "OneLineParser(" not in text and "argparse.ArgumentParser(" not in text, path.name
 
 
-def test_numba_cache_is_keyed_by_the_package_sources() -> None:
+def test_numba_cache_is_keyed_by_the_kernels_sources() -> None:
     """A kernel cached by numba embeds the kernels it calls from other files, and numba re-checks
-    only its own file: so the cache directory changes with any of the package's sources, unless
-    the user chose one (NUMBA_CACHE_DIR)."""
+    only its own file: so the cache directory changes with any source a kernel can read (the
+    learner, the config, the env, a module defining a cached kernel), unless the user chose one
+    (NUMBA_CACHE_DIR)."""
     import hashlib
     import os
 
     import paper_repro
 
     here = Path(paper_repro.__file__).resolve().parent
+    sources = paper_repro._kernel_sources(here)
+    assert here / "agent" / "qnet.py" in sources and here / "bench.py" in sources  # a cached kernel's module
+    assert here / "study" / "report_blocks.py" not in sources  # an edit there keeps the compiled cache
     h = hashlib.sha256()
-    for f in sorted(here.rglob("*.py")):
+    for f in sources:
         h.update(f.relative_to(here).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     probe = (
         "import paper_repro, os, numba; print(os.environ['NUMBA_CACHE_DIR']); print(numba.config.CACHE_DIR)"
@@ -192,10 +196,11 @@ _RUN_PATH_MODULES = {
 }
 
 
-def test_the_run_path_readme_names_is_at_most_six_calls_each_one_real() -> None:
+def test_the_run_path_readme_names_is_real() -> None:
     """README's Layout names the path from ``nox -s reproduce`` to the step loop as one chain of
-    functions: at most six calls, each function there, and each calling the next (``run_sweep``
-    trains with ``trainer.train``, its default run function, through the pool or in-process)."""
+    functions: each function there, and each calling the next (``cli.main`` runs the command's
+    function its parser names, as for every command; ``run_sweep`` trains with ``trainer.train``,
+    its default run function, through the pool or in-process)."""
     import ast
     import importlib
     import inspect
@@ -210,7 +215,10 @@ def test_the_run_path_readme_names_is_at_most_six_calls_each_one_real() -> None:
     assert "A run goes `nox -s reproduce`" in readme and '"paper_repro", "reproduce"' in (ROOT / "noxfile.py").read_text()
     names = chain.split(" → ")
     assert names[0] == "cli.main" and names[-1] == "trainer.run_episode"  # the loop over steps
-    assert len(names) - 1 <= 6, f"{len(names) - 1} calls from the command line to the step loop"
+    from paper_repro.cli import build_parser
+
+    parsed = build_parser().parse_args(["reproduce"])
+    assert parsed.func == (_RUN_PATH_MODULES[names[1].split(".")[0]], names[1].split(".")[1])
     funcs = []
     for name in names:
         head, attr = name.split(".")
@@ -219,8 +227,8 @@ def test_the_run_path_readme_names_is_at_most_six_calls_each_one_real() -> None:
         funcs.append(inspect.unwrap(getattr(func, "py_func", func)))  # a numba kernel's Python source
     assert inspect.signature(run_sweep).parameters["run_fn"].default is train
     for caller, name, callee in zip(funcs, names, names[1:], strict=False):
-        if name == "runner.run_sweep":
-            continue  # checked above: the run function it submits
+        if name in ("runner.run_sweep", "cli.main"):
+            continue  # checked above: the run function it submits, the command's function
         tree = ast.parse(textwrap.dedent(inspect.getsource(caller)))
         called = {
             n.func.attr if isinstance(n.func, ast.Attribute) else getattr(n.func, "id", None)

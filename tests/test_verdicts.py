@@ -9,21 +9,15 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from paper_repro.stats.paired import compare_ratio_of_means
 from paper_repro.stats.resampling import resample_rows
 from paper_repro.stats.survival import compare_rmst
 from paper_repro.study.verdicts import (
-    bonferroni_level,
     direction,
     flip,
     holm,
-    holm_levels,
     p_faster_censored,
-    p_faster_ci,
     replication,
-    rmst_at_tau,
     size,
-    stratified_relative_change,
     stratified_rmst_difference,
 )
 
@@ -126,67 +120,7 @@ def test_holm_rejects_invalid_p() -> None:
         holm({"a": 1.5})
 
 
-def test_holm_levels_by_hand() -> None:
-    lv = holm_levels({"a": 0.01, "b": 0.04, "c": 0.03, "d": 0.005}, alpha=0.05)
-    # d (rank 1) 1 - .05/4, a (rank 2) 1 - .05/3; c fails at rank 3: c and b get 1 - .05/2
-    assert lv == pytest.approx({"a": 1 - 0.05 / 3, "b": 0.975, "c": 0.975, "d": 0.9875})
-    assert holm_levels({"a": NAN, "b": 0.01}) == pytest.approx({"a": 0.95, "b": 0.975})
-    assert bonferroni_level(4) == pytest.approx(0.9875)
-
-
-def test_holm_levels_direction_agrees_with_holm() -> None:
-    """With p dual to the CI (normal z-test and Wald interval), the direction label from the CI at
-    its Holm level is definite iff Holm rejects, over many random families."""
-    rng = np.random.default_rng(3)
-    for _ in range(200):
-        m = int(rng.integers(1, 8))
-        est = rng.normal(0.0, 3.0, m)
-        p = {i: float(2 * sps.norm.sf(abs(e))) for i, e in enumerate(est)}  # se = 1
-        h, lv = holm(p), holm_levels(p)
-        for i, e in enumerate(est):
-            z = sps.norm.ppf(0.5 + lv[i] / 2)
-            assert (direction((e - z, e + z)) != "undetermined") == h[i]["reject"]
-
-
 # --------------------------------------------------------------------------- stratified bootstrap
-
-
-def test_stratified_relative_change_by_hand_with_unequal_seeds() -> None:
-    # maze a: mean(t) / mean(b) - 1 = 2 / 2 - 1 = 0; maze c: 1 / 2 - 1 = -0.5; mean -0.25
-    b = {"a": [1.0, 2.0, 3.0], "c": [2.0, 2.0]}
-    t = {"a": [2.0, 2.0, 2.0], "c": [1.0, 1.0]}
-    est, lo, hi = stratified_relative_change(b, t, n_resamples=NR, seed=0)
-    assert est == pytest.approx(-0.25)
-    assert lo <= est <= hi
-
-
-def test_stratified_relative_change_keeps_pairs_within_mazes() -> None:
-    # t = b / 2 seed by seed, b varying: every resample of pairs has ratio 1/2 in every maze, while
-    # resampling the arms apart would not.
-    rng = np.random.default_rng(0)
-    b = {m: rng.lognormal(6, 0.5, n) for m, n in zip("abc", (107, 30, 30), strict=True)}
-    t = {m: v / 2 for m, v in b.items()}
-    est, lo, hi = stratified_relative_change(b, t, n_resamples=NR, seed=0)
-    assert (est, lo, hi) == pytest.approx((-0.5, -0.5, -0.5))
-
-
-def test_stratified_relative_change_one_maze_matches_ratio_of_means() -> None:
-    rng = np.random.default_rng(1)
-    b = rng.lognormal(6, 0.5, 20)
-    t = b * rng.lognormal(-0.5, 0.3, 20)
-    est, lo, hi = stratified_relative_change({"m": b}, {"m": t}, n_resamples=NR, seed=7)
-    c = compare_ratio_of_means([(b, t)], n_resamples=NR, seed=7)
-    assert (est, lo, hi) == pytest.approx((c.rel_change, c.ci_low, c.ci_high))
-
-
-def test_stratified_relative_change_drops_nan_pairs_of_one_maze() -> None:
-    b = {"a": [1.0, 2.0, 3.0, 100.0], "c": [2.0, 2.0]}
-    t = {"a": [2.0, 2.0, 2.0, NAN], "c": [1.0, 1.0]}
-    assert stratified_relative_change(b, t, n_resamples=NR).estimate == pytest.approx(-0.25)
-    with pytest.raises(ValueError, match="paired"):
-        stratified_relative_change({"a": [1.0, 2.0]}, {"a": [1.0]})
-    with pytest.raises(ValueError, match="mazes"):
-        stratified_relative_change({"a": [1.0, 2.0]}, {"b": [1.0, 2.0]})
 
 
 def test_stratified_bootstrap_resamples_rows_within_each_stratum() -> None:
@@ -213,15 +147,6 @@ def test_stratified_bootstrap_small_strata() -> None:
     est, lo, hi = resample_rows({"a": ([3.0],)}, stat)
     assert est == 3.0 and math.isnan(lo) and math.isnan(hi)
     assert all(math.isnan(v) for v in resample_rows({"a": ([NAN],)}, stat))
-
-
-def test_stratified_bootstrap_leaves_global_rng_alone() -> None:
-    state = np.random.get_state()[1].copy()
-    b, t = {"a": np.arange(1.0, 11.0)}, {"a": np.arange(2.0, 12.0)}
-    r1 = stratified_relative_change(b, t, n_resamples=NR, seed=5)
-    r2 = stratified_relative_change(b, t, n_resamples=NR, seed=np.random.default_rng(5))
-    assert r1 == r2
-    np.testing.assert_array_equal(np.random.get_state()[1], state)
 
 
 # --------------------------------------------------------------------------- P(faster), censored
@@ -271,48 +196,11 @@ def test_p_faster_censored_drops_nan_and_empty() -> None:
     assert math.isnan(p_faster_censored([NAN], [False], [2.0], [False]))
 
 
-def test_p_faster_ci_over_mazes() -> None:
-    x = {"a": ([1, 3, 5], [False, False, True]), "b": ([1.0, 2.0], [False, False])}
-    y = {"a": ([2, 5, 4], [False, True, False]), "b": ([3.0, 4.0], [True, True])}
-    for paired in (False, True):
-        est, lo, hi = p_faster_ci(x, y, paired=paired, n_resamples=NR, seed=0)
-        assert est == pytest.approx((11 / 18 + 1) / 2)
-        assert lo <= est <= hi <= 1
-    # unequal run counts per arm: only unpaired
-    x["b"] = ([1.0, 2.0, 2.5], [False] * 3)
-    assert p_faster_ci(x, y, n_resamples=NR).estimate == pytest.approx((11 / 18 + 1) / 2)
-    with pytest.raises(ValueError, match="paired"):
-        p_faster_ci(x, y, paired=True)
-
-
-def test_p_faster_ci_all_beat_all_is_degenerate_at_one() -> None:
-    x = {m: (np.arange(1.0, 11.0), np.zeros(10, bool)) for m in "ab"}
-    y = {m: (np.full(10, 50.0), np.ones(10, bool)) for m in "ab"}
-    assert tuple(p_faster_ci(x, y, paired=True, n_resamples=NR)) == (1.0, 1.0, 1.0)
-
-
 # --------------------------------------------------------------------------- RMST
 
 # The survival tests' example: KM S = 1 on [0, 2), 0.8 on [2, 4), 8/15 on [4, 6), 0 from 6.
 X = [2.0, 3.0, 4.0, 5.0, 6.0]
 C = [False, True, False, True, False]
-
-
-@pytest.mark.parametrize(
-    ("tau", "value", "at_risk"),
-    [(6.0, 2 + 1.6 + 16 / 15, 1), (5.0, 2 + 1.6 + 8 / 15, 2), (7.0, 2 + 1.6 + 16 / 15, 0), (1.0, 1.0, 5)],
-)
-def test_rmst_at_tau_by_hand(tau: float, value: float, at_risk: int) -> None:
-    r = rmst_at_tau(X, C, tau)
-    assert r["rmst"] == pytest.approx(value)
-    assert (r["at_risk"], r["n"], r["tau"]) == (at_risk, 5, tau)
-
-
-def test_rmst_at_tau_undefined_and_empty() -> None:
-    with pytest.raises(ValueError, match="past the last observation"):
-        rmst_at_tau([2.0, 3.0], [False, True], 4.0)
-    r = rmst_at_tau([NAN], [False], 4.0)
-    assert math.isnan(r["rmst"]) and r["at_risk"] == 0 and r["n"] == 0
 
 
 def test_stratified_rmst_difference_by_hand() -> None:
@@ -383,12 +271,6 @@ def test_replication() -> None:
 )
 def test_flip(a: str, b: str, kind: str) -> None:
     assert flip(a, b) == kind
-
-
-def test_stratified_relative_change_zero_baseline_mean_is_nan() -> None:
-    # the pair (5, nan) is dropped, leaving a baseline mean of 0
-    r = stratified_relative_change({"a": [0.0, 0.0, 5.0]}, {"a": [1.0, 2.0, NAN]})
-    assert all(math.isnan(v) for v in r)
 
 
 def test_transfers_rule_of_the_classic_control_study() -> None:

@@ -8,6 +8,7 @@ Each measurement carries the counts that explain it."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -156,9 +157,10 @@ def relative_change_measurements(ctx: Context, method: str, prefix: str) -> list
 def time_until_solved_columns(ctx: Context, method: str) -> dict[str, dict[str, list[list[float]]]]:
     """Per arm and maze, the per-seed times and updates until solved (what Figs 6-8 draw):
     ``{"time": {arm: [per maze: per seed]}, "modelled": {...}, "updates": {...}}``."""
-    out: dict[str, dict[str, list[list[float]]]] = {"time": {}, "modelled": {}, "updates": {}}
+    out: dict[str, dict[str, list[list[Any]]]] = {"time": {}, "modelled": {}, "updates": {}, "capped": {}}
     for arm in ("traditional", method):
         runs = [ctx.arm(arm, maze) for maze in ctx.protocol.mazes]
+        out["capped"][arm] = [[r is not None and not r.counters["solved"] for r in rs] for rs in runs]
         out["time"][arm] = [column(r, time_to_solve) for r in runs]
         out["modelled"][arm] = [column(r, lambda x: ctx.modelled(x, "solved")) for r in runs]
         out["updates"][arm] = [column(r, lambda x: until_solved(x, "updates")) for r in runs]

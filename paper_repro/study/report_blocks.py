@@ -273,7 +273,18 @@ def _sensitivity_line(c: dict[str, Any]) -> str:
         f"{name}: {', '.join(v)}" for name, v in changed.items()) + "."  # fmt: skip
 
 
-def _why_line(c: dict[str, Any], rep: dict[str, Any]) -> str:
+def _set_thresholds(pooled: dict[str, Any]) -> str:
+    """Each set's T per maze, the mean over its calibration draws (what a flip of the why may follow)."""
+    parts = []
+    for k, s in (pooled.get("sets") or {}).items():
+        draws = ((s.get("calibration") or {}).get("draws")) or {}
+        t = {m: sum(d["threshold"] for d in v) / len(v) for m, v in draws.items() if v} or (s.get("thresholds") or {})
+        if t:
+            parts.append(f"set {k} " + ", ".join(f"{m} {v:.3g}" for m, v in t.items()))
+    return "; ".join(parts)
+
+
+def _why_line(c: dict[str, Any], rep: dict[str, Any], pooled: dict[str, Any] | None = None) -> str:
     yoked = [f"{_MAZES.get(cid.rsplit('.', 1)[1])} {cid.split('.')[2]} {_ci(m, True, 1)} {m.get('verdict')}"
              for cid, m in c.items() if cid.startswith("ctrl.yoked.")]  # fmt: skip
     why = [f"T × {cid.rsplit('.', 1)[1]} {cid.split('.')[1]} {_ci(m, True, 1)} {m.get('direction')}"
@@ -281,12 +292,17 @@ def _why_line(c: dict[str, Any], rep: dict[str, Any]) -> str:
     if not yoked and not why:
         return ""
     flips = [cid for cid in rep.get("hard_flips", []) if cid.startswith(("ctrl.yoked.", "why."))]
+    soft = [cid for cid in rep.get("soft_flips", []) if cid.startswith(("ctrl.yoked.", "why."))]
     text = "**Why** (lazy against a fixed schedule at its own realised rate, the yoked control; − = the adaptive schedule needs less): "
     text += "; ".join(yoked) if yoked else "not pooled"
     if why:
         text += ". On 15×15 at other T: " + "; ".join(why)
-    text += f". Between the sets it flips on {', '.join(flips)}." if flips else ". No label of it flips between the sets."
-    return text
+    text += f". Between the sets it flips on {', '.join(flips)}" if flips else ". No label of it flips between two definite labels"
+    if soft:
+        text += f" (definite in one set only: {', '.join(soft)})"
+    if (flips or soft) and pooled is not None and (t := _set_thresholds(pooled)):
+        text += f"; the sets' T (mean over their calibration draws): {t}"
+    return text + "."
 
 
 def block_answer(root: Path, _: str | None = None) -> str:
@@ -315,7 +331,7 @@ def block_answer(root: Path, _: str | None = None) -> str:
             table.append(f"| {method} | {word} | " + " | ".join(cells) + " |")
     lines.append("\n".join(table))
     lines += _answer_lists(c)
-    for extra in (_sensitivity_line(c), _why_line(c, pooled.get("replication", {}))):
+    for extra in (_sensitivity_line(c), _why_line(c, pooled.get("replication", {}), pooled)):
         if extra:
             lines.append(extra)
     rep = pooled.get("replication", {})
@@ -363,8 +379,8 @@ def block_primary(root: Path, _: str | None = None) -> str:
     primary, a, b = got
     flips = (_load(root, POOLED) or {}).get("replication", {}).get("claims", {})
     rows = [
-        "| claim (mean over mazes) | paper | pooled [95 % CI] | n | set A | set B | labels (pooled) | A vs B |",
-        "|---|---|---|---|---|---|---|---|",
+        "| claim (mean over mazes) | paper | pooled [95 % CI] | n | CI width / with T fixed | set A | set B | labels (pooled) | A vs B |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for cid, m in primary.items():
         if not cid.endswith(".mean"):
@@ -378,8 +394,10 @@ def block_primary(root: Path, _: str | None = None) -> str:
         f = flips.get(cid, {}).get("flip", {})
         worst = "hard flip" if "hard" in f.values() else "soft flip" if "soft" in f.values() else "same"
         paper = _paper(cid, m) if m.get("paper") is not None else "–"
+        widen = (m.get("details") or {}).get("calibration_widening")
+        widen = f"{widen:.2f}×" if isinstance(widen, (int, float)) else "–"
         rows.append(
-            f"| `{cid.removeprefix('primary.').removesuffix('.mean')}` | {paper} | {ci(m)} | {m.get('n')} | "
+            f"| `{cid.removeprefix('primary.').removesuffix('.mean')}` | {paper} | {ci(m)} | {m.get('n')} | {widen} | "
             f"{sets[0]} | {sets[1]} | {_label(m)} | {worst} |"
         )
     return "\n".join(rows)
@@ -651,7 +669,7 @@ def block_set_differences(root: Path, _: str | None = None) -> str:
 def block_powered_protocol(root: Path, _: str | None = None) -> str:
     """Seeds per maze, thresholds and training code of the two powered sets."""
     rows = [
-        "| set | seeds per maze | T per maze | training code | registry | written |",
+        "| set | seeds per maze | T per maze (each calibration draw) | training code | registry | written |",
         "|---|---|---|---|---|---|",
     ]
     for label, name in (("A", SET_A), ("B", SET_B)):
@@ -663,7 +681,11 @@ def block_powered_protocol(root: Path, _: str | None = None) -> str:
             m: (claims.get(f"fig6.lazy.{m.split('x')[0]}.modelled") or {}).get("n") for m in s["mazes"]
         }
         seeds = " / ".join(f"{m}: {n}" for m, n in per_maze.items() if n) or f"{len(s['seeds'])}"
-        thresholds = " / ".join(f"{v:.3g}" for v in (s.get("thresholds") or {}).values())
+        draws = ((s.get("calibration") or {}).get("draws")) or {}
+        if draws:  # every calibration draw's T (A65), per maze
+            thresholds = "; ".join(f"{m}: " + ", ".join(f"{d['threshold']:.3g}" for d in v) for m, v in draws.items())
+        else:
+            thresholds = " / ".join(f"{v:.3g}" for v in (s.get("thresholds") or {}).values())
         rows.append(
             f"| {label} (`{name}`) | {seeds} | {thresholds} | `{s['code_version']}` | "
             f"`{s.get('claims_registry')}` | {_when(s.get('provenance') or {})} |"

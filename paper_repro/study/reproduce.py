@@ -253,7 +253,7 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "mazes": list(ctx.protocol.mazes),
         "protocol": {"overrides": dict(ctx.protocol.overrides), "sweep_n": list(ctx.protocol.sweep_n),
                      "n_resamples": ctx.protocol.n_resamples, "why_factors": list(ctx.protocol.why_factors),
-                     "calibration_draws": ctx.protocol.calibration_draws},  # fmt: skip
+                     "calibration_draws": ctx.protocol.calibration_draws},
         "thresholds": {m: ctx.threshold(m) for m in ctx.protocol.mazes},
         "calibration": calibration_record(ctx),
         "total_wall_time_s": elapsed,
@@ -308,6 +308,12 @@ def exit_code(summary: dict[str, Any]) -> int:
         print(f"{len(summary['failures'])} runs failed: {', '.join(summary['failures'])}", file=sys.stderr)
         return 1
     return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``python -m paper_repro reproduce``: :func:`run_all` on :func:`reproduce_context`."""
+    summary = run_all(reproduce_context(args), update_docs=args.update_docs is not False)
+    return exit_code(summary)
 
 
 def cmd_figures(args: argparse.Namespace) -> int:

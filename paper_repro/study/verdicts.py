@@ -25,12 +25,9 @@ BCa interval, the percentile interval where BCa is undefined), and is one
 
 Which correction for labels
 ---------------------------
-:func:`holm` adjusts p-values (Holm 1979). :func:`holm_levels` gives each claim the CI level that
-makes a :func:`direction` label read from that CI agree with Holm's step-down test of "no effect":
-``1 - alpha / (m - r + 1)`` at rank ``r`` while every earlier rank was rejected, and the level of
-the first non-rejected step for every rank after it. The package should decide **direction**
-labels from CIs at :func:`holm_levels` (family-wise error ``alpha`` over the claims' directions,
-more power than Bonferroni), and **size** labels from CIs at :func:`bonferroni_level` (``1 -
+:func:`holm` adjusts p-values (Holm 1979): a **direction** label is Holm's step-down test of "no
+effect" over the family (family-wise error ``alpha`` over the claims' directions, more power than
+Bonferroni), and a **size** label from CIs at :func:`bonferroni_level` (``1 -
 alpha / m``, the lowest Holm level): a size label compares the CI with the paper's band, not with
 0, so Holm's ordering by the zero-null p-values does not apply to it, whereas Bonferroni CIs cover
 all m effects simultaneously, so every size label holds jointly with probability ``>= 1 - alpha``.
@@ -60,14 +57,10 @@ __all__ = [
     "direction",
     "flip",
     "holm",
-    "holm_levels",
     "match",
     "p_faster_censored",
-    "p_faster_ci",
     "replication",
-    "rmst_at_tau",
     "size",
-    "stratified_relative_change",
     "stratified_rmst_difference",
     "transfers",
 ]
@@ -198,27 +191,6 @@ def holm(pvalues: Mapping[Hashable, float], alpha: float = 0.05) -> dict[Hashabl
     return {k: out[k] for k in pvalues}
 
 
-def holm_levels(pvalues: Mapping[Hashable, float], alpha: float = 0.05) -> dict[Hashable, float]:
-    """Per claim, the CI confidence level whose :func:`direction` label agrees with :func:`holm`.
-
-    Claims ranked by ascending p (NaN last): at rank r the level is ``1 - alpha / (m - r + 1)``
-    while Holm rejects every rank before r; from the first rank Holm does not reject (``r*``) on,
-    every claim gets ``1 - alpha / (m - r* + 1)``, at which (with a p dual to the CI) its CI
-    contains 0, as Holm's step-down stops there. So a direction label from a CI at its level is
-    definite iff Holm rejects that claim. Levels lie in ``[1 - alpha / m, 1 - alpha]``. See the
-    module docstring for which level the package uses for which label.
-    """
-    _check_alpha(alpha)
-    order = _holm_order(pvalues)
-    m = len(order)
-    levels: dict[Hashable, float] = {}
-    stopped: float | None = None
-    for r, (k, p) in enumerate(order, start=1):
-        level = 1.0 - alpha / (m - r + 1)
-        if stopped is None and not p <= alpha / (m - r + 1):  # NaN stops too
-            stopped = level
-        levels[k] = level if stopped is None else stopped
-    return {k: levels[k] for k in pvalues}
 
 
 def bonferroni_level(m: int, alpha: float = 0.05) -> float:
@@ -250,36 +222,6 @@ def _paired_strata(baseline: Mapping[Hashable, ArrayLike], treatment: Mapping[Ha
     return out
 
 
-def stratified_relative_change(
-    baseline: Mapping[Hashable, ArrayLike],
-    treatment: Mapping[Hashable, ArrayLike],
-    *,
-    n_resamples: int = 9999,
-    confidence: float = 0.95,
-    seed: SeedLike = 0,
-    method: str = "BCa",
-) -> Estimate:
-    """Mean over mazes of the per-maze paired relative change of means, with a stratified CI.
-
-    The statistic is ``mean_k(mean(treatment_k) / mean(baseline_k) - 1)`` (the paper's statistic
-    per maze, averaged with equal weight per maze, whatever its number of seeds). ``baseline[k]``
-    and ``treatment[k]`` are per-seed arrays of maze k in the same seed order; seed pairs are
-    resampled within each maze independently (:func:`~paper_repro.stats.resampling.resample_rows`, BCa). A maze whose
-    baseline mean is 0 gives a NaN estimate.
-    """
-    strata = _paired_strata(baseline, treatment)
-
-    def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.mean([np.mean(t, axis=-1) / np.mean(b, axis=-1) - 1.0 for b, t in d.values()], axis=0)
-
-    for b, t in strata.values():
-        keep = ~(np.isnan(b) | np.isnan(t))
-        if keep.any() and np.mean(b[keep]) == 0:  # the maze's relative change is undefined
-            return undefined()
-    return resample_rows(
-        strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
-    )
 
 
 # --------------------------------------------------------------------------- P(faster), censored
@@ -318,72 +260,11 @@ def p_faster_censored(
 Arm = tuple[ArrayLike, ArrayLike]
 
 
-def p_faster_ci(
-    x: Mapping[Hashable, Arm],
-    y: Mapping[Hashable, Arm],
-    *,
-    paired: bool = False,
-    n_resamples: int = 9999,
-    confidence: float = 0.95,
-    seed: SeedLike = 0,
-    method: str = "BCa",
-) -> Estimate:
-    """Mean over mazes of the per-maze :func:`p_faster_censored`, with a stratified-bootstrap CI.
-
-    ``x[maze]``, ``y[maze]`` are ``(time, censored)`` per run. ``paired=False``: each arm's runs are
-    resampled within each maze, independently of the other arm (strata = maze × arm; the arms may
-    hold different numbers of runs). ``paired=True``: a maze's two arms are per-seed arrays in the
-    same seed order, and seeds are resampled within each maze, a seed's X and Y runs together (a
-    seed with a NaN time in either arm is dropped). Either way the statistic compares all pairs of
-    X and Y runs of a maze (not only a seed's own pair). One maze: its P and CI.
-    """
-    if set(x) != set(y):
-        raise ValueError(f"x mazes {sorted(map(str, x))} != y mazes {sorted(map(str, y))}")
-    mazes = list(x)
-    arms = {k: (_arm(*x[k], f"x[{k!r}]"), _arm(*y[k], f"y[{k!r}]")) for k in mazes}
-    strata: dict[Hashable, tuple[np.ndarray, ...]] = {}
-    if paired:
-        for k, ((xt, xc), (yt, yc)) in arms.items():
-            if xt.shape != yt.shape:
-                raise ValueError(f"maze {k!r}: x {xt.shape} and y {yt.shape} are not paired by seed")
-            strata[k] = (xt, xc, yt, yc)
-
-        def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
-            return np.mean([_gehan_score(*d[k]) for k in mazes], axis=0)
-    else:
-        for k, ((xt, xc), (yt, yc)) in arms.items():
-            strata[(k, "x")], strata[(k, "y")] = (xt, xc), (yt, yc)
-
-        def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
-            return np.mean([_gehan_score(*d[(k, "x")], *d[(k, "y")]) for k in mazes], axis=0)
-
-    n_max = max(a[0].size for pair in arms.values() for a in pair)
-    batch = max(1, 4_000_000 // max(1, n_max * n_max))  # bounds the (batch, n_x, n_y) pair arrays
-    return resample_rows(
-        strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method, batch=batch
-    )
 
 
 # --------------------------------------------------------------------------- RMST
 
 
-def rmst_at_tau(values: ArrayLike, censored: ArrayLike, tau: float) -> dict[str, Any]:
-    """RMST up to a declared ``tau`` (:func:`paper_repro.stats.survival.rmst`) with its at-risk count.
-
-    Returns ``{"rmst": float, "at_risk": int, "n": int, "tau": float}``: ``at_risk`` is the number
-    of runs with ``value >= tau`` (still unsolved just before tau: how many runs the end of the
-    Kaplan–Meier curve rests on; report it next to the RMST and distrust a tail resting on few
-    runs), ``n`` the runs kept (NaN dropped). ``rmst`` is NaN with no runs; a ``tau`` past the last
-    observation when that one is censored raises ``ValueError`` (the curve is undefined there).
-    """
-    x, c = _drop_nan(*_arm(values, censored))
-    tau = float(tau)
-    return {
-        "rmst": rmst(x, c, tau) if x.size else math.nan,
-        "at_risk": int(np.sum(x >= tau)),
-        "n": int(x.size),
-        "tau": tau,
-    }
 
 
 def stratified_rmst_difference(
@@ -402,11 +283,11 @@ def stratified_rmst_difference(
     ``baseline[maze]``, ``treatment[maze]`` are ``(values, censored)`` per seed in the same seed
     order; ``tau`` one declared restriction for every maze or one per maze. The statistic is
     ``mean_k(RMST_k(treatment) - RMST_k(baseline))`` in the values' unit, or with ``relative=True``
-    ``mean_k(RMST_k(treatment) / RMST_k(baseline)) - 1`` (a fraction, like
-    :func:`stratified_relative_change`). Seeds are resampled within each maze, a seed's two runs
+    ``mean_k(RMST_k(treatment) / RMST_k(baseline)) - 1`` (a fraction, the paper's statistic on the
+    RMST). Seeds are resampled within each maze, a seed's two runs
     together; bootstrap replicates hold ``S`` at its last value past a resample's last observation
     (:func:`paper_repro.stats.survival._rmst_rows`). The point estimate is the Kaplan–Meier RMST of the
-    data, which must reach ``tau`` (see :func:`rmst_at_tau`).
+    data, which must reach ``tau``.
     """
     if set(baseline) != set(treatment):
         raise ValueError(

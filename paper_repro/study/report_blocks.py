@@ -230,8 +230,9 @@ def _answer_lists(c: dict[str, Any]) -> list[str]:
         unit = " points" if points else " %"
         num = _ci(m, True, 1).replace(" %", unit)
         if points and (m.get("equivalence") == "loss" or m.get("direction") == "decrease"):
-            how = ("beyond the 10-point margin" if m.get("equivalence") == "loss"
-                   else "a definite drop; beyond the 10-point margin: undetermined")  # fmt: skip
+            how = {"loss": "beyond the 10-point margin",
+                   "not informative": "a definite drop, in a mean over mazes where the traditional arm rarely succeeds",
+                   }.get(m.get("equivalence"), "a definite drop; beyond the 10-point margin: undetermined")  # fmt: skip
             lost.append(f"{_where(cid)}, {what} {num} ({how})")
         elif not points and m.get("direction") == "increase":
             lost.append(f"{_where(cid)}, {what} {num}")
@@ -239,7 +240,8 @@ def _answer_lists(c: dict[str, Any]) -> list[str]:
             saved.append(f"{_where(cid)}, {what} {num}")
         if m.get("equivalence") == "not informative" and not cid.endswith(".mean"):
             base = (m.get("details") or {}).get("success_rates", {}).get("baseline")
-            untold.append(f"{_where(cid)}, {what} (traditional succeeds in {_num(base, True, 0)} of seeds)")
+            share = "–" if base is None else f"{100 * base:.0f} %"
+            untold.append(f"{_where(cid)}, {what} (traditional succeeds in {share} of seeds)")
         if "borderline" in (m.get("direction"), m.get("size"), m.get("equivalence")):
             mc = (m.get("details") or {}).get("monte_carlo") or {}
             untold.append(f"{_where(cid)}, {what}: borderline (the labels of {_num(mc.get('agreement'), True, 0)} "
@@ -264,7 +266,7 @@ def _sensitivity_line(c: dict[str, Any]) -> str:
                 continue
             label = "decrease" if hi < 0 else "increase" if lo > 0 else "undetermined"
             if label != m.get("direction"):
-                changed.setdefault(name, []).append(f"{_where(cid)} {cid.split('.')[2]} → {label}")
+                changed.setdefault(name, []).append(f"{_where(cid)} ρ = {cid.split('.')[2].removeprefix('rho')} → {label}")
     if not any("sensitivity" in (m.get("details") or {}) for m in c.values()):
         return ""
     if not changed:
@@ -285,9 +287,14 @@ def _set_thresholds(pooled: dict[str, Any]) -> str:
 
 
 def _why_line(c: dict[str, Any], rep: dict[str, Any], pooled: dict[str, Any] | None = None) -> str:
-    yoked = [f"{_MAZES.get(cid.rsplit('.', 1)[1])} {cid.split('.')[2]} {_ci(m, True, 1)} {m.get('verdict')}"
+    from paper_repro.study.claims import RHOS, WHY_POINTS
+
+    def rho(r: str) -> str:
+        return f"ρ = {RHOS[r]:g}"
+
+    yoked = [f"{_MAZES.get(cid.rsplit('.', 1)[1])}, {rho(cid.split('.')[2])}: {_ci(m, True, 1)} {m.get('verdict')}"
              for cid, m in c.items() if cid.startswith("ctrl.yoked.")]  # fmt: skip
-    why = [f"T × {cid.rsplit('.', 1)[1]} {cid.split('.')[1]} {_ci(m, True, 1)} {m.get('direction')}"
+    why = [f"T × {WHY_POINTS[cid.rsplit('.', 1)[1]]:g}, {rho(cid.split('.')[1])}: {_ci(m, True, 1)} {m.get('direction')}"
            for cid, m in c.items() if cid.startswith("why.")]  # fmt: skip
     if not yoked and not why:
         return ""

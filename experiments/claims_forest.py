@@ -81,7 +81,7 @@ def _primary_forest(ctx: Context, data: dict[str, dict[str, Any]]) -> list[Path]
     pct = [c for c in REGISTRY if REGISTRY[c].primary and REGISTRY[c].family not in ("no_loss300", "no_loss_h")
            and c.endswith(".mean") and any(c in d for d in data.values())]  # fmt: skip
     pts = [c for c in REGISTRY if REGISTRY[c].family in ("no_loss300", "no_loss_h") and any(c in d for d in data.values())]
-    fig, axes = figure(1, 2, width=11.0, height=0.2 * max(len(pct), len(pts)) + 1.4)
+    fig, axes = figure(2, 1, width=5.5, height=0.2 * max(len(pct), len(pts)) + 1.4)  # two panels side by side
     _rows(axes[0, 0], data, pct, 100.0)
     axes[0, 0].set(xlabel="change, % (95 % CI; black tick: the paper)", title="the primary changes, averages over the mazes")
     _rows(axes[0, 1], data, pts, 100.0)

@@ -86,13 +86,13 @@ def _primary_forest(ctx: Context, data: dict[str, dict[str, Any]]) -> list[Path]
     axes[0, 0].set(xlabel="change, % (95 % CI; black tick: the paper)", title="the primary changes, averages over the mazes")
     _rows(axes[0, 1], data, pts, 100.0)
     axes[0, 1].axvline(-10.0, color="k", lw=0.6, ls="--")
-    axes[0, 1].set(xlabel="success, method minus traditional, points (95 % CI; dashed: the margin)",
+    axes[0, 1].set(xlabel="success, method − traditional, points (95 % CI; dashed: margin)",
                    title="no performance loss, per maze")  # fmt: skip
     for ax, ids in ((axes[0, 0], pct), (axes[0, 1], pts)):
         ax.set_yticks(range(len(ids)), [row_label(c) for c in ids], fontsize=6)
         ax.invert_yaxis()
     if pct:
-        axes[0, 0].legend(fontsize=7, loc="lower left")
+        axes[0, 0].legend(fontsize=7, loc="upper right")
     return ctx.savefig(fig, "primary_forest")
 
 

@@ -246,11 +246,12 @@ def draw(ctx: Context) -> list[Path]:
                         lw=1.1, label=f"{METHOD_LABELS[method]} (n {int(keep.sum())})")  # fmt: skip
             ax.set_xscale("log")
             ax.set(xlabel=f"compute / horizon (ρ = {rho:g}, log)", ylabel="P(not solved)", ylim=(-0.02, 1.02),
-                   xlim=(1e-3, 1))  # fmt: skip
+                   xlim=(1e-4, 1))  # fmt: skip
             if i == 0:
-                where = "pooled powered sets" if pooled is not None else f"{ctx.protocol.name} scale"
-                ax.set_title(f"{maze}: Kaplan-Meier at equal compute ({where})", fontsize=8)
+                ax.set_title(maze, fontsize=9)
             ax.legend(fontsize=6)
+    where = "the pooled powered sets (data/)" if pooled is not None else f"the {ctx.protocol.name} scale"
+    fig.suptitle(f"Kaplan-Meier curves of the compute to solve, every arm followed to the horizon: {where}", fontsize=9)
     if pooled is None:
         return ctx.savefig(fig, "primary_survival")
     from paper_repro.plotting import save

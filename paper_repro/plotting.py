@@ -229,6 +229,7 @@ def paired_bars(
     from paper_repro.stats.resampling import bootstrap_ci
 
     width = 0.8 / max(len(arms), 1)
+    cap_label = "hit its budget unsolved"  # on the first hollow marker only
     for j, (method, per_maze) in enumerate(arms.items()):
         for i, values in enumerate(per_maze):
             v = np.asarray(values, float)
@@ -253,7 +254,8 @@ def paired_bars(
             ax.plot(np.full(int((~cap).sum()), x), v[~cap], ".", color="k", ms=2, alpha=0.5)
             if cap.any():
                 ax.plot(np.full(int(cap.sum()), x), v[cap], "o", mfc="none", mec="k", ms=3, mew=0.6, alpha=0.8,
-                        label="hit its budget unsolved" if i == 0 and j == 0 else None)  # fmt: skip
+                        label=cap_label)  # fmt: skip
+                cap_label = None
     ax.set_xticks(range(len(mazes)), mazes)
     ax.set_ylabel(ylabel)
     ax.legend()

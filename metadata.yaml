@@ -20,7 +20,8 @@ replication:
   authors: unknown (fill in before archiving)
   doi: unknown
   outcome: >-
-    partial: read per maze in REPRODUCE.md. On the paper's fixed 300-episode schedule the compute
-    savings of lazy learning and of both ideas combined are about the paper's, with a loss of
-    success on the small maze; followed to equal compute the savings are smaller, and removing
-    repetitions changes nothing measurable.
+    partial, read per maze in REPRODUCE.md: on the paper's fixed 300-episode schedule lazy learning
+    and both ideas combined cut the compute on every maze, with a loss of success on the small maze
+    (the only one where a loss could show); followed to equal compute the saving is definite only
+    when an update is expensive, the success is not lost, and the adaptive schedule is not told
+    apart from a fixed one at its own rate; removing repetitions changes nothing measurable.

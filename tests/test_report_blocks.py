@@ -121,7 +121,7 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     assert "**-25.0 pt [-35.0, -15.0] loss**" in answer
     assert "**Lost** (definite): lazy on 10×10, success after 300 episodes -25.0 points [-35.0, -15.0] (beyond" in answer
     assert "**Saved** (definite): lazy over the mazes, compute to solve (ρ = 2) -65.0 % [-72.0, -58.0]; lazy on 10×10," in answer
-    assert "lazy on 20×20, success after 300 episodes (traditional succeeds in +0 % of seeds)" in answer
+    assert "lazy on 20×20, success after 300 episodes (traditional succeeds in 0 % of seeds)" in answer
     assert "0 pooled claims flip between two definite labels and 1 between" in answer
     table = report_blocks.render(root, "primary")
     assert "lazy.10" not in table  # the averages over the mazes only

@@ -279,10 +279,10 @@ def _compare(name: str, got: dict[str, Any], committed: dict[str, Any], claims: 
 def recompute(rows: list[dict[str, Any]], summary: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Every primary claim (and the yoked control and the why) of ``summary`` from ``rows`` alone:
     ``primary_endpoints.measure`` on a :class:`TableSource`, then the family labels."""
-    from paper_repro.experiments import primary_endpoints
+    from paper_repro.study.primary import primary_claims
     from paper_repro.study.rules import decide, decide_families
 
-    ms = primary_endpoints.measure(TableSource(rows, summary))
+    ms = primary_claims(TableSource(rows, summary))
     for m in ms:
         decide(m)
     decide_families(ms)

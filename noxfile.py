@@ -171,7 +171,7 @@ def beyond(session: nox.Session) -> None:
 @nox.session(default=False)
 def beyond_sb3(session: nox.Session) -> None:
     """Beyond the maze, inside Stable-Baselines3: SB3's DQN with RL Zoo's tuned hyperparameters, on the
-    zoo's schedule, on the lazy one (``paper_repro.agent.sb3.LazyTrainFreq``) and at a matched fixed rate
+    zoo's schedule, on the lazy one (``paper_repro.integrations.sb3.LazyTrainFreq``) and at a matched fixed rate
     (full scale unless ``-- --scale quick``); not part of the paper's reproduction."""
     _install(session, "sb3", "zoo", "stats")
     session.run("python", "experiments/beyond_sb3.py", *session.posargs)

@@ -1,9 +1,9 @@
 """Beyond the maze, inside Stable-Baselines3: lazy learning in SB3's own DQN against RL Zoo's tuned DQN
 and a rate-matched control. Not in the paper; not part of the reproduction.
 
-Arms, per env (``paper_repro.agent.sb3_runs``, register A59): ``zoo`` = SB3's ``DQN`` with rl_zoo3 2.9.2's
+Arms, per env (``paper_repro.study.sb3_runs``, register A59): ``zoo`` = SB3's ``DQN`` with rl_zoo3 2.9.2's
 ``hyperparams/dqn.yml`` entry as read from the installed package; ``lazy`` = the same with
-``paper_repro.agent.sb3.LazyTrainFreq(T, C1, C2)``; ``rate`` = the same with ``RateTrainFreq(r)``. T and r
+``paper_repro.integrations.sb3.LazyTrainFreq(T, C1, C2)``; ``rate`` = the same with ``RateTrainFreq(r)``. T and r
 are calibrated per env on calibration seeds disjoint from the evaluation seeds (A60: the zoo arm's
 runs give T by A30's rule, the lazy arm's runs with that T give r). Then every evaluation run of
 every env, arm and seed in one randomised order on at most 2 workers, one torch thread each: the
@@ -85,7 +85,7 @@ def scale_of(ctx: Context, args: Any) -> SB3Scale:
 
 
 def _spec(env: str, arm: str, seed: int, scale: SB3Scale, **arm_value: float) -> Any:
-    from paper_repro.agent.sb3_runs import SB3Run, zoo_hyperparams
+    from paper_repro.study.sb3_runs import SB3Run, zoo_hyperparams
 
     budget = scale.n_timesteps or zoo_hyperparams(env)["n_timesteps"]
     return SB3Run(env, arm, seed, n_timesteps=scale.n_timesteps, net_arch=scale.net_arch,
@@ -97,7 +97,7 @@ def sweep(ctx: Context, specs: Sequence[Any], desc: str, stored_only: bool = Fal
     """The records of ``specs`` (``sb3_runs.sweep``: stored ones loaded, the others run in the order
     given on at most :data:`MAX_WORKERS` processes, none with ``stored_only``); failures go to
     ``ctx.failures``."""
-    from paper_repro.agent.sb3_runs import sweep as run_sweep
+    from paper_repro.study.sb3_runs import sweep as run_sweep
 
     workers = 0 if stored_only else max(1, min(MAX_WORKERS, int(ctx.sweep.get("workers") or 1)))
     out, failed = run_sweep(specs, ctx.results_dir / RUNS_DIR, workers, desc, ctx.sweep.get("progress", True))
@@ -137,7 +137,7 @@ def _for_calibration(rec: dict[str, Any], threshold: float) -> Any:
 def calibrate(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> dict[str, dict[str, Any]]:
     """Per env, T from the zoo arm's calibration runs and r from the lazy arm's with that T (A60).
     With ``stored_only`` an env whose calibration runs are not all stored is left out."""
-    from paper_repro.agent.sb3_runs import learning_phase_steps
+    from paper_repro.study.sb3_runs import learning_phase_steps
 
     zoo = {e: [_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
     got = sweep(ctx, [s for v in zoo.values() for s in v], "calibration (zoo)", stored_only)
@@ -225,7 +225,7 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
                 n_envs: int) -> dict[str, Any]:  # fmt: skip
     """One env's numbers: per arm counts, times and final IQM; every claim's estimate, CI (at the
     Bonferroni level over ``n_envs``) and labels."""
-    from paper_repro.agent.sb3_runs import learning_phase_steps
+    from paper_repro.study.sb3_runs import learning_phase_steps
     from paper_repro.stats.aggregate import iqm, probability_of_improvement
     from paper_repro.study.claims import SB3_ALPHA
     from paper_repro.study.endpoints import paired_bootstrap

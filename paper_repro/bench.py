@@ -17,7 +17,7 @@ compiles or loads its cache).
 
 Unit costs (µs per update, greedy action, random action, env step, episode-end check) are each
 measured in isolation, a compiled loop repeating only that piece
-(:func:`paper_repro.stats.cost_calibration.unit_costs`), and printed beside the rates; the committed
+(:func:`paper_repro.cost_calibration.unit_costs`), and printed beside the rates; the committed
 ones (``expectations/unit_costs.json``, the modelled time Σ count × unit cost) are measured by
 ``python -m paper_repro calibrate-costs``.
 The first-call compile time is measured in fresh processes: with an empty numba cache (a new
@@ -59,7 +59,7 @@ from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.core.config import TrainConfig, make_config
 from paper_repro.core.paths import REPO_ROOT
 from paper_repro.stats import cost_model
-from paper_repro.stats.cost_calibration import unit_costs
+from paper_repro.cost_calibration import unit_costs
 
 __all__ = [
     "END_TO_END",
@@ -147,8 +147,8 @@ def run_numpy(steps: int, seed: int = 0) -> dict[str, Any]:
 
 
 def run_sb3(steps: int, seed: int = 0) -> dict[str, Any]:
-    """One SB3 run (``agent.sb3.maze_dqn``): ``learn`` timed with perf_counter, construction excluded."""
-    from paper_repro.agent.sb3 import maze_dqn
+    """One SB3 run (``integrations.sb3.maze_dqn``): ``learn`` timed with perf_counter, construction excluded."""
+    from paper_repro.integrations.sb3 import maze_dqn
 
     model = maze_dqn(seed)
     t0 = time.perf_counter()
@@ -559,12 +559,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     # What the ratio to SB3 could be with the update at its floor and the rest of a step as measured:
     # the bound the two targets share on this CPU.
+    # Undefined where the update timed alone costs more than a whole step in the loop (seen on an AMD
+    # EPYC, AVX2: the isolated update misses the loop's warm caches), so the rest is not measurable.
     rest_us = 1e6 / med["compiled"] - costs["us_per_update"]
-    at_floor = (1e6 / med["sb3"]) / (rest_us + floor_us)
-    print(
-        f"speedup_vs_sb3 with the update at the floor: {at_floor:.0f} (the rest of a step {rest_us:.2f} µs as "
-        f"measured, {floor_us:.2f} µs for the update)"
-    )
+    at_floor = (1e6 / med["sb3"]) / (rest_us + floor_us) if rest_us > 0 else None
+    if at_floor is None:
+        print(
+            f"speedup_vs_sb3 with the update at the floor: undefined (the update alone, {costs['us_per_update']:.2f} µs, "
+            f"costs more than a whole step in the loop, {1e6 / med['compiled']:.2f} µs)"
+        )
+    else:
+        print(
+            f"speedup_vs_sb3 with the update at the floor: {at_floor:.0f} (the rest of a step {rest_us:.2f} µs as "
+            f"measured, {floor_us:.2f} µs for the update)"
+        )
     if args.json is not None:
         from paper_repro.store.cache import write_atomic
         from paper_repro.store.provenance import provenance

@@ -242,7 +242,7 @@ def _add_calibrate_costs(sub: argparse._SubParsersAction) -> None:
         sub,
         "calibrate-costs",
         "measure the unit costs of the modelled time on this machine and write them as JSON",
-        " (stats.cost_calibration: each piece of the compiled loop repeated alone, for every maze; SB3's "
+        " (cost_calibration: each piece of the compiled loop repeated alone, for every maze; SB3's "
         "step and update where it is installed).",
     )
     p.add_argument(
@@ -259,7 +259,7 @@ def _add_calibrate_costs(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_calibrate_costs(args: argparse.Namespace) -> int:
-    from paper_repro.stats.cost_calibration import calibrate
+    from paper_repro.cost_calibration import calibrate
 
     doc = calibrate(args.out, args.units, args.seed)
     for k, v in doc["costs"].items():

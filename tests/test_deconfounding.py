@@ -91,7 +91,7 @@ def test_matched_interval_is_pooled_steps_over_updates(tmp_path) -> None:
 def test_calibrate_costs_writes_the_committed_format(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """``python -m paper_repro calibrate-costs`` (stats.cost_calibration) writes what the committed
+    """``python -m paper_repro calibrate-costs`` (paper_repro.cost_calibration) writes what the committed
     file holds, keys and units alike, and the cost model reads it back."""
     from paper_repro.cli import main
     from paper_repro.stats.cost_model import UNIT_COSTS

@@ -22,10 +22,12 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("store", ("paper_repro.store",)),
     ("env", ("paper_repro.env",)),
     ("agent", ("paper_repro.agent",)),
+    ("integrations", ("paper_repro.integrations",)),
     ("stats", ("paper_repro.stats",)),
     ("tools", ("paper_repro.argtypes", "paper_repro.plotting")),
     ("study", ("paper_repro.study", "paper_repro.experiments")),
-    ("app", ("paper_repro", "paper_repro.__main__", "paper_repro.cli", "paper_repro.scripts", "paper_repro.bench")),
+    ("app", ("paper_repro", "paper_repro.__main__", "paper_repro.cli", "paper_repro.scripts", "paper_repro.bench",
+             "paper_repro.cost_calibration")),
 )
 MAX_TOP_LEVEL = 12
 

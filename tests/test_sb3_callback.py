@@ -1,4 +1,4 @@
-"""Tests for paper_repro.agent.sb3.LazyTrainFreq, Algorithm 1's schedule as a callback that drives SB3's
+"""Tests for paper_repro.integrations.sb3.LazyTrainFreq, Algorithm 1's schedule as a callback that drives SB3's
 ``train_freq`` / ``gradient_steps`` (skipped without Stable-Baselines3; QR-DQN without sb3-contrib;
 the RL Zoo run without rl-zoo3).
 
@@ -114,7 +114,7 @@ class _Probe:
 def test_gradient_steps_follow_the_rule_given_forced_losses() -> None:
     from stable_baselines3.common.callbacks import CallbackList
 
-    from paper_repro.agent.sb3 import LazyTrainFreq
+    from paper_repro.integrations.sb3 import LazyTrainFreq
 
     model = _scripted(train_freq=4, gradient_steps=3)
     lazy, probe = LazyTrainFreq(T, 2, 6, keep_log=True), _Probe()
@@ -140,7 +140,7 @@ def test_gradient_steps_follow_the_rule_given_forced_losses() -> None:
 def test_a_model_saved_mid_training_resumes_the_same_schedule(tmp_path: Path) -> None:
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-    from paper_repro.agent.sb3 import LazyTrainFreq, restore_schedule
+    from paper_repro.integrations.sb3 import LazyTrainFreq, restore_schedule
 
     save_at = 501  # odd: never an update step (C1, C2 even), so nothing is lost at the cut
     saved: dict[str, Any] = {}
@@ -183,7 +183,7 @@ def test_a_dqn_with_the_callback_is_lazydqn() -> None:
     """LazyDQN is the callback on DQN(train_freq=1, gradient_steps=1): same seed, same run."""
     from stable_baselines3 import DQN
 
-    from paper_repro.agent.sb3 import LazyDQN, LazyTrainFreq
+    from paper_repro.integrations.sb3 import LazyDQN, LazyTrainFreq
 
     _torch_one_thread()
     kwargs: dict[str, Any] = {
@@ -226,7 +226,7 @@ def test_the_zoo_target_period_is_translated_to_gradient_steps(
     import stable_baselines3.dqn.dqn as sb3_dqn
     from stable_baselines3 import DQN
 
-    from paper_repro.agent.sb3 import LazyTrainFreq, target_period_in_updates
+    from paper_repro.integrations.sb3 import LazyTrainFreq, target_period_in_updates
 
     params = _zoo_hyperparams(env_id)
     period = target_period_in_updates(
@@ -261,7 +261,7 @@ def test_the_zoo_target_period_is_translated_to_gradient_steps(
 
 @needs_sb3
 def test_target_update_keep_and_int() -> None:
-    from paper_repro.agent.sb3 import LazyTrainFreq
+    from paper_repro.integrations.sb3 import LazyTrainFreq
 
     model = _scripted(target_update_interval=7)
     model.learn(400, callback=LazyTrainFreq(T, target_update="keep"))
@@ -282,7 +282,7 @@ def test_target_update_keep_and_int() -> None:
     ],
 )
 def test_bad_arguments_raise_one_clear_error(kwargs: dict[str, Any], message: str) -> None:
-    from paper_repro.agent.sb3 import LazyTrainFreq
+    from paper_repro.integrations.sb3 import LazyTrainFreq
 
     with pytest.raises(ValueError, match=message):
         LazyTrainFreq(**kwargs)
@@ -292,7 +292,7 @@ def test_bad_arguments_raise_one_clear_error(kwargs: dict[str, Any], message: st
 def test_an_algorithm_that_reports_no_loss_is_named() -> None:
     from stable_baselines3 import DQN
 
-    from paper_repro.agent.sb3 import LazyTrainFreq
+    from paper_repro.integrations.sb3 import LazyTrainFreq
 
     _torch_one_thread()
     model = DQN("MlpPolicy", ENV_ID, learning_starts=20, batch_size=8, policy_kwargs={"net_arch": [8]})
@@ -305,7 +305,7 @@ def test_an_algorithm_that_reports_no_loss_is_named() -> None:
 def test_qrdqn_follows_the_rule_with_its_own_loss() -> None:
     from sb3_contrib import QRDQN
 
-    from paper_repro.agent.sb3 import LazyTrainFreq
+    from paper_repro.integrations.sb3 import LazyTrainFreq
 
     _torch_one_thread()
     model = QRDQN(

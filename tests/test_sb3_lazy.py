@@ -1,4 +1,4 @@
-"""Tests for paper_repro.agent.sb3.LazyDQN: Algorithm 1's schedule inside SB3's loop, audited from its log,
+"""Tests for paper_repro.integrations.sb3.LazyDQN: Algorithm 1's schedule inside SB3's loop, audited from its log,
 and learning on CartPole-v1 (skipped if Stable-Baselines3 is not installed). The callback it is
 built on, ``LazyTrainFreq``, has its own tests in ``test_sb3_callback.py``.
 
@@ -73,7 +73,7 @@ def algorithm1_train_steps(
 def _model(seed: int = SEED, **overrides: Any) -> Any:
     import torch
 
-    from paper_repro.agent.sb3 import LazyDQN
+    from paper_repro.integrations.sb3 import LazyDQN
 
     torch.set_num_threads(1)
     kwargs = {**KWARGS, **overrides}
@@ -132,7 +132,7 @@ def test_the_next_update_step_agrees_with_algorithm1_on_a_grid() -> None:
     """``next_update_step`` (which sets the callback's ``train_freq``) is the first step after the
     current one at which the paper's rule trains, for signals below, at and above T, before and
     after C3."""
-    from paper_repro.agent.sb3 import next_update_step
+    from paper_repro.integrations.sb3 import next_update_step
     from paper_repro.agent.schedules import Lazy
 
     for learning_starts in (0, 64, 65):
@@ -154,7 +154,7 @@ def test_same_seed_same_schedule() -> None:
 
 @needs_sb3
 def test_save_load_keeps_the_schedule_and_its_state(trained: Any, tmp_path: Path) -> None:
-    from paper_repro.agent.sb3 import LazyDQN
+    from paper_repro.integrations.sb3 import LazyDQN
 
     trained.save(tmp_path / "lazy")
     import gymnasium as gym
@@ -184,7 +184,7 @@ def test_save_load_keeps_the_schedule_and_its_state(trained: Any, tmp_path: Path
     ],
 )
 def test_bad_arguments_raise_one_clear_error(overrides: dict[str, Any], message: str) -> None:
-    from paper_repro.agent.sb3 import LazyDQN
+    from paper_repro.integrations.sb3 import LazyDQN
 
     kwargs = {"threshold": 0.1, **overrides}
     with pytest.raises(ValueError, match=message):
@@ -195,7 +195,7 @@ def test_bad_arguments_raise_one_clear_error(overrides: dict[str, Any], message:
 def test_more_than_one_env_is_refused() -> None:
     from stable_baselines3.common.env_util import make_vec_env
 
-    from paper_repro.agent.sb3 import LazyDQN
+    from paper_repro.integrations.sb3 import LazyDQN
 
     model = LazyDQN("MlpPolicy", make_vec_env(ENV_ID, n_envs=2, seed=0), threshold=0.1)
     with pytest.raises(ValueError, match="n_envs=2"):
@@ -204,9 +204,9 @@ def test_more_than_one_env_is_refused() -> None:
 
 def test_without_sb3_the_import_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # makes `import stable_baselines3` fail
-    monkeypatch.delitem(sys.modules, "paper_repro.agent.sb3", raising=False)
+    monkeypatch.delitem(sys.modules, "paper_repro.integrations.sb3", raising=False)
     with pytest.raises(ImportError, match=r"pip install 'paper_repro\[sb3\]'"):
-        importlib.import_module("paper_repro.agent.sb3")
+        importlib.import_module("paper_repro.integrations.sb3")
 
 
 def test_the_core_does_not_import_sb3() -> None:

@@ -1,4 +1,4 @@
-"""The SB3 study (experiments/beyond_sb3.py, paper_repro/agent/sb3_runs.py) and its declarations: the zoo's
+"""The SB3 study (experiments/beyond_sb3.py, paper_repro/study/sb3_runs.py) and its declarations: the zoo's
 entries as read, the rate arm's schedule, the labels from intervals, and a tiny end-to-end run
 (skipped without Stable-Baselines3 and rl-zoo3)."""
 
@@ -69,7 +69,7 @@ def test_match_reads_the_tolerance_band_with_its_ends() -> None:
 @pytest.mark.parametrize("rate", [1.0, 0.7675, 0.5, 0.333333, 0.245, 0.01])
 @pytest.mark.parametrize("c3", [0, 7, 1000])
 def test_next_rate_step_is_the_rules_next_step(rate: float, c3: int) -> None:
-    from paper_repro.agent.sb3 import next_rate_step
+    from paper_repro.integrations.sb3 import next_rate_step
 
     rule = Rate(rate=rate, learning_starts=c3)
     steps = [s for s in range(c3 + 2000) if rule.should_train(s)]
@@ -85,7 +85,7 @@ def test_next_rate_step_is_the_rules_next_step(rate: float, c3: int) -> None:
 
 @needs_sb3
 def test_zoo_entries_are_read_from_the_installed_release() -> None:
-    from paper_repro.agent.sb3_runs import intervals, zoo_hyperparams
+    from paper_repro.study.sb3_runs import intervals, zoo_hyperparams
 
     cp = zoo_hyperparams("CartPole-v1")
     assert cp["n_timesteps"] == 50_000 and cp["train_freq"] == 256 and cp["gradient_steps"] == 128
@@ -102,7 +102,7 @@ def test_the_rate_callback_trains_at_its_rate_with_the_translated_target() -> No
     import torch
     from stable_baselines3 import DQN
 
-    from paper_repro.agent.sb3 import RateTrainFreq
+    from paper_repro.integrations.sb3 import RateTrainFreq
 
     torch.set_num_threads(1)
     model = DQN("MlpPolicy", "CartPole-v1", learning_starts=100, train_freq=4, gradient_steps=2,
@@ -177,7 +177,7 @@ def test_measures_and_labels_of_one_env() -> None:
 def test_tiny_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from dataclasses import replace
 
-    from paper_repro.agent import sb3_runs
+    from paper_repro.study import sb3_runs
 
     zoo = sb3_runs.zoo_hyperparams
 
@@ -216,7 +216,7 @@ def test_tiny_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     assert sb3.cli_main(sb3, [*argv, "--expect", str(bad)]) == 1
     # the stopping rule: a seed whose block is not whole is left out, and --stored-only runs nothing
     cut = next(r for r in interleaved if r["spec"]["seed"] == 1 and r["spec"]["arm"] == "rate")
-    from paper_repro.agent.sb3_runs import SB3Run
+    from paper_repro.study.sb3_runs import SB3Run
 
     (results / sb3.RUNS_DIR / f"{SB3Run(**{**cut['spec'], 'net_arch': (8, 8)}).key()}.json").unlink()
     assert sb3.cli_main(sb3, [*argv, "--stored-only"]) == 0

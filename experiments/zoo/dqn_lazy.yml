@@ -1,4 +1,4 @@
-# RL Zoo hyperparameters for DQN on Algorithm 1's lazy schedule (paper_repro.agent.sb3.LazyTrainFreq).
+# RL Zoo hyperparameters for DQN on Algorithm 1's lazy schedule (paper_repro.integrations.sb3.LazyTrainFreq).
 # Each entry is rl_zoo3 2.9.2's tuned hyperparams/dqn.yml entry, unchanged, plus the callback.
 # The callback replaces train_freq / gradient_steps with one gradient step every c1 env steps
 # while the loss is above T, every c2 at or below (c1 = the zoo's env steps per gradient step,
@@ -29,7 +29,7 @@ CartPole-v1:
     # T = the median Huber loss of a T = 0 pilot (50k env steps, seed 0: median 0.145). With it,
     # seed 0: 12,447 updates (51 % of T = 0's 24,500), final greedy return 153.8 (10 episodes);
     # T = 0: 500.0. One seed each, not a comparison.
-    - paper_repro.agent.sb3.LazyTrainFreq:
+    - paper_repro.integrations.sb3.LazyTrainFreq:
         threshold: 0.145
         c1: 2
         c2: 6
@@ -49,7 +49,7 @@ Acrobot-v1:
   exploration_final_eps: 0.1
   policy_kwargs: "dict(net_arch=[256, 256])"
   callback:
-    - paper_repro.agent.sb3.LazyTrainFreq:
+    - paper_repro.integrations.sb3.LazyTrainFreq:
         threshold: 0.0  # NOT calibrated: T = 0 keeps every update on the C1 side; set T from a pilot
         c1: 1
         c2: 3
@@ -69,7 +69,7 @@ MountainCar-v0:
   exploration_final_eps: 0.07
   policy_kwargs: "dict(net_arch=[256, 256])"
   callback:
-    - paper_repro.agent.sb3.LazyTrainFreq:
+    - paper_repro.integrations.sb3.LazyTrainFreq:
         threshold: 0.0  # NOT calibrated: T = 0 keeps every update on the C1 side; set T from a pilot
         c1: 2
         c2: 6

@@ -1,7 +1,9 @@
-"""The numpy trainer: the test oracle of the compiled one.
+"""The reference learner: Algorithm 1 in readable numpy, and the test oracle of the compiled one.
 
-Not a production path: ``tests/test_trainer.py`` and ``experiments/trainer_equivalence.py`` run it
-next to ``paper_repro.agent.trainer.train`` and compare the runs. It is the trainer as it was written in
+Read this module to see what a run computes, step by step, and extend an idea here first: a change
+to the schedule, the exploration or the update is a few lines of Python below; the compiled trainer
+(``paper_repro.agent.trainer``) must then compute the same bits, which ``tests/test_trainer.py`` and
+``experiments/trainer_equivalence.py`` check by running both and comparing the runs. It is the trainer as it was written in
 numpy before the compiled kernels (numpy views over torch parameters, hand-written
 back-propagation, the replay memory, explorers and schedules as Python classes). Its matrix
 products are the kernel's fixed-order chains in elementwise numpy (:func:`chain_matmul`,

@@ -1,5 +1,6 @@
-"""Statistics over stored runs (layer 4, imports ``store``, ``core``, and ``agent``/``env`` to time the
-trainer's pieces): ``paired`` (paired bootstrap CIs, Wilcoxon, TOST, power), ``survival``
-(Kaplan-Meier, log-rank, RMST), ``aggregate`` (IQM, probability of improvement), ``cost_model``
-(modelled time = sum of count x unit cost) and ``cost_calibration`` (measuring those unit costs).
+"""Statistics over stored runs (imports ``core`` and ``store``, no training code): ``resampling``
+(the one resampling engine), ``paired`` (paired comparisons, Wilcoxon, TOST, power), ``survival``
+(Kaplan-Meier, log-rank, RMST), ``aggregate`` (IQM, probability of improvement) and ``cost_model``
+(modelled time = sum of count x unit cost; the unit costs are measured by
+``paper_repro.cost_calibration``, beside the bench).
 """

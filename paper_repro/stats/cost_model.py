@@ -2,7 +2,7 @@
 
 Every run records its counts (updates, greedy actions, random actions, env steps, episode-end
 checks). The unit costs, in µs per unit on one machine, are measured one by one in isolation by
-:mod:`paper_repro.stats.cost_calibration` (``python -m paper_repro calibrate-costs``) and committed with their provenance in
+:mod:`paper_repro.cost_calibration` (``python -m paper_repro calibrate-costs``) and committed with their provenance in
 ``expectations/unit_costs.json``. With the committed costs the modelled time of a run is a
 deterministic function of its counts, so verdicts read from it do not move with the machine's load,
 and CI checks them strictly; the measured wall time stays an informative reading beside it.

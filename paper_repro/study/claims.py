@@ -567,7 +567,7 @@ POOLED_CLAIMS = tuple(cid for cid, c in CLAIMS.items() if c.primary or c.rule ==
 
 # -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
 # Not claims of the paper: does Algorithm 1's schedule, put into SB3's own DQN by
-# ``paper_repro.agent.sb3.LazyTrainFreq``, save wall time against RL Zoo's tuned DQN without losing return,
+# ``paper_repro.integrations.sb3.LazyTrainFreq``, save wall time against RL Zoo's tuned DQN without losing return,
 # and is it the adaptivity or the fewer updates (the rate arm)? Kept out of :data:`CLAIMS` (the paper's
 # registry and its checks); decided by :func:`sb3_labels` from where an interval lies, never from a
 # point estimate. One family per comparison: its claims are the scale's envs, every CI at the

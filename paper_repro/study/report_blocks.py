@@ -787,7 +787,7 @@ def block_speed(root: Path, _: str | None = None) -> str:
                 + (
                     f" ({bench['speedup_vs_sb3_at_floor']:.0f} with the update at its floor and the rest of a "
                     "step as measured)."
-                    if "speedup_vs_sb3_at_floor" in bench
+                    if bench.get("speedup_vs_sb3_at_floor") is not None
                     else "."
                 )
                 + (
@@ -802,6 +802,14 @@ def block_speed(root: Path, _: str | None = None) -> str:
             out += [
                 "",
                 f"First-call compilation: {comp['cold']:.1f} s with an empty numba cache, {comp['cached']:.2f} s cached.",
+            ]
+        e2e = bench.get("end_to_end")
+        if e2e:
+            out += [
+                "",
+                f"End to end, a followed 20×20 lazy run with its checks, records, store and load: "
+                f"{e2e['env_steps_per_s']:,.0f} env-steps/s (training alone {e2e['training_env_steps_per_s']:,.0f}; "
+                "phase by phase in [docs/profile.md](docs/profile.md)).",
             ]
     costs = _load(root, "expectations/unit_costs.json")
     if costs is not None:

@@ -43,9 +43,6 @@ __all__ = [
     "POWERED_CONTROLS",
     "POWERED_SEEDS",
     "POWERED_SWEEP",
-    "SB3_EXTENSION_DEADLINE_UTC",
-    "SB3_FULL_DEADLINE_UTC",
-    "SB3_LUNAR_EXTENSION_DEADLINE_UTC",
     "SB3_ORDER_SEED",
     "SB3_SCALES",
     "SCALES",
@@ -208,38 +205,9 @@ class SB3Scale:
 #: The seed of the evaluation sweep's order: seed blocks in seed order, each block every (env, arm) of its
 #: seed in an order drawn from ``default_rng([SB3_ORDER_SEED, seed])`` (A61).
 SB3_ORDER_SEED = 20_261_217
-#: The full scale's stopping rule (A61), fixed before its evaluation runs: the sweep is stopped at this
-#: time (UTC) if it has not finished; per env, only the seeds whose three arms are all stored by then
-#: are compared, up to the declared 5. Blind to the results: an (env, seed) is kept or dropped whole.
-#: Run in two invocations, CartPole-v1 and MountainCar-v0 first (their calibration, then their seed
-#: blocks), then Acrobot-v1 (58 % of a three-env block's compute) with what is left before the deadline.
-SB3_FULL_DEADLINE_UTC = "2026-12-17T14:10:00"
-#: The second sweep's deadline (A61, declared before its runs): seeds 5-9 of every env and seeds 1-4 of
-#: Acrobot-v1, after the first sweep's stored runs, in the same seed-block order, stopped at this time.
-SB3_EXTENSION_DEADLINE_UTC = "2026-12-17T17:15:00"
-#: The third sweep's deadline (A61, declared before its runs): LunarLander-v3's calibration, then its
-#: seed blocks 0-9 (its three arms in a randomised order each), stopped at this time if not finished.
-SB3_LUNAR_DEADLINE_UTC = "2026-12-17T20:00:00"
-#: The fourth sweep's deadline (A61, declared before its runs): LunarLander-v3's seed blocks 5-9 after
-#: the third sweep's stored runs (its calibration and seeds 0-4 loaded, not rerun), stopped at this time
-#: if not finished. Seed 5's two arms stored by the third sweep (zoo, rate) are set aside unread, so
-#: that every compared block's three arms share one sweep (their wall seconds are compared).
-SB3_LUNAR_EXTENSION_DEADLINE_UTC = "2026-12-17T23:00:00"
-
-#: full: the zoo's budget and network on three envs, 5 evaluation seeds per arm in the first sweep, T and r calibrated on
-#: one calibration seed per env. What fits in about 100 minutes on 2 workers of the 2-core machine,
-#: from one run per env measured before this declaration (SB3's update of the zoo's [256, 256]
-#: network costs 3.7-4.3 ms on one torch thread): the declared design of 10 seeds x 3 arms x 4 envs at
-#: the zoo budget with calibration is about 32,000 CPU-s (4.4 h on 2 workers); these 5 seeds on 3
-#: envs about 10,100 CPU-s (85 min) on an idle machine; it was not idle when the calibration began
-#: (load 6-7 on 2 cores from other jobs, each of the 2 workers got about a quarter of a core), hence the
-#: seed blocks and the deadline (SB3_FULL_DEADLINE_UTC). LunarLander-v3 builds here (box2d 2.3.10) but was not in the
-#: first two sweeps: its 3 arms cost about 1,200 CPU-s a seed (100,000 updates of 3.7 ms in the zoo arm,
-#: plus evaluation episodes of up to 1,000 steps). Extended to 10 seeds by a second sweep
-#: (SB3_EXTENSION_DEADLINE_UTC), the same calibration. Then LunarLander-v3 joins, the declared
-#: design's fourth env (box2d in the lock), by a third sweep of its own (SB3_LUNAR_DEADLINE_UTC); the
-#: Bonferroni level counts the four envs from then on (the three-env record at 1 - 0.05/3 is kept as
-#: expectations/beyond_sb3_full_3envs.json, A61).
+#: full: the zoo's budget and network on four envs, 10 evaluation seeds per arm, T and r calibrated on
+#: one calibration seed per env (A59-A61; how its committed record was run, in four sweeps each stopped
+#: by a deadline declared before it, is in docs/history.md, "The study inside Stable-Baselines3").
 #: quick: the plumbing for CI (2 envs, 3,000 steps, a [64, 64] network, 2 seeds): not an answer.
 SB3_SCALES: dict[str, SB3Scale] = {
     "full": SB3Scale("full", ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3"),

@@ -187,7 +187,7 @@ def sb3_unit_costs(steps: int = 4000, seed: int = 0) -> dict[str, float]:
     """µs per env step (acting included) and per update of SB3's DQN on the 10×10 maze: a run that
     never trains (``learning_starts`` past the budget) gives the step, one that trains every step
     the step plus an update; medians of three interleaved pairs, after an untimed warm-up."""
-    from paper_repro.agent.sb3 import maze_dqn
+    from paper_repro.integrations.sb3 import maze_dqn
 
     maze_dqn(seed).learn(total_timesteps=300)  # warm-up, untimed
     no_train, train = [], []
@@ -206,7 +206,7 @@ def calibrate(out: Path = UNIT_COSTS, n: int = 20_000, seed: int = 0) -> dict[st
     costs = unit_costs(n, tuple(MAZE_PRESETS), seed)
     doc = {
         "what": "µs per unit of the compiled trainer, each piece repeated alone in a compiled loop "
-        "(paper_repro.stats.cost_calibration.unit_costs); modelled time = Σ count × unit cost",
+        "(paper_repro.cost_calibration.unit_costs); modelled time = Σ count × unit cost",
         "units": {
             "us_per_update": "one mini-batch sample + gradient step (batch 32, 2-10-10-4, RMSprop)",
             "us_per_greedy_action": "one forward pass of one observation + argmax",

@@ -6,7 +6,7 @@ Two ways in, one implementation:
   or RL Zoo's ``python -m rl_zoo3.train`` (its hyperparameter files take a ``callback:`` entry)::
 
       from stable_baselines3 import DQN
-      from paper_repro.agent.sb3 import LazyTrainFreq
+      from paper_repro.integrations.sb3 import LazyTrainFreq
 
       model = DQN("MlpPolicy", "CartPole-v1", learning_starts=1000, seed=0)
       model.learn(total_timesteps=10_000, callback=LazyTrainFreq(threshold=0.2))
@@ -70,7 +70,7 @@ try:
     from stable_baselines3.common.utils import polyak_update
 except ImportError as exc:  # one clear line instead of SB3's module path
     raise ImportError(
-        "paper_repro.agent.sb3 needs Stable-Baselines3: pip install 'paper_repro[sb3]' "
+        "paper_repro.integrations.sb3 needs Stable-Baselines3: pip install 'paper_repro[sb3]' "
         "(or the 'bench' extra, which also carries stable-baselines3==2.9.2)"
     ) from exc
 
@@ -531,7 +531,7 @@ class RandomStarts(gym.Wrapper):
 def maze_dqn(seed: int = 0, learning_starts: int = 200) -> DQN:
     """SB3's DQN with the paper's hyperparameters on the package's 10×10 maze (through the Gymnasium
     API), the layout ``train()`` draws for ``seed``: the bench's baseline and the SB3 unit costs of
-    ``stats.cost_calibration``."""
+    ``cost_calibration``."""
     import torch
 
     from paper_repro.agent.trainer import seed_streams

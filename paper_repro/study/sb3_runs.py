@@ -180,7 +180,7 @@ def _callback(rec: _Recorder, eval_every: int, tap: bool) -> Any:
     zoo arm); else from the schedule's per-gradient-step ``lazy_log`` (the lazy and rate arms)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from paper_repro.agent.sb3 import tap_record
+    from paper_repro.integrations.sb3 import tap_record
 
     def on_loss(value: float) -> None:
         rec.loss = value
@@ -221,7 +221,7 @@ def run(spec: SB3Run) -> dict[str, Any]:
     from stable_baselines3 import DQN
     from stable_baselines3.common.logger import Logger
 
-    from paper_repro.agent.sb3 import LazyTrainFreq, RateTrainFreq
+    from paper_repro.integrations.sb3 import LazyTrainFreq, RateTrainFreq
 
     torch.set_num_threads(1)
     hp = zoo_hyperparams(spec.env)

@@ -225,10 +225,10 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
                 n_envs: int) -> dict[str, Any]:  # fmt: skip
     """One env's numbers: per arm counts, times and final IQM; every claim's estimate, CI (at the
     Bonferroni level over ``n_envs``) and labels."""
-    from paper_repro.study.sb3_runs import learning_phase_steps
     from paper_repro.stats.aggregate import iqm, probability_of_improvement
     from paper_repro.study.claims import SB3_ALPHA
     from paper_repro.study.endpoints import paired_bootstrap
+    from paper_repro.study.sb3_runs import learning_phase_steps
 
     thr = cal["threshold"]
     level = sb3_level(n_envs)

@@ -58,8 +58,8 @@ from paper_repro.agent import numerics, trainer
 from paper_repro.argtypes import OneLineParser, nonneg_int, positive_int
 from paper_repro.core.config import TrainConfig, make_config
 from paper_repro.core.paths import REPO_ROOT
-from paper_repro.stats import cost_model
 from paper_repro.cost_calibration import unit_costs
+from paper_repro.stats import cost_model
 
 __all__ = [
     "END_TO_END",

@@ -132,8 +132,8 @@ def test_the_next_update_step_agrees_with_algorithm1_on_a_grid() -> None:
     """``next_update_step`` (which sets the callback's ``train_freq``) is the first step after the
     current one at which the paper's rule trains, for signals below, at and above T, before and
     after C3."""
-    from paper_repro.integrations.sb3 import next_update_step
     from paper_repro.agent.schedules import Lazy
+    from paper_repro.integrations.sb3 import next_update_step
 
     for learning_starts in (0, 64, 65):
         for threshold in (0.1, 0.2, 0.3):

@@ -311,7 +311,7 @@ def test_min_episodes_keeps_training_after_solved() -> None:
     assert r.counters["episodes"] == 70
     assert r.budget_updates == r.episodes["updates"][69] == r.updates
     assert r.budget_env_steps == r.env_steps
-    assert first.solved_time_s < r.budget_time_s <= r.wall_time_s
+    assert r.solved_time_s <= r.budget_time_s <= r.wall_time_s  # one run's clock, read at three points
     assert 0 < r.budget_eval_time_s == r.eval_time_s
 
 

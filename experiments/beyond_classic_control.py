@@ -391,15 +391,23 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
 def final_iqm_bars(ax: Any, measured: dict[str, Any], envs: Sequence[str], arms: Sequence[str],
                    colors: dict[str, str], ylabel: str) -> None:
     """Bars of each arm's final IQM return per env with its 95 % CI (``measured[env]["arms"][arm]
-    ["final_iqm"]``), the arms side by side; this study's and the SB3 study's figures."""
+    ["final_iqm"]``), the arms side by side, each bar labelled with how many of its seeds reached the
+    env's threshold (``solved`` / ``n``, where recorded); this study's and the SB3 study's figures."""
     width = 0.25
     for i, arm in enumerate(arms):
         q = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
         pts = np.array([v["point"] for v in q])
         err = np.array([[v["point"] - v["ci_low"] for v in q], [v["ci_high"] - v["point"] for v in q]])
-        ax.bar(np.arange(len(envs)) + (i - 1) * width, pts, width, yerr=err, color=colors[arm], label=arm)
+        xs = np.arange(len(envs)) + (i - 1) * width
+        ax.bar(xs, pts, width, yerr=err, color=colors[arm], label=arm)
+        for x, e, v in zip(xs, envs, q, strict=True):
+            a = measured[e]["arms"][arm]
+            if "solved" in a:
+                n = a.get("n", len(a.get("final_return", [])))
+                ax.annotate(f"{a['solved']}/{n}", (x, v["ci_high"]), xytext=(0, 2), textcoords="offset points",
+                            ha="center", va="bottom", fontsize=5)  # fmt: skip
     ax.set_xticks(range(len(envs)), envs, fontsize=7)
-    ax.set_ylabel(ylabel)
+    ax.set_ylabel(f"{ylabel}; above a bar: seeds at the threshold")
     ax.legend(fontsize=7)
 
 

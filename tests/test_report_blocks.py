@@ -246,3 +246,9 @@ def test_logrank_block_reads_each_sets_details() -> None:
     lr = a["primary.compute.rho32.lazy.10"]["details"]["logrank"]
     cells = [c.strip() for c in rows[0].strip("|").split("|")]
     assert cells[0] == "lazy, 10×10" and cells[3] == f"z {lr['z']:+.2f}, p {lr['p']:.3f}"
+
+
+def test_the_sb3_table_gives_the_median_steps_to_the_threshold_of_the_seeds_that_reach_it() -> None:
+    assert report_blocks._at_threshold({"env_steps_to_threshold": [None, 3000, 1000, 2000]}) == " (at 2,000 steps)"
+    assert report_blocks._at_threshold({"env_steps_to_threshold": [None, None]}) == ""
+    assert report_blocks._at_threshold({}) == ""  # a record made before A70

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import statistics
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -1052,7 +1053,7 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
         f"registry `{d.get('claims_registry')}`; CIs at the {100 * level:.2f} % level (Bonferroni over the envs); "
         "figures `figures/beyond_sb3_{curves,survival,final}.png`.",
         "",
-        "| env | reached the zoo's threshold zoo / lazy / rate | updates zoo / lazy / rate | "
+        "| env | reached the zoo's threshold zoo / lazy / rate (median env steps to it) | updates zoo / lazy / rate | "
         + " | ".join(h for _, h, _ in SB3_COLUMNS) + " |",
         "|---|---|---|" + "---|" * len(SB3_COLUMNS),
     ]
@@ -1062,7 +1063,7 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
         cells = [_sb3_cell(m["claims"].get(f"sb3.{comp}.{env}"), pct) for comp, _, pct in SB3_COLUMNS]
         ks = [k for k in ("zoo", "lazy", "rate") if k in a]
         updates = " / ".join(format(a[k]["updates_mean"], ".0f") for k in ks)
-        solved = " / ".join(f"{a[k].get('solved', '–')}/{a[k].get('n', '–')}" for k in ks)
+        solved = " / ".join(f"{a[k].get('solved', '–')}/{a[k].get('n', '–')}{_at_threshold(a[k])}" for k in ks)
         rows.append(f"| {env} | {solved} | {updates} | " + " | ".join(cells) + " |")
         if all("solved" in a.get(k, {}) for k in ("zoo", "lazy")) and a["lazy"]["solved"] < a["zoo"]["solved"]:
             losses.append(f"{env} ({a['zoo']['solved']}/{a['zoo']['n']} → {a['lazy']['solved']}/{a['lazy']['n']})")
@@ -1075,6 +1076,12 @@ def block_beyond_sb3(root: Path, _: str | None = None) -> str:
     if d.get("not_run"):
         rows += ["", f"Not run by the declared deadline (register A61): {', '.join(d['not_run'])}."]
     return "\n".join(rows + _sb3_level_change(root, d, level))
+
+
+def _at_threshold(arm: dict[str, Any]) -> str:
+    """`` (median env steps to the threshold of the seeds that reach it)`` where the record has them (A70)."""
+    steps = [s for s in arm.get("env_steps_to_threshold") or [] if s is not None]
+    return f" (at {statistics.median(steps):,.0f} steps)" if steps else ""
 
 
 def _sb3_level_change(root: Path, d: dict[str, Any], level: float) -> list[str]:

@@ -82,9 +82,9 @@ def _primary_forest(ctx: Context, data: dict[str, dict[str, Any]]) -> list[Path]
            and c.endswith(".mean") and any(c in d for d in data.values())]  # fmt: skip
     pts = [c for c in REGISTRY if REGISTRY[c].family in ("no_loss300", "no_loss_h") and any(c in d for d in data.values())]
     fig, axes = figure(2, 1, width=5.5, height=0.2 * max(len(pct), len(pts)) + 1.4)  # two panels side by side
-    _rows(axes[0, 0], data, pct, 100.0)
+    _rows(axes[0, 0], data, pct)
     axes[0, 0].set(xlabel="change, % (95 % CI; black tick: the paper)", title="the primary changes, averages over the mazes")
-    _rows(axes[0, 1], data, pts, 100.0)
+    _rows(axes[0, 1], data, pts)  # success points: differences of shares, in %
     axes[0, 1].axvline(-10.0, color="k", lw=0.6, ls="--")
     axes[0, 1].set(xlabel="success, method − traditional, points (95 % CI; dashed: margin)",
                    title="no performance loss, per maze")  # fmt: skip
@@ -96,41 +96,34 @@ def _primary_forest(ctx: Context, data: dict[str, dict[str, Any]]) -> list[Path]
     return ctx.savefig(fig, "primary_forest")
 
 
-def _rows(ax: Any, data: dict[str, dict[str, Any]], ids: list[str], scale: float) -> None:
+def _unit_scale(cid: str) -> float:
+    """Percent claims drawn in %, the others in their own unit."""
+    return 100.0 if REGISTRY[cid].unit == "%" else 1.0
+
+
+def _rows(ax: Any, data: dict[str, dict[str, Any]], ids: list[str], scale: Any = _unit_scale) -> None:
+    """Each set's estimate and 95 % CI per claim (row i), the sets offset, the paper's value a black
+    tick; ``scale(cid)`` converts a claim's numbers to the axis."""
     for k, (label, claims) in enumerate(data.items()):
         for i, cid in enumerate(ids):
             m = claims.get(cid)
             if m is None or m["ours"] is None or m["ci_low"] is None:
                 continue
             y = i + (k - (len(data) - 1) / 2) * 0.2
-            x, lo, hi = (scale * m[key] for key in ("ours", "ci_low", "ci_high"))
+            x, lo, hi = (scale(cid) * m[key] for key in ("ours", "ci_low", "ci_high"))
             ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", ms=2.5, color=COLORS[k], lw=0.8, capsize=1.5,
                         label=label if i == 0 else None)  # fmt: skip
     for i, cid in enumerate(ids):
         p = REGISTRY[cid].paper
         if isinstance(p, (int, float)):
-            ax.plot(scale * p, i, "k|", ms=9, mew=1.5)
+            ax.plot(scale(cid) * p, i, "k|", ms=9, mew=1.5)
     ax.axvline(0, color="k", lw=0.5)
 
 
 def _forest(ctx: Context, data: dict[str, dict[str, Any]], ids: list[str], title: str, name: str) -> list[Path]:
     fig, axes = figure(1, 1, width=7.0, height=0.22 * len(ids) + 1.2)
     ax = axes[0, 0]
-    for k, (label, claims) in enumerate(data.items()):
-        for i, cid in enumerate(ids):
-            m = claims.get(cid)
-            if m is None or m["ours"] is None or m["ci_low"] is None:
-                continue
-            scale = 100.0 if REGISTRY[cid].unit == "%" else 1.0
-            y = i + (k - (len(data) - 1) / 2) * 0.2
-            x, lo, hi = (scale * m[key] for key in ("ours", "ci_low", "ci_high"))
-            ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", ms=2.5, color=COLORS[k], lw=0.8, capsize=1.5,
-                        label=label if i == 0 else None)  # fmt: skip
-    for i, cid in enumerate(ids):
-        p = REGISTRY[cid].paper
-        if isinstance(p, (int, float)):
-            ax.plot(100.0 * p if REGISTRY[cid].unit == "%" else p, i, "k|", ms=9, mew=1.5)
-    ax.axvline(0, color="k", lw=0.5)
+    _rows(ax, data, ids)
     ax.set_yticks(range(len(ids)), ids, fontsize=6)
     ax.invert_yaxis()
     ax.set(xlabel="our estimate, 95 % CI (%, or the claim's unit); black tick: the paper", title=title)

@@ -337,9 +337,9 @@ def test_the_input_gradient_kernels_agree_bit_for_bit(n_in: int, n_out: int, row
         assert np.array_equal(rest, d.ravel(), equal_nan=True)
 
 
-@pytest.mark.parametrize(("n_out", "n_in", "rows"), [*((o, i, 32) for i, o in qnet.CONSTANT_WEIGHT_SHAPES), (7, 10, 32),
-                                                    (5, 3, 7), (1, 13, 9)])  # fmt: skip
-def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int, rows: int) -> None:
+@pytest.mark.parametrize(("n_in", "n_out", "rows"), [*((i, o, 32) for i, o in qnet.CONSTANT_WEIGHT_SHAPES), (10, 7, 32),
+                                                    (3, 5, 7), (13, 1, 9)])  # fmt: skip
+def test_the_weight_gradient_kernels_agree_bit_for_bit(n_in: int, n_out: int, rows: int) -> None:
     """_param_grads runs _layer_chains (explicit SIMD registers, compiled for the shape) for the
     shapes of qnet.CONSTANT_WEIGHT_SHAPES, and _weight_rows (four chains interleaved) plus the bias
     chains otherwise; _layer_chains runs for any shape it is called with. All give dW[o, i] = 0 +
@@ -358,11 +358,11 @@ def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int, ro
         for r in range(rows):
             dw = dw + d[:, r][:, None] * a[:, r][None, :]
             db = db + d[:, r]
-    for kernel in ("_param_grads", "_layer_chains", "_weight_rows"):
+    for kernel in ("_param_grads", "_layer_chains", "_param_grads_rows", "_weight_rows"):
         deltas = np.concatenate([np.full(2, 7.0), d.ravel(), np.full(3, 8.0)])  # d at 2
         acts = np.concatenate([np.full(3, 7.0), a.ravel(), np.full(3, 8.0)])  # a at 3
         grad = np.full(5 + n_out * n_in + n_out + 4, 6.0)  # the layer at 5
-        getattr(qnet, kernel)(deltas, 2, acts, 3, grad, 5, n_out, n_in, rows)
+        getattr(qnet, kernel)(deltas, 2, acts, 3, grad, 5, n_in, n_out, rows)
         got = grad[5 : 5 + n_out * n_in].reshape(n_out, n_in)
         np.testing.assert_array_equal(got, dw, err_msg=kernel)
         assert np.array_equal(np.signbit(got), np.signbit(dw)), kernel
@@ -371,6 +371,54 @@ def test_the_weight_gradient_kernels_agree_bit_for_bit(n_out: int, n_in: int, ro
             np.testing.assert_array_equal(got_db, db, err_msg=kernel)
             assert np.array_equal(np.signbit(got_db), np.signbit(db)), kernel
         assert np.all(grad[:5] == 6.0) and np.all(grad[5 + n_out * n_in + n_out :] == 6.0), kernel
+
+
+def _path(kernel: str, n_in: int, n_out: int, rows: int = 32) -> int:
+    """The path (qnet.SIMD, ...) one of the layer dispatchers takes for a layer of this shape."""
+    params = np.zeros(n_in * n_out + n_out)
+    work = np.zeros(rows * (n_in + n_out))
+    if kernel == "_dense":
+        return qnet._dense(params, 0, n_in, n_out, work, 0, n_in * rows, rows, True)
+    if kernel == "_param_grads":
+        return qnet._param_grads(work, n_in * rows, work.copy(), 0, params.copy(), 0, n_in, n_out, rows)
+    return qnet._input_grads(params, 0, n_in, n_out, work, n_in * rows, work.copy(), 0, rows)
+
+
+@pytest.mark.parametrize("kernel", ["_dense", "_param_grads", "_input_grads"])
+def test_the_papers_layers_take_the_simd_path(kernel: str) -> None:
+    """The dispatchers generated from qnet.CONSTANT_WEIGHT_SHAPES send every layer of the paper's
+    2 -> 10 -> 10 -> 4 net to the explicit SIMD chains (the fallbacks give the same bits, so only
+    the returned path tells which ran); a layer of one constant length to its compiled constant,
+    any other to the run-time loops, a 128 x 128 layer to BLAS."""
+    sizes = qnet.layer_sizes((10, 10))
+    paper = list(itertools.pairwise(int(n) for n in sizes))
+    assert paper == list(qnet.CONSTANT_WEIGHT_SHAPES)
+    for n_in, n_out in paper:
+        assert _path(kernel, n_in, n_out) == qnet.SIMD, (n_in, n_out)
+        assert _path(kernel, n_in, n_out, rows=7) == qnet.SIMD, (n_in, n_out)
+    assert _path(kernel, 128, 128) == qnet.BLAS
+    assert _path(kernel, 3, 7) == qnet.RUN_TIME
+    if kernel == "_dense":
+        assert [_path(kernel, i, 7) for i in qnet.CONSTANT_INNER] == [qnet.CONSTANT_LENGTH] * 2
+    if kernel == "_input_grads":
+        assert [_path(kernel, 3, o) for o in qnet.CONSTANT_OUTER] == [qnet.CONSTANT_LENGTH] * 2
+    if kernel == "_param_grads":  # no one-constant path: any other shape runs the rows
+        assert _path(kernel, 2, 7) == qnet.RUN_TIME
+
+
+def test_the_batch_dispatch_compiles_table_is_batch_as_a_constant() -> None:
+    """qnet._update_batch, generated from qnet.CONSTANT_BATCH, calls _update_constant with Table I's
+    32 spelled out, so numba compiles the update for the literal 32 (a fresh compile of the
+    dispatcher's source registers that signature)."""
+    learner = Learner(seed=1)
+    rows = np.zeros((32, 6))
+    fresh = njit(qnet._update_batch.py_func)
+    fresh(learner.eval, learner.target, learner.sizes, rows, np.zeros(32, dtype=np.int64),
+          qnet.UpdateRule(GAMMA, True, learner.optimizer, LR), learner.opt, 1, qnet.update_workspace(learner.sizes, 32),
+          32)  # fmt: skip
+    literal = [sig[-1] for sig in qnet._update_constant.signatures]
+    assert [b for b in qnet.CONSTANT_BATCH] == [t.literal_value for t in literal if isinstance(t, types.IntegerLiteral)]
+    assert "n == 32" in qnet.DISPATCH_SOURCE["_update_batch"]
 
 
 @pytest.mark.parametrize("optimizer", ["rmsprop", "adam"])
@@ -471,11 +519,16 @@ def test_the_chains_are_not_fused() -> None:
         assert _dense(kernel, w, start, x, False, 7.0)[0, 0] == 0.0
     sizes = np.array([1, 1], dtype=np.int64)  # a 1 -> 1 net: q = b + w x
     params = np.array([1.0 + e, -1.0])
-    assert qnet.forward_one(params, sizes, np.array([1.0 - e]), np.empty((2, 1)))[0] == 0.0
+    assert _one_row(params, sizes, np.array([1.0 - e]), np.empty((2, 1)))[0] == 0.0
     assert qnet.forward(params, sizes, np.array([[1.0 - e]] * 3), np.empty(6))[0, 2] == 0.0
 
 
-def test_forward_one_is_forward_on_one_row() -> None:
+def _one_row(params: np.ndarray, sizes: np.ndarray, x: np.ndarray, buf: np.ndarray) -> np.ndarray:
+    """The Q-values greedy_action's one-row forward pass (qnet._forward_one) leaves in ``buf``."""
+    return buf[qnet._forward_one(params, sizes, x, buf), : sizes[-1]]
+
+
+def test_the_greedy_actions_one_row_pass_is_forward_on_one_row() -> None:
     for hidden in ((10, 10), (3, 5, 7)):
         learner = Learner(hidden, init="morvan", seed=2)
         for _ in range(5):
@@ -483,7 +536,7 @@ def test_forward_one_is_forward_on_one_row() -> None:
         buf = np.empty((2, int(learner.sizes.max())))
         for x in np.random.default_rng(3).uniform(-1, 0, size=(50, 2)):
             np.testing.assert_array_equal(
-                qnet.forward_one(learner.eval, learner.sizes, x, buf), learner.q(x)[0]
+                _one_row(learner.eval, learner.sizes, x, buf), learner.q(x)[0]
             )
             assert qnet.greedy_action(learner.eval, learner.sizes, x, buf) == np.argmax(learner.q(x)[0])
 
@@ -544,8 +597,8 @@ def test_flush_subnormals_zeroes_adams_stuck_first_moment_and_restores_ieee() ->
     assert one_step() == tiny  # restored
 
 
-def test_forward_one_of_a_wide_net_is_forward_on_one_row() -> None:
-    """forward_one's BLAS branch (a 128 x 128 layer) gives forward's numbers to rounding."""
+def test_the_one_row_pass_of_a_wide_net_is_forward_on_one_row() -> None:
+    """The one-row pass's BLAS branch (a 128 x 128 layer) gives forward's numbers to rounding."""
     hidden = (128, 128)
     sizes = qnet.layer_sizes(hidden, 3, 2)
     p = qnet.init_params(hidden, "torch", torch.Generator().manual_seed(4), 3, 2)
@@ -553,7 +606,7 @@ def test_forward_one_of_a_wide_net_is_forward_on_one_row() -> None:
     q_all = qnet.forward(p, sizes, x, np.empty(qnet.work_size(sizes, 5)))
     buf = np.empty((2, 128))
     for r in range(5):
-        np.testing.assert_allclose(qnet.forward_one(p, sizes, x[r], buf), q_all[:, r], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(_one_row(p, sizes, x[r], buf), q_all[:, r], rtol=1e-12, atol=1e-14)
 
 
 @intrinsic

@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -41,12 +41,10 @@ __all__ = [
     "UpdateRule",
     "build_mlp",
     "column_argmax",
-    "column_max",
     "copy_into",
     "dqn_update",
     "flush_subnormals",
     "forward",
-    "forward_one",
     "greedy_action",
     "init_params",
     "layer_sizes",
@@ -272,62 +270,147 @@ def copy_into(dst, src):  # pragma: no cover - compiled
 BLAS_MIN_WEIGHTS = 16384
 
 
-#: The inner lengths :func:`_dense` runs :func:`_affine` for as a compile-time constant: the
-#: paper's net's 2 inputs and 10 hidden units. Any other length runs :func:`_affine_any` (the same
-#: chains). Each constant costs compile time (once per machine), so the list is the paper's net
-#: only; to add one, add its branch in :func:`_dense`.
+# The fast path's dispatch, from one table. numba compiles a kernel for a length as a compile-time
+# constant only where the constant is spelled out at the call (numba.literally), so each dispatcher
+# below is generated from these tables as one if-chain: adding a shape (or a batch size) is one
+# entry here. ``DISPATCH_SOURCE[name]`` holds each generated source (print it to read it).
+
+#: The layer shapes (n_in, n_out) whose chains run in explicit SIMD registers, both lengths
+#: compile-time constants: the paper's 2 -> 10 -> 10 -> 4 net. Forward (:func:`_dense`:
+#: :func:`numerics.affine_chains`), dL/d(input) (:func:`_input_grads`:
+#: :func:`numerics.input_chains`) and dL/dW, dL/db (:func:`_param_grads`:
+#: :func:`numerics.layer_chains`). Any other layer runs :func:`_affine`, :func:`_input_chains` or
+#: :func:`_input_rows`, and :func:`_weight_rows` (the same chains). Each shape costs compile time
+#: (once per machine).
+CONSTANT_WEIGHT_SHAPES = ((2, 10), (10, 10), (10, 4))
+#: The inputs :func:`_dense` runs :func:`_affine` for as a compile-time constant (any output
+#: width): the paper's net's 2 inputs and 10 hidden units. Any other runs :func:`_affine_any`.
 CONSTANT_INNER = (2, 10)
+#: The output widths :func:`_input_grads` runs :func:`_input_chains` for as a compile-time constant
+#: (any input width): the paper's net's 10 hidden units and 4 actions. Any other runs
+#: :func:`_input_rows`.
+CONSTANT_OUTER = (4, 10)
+#: The batch sizes :func:`dqn_update` compiles :func:`_update` for as a compile-time constant:
+#: Table I's 32. LLVM then knows every row loop's trip count (no remainder loops or run-time
+#: checks). Any other batch runs the same code with a run-time size (the same bits).
+CONSTANT_BATCH = (32,)
+
+#: How a dispatched layer ran, the value :func:`_dense`, :func:`_param_grads` and
+#: :func:`_input_grads` return (the kernels ignore it; ``tests/test_qnet.py`` reads it): both
+#: lengths constant in explicit SIMD registers (:data:`CONSTANT_WEIGHT_SHAPES`), one length
+#: constant (:data:`CONSTANT_INNER`, :data:`CONSTANT_OUTER`), run-time lengths, or BLAS.
+SIMD, CONSTANT_LENGTH, RUN_TIME, BLAS = 0, 1, 2, 3
+
+DISPATCH_SOURCE: dict[str, str] = {}
 
 
-@njit(cache=True)
-def _dense(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+def _dispatcher(name: str, args: str, doc: str, cases: list[tuple[str, str, str]], otherwise: tuple[str, str]) -> Callable:
+    """``name(args)``, compiled: for the first of ``cases`` (condition, call, returned value) whose
+    condition holds, the call, then the value; else ``otherwise`` (call, value). Compiled as if
+    written in this file (numba's cache keys it on this file)."""
+    lines = [f"def {name}({args}):"]
+    for condition, call, value in cases:
+        lines += [f"    if {condition}:", f"        {call}", f"        return {value}"]
+    lines += [f"    {otherwise[0]}", f"    return {otherwise[1]}", ""]
+    DISPATCH_SOURCE[name] = "\n".join(lines)
+    exec(compile(DISPATCH_SOURCE[name], __file__, "exec"), globals())
+    function = globals()[name]
+    function.__doc__ = doc
+    return njit(cache=True)(function)
+
+
+def _layer_dispatcher(
+    name: str, args: str, doc: str, *, blas: str, simd: str, constant: tuple[str, str, tuple[int, ...]] | None, rest: str
+) -> Callable:
+    """A layer's dispatcher (:func:`_dispatcher`): ``blas`` for a layer of >= BLAS_MIN_WEIGHTS
+    weights; ``simd`` (a template of ``{i}``, ``{o}``) for each shape of
+    :data:`CONSTANT_WEIGHT_SHAPES`; ``constant`` = (condition, call, lengths), templates of ``{n}``,
+    for each of its lengths; else ``rest``. Each call takes the layer's ``args``."""
+    cases = [("n_out * n_in >= BLAS_MIN_WEIGHTS", f"{blas}({args})", "BLAS")]
+    cases += [(f"n_in == {i} and n_out == {o}", simd.format(i=i, o=o), "SIMD") for i, o in CONSTANT_WEIGHT_SHAPES]
+    if constant is not None:
+        test, call, lengths = constant
+        cases += [(test.format(n=n), call.format(n=n), "CONSTANT_LENGTH") for n in lengths]
+    return _dispatcher(name, args, doc, cases, (f"{rest}({args})", "RUN_TIME"))
+
+
+_dense = _layer_dispatcher(
+    "_dense", "params, w, n_in, n_out, work, x, out, m, relu",
     """One layer forward on m rows, feature-major in the flat ``work``: :func:`_affine`'s chains, in
     explicit SIMD vectors for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`
     (:func:`numerics.affine_chains`), else with the inner length a constant where it is one of
     :data:`CONSTANT_INNER`; or BLAS's product plus the bias for a layer of >= BLAS_MIN_WEIGHTS
-    weights."""
-    if n_out * n_in >= BLAS_MIN_WEIGHTS:
-        bias = w + n_out * n_in
-        h = work[out : out + n_out * m].reshape(n_out, m)
-        np.dot(params[w:bias].reshape(n_out, n_in), work[x : x + n_in * m].reshape(n_in, m), h)
-        for o in range(n_out):
-            b = params[bias + o]
-            for r in range(m):
-                v = h[o, r] + b
-                h[o, r] = 0.0 if relu and v < 0.0 else v
-    elif n_in == 2 and n_out == 10:  # CONSTANT_WEIGHT_SHAPES: the constants spelled out at the call
-        numerics.affine_chains(params, w, work, x, out, m, relu, 2, 10)
-    elif n_in == 10 and n_out == 10:
-        numerics.affine_chains(params, w, work, x, out, m, relu, 10, 10)
-    elif n_in == 10 and n_out == 4:
-        numerics.affine_chains(params, w, work, x, out, m, relu, 10, 4)
-    elif n_in == 2:  # numba.literally needs each constant spelled out at its call site
-        _affine_constant(params, w, 2, n_out, work, x, out, m, relu)
-    elif n_in == 10:
-        _affine_constant(params, w, 10, n_out, work, x, out, m, relu)
-    else:
-        _affine_any(params, w, n_in, n_out, work, x, out, m, relu)
+    weights (:func:`_dense_blas`). Returns the path taken (:data:`SIMD`, ...).""",
+    blas="_dense_blas",
+    simd="numerics.affine_chains(params, w, work, x, out, m, relu, {i}, {o})",
+    constant=("n_in == {n}", "_affine_constant(params, w, {n}, n_out, work, x, out, m, relu)", CONSTANT_INNER),
+    rest="_affine_any",
+)  # fmt: skip
+
+_param_grads = _layer_dispatcher(
+    "_param_grads", "deltas, out, acts, inp, grad, w, n_in, n_out, m",
+    """A layer's dL/dW and dL/db into ``grad[w:]`` (the parameter layout): dW[o, i] = 0 + d[o, 0]
+    a[i, 0] + d[o, 1] a[i, 1] + ... and db[o] = 0 + d[o, 0] + d[o, 1] + ..., chains over the rows
+    in order; d = dL/d(output) at ``deltas[out:]``, a = the input at ``acts[inp:]``, both
+    feature-major. :func:`_layer_chains` for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`; else dW
+    by :func:`_weight_rows` (BLAS for a layer of >= BLAS_MIN_WEIGHTS weights) and db by the units'
+    chains side by side, over the rows. Returns the path taken.""",
+    blas="_param_grads_blas",
+    simd="_layer_chains(deltas, out, acts, inp, grad, w, {i}, {o}, m)",
+    constant=None,
+    rest="_param_grads_rows",
+)  # fmt: skip
+
+_input_grads = _layer_dispatcher(
+    "_input_grads", "params, w, n_in, n_out, deltas, out, acts, inp, m",
+    """dL/d(input) of a hidden layer into ``deltas[inp:]``: dh[i, r] = (0 + W[o=0, i] d[0, r] +
+    W[1, i] d[1, r] + ...) times the ReLU derivative (1 where the input a[i, r] > 0, else 0), the
+    chains over the outputs in order (:func:`_input_chains`: in explicit SIMD vectors for the shapes
+    of :data:`CONSTANT_WEIGHT_SHAPES`, :func:`numerics.input_chains`, else with the output width a
+    constant where it is one of :data:`CONSTANT_OUTER`); BLAS's W.T @ d (plus 0) for a layer of >=
+    BLAS_MIN_WEIGHTS weights (:func:`_input_grads_blas`). Returns the path taken.""",
+    blas="_input_grads_blas",
+    simd="numerics.input_chains(params, w, deltas, out, acts, inp, m, {i}, {o})",
+    constant=("n_out == {n}", "_input_chains_constant(params, w, n_in, {n}, deltas, out, acts, inp, m)", CONSTANT_OUTER),
+    rest="_input_rows",
+)  # fmt: skip
+
+_BATCH = "eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch"
+_update_batch = _dispatcher(
+    "_update_batch", f"{_BATCH}, n",
+    """:func:`_update` on a batch of ``n`` rows, compiled for ``n`` as a constant where it is one of
+    :data:`CONSTANT_BATCH` (:func:`_update_constant`); returns the loss.""",
+    [(f"n == {b}", f"loss = _update_constant({_BATCH}, {b})", "loss") for b in CONSTANT_BATCH],
+    (f"loss = _update({_BATCH}, n)", "loss"),
+)  # fmt: skip
 
 
 @njit(cache=True)
-def forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
-    """Q-values of one observation ``x`` (d,), the same numbers as :func:`forward` on one row,
-    without its workspace; ``buf`` is (2, >= max width). Returns a (4,) view of ``buf`` (the greedy
-    action takes :func:`greedy_action`, without the view)."""
-    return buf[_forward_one(params, sizes, x, buf), : sizes[sizes.shape[0] - 1]]
+def _dense_blas(params, w, n_in, n_out, work, x, out, m, relu):  # pragma: no cover - compiled
+    """:func:`_dense` through BLAS's product, then the bias (and the ReLU): a layer of >=
+    BLAS_MIN_WEIGHTS weights."""
+    bias = w + n_out * n_in
+    h = work[out : out + n_out * m].reshape(n_out, m)
+    np.dot(params[w:bias].reshape(n_out, n_in), work[x : x + n_in * m].reshape(n_in, m), h)
+    for o in range(n_out):
+        b = params[bias + o]
+        for r in range(m):
+            v = h[o, r] + b
+            h[o, r] = 0.0 if relu and v < 0.0 else v
 
 
 @njit(cache=True)
 def greedy_action(params, sizes, x, buf):  # pragma: no cover - compiled
-    """np.argmax(forward_one(params, sizes, x, buf)), the greedy action of most env steps, without
+    """np.argmax of the Q-values of one observation ``x`` (d,), the greedy action of most env steps
+    (``buf`` is (2, >= max width)): :func:`forward`'s numbers on one row, without its workspace or
     a view of ``buf`` (a view and a reshape cost more than the arithmetic)."""
     return numerics.argmax(buf, _forward_one(params, sizes, x, buf), sizes[sizes.shape[0] - 1])
 
 
 @njit(cache=True)
 def _forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
-    """:func:`forward_one`'s pass, the layers' outputs alternating between the two rows of ``buf``
-    (indexed in place, no views); returns the row holding the Q-values."""
+    """:func:`greedy_action`'s forward pass, the layers' outputs alternating between the two rows
+    of ``buf`` (indexed in place, no views); returns the row holding the Q-values."""
     n_layers = sizes.shape[0] - 1
     for i in range(x.shape[0]):
         buf[0, _u(i)] = x[i]
@@ -398,17 +481,6 @@ def forward(params, sizes, x, work):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def column_max(q, b):  # pragma: no cover - compiled
-    """np.maximum.reduce over the actions of row b of a feature-major Q: NaN propagates."""
-    m = q[0, b]
-    for j in range(1, q.shape[0]):
-        v = q[j, b]
-        if m == m and (v > m or v != v):
-            m = v
-    return m
-
-
-@njit(cache=True)
 def column_argmax(q, b):  # pragma: no cover - compiled
     """np.argmax over the actions of row b of a feature-major Q: the first maximum (the first
     NaN if there is one)."""
@@ -439,15 +511,7 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     n = rows.shape[0]
     if scratch.shape[0] < 3 or scratch.shape[1] < n * sizes.sum():
         raise ValueError("scratch must be update_workspace(sizes, batch size)")
-    if n == 32:  # numba.literally needs each constant spelled out at its call site
-        return _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, 32)
-    return _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n)
-
-
-#: The batch sizes :func:`dqn_update` compiles :func:`_update` for as a compile-time constant:
-#: Table I's 32. LLVM then knows every row loop's trip count (no remainder loops or run-time
-#: checks). Any other batch runs the same code with a run-time size (the same bits).
-CONSTANT_BATCH = (32,)
+    return _update_batch(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n)
 
 
 @njit(cache=True)
@@ -468,7 +532,7 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
     top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts, n)
     _forward_flat(target_params, sizes, rows[:, d : 2 * d], target_acts, n)
     # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r. The max
-    # over the actions as column_max (np.maximum.reduce: NaN propagates), for all rows at once (a
+    # over the actions as np.maximum.reduce (NaN propagates), for all rows at once (a
     # select in SIMD lanes, no branch), into the target workspace's input slot (s', already used)
     best = target_acts
     for b in range(n):
@@ -500,7 +564,7 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
         n_in, n_out = sizes[k], sizes[k + 1]
         w -= n_out * n_in + n_out
         inp = out - n_in * n
-        _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, n)
+        _param_grads(deltas, out, acts, inp, grad, w, n_in, n_out, n)
         if k > 0:
             _input_grads(eval_params, w, n_in, n_out, deltas, out, acts, inp, n)
         out = inp
@@ -515,39 +579,28 @@ def update_workspace(sizes: np.ndarray, rows: int) -> np.ndarray:
     return np.zeros((3, work_size(sizes, rows)))
 
 
-#: The layer shapes (inputs, outputs) whose chains run in explicit SIMD registers, both compile-time
-#: constants: the paper's 2 -> 10 -> 10 -> 4 net. Forward (:func:`_dense`:
-#: :func:`numerics.affine_chains`), dL/d(input) (:func:`_input_grads`: :func:`numerics.input_chains`)
-#: and dL/dW, dL/db (:func:`_param_grads`: :func:`numerics.layer_chains`). Any other layer runs
-#: :func:`_affine`, :func:`_input_chains` or :func:`_input_rows`, and :func:`_weight_rows` (the same
-#: chains). Each shape costs compile time (once per machine); to add one, add its branch in the three.
-CONSTANT_WEIGHT_SHAPES = ((2, 10), (10, 10), (10, 4))
+@njit(cache=True)
+def _param_grads_blas(deltas, out, acts, inp, grad, w, n_in, n_out, m):  # pragma: no cover - compiled
+    """:func:`_param_grads` through BLAS's d @ a.T, then the bias chains: a layer of >=
+    BLAS_MIN_WEIGHTS weights."""
+    bias = w + n_out * n_in
+    delta = deltas[out : out + n_out * m].reshape(n_out, m)
+    a = acts[inp : inp + n_in * m].reshape(n_in, m)
+    np.dot(delta, a.T, grad[w:bias].reshape(n_out, n_in))
+    _bias_grads(deltas, out, grad, bias, n_out, m)
 
 
 @njit(cache=True)
-def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
-    """A layer's dL/dW and dL/db into ``grad[w:]`` (the parameter layout): dW[o, i] = 0 + d[o, 0]
-    a[i, 0] + d[o, 1] a[i, 1] + ... and db[o] = 0 + d[o, 0] + d[o, 1] + ..., chains over the rows
-    in order; d = dL/d(output) at ``deltas[out:]``, a = the input at ``acts[inp:]``, both
-    feature-major. :func:`_layer_chains` for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`; else dW
-    by :func:`_weight_rows` (BLAS for a layer of >= BLAS_MIN_WEIGHTS weights) and db by the units'
-    chains side by side, over the rows."""
-    if n_in == 2 and n_out == 10:  # numba.literally needs each constant spelled out at its call site
-        _layer_chains(deltas, out, acts, inp, grad, w, 10, 2, m)
-        return
-    if n_in == 10 and n_out == 10:
-        _layer_chains(deltas, out, acts, inp, grad, w, 10, 10, m)
-        return
-    if n_in == 10 and n_out == 4:
-        _layer_chains(deltas, out, acts, inp, grad, w, 4, 10, m)
-        return
-    bias = w + n_out * n_in
-    if n_out * n_in >= BLAS_MIN_WEIGHTS:
-        delta = deltas[out : out + n_out * m].reshape(n_out, m)
-        a = acts[inp : inp + n_in * m].reshape(n_in, m)
-        np.dot(delta, a.T, grad[w:bias].reshape(n_out, n_in))
-    else:
-        _weight_rows(deltas, out, acts, inp, grad, w, n_out, n_in, m)
+def _param_grads_rows(deltas, out, acts, inp, grad, w, n_in, n_out, m):  # pragma: no cover - compiled
+    """:func:`_param_grads` for any shape: dW by :func:`_weight_rows`, then the bias chains."""
+    _weight_rows(deltas, out, acts, inp, grad, w, n_in, n_out, m)
+    _bias_grads(deltas, out, grad, w + n_out * n_in, n_out, m)
+
+
+@njit(cache=True)
+def _bias_grads(deltas, out, grad, bias, n_out, m):  # pragma: no cover - compiled
+    """db[o] = 0 + d[o, 0] + d[o, 1] + ... into ``grad[bias:]``, the units' chains side by side over
+    the rows."""
     for o in range(n_out):
         grad[bias + o] = 0.0
     for r in range(m):
@@ -556,7 +609,7 @@ def _param_grads(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no
 
 
 @njit(cache=True)
-def _layer_chains(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
+def _layer_chains(deltas, out, acts, inp, grad, w, n_in, n_out, m):  # pragma: no cover - compiled
     """:func:`_param_grads` for a compile-time constant shape (numba.literally): the weights' and
     biases' chains in explicit SIMD registers, :func:`numerics.layer_chains` (the same bits as
     :func:`_weight_rows` and the bias chains: ``tests/test_qnet.py``)."""
@@ -564,8 +617,8 @@ def _layer_chains(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: n
 
 
 @njit(cache=True)
-def _weight_rows(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no cover - compiled
-    """:func:`_param_grads`' dW for any shape: four weight chains interleaved (one chain alone waits
+def _weight_rows(deltas, out, acts, inp, grad, w, n_in, n_out, m):  # pragma: no cover - compiled
+    """:func:`_param_grads_rows`' dW for any shape: four weight chains interleaved (one chain alone waits
     on its additions), each over the rows in order."""
     for o in range(n_out):
         do, go = out + o * m, w + o * n_in
@@ -589,37 +642,17 @@ def _weight_rows(deltas, out, acts, inp, grad, w, n_out, n_in, m):  # pragma: no
             i += 1
 
 
-#: The output widths :func:`_input_grads` runs :func:`_input_chains` for as a compile-time constant:
-#: the paper's net's 10 hidden units and 4 actions (as :data:`CONSTANT_INNER` for the forward pass).
-CONSTANT_OUTER = (4, 10)
-
-
 @njit(cache=True)
-def _input_grads(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
-    """dL/d(input) of a hidden layer into ``deltas[inp:]``: dh[i, r] = (0 + W[o=0, i] d[0, r] +
-    W[1, i] d[1, r] + ...) times the ReLU derivative (1 where the input a[i, r] > 0, else 0), the
-    chains over the outputs in order (:func:`_input_chains`: in explicit SIMD vectors for the shapes
-    of :data:`CONSTANT_WEIGHT_SHAPES`, :func:`numerics.input_chains`, else with the output width a
-    constant where it is one of :data:`CONSTANT_OUTER`); BLAS's W.T @ d (plus 0) for a layer of >=
+def _input_grads_blas(params, w, n_in, n_out, deltas, out, acts, inp, m):  # pragma: no cover - compiled
+    """:func:`_input_grads` through BLAS's W.T @ d (plus 0), then the ReLU derivative: a layer of >=
     BLAS_MIN_WEIGHTS weights."""
-    if n_out * n_in >= BLAS_MIN_WEIGHTS:
-        below = deltas[inp : inp + n_in * m].reshape(n_in, m)
-        np.dot(params[w : w + n_out * n_in].reshape(n_out, n_in).T, deltas[out : out + n_out * m].reshape(n_out, m),
-               below)  # fmt: skip
-        for i in range(n_in):
-            for r in range(m):
-                below[i, r] += 0.0
-        _relu_derivative(deltas, acts, inp, inp + n_in * m)
-    elif n_in == 10 and n_out == 10:  # CONSTANT_WEIGHT_SHAPES: the constants spelled out at the call
-        numerics.input_chains(params, w, deltas, out, acts, inp, m, 10, 10)
-    elif n_in == 10 and n_out == 4:
-        numerics.input_chains(params, w, deltas, out, acts, inp, m, 10, 4)
-    elif n_out == 4:  # numba.literally needs each constant spelled out at its call site
-        _input_chains_constant(params, w, n_in, 4, deltas, out, acts, inp, m)
-    elif n_out == 10:
-        _input_chains_constant(params, w, n_in, 10, deltas, out, acts, inp, m)
-    else:
-        _input_rows(params, w, n_in, n_out, deltas, out, acts, inp, m)
+    below = deltas[inp : inp + n_in * m].reshape(n_in, m)
+    np.dot(params[w : w + n_out * n_in].reshape(n_out, n_in).T, deltas[out : out + n_out * m].reshape(n_out, m),
+           below)  # fmt: skip
+    for i in range(n_in):
+        for r in range(m):
+            below[i, r] += 0.0
+    _relu_derivative(deltas, acts, inp, inp + n_in * m)
 
 
 @njit(cache=True)

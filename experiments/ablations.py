@@ -39,6 +39,7 @@ import numpy as np
 
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.plotting import METHOD_COLORS, figure
+from paper_repro.report.beyond import ablation_primary_table
 from paper_repro.scripts import cli_main
 from paper_repro.stats import paired as stats
 from paper_repro.store.cache import write_atomic
@@ -47,7 +48,6 @@ from paper_repro.study.claims import CLAIMS, PRIMARY_ENDPOINTS
 from paper_repro.study.context import Context
 from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
 from paper_repro.study.measures import budget_time, column, success, time_to_solve
-from paper_repro.study.report_blocks import ablation_primary_table
 from paper_repro.study.verdicts import direction
 
 NAME = "ablations"

@@ -47,13 +47,12 @@ import numpy as np
 
 from paper_repro.core.config import make_env_config
 from paper_repro.core.jsonsafe import json_safe
-from paper_repro.core.paths import repo_relative
-from paper_repro.plotting import figure
+from paper_repro.plotting import figure, final_iqm_bars, improvement_points, iqm_panel, km_panel
 from paper_repro.scripts import cli_main
 from paper_repro.stats.cost_model import gym_modelled_seconds, gym_unit_costs
 from paper_repro.store.cache import write_atomic
-from paper_repro.store.provenance import provenance, registry_hash
 from paper_repro.store.result import RunResult
+from paper_repro.study import transfer
 from paper_repro.study.claims import CLASSIC_SANITY_ENV as SANITY_ENV
 from paper_repro.study.claims import CLASSIC_SANITY_MIN_SHARE as SANITY_MIN_SHARE
 from paper_repro.study.claims import CLASSIC_TOLERANCE
@@ -62,6 +61,15 @@ from paper_repro.study.measures import calibrate_threshold
 from paper_repro.study.runner import RunSpec
 from paper_repro.study.scales import CLASSIC_ENVS as ENVS
 from paper_repro.study.scales import CLASSIC_SCALES, ClassicScale
+from paper_repro.study.transfer import (
+    add_expect_argument,
+    chosen,
+    ci_text,
+    compare_expectations,
+    on_grid,
+    pct_ci,
+    write_record,
+)
 from paper_repro.study.verdicts import transfers
 
 NAME = "beyond_classic_control"
@@ -84,73 +92,6 @@ def add_arguments(parser: Any) -> None:
         help=f"only the sanity bar: the zoo arm on {SANITY_ENV} at the scale's seeds (the same runs the "
         f"whole experiment stores and reuses); exit 1 if it reaches the threshold in < {SANITY_MIN_SHARE:.0%}".replace("%", "%%"),
     )
-
-
-def add_expect_argument(parser: Any, what: str) -> None:
-    """``--expect JSON``: compare with ``what`` within its tolerances (this study's and the SB3 study's)."""
-    parser.add_argument(
-        "--expect", type=Path, default=None, metavar="JSON",
-        help=f"compare with {what} within its tolerances; exit 1 on a mismatch",
-    )  # fmt: skip
-
-
-def expectations(measured: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The numbers ``--expect`` compares: per env T, N, and per arm mean updates and final IQM."""
-    return {
-        "tolerance": CLASSIC_TOLERANCE,
-        "envs": {
-            e: {
-                "T": m["T"],
-                "N": m["N"],
-                "threshold": m["arms"]["zoo"]["reward_threshold"],
-                "arms": {a: {"updates_mean": v["updates_mean"], "final_iqm": v["final_iqm"]["point"]}
-                         for a, v in m["arms"].items()},
-            }
-            for e, m in measured.items()
-        },
-    }
-
-
-def check_expectations(got: dict[str, Any], expected: dict[str, Any]) -> list[str]:
-    """One line per mismatch between two :func:`expectations` (empty: within tolerance)."""
-    tol, bad = expected["tolerance"], []
-    for env, x in expected["envs"].items():
-        g = got["envs"].get(env)
-        if g is None:
-            bad.append(f"{env}: not run")
-            continue
-        if abs(g["T"] - x["T"]) > tol["T_rel"] * abs(x["T"]):
-            bad.append(f"{env}: T {g['T']:.4g}, expected {x['T']:.4g} ± {tol['T_rel']:.0%}")
-        for arm, xa in x["arms"].items():
-            ga = g["arms"][arm]
-            if abs(ga["updates_mean"] - xa["updates_mean"]) > tol["updates_rel"] * xa["updates_mean"]:
-                bad.append(f"{env} {arm}: {ga['updates_mean']:.0f} updates, expected {xa['updates_mean']:.0f}")
-            if abs(ga["final_iqm"] - xa["final_iqm"]) > tol["return_abs"] * abs(x["threshold"]):
-                bad.append(f"{env} {arm}: final IQM {ga['final_iqm']:.1f}, expected {xa['final_iqm']:.1f}")
-    return bad
-
-
-def compare_expectations(got: dict[str, Any], path: Path, key: str | None = None) -> int:
-    """:func:`check_expectations` of ``got`` against the JSON at ``path`` (its ``key`` entry if given),
-    one ``FAIL`` line per mismatch and a summary printed: the exit code (1 on a mismatch)."""
-    expected = json.loads(path.read_text())
-    bad = check_expectations(got, expected if key is None else expected[key])
-    for line in bad:
-        print(f"FAIL  {line}")
-    print(f"expectations {path}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
-    return 1 if bad else 0
-
-
-def chosen(s: Any, args: Any) -> tuple[tuple[str, ...], tuple[int, ...], tuple[int, ...]]:
-    """The envs, seeds and calibration seeds of scale ``s`` with ``--envs`` / ``--seeds`` /
-    ``--calibration-seeds`` applied (``ValueError`` if the seeds overlap); this study's and the SB3
-    study's."""
-    envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
-    seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
-    calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
-    if set(seeds) & set(calib):
-        raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
-    return envs, seeds, calib
 
 
 def scale_of(ctx: Context, args: Any) -> ClassicScale:
@@ -216,50 +157,6 @@ def run_arms(ctx: Context, scale: ClassicScale) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------- measures
-
-
-def eval_curve(r: RunResult, x: str, costs: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(x, mean eval return) of a run; ``x`` is ``eval_step``, ``eval_updates`` or ``modelled``
-    (modelled training seconds at each evaluation; the greedy forwards there are the run's share
-    of greedy steps times the env steps, as they are not recorded per evaluation)."""
-    y = np.asarray(r.final_state["eval_return"], dtype=float)
-    if x != "modelled":
-        return np.asarray(r.final_state[x], dtype=float), y
-    assert costs is not None
-    steps, upd = (np.asarray(r.final_state[k], dtype=float) for k in ("eval_step", "eval_updates"))
-    share = r.counters["greedy_forwards"] / max(1, r.counters["env_steps"])
-    return upd * costs["update"] + steps * (costs["env_step"] + share * costs["forward"]), y
-
-
-def on_grid(
-    runs: Sequence[RunResult], x: str, n: int, costs: dict[str, float] | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Every run's eval return as a step function of ``x`` on a common grid up to the smallest
-    final ``x`` of the runs (no extrapolation): (grid, runs × grid)."""
-    return step_grid([eval_curve(r, x, costs) for r in runs], n, own_x=x == "eval_step")
-
-
-def step_grid(
-    curves: Sequence[tuple[np.ndarray, np.ndarray]], n: int, own_x: bool = False
-) -> tuple[np.ndarray, np.ndarray]:
-    """Curves ``(x, y)`` as step functions of x on a common grid up to the smallest final x (no
-    extrapolation): ``n`` even points from 0, or with ``own_x`` the first curve's x up there; (grid,
-    curves × grid). This study's and the SB3 study's."""
-    end = min(xv[-1] for xv, _ in curves)
-    grid = curves[0][0][curves[0][0] <= end] if own_x else np.linspace(0.0, end, n)
-    values = np.array([yv[np.maximum(np.searchsorted(xv, grid, side="right") - 1, 0)] for xv, yv in curves])
-    return grid, values
-
-
-def iqm_band(values: np.ndarray, reps: int, seed: int = 0) -> np.ndarray:
-    """IQM and its 95 % stratified-bootstrap CI (rliable) at every grid point: (3, grid)."""
-    from paper_repro.stats.aggregate import iqm
-
-    out = np.empty((3, values.shape[1]))
-    for j in range(values.shape[1]):
-        e = iqm({"x": values[:, j]}, reps=reps, seed=seed)["x"]
-        out[:, j] = (e.point, e.ci_low, e.ci_high)
-    return out
 
 
 def time_to_threshold(
@@ -342,15 +239,6 @@ def sanity(measured: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
     return {"env": SANITY_ENV, "solved": m["arms"]["zoo"]["solved"], "seeds": m["seeds"], "passed": share >= SANITY_MIN_SHARE}
 
 
-def ci_text(x: float, lo: float, hi: float, fmt: str = "{:.2f}") -> str:
-    return f"{fmt.format(x)} [{fmt.format(lo)}, {fmt.format(hi)}]"
-
-
-def pct_ci(v: dict[str, Any] | None, key: str) -> str:
-    """``v[key]`` and its CI ``v[key + "_ci"]`` in percent, or n/a."""
-    return ci_text(v[key] * 100, *(x * 100 for x in v[f"{key}_ci"]), "{:.0f}") + " %" if v else "n/a"
-
-
 def arm_cells(m: dict[str, Any], arms: Sequence[str]) -> tuple[str, str, str]:
     """The per-arm cells of a table row: mean updates, final IQM return with CI, seeds solved."""
     a = m["arms"]
@@ -386,75 +274,6 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
 
 
 # ---------------------------------------------------------------------------------- figures
-
-
-def final_iqm_bars(ax: Any, measured: dict[str, Any], envs: Sequence[str], arms: Sequence[str],
-                   colors: dict[str, str], ylabel: str) -> None:
-    """Bars of each arm's final IQM return per env with its 95 % CI (``measured[env]["arms"][arm]
-    ["final_iqm"]``), the arms side by side, each bar labelled with how many of its seeds reached the
-    env's threshold (``solved`` / ``n``, where recorded); this study's and the SB3 study's figures."""
-    width = 0.25
-    for i, arm in enumerate(arms):
-        q = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
-        pts = np.array([v["point"] for v in q])
-        err = np.array([[v["point"] - v["ci_low"] for v in q], [v["ci_high"] - v["point"] for v in q]])
-        xs = np.arange(len(envs)) + (i - 1) * width
-        ax.bar(xs, pts, width, yerr=err, color=colors[arm], label=arm)
-        for x, e, v in zip(xs, envs, q, strict=True):
-            a = measured[e]["arms"][arm]
-            if "solved" in a:
-                n = a.get("n", len(a.get("final_return", [])))
-                ax.annotate(f"{a['solved']}/{n}", (x, v["ci_high"]), xytext=(0, 2), textcoords="offset points",
-                            ha="center", va="bottom", fontsize=5)  # fmt: skip
-    ax.set_xticks(range(len(envs)), envs, fontsize=7)
-    ax.set_ylabel(f"{ylabel}; above a bar: seeds at the threshold")
-    ax.legend(fontsize=7)
-
-
-def iqm_panel(ax: Any, curves: dict[str, tuple[np.ndarray, np.ndarray]], reps: int, colors: dict[str, str],
-              threshold: float, xlabel: str, ylabel: str) -> None:  # fmt: skip
-    """Each arm's IQM eval return with its 95 % band (:func:`iqm_band`) from ``curves[arm]`` = (grid,
-    runs × grid), the reward threshold dotted; this study's and the SB3 study's curves."""
-    for arm, (grid, values) in curves.items():
-        band = iqm_band(values, reps)
-        ax.plot(grid, band[0], color=colors[arm], lw=1.2, label=arm)
-        ax.fill_between(grid, band[1], band[2], color=colors[arm], alpha=0.2, lw=0)
-    ax.axhline(threshold, color="0.4", lw=0.8, ls=":")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-
-
-def km_panel(ax: Any, times: dict[str, tuple[np.ndarray, np.ndarray]], colors: dict[str, str], xlabel: str,
-             ylabel: str) -> None:  # fmt: skip
-    """Each arm's Kaplan–Meier P(reached the threshold) from ``times[arm]`` = (values, censored), a step
-    curve with its pointwise CI; this study's and the SB3 study's survival figures."""
-    from paper_repro.stats.survival import km
-
-    for arm, (values, censored) in times.items():
-        k = km(values, censored)
-        t, p = k.steps()
-        ax.plot(t, p, drawstyle="steps-post", color=colors[arm], label=arm)
-        ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=colors[arm], alpha=0.15, lw=0)
-    ax.set_ylim(-0.02, 1.02)
-    ax.set_xlabel(f"{xlabel} to threshold")
-    ax.set_ylabel(ylabel)
-
-
-def improvement_points(ax: Any, envs: Sequence[str], points: dict[str, list[tuple[float, float, float] | None]],
-                       colors: dict[str, str], ylabel: str) -> None:  # fmt: skip
-    """P(lazy > base) per env, ``points[base]`` = (estimate, CI low, CI high) or None per env, with
-    0.5 dotted; this study's and the SB3 study's final figures."""
-    for i, (base, ps) in enumerate(points.items()):
-        ys = [p[0] if p else np.nan for p in ps]
-        lo = [p[0] - p[1] if p else 0 for p in ps]
-        hi = [p[2] - p[0] if p else 0 for p in ps]
-        ax.errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=colors[base],
-                    label=f"P(lazy > {base})")  # fmt: skip
-    ax.axhline(0.5, color="0.4", lw=0.8, ls=":")
-    ax.set_xticks(range(len(envs)), envs, fontsize=7)
-    ax.set_ylim(0, 1)
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
 
 
 def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
@@ -518,34 +337,6 @@ def run_sanity(ctx: Context, scale: ClassicScale) -> int:
     return 0 if passed else 1
 
 
-def write_record(ctx: Context, name: str, scale: ClassicScale, table: str, **fields: Any) -> Path:
-    """``<results>/<name>.json`` (the scale, ``fields``, the claims registry's hash and the
-    provenance) and the table as ``<name>.md``, both atomically; the table is printed."""
-    record = {
-        "experiment": name,
-        "scale": ctx.protocol.name,
-        "seeds": list(scale.seeds),
-        "calibration_seeds": list(scale.calibration_seeds),
-        "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in scale.overrides.items()},
-        **fields,
-        "claims_registry": registry_hash(),
-        "provenance": provenance(),
-    }
-    return save_record(ctx, name, record, table)
-
-
-def save_record(ctx: Context, name: str, record: dict[str, Any], table: str) -> Path:
-    """``record`` as ``<results>/<name>.json`` and ``table`` as ``<name>.md``, both atomically; the
-    table is printed. This study's and the SB3 study's."""
-    out = ctx.results_dir / f"{name}.json"
-    if "figures" in record:
-        record = {**record, "figures": [repo_relative(f) for f in record["figures"]]}
-    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
-    write_atomic(out.with_suffix(".md"), table)
-    print(table, end="")
-    return out
-
-
 def run(ctx: Context, args: Any) -> int:
     scale = scale_of(ctx, args)
     if args.sanity:
@@ -564,7 +355,8 @@ def run(ctx: Context, args: Any) -> int:
         print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
               f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
     print(f"wrote {out} and {out.with_suffix('.md')}")
-    got = expectations(measured)
+    got = transfer.expectations(measured, CLASSIC_TOLERANCE, lambda m: {
+        "T": m["T"], "N": m["N"], "threshold": m["arms"]["zoo"]["reward_threshold"]})  # fmt: skip
     if args.write_expect is not None:
         write_atomic(args.write_expect, json.dumps(json_safe(got), indent=1, allow_nan=False))
         print(f"wrote {args.write_expect}")

@@ -28,6 +28,7 @@ import numpy as np
 from paper_repro.experiments import beyond_classic_control as beyond
 from paper_repro.scripts import cli_main
 from paper_repro.stats.cost_model import gym_unit_costs
+from paper_repro.study import transfer
 from paper_repro.study.context import Context
 
 NAME = "beyond_rate_control"
@@ -78,10 +79,10 @@ def table(measured: dict[str, dict[str, Any]]) -> str:
     for env, m in measured.items():
         v = m.get("lazy_vs_rate")
         updates, returns, solved = beyond.arm_cells(m, ARMS)
-        poi = beyond.ci_text(v["p_improvement"], *v["p_improvement_ci"]) if v else "n/a"
+        poi = transfer.ci_text(v["p_improvement"], *v["p_improvement_ci"]) if v else "n/a"
         lines.append(
-            f"| {env} | {m['T']:.4g} | {m['rate']:.4g} | {updates} | {beyond.pct_ci(v, 'time_saved')} | "
-            f"{beyond.pct_ci(v, 'wall_time_saved')} | {returns} | {poi} | {solved} | {reading(m)} |"
+            f"| {env} | {m['T']:.4g} | {m['rate']:.4g} | {updates} | {transfer.pct_ci(v, 'time_saved')} | "
+            f"{transfer.pct_ci(v, 'wall_time_saved')} | {returns} | {poi} | {solved} | {reading(m)} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -95,7 +96,7 @@ def run(ctx: Context, args: Any) -> int:
         costs = gym_unit_costs(first.config) if first is not None else {}
         m = beyond.measure_env(e, b, scale.reps, costs, arms=ARMS, bases=("rate",))
         measured[e] = {**m, "rate": b["rate"], "reading": reading(m)}
-    out = beyond.write_record(ctx, NAME, scale, table(measured), envs=measured)
+    out = transfer.write_record(ctx, NAME, scale, table(measured), envs=measured)
     print(f"wrote {out} and {out.with_suffix('.md')}")
     return 0
 

@@ -21,8 +21,9 @@ and labels ``paper_repro.study.claims.SB3_COMPARISONS`` / ``sb3_labels`` (A61), 
 Outputs: ``<results>/beyond_sb3.json`` (the record: calibration, per env and arm the counts and
 times, each claim's estimate, CI and labels, the ``--expect`` numbers, the registry hash and the
 code revision) and ``.md`` (the table); ``figures/beyond_sb3_{curves,survival,final}.png`` (+ PDF)
-at full scale, else under the results directory. The runs are stored one JSON file each under
-``<results>/beyond_sb3_runs/`` and reused (``--fresh`` removes them).
+at full scale, else under the results directory. The runs are swept and stored as every run of the
+package is (``runner.run_sweep`` into a ``ResultStore`` under ``<results>/beyond_sb3_runs/``, one
+``RunResult`` each) and reused (``--fresh`` removes them).
 """
 
 from __future__ import annotations
@@ -38,14 +39,17 @@ from typing import Any
 
 import numpy as np
 
-from paper_repro.experiments import beyond_classic_control as beyond  # its shared pieces
-from paper_repro.plotting import figure
+from paper_repro.core.sb3_config import SB3Config
+from paper_repro.plotting import figure, final_iqm_bars, improvement_points, iqm_panel, km_panel
 from paper_repro.scripts import cli_main
 from paper_repro.store.provenance import provenance, registry_hash
+from paper_repro.store.result import RunResult
+from paper_repro.study import transfer
 from paper_repro.study.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims
 from paper_repro.study.context import Context
 from paper_repro.study.measures import SIGNAL_COLUMN, calibrate_threshold
 from paper_repro.study.rules import sb3_labels, sb3_level
+from paper_repro.study.runner import RunSpec
 from paper_repro.study.scales import SB3_ORDER_SEED, SB3_SCALES, SB3Scale
 
 NAME = "beyond_sb3"
@@ -54,8 +58,8 @@ ARMS = ("zoo", "lazy", "rate")
 COLORS = {"zoo": "#4c72b0", "lazy": "#dd8452", "rate": "#55a868"}
 RUNS_DIR = "beyond_sb3_runs"
 MAX_WORKERS = 2
-#: the curves' and the survival figure's x axes: (key in a run's evaluations, label)
-CLOCKS = (("env_steps", "env steps"), ("updates", "gradient updates"), ("train_s", "training wall s"))
+#: the curves' and the survival figure's x axes: (a run's evaluation column, ``sb3_runs.EVAL_FIELDS``; label)
+CLOCKS = (("eval_step", "env steps"), ("eval_updates", "gradient updates"), ("eval_train_s", "training wall s"))
 
 
 
@@ -68,7 +72,7 @@ def add_arguments(parser: Any) -> None:
         help="run nothing new: measure and draw from the stored runs, on the seeds whose every env and "
         "arm is stored (the full scale's stopping rule, register A61)",
     )
-    beyond.add_expect_argument(parser, "a committed record (e.g. expectations/beyond_sb3_quick.json)")
+    transfer.add_expect_argument(parser, "a committed record (e.g. expectations/beyond_sb3_quick.json)")
 
 
 def scale_of(ctx: Context, args: Any) -> SB3Scale:
@@ -77,34 +81,38 @@ def scale_of(ctx: Context, args: Any) -> SB3Scale:
     if name not in SB3_SCALES:
         raise ValueError(f"the SB3 study has the scales {', '.join(SB3_SCALES)}, not {name!r}")
     s = SB3_SCALES[name]
-    envs, seeds, calib = beyond.chosen(s, args)
+    envs, seeds, calib = transfer.chosen(s, args)
     return replace(s, envs=envs, seeds=seeds, calibration_seeds=calib)
 
 
 # ------------------------------------------------------------------------------------ runs
 
 
-def _spec(env: str, arm: str, seed: int, scale: SB3Scale, **arm_value: float) -> Any:
-    from paper_repro.study.sb3_runs import SB3Run, zoo_hyperparams
+def _spec(env: str, arm: str, seed: int, scale: SB3Scale, **arm_value: float) -> RunSpec:
+    from paper_repro.study.sb3_runs import zoo_hyperparams
 
     budget = scale.n_timesteps or zoo_hyperparams(env)["n_timesteps"]
-    return SB3Run(env, arm, seed, n_timesteps=scale.n_timesteps, net_arch=scale.net_arch,
-                  eval_every=max(1, budget // scale.eval_points), eval_episodes=scale.eval_episodes,
-                  **arm_value)  # fmt: skip
+    config = SB3Config(env, arm, n_timesteps=scale.n_timesteps, net_arch=scale.net_arch,
+                       eval_every=max(1, budget // scale.eval_points), eval_episodes=scale.eval_episodes,
+                       **arm_value)  # fmt: skip
+    return RunSpec(config, seed, config.label(seed))
 
 
-def sweep(ctx: Context, specs: Sequence[Any], desc: str, stored_only: bool = False) -> dict[Any, dict[str, Any]]:
-    """The records of ``specs`` (``sb3_runs.sweep``: stored ones loaded, the others run in the order
-    given on at most :data:`MAX_WORKERS` processes, none with ``stored_only``); failures go to
-    ``ctx.failures``."""
-    from paper_repro.study.sb3_runs import sweep as run_sweep
+def sweep(ctx: Context, specs: Sequence[RunSpec], desc: str, stored_only: bool = False) -> dict[RunSpec, RunResult]:
+    """The runs of ``specs`` (``runner.run_sweep``: stored ones loaded, the others run in the order
+    given on at most :data:`MAX_WORKERS` forked processes; with ``stored_only`` the stored ones
+    only); failures go to ``ctx.failures``."""
+    from paper_repro.study.runner import run_sweep, stored_results
+    from paper_repro.study.sb3_runs import run, sb3_code_version
 
-    workers = 0 if stored_only else max(1, min(MAX_WORKERS, int(ctx.sweep.get("workers") or 1)))
-    out, failed = run_sweep(specs, ctx.results_dir / RUNS_DIR, workers, desc, ctx.sweep.get("progress", True))
-    for s, text in failed.items():
-        ctx.failures[s] = text
-        print(f"FAILED {s.label}:\n{text}", file=sys.stderr)
-    return out
+    store, version = ctx.results_dir / RUNS_DIR, sb3_code_version()
+    if stored_only:
+        return stored_results(specs, store, version)
+    workers = max(1, min(MAX_WORKERS, int(ctx.sweep.get("workers") or 1)))
+    got = run_sweep(specs, results_dir=store, workers=workers, progress=ctx.sweep.get("progress", True), desc=desc,
+                    run_fn=run, version=version, fork=True)  # fmt: skip
+    ctx.failures.update(got.failures)
+    return got.results
 
 
 def reward_threshold(env: str) -> float:
@@ -117,20 +125,20 @@ def reward_threshold(env: str) -> float:
     return float(t)
 
 
-def solved_index(rec: dict[str, Any], threshold: float) -> int | None:
+def solved_index(r: RunResult, threshold: float) -> int | None:
     """The first evaluation whose mean return reaches ``threshold``, or None."""
-    hits = [i for i, r in enumerate(rec["evals"]["return"]) if r >= threshold]
+    hits = [i for i, x in enumerate(r.final_state["eval_return"]) if x >= threshold]
     return hits[0] if hits else None
 
 
-def _for_calibration(rec: dict[str, Any], threshold: float) -> Any:
+def _for_calibration(r: RunResult, threshold: float) -> Any:
     """A zoo run as ``measures.calibrate_threshold`` reads a run: per-episode signal, solved episode."""
-    signal = np.array([math.nan if x is None else x for x in rec["episode_signal"]], dtype=float)
-    i = solved_index(rec, threshold)
+    signal = np.asarray(r.episodes["signal"], dtype=float)
+    i = solved_index(r, threshold)
     solved_episode = 0
     if i is not None:
-        step = rec["evals"]["env_steps"][i]
-        solved_episode = int(sum(s <= step for s in rec["episode_end_step"]))
+        step = r.final_state["eval_step"][i]
+        solved_episode = int(sum(s <= step for s in r.episodes["end_step"]))
     return SimpleNamespace(episodes={SIGNAL_COLUMN["td_loss"]: signal}, counters={"solved_episode": solved_episode})
 
 
@@ -154,7 +162,7 @@ def calibrate(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> dict[
         if len(recs) < len(v):
             del out[e]
             continue
-        steps, updates = sum(learning_phase_steps(r) for r in recs), sum(r["updates"] for r in recs)
+        steps, updates = sum(learning_phase_steps(r) for r in recs), sum(r.counters["updates"] for r in recs)
         out[e]["rate"] = round(min(1.0, updates / steps), 6) if updates and steps else 1.0
     return out
 
@@ -169,7 +177,7 @@ def sweep_order(envs: Sequence[str], seeds: Sequence[int]) -> list[tuple[str, st
     return out
 
 
-def complete_seeds(got: dict[Any, dict[str, Any]], specs: dict[tuple[str, str], list[Any]], seeds: Sequence[int]) -> dict[str, list[int]]:
+def complete_seeds(got: dict[RunSpec, RunResult], specs: dict[tuple[str, str], list[RunSpec]], seeds: Sequence[int]) -> dict[str, list[int]]:
     """Per env, the seeds whose three arms are all stored: only they are compared (A61)."""
     envs = dict.fromkeys(e for e, _ in specs)
     return {e: [s for i, s in enumerate(seeds) if all(specs[e, a][i] in got for a in ARMS)] for e in envs}
@@ -193,35 +201,35 @@ def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[
 # ------------------------------------------------------------------------------- measures
 
 
-def time_to_threshold(recs: Sequence[dict[str, Any]], clock: str, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+def time_to_threshold(recs: Sequence[RunResult], clock: str, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     """(the clock's value at the first evaluation at the threshold, else at the end; censored) per run."""
     values, censored = [], []
     for r in recs:
         i = solved_index(r, threshold)
-        values.append(r["evals"][clock][-1 if i is None else i])
+        values.append(r.final_state[clock][-1 if i is None else i])
         censored.append(i is None)
     return np.asarray(values, dtype=float), np.asarray(censored)
 
 
-def _paired(runs: dict[str, list[dict[str, Any]]], key: str, base: str, treat: str) -> tuple[np.ndarray, np.ndarray]:
-    """Per-seed values of ``key`` of two arms on the seeds both have."""
-    b = {r["spec"]["seed"]: r[key] for r in runs[base]}
-    t = {r["spec"]["seed"]: r[key] for r in runs[treat]}
+def _paired(runs: dict[str, list[RunResult]], key: str, base: str, treat: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per-seed values of counter ``key`` of two arms on the seeds both have."""
+    b = {r.seed: r.counters[key] for r in runs[base]}
+    t = {r.seed: r.counters[key] for r in runs[treat]}
     seeds = sorted(set(b) & set(t))
     return np.array([b[s] for s in seeds], dtype=float), np.array([t[s] for s in seeds], dtype=float)
 
 
-def _at_threshold(rec: dict[str, Any], threshold: float) -> int | None:
+def _at_threshold(r: RunResult, threshold: float) -> int | None:
     """Env steps at the first evaluation at the threshold (None: never reached)."""
-    i = solved_index(rec, threshold)
-    return None if i is None else int(rec["evals"]["env_steps"][i])
+    i = solved_index(r, threshold)
+    return None if i is None else int(r.final_state["eval_step"][i])
 
 
-def _final(recs: Sequence[dict[str, Any]]) -> np.ndarray:
-    return np.array([r["evals"]["return"][-1] for r in recs], dtype=float)
+def _final(recs: Sequence[RunResult]) -> np.ndarray:
+    return np.array([r.final_state["eval_return"][-1] for r in recs], dtype=float)
 
 
-def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, Any]]], scale: SB3Scale,
+def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[RunResult]], scale: SB3Scale,
                 n_envs: int) -> dict[str, Any]:  # fmt: skip
     """One env's numbers: per arm counts, times and final IQM; every claim's estimate, CI (at the
     Bonferroni level over ``n_envs``) and labels."""
@@ -238,23 +246,24 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
     for a, v in runs.items():
         if not v:
             continue
-        rate = [r["updates"] / max(1, learning_phase_steps(r)) for r in v]
+        c = [r.counters for r in v]
+        rate = [x["updates"] / max(1, learning_phase_steps(r)) for x, r in zip(c, v, strict=True)]
         arms[a] = {
             "n": len(v),
-            "updates_mean": float(np.mean([r["updates"] for r in v])),
-            "env_steps_mean": float(np.mean([r["env_steps"] for r in v])),
-            "train_s_mean": float(np.mean([r["train_s"] for r in v])),
+            "updates_mean": float(np.mean([x["updates"] for x in c])),
+            "env_steps_mean": float(np.mean([x["env_steps"] for x in c])),
+            "train_s_mean": float(np.mean([x["train_s"] for x in c])),
             "updates_per_learning_step": float(np.mean(rate)),
             # descriptive: training wall seconds (env steps included) per gradient update, mean over runs
-            "train_us_per_update": float(np.mean([1e6 * r["train_s"] / max(1, r["updates"]) for r in v])),
+            "train_us_per_update": float(np.mean([1e6 * x["train_s"] / max(1, x["updates"]) for x in c])),
             "final_return": final[a].tolist(),
             "final_iqm": q[a].to_dict(),
             "solved": int(sum(solved_index(r, thr) is not None for r in v)),
-            "target_period": v[0]["target_period"],
+            "target_period": c[0]["target_period"],
             # per seed (A70): what the wall and updates claims are recomputed from
-            "seeds": [r["spec"]["seed"] for r in v],
-            "train_s": [float(r["train_s"]) for r in v],
-            "updates": [int(r["updates"]) for r in v],
+            "seeds": [r.seed for r in v],
+            "train_s": [float(x["train_s"]) for x in c],
+            "updates": [int(x["updates"]) for x in c],
             "reached_threshold": [solved_index(r, thr) is not None for r in v],
             "env_steps_to_threshold": [_at_threshold(r, thr) for r in v],
         }
@@ -285,19 +294,6 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[dict[str, An
         out_claims[cid] = {"estimate": est, "ci": list(ci), "level": level, **sb3_labels(claims[cid], ci),
                            "rule": rule, "details": details}  # fmt: skip
     return {"env": env, "T": cal["T"], "rate": cal["rate"], "threshold": thr, "arms": arms, "claims": out_claims}
-
-
-def expectations(measured: dict[str, Any]) -> dict[str, Any]:
-    """The numbers ``--expect`` compares (``beyond_classic_control.check_expectations``' format)."""
-    return {
-        "tolerance": SB3_CHECK_TOLERANCE,
-        "envs": {
-            e: {"T": m["T"], "rate": m["rate"], "threshold": m["threshold"],
-                "arms": {a: {"updates_mean": v["updates_mean"], "final_iqm": v["final_iqm"]["point"]}
-                         for a, v in m["arms"].items()}}
-            for e, m in measured.items()
-        },
-    }  # fmt: skip
 
 
 # ------------------------------------------------------------------------------------ table
@@ -333,7 +329,7 @@ def table(measured: dict[str, Any]) -> str:
         lines.append(
             f"| {env} | {m['T']:.4g} | {m['rate']:.4g} | {' / '.join(format(a[k]['updates_mean'], '.0f') for k in ks)} | "
             + " | ".join(cells)
-            + f" | {' / '.join(beyond.ci_text(a[k]['final_iqm']['point'], a[k]['final_iqm']['ci_low'], a[k]['final_iqm']['ci_high'], '{:.1f}') for k in ks)}"
+            + f" | {' / '.join(transfer.ci_text(a[k]['final_iqm']['point'], a[k]['final_iqm']['ci_low'], a[k]['final_iqm']['ci_high'], '{:.1f}') for k in ks)}"
             + f" | {' / '.join(str(a[k]['solved']) + '/' + str(a[k]['n']) for k in ks)} |"
         )
     return "\n".join(lines) + "\n"
@@ -342,14 +338,7 @@ def table(measured: dict[str, Any]) -> str:
 # ---------------------------------------------------------------------------------- figures
 
 
-def on_grid(recs: Sequence[dict[str, Any]], clock: str, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every run's evaluation return as a step function of ``clock`` on a common grid up to the
-    smallest final value of the runs (no extrapolation): (grid, runs × grid)."""
-    curves = [(np.asarray(r["evals"][clock], dtype=float), np.asarray(r["evals"]["return"])) for r in recs]
-    return beyond.step_grid(curves, n)
-
-
-def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measured: dict[str, Any],
+def draw(ctx: Context, runs: dict[str, dict[str, list[RunResult]]], measured: dict[str, Any],
          scale: SB3Scale) -> list[Path]:  # fmt: skip
     envs = [e for e in runs if all(runs[e][a] for a in ARMS)]
     paths: list[Path] = []
@@ -358,8 +347,8 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measure
     fig, axes = figure(3, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
         for col, (clock, label) in enumerate(CLOCKS):
-            curves = {arm: on_grid(runs[env][arm], clock, scale.grid) for arm in ARMS}
-            beyond.iqm_panel(axes[row, col], curves, scale.reps, COLORS, measured[env]["threshold"], label,
+            curves = {arm: transfer.on_grid(runs[env][arm], clock, scale.grid) for arm in ARMS}
+            iqm_panel(axes[row, col], curves, scale.reps, COLORS, measured[env]["threshold"], label,
                              f"{env}\nIQM eval return" if col == 0 else "")  # fmt: skip
         axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: IQM greedy return, 95 % stratified-bootstrap band (rliable)")
@@ -369,18 +358,18 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[dict[str, Any]]]], measure
     for row, env in enumerate(envs):
         for col, (clock, label) in enumerate(CLOCKS):
             times = {arm: time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]) for arm in ARMS}
-            beyond.km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
+            km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
         axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: Kaplan–Meier time to the reward threshold")
     paths += ctx.savefig(fig, f"{NAME}_survival")
 
     fig, axes = figure(2, 1, width=4.2, height=2.8)
-    beyond.final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return (95 % CI)")
+    final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return (95 % CI)")
     points = {}
     for base in ("zoo", "rate"):
         cs = [measured[e]["claims"].get(f"sb3.final.lazy_vs_{base}.{e}") for e in envs]
         points[base] = [(c["estimate"], *c["ci"]) if c else None for c in cs]
-    beyond.improvement_points(axes[0, 1], envs, points, COLORS, "probability of improvement (family CI)")
+    improvement_points(axes[0, 1], envs, points, COLORS, "probability of improvement (family CI)")
     paths += ctx.savefig(fig, f"{NAME}_final")
     return paths
 
@@ -411,14 +400,15 @@ def run(ctx: Context, args: Any) -> int:
         "net_arch": scale.net_arch,
         "calibration": cal,
         "measured": measured,
-        "expect": expectations(measured),
+        "expect": transfer.expectations(measured, SB3_CHECK_TOLERANCE,
+                                        lambda m: {"T": m["T"], "rate": m["rate"], "threshold": m["threshold"]}),
         "figures": [str(p) for p in figures],
         "claims_registry": registry_hash(),
         "provenance": provenance(),
     }
-    out = beyond.save_record(ctx, NAME, record, text)
+    out = transfer.save_record(ctx, NAME, record, text)
     print(f"wrote {out} and {out.with_suffix('.md')}")
-    return 0 if args.expect is None else beyond.compare_expectations(record["expect"], args.expect, "expect")
+    return 0 if args.expect is None else transfer.compare_expectations(record["expect"], args.expect, "expect")
 
 
 if __name__ == "__main__":

@@ -209,7 +209,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     from paper_repro.core.paths import REPO_ROOT
 
     p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
-    p.set_defaults(func=("paper_repro.study.report_blocks", "cmd_report"))
+    p.set_defaults(func=("paper_repro.report.blocks", "cmd_report"))
 
 
 def _add_data(sub: argparse._SubParsersAction) -> None:

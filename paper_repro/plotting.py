@@ -26,6 +26,10 @@ __all__ = [
     "draw_trace",
     "figure",
     "figure_source",
+    "final_iqm_bars",
+    "improvement_points",
+    "iqm_panel",
+    "km_panel",
     "maze_extent",
     "paired_bars",
     "read_source",
@@ -327,3 +331,75 @@ def describe_trace(trace: Any, shortest: int) -> str:
         "loop": f"loops at move {trace.moves}",
         "too long": f"no end after {trace.moves} moves",
     }[trace.end]
+
+
+# -- the panels of the studies beyond the maze (experiments/beyond_*.py) -----------------------
+def final_iqm_bars(ax: Any, measured: dict[str, Any], envs: Sequence[str], arms: Sequence[str],
+                   colors: dict[str, str], ylabel: str) -> None:
+    """Bars of each arm's final IQM return per env with its 95 % CI (``measured[env]["arms"][arm]
+    ["final_iqm"]``), the arms side by side, each bar labelled with how many of its seeds reached the
+    env's threshold (``solved`` / ``n``, where recorded): the figures of the studies beyond the maze."""
+    width = 0.25
+    for i, arm in enumerate(arms):
+        q = [measured[e]["arms"][arm]["final_iqm"] for e in envs]
+        pts = np.array([v["point"] for v in q])
+        err = np.array([[v["point"] - v["ci_low"] for v in q], [v["ci_high"] - v["point"] for v in q]])
+        xs = np.arange(len(envs)) + (i - 1) * width
+        ax.bar(xs, pts, width, yerr=err, color=colors[arm], label=arm)
+        for x, e, v in zip(xs, envs, q, strict=True):
+            a = measured[e]["arms"][arm]
+            if "solved" in a:
+                n = a.get("n", len(a.get("final_return", [])))
+                ax.annotate(f"{a['solved']}/{n}", (x, v["ci_high"]), xytext=(0, 2), textcoords="offset points",
+                            ha="center", va="bottom", fontsize=5)  # fmt: skip
+    ax.set_xticks(range(len(envs)), envs, fontsize=7)
+    ax.set_ylabel(f"{ylabel}; above a bar: seeds at the threshold")
+    ax.legend(fontsize=7)
+
+
+def iqm_panel(ax: Any, curves: dict[str, tuple[np.ndarray, np.ndarray]], reps: int, colors: dict[str, str],
+              threshold: float, xlabel: str, ylabel: str) -> None:  # fmt: skip
+    """Each arm's IQM eval return with its 95 % band (``stats.aggregate.iqm_band``) from ``curves[arm]`` = (grid,
+    runs × grid), the reward threshold dotted: the studies beyond the maze."""
+    from paper_repro.stats.aggregate import iqm_band
+
+    for arm, (grid, values) in curves.items():
+        band = iqm_band(values, reps)
+        ax.plot(grid, band[0], color=colors[arm], lw=1.2, label=arm)
+        ax.fill_between(grid, band[1], band[2], color=colors[arm], alpha=0.2, lw=0)
+    ax.axhline(threshold, color="0.4", lw=0.8, ls=":")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+
+
+def km_panel(ax: Any, times: dict[str, tuple[np.ndarray, np.ndarray]], colors: dict[str, str], xlabel: str,
+             ylabel: str) -> None:  # fmt: skip
+    """Each arm's Kaplan–Meier P(reached the threshold) from ``times[arm]`` = (values, censored), a step
+    curve with its pointwise CI: the studies beyond the maze."""
+    from paper_repro.stats.survival import km
+
+    for arm, (values, censored) in times.items():
+        k = km(values, censored)
+        t, p = k.steps()
+        ax.plot(t, p, drawstyle="steps-post", color=colors[arm], label=arm)
+        ax.fill_between(k.time, k.solved_low, k.solved_high, step="post", color=colors[arm], alpha=0.15, lw=0)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel(f"{xlabel} to threshold")
+    ax.set_ylabel(ylabel)
+
+
+def improvement_points(ax: Any, envs: Sequence[str], points: dict[str, list[tuple[float, float, float] | None]],
+                       colors: dict[str, str], ylabel: str) -> None:  # fmt: skip
+    """P(lazy > base) per env, ``points[base]`` = (estimate, CI low, CI high) or None per env, with
+    0.5 dotted: the studies beyond the maze."""
+    for i, (base, ps) in enumerate(points.items()):
+        ys = [p[0] if p else np.nan for p in ps]
+        lo = [p[0] - p[1] if p else 0 for p in ps]
+        hi = [p[2] - p[0] if p else 0 for p in ps]
+        ax.errorbar(np.arange(len(envs)) + (i - 0.5) * 0.2, ys, yerr=[lo, hi], fmt="o", color=colors[base],
+                    label=f"P(lazy > {base})")  # fmt: skip
+    ax.axhline(0.5, color="0.4", lw=0.8, ls=":")
+    ax.set_xticks(range(len(envs)), envs, fontsize=7)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)

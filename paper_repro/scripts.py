@@ -27,7 +27,7 @@ __all__ = ["cli_main"]
 
 
 def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
-    from paper_repro.study.report import print_measurements
+    from paper_repro.report.tables import print_measurements
     from paper_repro.study.reproduce import run_experiment
 
     t0 = time.perf_counter()

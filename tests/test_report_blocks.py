@@ -13,23 +13,23 @@ import pytest
 
 from paper_repro.cli import main
 from paper_repro.core.paths import REPO_ROOT
-from paper_repro.study import report_blocks
+from paper_repro.report import beyond, blocks, format
 
 
 def test_committed_documents_are_what_report_regenerates() -> None:
-    stale = report_blocks.regenerate(REPO_ROOT, check=True)
+    stale = blocks.regenerate(REPO_ROOT, check=True)
     assert stale == [], f"run `python -m paper_repro report`: stale {[p.name for p in stale]}"
 
 
 def test_every_marker_names_a_known_block_and_every_block_has_a_source() -> None:
-    for name in report_blocks.DOCUMENTS:
+    for name in blocks.DOCUMENTS:
         text = (REPO_ROOT / name).read_text()
         begins = re.findall(r"<!-- BEGIN GENERATED ([^>]*?) -->", text)
         ends = re.findall(r"<!-- END GENERATED ([^>]*?) -->", text)
         assert begins == ends, f"{name}: unbalanced markers"
         for key in begins:
-            assert key.split(" ")[0] in report_blocks.BLOCKS, key
-    for block in report_blocks.BLOCKS.values():
+            assert key.split(" ")[0] in blocks.BLOCKS, key
+    for block in blocks.BLOCKS.values():
         assert block.sources
 
 
@@ -48,14 +48,14 @@ def _tiny_root(tmp_path: Path) -> Path:
 
 def test_regenerate_rewrites_blocks_in_place_and_check_reports_stale(tmp_path: Path) -> None:
     root = _tiny_root(tmp_path)
-    assert report_blocks.regenerate(root, check=True) == [root / "REPRODUCE.md"]
+    assert blocks.regenerate(root, check=True) == [root / "REPRODUCE.md"]
     assert "old" in (root / "REPRODUCE.md").read_text()  # --check writes nothing
-    assert report_blocks.regenerate(root) == [root / "REPRODUCE.md"]
+    assert blocks.regenerate(root) == [root / "REPRODUCE.md"]
     text = (root / "REPRODUCE.md").read_text()
     assert "prose stays" in text and "more prose" in text and "\nold\n" not in text
     assert "has 3 entries, A1–A5 (numbers A3–A4 are not used)" in text
     assert "`expectations/powered_pooled.json` is not committed yet" in text  # one line, no crash
-    assert report_blocks.regenerate(root) == []  # idempotent
+    assert blocks.regenerate(root) == []  # idempotent
     assert main(["report", "--root", str(root), "--check"]) == 0
 
 
@@ -114,7 +114,7 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     }  # fmt: skip
     (root / "expectations" / "powered_pooled.json").write_text(json.dumps(pooled))
     (root / "expectations" / "powered.json").write_text(json.dumps({"claims": {cid: claim}}))
-    answer = report_blocks.render(root, "answer")
+    answer = blocks.render(root, "answer")
     assert "60 (maze, seed) pairs" in answer
     # per maze, a loss in bold, said as plainly as a saving
     assert "| lazy | 10×10 | -65.0 % [-72.0, -58.0] decrease |" in answer
@@ -123,7 +123,7 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
     assert "**Saved** (definite): lazy over the mazes, compute to solve (ρ = 2) -65.0 % [-72.0, -58.0]; lazy on 10×10," in answer
     assert "lazy on 20×20, success after 300 episodes (traditional succeeds in 0 % of seeds)" in answer
     assert "0 pooled claims flip between two definite labels and 1 between" in answer
-    table = report_blocks.render(root, "primary")
+    table = blocks.render(root, "primary")
     assert "lazy.10" not in table  # the averages over the mazes only
     assert (
         "| `compute.rho2.lazy` | -46.91 % | -65.0 % [-72.0, -58.0] | 60 | – | -65.0 % [-72.0, -58.0] | – | "
@@ -133,14 +133,14 @@ def test_the_pooled_answer_renders_when_its_file_exists(tmp_path: Path) -> None:
 
 def test_the_speed_block_reads_the_bench_json_when_there(tmp_path: Path) -> None:
     root = _tiny_root(tmp_path)
-    assert "not measured yet" in report_blocks.render(root, "speed")
+    assert "not measured yet" in blocks.render(root, "speed")
     bench = {
-        **report_blocks.BENCH_SHAPE,
+        **format.BENCH_SHAPE,
         "steps_per_s": {"compiled": [100.0, 120.0, 110.0], "numpy": [10.0, 11.0], "sb3": [1.0]},
         "steps_per_s_with_checks": {"compiled": [90.0], "numpy": [10.0]},
     }
     (root / "expectations" / "bench.json").write_text(json.dumps(bench))
-    text = report_blocks.render(root, "speed")
+    text = blocks.render(root, "speed")
     assert "110 (100–120)" in text and "10.5×" in text and "110.0×" in text and "9.0×" in text
 
 
@@ -195,7 +195,7 @@ NUMBER = re.compile(r"(?<![\w.§/-])[−+-]?\d+(?:\.\d+)?\s?%|(?<![\w.§/-])\d+\
 
 
 def _prose(text: str) -> str:
-    text = report_blocks.MARKER.sub("", text)
+    text = format.MARKER.sub("", text)
     text = re.sub(r"\b3\.1[0-9]\b", "", text)  # Python versions
     return re.sub(r"```.*?```", "", text, flags=re.S)
 
@@ -212,7 +212,7 @@ def test_prose_quotes_no_measured_number(name: str) -> None:
 
 
 def test_ablation_primary_table_cells() -> None:
-    from paper_repro.study.report_blocks import ABLATION_PRIMARY, ablation_primary_table
+    from paper_repro.report.beyond import ABLATION_PRIMARY, ablation_primary_table
 
     rel = {"estimate": -0.123, "ci": [-0.2, -0.05], "n": 30, "kind": "relative", "direction": "decrease"}
     diff = {"estimate": 0.02, "ci": [-0.01, 0.05], "n": 30, "kind": "difference", "direction": "undetermined"}
@@ -237,7 +237,7 @@ def test_reproduce_md_answers_first() -> None:
 def test_logrank_block_reads_each_sets_details() -> None:
     import json
 
-    from paper_repro.study.report_blocks import render
+    from paper_repro.report.blocks import render
 
     text = render(REPO_ROOT, "logrank")
     rows = [line for line in text.splitlines()[2:] if line.startswith("| ")]
@@ -249,6 +249,6 @@ def test_logrank_block_reads_each_sets_details() -> None:
 
 
 def test_the_sb3_table_gives_the_median_steps_to_the_threshold_of_the_seeds_that_reach_it() -> None:
-    assert report_blocks._at_threshold({"env_steps_to_threshold": [None, 3000, 1000, 2000]}) == " (at 2,000 steps)"
-    assert report_blocks._at_threshold({"env_steps_to_threshold": [None, None]}) == ""
-    assert report_blocks._at_threshold({}) == ""  # a record made before A70
+    assert beyond._at_threshold({"env_steps_to_threshold": [None, 3000, 1000, 2000]}) == " (at 2,000 steps)"
+    assert beyond._at_threshold({"env_steps_to_threshold": [None, None]}) == ""
+    assert beyond._at_threshold({}) == ""  # a record made before A70

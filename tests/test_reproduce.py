@@ -367,12 +367,18 @@ def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_
     from paper_repro.study.scales import SCALES
 
     sweep = {"results_dir": tmp_path, "workers": 1, "executor": None, "scheduler": None, "progress": False}
+    from paper_repro.study.context import PlanNeedsRuns
+
     quick = Context(SCALES["quick"], sweep)
+    with pytest.raises(PlanNeedsRuns, match="building the spec list needs"), quick.planning():
+        sweep_order(quick)  # the lazy arms' T comes from calibration runs not run yet: nothing starts
+    assert quick.results == {}
     draws = range(quick.protocol.calibration_draws)
     quick._calibrated.update({repr((m, "td_loss", d, [])): 0.1 + d for m in quick.protocol.mazes for d in draws})  # no runs
     quick._calibrated.update({repr(("matched", meth, m, d)): 5 for m in quick.protocol.mazes
                               for meth in ("lazy", "combined") for d in draws})  # fmt: skip
-    order = sweep_order(quick)
+    with quick.planning():  # with T and N known, the list builds without a run
+        order = sweep_order(quick)
     n_arms = {(m, s): len(arms(quick, m, s)) for m in quick.protocol.mazes for s in quick.protocol.seeds_for(m)}
     assert len(order) == len(set(order)) == sum(n_arms.values()) and order == sweep_order(quick)  # seeded
     groups = [(k, list(g)) for k, g in itertools.groupby(order, key=lambda s: (s.config.maze.size, s.seed))]

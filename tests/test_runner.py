@@ -330,6 +330,32 @@ def test_caller_owned_executor_stays_open(tmp_path: Path) -> None:
         assert pool.submit(abs, -1).result() == 1
 
 
+class _Recording(cf.ThreadPoolExecutor):
+    """An executor that records the seeds of the runs in the order they are submitted."""
+
+    def __init__(self) -> None:
+        super().__init__(max_workers=1)
+        self.order: list[int] = []
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future:
+        self.order.append(args[1])
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_the_sweep_submits_its_runs_in_the_order_given(tmp_path: Path) -> None:
+    """A sweep's order is its specs' (the SB3 study's interleaved order, A61, relies on it: a process
+    pool takes its tasks in submission order); a stored run is loaded, not resubmitted, and the
+    stored-only reader runs nothing."""
+    from paper_repro.study.runner import stored_results
+
+    specs = tiny_specs([3, 0, 2, 1])
+    with _Recording() as pool:
+        run_sweep(specs[:1], results_dir=tmp_path, executor=pool, progress=False)
+        run_sweep(specs, results_dir=tmp_path, executor=pool, progress=False)
+    assert pool.order == [3, 0, 2, 1]
+    assert set(stored_results([*specs, *tiny_specs([7])], tmp_path)) == set(specs)
+
+
 def test_bad_seed_and_executor(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
         spec("5x5:2", "traditional", -1)

@@ -383,3 +383,24 @@ def test_rl_zoo_trains_with_the_lazy_callback(tmp_path: Path) -> None:
     assert state["target_period"] == 128  # the zoo's CartPole schedule, translated
     assert 400 // 6 <= state["n_updates"] == model._n_updates <= 400 // 2
     assert (model.train_freq.frequency, model.gradient_steps, model.target_update_interval) == (256, 128, 10)
+
+
+@needs_sb3
+def test_the_readmes_maze_example_trains_a_64x64_sb3_dqn_on_the_lazy_schedule() -> None:
+    """README's extension path, run as written: SB3's DQN with a 64 x 64 net on the maze env, put on
+    Algorithm 1's schedule by LazyTrainFreq. Its net is 2 -> 64 -> 64 -> 4, and its gradient steps
+    start after learning_starts (C3) and come every 2 or 6 env steps (C1, C2), no more, no fewer."""
+    import re
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"<!-- sb3-maze-example -->\n```python\n(.*?)```", text, re.S)
+    assert code is not None, "README's maze example is gone"
+    namespace: dict[str, Any] = {}
+    exec(compile(code.group(1), "README.md", "exec"), namespace)
+    model = namespace["model"]
+    layers = [m for m in model.q_net.q_net if hasattr(m, "weight")]
+    assert [tuple(m.weight.shape) for m in layers] == [(64, 2), (64, 64), (4, 64)]
+    steps_after_c3 = model.num_timesteps - model.learning_starts
+    n_updates = model.lazy_state["n_updates"]
+    assert steps_after_c3 // 6 <= n_updates <= steps_after_c3 // 2 + 1
+    assert n_updates == model._n_updates > 0

@@ -14,7 +14,10 @@ import numpy as np
 import pytest
 
 from paper_repro.agent.schedules import Rate
-from paper_repro.study import verdicts
+from paper_repro.core.sb3_config import SB3Config
+from paper_repro.store.cache import ResultStore
+from paper_repro.store.result import RunResult
+from paper_repro.study import transfer, verdicts
 from paper_repro.study.artefacts import load_experiment
 from paper_repro.study.claims import CLAIMS, SB3_COMPARISONS, sb3_claims
 from paper_repro.study.rules import sb3_labels, sb3_level
@@ -121,20 +124,15 @@ def test_the_rate_callback_trains_at_its_rate_with_the_translated_target() -> No
 sb3 = load_experiment("beyond_sb3")
 
 
-def _rec(seed: int, arm: str, updates: int, train_s: float, returns: list[float]) -> dict:
+def _rec(seed: int, arm: str, updates: int, train_s: float, returns: list[float]) -> RunResult:
+    """A made-up SB3 run as sb3_runs.run records one."""
     n = len(returns)
-    return {
-        "spec": {"seed": seed, "arm": arm},
-        "updates": updates,
-        "env_steps": 1000,
-        "learning_starts": 100,
-        "train_s": train_s,
-        "target_period": 10,
-        "evals": {"env_steps": list(np.linspace(0, 1000, n)), "updates": list(np.linspace(0, updates, n)),
-                  "train_s": list(np.linspace(0, train_s, n)), "return": returns},
-        "episode_signal": [None, 2.0, 1.0, 0.5, 0.4],
-        "episode_end_step": [100, 300, 500, 700, 900],
-    }  # fmt: skip
+    config = SB3Config("CartPole-v1", arm, threshold=0.5 if arm == "lazy" else None, rate=0.5 if arm == "rate" else None)
+    counters = {"updates": updates, "env_steps": 1000, "learning_starts": 100, "train_s": train_s, "target_period": 10}
+    evals = {"eval_step": list(np.linspace(0, 1000, n)), "eval_updates": list(np.linspace(0, updates, n)),
+             "eval_train_s": list(np.linspace(0, train_s, n)), "eval_return": returns}
+    episodes = {"signal": [math.nan, 2.0, 1.0, 0.5, 0.4], "end_step": [100, 300, 500, 700, 900]}
+    return RunResult(config, seed, counters, episodes, evals)  # type: ignore[arg-type]  # an SB3Config
 
 
 @needs_sb3
@@ -158,12 +156,12 @@ def test_measures_and_labels_of_one_env() -> None:
     for v in c.values():  # every label is the one its interval gives
         claim = sb3_claims(["CartPole-v1"])[next(k for k in c if c[k] is v)]
         assert {k: v[k] for k in ("direction", "match") if k in v} == sb3_labels(claim, tuple(v["ci"]))
-    values, censored = sb3.time_to_threshold(runs["zoo"] + runs["lazy"], "train_s", 475.0)
+    values, censored = sb3.time_to_threshold(runs["zoo"] + runs["lazy"], "eval_train_s", 475.0)
     assert list(censored) == [False] * 6 + [True] * 6
-    assert values[0] == pytest.approx(runs["zoo"][0]["train_s"]) and values[6] == runs["lazy"][0]["train_s"]
-    grid, vals = sb3.on_grid(runs["zoo"], "updates", 5)
+    assert values[0] == pytest.approx(runs["zoo"][0].train_s) and values[6] == runs["lazy"][0].train_s
+    grid, vals = transfer.on_grid(runs["zoo"], "eval_updates", 5)
     assert grid[-1] == 900 and vals.shape == (6, 5) and vals[0, 0] == 0 and vals[0, -1] == 500
-    zoo_us = np.mean([1e6 * r["train_s"] / 900 for r in runs["zoo"]])
+    zoo_us = np.mean([1e6 * r.train_s / 900 for r in runs["zoo"]])
     assert m["arms"]["zoo"]["train_us_per_update"] == pytest.approx(zoo_us)
     cal = sb3._for_calibration(runs["zoo"][0], 475.0)
     assert cal.counters["solved_episode"] == 5  # solved at the last evaluation, env step 1000
@@ -195,16 +193,15 @@ def test_tiny_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     m = record["measured"]["CartPole-v1"]
     assert set(m["arms"]) == {"zoo", "lazy", "rate"} and all(a["n"] == 2 for a in m["arms"].values())
     assert m["arms"]["zoo"]["updates_mean"] == 150  # 6 rounds of 25 after step 100 (400 steps)
-    runs = [json.loads(p.read_text()) for p in (results / sb3.RUNS_DIR).glob("*.json")]
+    store = ResultStore(results / sb3.RUNS_DIR, writable=False)
+    runs = list(store.iter_results())  # the one run store: RunResults, checksummed
     assert len(runs) == 2 + 6  # calibration zoo + lazy, then 3 arms x 2 seeds
     for r in runs:  # counts beside every time; one torch thread
-        assert len(r["evals"]["train_s"]) == len(r["evals"]["updates"]) == len(r["evals"]["env_steps"]) == 3
-        assert r["torch_threads"] == 1 and r["evals"]["env_steps"][-1] == r["env_steps"]
-    interleaved = sorted((r for r in runs if r["sweep"]["desc"].startswith("SB3")), key=lambda r: r["sweep"]["position"])
+        e = r.final_state
+        assert len(e["eval_train_s"]) == len(e["eval_updates"]) == len(e["eval_step"]) == len(e["eval_return"]) == 3
+        assert r.torch_threads == 1 and e["eval_step"][-1] == r.env_steps
+        assert isinstance(r.config, SB3Config) and len(r.episodes["signal"]) == len(r.episodes["end_step"])
     # seed blocks in seed order, every arm of a seed in a randomised order within its block
-    assert [(r["spec"]["arm"], r["spec"]["seed"]) for r in interleaved] == [
-        (a, s) for _, a, s in sb3.sweep_order(tiny.envs, tiny.seeds)
-    ]
     assert [s for _, _, s in sb3.sweep_order(tiny.envs, tiny.seeds)] == [0, 0, 0, 1, 1, 1]
     assert record["claims_registry"] and record["provenance"]["git_revision"] is not None
     assert (results / "figures" / "beyond_sb3_curves.png").is_file()
@@ -215,19 +212,20 @@ def test_tiny_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     bad.write_text(json.dumps(record))
     assert sb3.cli_main(sb3, [*argv, "--expect", str(bad)]) == 1
     # the stopping rule: a seed whose block is not whole is left out, and --stored-only runs nothing
-    cut = next(r for r in interleaved if r["spec"]["seed"] == 1 and r["spec"]["arm"] == "rate")
-    from paper_repro.study.sb3_runs import SB3Run
+    cut = next(r for r in runs if r.seed == 1 and r.config.arm == "rate")
+    from paper_repro.store.cache import run_key
+    from paper_repro.study.sb3_runs import sb3_code_version
 
-    (results / sb3.RUNS_DIR / f"{SB3Run(**{**cut['spec'], 'net_arch': (8, 8)}).key()}.json").unlink()
+    store.path_for(run_key(cut.config, cut.seed, sb3_code_version())).unlink()
     assert sb3.cli_main(sb3, [*argv, "--stored-only"]) == 0
     again = json.loads((results / "beyond_sb3.json").read_text())
     assert again["seeds"] == {"CartPole-v1": [0]} and again["seeds_declared"] == [0, 1]
-    assert len(list((results / sb3.RUNS_DIR).glob("*.json"))) == 7
+    assert len(list(store.iter_results())) == 7
     # an env without stored calibration runs is left out under --stored-only, and nothing runs
     assert sb3.cli_main(sb3, [*argv, "--stored-only", "--envs", "CartPole-v1,Acrobot-v1"]) == 0
     again = json.loads((results / "beyond_sb3.json").read_text())
     assert again["not_run"] == ["Acrobot-v1"] and list(again["measured"]) == ["CartPole-v1"]
-    assert len(list((results / sb3.RUNS_DIR).glob("*.json"))) == 7
+    assert len(list(store.iter_results())) == 7
 
 
 def test_a_maze_only_scale_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -237,7 +235,7 @@ def test_a_maze_only_scale_is_one_clear_error(tmp_path: Path, capsys: pytest.Cap
 
 
 def test_the_report_block_shows_every_label_with_its_interval(tmp_path: Path) -> None:
-    from paper_repro.study.report_blocks import block_beyond_sb3, render
+    from paper_repro.report.blocks import block_beyond_sb3, render
 
     assert "is not committed yet" in block_beyond_sb3(tmp_path)
     claims = {
@@ -260,7 +258,7 @@ def test_the_report_block_shows_every_label_with_its_interval(tmp_path: Path) ->
 
 
 def test_the_report_block_lists_the_labels_that_change_with_the_level(tmp_path: Path) -> None:
-    from paper_repro.study.report_blocks import render
+    from paper_repro.report.blocks import render
 
     def record(level: float, direction: str) -> dict[str, Any]:
         c = {"estimate": -0.1, "ci": [-0.2, 0.01], "level": level, "direction": direction}

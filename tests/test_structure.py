@@ -15,11 +15,11 @@ import pytest
 from scipy import stats as st
 
 from paper_repro.core.config import make_config
+from paper_repro.report.tables import print_measurements
 from paper_repro.stats.paired import compare_ratio_of_means, min_detectable_effect
 from paper_repro.store.result import RunResult
 from paper_repro.study.claims import Measurement
 from paper_repro.study.measures import counts_summary, until_solved
-from paper_repro.study.report import print_measurements
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -148,7 +148,7 @@ def test_numba_cache_is_keyed_by_the_kernels_sources() -> None:
     here = Path(paper_repro.__file__).resolve().parent
     sources = paper_repro._kernel_sources(here)
     assert here / "agent" / "qnet.py" in sources and here / "bench.py" in sources  # a cached kernel's module
-    assert here / "study" / "report_blocks.py" not in sources  # an edit there keeps the compiled cache
+    assert here / "report" / "blocks.py" not in sources  # an edit there keeps the compiled cache
     h = hashlib.sha256()
     for f in sources:
         h.update(f.relative_to(here).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")

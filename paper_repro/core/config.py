@@ -69,7 +69,7 @@ def _is_real(x: Any) -> bool:
 
 def check_seed(seed: Any) -> int:
     """A run's seed, checked once for every entry point (the maze and Gymnasium trainers,
-    ``runner.RunSpec``, ``sb3_runs.SB3Run``): an integer >= 0 (Python's or numpy's, not a bool),
+    ``runner.RunSpec``, ``sb3_runs.run``): an integer >= 0 (Python's or numpy's, not a bool),
     returned as a Python int. Every random stream of the run is derived from it."""
     _check(
         isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0,

@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike
 from paper_repro.core.jsonsafe import JsonRecord
 from paper_repro.stats.resampling import SeedLike
 
-__all__ = ["IntervalEstimate", "iqm", "normalise", "probability_of_improvement"]
+__all__ = ["IntervalEstimate", "iqm", "iqm_band", "normalise", "probability_of_improvement"]
 
 _EXTRA = "pip install 'paper_repro[stats]' (rliable==1.2.0, arch==7.2.0, pandas<3)"
 
@@ -264,3 +264,12 @@ def probability_of_improvement(
         seed=seed,
         method=method,
     )
+
+
+def iqm_band(values: np.ndarray, reps: int, seed: int = 0) -> np.ndarray:
+    """IQM and its 95 % stratified-bootstrap CI (rliable) at every grid point: (3, grid)."""
+    out = np.empty((3, values.shape[1]))
+    for j in range(values.shape[1]):
+        e = iqm({"x": values[:, j]}, reps=reps, seed=seed)["x"]
+        out[:, j] = (e.point, e.ci_low, e.ci_high)
+    return out

@@ -25,6 +25,7 @@ not read: one warning names how many there are. No pickle anywhere.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import io
 import json
@@ -82,6 +83,17 @@ class _Invalid(Exception):
 def run_key(config: TrainConfig, seed: int, code_version: str) -> str:
     """The file name (without ``.npz``) of a run: ``config_hash(config, seed, code_version)``."""
     return config_hash(config, seed, code_version)
+
+
+def result_from_payload(payload: dict[str, Any]) -> RunResult:
+    """The :class:`RunResult` of a stored payload: a maze or Gymnasium run (``config_from_dict``),
+    or a run of the SB3 study, whose config is ``{"sb3": {...}}`` (:class:`SB3Config`)."""
+    config = payload["config"]
+    if isinstance(config, dict) and "sb3" in config:
+        from paper_repro.core.sb3_config import SB3Config
+
+        return dataclasses.replace(RunResult.from_dict({**payload, "config": {}}), config=SB3Config.from_dict(config))
+    return RunResult.from_dict(payload)
 
 
 def _canonical(obj: Any) -> str:
@@ -420,7 +432,7 @@ class ResultStore:
                 raise _Invalid(f"foreign ({name} {record[name]!r}, expected {want!r})")
         try:
             episodes = decode_episodes(payload["episodes"], arrays)
-            result = RunResult.from_dict({**payload, "episodes": episodes})
+            result = result_from_payload({**payload, "episodes": episodes})
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise _Invalid(f"malformed payload ({type(e).__name__}: {e})") from e
         # The header must describe the payload (and the file name the header).

@@ -119,14 +119,17 @@ def _file_name_order(path: str) -> tuple[str, str]:
     return (path.rsplit("/", 1)[-1], path)
 
 
-def compute_modules(package_dir: str | os.PathLike[str] | None = None) -> tuple[str, ...]:
+def compute_modules(
+    package_dir: str | os.PathLike[str] | None = None, roots: tuple[str, ...] = COMPUTE_ROOTS
+) -> tuple[str, ...]:
     """Files (relative to the package folder, in the order of their file names) of the modules a
-    training run executes: :data:`COMPUTE_ROOTS` and the package modules they import, followed
-    recursively through the imports written in their sources (read, not executed).
-    ``package_dir``: a copy of the package (default: this one)."""
+    training run executes: ``roots`` (default :data:`COMPUTE_ROOTS`, the maze's and the Gymnasium
+    task's loops) and the package modules they import, followed recursively through the imports
+    written in their sources (read, not executed). ``package_dir``: a copy of the package (default:
+    this one)."""
     root = _PACKAGE_DIR if package_dir is None else Path(package_dir)
     seen: set[str] = set()
-    todo = [f for f in (_module_file(root, name.split(".")) for name in COMPUTE_ROOTS) if f is not None]
+    todo = [f for f in (_module_file(root, name.split(".")) for name in roots) if f is not None]
     while todo:
         name = todo.pop()
         if name in seen:
@@ -217,22 +220,22 @@ def _sort_package_imports(tree: ast.Module) -> ast.Module:
     return tree
 
 
-def _code_version(root: Path) -> str:
+def _code_version(root: Path, roots: tuple[str, ...] = COMPUTE_ROOTS) -> str:
     subpackages = {p.parent.name for p in root.glob("*/__init__.py")}
     h = hashlib.sha256()
-    for name in compute_modules(root):
+    for name in compute_modules(root, roots):
         tree = _sort_package_imports(_FlatNames(subpackages).visit(_strip_docstrings(_parse(root / name))))
         h.update(name.rsplit("/", 1)[-1].encode() + b"\0")
         h.update(ast.dump(tree, annotate_fields=True, include_attributes=False).encode() + b"\0")
     return h.hexdigest()[:16]
 
 
-@lru_cache(maxsize=1)
-def _installed_code_version() -> str:
-    return _code_version(_PACKAGE_DIR)
+@lru_cache(maxsize=4)
+def _installed_code_version(roots: tuple[str, ...] = COMPUTE_ROOTS) -> str:
+    return _code_version(_PACKAGE_DIR, roots)
 
 
-def code_version(package_dir: str | os.PathLike[str] | None = None) -> str:
+def code_version(package_dir: str | os.PathLike[str] | None = None, roots: tuple[str, ...] = COMPUTE_ROOTS) -> str:
     """What a training run computes, as 16 hex digits: a sha256 over the syntax trees of
     :func:`compute_modules`, without their docstrings (comments are not in a syntax tree), with no
     line or column numbers. Editing a comment, a docstring or the layout of the code keeps it;
@@ -241,10 +244,12 @@ def code_version(package_dir: str | os.PathLike[str] | None = None) -> str:
     without their subpackage), renaming one changes it. The trees are
     :func:`ast.dump`'s text, which a new Python version may spell differently (a new field): the
     runs stored under another Python are then recomputed. ``package_dir``: a copy of the package
-    (computed afresh; default: this package, computed once per process)."""
+    (computed afresh; default: this package, computed once per process). ``roots``: the modules a
+    run starts from (default :data:`COMPUTE_ROOTS`; the SB3 study's runs start from their own,
+    ``study.sb3_runs.SB3_ROOTS``)."""
     if package_dir is None:
-        return _installed_code_version()
-    return _code_version(Path(package_dir))
+        return _installed_code_version(roots)
+    return _code_version(Path(package_dir), roots)
 
 
 def _git(*args: str) -> str | None:

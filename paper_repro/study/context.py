@@ -8,7 +8,8 @@ error (:class:`MissingRuns`), and nothing is written there.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
+import contextlib
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -16,17 +17,20 @@ from typing import Any
 from paper_repro.core.config import TrainConfig
 from paper_repro.core.paths import FIGURES
 from paper_repro.store.cache import ResultStore
-from paper_repro.store.provenance import code_version
 from paper_repro.store.result import RunResult
 from paper_repro.study.measures import calibrate_threshold
-from paper_repro.study.runner import RunSpec, check_layouts, run_sweep, spec
+from paper_repro.study.runner import RunSpec, check_layouts, run_sweep, spec, stored_results
 from paper_repro.study.scales import SCALES, Protocol
 
-__all__ = ["Context", "MissingRuns", "build_context"]
+__all__ = ["Context", "MissingRuns", "PlanNeedsRuns", "build_context"]
 
 
 class MissingRuns(RuntimeError):
     """Offline mode (figures only) found runs that are not stored."""
+
+
+class PlanNeedsRuns(RuntimeError):
+    """Building a spec list inside :meth:`Context.planning` needed a run not run yet."""
 
 
 @dataclass
@@ -47,6 +51,18 @@ class Context:
     options: dict[str, Any] = field(default_factory=dict)
     """An experiment script's own command-line options (its ``add_arguments``), by name."""
     _memo: dict[str, Any] = field(default_factory=dict)
+    _planning: bool = False
+
+    @contextlib.contextmanager
+    def planning(self) -> Iterator[None]:
+        """Inside it, building specs reads only the runs this context already holds and starts none
+        (:meth:`run` raises :class:`PlanNeedsRuns`): the reproduction builds each phase's spec list
+        (the lazy arms' T, the matched N, the yoked rates) from the runs of the phases before."""
+        self._planning, before = True, self._planning
+        try:
+            yield
+        finally:
+            self._planning = before
 
     @property
     def results_dir(self) -> Path:
@@ -66,8 +82,17 @@ class Context:
         return [self.spec(m, method, s, **overrides) for m in mazes for s in self.protocol.seeds_for(m)]
 
     def run(self, specs: Sequence[RunSpec], desc: str = "runs") -> dict[RunSpec, RunResult]:
-        """Results of ``specs``, computing the ones not stored, in the order given."""
+        """Results of ``specs``, computing the ones not stored, in the order given (inside
+        :meth:`planning`: the ones this context holds, or :class:`PlanNeedsRuns`)."""
         todo = [s for s in specs if s not in self._results]
+        if self._planning:
+            pending = [s for s in todo if s not in self.failures]
+            if pending:
+                raise PlanNeedsRuns(
+                    f"building the spec list needs {len(pending)} runs not run yet (first: {pending[0].label}); "
+                    "run the phase they belong to first"
+                )
+            todo = []
         if todo and self.offline:
             self._results.update(self._trimmed(self._load_stored(todo)))
         elif todo:
@@ -89,15 +114,14 @@ class Context:
         return results
 
     def _load_stored(self, specs: Sequence[RunSpec]) -> dict[RunSpec, RunResult]:
-        store, version = ResultStore(self.results_dir, writable=False), code_version()
-        got = {s: store.load(s.config, s.seed, version) for s in specs}
-        missing = [s for s, r in got.items() if r is None]
+        got = stored_results(specs, self.results_dir)
+        missing = [s for s in specs if s not in got]
         if missing:
             raise MissingRuns(
                 f"{len(missing)} runs are not stored in {self.results_dir} (first: {missing[0].label}); "
                 "run the experiment first"
             )
-        return {s: r for s, r in got.items() if r is not None}
+        return got
 
     def by_seed(
         self, method: str, maze: str, *, seeds: Sequence[int] | None = None, **overrides: Any
@@ -229,8 +253,17 @@ class Context:
     # -- the primary endpoints' arms (register A54, A55) ---------------------------------------
     @property
     def budget(self) -> int:
-        """The scale's env-step budget B (the traditional arm's): the equal-compute horizon's base."""
-        return int(dict(self.protocol.overrides).get("max_env_steps", TrainConfig.max_env_steps))
+        """The scale's env-step budget B (the traditional arm's): the equal-compute horizon's base, read
+        from the built config of that arm."""
+        return self._traditional_config.max_env_steps
+
+    @property
+    def _traditional_config(self) -> TrainConfig:
+        """The config a traditional run of the scale is built with (its first maze; the budgets are
+        the same on every maze)."""
+        config = self.spec(self.protocol.mazes[0], "traditional", 0).config
+        assert isinstance(config, TrainConfig)
+        return config
 
     @property
     def follow_steps(self) -> int:
@@ -245,7 +278,7 @@ class Context:
         env steps and × its episodes."""
         from paper_repro.study.claims import FOLLOW_FACTOR
 
-        episodes = int(dict(self.protocol.overrides).get("max_episodes", TrainConfig.max_episodes))
+        episodes = self._traditional_config.max_episodes
         return {"max_env_steps": self.follow_steps, "max_episodes": FOLLOW_FACTOR * episodes}
 
     def followed(self, method: str, maze: str, t_factor: float = 1.0) -> list[RunResult | None]:

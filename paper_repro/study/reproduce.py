@@ -14,7 +14,6 @@ on one context, and write ``<results>/summary.json`` and ``<results>/verdicts.md
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import json
 import multiprocessing as mp
 import os
@@ -29,15 +28,15 @@ import numpy as np
 from paper_repro.argtypes import usable_cores
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.core.paths import EXPECTATIONS, require_checkout
+from paper_repro.report.blocks import regenerate
+from paper_repro.report.tables import print_measurements, verdict_table
 from paper_repro.store.cache import ResultStore, run_key, write_atomic
 from paper_repro.store.provenance import code_version, provenance, registry_hash
 from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.context import Context, MissingRuns, build_context, committed_summary
-from paper_repro.study.report import print_measurements, verdict_table
-from paper_repro.study.report_blocks import regenerate
 from paper_repro.study.rules import decide, decide_families
-from paper_repro.study.runner import RunSpec
+from paper_repro.study.runner import RunSpec, make_executor
 from paper_repro.study.scales import CONTROLS, SWEEP_ORDER_SEED
 
 __all__ = [
@@ -130,7 +129,8 @@ def yoked_runs(ctx: Context) -> list[RunSpec]:
 
 def reproduction_runs(ctx: Context) -> list[RunSpec]:
     """Every run a reproduction declares, in the order :func:`run_all` computes them: the
-    calibration runs, the matching runs, the evaluation sweep, then the yoked controls. (An
+    calibration runs, the matching runs, the evaluation sweep, then the yoked controls (each list
+    built from the runs of the ones before, which this computes on a context that lacks them). (An
     experiment may load more, e.g. the animation's rerun with policy snapshots; those are not part
     of this set.)"""
     return calibration_runs(ctx) + matching_runs(ctx) + sweep_order(ctx) + yoked_runs(ctx)
@@ -178,7 +178,7 @@ def analyse(
     order = first + [x for x in names if x not in first]
     _FORKED = ctx
     try:
-        with cf.ProcessPoolExecutor(min(n, len(names)), mp_context=mp.get_context("fork")) as pool:
+        with make_executor("process", min(n, len(names)), fork=True) as pool:
             futures = {name: pool.submit(_run_forked, name) for name in order}
             return [futures[name].result() for name in names]
     finally:
@@ -233,10 +233,14 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     load_at_start = load_average()
     # Every run first (offline: loaded, or MissingRuns before anything is drawn): the calibration
     # runs, which T comes from, then every evaluation run in one randomised sweep.
-    ctx.run(calibration_runs(ctx), desc="calibration runs")
-    ctx.run(matching_runs(ctx), desc="matching runs")
-    ctx.run(sweep_order(ctx), desc="runs")
-    ctx.run(yoked_runs(ctx), desc="yoked controls")
+    # Each phase's spec list is built from the runs of the phases before and starts no run itself
+    # (ctx.planning): T from the calibration runs, the matched N from the matching runs, the yoked
+    # rates from the followed lazy runs of the sweep.
+    for phase, desc in ((calibration_runs, "calibration runs"), (matching_runs, "matching runs"),
+                        (sweep_order, "runs"), (yoked_runs, "yoked controls")):  # fmt: skip
+        with ctx.planning():
+            specs = phase(ctx)
+        ctx.run(specs, desc=desc)
     measurements: list[Measurement] = []
     reports: dict[str, Any] = {}
     for name, (got, report) in zip(EXPERIMENT_ORDER, analyse(ctx, EXPERIMENT_ORDER), strict=True):

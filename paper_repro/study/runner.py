@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import multiprocessing as mp
 import sys
 import traceback
 from collections.abc import Callable, Iterable, Iterator
@@ -36,6 +37,7 @@ from paper_repro.core.config import (
     make_config,
     parse_maze,
 )
+from paper_repro.core.sb3_config import SB3Config
 from paper_repro.store.cache import ResultStore, run_key
 from paper_repro.store.provenance import code_version
 from paper_repro.store.result import RunResult
@@ -47,10 +49,11 @@ __all__ = [
     "make_executor",
     "run_sweep",
     "spec",
+    "stored_results",
 ]
 
 #: A worker function: (config, seed) -> RunResult. Must be importable (module level).
-RunFn = Callable[[TrainConfig | GymConfig, int], RunResult]
+RunFn = Callable[[Any, int], RunResult]
 
 _DASK_MISSING = "the dask executor needs dask.distributed; install the dask extra: pip install -e '.[dask]'"
 
@@ -58,17 +61,17 @@ _DASK_MISSING = "the dask executor needs dask.distributed; install the dask extr
 # -- run specifications ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a sweep: its config (the maze's or a Gymnasium task's) and seed (``label`` names
-    it in progress and error lines)."""
+    """One run of a sweep: its config (the maze's, a Gymnasium task's or an SB3 study run's) and seed
+    (``label`` names it in progress and error lines)."""
 
-    config: TrainConfig | GymConfig
+    config: TrainConfig | GymConfig | SB3Config
     seed: int
     label: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seed", check_seed(self.seed))  # a numpy integer becomes an int
-        if not isinstance(self.config, DQNConfig):
-            raise TypeError(f"config must be a TrainConfig or a GymConfig, got {type(self.config).__name__}")
+        if not isinstance(self.config, (DQNConfig, SB3Config)):
+            raise TypeError(f"config must be a TrainConfig, GymConfig or SB3Config, got {type(self.config).__name__}")
 
 
 def spec(maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:
@@ -123,12 +126,16 @@ class _DaskExecutor(cf.Executor):
             self._cluster.close()
 
 
-def make_executor(kind: str, workers: int, scheduler: str | None = None) -> cf.Executor:
-    """``"process"``: a local process pool; ``"dask"``: a dask cluster (``scheduler`` address, or a
-    new ``LocalCluster`` of ``workers`` single-threaded processes). The caller shuts it down."""
+def make_executor(kind: str, workers: int, scheduler: str | None = None, *, fork: bool = False) -> cf.Executor:
+    """``"process"``: a local process pool, one torch thread per worker (``fork``: its processes
+    forked from this one, so they see this process's state; the platform's default start method
+    otherwise); ``"dask"``: a dask cluster (``scheduler`` address, or a new ``LocalCluster`` of
+    ``workers`` single-threaded processes). The caller shuts it down. The package's one place that
+    starts worker processes."""
     workers = _check_workers(workers)
     if kind == "process":
-        return cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker)
+        context = mp.get_context("fork") if fork else None
+        return cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, mp_context=context)
     if kind == "dask":
         try:
             from dask.distributed import Client, LocalCluster
@@ -161,12 +168,17 @@ def run_sweep(
     progress: bool = True,
     desc: str = "runs",
     run_fn: RunFn = train,
+    version: str | None = None,
+    fork: bool = False,
 ) -> SweepResult:
     """Run every spec once, loading the runs already stored in ``results_dir``.
 
     ``executor``: an Executor you own (not shut down here), or ``"process"`` / ``"dask"`` (made
     with :func:`make_executor` and shut down here), or None: a process pool of ``workers``
-    processes, or in-process when ``workers == 1``. ``resume=False`` clears the store first.
+    processes, or in-process when ``workers == 1`` (``fork``: see :func:`make_executor`); the
+    specs run in the order given (a process pool takes its tasks in submission order).
+    ``resume=False`` clears the store first. ``version``: what the runs are keyed on besides
+    config and seed (default: the training code's :func:`code_version`).
     A run that raises is recorded in ``failures`` (and ``results_dir/failures/<key>.txt``); the
     sweep goes on. Store errors (disk full, permissions) abort the sweep.
     """
@@ -180,7 +192,7 @@ def run_sweep(
     store = ResultStore(results_dir)
     if not resume:
         store.clear()
-    version = code_version()
+    version = code_version() if version is None else version
 
     # Deduplicate by key: specs with the same config and seed run once; stored runs are loaded.
     keys = {s: run_key(s.config, s.seed, version) for s in specs}
@@ -202,7 +214,7 @@ def run_sweep(
         kind = "process" if executor is None else str(executor)
         if run_fn is train:  # compile (or load) the kernels once here: forked workers inherit them
             warm_up()
-        executor = make_executor(kind, min(workers, len(todo)) if kind == "process" else workers, scheduler)
+        executor = make_executor(kind, min(workers, len(todo)) if kind == "process" else workers, scheduler, fork=fork)
     futures: dict[cf.Future, str] = {}
     clean = False
     bar = tqdm(total=len(todo), desc=desc, unit="run", disable=not progress, dynamic_ncols=True)
@@ -248,6 +260,17 @@ def run_sweep(
         elif key in failed:
             sweep.failures[s] = failed[key]
     return sweep
+
+
+def stored_results(
+    specs: Iterable[RunSpec], results_dir: Path | str, version: str | None = None
+) -> dict[RunSpec, RunResult]:
+    """The runs of ``specs`` stored in ``results_dir`` (under ``version``, default the training
+    code's), running nothing and writing nothing; a spec not stored is left out."""
+    store = ResultStore(results_dir, writable=False)
+    version = code_version() if version is None else version
+    got = {s: store.load(s.config, s.seed, version) for s in specs}
+    return {s: r for s, r in got.items() if r is not None}
 
 
 def _call(run_fn: RunFn, s: RunSpec) -> RunResult | str:

@@ -7,7 +7,7 @@ LunarLander-v3).
 - **Hyperparameters** are read at run time from the installed RL Zoo's own file,
   ``rl_zoo3/hyperparams/dqn.yml`` (:data:`ZOO_RELEASE`; :func:`zoo_hyperparams`), unchanged:
   ``n_timesteps`` is the budget, every other entry a ``DQN`` argument.
-- **Arms** (:class:`SB3Run`): ``zoo`` = that DQN as the zoo trains it; ``lazy`` = the same DQN
+- **Arms** (:class:`~paper_repro.core.sb3_config.SB3Config`): ``zoo`` = that DQN as the zoo trains it; ``lazy`` = the same DQN
   with ``LazyTrainFreq(T, C1, C2)``, C1 = the zoo's env steps per gradient step
   (train_freq / gradient_steps, -1 = train_freq), C2 = 3 C1 (register A40), the target copied every
   P gradient steps translated from the zoo's schedule (A52); ``rate`` = the same DQN with
@@ -20,42 +20,55 @@ LunarLander-v3).
 - **Loss signal**: ``train/loss`` through ``sb3.tap_record`` (the zoo arm: SB3's mean loss of each
   ``train()`` call; the lazy and rate arms: each gradient step's loss, their ``lazy_log``), and at
   every episode end the latest value (the per-episode signal T is calibrated from, A30).
+- **Record**: a :class:`~paper_repro.store.result.RunResult` (config an ``SB3Config``), swept and
+  stored as every run of the package is (``runner.run_sweep``, ``ResultStore``: checksums,
+  quarantine, resume), keyed on :data:`SB3_ROOTS`' code version: ``counters`` the run's totals,
+  ``episodes`` per episode its loss signal and the env step it ended at, ``final_state`` per
+  evaluation :data:`EVAL_FIELDS`.
 """
 
 from __future__ import annotations
 
 import ast
-import concurrent.futures as cf
-import hashlib
-import json
 import math
-import multiprocessing
-import os
 import time
-import traceback
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from paper_repro.core.config import check_seed
+from paper_repro.core.sb3_config import SB3_ARMS, SB3Config
+from paper_repro.store.result import RunResult
 
 __all__ = [
+    "EVAL_FIELDS",
+    "SB3_ROOTS",
     "ZOO_RELEASE",
-    "SB3Run",
     "intervals",
     "learning_phase_steps",
     "run",
-    "sweep",
+    "sb3_code_version",
     "zoo_hyperparams",
 ]
 
 #: The RL Zoo release whose ``hyperparams/dqn.yml`` the study reads (pyproject's ``zoo`` extra).
 ZOO_RELEASE = "2.9.2"
-ARMS = ("zoo", "lazy", "rate")
+ARMS = SB3_ARMS
+#: The modules an SB3 run starts from: its stored runs are keyed on their code version
+#: (``provenance.code_version(roots=SB3_ROOTS)``), so an edit of this study's run or of the SB3
+#: integration recomputes them.
+SB3_ROOTS: tuple[str, ...] = ("study.sb3_runs", "integrations.sb3")
+#: The evaluation curve an SB3 run records in ``final_state``, one entry per evaluation: env steps,
+#: gradient updates and training seconds at that moment, and the greedy mean return.
+EVAL_FIELDS: tuple[str, ...] = ("eval_step", "eval_updates", "eval_train_s", "eval_return")
+
+
+def sb3_code_version() -> str:
+    """The code version the SB3 study's runs are stored under (:data:`SB3_ROOTS`)."""
+    from paper_repro.store.provenance import code_version
+
+    return code_version(roots=SB3_ROOTS)
 
 
 def zoo_hyperparams(env_id: str) -> dict[str, Any]:
@@ -93,42 +106,9 @@ def intervals(hp: dict[str, Any]) -> tuple[int, int]:
     return c1, 3 * c1
 
 
-def learning_phase_steps(record: dict[str, Any]) -> int:
+def learning_phase_steps(r: RunResult) -> int:
     """Env steps of a run after ``learning_starts`` (no gradient step can come before)."""
-    return max(0, int(record["env_steps"]) - int(record["learning_starts"]))
-
-
-@dataclass(frozen=True)
-class SB3Run:
-    """One run: env, arm, seed, the arm's parameter (``threshold`` for lazy, ``rate`` for rate),
-    and the scale's overrides of the zoo entry (``n_timesteps``, ``net_arch``) and evaluation."""
-
-    env: str
-    arm: str
-    seed: int
-    threshold: float | None = None
-    rate: float | None = None
-    n_timesteps: int | None = None
-    net_arch: tuple[int, ...] | None = None
-    eval_every: int = 1000
-    eval_episodes: int = 10
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "seed", check_seed(self.seed))  # a numpy integer becomes an int
-        if self.arm not in ARMS:
-            raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
-        if (self.arm == "lazy") != (self.threshold is not None) or (self.arm == "rate") != (self.rate is not None):
-            raise ValueError(f"{self.arm}: threshold is for lazy only (and required), rate for rate only")
-
-    @property
-    def label(self) -> str:
-        extra = f" T={self.threshold:g}" if self.threshold is not None else f" r={self.rate:g}" if self.rate else ""
-        return f"{self.env} {self.arm} seed={self.seed}{extra}"
-
-    def key(self) -> str:
-        """A file name for the stored record: the fields, hashed."""
-        text = json.dumps(asdict(self), sort_keys=True)
-        return f"{self.env}-{self.arm}-{self.seed}-{hashlib.sha256(text.encode()).hexdigest()[:12]}"
+    return max(0, int(r.counters["env_steps"]) - int(r.counters["learning_starts"]))
 
 
 def _eval_seed(seed: int, k: int) -> int:
@@ -138,10 +118,10 @@ def _eval_seed(seed: int, k: int) -> int:
 class _Recorder:
     """The run's records: evaluations, per-episode loss signals, and the clock."""
 
-    def __init__(self, spec: SB3Run, model: Any) -> None:
+    def __init__(self, spec: SB3Config, seed: int, model: Any) -> None:
         from stable_baselines3.common.env_util import make_vec_env
 
-        self.spec, self.model = spec, model
+        self.spec, self.seed, self.model = spec, seed, model
         self.eval_env = make_vec_env(spec.env, n_envs=spec.eval_episodes)
         self.evals: dict[str, list[float]] = {"env_steps": [], "updates": [], "train_s": [], "return": []}
         self.episode_signal: list[float] = []
@@ -154,7 +134,7 @@ class _Recorder:
 
         t = time.perf_counter()
         env, n = self.eval_env, self.spec.eval_episodes
-        env.seed(_eval_seed(self.spec.seed, len(self.evals["return"])))
+        env.seed(_eval_seed(self.seed, len(self.evals["return"])))
         obs = env.reset()
         total, done = np.zeros(n), np.zeros(n, dtype=bool)
         q_net = self.model.q_net if hasattr(self.model, "q_net") else None
@@ -215,14 +195,15 @@ def _callback(rec: _Recorder, eval_every: int, tap: bool) -> Any:
     return Clock()
 
 
-def run(spec: SB3Run) -> dict[str, Any]:
-    """Train and evaluate one run; its record (a JSON-ready dict)."""
+def run(spec: SB3Config, seed: int) -> RunResult:
+    """Train and evaluate one run (``runner.run_sweep``'s worker function for the SB3 study)."""
     import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.logger import Logger
 
     from paper_repro.integrations.sb3 import LazyTrainFreq, RateTrainFreq
 
+    seed = check_seed(seed)
     torch.set_num_threads(1)
     hp = zoo_hyperparams(spec.env)
     budget = int(spec.n_timesteps or hp.pop("n_timesteps"))
@@ -230,11 +211,11 @@ def run(spec: SB3Run) -> dict[str, Any]:
     if spec.net_arch is not None:
         hp["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "net_arch": list(spec.net_arch)}
     policy = hp.pop("policy")
-    model = DQN(policy, spec.env, seed=spec.seed, device="cpu", verbose=0, **hp)
+    model = DQN(policy, spec.env, seed=seed, device="cpu", verbose=0, **hp)
     # A logger that writes nothing, as verbose=0 does, set up front: left to learn(), SB3 makes an
     # empty folder /tmp/SB3-<time> for every run.
     model.set_logger(Logger(folder=None, output_formats=[]))
-    rec = _Recorder(spec, model)
+    rec = _Recorder(spec, seed, model)
     c1, c2 = intervals(hp)
     schedule: Any = None
     if spec.arm == "lazy":
@@ -249,8 +230,7 @@ def run(spec: SB3Run) -> dict[str, Any]:
     wall = time.perf_counter() - wall0
     rec.eval_env.close()
     state = getattr(model, "lazy_state", {})
-    return {
-        "spec": asdict(spec),
+    counters = {
         "budget": budget,
         "learning_starts": int(model.learning_starts),
         "c1": c1,
@@ -261,62 +241,10 @@ def run(spec: SB3Run) -> dict[str, Any]:
         "train_s": rec.evals["train_s"][-1],
         "wall_s": wall,
         "eval_s": rec.paused,
-        "evals": rec.evals,
-        "episode_signal": [None if math.isnan(x) else x for x in rec.episode_signal],
-        "episode_end_step": rec.episode_end_step,
         "torch_threads": torch.get_num_threads(),
     }
+    episodes = {"signal": rec.episode_signal, "end_step": rec.episode_end_step}
+    evals = dict(zip(EVAL_FIELDS, (rec.evals[k] for k in ("env_steps", "updates", "train_s", "return")), strict=True))
+    return RunResult(spec, seed, counters, episodes, evals)  # type: ignore[arg-type]  # an SB3Config
 
 
-def _init_worker() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"  # before torch is imported in the worker
-    os.environ["MKL_NUM_THREADS"] = "1"
-
-
-def _run_or_traceback(spec: SB3Run) -> dict[str, Any] | str:
-    try:
-        return run(spec)
-    except Exception:  # the sweep goes on; the failure is reported with its traceback
-        return traceback.format_exc()
-
-
-def sweep(
-    specs: Sequence[SB3Run], store: Path, workers: int, desc: str = "SB3 runs", progress: bool = True
-) -> tuple[dict[SB3Run, dict[str, Any]], dict[SB3Run, str]]:
-    """``(records, failures)`` of ``specs``: a record stored under ``store`` (``<key>.json``) is
-    loaded, the others run in the order given on ``workers`` forked processes (a process pool takes
-    its tasks in submission order), each saved atomically as it arrives with its place in the sweep
-    (``record["sweep"]``); ``workers = 0`` runs nothing (the stored records only)."""
-    from tqdm.auto import tqdm
-
-    from paper_repro.core.jsonsafe import json_safe
-    from paper_repro.store.cache import write_atomic
-
-    store.mkdir(parents=True, exist_ok=True)
-    out: dict[SB3Run, dict[str, Any]] = {}
-    failed: dict[SB3Run, str] = {}
-    todo = []
-    for s in specs:
-        path = store / f"{s.key()}.json"
-        if path.exists():
-            out[s] = json.loads(path.read_text())
-        else:
-            todo.append(s)
-    if not todo or workers == 0:
-        return out, failed
-    bar = tqdm(total=len(todo), desc=desc, disable=not progress)
-    fork = multiprocessing.get_context("fork")
-    with cf.ProcessPoolExecutor(workers, mp_context=fork, initializer=_init_worker) as pool:
-        futures = {pool.submit(_run_or_traceback, s): (i, s) for i, s in enumerate(todo)}
-        for f in cf.as_completed(futures):
-            i, s = futures[f]
-            got = f.result()
-            bar.update(1)
-            if isinstance(got, str):
-                failed[s] = got
-                continue
-            got["sweep"] = {"desc": desc, "position": i, "of": len(todo), "workers": workers}
-            write_atomic(store / f"{s.key()}.json", json.dumps(json_safe(got), allow_nan=False))
-            out[s] = got
-    bar.close()
-    return out, failed

@@ -1,5 +1,5 @@
 """Rendering results for people: the console lines of measurements and the markdown verdict table
-(the generated blocks of REPRODUCE.md and README.md are :mod:`paper_repro.study.report_blocks`,
+(the generated blocks of REPRODUCE.md and README.md are :mod:`paper_repro.report.blocks`,
 which reads this module; this module reads nothing of it)."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ __all__ = [
     "verdict_table",
 ]
 
-#: the markers of REPRODUCE.md's verdict table (the ``verdicts`` block of :mod:`~paper_repro.study.report_blocks`)
+#: the markers of REPRODUCE.md's verdict table (the ``verdicts`` block of :mod:`~paper_repro.report.runs`)
 
 
 def format_value(claim: Claim, v: Any, digits: int = 4) -> str:

@@ -30,11 +30,11 @@ CLAIMS: list[str] = []
 
 
 def pairs(ctx: Context) -> list[dict[str, Any]]:
-    """One row per run the reproduction declares (``reproduce.reproduction_runs``: calibration,
+    """One row per run the reproduction declares (``plan.reproduction_runs``: calibration,
     matching and evaluation runs; not the runs an experiment loads beyond them, whose presence
     would depend on which experiments ran before in the same process): label, method, measured
     and modelled seconds."""
-    from paper_repro.study.reproduce import reproduction_runs
+    from paper_repro.study.plan import reproduction_runs
 
     rows = []
     for spec, r in ctx.run(reproduction_runs(ctx)).items():

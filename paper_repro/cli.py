@@ -169,7 +169,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             "report) at the end",
         )
         # imported when it runs: --help stays light
-        p.set_defaults(func=("paper_repro.study.reproduce", func))
+        p.set_defaults(func=("paper_repro.reproduce", func))
     p = sub.add_parser(
         "check",
         help="compare a summary with committed expectations",

@@ -28,7 +28,7 @@ __all__ = ["cli_main"]
 
 def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
     from paper_repro.report.tables import print_measurements
-    from paper_repro.study.reproduce import run_experiment
+    from paper_repro.reproduce import run_experiment
 
     t0 = time.perf_counter()
     measurements, report = run_experiment(module, ctx)

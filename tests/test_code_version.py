@@ -48,7 +48,7 @@ def test_compute_modules_are_the_training_loops_imports() -> None:
         "core/zoo.py",
     )
     # the analysis, the runner and the registry are not part of it
-    for name in ("stats/paired.py", "study/claims.py", "study/scales.py", "study/reproduce.py", "study/runner.py", "store/cache.py", "plotting.py"):
+    for name in ("stats/paired.py", "study/claims.py", "study/scales.py", "reproduce.py", "study/runner.py", "store/cache.py", "plotting.py"):
         assert name not in got
 
 

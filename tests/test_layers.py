@@ -25,9 +25,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("integrations", ("paper_repro.integrations",)),
     ("stats", ("paper_repro.stats",)),
     ("tools", ("paper_repro.argtypes", "paper_repro.plotting")),
-    ("study", ("paper_repro.study", "paper_repro.report", "paper_repro.experiments")),
+    ("study", ("paper_repro.study", "paper_repro.experiments")),
+    ("report", ("paper_repro.report",)),
     ("app", ("paper_repro", "paper_repro.__main__", "paper_repro.cli", "paper_repro.scripts", "paper_repro.bench",
-             "paper_repro.cost_calibration")),
+             "paper_repro.cost_calibration", "paper_repro.reproduce")),
 )
 MAX_TOP_LEVEL = 12
 

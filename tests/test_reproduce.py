@@ -9,11 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from paper_repro.reproduce import run_all
 from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.check import check_summary
 from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.context import Context, MissingRuns
-from paper_repro.study.reproduce import reproduction_runs, run_all
+from paper_repro.study.plan import reproduction_runs
 from paper_repro.study.rules import decide
 from paper_repro.study.scales import MAZE_IDS, Protocol
 
@@ -362,7 +363,7 @@ def test_committed_expectations_cover_every_claim() -> None:
 def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_path: Path) -> None:
     """One sweep in a seeded random order; a (maze, seed) block stays together, its arms
     are shuffled; neither arms nor mazes run as a group; the results do not depend on the order."""
-    from paper_repro.study.reproduce import arms, calibration_runs, sweep_order
+    from paper_repro.study.plan import arms, calibration_runs, sweep_order
     from paper_repro.study.runner import run_sweep
     from paper_repro.study.scales import SCALES
 

@@ -189,7 +189,7 @@ def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> 
 #: The modules (or the class's module) of the names README's run path uses.
 _RUN_PATH_MODULES = {
     "cli": "paper_repro.cli",
-    "reproduce": "paper_repro.study.reproduce",
+    "reproduce": "paper_repro.reproduce",
     "Context": "paper_repro.study.context",
     "runner": "paper_repro.study.runner",
     "trainer": "paper_repro.agent.trainer",

@@ -63,7 +63,6 @@ from paper_repro.study.scales import CLASSIC_ENVS as ENVS
 from paper_repro.study.scales import CLASSIC_SCALES, ClassicScale
 from paper_repro.study.transfer import (
     add_expect_argument,
-    chosen,
     ci_text,
     compare_expectations,
     on_grid,
@@ -95,11 +94,8 @@ def add_arguments(parser: Any) -> None:
 
 
 def scale_of(ctx: Context, args: Any) -> ClassicScale:
-    """This experiment's scale from the shared options (``--seeds`` / ``--calibration-seeds`` /
-    ``--envs`` replace its seeds and envs)."""
-    s = CLASSIC_SCALES[ctx.protocol.name]
-    envs, seeds, calib = chosen(s, args)
-    return ClassicScale(seeds, calib, envs, s.overrides, s.reps, s.grid)
+    """This study's scale (``transfer.scale_of``); the rate control's too."""
+    return transfer.scale_of(ctx, args, CLASSIC_SCALES, "classic-control study")
 
 
 # ------------------------------------------------------------------------------------ runs

@@ -75,16 +75,6 @@ def add_arguments(parser: Any) -> None:
     transfer.add_expect_argument(parser, "a committed record (e.g. expectations/beyond_sb3_quick.json)")
 
 
-def scale_of(ctx: Context, args: Any) -> SB3Scale:
-    """The study's scale (``--scale``), with ``--envs``, ``--seeds``, ``--calibration-seeds`` applied."""
-    name = ctx.protocol.name
-    if name not in SB3_SCALES:
-        raise ValueError(f"the SB3 study has the scales {', '.join(SB3_SCALES)}, not {name!r}")
-    s = SB3_SCALES[name]
-    envs, seeds, calib = transfer.chosen(s, args)
-    return replace(s, envs=envs, seeds=seeds, calibration_seeds=calib)
-
-
 # ------------------------------------------------------------------------------------ runs
 
 
@@ -378,7 +368,7 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[RunResult]]], measured: di
 
 
 def run(ctx: Context, args: Any) -> int:
-    scale = scale_of(ctx, args)
+    scale = transfer.scale_of(ctx, args, SB3_SCALES, "SB3 study")
     if not args.resume:
         shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
     cal, runs, seeds = run_arms(ctx, scale, args.stored_only)

@@ -26,13 +26,14 @@ NAME = "fig5_step_sweep"
 CLAIMS = [reading_id("fig5.step_sweep", r) for r in ("wall", "modelled")]
 
 
-def arm(ctx: Context, maze: str, n: int):
+def sweep_arm(ctx: Context, maze: str, n: int):
+    """The step sweep's arm at N: the traditional method trained every N env steps, in seed order."""
     return ctx.by_seed("traditional", maze) if n == 1 else ctx.by_seed("traditional", maze, train_every=n)
 
 
 def sweep_times(ctx: Context, maze: str, reading: str = "wall") -> dict[int, list[float]]:
     until = time_functions(ctx, reading)[0]
-    return {n: column(arm(ctx, maze, n), until) for n in ctx.protocol.sweep_n}
+    return {n: column(sweep_arm(ctx, maze, n), until) for n in ctx.protocol.sweep_n}
 
 
 def step_sweep(ctx: Context, reading: str = "wall") -> Measurement:
@@ -47,7 +48,7 @@ def step_sweep(ctx: Context, reading: str = "wall") -> Measurement:
             "mean_time_s": means,
             "n2_vs_n1_p": p,
             "rel_to_n1": {n: means[n] / means[1] - 1 for n in ns},
-            "counts": {n: counts_summary(arm(ctx, maze, n)) for n in ns},
+            "counts": {n: counts_summary(sweep_arm(ctx, maze, n)) for n in ns},
         }
     rel2 = [d["rel_to_n1"].get(2, np.nan) for d in per_maze.values()]
     details = {"ours_is": "mean over mazes of time(N=2)/time(N=1) - 1", "per_maze": per_maze}
@@ -82,8 +83,8 @@ def draw(ctx: Context) -> list[Path]:
         col = MAZE_COLORS.get(maze, "k")
         yerr = np.nan_to_num([mean - lo, hi - mean])
         axes[0, 0].errorbar(ns, mean, yerr=yerr, color=col, marker="o", ms=3, capsize=2, label=maze)
-        upd = [np.nanmedian(column(arm(ctx, maze, n), lambda r: until_solved(r, "updates"))) for n in ns]
-        steps = [np.nanmedian(column(arm(ctx, maze, n), lambda r: until_solved(r, "env_steps"))) for n in ns]
+        upd = [np.nanmedian(column(sweep_arm(ctx, maze, n), lambda r: until_solved(r, "updates"))) for n in ns]
+        steps = [np.nanmedian(column(sweep_arm(ctx, maze, n), lambda r: until_solved(r, "env_steps"))) for n in ns]
         axes[0, 1].plot(ns, upd, color=col, marker="o", ms=3, label=f"{maze} updates")
         axes[0, 1].plot(ns, steps, color=col, marker="s", ms=3, ls="--", label=f"{maze} env steps")
     axes[0, 0].set(

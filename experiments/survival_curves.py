@@ -39,9 +39,10 @@ def axes_of(ctx: Context) -> dict[str, Callable[[RunResult], float]]:
     }
 
 
-def arm(
+def times_to_solve(
     ctx: Context, method: str, maze: str, clock: Callable[[RunResult], float]
 ) -> tuple[np.ndarray, np.ndarray]:
+    """``method``'s runs on ``maze`` as (time to solve by ``clock``, censored: not solved), seed order."""
     runs = ctx.arm(method, maze)
     return np.array(column(runs, clock)), np.array([r is not None and not r.counters["solved"] for r in runs])
 
@@ -56,10 +57,10 @@ def report(ctx: Context) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for maze in ctx.protocol.mazes:
         for name, clock in axes_of(ctx).items():
-            base = arm(ctx, "traditional", maze, clock)
+            base = times_to_solve(ctx, "traditional", maze, clock)
             row: dict[str, Any] = {}
             for method in METHODS:
-                x, c = arm(ctx, method, maze, clock)
+                x, c = times_to_solve(ctx, method, maze, clock)
                 row[method] = {"solved": int((~c).sum()), "n": len(c)}
                 if method != "traditional":
                     lr = survival.logrank(x, c, *base)
@@ -76,7 +77,7 @@ def draw(ctx: Context) -> list[Path]:
         for i, (name, clock) in enumerate(clocks.items()):
             ax = axes[i, j]
             for method in METHODS:
-                x, c = arm(ctx, method, maze, clock)
+                x, c = times_to_solve(ctx, method, maze, clock)
                 curve = survival.km(x, c)
                 t, p = curve.steps()
                 ax.plot(t, p, drawstyle="steps-post", color=METHOD_COLORS[method], lw=1.1,

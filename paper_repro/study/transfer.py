@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,7 @@ __all__ = [
     "on_grid",
     "pct_ci",
     "save_record",
+    "scale_of",
     "step_grid",
     "write_record",
 ]
@@ -43,6 +45,17 @@ def add_expect_argument(parser: Any, what: str) -> None:
         "--expect", type=Path, default=None, metavar="JSON",
         help=f"compare with {what} within its tolerances; exit 1 on a mismatch",
     )  # fmt: skip
+
+
+def scale_of(ctx: Context, args: Any, scales: dict[str, Any], study: str) -> Any:
+    """The study's scale (``--scale``, one of ``scales``; else a one-line ``ValueError`` naming the
+    ``study``), with ``--envs``, ``--seeds``, ``--calibration-seeds`` applied (:func:`chosen`)."""
+    name = ctx.protocol.name
+    if name not in scales:
+        raise ValueError(f"the {study} has the scales {', '.join(scales)}, not {name!r}")
+    s = scales[name]
+    envs, seeds, calib = chosen(s, args)
+    return replace(s, envs=envs, seeds=seeds, calibration_seeds=calib)
 
 
 def chosen(s: Any, args: Any) -> tuple[tuple[str, ...], tuple[int, ...], tuple[int, ...]]:

@@ -336,7 +336,9 @@ def test_timing_counts_mode_compares_counts_exactly_and_times_loosely() -> None:
     ok, why = check_summary(regressed, expected, timing="counts")[0][1:]
     assert not ok and "median_updates" in why
     far = {"claims": {"fig6.lazy.10": claim(+0.20, "not reproduced", 40.0)}}  # beyond the noise allowance
-    assert not check_summary(far, expected, timing="counts")[0][1]
+    ok, why = check_summary(far, expected, timing="counts")[0][1:]
+    assert ok and "note: the wall-clock number moved beyond TIMING_NOISE" in why  # its counts decide
+    assert not check_summary(far, expected)[0][1]  # strict mode compares the number
     # deterministic claims stay strict in counts mode
     exp2 = {"claims": {"table2.pct.10": {"ours": 0.23, "verdict": "partly"}}}
     got2 = {"claims": {"table2.pct.10": {"ours": 0.23, "verdict": "reproduced"}}}

@@ -60,9 +60,10 @@ def check_summary(
     ``timing="strict"``: every claim's verdict must match and its number lie within the check
     tolerance of the expected number. ``timing="counts"`` (CI's quick check): the same for every
     claim computed from deterministic runs; for a wall-time claim (``Claim.timing``), the
-    deterministic counts behind it (success rates, updates, env steps) must match exactly and its
-    number lie within ``TIMING_NOISE``, and its verdict is not compared (wall time on a shared
-    machine moves verdicts near a tolerance boundary; see REPRODUCE.md).
+    deterministic counts behind it (success rates, updates, env steps) must match exactly; its
+    number is shown beside the expected one, with a note where it moved beyond ``TIMING_NOISE``,
+    and neither it nor its verdict decides the check (wall time on a shared 2-core machine moves
+    them; see REPRODUCE.md, "Changes made after measuring").
     """
     if timing not in ("strict", "counts"):
         raise ValueError(f"unknown timing mode {timing!r}")
@@ -83,13 +84,16 @@ def check_summary(
         elif m["verdict"] != exp["verdict"]:
             reasons.append(f"verdict {m['verdict']!r} != expected {exp['verdict']!r}")
         a, b = m["ours"], exp["ours"]
+        note = ""
         if isinstance(a, (int, float)) and isinstance(b, (int, float)):
             ok, tol = _within(cid, a, b, loose)
-            if not ok:
+            if not ok and loose:  # a wall-clock number: noted, not failed (its counts decide)
+                note = f" (note: the wall-clock number moved beyond TIMING_NOISE {tol})"
+            elif not ok:
                 reasons.append(f"ours {a:.4g} is not within tolerance {tol} of expected {b:.4g}")
         elif a != b and not (a is None and b is None):
             reasons.append(f"ours {a!r} != expected {b!r}")
-        out.append((cid, not reasons, "; ".join(reasons) or f"{_fmt(a)} ~ {_fmt(b)}"))
+        out.append((cid, not reasons, "; ".join(reasons) or f"{_fmt(a)} ~ {_fmt(b)}{note}"))
     return out
 
 

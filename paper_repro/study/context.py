@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -107,8 +108,9 @@ class Context:
         that any experiment reads of them (its counters stay whole; the stored file is complete).
         A followed run on 20x20 can have hundreds of thousands of episodes, and a powered scale
         holds about a hundred such runs."""
+        budget = self.budget
         for r in results.values():
-            if isinstance(r.config, TrainConfig) and r.config.max_env_steps > self.budget:
+            if isinstance(r.config, TrainConfig) and r.config.max_env_steps > budget:
                 keep = max(r.config.min_episodes, 1)
                 r.episodes = {k: v[:keep] for k, v in r.episodes.items()}
         return results
@@ -257,10 +259,10 @@ class Context:
         from the built config of that arm."""
         return self._traditional_config.max_env_steps
 
-    @property
+    @functools.cached_property
     def _traditional_config(self) -> TrainConfig:
         """The config a traditional run of the scale is built with (its first maze; the budgets are
-        the same on every maze)."""
+        the same on every maze), built once per context."""
         config = self.spec(self.protocol.mazes[0], "traditional", 0).config
         assert isinstance(config, TrainConfig)
         return config

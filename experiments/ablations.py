@@ -30,7 +30,6 @@ seed pairs stratified by maze (``endpoints.paired_bootstrap``), labelled by wher
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -44,7 +43,7 @@ from paper_repro.scripts import cli_main
 from paper_repro.stats import paired as stats
 from paper_repro.store.cache import write_atomic
 from paper_repro.store.provenance import code_version, provenance
-from paper_repro.study.claims import CLAIMS, PRIMARY_ENDPOINTS
+from paper_repro.study.claims import CLAIMS, PRIMARY_ENDPOINTS, Measurement
 from paper_repro.study.context import Context
 from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
 from paper_repro.study.measures import budget_time, column, success, time_to_solve
@@ -288,7 +287,52 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
+def variants(ctx: Context) -> list[str]:
+    """The rows to run: every variant at full scale, :data:`QUICK_VARIANTS` else; ``--only`` keeps
+    the baseline and the named ambiguities' rows (``ValueError`` on an unknown one)."""
+    names = list(VARIANTS) if ctx.protocol.name == "full" else list(QUICK_VARIANTS)
+    only = ctx.options.get("only")
+    if only:
+        wanted = {w.strip() for w in only.split(",") if w.strip()}
+        unknown = wanted - {v[0] for v in VARIANTS.values()}
+        if unknown:
+            raise ValueError(f"unknown ambiguity in --only: {', '.join(sorted(unknown))}")
+        names = ["baseline"] + [n for n in names if n != "baseline" and VARIANTS[n][0] in wanted]
+    return names
+
+
+def rows_of(ctx: Context) -> dict[str, dict[str, Any]]:
+    """Every row (:func:`variant_rows`), JSON-safe (no NaN: ``"mean": None`` etc.), once per invocation."""
+    return ctx.memo(NAME, lambda: json_safe({name: variant_rows(ctx, name) for name in variants(ctx)}))
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    """No claim is decided here: a row is a sensitivity check of the claims (:func:`report`)."""
+    rows_of(ctx)
+    return []
+
+
+def report(ctx: Context) -> dict[str, Any]:
+    """The rows, with the protocol, the failed runs and the code version they ran at."""
+    return {
+        "scale": ctx.protocol.name,
+        "seeds": list(ctx.protocol.seeds),
+        "mazes": list(ctx.protocol.mazes),
+        "protocol": {"overrides": dict(ctx.protocol.overrides)},
+        "failures": [s.label for s in ctx.failures],
+        "code_version": code_version(),
+        "provenance": provenance(),
+        "rows": rows_of(ctx),
+    }
+
+
+def draw(ctx: Context) -> list[Path]:
+    """The tables (``ablations.md``, printed) and the figure, beside the other figures."""
+    rows = rows_of(ctx)
+    table = markdown(rows)
+    title = f"# Ablations ({ctx.protocol.name} scale, seeds {list(ctx.protocol.seeds)})"
+    write_atomic(ctx.figures_dir / "ablations.md", f"{title}\n\n{table}\n")
+    print(table)
     panels = [(reading, label, display_rows(rows, reading)) for reading, label in SHOWN]
     panels = [p for p in panels if p[2]]
     height = 0.45 * max(len(p[2]) for p in panels) + 1.4
@@ -327,40 +371,6 @@ def draw(ctx: Context, rows: dict[str, dict[str, Any]]) -> list[Path]:
 
 def add_arguments(parser: Any) -> None:
     parser.add_argument("--only", default=None, help="comma-separated ambiguity ids, e.g. A3,A7")
-
-
-def run(ctx: Context, args: Any) -> int:
-    names = list(VARIANTS) if ctx.protocol.name == "full" else list(QUICK_VARIANTS)
-    if args.only:
-        wanted = {w.strip() for w in args.only.split(",") if w.strip()}
-        unknown = wanted - {v[0] for v in VARIANTS.values()}
-        if unknown:
-            raise ValueError(f"unknown ambiguity in --only: {', '.join(sorted(unknown))}")
-        names = ["baseline"] + [n for n in names if n != "baseline" and VARIANTS[n][0] in wanted]
-    rows = json_safe({name: variant_rows(ctx, name) for name in names})  # no NaN: "mean": None etc.
-    table = markdown(rows)
-    write_atomic(
-        ctx.results_dir / "ablations.json",
-        json.dumps(
-            {
-                "scale": ctx.protocol.name,
-                "seeds": list(ctx.protocol.seeds),
-                "mazes": list(ctx.protocol.mazes),
-                "protocol": {"overrides": dict(ctx.protocol.overrides)},
-                "failures": [s.label for s in ctx.failures],
-                "code_version": code_version(),
-                "provenance": provenance(),
-                "rows": rows,
-            },
-            indent=1,
-            allow_nan=False,
-        ),
-    )
-    title = f"# Ablations ({ctx.protocol.name} scale, seeds {list(ctx.protocol.seeds)})"
-    write_atomic(ctx.figures_dir / "ablations.md", f"{title}\n\n{table}\n")
-    draw(ctx, rows)
-    print(table)
-    return 0
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ training clock) every ``env.eval_every`` env steps. Declared readings (A43), per
   arm's, paired by seed (``stats.compare_paired``: mean per-seed relative change, BCa CI); also
   against ``fixed``. Modelled = updates × the unit cost of a gradient step + env steps × that of an
   env step + greedy forwards × that of a forward pass, the unit costs timed in this invocation per
-  env (``cost_model.gym_unit_costs``): on a shared machine a run's wall time carries the load of its
+  env (``cost_calibration.gym_unit_costs``): on a shared machine a run's wall time carries the load of its
   neighbours (the measured training seconds are reported beside it);
 - *final return*: the last evaluation's mean return; IQM per arm with rliable's stratified
   bootstrap CI; P(lazy > zoo), P(lazy > fixed) (rliable's probability of improvement, CI);
@@ -47,28 +47,20 @@ import numpy as np
 
 from paper_repro.core.config import make_env_config
 from paper_repro.core.jsonsafe import json_safe
+from paper_repro.cost_calibration import gym_unit_costs
 from paper_repro.plotting import figure, final_iqm_bars, improvement_points, iqm_panel, km_panel
 from paper_repro.scripts import cli_main
-from paper_repro.stats.cost_model import gym_modelled_seconds, gym_unit_costs
+from paper_repro.stats.cost_model import gym_modelled_seconds
 from paper_repro.store.cache import write_atomic
-from paper_repro.store.result import RunResult
 from paper_repro.study import transfer
 from paper_repro.study.claims import CLASSIC_SANITY_ENV as SANITY_ENV
 from paper_repro.study.claims import CLASSIC_SANITY_MIN_SHARE as SANITY_MIN_SHARE
-from paper_repro.study.claims import CLASSIC_TOLERANCE
+from paper_repro.study.claims import CLASSIC_TOLERANCE, Measurement
 from paper_repro.study.context import Context
-from paper_repro.study.measures import calibrate_threshold
 from paper_repro.study.runner import RunSpec
 from paper_repro.study.scales import CLASSIC_ENVS as ENVS
 from paper_repro.study.scales import CLASSIC_SCALES, ClassicScale
-from paper_repro.study.transfer import (
-    add_expect_argument,
-    ci_text,
-    compare_expectations,
-    on_grid,
-    pct_ci,
-    write_record,
-)
+from paper_repro.study.transfer import add_expect_argument, ci_text, on_grid, pct_ci
 from paper_repro.study.verdicts import transfers
 
 NAME = "beyond_classic_control"
@@ -93,80 +85,58 @@ def add_arguments(parser: Any) -> None:
     )
 
 
-def scale_of(ctx: Context, args: Any) -> ClassicScale:
-    """This study's scale (``transfer.scale_of``); the rate control's too."""
-    return transfer.scale_of(ctx, args, CLASSIC_SCALES, "classic-control study")
+def scale_of(ctx: Context) -> ClassicScale:
+    """This study's scale (``transfer.scale_of`` of ``--scale``, ``--envs`` and the seeds); the
+    rate control's too."""
+    return transfer.scale_of(ctx, CLASSIC_SCALES, "classic-control study")
 
 
 # ------------------------------------------------------------------------------------ runs
 
+#: each arm's calibrated values (``transfer.calibrate``) as config overrides
+ARM_VALUES = {
+    "zoo": lambda c: {},
+    "lazy": lambda c: {"lazy.threshold": c["T"]},
+    "fixed": lambda c: {"env.train_freq": c["N"], "env.gradient_steps": 1},
+    "rate": lambda c: {"env.train_rate": c["rate"]},
+}
 
-def arm_spec(env: str, arm: str, seed: int, scale: ClassicScale, **extra: Any) -> RunSpec:
+
+def arm_spec(env: str, arm: str, seed: int, scale: ClassicScale, calibrated: dict[str, Any]) -> RunSpec:
+    """One run of ``arm`` (its calibrated values from ``calibrated``) on ``env``."""
     method = "lazy" if arm == "lazy" else "traditional"
-    overrides = {**scale.overrides, **extra}
+    extra = ARM_VALUES[arm](calibrated)
     label = f"{env} {arm} seed={seed}" + "".join(f" {k}={v}" for k, v in sorted(extra.items()))
-    return RunSpec(make_env_config(env, method, **overrides), seed, label)
+    return RunSpec(make_env_config(env, method, **{**scale.overrides, **extra}), seed, label)
 
 
-def calibrate(ctx: Context, scale: ClassicScale) -> dict[str, dict[str, Any]]:
-    """Per env, from the calibration seeds: T (the zoo arm's runs, A21/A30) and, from the lazy
-    arm's runs with that T, its realised replay ratio over the learning phase as the matched
-    integer N (A40) and as a rate (updates per env step, A51): ``{env: {"T", "N", "rate"}}``."""
-    zoo_cal = {e: [arm_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
-    got = ctx.run([s for v in zoo_cal.values() for s in v], desc="calibration (zoo)")
-    thresholds = {e: round(calibrate_threshold([got[s] for s in v if s in got])["T"], 6) for e, v in zoo_cal.items()}
-    lazy_cal = {
-        e: [arm_spec(e, "lazy", s, scale, **{"lazy.threshold": thresholds[e]}) for s in scale.calibration_seeds]
-        for e in scale.envs
-    }
-    got = ctx.run([s for v in lazy_cal.values() for s in v], desc="matching (lazy)")
-    out = {}
-    for e, v in lazy_cal.items():
-        runs = [got[s] for s in v if s in got]
-        # A40: the interval over the learning phase (no update can happen before learning_starts)
-        steps = sum(r.counters["env_steps"] - r.config.learning_starts for r in runs)
-        updates = sum(r.counters["updates"] for r in runs)
-        out[e] = {"T": thresholds[e], "N": max(1, round(steps / updates)) if updates else 1,
-                  "rate": round(min(1.0, updates / steps), 6) if updates and steps > 0 else 1.0}  # fmt: skip
-    return out
+def calibration(ctx: Context, scale: ClassicScale) -> dict[str, dict[str, Any]]:
+    """Per env, from the calibration seeds (``transfer.calibrate``): T from the zoo arm's runs
+    (A21/A30); N (A40) and r (A51) from the lazy arm's runs with that T. The rate control reads
+    the same (a shared results directory reuses the runs)."""
+    return transfer.calibrate(
+        scale.envs, scale.calibration_seeds, lambda e, a, s, c: arm_spec(e, a, s, scale, c), ctx.run,
+        lambda e, r: r, lambda r: r.counters["env_steps"] - r.config.learning_starts,
+    )  # fmt: skip
 
 
-def run_arms(ctx: Context, scale: ClassicScale) -> dict[str, Any]:
-    """Calibrate T and N per env, then every evaluation run in one sweep: ``{env: {"T", "N",
-    "runs": {arm: [RunResult | None, ...]}}}``."""
-    cal = calibrate(ctx, scale)
-    thresholds = {e: c["T"] for e, c in cal.items()}
-    matched = {e: c["N"] for e, c in cal.items()}
-    extra = {
-        "zoo": lambda e: {},
-        "lazy": lambda e: {"lazy.threshold": thresholds[e]},
-        "fixed": lambda e: {"env.train_freq": matched[e], "env.gradient_steps": 1},
-    }
-    specs = {(e, a): [arm_spec(e, a, s, scale, **extra[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
-    rng = np.random.default_rng(20_261_215)  # one randomised order over every arm (A31)
-    flat = [s for v in specs.values() for s in v]
-    got = ctx.run([flat[i] for i in rng.permutation(len(flat))], desc="beyond runs")
-    return {
-        e: {"T": thresholds[e], "N": matched[e], "runs": {a: [got.get(s) for s in specs[e, a]] for a in ARMS}}
-        for e in scale.envs
-    }
+def study_runs(ctx: Context, scale: ClassicScale, arms: Sequence[str], order_seed: int) -> dict[str, Any]:
+    """Calibrate, then every evaluation run of ``arms`` in one randomised sweep (``order_seed``,
+    A31): ``{env: {"T", "N", "rate", "runs": {arm: [RunResult | None, ...]}}}``."""
+    cal = calibration(ctx, scale)
+    runs = transfer.run_arms(cal, scale.seeds, arms, lambda e, a, s, c: arm_spec(e, a, s, scale, c), ctx.run,
+                             transfer.permuted(order_seed), f"{'/'.join(arms)} runs")  # fmt: skip
+    return {e: {"T": c["T"], "N": c["N"], "rate": c["rate"], "runs": runs[e]} for e, c in cal.items()}
+
+
+def unit_costs(block: dict[str, Any], arm: str) -> dict[str, float]:
+    """The unit costs of an env (``cost_calibration.gym_unit_costs``), timed in this invocation on the
+    config of its first stored run of ``arm`` (empty if it has none)."""
+    first = next((r for r in block["runs"][arm] if r is not None), None)
+    return gym_unit_costs(first.config) if first is not None else {}
 
 
 # ------------------------------------------------------------------------------- measures
-
-
-def time_to_threshold(
-    runs: Sequence[RunResult], clock: str, costs: dict[str, float] | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """(value at the first evaluation at the threshold, or at the end of the budget; censored) per
-    run, in env ``steps`` or ``modelled`` training seconds."""
-    solved = np.array([bool(r.counters.get("solved")) for r in runs])
-    if clock == "steps":
-        values = [r.counters["solved_step"] if s else r.counters["env_steps"] for r, s in zip(runs, solved, strict=True)]
-    else:
-        assert costs is not None
-        values = [gym_modelled_seconds(r, costs, "solved" if s else "end") for r, s in zip(runs, solved, strict=True)]
-    return np.asarray(values, dtype=float), ~solved
 
 
 def measure_env(
@@ -269,10 +239,82 @@ def verdict_table(measured: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# -------------------------------------------------------------------------- measure and draw
+
+
+def sanity_runs(ctx: Context, scale: ClassicScale) -> dict[str, Any]:
+    """``--sanity``: the zoo arm on CartPole-v1 alone, before anything is compared (the sanity bar)."""
+    specs = [arm_spec(SANITY_ENV, "zoo", s, scale, {}) for s in scale.seeds]
+    runs = [r for r in ctx.run(specs, desc="sanity (zoo, CartPole-v1)").values() if r is not None]
+    for r in runs:
+        c = r.counters
+        reached = f"reached {c['reward_threshold']:g} at env step {c['solved_step']}" if c.get("solved") else "never reached it"
+        print(f"seed {r.seed}: {reached}; best eval {max(r.final_state['eval_return']):.1f}, "
+              f"final {c['final_eval_return']:.1f}")  # fmt: skip
+    solved = sum(bool(r.counters.get("solved")) for r in runs)
+    passed = bool(runs) and solved / len(runs) >= SANITY_MIN_SHARE
+    line = (f"sanity: {solved}/{len(runs)} seeds reached {SANITY_ENV}'s threshold "
+            f"({'passed' if passed else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
+    print(line)
+    return {"sanity": {"env": SANITY_ENV, "solved": solved, "seeds": len(runs), "passed": passed},
+            "failed": [] if passed else [line]}  # fmt: skip
+
+
+def classic_study(ctx: Context) -> dict[str, Any]:
+    """The study, once per invocation: its scale, runs and measured numbers (or ``--sanity``'s)."""
+
+    def compute() -> dict[str, Any]:
+        scale = scale_of(ctx)
+        if ctx.options.get("sanity"):
+            return {"scale": scale, "blocks": {}, "measured": {}, "sanity_only": sanity_runs(ctx, scale)}
+        blocks = study_runs(ctx, scale, ("zoo", "lazy", "fixed"), 20_261_215)
+        measured = {e: measure_env(e, b, scale.reps, unit_costs(b, "zoo")) for e, b in blocks.items()}
+        return {"scale": scale, "blocks": blocks, "measured": measured}
+
+    return ctx.memo(NAME, compute)
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    """No claim of the paper: the verdicts are this study's own (:func:`report`)."""
+    classic_study(ctx)
+    return []
+
+
+def report(ctx: Context) -> dict[str, Any]:
+    """The record: per env the calibration, counts, times, final IQMs and verdict; the sanity bar
+    (full scale); ``--expect``'s mismatches under ``failed``; ``--write-expect`` writes the numbers."""
+    s = classic_study(ctx)
+    if "sanity_only" in s:
+        return s["sanity_only"]
+    scale, measured = s["scale"], s["measured"]
+    check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
+    if check is not None:
+        print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
+              f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
+    got = transfer.expectations(measured, CLASSIC_TOLERANCE, lambda m: {
+        "T": m["T"], "N": m["N"], "threshold": m["arms"]["zoo"]["reward_threshold"]})  # fmt: skip
+    if ctx.options.get("write_expect") is not None:
+        write_atomic(ctx.options["write_expect"], json.dumps(json_safe(got), indent=1, allow_nan=False))
+        print(f"wrote {ctx.options['write_expect']}")
+    failed = transfer.expect_failures(ctx, got)
+    return transfer.record(ctx.protocol.name, scale, sanity=check, envs=measured, failed=failed)
+
+
 # ---------------------------------------------------------------------------------- figures
 
 
-def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: ClassicScale) -> list[Path]:
+def draw(ctx: Context) -> list[Path]:
+    """The verdict table (``<results>/beyond_classic_control.md``) and the figures: IQM curves,
+    Kaplan–Meier time to threshold, final IQM and probability of improvement."""
+    s = classic_study(ctx)
+    if "sanity_only" in s:
+        return []
+    scale, blocks, measured = s["scale"], s["blocks"], s["measured"]
+    table = verdict_table(measured)
+    if ctx.protocol.name != "full":
+        table = (f"> {ctx.protocol.name} scale ({len(scale.seeds)} seeds, {scale.overrides}): the plumbing, "
+                 "not an answer; the answer is the full scale's table.\n\n" + table)  # fmt: skip
+    transfer.write_table(ctx, NAME, table)
     envs = [e for e in blocks if measured[e]["seeds"]]
     paths: list[Path] = []
     if not envs:
@@ -292,10 +334,11 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
 
     fig, axes = figure(2, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
-        for col, (clock, label) in enumerate((("steps", "env steps"), ("modelled", "modelled training s"))):
+        threshold = measured[env]["arms"]["zoo"]["reward_threshold"]
+        for col, (clock, label) in enumerate((("eval_step", "env steps"), ("modelled", "modelled training s"))):
             times = {
-                arm: time_to_threshold([r for r in blocks[env]["runs"][arm] if r is not None], clock,
-                                       measured[env]["unit_costs_s"])
+                arm: transfer.time_to_threshold([r for r in blocks[env]["runs"][arm] if r is not None], clock,
+                                                threshold, measured[env]["unit_costs_s"])
                 for arm in ARMS
             }  # fmt: skip
             km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
@@ -312,51 +355,6 @@ def draw(ctx: Context, blocks: dict[str, Any], measured: dict[str, Any], scale: 
     improvement_points(axes[0, 1], envs, points, COLORS, "probability of improvement")
     paths += ctx.savefig(fig, "beyond_final")
     return paths
-
-
-# --------------------------------------------------------------------------------- command
-
-
-def run_sanity(ctx: Context, scale: ClassicScale) -> int:
-    """The zoo arm on CartPole-v1 alone, before anything is compared (the sanity bar)."""
-    specs = [arm_spec(SANITY_ENV, "zoo", s, scale) for s in scale.seeds]
-    runs = [r for r in ctx.run(specs, desc="sanity (zoo, CartPole-v1)").values() if r is not None]
-    for r in runs:
-        c = r.counters
-        reached = f"reached {c['reward_threshold']:g} at env step {c['solved_step']}" if c.get("solved") else "never reached it"
-        print(f"seed {r.seed}: {reached}; best eval {max(r.final_state['eval_return']):.1f}, "
-              f"final {c['final_eval_return']:.1f}")  # fmt: skip
-    solved = sum(bool(r.counters.get("solved")) for r in runs)
-    passed = bool(runs) and solved / len(runs) >= SANITY_MIN_SHARE
-    print(f"sanity: {solved}/{len(runs)} seeds reached {SANITY_ENV}'s threshold "
-          f"({'passed' if passed else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
-    return 0 if passed else 1
-
-
-def run(ctx: Context, args: Any) -> int:
-    scale = scale_of(ctx, args)
-    if args.sanity:
-        return run_sanity(ctx, scale)
-    blocks = run_arms(ctx, scale)
-    costs = {e: gym_unit_costs(b["runs"]["zoo"][0].config) for e, b in blocks.items() if b["runs"]["zoo"][0]}
-    measured = {e: measure_env(e, b, scale.reps, costs.get(e, {})) for e, b in blocks.items()}
-    figures = draw(ctx, blocks, measured, scale)
-    table = verdict_table(measured)
-    if ctx.protocol.name != "full":
-        table = (f"> {ctx.protocol.name} scale ({len(scale.seeds)} seeds, {scale.overrides}): the plumbing, "
-                 "not an answer; the answer is the full scale's table.\n\n" + table)  # fmt: skip
-    check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
-    out = write_record(ctx, NAME, scale, table, sanity=check, envs=measured, figures=[str(p) for p in figures])
-    if check is not None:
-        print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
-              f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
-    print(f"wrote {out} and {out.with_suffix('.md')}")
-    got = transfer.expectations(measured, CLASSIC_TOLERANCE, lambda m: {
-        "T": m["T"], "N": m["N"], "threshold": m["arms"]["zoo"]["reward_threshold"]})  # fmt: skip
-    if args.write_expect is not None:
-        write_atomic(args.write_expect, json.dumps(json_safe(got), indent=1, allow_nan=False))
-        print(f"wrote {args.write_expect}")
-    return 0 if args.expect is None else compare_expectations(got, args.expect)
 
 
 if __name__ == "__main__":

@@ -21,14 +21,13 @@ chooses others.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from paper_repro.experiments import beyond_classic_control as beyond
 from paper_repro.scripts import cli_main
-from paper_repro.stats.cost_model import gym_unit_costs
 from paper_repro.study import transfer
+from paper_repro.study.claims import Measurement
 from paper_repro.study.context import Context
 
 NAME = "beyond_rate_control"
@@ -43,24 +42,6 @@ def add_arguments(parser: Any) -> None:
     )
 
 
-def run_arms(ctx: Context, scale: Any) -> dict[str, Any]:
-    """T, N and r per env from the calibration seeds, then the lazy and rate arms in one sweep."""
-    cal = beyond.calibrate(ctx, scale)
-    extra = {
-        "lazy": lambda e: {"lazy.threshold": cal[e]["T"]},
-        "rate": lambda e: {"env.train_rate": cal[e]["rate"]},
-    }
-    specs = {
-        (e, a): [beyond.arm_spec(e, a, s, scale, **extra[a](e)) for s in scale.seeds]
-        for e in scale.envs
-        for a in ARMS
-    }
-    rng = np.random.default_rng(20_261_216)  # one randomised order over both arms (A31)
-    flat = [s for v in specs.values() for s in v]
-    got = ctx.run([flat[i] for i in rng.permutation(len(flat))], desc="rate-control runs")
-    return {e: {**cal[e], "runs": {a: [got.get(s) for s in specs[e, a]] for a in ARMS}} for e in scale.envs}
-
-
 def reading(m: dict[str, Any]) -> str:
     """A51's reading of P(lazy > rate)'s CI."""
     v = m.get("lazy_vs_rate")
@@ -70,7 +51,8 @@ def reading(m: dict[str, Any]) -> str:
     return "lazy keeps more" if lo > 0.5 else "lazy keeps less" if hi < 0.5 else "no difference detected"
 
 
-def table(measured: dict[str, dict[str, Any]]) -> str:
+def rate_table(measured: dict[str, dict[str, Any]]) -> str:
+    """The markdown table: per env T, r, counts, times saved against the rate arm and A51's reading."""
     lines = [
         "| env | T | rate r | updates lazy / rate | modelled time saved vs rate | wall time saved vs rate | "
         "final IQM return lazy | rate | P(lazy > rate) | solved lazy / rate | reading (A51) |",
@@ -87,18 +69,37 @@ def table(measured: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run(ctx: Context, args: Any) -> int:
-    scale = beyond.scale_of(ctx, args)
-    blocks = run_arms(ctx, scale)
-    measured = {}
-    for e, b in blocks.items():
-        first = next((r for r in b["runs"]["lazy"] if r is not None), None)
-        costs = gym_unit_costs(first.config) if first is not None else {}
-        m = beyond.measure_env(e, b, scale.reps, costs, arms=ARMS, bases=("rate",))
-        measured[e] = {**m, "rate": b["rate"], "reading": reading(m)}
-    out = transfer.write_record(ctx, NAME, scale, table(measured), envs=measured)
-    print(f"wrote {out} and {out.with_suffix('.md')}")
-    return 0
+def rate_study(ctx: Context) -> dict[str, Any]:
+    """T and r per env from the classic study's calibration, then the lazy and rate arms in one
+    randomised sweep (A31), measured against each other; once per invocation."""
+
+    def compute() -> dict[str, Any]:
+        scale = beyond.scale_of(ctx)
+        blocks = beyond.study_runs(ctx, scale, ARMS, 20_261_216)
+        measured = {}
+        for e, b in blocks.items():
+            m = beyond.measure_env(e, b, scale.reps, beyond.unit_costs(b, "lazy"), arms=ARMS, bases=("rate",))
+            measured[e] = {**m, "rate": b["rate"], "reading": reading(m)}
+        return {"scale": scale, "measured": measured}
+
+    return ctx.memo(NAME, compute)
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    """No claim of the paper: A51's readings are in :func:`report`."""
+    rate_study(ctx)
+    return []
+
+
+def report(ctx: Context) -> dict[str, Any]:
+    s = rate_study(ctx)
+    return transfer.record(ctx.protocol.name, s["scale"], envs=s["measured"])
+
+
+def draw(ctx: Context) -> list[Path]:
+    """The table, ``<results>/beyond_rate_control.md`` (no figure: ``beyond_classic_control`` draws)."""
+    transfer.write_table(ctx, NAME, rate_table(rate_study(ctx)["measured"]))
+    return []
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ import math
 import shutil
 import sys
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -45,9 +44,9 @@ from paper_repro.scripts import cli_main
 from paper_repro.store.provenance import provenance, registry_hash
 from paper_repro.store.result import RunResult
 from paper_repro.study import transfer
-from paper_repro.study.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, sb3_claims
+from paper_repro.study.claims import SB3_CHECK_TOLERANCE, SB3_COMPARISONS, Measurement, sb3_claims
 from paper_repro.study.context import Context
-from paper_repro.study.measures import SIGNAL_COLUMN, calibrate_threshold
+from paper_repro.study.measures import SIGNAL_COLUMN
 from paper_repro.study.rules import sb3_labels, sb3_level
 from paper_repro.study.runner import RunSpec
 from paper_repro.study.scales import SB3_ORDER_SEED, SB3_SCALES, SB3Scale
@@ -78,9 +77,14 @@ def add_arguments(parser: Any) -> None:
 # ------------------------------------------------------------------------------------ runs
 
 
-def _spec(env: str, arm: str, seed: int, scale: SB3Scale, **arm_value: float) -> RunSpec:
+#: each arm's calibrated values (``transfer.calibrate``) as ``SB3Config`` fields
+ARM_VALUES = {"zoo": lambda c: {}, "lazy": lambda c: {"threshold": c["T"]}, "rate": lambda c: {"rate": c["rate"]}}
+
+
+def _spec(env: str, arm: str, seed: int, scale: SB3Scale, calibrated: dict[str, Any]) -> RunSpec:
     from paper_repro.study.sb3_runs import zoo_hyperparams
 
+    arm_value = ARM_VALUES[arm](calibrated)
     budget = scale.n_timesteps or zoo_hyperparams(env)["n_timesteps"]
     config = SB3Config(env, arm, n_timesteps=scale.n_timesteps, net_arch=scale.net_arch,
                        eval_every=max(1, budget // scale.eval_points), eval_episodes=scale.eval_episodes,
@@ -115,16 +119,10 @@ def reward_threshold(env: str) -> float:
     return float(t)
 
 
-def solved_index(r: RunResult, threshold: float) -> int | None:
-    """The first evaluation whose mean return reaches ``threshold``, or None."""
-    hits = [i for i, x in enumerate(r.final_state["eval_return"]) if x >= threshold]
-    return hits[0] if hits else None
-
-
 def _for_calibration(r: RunResult, threshold: float) -> Any:
     """A zoo run as ``measures.calibrate_threshold`` reads a run: per-episode signal, solved episode."""
     signal = np.asarray(r.episodes["signal"], dtype=float)
-    i = solved_index(r, threshold)
+    i = transfer.solved_index(r, threshold)
     solved_episode = 0
     if i is not None:
         step = r.final_state["eval_step"][i]
@@ -132,29 +130,18 @@ def _for_calibration(r: RunResult, threshold: float) -> Any:
     return SimpleNamespace(episodes={SIGNAL_COLUMN["td_loss"]: signal}, counters={"solved_episode": solved_episode})
 
 
-def calibrate(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> dict[str, dict[str, Any]]:
-    """Per env, T from the zoo arm's calibration runs and r from the lazy arm's with that T (A60).
-    With ``stored_only`` an env whose calibration runs are not all stored is left out."""
+def sb3_calibration(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> dict[str, dict[str, Any]]:
+    """Per env, T from the zoo arm's calibration runs and r from the lazy arm's with that T
+    (``transfer.calibrate``, A60), and the env's reward threshold. With ``stored_only`` an env
+    whose calibration runs are not all stored is left out."""
     from paper_repro.study.sb3_runs import learning_phase_steps
 
-    zoo = {e: [_spec(e, "zoo", s, scale) for s in scale.calibration_seeds] for e in scale.envs}
-    got = sweep(ctx, [s for v in zoo.values() for s in v], "calibration (zoo)", stored_only)
-    zoo = {e: v for e, v in zoo.items() if all(s in got for s in v)}
-    out: dict[str, dict[str, Any]] = {}
-    for e, v in zoo.items():
-        thr = reward_threshold(e)
-        cal = calibrate_threshold([_for_calibration(got[s], thr) for s in v])
-        out[e] = {"T": round(cal["T"], 6), "T_levels": cal["levels"], "threshold": thr}
-    lazy = {e: [_spec(e, "lazy", s, scale, threshold=out[e]["T"]) for s in scale.calibration_seeds] for e in zoo}
-    got = sweep(ctx, [s for v in lazy.values() for s in v], "calibration (lazy)", stored_only)
-    for e, v in lazy.items():
-        recs = [got[s] for s in v if s in got]
-        if len(recs) < len(v):
-            del out[e]
-            continue
-        steps, updates = sum(learning_phase_steps(r) for r in recs), sum(r.counters["updates"] for r in recs)
-        out[e]["rate"] = round(min(1.0, updates / steps), 6) if updates and steps else 1.0
-    return out
+    cal = transfer.calibrate(
+        scale.envs, scale.calibration_seeds, lambda e, a, s, c: _spec(e, a, s, scale, c),
+        lambda specs, desc: sweep(ctx, specs, desc, stored_only),
+        lambda e, r: _for_calibration(r, reward_threshold(e)), learning_phase_steps,
+    )  # fmt: skip
+    return {e: {**c, "threshold": reward_threshold(e)} for e, c in cal.items()}
 
 
 def sweep_order(envs: Sequence[str], seeds: Sequence[int]) -> list[tuple[str, str, int]]:
@@ -167,38 +154,25 @@ def sweep_order(envs: Sequence[str], seeds: Sequence[int]) -> list[tuple[str, st
     return out
 
 
-def complete_seeds(got: dict[RunSpec, RunResult], specs: dict[tuple[str, str], list[RunSpec]], seeds: Sequence[int]) -> dict[str, list[int]]:
-    """Per env, the seeds whose three arms are all stored: only they are compared (A61)."""
-    envs = dict.fromkeys(e for e, _ in specs)
-    return {e: [s for i, s in enumerate(seeds) if all(specs[e, a][i] in got for a in ARMS)] for e in envs}
-
-
-def run_arms(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[dict[str, Any], dict[str, Any], dict[str, list[int]]]:
+def evaluation_runs(ctx: Context, scale: SB3Scale, stored_only: bool = False) -> tuple[dict[str, Any], dict[str, Any], dict[str, list[int]]]:
     """Calibration, then every evaluation run in :func:`sweep_order` (with ``stored_only``: the stored
     runs only): (calibration, {env: {arm: runs of the env's complete seeds}}, {env: those seeds})."""
-    cal = calibrate(ctx, scale, stored_only)
-    scale = replace(scale, envs=tuple(e for e in scale.envs if e in cal))
-    value = {"zoo": lambda e: {}, "lazy": lambda e: {"threshold": cal[e]["T"]}, "rate": lambda e: {"rate": cal[e]["rate"]}}
-    specs = {(e, a): [_spec(e, a, s, scale, **value[a](e)) for s in scale.seeds] for e in scale.envs for a in ARMS}
+    cal = sb3_calibration(ctx, scale, stored_only)
     index = {s: i for i, s in enumerate(scale.seeds)}
-    ordered = [specs[e, a][index[s]] for e, a, s in sweep_order(scale.envs, scale.seeds)]
-    got = sweep(ctx, ordered, "SB3 runs (interleaved)", stored_only)
-    seeds = complete_seeds(got, specs, scale.seeds)
-    runs = {e: {a: [got[specs[e, a][index[s]]] for s in seeds[e]] for a in ARMS} for e in scale.envs}
+
+    def order(specs: dict[tuple[str, str], list[RunSpec]]) -> list[RunSpec]:
+        return [specs[e, a][index[s]] for e, a, s in sweep_order(list(cal), scale.seeds)]
+
+    got = transfer.run_arms(cal, scale.seeds, ARMS, lambda e, a, s, c: _spec(e, a, s, scale, c),
+                            lambda specs, desc: sweep(ctx, specs, desc, stored_only), order,
+                            "SB3 runs (interleaved)")  # fmt: skip
+    # A61: per env only the seeds whose three arms are all stored are compared
+    seeds = {e: [s for i, s in enumerate(scale.seeds) if all(got[e][a][i] is not None for a in ARMS)] for e in got}
+    runs = {e: {a: [got[e][a][index[s]] for s in seeds[e]] for a in ARMS} for e in got}
     return cal, runs, seeds
 
 
 # ------------------------------------------------------------------------------- measures
-
-
-def time_to_threshold(recs: Sequence[RunResult], clock: str, threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """(the clock's value at the first evaluation at the threshold, else at the end; censored) per run."""
-    values, censored = [], []
-    for r in recs:
-        i = solved_index(r, threshold)
-        values.append(r.final_state[clock][-1 if i is None else i])
-        censored.append(i is None)
-    return np.asarray(values, dtype=float), np.asarray(censored)
 
 
 def _paired(runs: dict[str, list[RunResult]], key: str, base: str, treat: str) -> tuple[np.ndarray, np.ndarray]:
@@ -211,7 +185,7 @@ def _paired(runs: dict[str, list[RunResult]], key: str, base: str, treat: str) -
 
 def _at_threshold(r: RunResult, threshold: float) -> int | None:
     """Env steps at the first evaluation at the threshold (None: never reached)."""
-    i = solved_index(r, threshold)
+    i = transfer.solved_index(r, threshold)
     return None if i is None else int(r.final_state["eval_step"][i])
 
 
@@ -219,7 +193,7 @@ def _final(recs: Sequence[RunResult]) -> np.ndarray:
     return np.array([r.final_state["eval_return"][-1] for r in recs], dtype=float)
 
 
-def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[RunResult]], scale: SB3Scale,
+def env_numbers(env: str, cal: dict[str, Any], runs: dict[str, list[RunResult]], scale: SB3Scale,
                 n_envs: int) -> dict[str, Any]:  # fmt: skip
     """One env's numbers: per arm counts, times and final IQM; every claim's estimate, CI (at the
     Bonferroni level over ``n_envs``) and labels."""
@@ -248,13 +222,13 @@ def measure_env(env: str, cal: dict[str, Any], runs: dict[str, list[RunResult]],
             "train_us_per_update": float(np.mean([1e6 * x["train_s"] / max(1, x["updates"]) for x in c])),
             "final_return": final[a].tolist(),
             "final_iqm": q[a].to_dict(),
-            "solved": int(sum(solved_index(r, thr) is not None for r in v)),
+            "solved": int(sum(transfer.solved_index(r, thr) is not None for r in v)),
             "target_period": c[0]["target_period"],
             # per seed (A70): what the wall and updates claims are recomputed from
             "seeds": [r.seed for r in v],
             "train_s": [float(x["train_s"]) for x in c],
             "updates": [int(x["updates"]) for x in c],
-            "reached_threshold": [solved_index(r, thr) is not None for r in v],
+            "reached_threshold": [transfer.solved_index(r, thr) is not None for r in v],
             "env_steps_to_threshold": [_at_threshold(r, thr) for r in v],
         }
     claims = sb3_claims([env])
@@ -303,7 +277,8 @@ def claim_cell(m: dict[str, Any], comp: str) -> str:
     return text + (f", {c['match']}" if "match" in c else "")
 
 
-def table(measured: dict[str, Any]) -> str:
+def claims_table(measured: dict[str, Any]) -> str:
+    """The markdown table: per env T, r, counts, every claim's estimate, CI and labels, final IQMs."""
     level = next((c["level"] for m in measured.values() for c in m["claims"].values()), math.nan)
     lines = [
         f"CIs at the {100 * level:.2f} % level (Bonferroni over the envs); labels from where they lie.",
@@ -325,11 +300,65 @@ def table(measured: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-# ---------------------------------------------------------------------------------- figures
+# ------------------------------------------------------------------ measure, report and draw
 
 
-def draw(ctx: Context, runs: dict[str, dict[str, list[RunResult]]], measured: dict[str, Any],
-         scale: SB3Scale) -> list[Path]:  # fmt: skip
+def sb3_study(ctx: Context) -> dict[str, Any]:
+    """The study, once per invocation: its scale, calibration, runs and measured numbers."""
+
+    def compute() -> dict[str, Any]:
+        scale = transfer.scale_of(ctx, SB3_SCALES, "SB3 study")
+        if not ctx.options.get("resume", True):
+            shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
+        cal, runs, seeds = evaluation_runs(ctx, scale, bool(ctx.options.get("stored_only")))
+        # the Bonferroni level counts the scale's envs, measured or not (A61)
+        measured = {e: env_numbers(e, cal[e], runs[e], scale, len(scale.envs)) for e in runs if seeds[e]}
+        return {"scale": scale, "calibration": cal, "runs": runs, "seeds": seeds, "measured": measured}
+
+    return ctx.memo(NAME, compute)
+
+
+def measure(ctx: Context) -> list[Measurement]:
+    """No claim of the paper: this study's claims (``claims.SB3_COMPARISONS``) are in :func:`report`."""
+    sb3_study(ctx)
+    return []
+
+
+def report(ctx: Context) -> dict[str, Any]:
+    """The record: calibration, per env and arm the counts and times, each claim's estimate, CI
+    and labels, the ``--expect`` numbers (and ``--expect``'s mismatches under ``failed``)."""
+    s = sb3_study(ctx)
+    scale, measured, seeds = s["scale"], s["measured"], s["seeds"]
+    expect = transfer.expectations(measured, SB3_CHECK_TOLERANCE,
+                                   lambda m: {"T": m["T"], "rate": m["rate"], "threshold": m["threshold"]})  # fmt: skip
+    return {
+        "scale": scale.name,
+        "envs": list(scale.envs),
+        "seeds": {e: seeds[e] for e in measured},
+        "seeds_declared": list(scale.seeds),
+        "not_run": [e for e in scale.envs if e not in measured],  # no calibration, or no seed complete
+        "calibration_seeds": list(scale.calibration_seeds),
+        "n_timesteps": scale.n_timesteps,
+        "net_arch": scale.net_arch,
+        "calibration": s["calibration"],
+        "measured": measured,
+        "expect": expect,
+        "failed": transfer.expect_failures(ctx, expect, "expect"),
+        "claims_registry": registry_hash(),
+        "provenance": provenance(),
+    }
+
+
+def draw(ctx: Context) -> list[Path]:
+    """The table (``<results>/beyond_sb3.md``) and the figures: IQM curves, Kaplan–Meier time to
+    the reward threshold, final IQM and probability of improvement."""
+    s = sb3_study(ctx)
+    scale, measured = s["scale"], s["measured"]
+    text = claims_table(measured)
+    if scale.name != "full":
+        text = f"> {scale.name} scale ({len(scale.seeds)} seeds, {scale.n_timesteps} steps): the plumbing, not an answer.\n\n" + text
+    transfer.write_table(ctx, NAME, text)
+    runs = {e: s["runs"][e] for e in measured}
     envs = [e for e in runs if all(runs[e][a] for a in ARMS)]
     paths: list[Path] = []
     if not envs:
@@ -347,7 +376,7 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[RunResult]]], measured: di
     fig, axes = figure(3, len(envs), width=3.3, height=2.4)
     for row, env in enumerate(envs):
         for col, (clock, label) in enumerate(CLOCKS):
-            times = {arm: time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]) for arm in ARMS}
+            times = {arm: transfer.time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]) for arm in ARMS}
             km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
         axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: Kaplan–Meier time to the reward threshold")
@@ -362,43 +391,6 @@ def draw(ctx: Context, runs: dict[str, dict[str, list[RunResult]]], measured: di
     improvement_points(axes[0, 1], envs, points, COLORS, "probability of improvement (family CI)")
     paths += ctx.savefig(fig, f"{NAME}_final")
     return paths
-
-
-# --------------------------------------------------------------------------------- command
-
-
-def run(ctx: Context, args: Any) -> int:
-    scale = transfer.scale_of(ctx, args, SB3_SCALES, "SB3 study")
-    if not args.resume:
-        shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
-    cal, runs, seeds = run_arms(ctx, scale, args.stored_only)
-    # the Bonferroni level counts the scale's envs, measured or not (A61)
-    measured = {e: measure_env(e, cal[e], runs[e], scale, len(scale.envs)) for e in runs if seeds[e]}
-    figures = draw(ctx, {e: runs[e] for e in measured}, measured, scale)
-    text = table(measured)
-    if scale.name != "full":
-        text = f"> {scale.name} scale ({len(scale.seeds)} seeds, {scale.n_timesteps} steps): the plumbing, not an answer.\n\n" + text
-    record = {
-        "experiment": NAME,
-        "scale": scale.name,
-        "envs": list(scale.envs),
-        "seeds": {e: seeds[e] for e in measured},
-        "seeds_declared": list(scale.seeds),
-        "not_run": [e for e in scale.envs if e not in measured],  # no calibration, or no seed complete
-        "calibration_seeds": list(scale.calibration_seeds),
-        "n_timesteps": scale.n_timesteps,
-        "net_arch": scale.net_arch,
-        "calibration": cal,
-        "measured": measured,
-        "expect": transfer.expectations(measured, SB3_CHECK_TOLERANCE,
-                                        lambda m: {"T": m["T"], "rate": m["rate"], "threshold": m["threshold"]}),
-        "figures": [str(p) for p in figures],
-        "claims_registry": registry_hash(),
-        "provenance": provenance(),
-    }
-    out = transfer.save_record(ctx, NAME, record, text)
-    print(f"wrote {out} and {out.with_suffix('.md')}")
-    return 0 if args.expect is None else transfer.compare_expectations(record["expect"], args.expect, "expect")
 
 
 if __name__ == "__main__":

@@ -2,10 +2,13 @@
 [--scale quick] [--seeds ...] [--resume | --fresh] ...``.
 
 By default a script reuses the runs stored in the results directory (``--fresh`` clears it first).
-It measures, decides (the claims registry), draws, prints one line per claim and writes
-``<results>/<name>.json``. A module with options of its own defines ``add_arguments(parser)``
-(their values reach it as ``ctx.options``); one that needs more than measure and draw (the
-ablations) also defines ``run(ctx, args) -> int``, keeping the same options and errors.
+Every module follows one protocol: ``measure(ctx)`` (its claims, decided by the claims registry),
+``report(ctx)`` if it has one (numbers that are no claim of the paper: a study beyond it reports
+its own record there), ``draw(ctx)`` (its figures and tables). The command prints one line per
+claim and writes ``<results>/<name>.json``: the experiment, its scale and seeds, its time, its
+claims and its report's fields. A report's ``failed`` lines (an ``--expect`` mismatch, a sanity bar
+not met) are printed and make the exit code 1. A module with options of its own defines
+``add_arguments(parser)``; their values reach it as ``ctx.options``.
 """
 
 from __future__ import annotations
@@ -16,7 +19,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any
 
 from paper_repro.argtypes import OneLineParser, add_sweep_arguments
 from paper_repro.core.jsonsafe import json_safe
@@ -26,7 +28,7 @@ from paper_repro.study.context import Context, build_context
 __all__ = ["cli_main"]
 
 
-def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
+def _measure_and_save(module: ModuleType, ctx: Context) -> int:
     from paper_repro.report.tables import print_measurements
     from paper_repro.reproduce import run_experiment
 
@@ -40,15 +42,18 @@ def _measure_and_save(module: ModuleType, ctx: Context, args: Any) -> int:
         "seeds": list(ctx.protocol.seeds),
         "wall_time_s": time.perf_counter() - t0,
         "claims": [m.to_dict() for m in measurements],
-        "report": json_safe(report),
+        **(report or {}),
     }
-    write_atomic(out, json.dumps(record, indent=1, allow_nan=False))
+    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
     print(f"wrote {out}")
-    return 0
+    failed = record.get("failed") or []
+    for line in failed:
+        print(f"FAIL  {line}")
+    return 1 if failed else 0
 
 
 def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
-    """Parse the shared options (plus the module's own), build the context, run the module."""
+    """Parse the shared options (plus the module's own), build the context, measure, report and draw."""
     parser = OneLineParser(
         prog=f"experiments/{module.NAME}.py", description=(module.__doc__ or "").strip().splitlines()[0]
     )
@@ -62,14 +67,13 @@ def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
     if hasattr(module, "add_arguments"):
         module.add_arguments(parser)
     args = parser.parse_args(argv)
-    run = getattr(module, "run", _measure_and_save)
     # Bad input or an unusable results directory (StoreError is an OSError): one line, exit 2.
     try:
         ctx = build_context(args)
         ctx.options = vars(args)
         if not args.resume:
             ResultStore(ctx.results_dir).clear()
-        status = run(module, ctx, args) if run is _measure_and_save else run(ctx, args)
+        status = _measure_and_save(module, ctx)
     except (ValueError, OSError) as e:
         parser.error(str(e))
     if ctx.failures:

@@ -51,9 +51,16 @@ def test_tiny_end_to_end(tmp_path, monkeypatch):
     expect.write_text(json.dumps(wrong))
     assert beyond.cli_main(beyond, [*argv, "--expect", str(expect)]) == 1
     # the sanity bar alone reuses the zoo runs (600 steps cannot reach 475: it fails, exit 1)
+    n_runs = len(list((results / "runs").glob("*.npz")))
     assert beyond.cli_main(beyond, [*argv, "--sanity"]) == 1
+    bar = json.loads((results / f"{beyond.NAME}.json").read_text())
+    assert bar["sanity"] == {"env": "CartPole-v1", "solved": 0, "seeds": 2, "passed": False} and bar["failed"]
+    assert len(list((results / "runs").glob("*.npz"))) == n_runs
+    # the study again, from the stored runs: the same numbers
+    assert beyond.cli_main(beyond, argv) == 0
     again = json.loads((results / f"{beyond.NAME}.json").read_text())["envs"]["CartPole-v1"]
     assert again["arms"]["lazy"]["final_return"] == m["arms"]["lazy"]["final_return"]
+    assert len(list((results / "runs").glob("*.npz"))) == n_runs
 
 
 def test_on_grid_is_a_step_function():

@@ -144,7 +144,7 @@ def test_measures_and_labels_of_one_env() -> None:
         "rate": [_rec(s, "rate", 455, 6.0 + rng.random(), [0, 60, 310]) for s in range(6)],
     }
     scale = SB3_SCALES["quick"]
-    m = sb3.measure_env("CartPole-v1", {"T": 0.5, "rate": 0.5, "threshold": 475.0}, runs, scale, 1)
+    m = sb3.env_numbers("CartPole-v1", {"T": 0.5, "rate": 0.5, "threshold": 475.0}, runs, scale, 1)
     c = m["claims"]
     assert c["sb3.updates.lazy_vs_zoo.CartPole-v1"]["direction"] == "decrease"
     assert c["sb3.wall.lazy_vs_zoo.CartPole-v1"]["direction"] == "decrease"
@@ -156,7 +156,7 @@ def test_measures_and_labels_of_one_env() -> None:
     for v in c.values():  # every label is the one its interval gives
         claim = sb3_claims(["CartPole-v1"])[next(k for k in c if c[k] is v)]
         assert {k: v[k] for k in ("direction", "match") if k in v} == sb3_labels(claim, tuple(v["ci"]))
-    values, censored = sb3.time_to_threshold(runs["zoo"] + runs["lazy"], "eval_train_s", 475.0)
+    values, censored = transfer.time_to_threshold(runs["zoo"] + runs["lazy"], "eval_train_s", 475.0)
     assert list(censored) == [False] * 6 + [True] * 6
     assert values[0] == pytest.approx(runs["zoo"][0].train_s) and values[6] == runs["lazy"][0].train_s
     grid, vals = transfer.on_grid(runs["zoo"], "eval_updates", 5)

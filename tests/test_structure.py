@@ -135,6 +135,24 @@ def test_experiment_modules_only_declare_measure_and_draw() -> None:
         assert "OneLineParser(" not in text and "argparse.ArgumentParser(" not in text, path.name
 
 
+def test_every_experiment_follows_the_one_protocol_and_no_helper_is_defined_twice() -> None:
+    """Every experiment module (the two equivalence scripts aside) is ``measure`` / ``draw`` (and
+    ``report``) through the one command path, none has a ``run`` of its own, and a name a module
+    defines beside those hooks is defined in no other module: shared code lives in the package."""
+    import ast
+
+    hooks = {"measure", "report", "draw", "add_arguments"}
+    seen: dict[str, str] = {}
+    for path in sorted((ROOT / "experiments").glob("*.py")):
+        if path.stem in ("__init__", "trainer_equivalence", "kernel_equivalence"):
+            continue
+        names = {n.name for n in ast.parse(path.read_text()).body if isinstance(n, ast.FunctionDef)}
+        assert {"measure", "draw"} <= names and "run" not in names, path.name
+        for name in names - hooks:
+            assert name not in seen, f"{name} is defined in {seen.get(name)} and {path.name}"
+            seen[name] = path.name
+
+
 def test_numba_cache_is_keyed_by_the_kernels_sources() -> None:
     """A kernel cached by numba embeds the kernels it calls from other files, and numba re-checks
     only its own file: so the cache directory changes with any source a kernel can read (the

@@ -14,7 +14,6 @@ the paper's loop nor Morvan's has them); ``with_eval=True`` adds them (one check
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -28,7 +27,6 @@ __all__ = [
     "UnitCosts",
     "counts_at",
     "gym_modelled_seconds",
-    "gym_unit_costs",
     "load_unit_costs",
     "modelled_seconds",
     "unit_costs_from",
@@ -135,72 +133,8 @@ def modelled_seconds(
 # -- the classic-control study's (a Gymnasium env, the package's own trainer) ---------------------
 
 
-def gym_unit_costs(config: Any, repeats: int = 3, n: int = 40) -> dict[str, float]:
-    """Seconds of one gradient step (sample + update), one env step (+ store, the ε coin and the
-    schedule's question) and one greedy forward pass at ``config``'s sizes, each the best of
-    ``repeats`` timings of ``n`` calls, on this machine now, with one BLAS thread and subnormals
-    flushed as the runs have them (A43: the classic-control study's unit costs, measured per
-    invocation; the maze's are the committed :data:`UNIT_COSTS`)."""
-    import time
-
-    import numpy as np
-    import torch
-
-    from paper_repro.agent import qnet, replay, schedules
-    from paper_repro.agent.gym_trainer import make_env
-    from paper_repro.agent.trainer import warm_up
-
-    warm_up()
-    env = make_env(config.env.id)
-    d, k = int(env.observation_space.shape[0]), int(env.action_space.n)
-    sizes = qnet.layer_sizes(config.hidden, d, k)
-    net = qnet.init_params(config.hidden, config.init, torch.Generator().manual_seed(0), d, k)
-    target, opt = net.copy(), qnet.new_optimizer_state(net.size)
-    scratch, buf = qnet.update_workspace(sizes, config.batch_size), np.empty((2, int(sizes.max())))
-    memory = replay.ReplayMemory(max(config.batch_size, 2 * n), d)
-    rows, acts = np.empty((config.batch_size, 2 * d + 2)), np.empty(config.batch_size, dtype=np.int64)
-    rng = np.random.default_rng(0)
-    obs = np.asarray(env.reset(seed=0)[0], dtype=np.float64)
-
-    lazy = schedules.Lazy(learning_starts=10**9)  # asked, never trains
-
-    def env_steps() -> None:  # the loop's per-step work besides the update and the greedy forward
-        nonlocal obs
-        for i in range(n):
-            config.env.epsilon(i, config.max_env_steps) > rng.random()  # noqa: B015 - timed, not used
-            schedules.should_train(schedules.compiled(lazy), i, 1.0)
-            nxt, r, term, trunc, _ = env.step(int(rng.integers(0, k)))
-            nxt = np.asarray(nxt, dtype=np.float64)
-            replay.store(memory.table, memory.actions, memory.state, obs, 0, float(r), nxt, term)
-            obs = nxt if not (term or trunc) else np.asarray(env.reset()[0], dtype=np.float64)
-
-    rule = qnet.UpdateRule(0.99, True, qnet.OPTIMIZERS[config.optimizer], 1e-4)
-
-    def updates() -> None:
-        for i in range(n):
-            replay.sample(rng, memory.table, memory.actions, memory.state[1], rows, acts)
-            qnet.dqn_update(net, target, sizes, rows, acts, rule, opt, i + 1, scratch)
-
-    def forwards() -> None:
-        for _ in range(n):
-            qnet.greedy_action(net, sizes, obs, buf)
-
-    out = {}
-    env_steps()  # fills the memory before any update samples it
-    with qnet.one_blas_thread(), qnet.flush_subnormals():  # as trainer.train runs a gym env
-        for name, fn in (("env_step", env_steps), ("update", updates), ("forward", forwards)):
-            best = math.inf
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                fn()
-                best = min(best, time.perf_counter() - t0)
-            out[name] = best / n
-    env.close()
-    return out
-
-
 def gym_modelled_seconds(r: RunResult, costs: dict[str, float], point: str = "end") -> float:
-    """Cost-weighted counts of a Gymnasium run ``r``, in seconds, by :func:`gym_unit_costs`: updates, env steps and greedy forward passes up
+    """Cost-weighted counts of a Gymnasium run ``r``, in seconds, by ``cost_calibration.gym_unit_costs``: updates, env steps and greedy forward passes up
     to the end of the run (``point="end"``); the greedy count at the solved point is not recorded,
     so ``solved`` scales it by the share of env steps."""
     if point == "end":

@@ -1,40 +1,56 @@
 """What the studies beyond the maze share (``experiments/beyond_classic_control.py``,
 ``beyond_rate_control.py``, ``beyond_sb3.py``: does the paper's claim transfer?): their scale
-options, their ``--expect`` numbers and check, their records, and their evaluation curves on a
-common grid. Their figure panels are in :mod:`paper_repro.plotting`.
+options; their calibration (T, then the lazy arm's realised rate) and their arms' one sweep; the
+time to the reward threshold; their ``--expect`` numbers and check; their records; and their
+evaluation curves on a common grid. Their figure panels are in :mod:`paper_repro.plotting`.
+
+A study is a run function ``sweep(specs, desc) -> {spec: result}`` (the maze's ``Context.run``,
+or the SB3 study's store) and a spec function ``spec(env, arm, seed, calibrated)``, where
+``calibrated`` is the env's entry of :func:`calibrate` (empty for the calibration's zoo runs): the
+arm's values (T, N, r) go into its config there, under the study's own option names.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from paper_repro.core.jsonsafe import json_safe
-from paper_repro.core.paths import repo_relative
 from paper_repro.store.cache import write_atomic
 from paper_repro.store.provenance import provenance, registry_hash
 from paper_repro.store.result import RunResult
 from paper_repro.study.context import Context
+from paper_repro.study.measures import calibrate_threshold
+
+#: A study's run function: the results of the specs it is given (``desc`` names the progress bar).
+Sweep = Callable[[Sequence[Any], str], dict[Any, RunResult]]
+#: A study's spec function: (env, arm, seed, the env's calibrated values) -> a ``RunSpec``.
+Spec = Callable[[str, str, int, dict[str, Any]], Any]
 
 __all__ = [
     "add_expect_argument",
+    "calibrate",
     "check_expectations",
     "chosen",
     "ci_text",
     "compare_expectations",
     "eval_curve",
+    "expect_failures",
     "expectations",
     "on_grid",
     "pct_ci",
-    "save_record",
+    "permuted",
+    "record",
+    "run_arms",
     "scale_of",
+    "solved_index",
     "step_grid",
-    "write_record",
+    "time_to_threshold",
+    "write_table",
 ]
 
 
@@ -47,26 +63,107 @@ def add_expect_argument(parser: Any, what: str) -> None:
     )  # fmt: skip
 
 
-def scale_of(ctx: Context, args: Any, scales: dict[str, Any], study: str) -> Any:
+def scale_of(ctx: Context, scales: dict[str, Any], study: str) -> Any:
     """The study's scale (``--scale``, one of ``scales``; else a one-line ``ValueError`` naming the
     ``study``), with ``--envs``, ``--seeds``, ``--calibration-seeds`` applied (:func:`chosen`)."""
     name = ctx.protocol.name
     if name not in scales:
         raise ValueError(f"the {study} has the scales {', '.join(scales)}, not {name!r}")
     s = scales[name]
-    envs, seeds, calib = chosen(s, args)
+    envs, seeds, calib = chosen(s, ctx.options)
     return replace(s, envs=envs, seeds=seeds, calibration_seeds=calib)
 
 
-def chosen(s: Any, args: Any) -> tuple[tuple[str, ...], tuple[int, ...], tuple[int, ...]]:
-    """The envs, seeds and calibration seeds of scale ``s`` with ``--envs`` / ``--seeds`` /
-    ``--calibration-seeds`` applied (``ValueError`` if the seeds overlap)."""
-    envs = tuple(args.envs.split(",")) if getattr(args, "envs", None) else s.envs
-    seeds = tuple(args.seeds) if args.seeds is not None else s.seeds
-    calib = tuple(args.calibration_seeds) if args.calibration_seeds is not None else s.calibration_seeds
+def chosen(s: Any, options: Mapping[str, Any]) -> tuple[tuple[str, ...], tuple[int, ...], tuple[int, ...]]:
+    """The envs, seeds and calibration seeds of scale ``s`` with the ``options`` ``--envs`` /
+    ``--seeds`` / ``--calibration-seeds`` applied (``ValueError`` if the seeds overlap)."""
+    envs = tuple(options["envs"].split(",")) if options.get("envs") else s.envs
+    seeds = tuple(options["seeds"]) if options.get("seeds") is not None else s.seeds
+    calib = options.get("calibration_seeds")
+    calib = tuple(calib) if calib is not None else s.calibration_seeds
     if set(seeds) & set(calib):
         raise ValueError("calibration seeds overlap the evaluation seeds; choose disjoint ones")
     return envs, seeds, calib
+
+
+# -- calibration and arms --------------------------------------------------------------------
+def calibrate(
+    envs: Sequence[str],
+    seeds: Sequence[int],
+    spec: Spec,
+    sweep: Sweep,
+    signal_run: Callable[[str, Any], Any],
+    learning_steps: Callable[[Any], int],
+) -> dict[str, dict[str, Any]]:
+    """Per env, from the calibration ``seeds``: T by the maze's rule (``measures.calibrate_threshold``,
+    A30) on the zoo arm's runs, each read by ``signal_run(env, run)``; then, from the lazy arm's runs
+    with that T, its realised replay ratio over the learning phase (Σ ``learning_steps`` / Σ updates)
+    as the matched integer interval N (A40) and as a rate r (A51, A60): ``{env: {"T", "T_levels",
+    "N", "rate"}}``. An env whose calibration runs are not all there is left out."""
+    zoo = {e: [spec(e, "zoo", s, {}) for s in seeds] for e in envs}
+    got = sweep([s for v in zoo.values() for s in v], "calibration (zoo)")
+    out: dict[str, dict[str, Any]] = {}
+    for e, v in zoo.items():
+        if all(s in got for s in v):
+            t = calibrate_threshold([signal_run(e, got[s]) for s in v])
+            out[e] = {"T": round(t["T"], 6), "T_levels": t["levels"]}
+    lazy = {e: [spec(e, "lazy", s, out[e]) for s in seeds] for e in out}
+    got = sweep([s for v in lazy.values() for s in v], "calibration (lazy)")
+    for e, v in lazy.items():
+        runs = [got[s] for s in v if s in got]
+        if len(runs) < len(v):
+            del out[e]
+            continue
+        steps, updates = sum(learning_steps(r) for r in runs), sum(r.counters["updates"] for r in runs)
+        out[e]["N"] = max(1, round(steps / updates)) if updates else 1
+        out[e]["rate"] = round(min(1.0, updates / steps), 6) if updates and steps > 0 else 1.0
+    return out
+
+
+def permuted(seed: int) -> Callable[[dict[tuple[str, str], list[Any]]], list[Any]]:
+    """A sweep order: every run of every (env, arm) in one order randomised by ``seed`` (A31)."""
+
+    def order(specs: dict[tuple[str, str], list[Any]]) -> list[Any]:
+        flat = [s for v in specs.values() for s in v]
+        return [flat[i] for i in np.random.default_rng(seed).permutation(len(flat))]
+
+    return order
+
+
+def run_arms(
+    calibrated: dict[str, dict[str, Any]],
+    seeds: Sequence[int],
+    arms: Sequence[str],
+    spec: Spec,
+    sweep: Sweep,
+    order: Callable[[dict[tuple[str, str], list[Any]]], list[Any]],
+    desc: str,
+) -> dict[str, dict[str, list[Any]]]:
+    """Every evaluation run of every calibrated env, arm and seed in one sweep, in ``order``:
+    ``{env: {arm: [result or None, ...]}}`` (None: a run that is not there), in seed order."""
+    specs = {(e, a): [spec(e, a, s, c) for s in seeds] for e, c in calibrated.items() for a in arms}
+    got = sweep(order(specs), desc)
+    return {e: {a: [got.get(s) for s in specs[e, a]] for a in arms} for e in calibrated}
+
+
+def solved_index(r: RunResult, threshold: float) -> int | None:
+    """The first evaluation whose mean return reaches ``threshold``, or None."""
+    hits = np.flatnonzero(np.asarray(r.final_state["eval_return"], dtype=float) >= threshold)
+    return int(hits[0]) if hits.size else None
+
+
+def time_to_threshold(
+    runs: Sequence[RunResult], x: str, threshold: float, costs: dict[str, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(the clock ``x`` at the first evaluation at ``threshold``, else at the last; censored) per
+    run: ``x`` is one of :func:`eval_curve`'s clocks."""
+    values, censored = [], []
+    for r in runs:
+        xs, _ = eval_curve(r, x, costs)
+        i = solved_index(r, threshold)
+        values.append(xs[-1 if i is None else i])
+        censored.append(i is None)
+    return np.asarray(values, dtype=float), np.asarray(censored, dtype=bool)
 
 
 # -- the --expect numbers ---------------------------------------------------------------------
@@ -105,24 +202,29 @@ def check_expectations(got: dict[str, Any], expected: dict[str, Any]) -> list[st
     return bad
 
 
-def compare_expectations(got: dict[str, Any], path: Path, key: str | None = None) -> int:
-    """:func:`check_expectations` of ``got`` against the JSON at ``path`` (its ``key`` entry if given),
-    one ``FAIL`` line per mismatch and a summary printed: the exit code (1 on a mismatch)."""
+def compare_expectations(got: dict[str, Any], path: Path, key: str | None = None) -> list[str]:
+    """:func:`check_expectations` of ``got`` against the JSON at ``path`` (its ``key`` entry if
+    given), with a summary printed: one line per mismatch."""
     expected = json.loads(path.read_text())
     bad = check_expectations(got, expected if key is None else expected[key])
-    for line in bad:
-        print(f"FAIL  {line}")
     print(f"expectations {path}: {'within tolerance' if not bad else f'{len(bad)} mismatches'}")
-    return 1 if bad else 0
+    return bad
+
+
+def expect_failures(ctx: Context, got: dict[str, Any], key: str | None = None) -> list[str]:
+    """The mismatches of ``got`` with ``--expect``'s file (none without ``--expect``): a study's
+    report lists them under ``failed``, which makes the command exit 1."""
+    path = ctx.options.get("expect")
+    return [] if path is None else compare_expectations(got, Path(path), key)
 
 
 # -- records ----------------------------------------------------------------------------------
-def write_record(ctx: Context, name: str, scale: Any, table: str, **fields: Any) -> Path:
-    """:func:`save_record` of the scale (its seeds, calibration seeds and overrides), ``fields``, the
-    claims registry's hash and the provenance."""
-    record = {
-        "experiment": name,
-        "scale": ctx.protocol.name,
+def record(name: str, scale: Any, **fields: Any) -> dict[str, Any]:
+    """A study's report: the scale's ``name``, its seeds, calibration seeds and overrides,
+    ``fields``, the claims registry's hash and the provenance (the command adds the experiment's
+    name and time)."""
+    return {
+        "scale": name,
         "seeds": list(scale.seeds),
         "calibration_seeds": list(scale.calibration_seeds),
         "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in scale.overrides.items()},
@@ -130,17 +232,12 @@ def write_record(ctx: Context, name: str, scale: Any, table: str, **fields: Any)
         "claims_registry": registry_hash(),
         "provenance": provenance(),
     }
-    return save_record(ctx, name, record, table)
 
 
-def save_record(ctx: Context, name: str, record: dict[str, Any], table: str) -> Path:
-    """``record`` as ``<results>/<name>.json`` and ``table`` as ``<name>.md``, both atomically; the
-    table is printed."""
-    out = ctx.results_dir / f"{name}.json"
-    if "figures" in record:
-        record = {**record, "figures": [repo_relative(f) for f in record["figures"]]}
-    write_atomic(out, json.dumps(json_safe(record), indent=1, allow_nan=False))
-    write_atomic(out.with_suffix(".md"), table)
+def write_table(ctx: Context, name: str, table: str) -> Path:
+    """A study's markdown ``table`` as ``<results>/<name>.md`` (atomically), printed."""
+    out = ctx.results_dir / f"{name}.md"
+    write_atomic(out, table)
     print(table, end="")
     return out
 

@@ -22,7 +22,7 @@ fixed-schedule reading is A11, then A18 and A45) are also read on the study's pr
 with the lazy arms followed to the equal-compute horizon as in ``primary_endpoints``: compute to
 solve at ρ = 2 and 32, the first 300 episodes' compute and the greedy policy's success after them,
 updates and env steps to solve. Each is the mean over mazes, from a percentile bootstrap over the
-seed pairs stratified by maze (``endpoints.paired_bootstrap``), labelled by where its 95 % CI lies
+seed pairs stratified by maze (``endpoints.paired_estimate``), labelled by where its 95 % CI lies
 (``verdicts.direction``); no Holm here: an ablation row is a sensitivity check, not a claim.
 
 ``python experiments/ablations.py [--scale quick|full] [--only A3,A7]``; ``nox -s ablations``.
@@ -45,7 +45,7 @@ from paper_repro.store.cache import write_atomic
 from paper_repro.store.provenance import code_version, provenance
 from paper_repro.study.claims import CLAIMS, PRIMARY_ENDPOINTS, Measurement
 from paper_repro.study.context import Context
-from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_bootstrap
+from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS, paired_estimate
 from paper_repro.study.measures import budget_time, column, success, time_to_solve
 from paper_repro.study.verdicts import direction
 
@@ -187,7 +187,7 @@ def primary_readings(ctx: Context, variant: str, base: dict[str, list[Any]]) -> 
                 return [fn(r, ctx.budget)[0] if r is not None else float("nan") for r in runs]
 
             strata = {m: (values(base[m]), values(followed[meth, m])) for m in mazes}
-            est = paired_bootstrap(strata, kind=kind, family_size=1, n_resamples=ctx.protocol.n_resamples, seed=0)
+            est = paired_estimate(strata, kind=kind, family_size=1, n_resamples=ctx.protocol.n_resamples, seed=0)
             out.setdefault(meth, {})[endpoint] = {
                 "estimate": est["estimate"],
                 "ci": est["ci"],

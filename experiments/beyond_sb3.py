@@ -199,7 +199,7 @@ def env_numbers(env: str, cal: dict[str, Any], runs: dict[str, list[RunResult]],
     Bonferroni level over ``n_envs``) and labels."""
     from paper_repro.stats.aggregate import iqm, probability_of_improvement
     from paper_repro.study.claims import SB3_ALPHA
-    from paper_repro.study.endpoints import paired_bootstrap
+    from paper_repro.study.endpoints import paired_estimate
     from paper_repro.study.sb3_runs import learning_phase_steps
 
     thr = cal["threshold"]
@@ -249,7 +249,7 @@ def env_numbers(env: str, cal: dict[str, Any], runs: dict[str, list[RunResult]],
             key = "train_s" if kind == "wall" else "updates"
             b, t = _paired(runs, key, base, treat)
             # the declared statistic, the change of the mean (A70), through the one engine
-            c = paired_bootstrap({env: (b, t)}, family_size=n_envs, alpha=SB3_ALPHA, n_resamples=scale.n_resamples, seed=0)
+            c = paired_estimate({env: (b, t)}, family_size=n_envs, alpha=SB3_ALPHA, n_resamples=scale.n_resamples, seed=0)
             est, ci = c["estimate"], tuple(c["ci_family"])
             details = {"n": c["n"], "baseline_mean": float(np.mean(b)), "treatment_mean": float(np.mean(t)),
                        "p_value": c["p_value"], "mean_of_ratios": float(np.mean(t / b - 1.0))}  # fmt: skip

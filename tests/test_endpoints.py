@@ -16,7 +16,7 @@ from paper_repro.study.endpoints import (
     compute_to_solve,
     env_steps_to_solve,
     fixed_schedule_compute,
-    paired_bootstrap,
+    paired_estimate,
     realised_rate,
     success_after_fixed_schedule,
     updates_to_solve,
@@ -74,17 +74,17 @@ def test_realised_rate_up_to_the_solve() -> None:
 def test_paired_bootstrap_by_hand_and_its_dual_p_value() -> None:
     b = np.array([10.0, 20.0, 30.0, 40.0])
     t = b / 2  # every pair halves: the relative change is -0.5 in every resample
-    got = paired_bootstrap({"m": (b, t)}, n_resamples=999, seed=1)
+    got = paired_estimate({"m": (b, t)}, n_resamples=999, seed=1)
     assert got["estimate"] == pytest.approx(-0.5)
     assert got["ci"] == pytest.approx([-0.5, -0.5]) and got["p_value"] == 0.0 and got["n"] == 4
     # the mean over two mazes of (sum t / sum b - 1); a NaN pair is dropped from its maze only
-    two = paired_bootstrap({"a": (b, t), "b": ([1.0, 1.0, math.nan], [2.0, 2.0, 5.0])}, n_resamples=99)
+    two = paired_estimate({"a": (b, t), "b": ([1.0, 1.0, math.nan], [2.0, 2.0, 5.0])}, n_resamples=99)
     assert two["estimate"] == pytest.approx((-0.5 + 1.0) / 2) and two["n"] == 6
     # strata pooled into one maze (two seed sets of one maze)
-    pooled = paired_bootstrap({("m", "A"): (b, t), ("m", "B"): (b, b)}, group_of={("m", "A"): "m", ("m", "B"): "m"},
+    pooled = paired_estimate({("m", "A"): (b, t), ("m", "B"): (b, b)}, group_of={("m", "A"): "m", ("m", "B"): "m"},
                               n_resamples=99)  # fmt: skip
     assert pooled["estimate"] == pytest.approx(150 / 200 - 1)
-    diff = paired_bootstrap({"m": ([0.0, 1.0, 1.0], [1.0, 1.0, 1.0])}, kind="difference", n_resamples=99)
+    diff = paired_estimate({"m": ([0.0, 1.0, 1.0], [1.0, 1.0, 1.0])}, kind="difference", n_resamples=99)
     assert diff["estimate"] == pytest.approx(1 / 3)
 
 
@@ -92,7 +92,7 @@ def test_the_p_value_is_dual_to_the_percentile_interval() -> None:
     rng = np.random.default_rng(0)
     b = rng.uniform(1, 2, 30)
     t = b * rng.uniform(0.7, 1.2, 30)
-    got = paired_bootstrap({"m": (b, t)}, n_resamples=1999, seed=3, family_size=12)
+    got = paired_estimate({"m": (b, t)}, n_resamples=1999, seed=3, family_size=12)
     lo, hi = got["ci"]
     assert (lo > 0 or hi < 0) == (got["p_value"] < 0.05)
     flo, fhi = got["ci_family"]

@@ -153,6 +153,25 @@ def test_every_experiment_follows_the_one_protocol_and_no_helper_is_defined_twic
             seen[name] = path.name
 
 
+def test_the_bootstrap_lives_in_one_module_and_statistics_import_no_learner() -> None:
+    """Every function named for the bootstrap is defined in ``stats/resampling.py`` (the one
+    engine every interval is drawn by); no ``stats/`` module imports the learner and no ``agent/``
+    module imports the study."""
+    import ast
+
+    for path in sorted((ROOT / "paper_repro").rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        rel = path.relative_to(ROOT / "paper_repro").as_posix()
+        defs = [n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and "bootstrap" in n.name]
+        assert not defs or rel == "stats/resampling.py", (rel, defs)
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+        imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        if rel.startswith("stats/"):
+            assert not any(m.startswith("paper_repro.agent") for m in imported), rel
+        if rel.startswith("agent/"):
+            assert not any(m.startswith("paper_repro.study") for m in imported), rel
+
+
 def test_numba_cache_is_keyed_by_the_kernels_sources() -> None:
     """A kernel cached by numba embeds the kernels it calls from other files, and numba re-checks
     only its own file: so the cache directory changes with any source a kernel can read (the

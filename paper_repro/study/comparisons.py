@@ -18,7 +18,7 @@ from paper_repro.store.result import RunResult
 from paper_repro.study import verdicts
 from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.context import Context
-from paper_repro.study.endpoints import paired_bootstrap
+from paper_repro.study.endpoints import paired_estimate
 from paper_repro.study.measures import budget_time, column, counts_summary, time_to_solve, until_solved
 from paper_repro.study.scales import MAZE_IDS
 
@@ -104,7 +104,7 @@ def compare(ctx: Context, claim: str, runs: Runs, reading: str = "wall") -> Meas
     m = _ratio_measurement(ctx, claim, pairs)
     if len(runs) > 1:  # a mean over mazes: every seed of every maze, stratified by maze
         strata = {maze: (column(b, until), column(t, until)) for maze, (b, t) in runs.items()}
-        est = paired_bootstrap(strata, n_resamples=ctx.protocol.n_resamples, seed=0)
+        est = paired_estimate(strata, n_resamples=ctx.protocol.n_resamples, seed=0)
         _every_seed(m, est["estimate"], *est["ci"], est["n"])
         return m
     [(base, treat)] = runs.values()

@@ -37,8 +37,8 @@ __all__ = [
     "PairedClaim",
     "compute_horizon",
     "estimate_claims",
-    "paired_bootstrap",
     "paired_claim",
+    "paired_estimate",
     "realised_rate",
     "sensitivity_statistics",
     "success_after_fixed_schedule",
@@ -287,7 +287,7 @@ def estimate_claims(
     return out
 
 
-def paired_bootstrap(
+def paired_estimate(
     strata: Mapping[Key, tuple[Sequence[float], Sequence[float]]],
     *,
     kind: str = "relative",

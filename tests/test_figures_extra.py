@@ -136,7 +136,7 @@ def test_recording_the_policy_does_not_change_the_run() -> None:
     for ep, greedy in zip(eps, rec.final_state["policy_greedy"], strict=True):
         assert len(greedy) == 36 and set(greedy) <= {0, 1, 2, 3}
         t = greedy_trace(layout, greedy)  # agrees with the trainer's own path length that episode
-        assert rec.episodes["path_length"][ep - 1] == (t.moves if t.arrived else -1)
+        assert rec.episodes["path_length"][ep - 1] == (t.moves if t.end == "goal" else -1)
     back = RunResult.from_dict(rec.to_dict())
     assert back.final_state["policy_greedy"] == rec.final_state["policy_greedy"]
     with pytest.raises(ConfigError, match="record_policy_every"):
@@ -235,7 +235,7 @@ def test_policies_data_from_stored_runs(tiny_ctx: Context) -> None:
         ]
         t = d["paths"][m]
         final = r.counters["final_path_length"]  # the trainer's own last solved check
-        assert (t.moves if t.arrived else -1) == final
+        assert (t.moves if t.end == "goal" else -1) == final
     for j, m in enumerate(("traditional", "lazy", "norep", "combined")):
         for i, r in enumerate(tiny_ctx.arm(m, "10x10")):
             c = r.counters

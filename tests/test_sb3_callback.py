@@ -386,21 +386,29 @@ def test_rl_zoo_trains_with_the_lazy_callback(tmp_path: Path) -> None:
 
 
 @needs_sb3
-def test_the_readmes_maze_example_trains_a_64x64_sb3_dqn_on_the_lazy_schedule() -> None:
-    """README's extension path, run as written: SB3's DQN with a 64 x 64 net on the maze env, put on
+def test_the_readmes_maze_example_trains_a_64x64_sb3_dqn_on_the_lazy_schedule(tmp_path: Path) -> None:
+    """README's extension path, run as written in a fresh interpreter (so that nothing imported
+    before it registers the maze env for it): SB3's DQN with a 64 x 64 net on the maze env, put on
     Algorithm 1's schedule by LazyTrainFreq. Its net is 2 -> 64 -> 64 -> 4, and its gradient steps
     start after learning_starts (C3) and come every 2 or 6 env steps (C1, C2), no more, no fewer."""
+    import json
     import re
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     code = re.search(r"<!-- sb3-maze-example -->\n```python\n(.*?)```", text, re.S)
     assert code is not None, "README's maze example is gone"
-    namespace: dict[str, Any] = {}
-    exec(compile(code.group(1), "README.md", "exec"), namespace)
-    model = namespace["model"]
-    layers = [m for m in model.q_net.q_net if hasattr(m, "weight")]
-    assert [tuple(m.weight.shape) for m in layers] == [(64, 2), (64, 64), (4, 64)]
-    steps_after_c3 = model.num_timesteps - model.learning_starts
-    n_updates = model.lazy_state["n_updates"]
-    assert steps_after_c3 // 6 <= n_updates <= steps_after_c3 // 2 + 1
-    assert n_updates == model._n_updates > 0
+    probe = (
+        "\nimport json\n"
+        "print(json.dumps({'layers': [list(m.weight.shape) for m in model.q_net.q_net if hasattr(m, 'weight')],"
+        " 'after_c3': model.num_timesteps - model.learning_starts,"
+        " 'n_updates': model.lazy_state['n_updates'], 'sb3_updates': model._n_updates}))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run(
+        [sys.executable, "-c", code.group(1) + probe], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["layers"] == [[64, 2], [64, 64], [4, 64]]
+    assert got["after_c3"] // 6 <= got["n_updates"] <= got["after_c3"] // 2 + 1
+    assert got["n_updates"] == got["sb3_updates"] > 0

@@ -110,7 +110,7 @@ def test_gradient_steps_follow_algorithm1_given_the_logged_losses(trained: Any) 
     expected = algorithm1_train_steps(log, range(1, BUDGET + 1), THRESHOLD)
     assert log["step"] == expected
     assert len(log["loss"]) == len(expected) == trained._n_updates
-    assert trained.lazy_signal == log["loss"][-1]
+    assert trained.lazy_state["signal"] == log["loss"][-1]
     # the run exercised both sides of T, and so both intervals
     losses = np.array(log["loss"])
     assert (losses > THRESHOLD).any() and (losses <= THRESHOLD).any()
@@ -161,14 +161,14 @@ def test_save_load_keeps_the_schedule_and_its_state(trained: Any, tmp_path: Path
 
     loaded = LazyDQN.load(tmp_path / "lazy", env=gym.make(ENV_ID))
     assert (loaded.threshold, loaded.c1, loaded.c2) == (THRESHOLD, 2, 6)
-    assert loaded.lazy_log == trained.lazy_log and loaded.lazy_signal == trained.lazy_signal
+    assert loaded.lazy_log == trained.lazy_log and loaded.lazy_state == trained.lazy_state
     loaded.learn(total_timesteps=300, reset_num_timesteps=False)
     n = len(trained.lazy_log["step"])
     assert loaded.lazy_log["step"][:n] == trained.lazy_log["step"]
     new = {key: values[n:] for key, values in loaded.lazy_log.items()}
     # the continued run follows the rule from the restored signal
     steps = range(BUDGET + 1, BUDGET + 301)
-    assert new["step"] == algorithm1_train_steps(new, steps, THRESHOLD, signal=trained.lazy_signal) != []
+    assert new["step"] == algorithm1_train_steps(new, steps, THRESHOLD, signal=trained.lazy_state["signal"]) != []
 
 
 @needs_sb3

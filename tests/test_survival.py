@@ -11,7 +11,6 @@ from scipy import stats as sps
 
 from paper_repro.stats.survival import (
     _rmst_rows,
-    compare_rmst,
     compare_rmst_over_tasks,
     km,
     logrank,
@@ -19,6 +18,11 @@ from paper_repro.stats.survival import (
 )
 
 NR = 999  # bootstrap resamples in tests (speed)
+
+
+def compare_rmst(b, cb, t, ct, tau, **kwargs):  # type: ignore[no-untyped-def]
+    """One task (maze): :func:`compare_rmst_over_tasks` with one ``(b, cb, t, ct)`` and one ``tau``."""
+    return compare_rmst_over_tasks([(b, cb, t, ct)], [tau], **kwargs)
 
 # The hand-worked example: 5 runs, the 2nd and 4th capped (censored).
 X = [2.0, 3.0, 4.0, 5.0, 6.0]
@@ -234,7 +238,7 @@ def test_compare_rmst_over_tasks() -> None:
     assert r.difference == pytest.approx(((3 - 14 / 3) + (15 - 30)) / 2)
     assert r.ci_low <= r.rel_change <= r.ci_high
     one = compare_rmst_over_tasks(tasks[:1], [6.0], n_resamples=NR)
-    assert one == compare_rmst(X, C, t1, [False] * 5, 6.0, n_resamples=NR)
+    assert one.per_task == pytest.approx((-5 / 14,)) and one.tasks == 1
     d = json.loads(json.dumps(r.to_dict(), allow_nan=False))
     assert d["tau"] == [6.0, 60.0] and len(d["per_task"]) == 2
 

@@ -10,7 +10,7 @@ import pytest
 from scipy import stats as sps
 
 from paper_repro.stats.resampling import resample_rows
-from paper_repro.stats.survival import compare_rmst
+from paper_repro.stats.survival import compare_rmst_over_tasks
 from paper_repro.study.verdicts import (
     direction,
     flip,
@@ -222,7 +222,7 @@ def test_stratified_rmst_difference_one_maze_matches_compare_rmst() -> None:
     tb, tt = rng.exponential(60, 25), rng.exponential(35, 25)
     b, cb = np.minimum(tb, 100.0), tb >= 100.0
     t, ct = np.minimum(tt, 100.0), tt >= 100.0
-    c = compare_rmst(b, cb, t, ct, 100.0, n_resamples=NR, seed=3)
+    c = compare_rmst_over_tasks([(b, cb, t, ct)], [100.0], n_resamples=NR, seed=3)
     d = stratified_rmst_difference({"m": (b, cb)}, {"m": (t, ct)}, 100.0, n_resamples=NR, seed=3)
     r = stratified_rmst_difference(
         {"m": (b, cb)}, {"m": (t, ct)}, 100.0, relative=True, n_resamples=NR, seed=3

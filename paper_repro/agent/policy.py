@@ -40,10 +40,6 @@ class Trace:
         """Moves made, the last one included (the path length when ``end == "goal"``)."""
         return len(self.actions)
 
-    @property
-    def arrived(self) -> bool:
-        return self.end == "goal"
-
 
 def greedy_trace(
     layout: Layout, greedy_actions: Sequence[int] | np.ndarray, max_steps: int | None = None

@@ -448,8 +448,9 @@ class LazyDQN(DQN):
 
     ``lazy_log`` records each gradient step: ``lazy_log["step"][i]`` is the env step
     (``num_timesteps``) at which the i-th gradient step was taken and ``lazy_log["loss"][i]`` its
-    loss, which became the signal. ``lazy_signal`` is the current signal, ``lazy_state`` the
-    callback's whole state. All persist across ``learn()`` calls and through ``save`` / ``load``.
+    loss, which became the signal; ``lazy_state`` (from the first ``learn()``) is the callback's
+    whole state, the current signal in ``lazy_state["signal"]``. All persist across ``learn()``
+    calls and through ``save`` / ``load``.
     """
 
     def __init__(
@@ -497,12 +498,6 @@ class LazyDQN(DQN):
             c1=int(self.c1),
             c2=int(self.c2),
         )
-
-    @property
-    def lazy_signal(self) -> float:
-        """The loss of the last gradient step (``inf`` before the first)."""
-        state = getattr(self, "lazy_state", None)
-        return math.inf if state is None else float(state["signal"])
 
     def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> LazyDQN:
         lazy = LazyTrainFreq(self.threshold, self.c1, self.c2, keep_log=True)  # type: ignore[arg-type]

@@ -38,7 +38,6 @@ __all__ = [
     "KaplanMeier",
     "LogRankResult",
     "RmstComparison",
-    "compare_rmst",
     "compare_rmst_over_tasks",
     "km",
     "logrank",
@@ -292,31 +291,6 @@ class RmstComparison(JsonRecord):
 
 
 Arms = tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike]
-
-
-def compare_rmst(
-    baseline: ArrayLike,
-    baseline_censored: ArrayLike,
-    treatment: ArrayLike,
-    treatment_censored: ArrayLike,
-    tau: float,
-    *,
-    confidence: float = 0.95,
-    n_resamples: int = 9999,
-    seed: SeedLike = 0,
-) -> RmstComparison:
-    """RMST of ``treatment`` against ``baseline`` up to ``tau``, paired by seed.
-
-    Each arm is ``(values, censored)`` as in :func:`km`, one entry per seed in the same seed order;
-    a seed with a NaN in either arm is dropped from both. See :class:`RmstComparison`.
-    """
-    return compare_rmst_over_tasks(
-        [(baseline, baseline_censored, treatment, treatment_censored)],
-        [tau],
-        confidence=confidence,
-        n_resamples=n_resamples,
-        seed=seed,
-    )
 
 
 def compare_rmst_over_tasks(

@@ -205,6 +205,12 @@ def sanity(measured: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
     return {"env": SANITY_ENV, "solved": m["arms"]["zoo"]["solved"], "seeds": m["seeds"], "passed": share >= SANITY_MIN_SHARE}
 
 
+def sanity_line(check: dict[str, Any]) -> str:
+    """The sanity bar's line: how many seeds of the zoo arm reached the threshold, and the verdict."""
+    return (f"sanity: the zoo arm reached {check['env']}'s threshold in {check['solved']}/{check['seeds']} seeds "
+            f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
+
+
 def arm_cells(m: dict[str, Any], arms: Sequence[str]) -> tuple[str, str, str]:
     """The per-arm cells of a table row: mean updates, final IQM return with CI, seeds solved."""
     a = m["arms"]
@@ -252,12 +258,10 @@ def sanity_runs(ctx: Context, scale: ClassicScale) -> dict[str, Any]:
         print(f"seed {r.seed}: {reached}; best eval {max(r.final_state['eval_return']):.1f}, "
               f"final {c['final_eval_return']:.1f}")  # fmt: skip
     solved = sum(bool(r.counters.get("solved")) for r in runs)
-    passed = bool(runs) and solved / len(runs) >= SANITY_MIN_SHARE
-    line = (f"sanity: {solved}/{len(runs)} seeds reached {SANITY_ENV}'s threshold "
-            f"({'passed' if passed else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
-    print(line)
-    return {"sanity": {"env": SANITY_ENV, "solved": solved, "seeds": len(runs), "passed": passed},
-            "failed": [] if passed else [line]}  # fmt: skip
+    check = {"env": SANITY_ENV, "solved": solved, "seeds": len(runs),
+             "passed": bool(runs) and solved / len(runs) >= SANITY_MIN_SHARE}  # fmt: skip
+    print(sanity_line(check))
+    return {"sanity": check, "failed": [] if check["passed"] else [sanity_line(check)]}
 
 
 def classic_study(ctx: Context) -> dict[str, Any]:
@@ -289,8 +293,7 @@ def report(ctx: Context) -> dict[str, Any]:
     scale, measured = s["scale"], s["measured"]
     check = sanity(measured) if ctx.protocol.name == "full" else None  # the bar is at the zoo budget
     if check is not None:
-        print(f"sanity: zoo arm reached {SANITY_ENV}'s threshold in {check['solved']}/{check['seeds']} seeds "
-              f"({'passed' if check['passed'] else 'FAILED'}: needs >= {SANITY_MIN_SHARE:.0%})")  # fmt: skip
+        print(sanity_line(check))
     got = transfer.expectations(measured, CLASSIC_TOLERANCE, lambda m: {
         "T": m["T"], "N": m["N"], "threshold": m["arms"]["zoo"]["reward_threshold"]})  # fmt: skip
     if ctx.options.get("write_expect") is not None:

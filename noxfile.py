@@ -161,6 +161,14 @@ def ablations(session: nox.Session) -> None:
 
 
 @nox.session(default=False)
+def why(session: nox.Session) -> None:
+    """The why on a scale that can settle it (register A74, A75): lazy against its yoked control on a fresh
+    seed set, ``python experiments/why.py --scale why`` (its record: ``<results>/why.json``)."""
+    _install(session, "stats")
+    session.run("python", "experiments/why.py", *(session.posargs or ["--scale", "why"]))
+
+
+@nox.session(default=False)
 def beyond(session: nox.Session) -> None:
     """Beyond the maze: lazy learning on CartPole-v1, Acrobot-v1, MountainCar-v0 against the zoo's tuned DQN
     (full scale unless ``-- --scale quick``); not part of the paper's reproduction."""

@@ -39,8 +39,8 @@ REPRODUCTION = (
     "claims_forest",  # from the committed summaries (expectations/)
 )
 #: Studies with their own sessions: ``nox -s ablations``, ``nox -s beyond`` (and its rate control),
-#: ``nox -s beyond_sb3``.
-STUDIES = ("ablations", "beyond_classic_control", "beyond_rate_control", "beyond_sb3")
+#: ``nox -s beyond_sb3``, ``nox -s why`` (the why scale, A74).
+STUDIES = ("ablations", "beyond_classic_control", "beyond_rate_control", "beyond_sb3", "why")
 #: Trainer comparisons (``python experiments/<name>.py``): the numpy oracle, the fused kernel.
 CHECKS = ("trainer_equivalence", "kernel_equivalence")
 #: Every experiment module.

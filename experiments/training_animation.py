@@ -73,7 +73,8 @@ def recorded_run(ctx: Context) -> tuple[RunResult, str]:
     seed, why = animation_seed(ctx, maze)
     ov = dict(ctx.method_overrides(METHOD, maze, seed=seed), record_policy_every=record_every(ctx))
     spec = next(s for s in ctx.specs(METHOD, [maze], **ov) if s.seed == seed)
-    got = ctx.run([spec], desc=f"{maze} {METHOD} (recorded)")
+    with ctx.extra_runs():  # its own rerun with policy snapshots: no claim reads it, the plan does not declare it
+        got = ctx.run([spec], desc=f"{maze} {METHOD} (recorded)")
     if spec not in got:
         raise RuntimeError(f"the recorded run {spec.label} failed")
     return got[spec], why

@@ -101,8 +101,22 @@ def analyse(
 
 def calibration_record(ctx: Context) -> dict[str, Any]:
     """The calibration draws (A65): per maze, each draw's seeds, its T and the evaluation seeds it
-    serves (``thresholds`` keeps the first draw's T, the one the figures show)."""
+    serves (``thresholds`` keeps the first draw's T, the one the figures show). Under the complete
+    algorithm (A71), per maze and evaluation seed its own calibration seeds and T, and the set's
+    pooled T (the sensitivity row's)."""
     p = ctx.protocol
+    if p.calibration_per_seed:
+        out: dict[str, Any] = {
+            "per_seed": {
+                m: [{"seed": s, "calibration_seeds": list(p.calibration_seeds_of(m, s)), "threshold": ctx.threshold_of(m, s)}
+                    for s in p.seeds_for(m)]
+                for m in p.mazes
+            },
+            "signal_seeds": {m: list(p.signal_seeds(m)) for m in p.mazes},
+        }  # fmt: skip
+        if p.pooled_t:
+            out["pooled_threshold"] = {m: ctx.pooled_threshold(m) for m in p.mazes}
+        return out
     return {
         "draws": {
             m: [
@@ -112,6 +126,18 @@ def calibration_record(ctx: Context) -> dict[str, Any]:
             for m in p.mazes
         }
     }
+
+
+def protocol_record(ctx: Context) -> dict[str, Any]:
+    """What a summary records of its protocol (``dataset.TableSource`` reads it back)."""
+    p = ctx.protocol
+    return {
+        "overrides": dict(p.overrides), "sweep_n": list(p.sweep_n), "n_resamples": p.n_resamples,
+        "why_factors": list(p.why_factors), "calibration_draws": p.calibration_draws,
+        "calibration_per_seed": p.calibration_per_seed, "calibration_start": p.calibration_start,
+        "tuning_seeds": p.tuning_seeds, "aa_mazes": list(p.aa_mazes), "pooled_t": p.pooled_t, "arm_set": p.arm_set,
+        "controls": list(p.controls),
+    }  # fmt: skip
 
 
 def load_average() -> list[float] | None:
@@ -155,6 +181,7 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         with ctx.planning():
             specs = phase(ctx)
         ctx.run(specs, desc=desc)
+    ctx.seal()  # every run a measurement reads is the plan's now: an undeclared read fails, it never trains
     measurements: list[Measurement] = []
     reports: dict[str, Any] = {}
     for name, (got, report) in zip(EXPERIMENT_ORDER, analyse(ctx, EXPERIMENT_ORDER), strict=True):
@@ -169,11 +196,10 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
         "scale": ctx.protocol.name,
         "seeds": list(ctx.protocol.seeds),
         "mazes": list(ctx.protocol.mazes),
-        "protocol": {"overrides": dict(ctx.protocol.overrides), "sweep_n": list(ctx.protocol.sweep_n),
-                     "n_resamples": ctx.protocol.n_resamples, "why_factors": list(ctx.protocol.why_factors),
-                     "calibration_draws": ctx.protocol.calibration_draws},
-        "thresholds": {m: ctx.threshold(m) for m in ctx.protocol.mazes},
+        "protocol": protocol_record(ctx),
+        "thresholds": {m: ctx.threshold(m, draw=0) for m in ctx.protocol.mazes},
         "calibration": calibration_record(ctx),
+        **({"tuning": {m: ctx.tuning(m) for m in ctx.protocol.mazes}} if ctx.protocol.tuning_seeds else {}),
         "total_wall_time_s": elapsed,
         "offline": ctx.offline,
         "code_version": code_version(),
@@ -209,6 +235,8 @@ def reproduce_context(args: argparse.Namespace) -> Context:
     """``reproduce``'s context, its results directory ready: a checkout, stored runs only with
     ``--resume`` (kept) or ``--fresh`` (deleted here). ``cli.main`` hands it to :func:`run_all`."""
     require_checkout("reproduce", EXPERIMENT_ORDER)  # before anything is written
+    if args.scale == "why":
+        raise ValueError("the why scale runs only the why's arms: nox -s why (python experiments/why.py --scale why)")
     ctx = build_context(args)
     if args.resume is None and (n := ResultStore(ctx.results_dir).stored_runs()):
         raise StoredRunsPresent(

@@ -38,7 +38,15 @@ CLAIM_IDS_IN_CLAIMS_MD = [
 
 
 def test_registry_covers_every_claim_of_claims_md() -> None:
-    from paper_repro.study.claims import PRIMARY_ENDPOINTS, PRIMARY_METHODS, RHOS, TIME_CLAIMS, WHY_POINTS
+    from paper_repro.study.claims import (
+        AA_ENDPOINTS,
+        PRIMARY_ENDPOINTS,
+        PRIMARY_METHODS,
+        RHOS,
+        TIME_CLAIMS,
+        VS_TUNED,
+        WHY_POINTS,
+    )
     from paper_repro.study.scales import CONTROLS
 
     assert set(CLAIM_IDS_IN_CLAIMS_MD) <= set(CLAIMS)
@@ -53,8 +61,11 @@ def test_registry_covers_every_claim_of_claims_md() -> None:
         for method in PRIMARY_METHODS
         for m in PER_MAZE
     }
+    primary |= {f"primary.vs_tuned.{r}.{c}.{m}" for r in RHOS for c in VS_TUNED for m in PER_MAZE}  # A73
+    aa = {f"ctrl.aa.{e}.{m}" for e in AA_ENDPOINTS for m in ("10", "15")}  # A72
+    sens = {f"sens.pooled_T.{r}.lazy.{m}" for r in RHOS for m in PER_MAZE}  # A71
     assert {cid for cid, c in CLAIMS.items() if c.primary} == primary
-    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls | primary | why
+    assert set(CLAIMS) == set(CLAIM_IDS_IN_CLAIMS_MD) | readings | controls | primary | why | aa | sens
     assert len(TIME_CLAIMS) == 12
     declared = [cid for name in EXPERIMENT_ORDER for cid in load_experiment(name).CLAIMS]
     assert sorted(declared) == sorted(CLAIMS)  # every claim measured by exactly one experiment
@@ -350,9 +361,15 @@ def test_timing_counts_mode_compares_counts_exactly_and_times_loosely() -> None:
 def test_committed_expectations_cover_every_claim() -> None:
     from paper_repro.core.paths import EXPECTATIONS
 
-    # the why's dose-response runs on the scales with why factors (quick and the powered sets, A68)
-    why = {cid for cid, c in CLAIMS.items() if c.family == "why"}
-    for name, absent in (("full.json", why), ("quick.json", set())):
+    # the why's dose-response runs on the scales with why factors (quick and the powered sets, A68);
+    # the tuned schedule, the A/A control and the pooled-T row on those with a per-seed calibration (A71-A73)
+    why = {cid for cid in CLAIMS if cid.startswith("why.")}
+    per_seed = {cid for cid in CLAIMS if cid.startswith(("primary.vs_tuned.", "ctrl.aa.", "sens.pooled_T."))}
+    from paper_repro.study.scales import CONTROLS, SCALES
+
+    # the matched controls need calibration draws (A33): not on a scale with a per-seed calibration (A71)
+    unmatched = {f"ctrl.{c}.{mz}" for c in CONTROLS if c not in SCALES["quick"].controls for mz in ("10", "15", "20", "mean")}
+    for name, absent in (("full.json", why | per_seed), ("quick.json", unmatched)):
         data = json.loads((EXPECTATIONS / name).read_text())
         assert set(data["claims"]) == set(CLAIMS) - absent, name
         assert all(
@@ -376,11 +393,13 @@ def test_sweep_order_is_randomised_by_block_and_results_do_not_depend_on_it(tmp_
     with pytest.raises(PlanNeedsRuns, match="building the spec list needs"), quick.planning():
         sweep_order(quick)  # the lazy arms' T comes from calibration runs not run yet: nothing starts
     assert quick.results == {}
-    draws = range(quick.protocol.calibration_draws)
-    quick._calibrated.update({repr((m, "td_loss", d, [])): 0.1 + d for m in quick.protocol.mazes for d in draws})  # no runs
-    quick._calibrated.update({repr(("matched", meth, m, d)): 5 for m in quick.protocol.mazes
-                              for meth in ("lazy", "combined") for d in draws})  # fmt: skip
-    with quick.planning():  # with T and N known, the list builds without a run
+    p = quick.protocol  # each seed's own T (A71), the pooled T (A71) and N* (A73), known without a run:
+    for m in p.mazes:
+        for i, s in enumerate(p.seeds_for(m)):
+            quick._calibrated[repr((m, "td_loss", p.calibration_seeds_of(m, s), []))] = 0.1 + i
+        quick._calibrated[repr((m, "td_loss", p.calibration_pool(m), []))] = 0.2
+        quick._calibrated[repr(("tuning", m))] = {"rho2": {"n_star": 4}, "rho32": {"n_star": 12}}
+    with quick.planning():  # with T and N* known, the list builds without a run
         order = sweep_order(quick)
     n_arms = {(m, s): len(arms(quick, m, s)) for m in quick.protocol.mazes for s in quick.protocol.seeds_for(m)}
     assert len(order) == len(set(order)) == sum(n_arms.values()) and order == sweep_order(quick)  # seeded

@@ -192,7 +192,7 @@ def test_commands_clamp_their_workers(tmp_path: Path, capsys: pytest.CaptureFixt
     """``figures`` (no runs stored: exit 2 after the context is built) reports the clamp."""
     from paper_repro.cli import main
 
-    argv = ["figures", "--scale", "quick", "--seeds", "0-0", "--mazes", "5x5:2", "--calibration-seeds", "9-9",
+    argv = ["figures", "--scale", "quick", "--seeds", "0-0", "--mazes", "5x5:2", "--calibration-seeds", "9-11",
             "--workers", "64", "--no-progress", "--results-dir", str(tmp_path)]  # fmt: skip
     assert main(argv) == 2
     err = capsys.readouterr().err.splitlines()

@@ -186,10 +186,17 @@ assert tuple(c.name for c in Column) == ("STEPS", "RETURN", "LOSS", "QSUM", "NET
                                           "ENV_STEPS", "RANDOM") and len(Column) == len(EPISODE_FIELDS)
 
 
-def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    """The independent streams of one run, all derived from ``seed``."""
+def seed_streams(seed: int, stream: int = 0) -> dict[str, np.random.SeedSequence]:
+    """The independent streams of one run, all derived from ``seed``; ``stream`` k > 0 replaces the
+    exploration and replay streams by their k-th alternatives (the A/A control, A72), keeping the
+    layout (and so the exploring starts) and the initial network's."""
     names = ("layout", "explore", "replay", "init")
-    return dict(zip(names, np.random.SeedSequence(check_seed(seed)).spawn(len(names)), strict=True))
+    out = dict(zip(names, np.random.SeedSequence(check_seed(seed)).spawn(len(names)), strict=True))
+    if stream:
+        for name in ("explore", "replay"):
+            ss = out[name]
+            out[name] = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, int(stream)))
+    return out
 
 
 # --------------------------------------------------------------------- the records the kernels take
@@ -317,8 +324,8 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
             raise ValueError("schedule= and explorer= overrides apply to the maze only")
         return train_gym(config, seed)
     compile_s = warm_up()
-    streams = seed_streams(seed)
     c = config
+    streams = seed_streams(seed, c.stream)
     t_start = time.perf_counter()
 
     # -- environment (one layout per seed) ------------------------------------------------

@@ -252,6 +252,9 @@ class EnvConfig:
 
 #: The four methods of the paper: traditional DQN, §3.1, §3.2 and §3.3.
 METHODS: tuple[str, ...] = ("traditional", "lazy", "norep", "combined")
+#: The methods on the lazy schedule (§3.1, §3.3) and those with the no-repetition rule (§3.2, §3.3).
+LAZY_METHODS: tuple[str, ...] = ("lazy", "combined")
+NOREP_METHODS: tuple[str, ...] = ("norep", "combined")
 
 
 
@@ -369,11 +372,11 @@ class DQNConfig:
     # -- method helpers -------------------------------------------------------------------
     @property
     def uses_lazy(self) -> bool:
-        return self.method in ("lazy", "combined")
+        return self.method in LAZY_METHODS
 
     @property
     def uses_norep(self) -> bool:
-        return self.method in ("norep", "combined")
+        return self.method in NOREP_METHODS
 
     # -- (de)serialisation ----------------------------------------------------------------
     @classmethod
@@ -505,6 +508,11 @@ class TrainConfig(DQNConfig):
     from the start alone, and the records have no ``qsum`` / ``net_diff``. The runs Fig 4, Fig 9 and
     the net_diff calibration read (the calibration seeds') set it. Hashed into the run key only when
     set (``to_dict`` leaves False out)."""
+    stream: int = 0
+    """not in paper: the A/A control (A72). 0 = the seed's own ε-greedy and replay streams; k > 0 = the
+    k-th alternative pair, drawn from those streams' seed sequences; the layout stream (and with it the
+    exploring starts) and the initial network's are kept. Hashed into the run key only when set
+    (``to_dict`` leaves 0 out)."""
     max_cost: float = 0.0
     """not in paper: a compute budget; 0 = none. When > 0 the run also ends at the end of the step
     where env_steps w0 + updates w1 + greedy_forwards w2 + random_actions w3 >= max_cost (w =
@@ -520,6 +528,7 @@ class TrainConfig(DQNConfig):
     _OMITTED_AT_DEFAULT: ClassVar[dict[str, Any]] = {
         "train_rate": None,
         "record_signals": False,
+        "stream": 0,
         "max_cost": 0.0,
         "cost_weights": (0.0, 0.0, 0.0, 0.0),
     }
@@ -531,7 +540,7 @@ class TrainConfig(DQNConfig):
         for name in ("train_every", "target_update", "solved_k", "max_episodes"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
-        for name in ("min_episodes", "record_policy_every", "check_every"):
+        for name in ("min_episodes", "record_policy_every", "check_every", "stream"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"{name} must be an integer >= 0, got {v!r}")
         _check(

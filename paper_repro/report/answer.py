@@ -61,17 +61,35 @@ _ANSWER_COLUMNS = (
 _POINTS = ("no_loss300", "no_loss_h")
 
 
-def _short(m: dict[str, Any] | None, points: bool) -> str:
+#: The mark of a cell whose 95 % CI and label disagree (A77).
+DISAGREE = "†"
+
+
+def _disagrees(m: dict[str, Any], points: bool) -> bool:
+    """Whether the 95 % CI says more than the label (decided at the claim's Holm level, or for a no-loss
+    label at the family's Bonferroni level): a CI that excludes 0 beside an undetermined direction, or
+    one inside / beyond the no-loss margin beside an undetermined equivalence (A77)."""
+    lo, hi = m.get("ci_low"), m.get("ci_high")
+    if not isinstance(lo, (int, float)) or not isinstance(hi, (int, float)):
+        return False
+    if points:
+        margin = dict((m.get("details") or {}).get("params") or ()).get("margin", 0.10)
+        eq = m.get("equivalence")
+        return eq == "undetermined" and (lo > -margin or hi < -margin)
+    return m.get("direction") == "undetermined" and (hi < 0 or lo > 0)
+
+
+def _short(m: dict[str, Any] | None, points: bool, per_maze: bool = True) -> str:
     """``ours [lo, hi] label``: a claim's estimate, 95 % CI and its deciding label (the equivalence
-    of a no-loss claim, else the direction), in bold where it says a loss."""
+    of a no-loss claim, else the direction), marked where the 95 % CI and the label disagree, in bold
+    only where it is a per-maze ``loss`` (A77)."""
     if m is None:
         return "–"
     ci = _ci(m, True, 1)
     ci = ci.replace(" %", " pt") if points else ci
     label = (m.get("equivalence") or m.get("direction")) if points else m.get("direction")
-    lost = label == "loss" or (not points and label == "increase") or (points and m.get("direction") == "decrease")
-    text = f"{ci} {label or '–'}"
-    return f"**{text}**" if lost else text
+    text = f"{ci} {label or '–'}" + (DISAGREE if _disagrees(m, points) else "")
+    return f"**{text}**" if per_maze and label == "loss" else text
 
 
 def _where(cid: str) -> str:
@@ -94,14 +112,16 @@ def _answer_lists(c: dict[str, Any]) -> list[str]:
         points = fam in _POINTS
         unit = " points" if points else " %"
         num = _ci(m, True, 1).replace(" %", unit)
-        if points and (m.get("equivalence") == "loss" or m.get("direction") == "decrease"):
+        if cid.endswith(".mean") and m.get("equivalence") != "loss":
+            pass  # a mean over mazes dilutes the per-maze findings: "Lost" lists those (A77)
+        elif points and (m.get("equivalence") == "loss" or m.get("direction") == "decrease"):
             how = {"loss": "beyond the 10-point margin",
                    "not informative": "a definite drop, in a mean over mazes where the traditional arm rarely succeeds",
                    }.get(m.get("equivalence"), "a definite drop; beyond the 10-point margin: undetermined")  # fmt: skip
             lost.append(f"{_where(cid)}, {what} {num} ({how})")
         elif not points and m.get("direction") == "increase":
             lost.append(f"{_where(cid)}, {what} {num}")
-        elif not points and m.get("direction") == "decrease" and fam.startswith(("compute", "episodes")):
+        if not points and m.get("direction") == "decrease" and fam.startswith(("compute", "episodes")):
             saved.append(f"{_where(cid)}, {what} {num}")
         if m.get("equivalence") == "not informative" and not cid.endswith(".mean"):
             base = (m.get("details") or {}).get("success_rates", {}).get("baseline")
@@ -118,6 +138,15 @@ def _answer_lists(c: dict[str, Any]) -> list[str]:
     ]
 
 
+#: A secondary reading is shown only where it is defined in at least this share of its resamples (A77).
+DEFINED_AT_LEAST = 0.95
+
+
+def _defined(r: dict[str, Any]) -> bool:
+    d = r.get("defined")
+    return not isinstance(d, (int, float)) or d >= DEFINED_AT_LEAST
+
+
 def _sensitivity_line(c: dict[str, Any]) -> str:
     """Which compute labels a secondary reading of endpoint (a) would change (A66)."""
     changed: dict[str, list[str]] = {}
@@ -127,7 +156,7 @@ def _sensitivity_line(c: dict[str, Any]) -> str:
             continue
         for name, r in sens.items():
             lo, hi = r.get("ci_family") or (None, None)
-            if lo is None or hi is None:
+            if lo is None or hi is None or not _defined(r):
                 continue
             label = "decrease" if hi < 0 else "increase" if lo > 0 else "undetermined"
             if label != m.get("direction"):
@@ -157,10 +186,13 @@ def _why_line(c: dict[str, Any], rep: dict[str, Any], pooled: dict[str, Any] | N
     def rho(r: str) -> str:
         return f"ρ = {RHOS[r]:g}"
 
-    yoked = [f"{_MAZES.get(cid.rsplit('.', 1)[1])}, {rho(cid.split('.')[2])}: {_ci(m, True, 1)} {m.get('verdict')}"
+    def mde(m: dict[str, Any]) -> str:
+        return f" (MDE {_num(m['mde'], True, 0).lstrip('+')})" if isinstance(m.get("mde"), (int, float)) else ""
+
+    yoked = [f"{_MAZES.get(cid.rsplit('.', 1)[1])}, {rho(cid.split('.')[2])}: {_ci(m, True, 1)} {m.get('verdict')}{mde(m)}"
              for cid, m in c.items() if cid.startswith("ctrl.yoked.")]  # fmt: skip
-    why = [f"T × {WHY_POINTS[cid.rsplit('.', 1)[1]]:g}, {rho(cid.split('.')[1])}: {_ci(m, True, 1)} {m.get('direction')}"
-           for cid, m in c.items() if cid.startswith("why.")]  # fmt: skip
+    why = [f"T × {WHY_POINTS[cid.rsplit('.', 1)[1]]:g}, {rho(cid.split('.')[1])}: {_ci(m, True, 1)} "
+           f"{m.get('direction') or m.get('verdict')}{mde(m)}" for cid, m in c.items() if cid.startswith("why.")]  # fmt: skip
     if not yoked and not why:
         return ""
     flips = [cid for cid in rep.get("hard_flips", []) if cid.startswith(("ctrl.yoked.", "why."))]
@@ -177,10 +209,78 @@ def _why_line(c: dict[str, Any], rep: dict[str, Any], pooled: dict[str, Any] | N
     return text + "."
 
 
+def _pairs_line(c: dict[str, Any]) -> str:
+    """The (maze, seed) pairs per maze behind the answer's columns (the largest n of a maze's claims)."""
+    per = {}
+    for mz in ("10", "15", "20"):
+        ns = [m.get("n") or 0 for cid, m in c.items() if cid.startswith("primary.") and cid.endswith("." + mz)]
+        if ns:
+            per[mz] = max(ns)
+    return ", ".join(f"{v} on {_MAZES[k]}" for k, v in per.items())
+
+
+def _dropped_line(sets: dict[str, dict[str, Any]]) -> str:
+    """Every pair a set's claim left out, with why (A77): from each set's per-maze claims' ``dropped``."""
+    seen: dict[tuple[str, int, str], str] = {}
+    for name, claims in sets.items():
+        for cid, m in claims.items():
+            for d in (m.get("details") or {}).get("dropped") or []:
+                mz = cid.rsplit(".", 1)[1]
+                arm = "yoked control" if cid.startswith(("ctrl.yoked.", "why.")) else cid.rsplit(".", 2)[0]
+                seen.setdefault((f"set {name}, {_MAZES.get(mz, mz)}", int(d["seed"]), arm), d["reason"])
+    if not seen:
+        return ""
+    return "**Pairs left out:** " + "; ".join(f"{where} seed {seed} ({arm}): {why}" for (where, seed, arm), why in seen.items()) + "."
+
+
+def _difference_line(rep: dict[str, Any]) -> str:
+    """The pooled claims whose B - A CI excludes 0 (A77)."""
+    named = []
+    for cid, chk in (rep.get("claims") or {}).items():
+        lo, hi = ((chk.get("difference_b_minus_a") or {}).get("ci")) or (None, None)
+        if isinstance(lo, (int, float)) and isinstance(hi, (int, float)) and (lo > 0 or hi < 0):
+            named.append(f"`{cid.removeprefix('primary.')}`")
+    return (", and the CI of B − A excludes 0 on " + ", ".join(named)) if named else ", and the CI of B − A contains 0 on every pooled claim"
+
+
+def _tuned_line(c: dict[str, Any]) -> str:
+    """Lazy learning against the tuned fixed interval (A73), per maze and over the mazes."""
+    rows = {cid: m for cid, m in c.items() if cid.startswith("primary.vs_tuned.")}
+    if not rows:
+        return "**Against a tuned fixed interval** (register A73): not yet measured on the pooled sets."
+    parts = []
+    for r in ("rho2", "rho32"):
+        cells = [f"{_MAZES[cid.rsplit('.', 1)[1]]} {_ci(m, True, 1)} {m.get('direction')}" + (DISAGREE if _disagrees(m, False) else "")
+                 for cid, m in rows.items() if cid.startswith(f"primary.vs_tuned.{r}.lazy.")]  # fmt: skip
+        parts.append(f"ρ = {r.removeprefix('rho')}: " + "; ".join(cells))
+    beats = [cid for cid, m in rows.items() if ".lazy." in cid and m.get("direction") == "decrease"]
+    loses = [cid for cid, m in rows.items() if ".lazy." in cid and m.get("direction") == "increase"]
+    verdict = ("lazy learning needs less compute to solve than the best fixed interval on " + ", ".join(
+        f"`{x.removeprefix('primary.vs_tuned.')}`" for x in beats) if beats else
+        "lazy learning beats the best fixed interval nowhere")  # fmt: skip
+    if loses:
+        verdict += "; it needs more on " + ", ".join(f"`{x.removeprefix('primary.vs_tuned.')}`" for x in loses)
+    return f"**Against a tuned fixed interval** (N* per maze and ρ from the declared grid, A73): {verdict}. Lazy vs fixed N*: " + "; ".join(parts) + "."
+
+
+def _aa_line(c: dict[str, Any]) -> str:
+    """The A/A control (A72): every label it gives, and which are not the expected ones."""
+    rows = {cid: m for cid, m in c.items() if cid.startswith("ctrl.aa.")}
+    if not rows:
+        return "**A/A control** (register A72): not yet measured on the pooled sets."
+    odd = [f"`{cid}` {_label(m)}" for cid, m in rows.items()
+           if m.get("direction") not in ("undetermined", None) or m.get("equivalence") not in (None, "no loss", "not informative")]  # fmt: skip
+    return (f"**A/A control** (traditional against itself on other random streams, {len(rows)} claims, A72): "
+            + ("every direction `undetermined` and every informative no-loss label `no loss`, as a pipeline "
+               "that manufactures no labels must give" if not odd else "not as expected on " + "; ".join(odd)) + ".")
+
+
 def block_answer(root: Path, _: str | None = None) -> str:
     """The answer, per maze first: a table of every primary endpoint per method and maze (pooled
-    estimate, 95 % CI, deciding label, a loss in bold), the definite losses and savings and what
-    the data cannot tell, which labels the horizon decides, the why, and the replication check."""
+    estimate, 95 % CI, deciding label, a per-maze loss in bold, a cell whose 95 % CI and label disagree
+    marked), the definite per-maze losses and the savings and what the data cannot tell, the tuned
+    fixed interval, the A/A control, which labels the horizon decides, the why, the pairs left out
+    and the replication check."""
     pooled = _load(root, POOLED)
     if pooled is None:
         return _missing(POOLED, "The pooled answer over both powered seed sets")
@@ -189,28 +289,35 @@ def block_answer(root: Path, _: str | None = None) -> str:
     mc = next((m["details"]["monte_carlo"] for m in c.values() if (m.get("details") or {}).get("monte_carlo")), None)
     widen = [m["details"]["calibration_widening"] for m in c.values()
              if isinstance((m.get("details") or {}).get("calibration_widening"), (int, float))]  # fmt: skip
-    how = f"Pooled over both powered seed sets ({n} (maze, seed) pairs per mean over the mazes), 95 % CIs"
-    if widen:
-        how += (f" that include the calibration's variance (T drawn {len(pooled['sets']['A'].get('calibration', {}).get('draws', {}).get('10x10', [])) or 'several'} "
-                f"times per set; the CIs are {min(widen):.2f}–{max(widen):.2f} × as wide as with T fixed)")  # fmt: skip
+    how = f"Pooled over both powered seed sets ({n} (maze, seed) pairs per mean over the mazes: {_pairs_line(c)}), 95 % CIs"
+    per_seed = (((pooled.get("sets") or {}).get("A") or {}).get("calibration") or {}).get("per_seed")
+    if per_seed:
+        how += " with each evaluation seed's T from its own calibration seeds (the complete algorithm, A71)"
+    elif widen:
+        draws = ((((pooled.get("sets") or {}).get("A") or {}).get("calibration") or {}).get("draws") or {}).get("10x10", [])
+        how += (f" that include the calibration's variance (T drawn {len(draws) or 'several'} "
+                f"times per set, a two-level bootstrap that A71 supersedes; the CIs are {min(widen):.2f}–{max(widen):.2f} × as wide as with T fixed)")  # fmt: skip
     if mc:
         how += f"; a label is definite only when all {mc.get('bootstrap_seeds')} bootstrap seeds give it, else `borderline`"
-    lines = [how + ". A loss is in bold."]
+    how += (f". A per-maze loss is in bold; {DISAGREE} marks a cell whose 95 % CI says more than its label, which is "
+            "decided at the claim's Holm level (a direction) or the family's Bonferroni level (a no-loss label)")
+    lines = [how + "."]
     table = ["| method | maze | " + " | ".join(h for _, h in _ANSWER_COLUMNS) + " |", "|---|---|" + "---|" * len(_ANSWER_COLUMNS)]
     for method in _METHOD_WORDS:
         for mz, word in _MAZES.items():
-            cells = [_short(c.get(f"primary.{fam}.{method}.{mz}"), fam in _POINTS) for fam, _ in _ANSWER_COLUMNS]
+            cells = [_short(c.get(f"primary.{fam}.{method}.{mz}"), fam in _POINTS, mz != "mean") for fam, _ in _ANSWER_COLUMNS]
             table.append(f"| {method} | {word} | " + " | ".join(cells) + " |")
     lines.append("\n".join(table))
     lines += _answer_lists(c)
-    for extra in (_sensitivity_line(c), _why_line(c, pooled.get("replication", {}), pooled)):
+    sets = {"A": (_load(root, SET_A) or {}).get("claims", {}), "B": (_load(root, SET_B) or {}).get("claims", {})}
+    rep = pooled.get("replication", {})
+    for extra in (_tuned_line(c), _aa_line(c), _sensitivity_line(c), _why_line(c, rep, pooled), _dropped_line(sets)):
         if extra:
             lines.append(extra)
-    rep = pooled.get("replication", {})
     lines.append(
         f"**Replication:** set B against set A, {len(rep.get('hard_flips', []))} pooled claims flip between two "
-        f"definite labels and {len(rep.get('soft_flips', []))} between a definite label and an indefinite one "
-        "(the table below and `expectations/powered_pooled.json`)."
+        f"definite labels and {len(rep.get('soft_flips', []))} between a definite label and an indefinite one"
+        f"{_difference_line(rep)} (the table below and `expectations/powered_pooled.json`)."
     )
     return "\n\n".join(lines)
 
@@ -235,7 +342,9 @@ def block_sensitivity(root: Path, _: str | None = None) -> str:
         for k in SENSITIVITY:
             r = sens.get(k) or {}
             ci = r.get("ci") or [None, None]
-            cells.append(_ci({"ours": r.get("estimate"), "ci_low": ci[0], "ci_high": ci[1]}, True, 1))
+            shown = _defined(r)
+            cells.append(_ci({"ours": r.get("estimate"), "ci_low": ci[0], "ci_high": ci[1]}, True, 1) if shown
+                         else f"– (defined in {100 * float(r.get('defined') or 0):.1f} % of resamples)")  # fmt: skip
         rows.append(f"| `{cid.removeprefix('primary.')}` | {_ci(m, True, 1)} {m.get('direction')} | " + " | ".join(cells) + " |")
     if len(rows) == 2:
         return "The pooled summary carries no sensitivity readings (it predates register A66)."
@@ -340,3 +449,91 @@ def block_moved(root: Path, arg: str | None = None) -> str:
         rows += [f"| `{cid}` | {_ci(a[cid], True, 1)} {a[cid]['verdict']} ({_label(a[cid])}) | "
                  f"{_ci(b[cid], True, 1)} {b[cid]['verdict']} ({_label(b[cid])}) |" for cid in moved]  # fmt: skip
     return "\n".join(rows)
+
+
+# -- rules chosen after their results were seen (A64-A68, A71-A77) ------------------------------------
+CHOSEN_AFTER = f"{SUPERSEDED}/rules_before_after.json"
+FIRST_YOKED = f"{SUPERSEDED}/yoked_first_run.json"
+#: Rule -> (what it changed, the key of its "before" labels in CHOSEN_AFTER).
+_CHOSEN = {
+    "A64": ("every bootstrap label repeated under 20 bootstrap seeds at 19,999 resamples, `borderline` where they "
+            "differ (before: one seed at 9,999)", "A64_before"),
+    "A65": ("the two-level bootstrap over 5 calibration draws (before: T held fixed)", "A65_before"),
+    "A67": ("`not informative` where the traditional arm succeeds in under a quarter of a maze's seeds (before: "
+            "no such label)", "A67_before"),
+}
+
+
+def block_chosen_after(root: Path, _: str | None = None) -> str:
+    """A row per rule chosen after results on the same seeds had been seen: the pooled labels that
+    differ under the rule before and after it, recomputed from the committed per-seed values
+    (``python -m paper_repro.study.disclosure``), the earlier set-A yoked result (A68), and the rules
+    declared since (A71-A77), whose labels come with the reruns."""
+    got = _load(root, CHOSEN_AFTER)
+    if got is None:
+        return _missing(CHOSEN_AFTER, "The labels under the rules before and after")
+    now = got["now"]
+    rows = ["| rule | what it changed | pooled labels that differ (before → after) |", "|---|---|---|"]
+    for rule, (what, key) in _CHOSEN.items():
+        before = got[key]
+        moved = [f"`{cid.removeprefix('primary.')}` {'/'.join(str(x) for x in before[cid][:3] if x)} → "
+                 f"{'/'.join(str(x) for x in now[cid][:3] if x)}" for cid in now if cid in before and before[cid][:3] != now[cid][:3]]  # fmt: skip
+        rows.append(f"| {rule} | {what} | {len(moved)} of {len(now)}" + (": " + "; ".join(moved) if moved else "") + " |")
+    rows.append("| A66 | the horizon-sensitivity readings beside each compute claim | none: the readings carry no label "
+                "(the answer's horizon line says which labels they would change) |")
+    first = _load(root, FIRST_YOKED)
+    if first is not None:
+        cells = []
+        for name, claims in first["sets"].items():
+            m = claims.get("ctrl.yoked.rho2.mean")
+            if m:
+                cells.append(f"{'set A' if name == 'powered' else 'set B'} {_ci(m, True, 1)} {m['verdict']}")
+        rows.append("| A68 | the yoked control pooled over both sets and the T × ½ / 2 dose-response (before: per set) | "
+                    f"first run (commit `{first['commit']}`), ρ = 2, mean over mazes: " + "; ".join(cells) +
+                    "; the rerun and the pooled labels: the answer's why line |")  # fmt: skip
+    rows.append("| A71–A77 | the complete algorithm, the A/A control, the tuned fixed interval, the why's vocabulary and "
+                "scale, the coverage study, the first screen (declared before their runs, after the audit of the "
+                "committed results) | the labels under the two-level design are the committed pooled file's; those "
+                "under the complete algorithm come with the reruns |")
+    return "\n".join(rows)
+
+
+# -- the why on its own scale (A74, A75) -------------------------------------------------------------
+WHY = "expectations/why.json"
+
+
+def block_why(root: Path, _: str | None = None) -> str:
+    """The why in one sentence from the why scale's record, then its claims: per maze and over the mazes
+    at both ρ, lazy against its yoked control (label, 95 % CI, MDE), the n per maze against the n the
+    margin needs, and the dose-response on 15×15."""
+    got = _load(root, WHY)
+    if got is None:
+        return _missing(WHY, "The why on its own scale (register A74, A75; `nox -s why`)")
+    claims = {m["claim"]: m for m in got.get("claims", [])}
+    design = got.get("design") or {}
+    margin = got.get("margin")
+
+    def cell(cid: str) -> str:
+        m = claims.get(cid)
+        if m is None:
+            return "–"
+        mde = f", MDE {_num(m['mde'], True, 0).lstrip('+')}" if isinstance(m.get("mde"), (int, float)) else ""
+        return f"{_ci(m, True, 1)} {m.get('verdict')}{mde}"
+
+    head = claims.get("ctrl.yoked.rho2.mean")
+    margin_text = f"±{_num(margin, True, 0).lstrip('+')}" if isinstance(margin, (int, float)) else "the margin"
+    sentence = ("**The why, on its own seeds:** against a fixed schedule at its own realised rate, lazy learning is "
+                f"`{head.get('verdict')}` over the mazes at ρ = 2 ({cell('ctrl.yoked.rho2.mean')}; equivalence margin "
+                f"{margin_text})" if head else "**The why, on its own seeds:** not measured")  # fmt: skip
+    short = [f"{maze} ({d['seeds']} seeds, {d['seeds_needed']} needed)" for maze, d in design.items()
+             if d.get("seeds_needed") and d["seeds"] < d["seeds_needed"]]  # fmt: skip
+    if short:
+        sentence += "; the margin's power is not reached on " + ", ".join(short)
+    rows = ["| maze | seeds (needed for the margin) | ρ = 2 | ρ = 32 |", "|---|---|---|---|"]
+    for maze, mz in (("10x10", "10"), ("15x15", "15"), ("20x20", "20"), ("mean", "mean")):
+        d = design.get(maze) or {}
+        n = f"{d.get('seeds')} ({d.get('seeds_needed')})" if d else "–"
+        rows.append(f"| {_MAZES[mz]} | {n} | {cell(f'ctrl.yoked.rho2.{mz}')} | {cell(f'ctrl.yoked.rho32.{mz}')} |")
+    dose = [f"T × {f}: ρ = 2 {cell(f'why.rho2.{k}')}; ρ = 32 {cell(f'why.rho32.{k}')}"
+            for k, f in (("half", "½"), ("one", "1"), ("double", "2"))]  # fmt: skip
+    return sentence + ".\n\n" + "\n".join(rows) + "\n\nOn 15×15 at other T (its yoked control each): " + "; ".join(dose) + "."

@@ -27,12 +27,17 @@ from typing import Any
 from paper_repro.report.answer import (
     _NEW,
     _OLD,
+    CHOSEN_AFTER,
+    FIRST_YOKED,
     SUPERSEDED,
+    WHY,
     block_answer,
+    block_chosen_after,
     block_moved,
     block_primary,
     block_rules_before_after,
     block_sensitivity,
+    block_why,
 )
 from paper_repro.report.beyond import (
     block_ablations,
@@ -92,6 +97,8 @@ BLOCKS: dict[str, Block] = {
     ),
     "register": Block(block_register, ("docs/ambiguities.md",)),
     "rules-before-after": Block(block_rules_before_after, (*_OLD.values(), *_NEW.values(), POOLED)),
+    "chosen-after": Block(block_chosen_after, (CHOSEN_AFTER, FIRST_YOKED)),
+    "why": Block(block_why, (WHY,)),
     "moved": Block(block_moved, (f"{SUPERSEDED}/<old>.json", "expectations/<new>.json")),
     "lock": Block(block_lock, ("requirements/lock-*.txt",)),
     "figure": Block(block_figure, ("figures/{arg}.png",)),

@@ -29,6 +29,7 @@ from paper_repro.core.jsonsafe import json_safe
 from paper_repro.study.scales import CONTROLS
 
 __all__ = [
+    "AA_ENDPOINTS",
     "BORDERLINE",
     "CLAIMS",
     "COUNT_KEYS",
@@ -42,9 +43,13 @@ __all__ = [
     "SB3_COMPARISONS",
     "SENSITIVITY",
     "TIMING_NOISE",
+    "TUNING_GRID",
     "VERDICTS",
+    "VS_TUNED",
+    "WHY_MARGIN",
     "Claim",
     "Measurement",
+    "follow_factor",
     "reading_id",
     "sb3_claims",
 ]
@@ -66,6 +71,22 @@ RHOS: dict[str, float] = {"rho2": 2.0, "rho32": 32.0}
 #: ρ = 2, ρ = 32) before those caps bind (checked for every run: ``details.horizon_reached``; the
 #: episode budget was scaled too after the first full run showed it binding, see REPRODUCE.md).
 FOLLOW_FACTOR = 6
+#: The grid the tuned fixed schedule's N* is chosen from (register A73), declared before its runs.
+TUNING_GRID: tuple[int, ...] = (1, 2, 3, 4, 6, 8, 12)
+
+
+def follow_factor(train_every: int = 1) -> int:
+    """The env-step and episode caps, in multiples of the scale's, of an arm followed to the horizon
+    (A54, A73): :data:`FOLLOW_FACTOR`, or N for a fixed interval N above it (a fixed N makes B - C3
+    updates in N B env steps, and so reaches every horizon)."""
+    return max(FOLLOW_FACTOR, int(train_every))
+
+
+#: The equivalence margin of the yoked contrast and the why (register A74): a relative change of the
+#: restricted mean compute to solve inside (-WHY_MARGIN, +WHY_MARGIN) is no difference worth the name.
+WHY_MARGIN = 0.15
+#: The power the why scale is sized for, and the power the printed minimum detectable effect has (A74, A75).
+WHY_POWER = 0.80
 #: The paper's fixed schedule: a fixed number of training episodes (Morvan's loop runs 300; A11).
 FIXED_EPISODES = 300
 #: Family-wise error rate of each primary family (Holm within the family; register A56).
@@ -127,8 +148,8 @@ class Claim:
     timing: bool = False
     """The number is computed from wall-clock times (see :data:`TIMING_NOISE`)."""
     family: str | None = None
-    """The family Holm's correction runs within (:data:`PRIMARY_FAMILIES`, or ``why``, A68). None: a
-    claim labelled on its own."""
+    """The family Holm's correction runs within (:data:`PRIMARY_FAMILIES`, or ``ctrl.aa``, A72). None: a
+    claim labelled on its own (the yoked control and the why are labelled by their 95 % CI, A74)."""
 
     @property
     def primary(self) -> bool:
@@ -483,8 +504,17 @@ PRIMARY_ENDPOINTS: dict[str, tuple[str, str, bool]] = {
 NO_LOSS_FAMILIES = ("no_loss300", "no_loss_h")
 #: The no-loss margin of each maze: a loss of one run in ten (register A57).
 NO_LOSS_MARGIN = 0.10
-#: The families Holm corrects within: one per endpoint (12 claims each: 3 methods × 3 mazes + means).
-PRIMARY_FAMILIES = tuple(PRIMARY_ENDPOINTS)
+#: The tuned fixed schedule's families (A73): per ρ, comparison -> (what, treatment arm, baseline arm):
+#: each on endpoint (a) at that ρ, the fixed arms at that maze's and ρ's N*.
+VS_TUNED: dict[str, tuple[str, str, str]] = {
+    "lazy": ("lazy vs the tuned fixed interval N*", "lazy", "fixed"),
+    "combined": ("combined vs no repetition at the tuned N*", "combined", "norep_fixed"),
+    "norep": ("no repetition at N* vs the tuned fixed interval N*", "norep_fixed", "fixed"),
+}
+VS_TUNED_FAMILIES = tuple(f"vs_tuned.{r}" for r in RHOS)
+#: The families Holm corrects within: one per endpoint (12 claims each: 3 methods × 3 mazes + means),
+#: and one per ρ of the tuned fixed schedule (A73).
+PRIMARY_FAMILIES = (*PRIMARY_ENDPOINTS, *VS_TUNED_FAMILIES)
 for endpoint, (what, metric, sized) in PRIMARY_ENDPOINTS.items():
     for method, (per_maze, mean, tol) in PRIMARY_METHODS.items():
         for i, mz in enumerate((*_MAZES, "mean")):
@@ -508,6 +538,70 @@ for endpoint, (what, metric, sized) in PRIMARY_ENDPOINTS.items():
                 )
             )
 
+# -- the tuned fixed schedule at equal compute (register A73) -------------------------------------------
+for _r, _rho in RHOS.items():
+    for comp, (what, _t, _b) in VS_TUNED.items():
+        for mz in (*_MAZES, "mean"):
+            where = f"{mz}x{mz}" if mz != "mean" else "average over mazes"
+            _claims.append(
+                Claim(
+                    f"primary.vs_tuned.{_r}.{comp}.{mz}",
+                    f"{what}: compute to solve at equal compute (ρ = {_rho:g}), {where}",
+                    None,
+                    f"relative change of the restricted mean compute to solve (env steps + {_rho:g} × updates, "
+                    "every arm followed to the horizon), vs the fixed arms at N* = the best interval of the "
+                    "declared grid on the set's tuning seeds at that ρ (A73), paired by seed"
+                    + ("; mean over mazes (stratified bootstrap over every seed)" if mz == "mean" else ""),
+                    "interval",
+                    unit="%",
+                    check_tol=1e-9,
+                    check_relative=True,
+                    family=f"vs_tuned.{_r}",
+                )
+            )
+
+# -- the A/A control (register A72): traditional against traditional on other streams -----------------
+#: The endpoints the A/A control reads: every primary endpoint.
+AA_ENDPOINTS: tuple[str, ...] = tuple(PRIMARY_ENDPOINTS)
+for endpoint in AA_ENDPOINTS:
+    for mz in ("10", "15"):
+        no_loss = endpoint in NO_LOSS_FAMILIES
+        _claims.append(
+            Claim(
+                f"ctrl.aa.{endpoint}.{mz}",
+                f"A/A control: traditional on other exploration and replay streams vs traditional: "
+                f"{PRIMARY_ENDPOINTS[endpoint][0]}, {mz}x{mz}",
+                "no loss" if no_loss else None,
+                PRIMARY_ENDPOINTS[endpoint][1].replace("vs traditional", "vs traditional on the seed's own streams"),
+                "interval",
+                None,
+                "expected: undetermined" + ("; no loss" if no_loss else ""),
+                params=(("margin", NO_LOSS_MARGIN),) if no_loss else (),
+                unit="%",
+                check_tol=1e-9,
+                check_relative=True,
+                family="ctrl.aa",
+            )
+        )
+
+# -- the sensitivity row of the calibration (register A71): lazy at the set's pooled T ------------------
+for _r, _rho in RHOS.items():
+    for mz in (*_MAZES, "mean"):
+        _claims.append(
+            Claim(
+                f"sens.pooled_T.{_r}.lazy.{mz}",
+                f"lazy at T fixed to the set's pooled calibration vs traditional (ρ = {_rho:g}), "
+                f"{mz + 'x' + mz if mz != 'mean' else 'average over mazes'}",
+                None,
+                f"relative change of the restricted mean compute to solve (env steps + {_rho:g} × updates, to the "
+                "horizon), lazy at the set's pooled T vs traditional, paired by seed; labelled by its 95 % CI",
+                "interval95",
+                unit="%",
+                check_tol=1e-9,
+                check_relative=True,
+            )
+        )
+
 # -- the yoked control (register A55): is it the adaptivity, at exactly lazy's rate? -----------------
 _YOKED = (
     "relative change of the restricted mean compute to solve (env steps + {rho:g} × updates, to the "
@@ -523,7 +617,7 @@ for _r, _rho in RHOS.items():
                 "adaptive faster",
                 _YOKED.format(rho=_rho),
                 "yoked",
-                None,
+                WHY_MARGIN,
                 "adaptive faster (implied)",
                 unit="%",
                 check_tol=1e-9,
@@ -548,22 +642,23 @@ for _r, _rho in RHOS.items():
                 f"the why: lazy at T × {_f:g} vs its yoked control ({_r}), 15x15",
                 "adaptive faster",
                 _WHY.format(rho=_rho, maze="15x15", factor=_f),
-                "interval",
-                None,
+                "yoked",
+                WHY_MARGIN,
                 "adaptive faster (implied)",
                 unit="%",
                 check_tol=1e-9,
                 check_relative=True,
-                family="why",
             )
         )
 
 #: claim id -> Claim, in the order of claims.md (then the other readings, the controls, the primary
 #: endpoints, the why).
 CLAIMS: dict[str, Claim] = {c.id: c for c in _claims}
-#: The claims ``pool`` analyses over both seed sets and puts in the replication check (A58, A68): the
-#: primary ones, the yoked control and the why.
-POOLED_CLAIMS = tuple(cid for cid, c in CLAIMS.items() if c.primary or c.rule == "yoked" or c.family == "why")
+#: The claims ``pool`` analyses over both seed sets and puts in the replication check (A58, A68, A71,
+#: A72): the primary ones, the yoked control, the why, the pooled-T sensitivity row and the A/A control.
+POOLED_CLAIMS = tuple(
+    cid for cid, c in CLAIMS.items() if c.primary or c.rule in ("yoked", "interval95") or c.family == "ctrl.aa"
+)
 
 # -- the Stable-Baselines3 study (experiments/beyond_sb3.py; register A59-A61), declared before its runs --
 # Not claims of the paper: does Algorithm 1's schedule, put into SB3's own DQN by

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from paper_repro.core.config import TrainConfig
+from paper_repro.core.config import LAZY_METHODS, TrainConfig
 from paper_repro.core.paths import FIGURES
 from paper_repro.store.cache import ResultStore
 from paper_repro.store.result import RunResult
@@ -23,7 +23,7 @@ from paper_repro.study.measures import calibrate_threshold
 from paper_repro.study.runner import RunSpec, check_layouts, run_sweep, spec, stored_results
 from paper_repro.study.scales import SCALES, Protocol
 
-__all__ = ["Context", "MissingRuns", "PlanNeedsRuns", "build_context"]
+__all__ = ["Context", "MissingRuns", "PlanNeedsRuns", "UndeclaredRun", "build_context"]
 
 
 class MissingRuns(RuntimeError):
@@ -32,6 +32,10 @@ class MissingRuns(RuntimeError):
 
 class PlanNeedsRuns(RuntimeError):
     """Building a spec list inside :meth:`Context.planning` needed a run not run yet."""
+
+
+class UndeclaredRun(RuntimeError):
+    """A measurement read a run the reproduction's plan does not declare (after :meth:`Context.seal`)."""
 
 
 @dataclass
@@ -48,11 +52,29 @@ class Context:
     figures_dir: Path = FIGURES
     _results: dict[RunSpec, RunResult] = field(default_factory=dict)
     failures: dict[RunSpec, str] = field(default_factory=dict)
-    _calibrated: dict[str, float] = field(default_factory=dict)
+    _calibrated: dict[str, Any] = field(default_factory=dict)
     options: dict[str, Any] = field(default_factory=dict)
     """An experiment script's own command-line options (its ``add_arguments``), by name."""
     _memo: dict[str, Any] = field(default_factory=dict)
     _planning: bool = False
+    _sealed: bool = False
+    _extra: bool = False
+
+    def seal(self) -> None:
+        """From now on a run this context does not hold is an error (:class:`UndeclaredRun`), not a
+        run to train: ``reproduce`` seals the context once the plan's runs are in, so a measurement
+        that reads a run the plan does not declare fails in one line instead of training it."""
+        self._sealed = True
+
+    @contextlib.contextmanager
+    def extra_runs(self) -> Iterator[None]:
+        """Inside it a sealed context trains what it lacks: an experiment's own run outside the
+        plan's set (the training animation's rerun with policy snapshots), named where it is asked for."""
+        self._extra, before = True, self._extra
+        try:
+            yield
+        finally:
+            self._extra = before
 
     @contextlib.contextmanager
     def planning(self) -> Iterator[None]:
@@ -92,6 +114,14 @@ class Context:
                 raise PlanNeedsRuns(
                     f"building the spec list needs {len(pending)} runs not run yet (first: {pending[0].label}); "
                     "run the phase they belong to first"
+                )
+            todo = []
+        if todo and self._sealed and not self._extra:
+            pending = [s for s in todo if s not in self.failures]
+            if pending:
+                raise UndeclaredRun(
+                    f"a measurement read {len(pending)} runs the plan does not declare (first: {pending[0].label}); "
+                    "declare them in paper_repro.study.plan"
                 )
             todo = []
         if todo and self.offline:
@@ -138,44 +168,95 @@ class Context:
         got = self.run([s for s in specs if s is not None], desc=desc)
         return [None if s is None else got.get(s) for s in specs]
 
-    # -- the calibration (Fig 4's, §4.2; its draws, A65) -----------------------------------------
+    # -- the calibration (Fig 4's, §4.2; its draws, A65; the complete algorithm, A71) ---------------
+    def calibration_unit(self, maze: str, seed: int | None = None, draw: int | None = None) -> tuple[int, ...]:
+        """The calibration seeds whose traditional runs give a T: evaluation ``seed``'s own (A71) or its
+        draw's block (A65); for a calibration seed, the unit it belongs to; for ``draw`` d, block d (under
+        the complete algorithm: the unit of the maze's d-th evaluation seed). Neither: the only one."""
+        p = self.protocol
+        if seed is None:
+            if draw is None:
+                if p.calibration_per_seed or p.calibration_draws != 1:
+                    raise ValueError("several calibrations: name the seed (or draw) whose T is meant")
+                draw = 0
+            return p.calibration_seeds_of(maze, p.seeds_for(maze)[draw]) if p.calibration_per_seed else p.calibration_blocks()[draw]
+        if seed in p.seeds_for(maze):
+            return p.calibration_seeds_of(maze, seed)
+        if p.calibration_per_seed:
+            i = (seed - p.calibration_start) // p.calibration_per_seed
+            if seed >= p.calibration_start and i < len(p.seeds_for(maze)):
+                return p.calibration_seeds_of(maze, p.seeds_for(maze)[i])
+        else:
+            for block in p.calibration_blocks():
+                if seed in block:
+                    return block
+        raise ValueError(f"seed {seed} is neither an evaluation nor a calibration seed of {maze}")
+
+    def calibration_spec(self, maze: str, method: str, seed: int, **overrides: Any) -> RunSpec:
+        """A run on a calibration seed: it records the Fig 4/9 signals where the seed is one of the
+        protocol's signal seeds (A63, A71)."""
+        signals = {"record_signals": True} if seed in self.protocol.signal_seeds(maze) else {}
+        return self.spec(maze, method, seed, **signals, **overrides)
+
     def calibration_arm(self, method: str, maze: str, draw: int = 0, **overrides: Any) -> list[RunResult | None]:
-        """``by_seed`` of ``method`` on calibration draw ``draw``'s seeds, in seed order. The first
-        draw's runs record the Fig 4/9 signals (``record_signals``, A63): Fig 4, Fig 9 and the
-        net_diff calibration read them."""
-        seeds = self.protocol.calibration_blocks()[draw]
-        signals = {"record_signals": True} if draw == 0 else {}
-        return self.by_seed(method, maze, seeds=seeds, **signals, **overrides)
+        """``method``'s runs on calibration draw ``draw``'s seeds (``draw`` 0: the signal seeds, whose
+        runs record the Fig 4/9 signals, A63), in seed order; a lazy method takes each seed's own T."""
+        p = self.protocol
+        seeds = p.signal_seeds(maze) if draw == 0 else self.calibration_unit(maze, draw=draw)
+        specs = [self.calibration_spec(maze, method, s, **self.method_overrides(method, maze, seed=s, **overrides))
+                 for s in seeds]  # fmt: skip
+        return self.results_of(specs, f"{maze} {method} calibration")
+
+    def _unit_runs(self, maze: str, unit: Sequence[int], **overrides: Any) -> list[RunResult]:
+        specs = [self.calibration_spec(maze, "traditional", s, **overrides) for s in unit]
+        return [r for r in self.results_of(specs, f"{maze} calibration") if r is not None]
 
     def calibration_runs(self, maze: str, draw: int = 0, **overrides: Any) -> list[RunResult]:
         """The traditional runs of calibration draw ``draw``'s seeds, which its T is read from."""
-        return [r for r in self.calibration_arm("traditional", maze, draw, **overrides) if r is not None]
+        return self._unit_runs(maze, self.calibration_unit(maze, draw=draw), **overrides)
+
+    def _unit_threshold(self, maze: str, unit: Sequence[int], signal: str = "td_loss", **overrides: Any) -> float:
+        key = repr((maze, signal, tuple(unit), sorted(overrides.items())))
+        if key not in self._calibrated:
+            self._calibrated[key] = calibrate_threshold(self._unit_runs(maze, unit, **overrides), signal)["T"]
+        return float(self._calibrated[key])
 
     def threshold(self, maze: str, signal: str = "td_loss", draw: int = 0, **overrides: Any) -> float:
         """T for ``maze`` from calibration draw ``draw``: calibrated on its traditional runs' record of
         the lazy ``signal`` (with ``overrides`` applied to those runs, as an ablation variant needs)."""
-        key = repr((maze, signal, draw, sorted(overrides.items())))
-        if key not in self._calibrated:
-            runs = self.calibration_runs(maze, draw, **overrides)
-            self._calibrated[key] = calibrate_threshold(runs, signal)["T"]
-        return self._calibrated[key]
+        return self._unit_threshold(maze, self.calibration_unit(maze, draw=draw), signal, **overrides)
+
+    def threshold_of(self, maze: str, seed: int, signal: str = "td_loss", **overrides: Any) -> float:
+        """T for evaluation (or calibration) ``seed`` of ``maze``: its calibration unit's (A65, A71)."""
+        return self._unit_threshold(maze, self.calibration_unit(maze, seed=seed), signal, **overrides)
 
     def thresholds(self, maze: str) -> list[float]:
-        """T of every calibration draw of ``maze``, in draw order."""
-        return [self.threshold(maze, draw=d) for d in range(self.protocol.calibration_draws)]
+        """T of every calibration draw of ``maze`` (under the complete algorithm, of every evaluation seed)."""
+        p = self.protocol
+        if p.calibration_per_seed:
+            return [self.threshold_of(maze, s) for s in p.seeds_for(maze)]
+        return [self.threshold(maze, draw=d) for d in range(p.calibration_draws)]
+
+    def pooled_threshold(self, maze: str) -> float:
+        """T from every calibration run of ``maze``'s pool together (the sensitivity row of A71)."""
+        return self._unit_threshold(maze, self.protocol.calibration_pool(maze))
 
     def draw_of(self, maze: str, seed: int | None) -> int:
-        """The calibration draw ``seed`` takes its T from (``seed`` None: the only draw)."""
+        """The calibration draw ``seed`` takes its T from (``seed`` None: the only draw); under the
+        complete algorithm an evaluation seed's own index (its unit is its own, A71)."""
+        p = self.protocol
         if seed is None:
-            if self.protocol.calibration_draws != 1:
-                raise ValueError(f"{self.protocol.calibration_draws} calibration draws: name the seed whose T is meant")
+            if p.calibration_draws != 1 or p.calibration_per_seed:
+                raise ValueError(f"{p.calibration_draws} calibration draws: name the seed whose T is meant")
             return 0
-        if seed in self.protocol.seeds_for(maze):
-            return self.protocol.draw_of(maze, seed)
-        for d, block in enumerate(self.protocol.calibration_blocks()):
-            if seed in block:
-                return d  # a calibration seed: its own draw's T
-        raise ValueError(f"seed {seed} is neither an evaluation nor a calibration seed of {maze}")
+        if seed in p.seeds_for(maze):
+            return p.seeds_for(maze).index(seed) if p.calibration_per_seed else p.draw_of(maze, seed)
+        if not p.calibration_per_seed:
+            for d, block in enumerate(p.calibration_blocks()):
+                if seed in block:
+                    return d  # a calibration seed: its own draw's T
+        unit = self.calibration_unit(maze, seed=seed)
+        return (unit[0] - p.calibration_start) // p.calibration_per_seed
 
     def method_overrides(
         self, method: str, maze: str, *, seed: int | None = None, draw: int | None = None, t_factor: float = 1.0,
@@ -183,20 +264,20 @@ class Context:
     ) -> dict[str, Any]:  # fmt: skip
         """The overrides of ``method``'s arm on ``maze`` for ``seed`` (or calibration ``draw``):
         ``common`` (an ablation variant's; its ``lazy.*`` keys reach the lazy methods only) plus, for
-        the lazy methods, T of the seed's calibration draw under the same overrides (Fig 4), times
-        ``t_factor`` (the dose-response of the why, A68)."""
+        the lazy methods, the T of the seed's calibration (its draw's, A65, or its own, A71) under the
+        same overrides (Fig 4), times ``t_factor`` (the dose-response of the why, A68)."""
         base = {k: v for k, v in common.items() if not k.startswith("lazy.")}
-        if method not in ("lazy", "combined"):
+        if method not in LAZY_METHODS:
             return base  # the lazy settings do not touch these arms, which keeps their runs shared
         signal = common.get("lazy.signal", "td_loss")
-        d = self.draw_of(maze, seed) if draw is None else draw
-        return {**common, "lazy.threshold": round(t_factor * self.threshold(maze, signal, d, **base), 6)}
+        unit = self.calibration_unit(maze, seed=seed, draw=draw)
+        return {**common, "lazy.threshold": round(t_factor * self._unit_threshold(maze, unit, signal, **base), 6)}
 
     def arm_specs(self, method: str, maze: str, *, followed: bool = False, t_factor: float = 1.0,
                   **common: Any) -> list[RunSpec]:  # fmt: skip
         """One spec per evaluation seed of ``maze``: ``method`` with each seed's
         :meth:`method_overrides` (and, ``followed``, the budgets of the arms followed to the horizon)."""
-        extra = self.follow_budget if followed and method in ("lazy", "combined") else {}
+        extra = self.follow_budget if followed and method in LAZY_METHODS else {}
         return [
             self.spec(maze, method, s, **self.method_overrides(method, maze, seed=s, t_factor=t_factor, **common), **extra)
             for s in self.protocol.seeds_for(maze)
@@ -205,6 +286,80 @@ class Context:
     def arm(self, method: str, maze: str, **common: Any) -> list[RunResult | None]:
         """The runs of ``method`` on ``maze`` (:meth:`arm_specs`), in seed order."""
         return self.results_of(self.arm_specs(method, maze, **common), f"{maze} {method}")
+
+    # -- the tuned fixed schedule (A73), the A/A control (A72), the pooled-T row (A71) --------------
+    def follow_budget_for(self, train_every: int = 1) -> dict[str, int]:
+        """The budgets of a fixed-interval arm followed to the horizon: ``claims.follow_factor(N)`` ×
+        the scale's env steps and episodes (A73); N = 1 needs none (its budget costs the horizon)."""
+        from paper_repro.study.claims import follow_factor
+
+        if train_every == 1:
+            return {}
+        f = follow_factor(train_every)
+        return {"max_env_steps": f * self.budget, "max_episodes": f * self._traditional_config.max_episodes}
+
+    def fixed_overrides(self, train_every: int) -> dict[str, int]:
+        """The overrides of a fixed interval ``train_every`` followed to the horizon (A73)."""
+        return {"train_every": train_every, **self.follow_budget_for(train_every)} if train_every != 1 else {}
+
+    def fixed_spec(self, maze: str, method: str, seed: int, train_every: int) -> RunSpec:
+        """``method`` (traditional or norep) every ``train_every`` steps, followed to the horizon (A73)."""
+        return self.spec(maze, method, seed, **self.fixed_overrides(train_every))
+
+    def grid_spec(self, maze: str, train_every: int, seed: int) -> RunSpec:
+        """The tuning grid's arm N on tuning ``seed`` (A73); N = 1 is the seed's calibration run."""
+        if train_every == 1:
+            return self.calibration_spec(maze, "traditional", seed)
+        return self.fixed_spec(maze, "traditional", seed, train_every)
+
+    def tuning(self, maze: str) -> dict[str, Any]:
+        """The tuned fixed schedule of ``maze`` (A73): the tuning seeds, and per ρ the mean restricted
+        compute to solve of every grid arm on them and N*, the smallest (a tie: the smaller N)."""
+        from paper_repro.study.claims import RHOS, TUNING_GRID
+        from paper_repro.study.endpoints import compute_to_solve
+
+        key = repr(("tuning", maze))
+        if key not in self._calibrated:
+            seeds = self.protocol.tuning_pool(maze)
+            runs = {n: [r for r in self.results_of([self.grid_spec(maze, n, s) for s in seeds], f"{maze} tuning N={n}")
+                        if r is not None] for n in TUNING_GRID}  # fmt: skip
+            out: dict[str, Any] = {"seeds": list(seeds), "grid": list(TUNING_GRID)}
+            for name, rho in RHOS.items():
+                means = {n: sum(compute_to_solve(r, rho, self.budget)[0] for r in rs) / len(rs)
+                         for n, rs in runs.items() if rs}  # fmt: skip
+                out[name] = {"mean_compute": {str(n): v for n, v in means.items()},
+                             "n_star": min(means, key=lambda n: (means[n], n))}  # fmt: skip
+            self._calibrated[key] = out
+        return self._calibrated[key]
+
+    def n_star(self, maze: str, rho: str) -> int:
+        """N* of ``maze`` at cost ratio ``rho`` (a key of ``claims.RHOS``; A73)."""
+        return int(self.tuning(maze)[rho]["n_star"])
+
+    def tuned_specs(self, arm: str, maze: str, rho: str) -> list[RunSpec]:
+        """The evaluation seeds' runs of a tuned arm (A73): ``fixed`` (traditional every N*) or
+        ``norep_fixed`` (no repetition every N*), followed to the horizon."""
+        method = {"fixed": "traditional", "norep_fixed": "norep"}[arm]
+        n = self.n_star(maze, rho)
+        return [self.fixed_spec(maze, method, s, n) for s in self.protocol.seeds_for(maze)]
+
+    def tuned(self, arm: str, maze: str, rho: str) -> list[RunResult | None]:
+        return self.results_of(self.tuned_specs(arm, maze, rho), f"{maze} {arm} N*")
+
+    def aa_specs(self, maze: str) -> list[RunSpec]:
+        """The A/A control (A72): traditional on the seed's other exploration and replay streams."""
+        return [self.spec(maze, "traditional", s, stream=1) for s in self.protocol.seeds_for(maze)]
+
+    def aa(self, maze: str) -> list[RunResult | None]:
+        return self.results_of(self.aa_specs(maze), f"{maze} A/A")
+
+    def pooled_t_specs(self, maze: str) -> list[RunSpec]:
+        """Lazy followed to the horizon at the set's pooled T (the sensitivity row of A71)."""
+        t = round(self.pooled_threshold(maze), 6)
+        return [self.spec(maze, "lazy", s, **{"lazy.threshold": t}, **self.follow_budget) for s in self.protocol.seeds_for(maze)]
+
+    def pooled_t(self, maze: str) -> list[RunResult | None]:
+        return self.results_of(self.pooled_t_specs(maze), f"{maze} lazy at the pooled T")
 
     def matched_interval(self, method: str, maze: str, draw: int = 0) -> int:
         """The control arm's N for ``method`` (lazy or combined) on ``maze`` and calibration draw
@@ -335,20 +490,32 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
     if args.seeds is not None:
         protocol = replace(protocol, seeds=tuple(args.seeds))
     if getattr(args, "calibration_seeds", None) is not None:
+        if protocol.calibration_per_seed:  # each seed's own k from the first given (A71)
+            cal, k = tuple(args.calibration_seeds), protocol.calibration_per_seed
+            need = k * max(len(protocol.seeds_for(m)) for m in protocol.mazes)
+            if len(cal) < need or cal != tuple(range(cal[0], cal[0] + len(cal))):
+                raise ValueError(
+                    f"the {protocol.name} scale gives each evaluation seed its own {k} calibration seeds (A71): "
+                    f"--calibration-seeds must be a range of at least {need} consecutive seeds"
+                )
         cal = tuple(args.calibration_seeds)  # in the scale's draws, or the most that split them evenly
-        draws = max(d for d in range(1, protocol.calibration_draws + 1) if len(cal) % d == 0)
-        protocol = replace(protocol, calibration_seeds=cal, calibration_draws=draws)
-    overlap = sorted(set(protocol.seeds) & set(protocol.calibration_seeds))
+        if protocol.calibration_per_seed:
+            protocol = replace(protocol, calibration_seeds=cal, calibration_start=cal[0])
+        else:
+            draws = max(d for d in range(1, protocol.calibration_draws + 1) if len(cal) % d == 0)
+            protocol = replace(protocol, calibration_seeds=cal, calibration_draws=draws)
+    if args.mazes is not None:
+        protocol = replace(protocol, mazes=tuple(args.mazes))
+    calibration = sorted({c for m in protocol.mazes for c in protocol.calibration_pool(m)})
+    overlap = sorted(set(protocol.seeds) & set(calibration))
     if overlap and not getattr(args, "double_dip", False):
         raise ValueError(
             f"calibration seeds overlap the evaluation seeds (e.g. {overlap[0]}): T would be fitted on the "
             "runs it is compared on; choose disjoint --seeds and --calibration-seeds"
         )
-    if args.mazes is not None:
-        protocol = replace(protocol, mazes=tuple(args.mazes))
     kwargs = sweep_kwargs(args)
     ResultStore(kwargs["results_dir"], writable=not offline)
-    check_layouts(protocol.mazes, (*protocol.seeds, *protocol.calibration_seeds))
+    check_layouts(protocol.mazes, (*protocol.seeds, *calibration))
     figures_dir = getattr(args, "figures_dir", None)
     if figures_dir is None:
         figures_dir = FIGURES if is_full(protocol) else Path(kwargs["results_dir"]) / "figures"

@@ -61,14 +61,24 @@ _FLOATS = {"t_factor", "threshold", "train_rate", "wall_time_s", "eval_time_s"}
 # ---------------------------------------------------------------------------------- the rows
 def _arms(ctx: Any) -> Iterable[tuple[str, str, float, list[RunResult | None]]]:
     """(arm, maze, T factor, runs in seed order) of every arm ``primary_endpoints`` reads."""
-    from paper_repro.study.claims import PRIMARY_METHODS
+    from paper_repro.study.claims import PRIMARY_METHODS, RHOS
     from paper_repro.study.scales import MAZE_IDS, WHY_MAZE
 
-    mazes = [m for m in ctx.protocol.mazes if m in MAZE_IDS]
+    p = ctx.protocol
+    mazes = [m for m in p.mazes if m in MAZE_IDS]
+    paper = getattr(p, "arm_set", "paper") == "paper"
     for maze in mazes:
-        for method in ("traditional", *PRIMARY_METHODS):
+        for method in ("traditional", *PRIMARY_METHODS) if paper else ("lazy",):
             yield f"followed.{method}", maze, 1.0, ctx.followed(method, maze)
         yield "yoked", maze, 1.0, ctx.yoked(maze)
+        if paper and getattr(p, "tuning_seeds", 0):
+            for rho in RHOS:
+                for arm in ("fixed", "norep_fixed"):
+                    yield f"tuned.{arm}.{rho}", maze, 1.0, ctx.tuned(arm, maze, rho)
+        if paper and maze in getattr(p, "aa_mazes", ()):
+            yield "aa", maze, 1.0, ctx.aa(maze)
+        if paper and getattr(p, "pooled_t", False):
+            yield "pooled_t", maze, 1.0, ctx.pooled_t(maze)
     if WHY_MAZE in mazes:
         for f in ctx.protocol.why_factors:
             yield "followed.lazy", WHY_MAZE, f, ctx.followed("lazy", WHY_MAZE, f)
@@ -199,6 +209,11 @@ class _Protocol:
     seeds: dict[str, tuple[int, ...]]
     why_factors: tuple[float, ...]
     n_resamples: int
+    calibration_per_seed: int = 0
+    tuning_seeds: int = 0
+    aa_mazes: tuple[str, ...] = ()
+    pooled_t: bool = False
+    arm_set: str = "paper"
 
     def seeds_for(self, maze: str) -> tuple[int, ...]:
         return self.seeds[maze]
@@ -224,7 +239,10 @@ class TableSource:
         mazes = tuple(self.summary["mazes"])
         seeds = {m: tuple(s for s in self.summary["seeds"] if any(r["maze"] == m and r["seed"] == s for r in self.rows))
                  for m in mazes}  # fmt: skip
-        self.protocol = _Protocol(mazes, seeds, why, n_resamples)
+        newer = {k: declared[k] for k in ("calibration_per_seed", "tuning_seeds", "pooled_t", "arm_set") if k in declared}
+        if "aa_mazes" in declared:
+            newer["aa_mazes"] = tuple(declared["aa_mazes"])
+        self.protocol = _Protocol(mazes, seeds, why, n_resamples, **newer)
         self.budget = int(dict(self.summary["protocol"]["overrides"]).get("max_env_steps", 300_000))
         self._runs: dict[tuple[str, str, float], dict[int, _Run]] = {}
         self._draw: dict[tuple[str, int], int] = {}
@@ -242,6 +260,21 @@ class TableSource:
     def followed(self, method: str, maze: str, t_factor: float = 1.0) -> list[Any]:
         return self._arm(f"followed.{method}", maze, t_factor)
 
+    def tuned(self, arm: str, maze: str, rho: str) -> list[Any]:
+        return self._arm(f"tuned.{arm}.{rho}", maze, 1.0)
+
+    def n_star(self, maze: str, rho: str) -> int:
+        return int(self.summary["tuning"][maze][rho]["n_star"])
+
+    def aa(self, maze: str) -> list[Any]:
+        return self._arm("aa", maze, 1.0)
+
+    def pooled_t(self, maze: str) -> list[Any]:
+        return self._arm("pooled_t", maze, 1.0)
+
+    def pooled_threshold(self, maze: str) -> float:
+        return float(self.summary["calibration"]["pooled_threshold"][maze])
+
     def yoked(self, maze: str, t_factor: float = 1.0) -> list[Any]:
         return self._arm("yoked", maze, t_factor)
 
@@ -257,10 +290,21 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
-_COMPARED = ("ours", "ci_low", "ci_high", "n", "direction", "size", "equivalence", "verdict")
+_NUMBERS = ("ours", "ci_low", "ci_high", "n")
+_COMPARED = (*_NUMBERS, "direction", "size", "equivalence", "verdict")
 
 
-def _compare(name: str, got: dict[str, Any], committed: dict[str, Any], claims: Iterable[str]) -> list[str]:
+def _labels_comparable(summary: dict[str, Any], key: str = "claims_registry") -> bool:
+    """Whether ``summary``'s labels were decided by the registry in force now: a label decided by an
+    earlier registry (a rule declared since, before its rerun) is not recompared, its numbers are."""
+    from paper_repro.store.provenance import registry_hash
+
+    return summary.get(key) == registry_hash()
+
+
+def _compare(
+    name: str, got: dict[str, Any], committed: dict[str, Any], claims: Iterable[str], *, labels: bool = True
+) -> list[str]:
     bad = []
     for cid in claims:
         if cid not in committed["claims"]:
@@ -269,10 +313,59 @@ def _compare(name: str, got: dict[str, Any], committed: dict[str, Any], claims: 
         if cid not in got:
             bad.append(f"{name}: {cid} was not recomputed from the table")
             continue
-        for key in _COMPARED:
+        for key in _COMPARED if labels else _NUMBERS:
             x, y = got[cid].get(key), committed["claims"][cid].get(key)
             if not _same(x, y):
                 bad.append(f"{name}: {cid} {key} recomputed {x!r}, committed {y!r}")
+        mine, theirs = got[cid].get("details") or {}, committed["claims"][cid].get("details") or {}
+        for key in _DETAILS if labels else _DETAILS_NUMBERS:
+            x, y = _dig(mine, key), _dig(theirs, key)
+            if y is not None and not _deep_same(x, y):
+                bad.append(f"{name}: {cid} details.{key} recomputed {x!r}, committed {y!r}")
+    return bad
+
+
+#: The details of the first screen compared too: the sensitivity readings, the log-rank test, P(solves
+#: sooner), and (with the labels) the Monte-Carlo agreement of the bootstrap seeds.
+_DETAILS_NUMBERS = ("sensitivity", "logrank", "p_faster")
+_DETAILS = (*_DETAILS_NUMBERS, "monte_carlo.agreement")
+
+
+def _dig(d: dict[str, Any], dotted: str) -> Any:
+    for part in dotted.split("."):
+        if not isinstance(d, dict):
+            return None
+        d = d.get(part)  # type: ignore[assignment]
+    return d
+
+
+def _deep_same(a: Any, b: Any) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_deep_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_deep_same(x, y) for x, y in zip(a, b, strict=True))
+    return _same(a, b)
+
+
+def _check_thresholds(name: str, rows: list[dict[str, Any]], summary: dict[str, Any]) -> list[str]:
+    """Under the complete algorithm (A71): every lazy evaluation run of the table at T × 1 ran with the T
+    the summary records for its seed, calibrated on the seeds the summary names for it."""
+    per_seed = (summary.get("calibration") or {}).get("per_seed")
+    if not per_seed:
+        return []
+    declared = summary.get("protocol") or {}
+    k, start = declared.get("calibration_per_seed"), declared.get("calibration_start")
+    bad = []
+    for maze, seeds in per_seed.items():
+        t_of = {int(x["seed"]): float(x["threshold"]) for x in seeds}
+        for i, x in enumerate(seeds):
+            if k and start is not None and list(x["calibration_seeds"]) != list(range(start + k * i, start + k * (i + 1))):
+                bad.append(f"{name}: {maze} seed {x['seed']} names calibration seeds {x['calibration_seeds']}, not its own (A71)")
+        for r in rows:
+            if r["maze"] == maze and r["arm"] in ("followed.lazy", "followed.combined") and r["t_factor"] == 1.0:
+                t = t_of.get(int(r["seed"]))
+                if t is None or r["threshold"] is None or not math.isclose(float(r["threshold"]), round(t, 6), abs_tol=1e-12):
+                    bad.append(f"{name}: {maze} seed {r['seed']} {r['arm']} ran at T {r['threshold']}, its calibration gives {t}")
     return bad
 
 
@@ -296,6 +389,8 @@ def verify(root: Path = REPO_ROOT, *, progress: bool = True) -> list[str]:
 
     data, expectations = root / "data", root / "expectations"
     bad = check_manifest(data)
+    if bad:
+        return bad  # a table that is not the committed one is not read (its bytes may not even decompress)
     recomputed: dict[str, dict[str, Any]] = {}
     for scale, name in SUMMARIES.items():
         table = data / f"{scale}.csv.gz"
@@ -303,10 +398,16 @@ def verify(root: Path = REPO_ROOT, *, progress: bool = True) -> list[str]:
             bad.append(f"{table} is missing")
             continue
         committed = json.loads((expectations / name).read_text())
-        got = recompute(read_table(table), committed)
+        rows = read_table(table)
+        bad += _check_thresholds(name, rows, committed)
+        got = recompute(rows, committed)
         if progress:
             print(f"{name}: {len(got)} claims recomputed from {table.name}")
-        bad += _compare(name, got, committed, got)
+        same = _labels_comparable(committed)
+        if progress and not same:
+            print(f"{name}: decided under registry {committed.get('claims_registry')}, not the current one: "
+                  "its numbers are compared, its labels are not (they predate the rules declared since)")  # fmt: skip
+        bad += _compare(name, got, committed, got, labels=same)
         recomputed[scale] = {**committed, "claims": {**committed["claims"], **got}}
     name, a, b = POOLED
     if a in recomputed and b in recomputed:
@@ -314,7 +415,7 @@ def verify(root: Path = REPO_ROOT, *, progress: bool = True) -> list[str]:
         got = pool(recomputed[a], recomputed[b], n_resamples=committed.get("n_resamples", 19_999))
         if progress:
             print(f"{name}: {len(got['claims'])} claims pooled from the two recomputed sets")
-        bad += _compare(name, got["claims"], committed, got["claims"])
+        bad += _compare(name, got["claims"], committed, got["claims"], labels=_labels_comparable(committed, "registry_now"))
     return bad
 
 

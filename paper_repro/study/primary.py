@@ -19,17 +19,19 @@ import numpy as np
 
 from paper_repro.stats import survival
 from paper_repro.store.result import RunResult
-from paper_repro.study.claims import CLAIMS as REGISTRY
 from paper_repro.study.claims import (
+    AA_ENDPOINTS,
     INFORMATIVE_SUCCESS,
     MONTE_CARLO_SEEDS,
     NO_LOSS_FAMILIES,
     PRIMARY_ENDPOINTS,
     PRIMARY_METHODS,
     RHOS,
+    VS_TUNED,
     WHY_POINTS,
     Measurement,
 )
+from paper_repro.study.claims import CLAIMS as REGISTRY
 from paper_repro.study.endpoints import (
     ENDPOINT_FUNCTIONS,
     PairedClaim,
@@ -46,7 +48,7 @@ from paper_repro.study.verdicts import p_faster_censored
 __all__ = ["ARMS", "CLAIM_PREFIXES", "arm_values", "mazes_of", "primary_claims"]
 
 #: The claims :func:`primary_claims` measures: their ids start so.
-CLAIM_PREFIXES = ("primary.", "ctrl.yoked.", "why.")
+CLAIM_PREFIXES = ("primary.", "ctrl.yoked.", "why.", "ctrl.aa.", "sens.pooled_T.")
 ARMS = ("traditional", *PRIMARY_METHODS)
 _MISSING = (math.nan, False, False)
 Arms = dict[str, tuple[list[RunResult | None], list[RunResult | None]]]
@@ -74,8 +76,9 @@ def _maze_details(
     capped-vs-capped ties."""
     (b, eb, hb), (t, et, ht) = arm_values(base, fn, ctx.budget), arm_values(treat, fn, ctx.budget)
     seeds = list(ctx.protocol.seeds_for(maze))
-    values: dict[str, Any] = {"seeds": seeds, "baseline": b.tolist(), "treatment": t.tolist(),
-                              "draws": [ctx.draw_of(maze, s) for s in seeds]}  # fmt: skip
+    values: dict[str, Any] = {"seeds": seeds, "baseline": b.tolist(), "treatment": t.tolist()}
+    if not getattr(ctx.protocol, "calibration_per_seed", 0):  # the draws a two-level bootstrap resamples (A65)
+        values["draws"] = [ctx.draw_of(maze, s) for s in seeds]
     out: dict[str, Any] = {"values": values}
     if censored:
         values["baseline_solved"], values["treatment_solved"] = eb.tolist(), et.tolist()
@@ -111,8 +114,10 @@ def _family(
     for maze, (base, treat) in arms.items():
         d = _maze_details(ctx, maze, base, treat, fn, censored)
         v = d["values"]
+        draws = {maze: v["draws"]} if "draws" in v else None  # none under the complete algorithm (A71)
         claim, kept = paired_claim(f"{prefix}.{MAZE_IDS[maze]}", {maze: (v["baseline"], v["treatment"])},
-                                   draws={maze: v["draws"]}, kind=kind, family_size=family_size)  # fmt: skip
+                                   draws=draws, kind=kind, family_size=family_size)  # fmt: skip
+        d["dropped"] = [{"seed": s, "reason": why} for s, why in _dropped(base, treat, v["seeds"]) if why]
         per_maze[maze] = (d, claim, kept[maze])
     horizon = {m: compute_horizon(rho, ctx.budget, _c3(arms[m])) for m in arms} if rho is not None else {}
 
@@ -149,11 +154,41 @@ def _c3(pair: tuple[list[RunResult | None], list[RunResult | None]]) -> int:
     return next(r.config.learning_starts for arm in pair for r in arm if r is not None)
 
 
+def _dropped(base: list[RunResult | None], treat: list[RunResult | None], seeds: list[int]) -> list[tuple[int, str | None]]:
+    """Per seed, why its pair is left out of a claim (None: it is not): a missing run, or a yoked
+    control that has no rate to train at (its lazy run solved before any update)."""
+    out: list[tuple[int, str | None]] = []
+    for s, b, t in zip(seeds, base, treat, strict=True):
+        if b is not None and t is not None:
+            out.append((s, None))
+            continue
+        reason = "a run failed or is missing"
+        lazy = t if b is None else None
+        if lazy is not None and b is None and (rate := realised_rate(lazy)) == rate and rate <= 0:
+            reason = (f"its lazy run solved at env step {lazy.counters['solved_step']} with 0 updates: no rate for "
+                      "the yoked control to train at")  # fmt: skip
+        elif lazy is not None and b is None and realised_rate(lazy) != realised_rate(lazy):
+            reason = "its lazy run solved before C3 stored transitions: no rate for the yoked control to train at"
+        out.append((s, reason))
+    return out
+
+
+def _tuned_runs(ctx: Source, arm: str, maze: str, rho: str) -> list[RunResult | None]:
+    """The runs of a comparison arm of the tuned fixed schedule (``claims.VS_TUNED``, A73)."""
+    if arm in PRIMARY_METHODS:
+        return ctx.followed(arm, maze)
+    return ctx.tuned(arm, maze, rho)
+
+
 def primary_claims(ctx: Source) -> list[Measurement]:
-    """Every primary claim, yoked control and why claim of the source, estimated (labels not yet decided)."""
+    """Every primary claim, yoked control and why claim of the source, and (where the protocol runs
+    them) the tuned fixed schedule's, the A/A control's and the pooled-T row's, estimated (labels not
+    yet decided)."""
     mazes = mazes_of(ctx)
+    p = ctx.protocol
     planned: list[tuple[PairedClaim, dict[str, Any]]] = []
-    for endpoint in PRIMARY_ENDPOINTS:
+    paper = getattr(p, "arm_set", "paper") == "paper"
+    for endpoint in PRIMARY_ENDPOINTS if paper else ():
         fn, kind = ENDPOINT_FUNCTIONS[endpoint]
         size = sum(1 for c in REGISTRY.values() if c.family == endpoint)
         censored = endpoint.startswith(("compute.", "updates", "env_steps"))
@@ -162,6 +197,36 @@ def primary_claims(ctx: Source) -> list[Measurement]:
             arms = {m: (ctx.followed("traditional", m), ctx.followed(method, m)) for m in mazes}
             planned += _family(ctx, f"primary.{endpoint}.{method}", arms, fn, kind, censored, size, rho=rho,
                                family=endpoint)  # fmt: skip
+    if paper and getattr(p, "tuning_seeds", 0):  # A73
+        size = sum(1 for c in REGISTRY.values() if c.family == "vs_tuned.rho2")
+        for r, rho in RHOS.items():
+            fn = lambda x, b, rho=rho: compute_to_solve(x, rho, b)  # noqa: E731
+            for comp, (_, treat, base) in VS_TUNED.items():
+                arms = {m: (_tuned_runs(ctx, base, m, r), _tuned_runs(ctx, treat, m, r)) for m in mazes}
+                got = _family(ctx, f"primary.vs_tuned.{r}.{comp}", arms, fn, "relative", True, size, rho=rho)
+                for _, d in got:
+                    d["n_star"] = {m: ctx.n_star(m, r) for m in (d.get("mazes") or mazes)}
+                planned += got
+    aa = [m for m in getattr(p, "aa_mazes", ()) if m in mazes] if paper else []
+    if aa:  # A72
+        size = sum(1 for c in REGISTRY.values() if c.family == "ctrl.aa")
+        for endpoint in AA_ENDPOINTS:
+            fn, kind = ENDPOINT_FUNCTIONS[endpoint]
+            censored = endpoint.startswith(("compute.", "updates", "env_steps"))
+            rho = RHOS[endpoint.split(".")[1]] if endpoint.startswith("compute.") else None
+            arms = {m: (ctx.followed("traditional", m), ctx.aa(m)) for m in aa}
+            planned += _family(ctx, f"ctrl.aa.{endpoint}", arms, fn, kind, censored, size, rho=rho, family=endpoint,
+                               mean=False)  # fmt: skip
+    if paper and getattr(p, "pooled_t", False):  # the sensitivity row of A71
+        for r, rho in RHOS.items():
+            fn = lambda x, b, rho=rho: compute_to_solve(x, rho, b)  # noqa: E731
+            arms = {m: (ctx.followed("traditional", m), ctx.pooled_t(m)) for m in mazes}
+            got = _family(ctx, f"sens.pooled_T.{r}.lazy", arms, fn, "relative", True, 1, rho=rho)
+            for claim, d in got:
+                m = next((k for k in mazes if claim.claim.endswith("." + MAZE_IDS[k])), None)
+                if m is not None:
+                    d["pooled_threshold"] = ctx.pooled_threshold(m)
+            planned += got
     for r, rho in RHOS.items():
         arms = {m: (ctx.yoked(m), ctx.followed("lazy", m)) for m in mazes}
         got = _family(ctx, f"ctrl.yoked.{r}", arms, lambda x, b, rho=rho: compute_to_solve(x, rho, b), "relative", True, 1)
@@ -171,7 +236,7 @@ def primary_claims(ctx: Source) -> list[Measurement]:
                 d["rate_ratio"] = _rate_ratio(*arms[maze])
         planned += got
     if WHY_MAZE in mazes and ctx.protocol.why_factors:
-        size = sum(1 for c in REGISTRY.values() if c.family == "why")
+        size = 1  # labelled by the 95 % CI, like the yoked control (A74)
         for r, rho in RHOS.items():
             for name, factor in WHY_POINTS.items():
                 arms = {WHY_MAZE: (ctx.yoked(WHY_MAZE, factor), ctx.followed("lazy", WHY_MAZE, factor))}

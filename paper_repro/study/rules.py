@@ -54,6 +54,14 @@ Rules (``Claim.rule``; parameters in ``Claim.params``):
     A claim the paper implies but does not measure (the matched controls): ``reproduced`` if the CI
     lies below 0; ``not reproduced`` if it lies above 0 or inside [-tol, tol] (equivalence: no
     difference worth the name); else ``inconclusive``.
+``yoked``
+    The yoked control and the why (A74): ``adaptive faster`` / ``control faster`` where the 95 % CI
+    excludes 0, ``equivalent`` where it lies inside ± the claim's tolerance (``claims.WHY_MARGIN``),
+    else ``undetermined``, with the minimum detectable effect in ``mde``.
+``interval95``
+    A sensitivity row (A71): the direction of its 95 % CI, no Holm.
+``interval``
+    A claim with a family (primary, ``ctrl.aa``): labelled by :func:`decide_families`.
 """
 
 from __future__ import annotations
@@ -68,7 +76,7 @@ from paper_repro.study.claims import (
     BORDERLINE,
     CLAIMS,
     FAMILY_ALPHA,
-    NO_LOSS_FAMILIES,
+    INFORMATIVE_SUCCESS,
     NOT_INFORMATIVE,
     SB3_ALPHA,
     Claim,
@@ -80,6 +88,7 @@ __all__ = [
     "decide",
     "decide_families",
     "family_labels",
+    "minimum_detectable_effect",
     "monte_carlo_labels",
     "sb3_labels",
     "sb3_level",
@@ -248,20 +257,39 @@ def _interval(c: Claim, m: Measurement) -> str:
     return "pending"
 
 
-def _yoked(c: Claim, m: Measurement) -> str:
-    """The yoked control: ``adaptive faster`` (95 % CI below 0), ``control faster`` (above), else
-    ``no difference detected`` (no equivalence zone is claimed: A55); under every bootstrap seed of
-    ``details.monte_carlo.ci`` (A64), ``borderline`` where they differ."""
+def _per_seed_label(m: Measurement, label: Callable[[tuple[float, float]], str]) -> str:
+    """``label`` of the 95 % CI under every bootstrap seed of ``details.monte_carlo.ci`` (A64):
+    the label all seeds give, else ``borderline``; the record of what they gave in the details."""
     cis = (m.details.get("monte_carlo") or {}).get("ci") or [(m.ci_low, m.ci_high)]
-    got = [yoked_label(tuple(ci)) for ci in cis]
+    got = [label(tuple(ci)) for ci in cis]
     if "monte_carlo" in m.details:
         m.details["monte_carlo"].update(bootstrap_seeds=len(got), agreement=max(got.count(g) for g in got) / len(got),
                                         labels={"verdict": {g: got.count(g) for g in dict.fromkeys(got)}})  # fmt: skip
     return got[0] if len(set(got)) == 1 else BORDERLINE
 
 
+def _yoked(c: Claim, m: Measurement) -> str:
+    """The yoked control and the why (A74): :func:`yoked_label` of the 95 % CI with the claim's
+    equivalence margin (its ``tolerance``), under every bootstrap seed (A64); ``mde`` = the change
+    the CI detects with 80 % power, (z 0.975 + z 0.80) × the bootstrap standard error."""
+    if m.mde is None and _fin(m.details.get("standard_error")):
+        m.mde = minimum_detectable_effect(float(m.details["standard_error"]))
+    within = m.details.get("success_within") or {}
+    shares = [within.get(k) for k in ("baseline", "treatment")]
+    if all(_fin(x) for x in shares) and min(shares) < INFORMATIVE_SUCCESS:  # too few solve to compare (A74)
+        return NOT_INFORMATIVE
+    margin = c.tolerance if c.tolerance is not None else 0.0
+    return _per_seed_label(m, lambda ci: yoked_label(ci, margin))
+
+
+def _interval95(c: Claim, m: Measurement) -> str:
+    """A sensitivity row (A71): the direction of its 95 % CI (no Holm), under every bootstrap seed."""
+    return _per_seed_label(m, lambda ci: labels.direction(ci) if all(_fin(x) for x in ci) else "inconclusive")
+
+
 RULES["interval"] = _interval
 RULES["yoked"] = _yoked
+RULES["interval95"] = _interval95
 
 
 def decide(m: Measurement) -> str:
@@ -297,7 +325,7 @@ def family_labels(rows: dict[str, dict[str, Any]], alpha: float = FAMILY_ALPHA) 
         direction = ("decrease" if r["estimate"] < 0 else "increase") if tested[cid]["reject"] and _fin(r["estimate"]) else labels.UNDETERMINED
         lo, hi = r.get("ci_family") or (math.nan, math.nan)
         size = equivalence = None
-        if c.family in NO_LOSS_FAMILIES:
+        if "margin" in dict(c.params):  # a no-loss claim (A57, A67; the A/A control's too, A72)
             margin = c.param("margin")
             if not r.get("informative", True):
                 equivalence = NOT_INFORMATIVE
@@ -377,13 +405,29 @@ def decide_families(measurements: list[Measurement], alpha: float = FAMILY_ALPHA
             m.verdict = ", ".join(x for x in (m.direction, m.size, m.equivalence) if x is not None)
 
 
-def yoked_label(ci: tuple[float, float]) -> str:
-    """The yoked control's label from its 95 % CI (A55): ``adaptive faster`` (below 0), ``control
-    faster`` (above), else ``no difference detected``; ``inconclusive`` without a CI."""
+def yoked_label(ci: tuple[float, float], margin: float = 0.0) -> str:
+    """The yoked control's and the why's label from a 95 % CI of lazy's change against its control
+    (A74): ``adaptive faster`` (below 0), ``control faster`` (above 0), ``equivalent`` (containing 0
+    and inside (-margin, +margin)), else ``undetermined``; ``inconclusive`` without a CI."""
     lo, hi = ci
     if not (_fin(lo) and _fin(hi)):
         return "inconclusive"
-    return "adaptive faster" if hi < 0 else "control faster" if lo > 0 else "no difference detected"
+    if hi < 0:
+        return "adaptive faster"
+    if lo > 0:
+        return "control faster"
+    return "equivalent" if -margin < lo and hi < margin else labels.UNDETERMINED
+
+
+def minimum_detectable_effect(standard_error: float, power: float | None = None, alpha: float = 0.05) -> float:
+    """The smallest change a two-sided test at ``alpha`` detects with ``power`` (``claims.WHY_POWER``)
+    given the estimate's standard error: (z 1-alpha/2 + z power) × se (A74)."""
+    from scipy.stats import norm
+
+    from paper_repro.study.claims import WHY_POWER
+
+    power = WHY_POWER if power is None else power
+    return float((norm.ppf(1 - alpha / 2) + norm.ppf(power)) * standard_error)
 
 
 # -- the Stable-Baselines3 study's labels (register A61) ------------------------------------------------

@@ -47,8 +47,11 @@ __all__ = [
     "SB3_SCALES",
     "SCALES",
     "SWEEP_ORDER_SEED",
+    "WHY_BUDGET",
     "WHY_FACTORS",
     "WHY_MAZE",
+    "WHY_SEEDS",
+    "WHY_SEEDS_NEEDED",
     "Protocol",
     "SB3Scale",
 ]
@@ -93,6 +96,22 @@ class Protocol:
     """The control arms of :data:`CONTROLS` the scale runs (A33, A69)."""
     why_factors: tuple[float, ...] = ()
     """The dose-response's T factors on :data:`WHY_MAZE` besides 1 (A68); () runs none."""
+    calibration_per_seed: int = 0
+    """The complete algorithm (A71): k > 0 = evaluation seed i of a maze (its index among the maze's
+    seeds) takes T from its own k calibration seeds ``calibration_start + k i + j``, j < k, shared with
+    no other seed (:meth:`calibration_seeds_of`); 0 = the blocks of ``calibration_seeds`` (A30, A65)."""
+    calibration_start: int = 0
+    """The first calibration seed of the per-seed pool (A71)."""
+    tuning_seeds: int = 0
+    """The tuned fixed schedule (A73): per maze, N* is chosen on the first this many seeds of the
+    calibration pool (the N = 1 arm is their calibration run); 0 = no tuned arm."""
+    aa_mazes: tuple[str, ...] = ()
+    """The mazes of the A/A control (A72): traditional against traditional on other streams."""
+    pooled_t: bool = False
+    """The sensitivity row of A71: lazy followed at T fixed to the set's pooled calibration."""
+    arm_set: str = "paper"
+    """What the evaluation seeds run: ``paper`` (every arm of the reproduction) or ``why`` (lazy
+    followed, the dose-response and the yoked controls only: the why scale, A74)."""
     reps: int = 2000
     """rliable's bootstrap replications (``experiments/aggregate_metrics.py``, descriptive). The quick
     scale (the plumbing, no claim reads it) draws 200: rliable's P(improvement) runs one
@@ -106,6 +125,14 @@ class Protocol:
         unknown = set(self.controls) - set(CONTROLS)
         if unknown:
             raise ValueError(f"unknown control arms {sorted(unknown)}")
+        if self.calibration_per_seed < 0 or self.tuning_seeds < 0:
+            raise ValueError("calibration_per_seed and tuning_seeds must be >= 0")
+        if self.tuning_seeds and not self.calibration_per_seed:
+            raise ValueError("the tuned fixed schedule (A73) is tuned on the per-seed calibration pool (A71)")
+        if self.calibration_per_seed and any(CONTROLS[c][2] == "matched" for c in self.controls):
+            raise ValueError("a matched control's N is read off calibration draws (A33): not under the complete algorithm")
+        if self.arm_set not in ("paper", "why"):
+            raise ValueError(f"unknown arm set {self.arm_set!r}")
 
     def seeds_for(self, maze: str) -> tuple[int, ...]:
         """The evaluation seeds of ``maze``: the first n of ``seeds`` if ``maze_seeds`` names it."""
@@ -121,6 +148,33 @@ class Protocol:
         """The calibration draw evaluation ``seed`` of ``maze`` takes its T from: its index among the
         maze's seeds, mod the number of draws (A65)."""
         return self.seeds_for(maze).index(seed) % self.calibration_draws
+
+    def calibration_seeds_of(self, maze: str, seed: int) -> tuple[int, ...]:
+        """The calibration seeds evaluation ``seed`` of ``maze`` takes its T from: its own k seeds
+        under the complete algorithm (A71), else its draw's block (A65)."""
+        k = self.calibration_per_seed
+        if k:
+            i = self.seeds_for(maze).index(seed)
+            return tuple(range(self.calibration_start + k * i, self.calibration_start + k * (i + 1)))
+        return self.calibration_blocks()[self.draw_of(maze, seed)]
+
+    def calibration_pool(self, maze: str) -> tuple[int, ...]:
+        """Every calibration seed of ``maze``, in order (A30, A71)."""
+        if self.calibration_per_seed:
+            return tuple(c for s in self.seeds_for(maze) for c in self.calibration_seeds_of(maze, s))
+        return self.calibration_seeds
+
+    def tuning_pool(self, maze: str) -> tuple[int, ...]:
+        """The seeds N* is tuned on (A73): the first :attr:`tuning_seeds` of the calibration pool."""
+        return self.calibration_pool(maze)[: self.tuning_seeds]
+
+    def signal_seeds(self, maze: str) -> tuple[int, ...]:
+        """The calibration seeds whose runs record the Fig 4/9 signals (A63, A71): the first draw's
+        block, or under the complete algorithm the calibration seeds of the maze's first two
+        evaluation seeds (10 at k = 5)."""
+        if self.calibration_per_seed:
+            return self.calibration_pool(maze)[: 2 * self.calibration_per_seed]
+        return self.calibration_blocks()[0]
 
     def served_by(self, maze: str, draw: int) -> tuple[int, ...]:
         """The evaluation seeds of ``maze`` that take their T from ``draw``."""
@@ -139,15 +193,39 @@ POWERED_CALIBRATION_DRAWS = 5
 #: controls), and the fixed controls only (the matched ones are superseded by the yoked control, A55).
 POWERED_SWEEP: tuple[int, ...] = (1, 2, 6)
 POWERED_CONTROLS: tuple[str, ...] = ("fixed6", "fixed2", "combined_fixed6")
+#: The complete algorithm's calibration seeds per evaluation seed (A71): 5 in the powered sets and the
+#: why scale, 3 in the quick scale (the plumbing).
+CALIBRATION_PER_SEED = 5
+QUICK_CALIBRATION_PER_SEED = 3
+#: The tuned fixed schedule's tuning seeds per maze (A73): the calibration seeds of the first 6
+#: evaluation seeds at k = 5.
+TUNING_SEEDS = 30
+#: The A/A control's mazes (A72): the two where the traditional arm solves often enough to matter.
+AA_MAZES: tuple[str, ...] = ("10x10", "15x15")
+
+# -- the why scale (A74, A75), declared before its runs ----------------------------------------------
+#: Seeds per maze at which the ±WHY_MARGIN equivalence of the yoked contrast has 80 % power (A75), from
+#: the pooled powered sets' per-seed yoked values (``paper_repro.study.why_design.seeds_needed``; a
+#: test ties these to it): the larger over rho = 2 and 32.
+WHY_SEEDS_NEEDED: dict[str, int] = {"10x10": 15759, "15x15": 314, "20x20": 192}
+#: The why scale's budget in evaluation seeds per maze (A75).
+WHY_BUDGET: dict[str, int] = {"10x10": 4000, "15x15": 400, "20x20": 250}
+#: The seeds the why scale runs per maze: the need within the budget, never fewer than the pooled sets.
+_POOLED_SEEDS = {m: 2 * n for m, n in {"10x10": 107, "15x15": 33, "20x20": 30}.items()}
+WHY_SEEDS: dict[str, int] = {m: max(_POOLED_SEEDS[m], min(WHY_SEEDS_NEEDED[m], WHY_BUDGET[m])) for m in WHY_BUDGET}
 
 
-#: full = the paper's protocol; quick = the same artefacts on 3 seeds with a 30,000-step budget;
-#: powered = the full protocol on enough seeds (POWERED_SEEDS): set A = seeds 1000- calibrated on
-#: 10000-10049 (5 draws), set B (``powered_b``, disjoint) = seeds 2000- calibrated on its own 20000-20049.
+#: full = the paper's protocol (one calibration of 10 seeds, A30); quick = the same artefacts on 3
+#: seeds with a 30,000-step budget, each calibrated on its own 3 seeds (A71); powered = the full
+#: protocol on enough seeds (POWERED_SEEDS): set A = seeds 1000- each calibrated on its own 5 seeds
+#: from 10000, set B (``powered_b``, disjoint) = seeds 2000- on its own from 20000 (A71); why = the
+#: why scale (A74).
 def _powered(name: str, first_seed: int, pool: tuple[int, ...]) -> Protocol:
     """A powered seed set: :data:`POWERED_SEEDS` per maze from ``first_seed`` (A34), the paper's
-    protocol, T calibrated :data:`POWERED_CALIBRATION_DRAWS` times on its own ``pool`` (A58, A65),
-    with the dose-response of the why (A68) and without the arms no claim of it reads (A69)."""
+    protocol, each evaluation seed calibrated on its own :data:`CALIBRATION_PER_SEED` seeds of the
+    set's pool from ``pool[0]`` (A58, A71), the tuned fixed schedule (A73), the A/A control (A72), the
+    pooled-T sensitivity row (A71), the dose-response of the why (A68) and without the arms no claim
+    of it reads (A69)."""
     most = max(POWERED_SEEDS.values())
     return Protocol(
         name,
@@ -155,11 +233,37 @@ def _powered(name: str, first_seed: int, pool: tuple[int, ...]) -> Protocol:
         PAPER_MAZES,
         POWERED_SWEEP,
         (("min_episodes", 300),),
-        calibration_seeds=pool[: 10 * POWERED_CALIBRATION_DRAWS],
-        calibration_draws=POWERED_CALIBRATION_DRAWS,
+        calibration_seeds=tuple(range(pool[0], pool[0] + CALIBRATION_PER_SEED * most)),
         maze_seeds=tuple((m, n) for m, n in POWERED_SEEDS.items() if n < most),
         controls=POWERED_CONTROLS,
         why_factors=WHY_FACTORS,
+        calibration_per_seed=CALIBRATION_PER_SEED,
+        calibration_start=pool[0],
+        tuning_seeds=TUNING_SEEDS,
+        aa_mazes=AA_MAZES,
+        pooled_t=True,
+    )
+
+
+def _why() -> Protocol:
+    """The why scale (A74, A75): a fresh seed set from 5000, each seed calibrated on its own
+    :data:`CALIBRATION_PER_SEED` seeds from 50000 (A71), :data:`WHY_SEEDS` per maze; lazy followed to
+    the horizon and its yoked control on every maze, the T x 1/2 and x 2 dose-response on
+    :data:`WHY_MAZE`."""
+    most = max(WHY_SEEDS.values())
+    return Protocol(
+        "why",
+        tuple(range(5000, 5000 + most)),
+        PAPER_MAZES,
+        (1,),
+        (("min_episodes", 300),),
+        calibration_seeds=tuple(range(50_000, 50_000 + CALIBRATION_PER_SEED * most)),
+        maze_seeds=tuple((m, n) for m, n in WHY_SEEDS.items() if n < most),
+        controls=(),
+        why_factors=WHY_FACTORS,
+        calibration_per_seed=CALIBRATION_PER_SEED,
+        calibration_start=50_000,
+        arm_set="why",
     )
 
 
@@ -172,13 +276,19 @@ SCALES: dict[str, Protocol] = {
         (1, 2, 3, 4, 6, 8, 10),
         (("min_episodes", 300), ("max_env_steps", 30_000)),
         n_resamples=1999,
-        calibration_seeds=CALIBRATION_SEEDS[:6],
-        calibration_draws=2,
+        calibration_seeds=CALIBRATION_SEEDS[: 3 * QUICK_CALIBRATION_PER_SEED],
         why_factors=WHY_FACTORS,
         reps=200,
+        controls=POWERED_CONTROLS,
+        calibration_per_seed=QUICK_CALIBRATION_PER_SEED,
+        calibration_start=CALIBRATION_SEEDS[0],
+        tuning_seeds=QUICK_CALIBRATION_PER_SEED,
+        aa_mazes=AA_MAZES,
+        pooled_t=True,
     ),
     "powered": _powered("powered", 1000, CALIBRATION_SEEDS),
     "powered_b": _powered("powered_b", 2000, CALIBRATION_SEEDS_B),
+    "why": _why(),
 }
 
 

@@ -177,6 +177,14 @@ def beyond_sb3(session: nox.Session) -> None:
     session.run("python", "experiments/beyond_sb3.py", *session.posargs)
 
 
+@nox.session(default=False)
+def coverage(session: nox.Session) -> None:
+    """The measured coverage of the package's own intervals (register A76): the declared simulation
+    study, written to ``expectations/coverage.json`` (a few minutes; ``-- --workers 2`` halves it)."""
+    _install(session)
+    session.run("python", "experiments/coverage_study.py", "--out", "expectations/coverage.json", *session.posargs)
+
+
 #: The bit-sensitive tests: the compiled update and trainer against the numpy oracle, and the golden
 #: counts. A maze run must compute the same bits on any CPU.
 BIT_TESTS = ("tests/test_golden_counts.py", "tests/test_qnet.py", "tests/test_trainer.py")

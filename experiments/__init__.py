@@ -7,7 +7,9 @@ edits ``sys.path``. Each module still runs as a script, ``python experiments/<na
 
 A module of :data:`REPRODUCTION` declares ``NAME``, ``CLAIMS`` (the claim ids it measures),
 ``measure(ctx)`` and ``draw(ctx)`` (see ``paper_repro.study.artefacts``). :data:`STUDIES` are the studies
-``reproduce`` does not run (each has its own ``nox`` session); :data:`CHECKS` compare trainers.
+``reproduce`` does not run (each has its own ``nox`` session); :data:`CHECKS` are checks with a
+command line of their own (``main(argv)``, no sweep options): two compare trainers, one measures the
+coverage of the package's intervals.
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ REPRODUCTION = (
 #: Studies with their own sessions: ``nox -s ablations``, ``nox -s beyond`` (and its rate control),
 #: ``nox -s beyond_sb3``.
 STUDIES = ("ablations", "beyond_classic_control", "beyond_rate_control", "beyond_sb3")
-#: Trainer comparisons (``python experiments/<name>.py``): the numpy oracle, the fused kernel.
-CHECKS = ("trainer_equivalence", "kernel_equivalence")
+#: Checks with their own command line (``python experiments/<name>.py``): the numpy oracle, the fused
+#: kernel, the coverage of the intervals (``nox -s coverage``).
+CHECKS = ("trainer_equivalence", "kernel_equivalence", "coverage_study")
 #: Every experiment module.
 MODULES = (*REPRODUCTION, *STUDIES, *CHECKS)

@@ -19,6 +19,7 @@ import pytest
 
 from paper_repro.cli import main
 from paper_repro.core.config import ConfigError, LazyConfig, MazeConfig, TrainConfig
+from paper_repro.experiments import CHECKS
 from paper_repro.scripts import cli_main
 from paper_repro.study.artefacts import load_experiment
 
@@ -170,7 +171,7 @@ def test_every_experiment_script_bad_input(
 HELP_COMMANDS = [[], ["train"], ["reproduce"], ["figures"], ["check"], ["pool"], ["report"], ["calibrate-costs"]]
 
 
-@pytest.mark.parametrize("name", [*CLI_EXPERIMENTS, "trainer_equivalence", "kernel_equivalence"])
+@pytest.mark.parametrize("name", [*CLI_EXPERIMENTS, *CHECKS])
 def test_every_experiment_script_has_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     """``--help`` prints the usage and exits 0 (a '%' in a help text used to crash argparse)."""
     module = load_experiment(name)

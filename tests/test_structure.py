@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
+import paper_repro.experiments as experiments
 from paper_repro.core.config import make_config
 from paper_repro.report.tables import print_measurements
 from paper_repro.stats.paired import compare_ratio_of_means, min_detectable_effect
@@ -130,13 +131,13 @@ def test_experiment_modules_only_declare_measure_and_draw() -> None:
     for path in sorted((ROOT / "experiments").glob("*.py")):
         text = path.read_text()
         assert "verdict=" not in text and ".verdict =" not in text, path.name
-        if path.stem in ("trainer_equivalence", "kernel_equivalence"):  # one-off checks, no sweep options
+        if path.stem in experiments.CHECKS:  # checks with their own command line, no sweep options
             continue
         assert "OneLineParser(" not in text and "argparse.ArgumentParser(" not in text, path.name
 
 
 def test_every_experiment_follows_the_one_protocol_and_no_helper_is_defined_twice() -> None:
-    """Every experiment module (the two equivalence scripts aside) is ``measure`` / ``draw`` (and
+    """Every experiment module (the checks of ``experiments.CHECKS`` aside) is ``measure`` / ``draw`` (and
     ``report``) through the one command path, none has a ``run`` of its own, and a name a module
     defines beside those hooks is defined in no other module: shared code lives in the package."""
     import ast
@@ -144,7 +145,7 @@ def test_every_experiment_follows_the_one_protocol_and_no_helper_is_defined_twic
     hooks = {"measure", "report", "draw", "add_arguments"}
     seen: dict[str, str] = {}
     for path in sorted((ROOT / "experiments").glob("*.py")):
-        if path.stem in ("__init__", "trainer_equivalence", "kernel_equivalence"):
+        if path.stem == "__init__" or path.stem in experiments.CHECKS:
             continue
         names = {n.name for n in ast.parse(path.read_text()).body if isinstance(n, ast.FunctionDef)}
         assert {"measure", "draw"} <= names and "run" not in names, path.name
@@ -204,7 +205,6 @@ def test_numba_cache_is_keyed_by_the_kernels_sources() -> None:
 def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> None:
     """Experiments import each other and are imported by name (``paper_repro.experiments``); no
     module of the package, its experiments or its tests loads a file by path or edits sys.path."""
-    import paper_repro.experiments as experiments
     from paper_repro.study.artefacts import load_experiment
 
     files = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if p.stem != "__init__")

@@ -1,0 +1,115 @@
+"""The coverage study of the package's intervals (register A76, ``paper_repro.study.coverage``): its
+estimand, its determinism on a tiny run, the swap-null's zero effect, and its command line."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from paper_repro.study import coverage as cv
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = cv.CoverageParams(datasets=30, resamples=199)
+
+
+def _tiny_population() -> dict[str, cv.Population]:
+    rng = np.random.default_rng(3)
+    out = {}
+    for maze, horizon in zip(cv.MAZES, (100.0, 150.0, 200.0), strict=True):
+        t = np.minimum(rng.lognormal(3.5, 1.0, 12), horizon)
+        t[:2] = horizon  # values at the horizon stay there
+        out[maze] = cv.Population(maze, np.minimum(rng.lognormal(3.8, 1.0, 12), horizon), t, horizon)
+    return out
+
+
+def test_estimand_closed_form_matches_monte_carlo_and_quadrature() -> None:
+    pops = _tiny_population()
+    z = np.random.default_rng(7).standard_normal(400_000)
+    for beta in (0.0, 0.5, 1.5):
+        got = cv.theta(pops, beta)
+        for maze, p in pops.items():
+            exact = cv.partial_expectation(p.treatment, beta, p.horizon)
+            mc = np.array([cv._effect(np.full(z.size, t), beta, z, p.horizon).mean() for t in p.treatment])
+            np.testing.assert_allclose(exact, mc, rtol=3e-3)
+            gh = cv.gauss_hermite_expectation(lambda x, p=p: cv._effect(p.treatment[:, None], beta, x[None, :], p.horizon), 256)
+            np.testing.assert_allclose(exact, gh, rtol=5e-3)  # the kink at H slows the quadrature
+            assert got[maze.split("x")[0]] == pytest.approx(exact.mean() / p.baseline.mean() - 1.0)
+        assert got["mean"] == pytest.approx(np.mean([got[k] for k in ("10", "15", "20")]))
+    assert cv.theta(pops, 0.0)["10"] == pytest.approx(pops["10x10"].treatment.mean() / pops["10x10"].baseline.mean() - 1)
+
+
+def test_conditional_estimand_averages_to_the_unconditional_one() -> None:
+    pops = _tiny_population()
+    x, w = np.polynomial.hermite.hermgauss(200)
+    z = np.sqrt(2.0) * x
+    cond = cv.conditional_theta(pops, 0.5, {m: z for m in pops})
+    want = cv.theta(pops, 0.5)
+    for k in ("10", "15", "20"):
+        assert cond[k] @ (w / np.sqrt(np.pi)) == pytest.approx(want[k], rel=1e-3)
+
+
+def test_swap_null_has_zero_effect() -> None:
+    pops = cv.swap_null(_tiny_population())
+    assert all(v == pytest.approx(0.0, abs=1e-15) for v in cv.theta(pops, 0.0).values())
+    real = cv.swap_null(cv.load_populations("compute.rho2.lazy", ROOT))
+    assert all(v == pytest.approx(0.0, abs=1e-15) for v in cv.theta(real, 0.0).values())
+
+
+def test_designs_share_the_deviation_as_declared() -> None:
+    """complete: one factor e^{beta z} per seed; draws5: one per seed index mod 5; fixed: one per maze."""
+    pops = {m: cv.Population(m, p.baseline, np.minimum(p.treatment, 50.0), 1e9) for m, p in _tiny_population().items()}
+    p = replace(TINY, datasets=2, sizes=(10, 7, 6))
+    plain = cv.simulate(pops, 0.0, "complete", p, np.random.default_rng(0))["treatment"]
+    for design, distinct in (("complete", 10), ("draws5", 5), ("fixed", 1)):
+        data = cv.simulate(pops, 0.5, design, p, np.random.default_rng(0))  # the same rows drawn
+        factor = data["treatment"]["10x10"][0] / plain["10x10"][0]
+        assert len(np.unique(factor.round(12))) == distinct, design
+        if design == "draws5":
+            assert np.allclose(factor[:5], factor[5:])
+        assert np.log(factor[0]) / 0.5 == pytest.approx(data["z"]["10x10"][0])
+    with pytest.raises(ValueError, match="unknown design"):
+        cv.simulate(pops, 0.5, "nope", p, np.random.default_rng(0))
+
+
+def test_tiny_run_is_deterministic_and_its_rates_are_rates() -> None:
+    only = ["compute.rho2.lazy beta=0.5 draws5+P2"]
+    a = cv.run_study(TINY, root=ROOT, only=only, fwer=False, progress=False)
+    b = cv.run_study(TINY, root=ROOT, only=only, fwer=False, progress=False)
+    assert [s["claims"] for s in a["scenarios"]] == [s["claims"] for s in b["scenarios"]]
+    [s] = a["scenarios"]
+    assert s["name"] == only[0] and set(s["claims"]) == {"10", "15", "20", "mean"}
+    for r in s["claims"].values():
+        for kind in ("ci95", "family"):
+            assert 0.0 <= r[kind]["coverage"] <= 1.0 and r[kind]["mcse"] >= 0.0
+    assert a["procedures"]["P2"]["passes"] is None  # not every scenario of P2 ran: not judged
+    json.dumps(a, allow_nan=False)
+
+
+def test_fwer_chunk_labels_the_real_family() -> None:
+    p = replace(TINY, datasets=3, resamples=99)
+    null = {m: cv.swap_null(cv.load_populations(f"compute.rho2.{m}", ROOT)) for m in p.fwer_methods}
+    data = cv._swap_data(null, p, np.random.default_rng(1))
+    rows = cv._fwer_chunk((data, range(3), False, p))
+    assert len(rows) == 3 and len(rows[0]["direction"]) == 12
+    assert set(rows[0]["direction"]) == {f"primary.compute.rho2.{m}.{k}" for m in p.fwer_methods for k in cv.CLAIM_KEYS}
+
+
+def test_judging_follows_the_declared_rules() -> None:
+    p = cv.CoverageParams()
+    ok = {"ci95_min": 0.94, "ci95_max": 0.96, "family_min": 0.995, "family_min_mcse": 0.002}
+    assert cv._judge(ok, p) == []
+    assert len(cv._judge({**ok, "ci95_min": 0.92}, p)) == 1
+    assert len(cv._judge({**ok, "family_min": 0.98}, p)) == 1
+
+
+def test_command_line_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from paper_repro.experiments import coverage_study
+
+    with pytest.raises(SystemExit) as e:
+        coverage_study.main(["--datasets", "0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and "positive integer" in err[0]

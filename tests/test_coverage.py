@@ -33,13 +33,17 @@ def test_estimand_closed_form_matches_monte_carlo_and_quadrature() -> None:
         got = cv.theta(pops, beta)
         for maze, p in pops.items():
             exact = cv.partial_expectation(p.treatment, beta, p.horizon)
-            mc = np.array([cv._effect(np.full(z.size, t), beta, z, p.horizon).mean() for t in p.treatment])
+            mc = cv._effect(p.treatment[:, None], beta, z[None, :], p.horizon).mean(axis=1)
             np.testing.assert_allclose(exact, mc, rtol=3e-3)
-            gh = cv.gauss_hermite_expectation(lambda x, p=p: cv._effect(p.treatment[:, None], beta, x[None, :], p.horizon), 256)
+            gh = cv.gauss_hermite_expectation(
+                lambda x, p=p, beta=beta: cv._effect(p.treatment[:, None], beta, x[None, :], p.horizon), 256
+            )
             np.testing.assert_allclose(exact, gh, rtol=5e-3)  # the kink at H slows the quadrature
             assert got[maze.split("x")[0]] == pytest.approx(exact.mean() / p.baseline.mean() - 1.0)
         assert got["mean"] == pytest.approx(np.mean([got[k] for k in ("10", "15", "20")]))
-    assert cv.theta(pops, 0.0)["10"] == pytest.approx(pops["10x10"].treatment.mean() / pops["10x10"].baseline.mean() - 1)
+    assert cv.theta(pops, 0.0)["10"] == pytest.approx(
+        pops["10x10"].treatment.mean() / pops["10x10"].baseline.mean() - 1
+    )
 
 
 def test_conditional_estimand_averages_to_the_unconditional_one() -> None:
@@ -61,7 +65,10 @@ def test_swap_null_has_zero_effect() -> None:
 
 def test_designs_share_the_deviation_as_declared() -> None:
     """complete: one factor e^{beta z} per seed; draws5: one per seed index mod 5; fixed: one per maze."""
-    pops = {m: cv.Population(m, p.baseline, np.minimum(p.treatment, 50.0), 1e9) for m, p in _tiny_population().items()}
+    pops = {
+        m: cv.Population(m, p.baseline, np.minimum(p.treatment, 50.0), 1e9)
+        for m, p in _tiny_population().items()
+    }
     p = replace(TINY, datasets=2, sizes=(10, 7, 6))
     plain = cv.simulate(pops, 0.0, "complete", p, np.random.default_rng(0))["treatment"]
     for design, distinct in (("complete", 10), ("draws5", 5), ("fixed", 1)):
@@ -78,7 +85,9 @@ def test_designs_share_the_deviation_as_declared() -> None:
 def test_tiny_run_is_deterministic_and_its_rates_are_rates() -> None:
     only = ["compute.rho2.lazy beta=0.5 draws5+P2"]
     a = cv.run_study(TINY, root=ROOT, only=only, fwer=False, progress=False)
-    b = cv.run_study(TINY, root=ROOT, only=only, fwer=False, progress=False)
+    b = cv.run_study(
+        TINY, root=ROOT, only=only, fwer=False, progress=False, chunk=7
+    )  # other chunks: the same
     assert [s["claims"] for s in a["scenarios"]] == [s["claims"] for s in b["scenarios"]]
     [s] = a["scenarios"]
     assert s["name"] == only[0] and set(s["claims"]) == {"10", "15", "20", "mean"}
@@ -93,17 +102,20 @@ def test_fwer_chunk_labels_the_real_family() -> None:
     p = replace(TINY, datasets=3, resamples=99)
     null = {m: cv.swap_null(cv.load_populations(f"compute.rho2.{m}", ROOT)) for m in p.fwer_methods}
     data = cv._swap_data(null, p, np.random.default_rng(1))
-    rows = cv._fwer_chunk((data, range(3), False, p))
+    [rows] = cv._chunk(([("fwer", False, data)], range(3), p))
     assert len(rows) == 3 and len(rows[0]["direction"]) == 12
-    assert set(rows[0]["direction"]) == {f"primary.compute.rho2.{m}.{k}" for m in p.fwer_methods for k in cv.CLAIM_KEYS}
+    assert set(rows[0]["direction"]) == {
+        f"primary.compute.rho2.{m}.{k}" for m in p.fwer_methods for k in cv.CLAIM_KEYS
+    }
 
 
 def test_judging_follows_the_declared_rules() -> None:
     p = cv.CoverageParams()
     ok = {"ci95_min": 0.94, "ci95_max": 0.96, "family_min": 0.995, "family_min_mcse": 0.002}
-    assert cv._judge(ok, p) == []
-    assert len(cv._judge({**ok, "ci95_min": 0.92}, p)) == 1
-    assert len(cv._judge({**ok, "family_min": 0.98}, p)) == 1
+    assert cv.judge(ok, p.band, p.family_level) == []
+    assert len(cv.judge({**ok, "ci95_min": 0.92}, p.band, p.family_level)) == 1
+    assert len(cv.judge({**ok, "ci95_max": 0.975}, p.band, p.family_level)) == 1
+    assert len(cv.judge({**ok, "family_min": 0.98}, p.band, p.family_level)) == 1
 
 
 def test_command_line_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:

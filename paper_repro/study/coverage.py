@@ -306,40 +306,52 @@ def _labels(params: CoverageParams, two_level: bool) -> dict[str, np.ndarray] | 
     return {m: np.arange(n) % params.clusters for m, n in zip(MAZES, params.sizes, strict=True)}
 
 
-def _coverage_chunk(task: tuple[dict[str, Any], range, bool, CoverageParams]) -> list[dict[str, list[float]]]:
-    """The intervals of data sets ``js`` of one scenario (a worker's share): per data set, per claim
-    key, ``[lo95, hi95, lo_family, hi_family]``."""
-    data, js, two_level, params = task
-    draws = _labels(params, two_level)
-    rows = []
-    for i, j in enumerate(js):
-        b = {m: data["baseline"][m][i] for m in MAZES}
-        t = {m: data["treatment"][m][i] for m in MAZES}
-        got = intervals(claims_of("c", b, t, draws, params.family_size), j, params)
-        rows.append({k: [*got[f"c.{k}"]["ci"], *got[f"c.{k}"]["ci_family"]] for k in CLAIM_KEYS})
-    return rows
+def _coverage_rows(data: dict[str, Any], i: int, j: int, draws: dict[str, np.ndarray] | None,
+                   params: CoverageParams) -> dict[str, list[float]]:  # fmt: skip
+    """Data set ``j`` (row ``i`` of ``data``) of a coverage scenario: per claim key
+    ``[lo95, hi95, lo_family, hi_family]``."""
+    b = {m: data["baseline"][m][i] for m in MAZES}
+    t = {m: data["treatment"][m][i] for m in MAZES}
+    got = intervals(claims_of("c", b, t, draws, params.family_size), j, params)
+    return {k: [*got[f"c.{k}"]["ci"], *got[f"c.{k}"]["ci_family"]] for k in CLAIM_KEYS}
 
 
-def _fwer_chunk(task: tuple[dict[str, Any], range, bool, CoverageParams]) -> list[dict[str, Any]]:
-    """The family labels of data sets ``js`` of a swap-null (``rules.family_labels`` of the twelve
-    claims ``primary.<family>.<method>.<maze|mean>``)."""
+def _fwer_rows(data: dict[str, Any], i: int, j: int, draws: dict[str, np.ndarray] | None,
+               params: CoverageParams) -> dict[str, Any]:  # fmt: skip
+    """Data set ``j`` of a swap-null: the family labels (``rules.family_labels``) of the twelve claims
+    ``primary.<family>.<method>.<maze|mean>`` and their 95 % CIs."""
     from paper_repro.study.rules import family_labels
 
-    data, js, two_level, params = task
-    draws = _labels(params, two_level)
-    rows = []
+    claims = []
+    for meth, d in data.items():
+        b = {m: d["baseline"][m][i] for m in MAZES}
+        t = {m: d["treatment"][m][i] for m in MAZES}
+        claims += claims_of(f"primary.{params.fwer_family}.{meth}", b, t, draws, params.family_size)
+    got = intervals(claims, j, params)
+    labels = family_labels({cid: {**r, "informative": True} for cid, r in got.items()}, params.alpha)
+    return {
+        "direction": {cid: lab[0] for cid, lab in labels.items()},
+        "ci": {cid: r["ci"] for cid, r in got.items()},
+    }
+
+
+Item = tuple[str, bool, dict[str, Any]]  # ("coverage" | "fwer", two-level, the scenario's data sets)
+
+
+def _chunk(task: tuple[list[Item], range, CoverageParams]) -> list[list[Any]]:
+    """A worker's share: data sets ``js`` of every scenario, per scenario its rows. Data set ``j`` of
+    every scenario is bootstrapped under seed ``j``, so the scenarios of one design take the same
+    resamples, which the engine then draws once (its cache of recent designs): the one-stage
+    scenarios first, then the two-level ones."""
+    items, js, params = task
+    out: list[list[Any]] = [[] for _ in items]
+    order = sorted(range(len(items)), key=lambda k: items[k][1])
     for i, j in enumerate(js):
-        claims = []
-        for meth, d in data.items():
-            b = {m: d["baseline"][m][i] for m in MAZES}
-            t = {m: d["treatment"][m][i] for m in MAZES}
-            claims += claims_of(f"primary.{params.fwer_family}.{meth}", b, t, draws, params.family_size)
-        got = intervals(claims, j, params)
-        rows_in = {cid: {**r, "informative": True} for cid, r in got.items()}
-        labels = family_labels(rows_in, params.alpha)
-        rows.append({"direction": {cid: lab[0] for cid, lab in labels.items()},
-                     "ci": {cid: r["ci"] for cid, r in got.items()}})  # fmt: skip
-    return rows
+        for k in order:
+            kind, two_level, data = items[k]
+            rows = _coverage_rows if kind == "coverage" else _fwer_rows
+            out[k].append(rows(data, i, j, _labels(params, two_level), params))
+    return out
 
 
 def _slice(data: Any, lo: int, hi: int) -> Any:
@@ -348,22 +360,21 @@ def _slice(data: Any, lo: int, hi: int) -> Any:
     return data[lo:hi]
 
 
-def _map(fn: Callable[..., list[Any]], data: dict[str, Any], two_level: bool, params: CoverageParams,
-         executor: Any, chunk: int, bar: Any) -> list[Any]:  # fmt: skip
-    """``fn`` over the data sets in chunks, in order (in the executor's processes, or here)."""
-    tasks = [(_slice(data, lo, min(lo + chunk, params.datasets)), range(lo, min(lo + chunk, params.datasets)), two_level, params)
-             for lo in range(0, params.datasets, chunk)]  # fmt: skip
-    out: list[Any] = []
-    if executor is None:
-        for task in tasks:
-            out += fn(task)
-            bar.update(len(task[1]))
-        return out
-    futures = [executor.submit(fn, task) for task in tasks]
-    for f in futures:
-        got = f.result()
-        out += got
-        bar.update(len(got))
+def _map(items: list[Item], params: CoverageParams, executor: Any, chunk: int, bar: Any) -> list[list[Any]]:
+    """Every scenario's rows, data set by data set, in chunks of ``chunk`` data sets (in the
+    executor's processes, or here); in order whatever the executor."""
+    spans = [range(lo, min(lo + chunk, params.datasets)) for lo in range(0, params.datasets, chunk)]
+    tasks = [([(kind, two, _slice(d, r.start, r.stop)) for kind, two, d in items], r, params) for r in spans]
+    out: list[list[Any]] = [[] for _ in items]
+    results = (
+        map(_chunk, tasks)
+        if executor is None
+        else (f.result() for f in [executor.submit(_chunk, t) for t in tasks])
+    )
+    for r, got in zip(spans, results, strict=True):
+        for k, rows in enumerate(got):
+            out[k] += rows
+        bar.update(len(r) * len(items))
     return out
 
 
@@ -426,13 +437,14 @@ def _worst(claims: dict[str, Any], which: str | None = None) -> dict[str, float]
     }
 
 
-def _judge(worst: dict[str, float], params: CoverageParams) -> list[str]:
-    """The declared rules a scenario's worst claims break (empty: it passes)."""
-    lo, hi = params.band
+def judge(worst: dict[str, float], band: Sequence[float], family_level: float) -> list[str]:
+    """The declared rules a scenario's worst claims break (empty: it passes): every claim's 95 %
+    coverage in ``band``, the lowest family-level coverage >= ``family_level`` - 2 MCSE."""
+    lo, hi = band
     bad = []
     if not (lo <= worst["ci95_min"] and worst["ci95_max"] <= hi):
         bad.append(f"95 % coverage {worst['ci95_min']:.3f}-{worst['ci95_max']:.3f} outside [{lo}, {hi}]")
-    floor = params.family_level - 2 * worst["family_min_mcse"]
+    floor = family_level - 2 * worst["family_min_mcse"]
     if worst["family_min"] < floor:
         bad.append(f"family coverage {worst['family_min']:.4f} < {floor:.4f}")
     return bad
@@ -460,40 +472,60 @@ def run_study(
 
     params = params or CoverageParams()
     root = Path(REPO_ROOT if root is None else root)
-    t0, load0 = time.perf_counter(), os.getloadavg()
+    t0, load0, prov = time.perf_counter(), os.getloadavg(), provenance()  # the code that runs: at the start
     pops = {e: load_populations(e, root, params.sets) for e in params.endpoints}
     found = {e: tuple(p.baseline.size for p in pops[e].values()) for e in params.endpoints}
     if any(sizes != params.sizes for sizes in found.values()):
         raise ValueError(f"the populations' pair counts {found} are not the declared sizes {params.sizes}")
     todo = scenarios(params)
-    fw = fwer_scenarios() if fwer else []
-    streams = np.random.SeedSequence(params.seed).spawn(len(todo) + 2)
+    fw = fwer_scenarios()
+    streams = np.random.SeedSequence(params.seed).spawn(len(todo) + len(fw))
     chosen = [(s, streams[i]) for i, s in enumerate(todo) if only is None or s.name in only]
-    chosen_fw = [(s, streams[len(todo) + i]) for i, s in enumerate(fw)]
-    executor = make_executor("process", workers, fork=True) if workers > 1 else None
-    bar = tqdm(total=params.datasets * (len(chosen) + len(chosen_fw)), desc="coverage", unit="set",
-               disable=not progress, dynamic_ncols=True)  # fmt: skip
+    chosen_fw = [(s, streams[len(todo) + i]) for i, s in enumerate(fw)] if fwer else []
     estimands = {e: {f"{b:g}": theta(pops[e], b) for b in params.betas} for e in params.endpoints}
-    records, fwer_records = [], []
+    data = [
+        simulate(pops[s.endpoint], s.beta, s.design, params, np.random.default_rng(ss)) for s, ss in chosen
+    ]
+    items: list[Item] = [("coverage", s.two_level, d) for (s, _), d in zip(chosen, data, strict=True)]
+    if chosen_fw:
+        null = {meth: swap_null(load_populations(f"{params.fwer_family}.{meth}", root, params.sets))
+                for meth in params.fwer_methods}  # fmt: skip
+        items += [
+            ("fwer", s.two_level, _swap_data(null, params, np.random.default_rng(ss))) for s, ss in chosen_fw
+        ]
+    executor = make_executor("process", workers, fork=True) if workers > 1 else None
+    bar = tqdm(
+        total=params.datasets * len(items),
+        desc="coverage",
+        unit="set",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     try:
-        for s, ss in chosen:
-            data = simulate(pops[s.endpoint], s.beta, s.design, params, np.random.default_rng(ss))
-            rows = _map(_coverage_chunk, data, s.two_level, params, executor, chunk, bar)
-            cond = conditional_theta(pops[s.endpoint], s.beta, data["z"]) if s.design == "fixed" else None
-            claims = _summarise(rows, estimands[s.endpoint][f"{s.beta:g}"], cond)
-            records.append({"name": s.name, **asdict(s), "datasets": params.datasets, "claims": claims,
-                            "worst": _worst(claims), **({"worst_conditional": _worst(claims, "conditional")} if cond else {})})  # fmt: skip
-        if chosen_fw:
-            null = {meth: swap_null(load_populations(f"{params.fwer_family}.{meth}", root, params.sets))
-                    for meth in params.fwer_methods}  # fmt: skip
-            for s, ss in chosen_fw:
-                data = _swap_data(null, params, np.random.default_rng(ss))
-                rows = _map(_fwer_chunk, data, s.two_level, params, executor, chunk, bar)
-                fwer_records.append(_fwer_record(s, rows, params))
+        rows = _map(items, params, executor, chunk, bar)
     finally:
         bar.close()
         if executor is not None:
             executor.shutdown()
+    records = []
+    for (s, _), d, r in zip(chosen, data, rows[: len(chosen)], strict=True):
+        cond = conditional_theta(pops[s.endpoint], s.beta, d["z"]) if s.design == "fixed" else None
+        claims = _summarise(r, estimands[s.endpoint][f"{s.beta:g}"], cond)
+        rec = {
+            "name": s.name,
+            **asdict(s),
+            "datasets": params.datasets,
+            "claims": claims,
+            "worst": _worst(claims),
+        }
+        rec["failed"] = judge(rec["worst"], params.band, params.family_level)
+        if cond is not None:
+            rec["worst_conditional"] = _worst(claims, "conditional")
+            rec["failed_conditional"] = judge(rec["worst_conditional"], params.band, params.family_level)
+        records.append(rec)
+    fwer_records = [
+        _fwer_record(s, r, params) for (s, _), r in zip(chosen_fw, rows[len(chosen) :], strict=True)
+    ]
     return {
         "what": "the measured coverage of the package's own intervals: a plasmode simulation (register A76)",
         "register": "A76",
@@ -505,7 +537,7 @@ def run_study(
         "runtime_s": time.perf_counter() - t0,
         "workers": workers,
         "load_average": {"start": list(load0), "end": list(os.getloadavg())},
-        "provenance": provenance(),
+        "provenance": prov,
     }
 
 
@@ -515,9 +547,11 @@ def _fwer_record(s: Scenario, rows: list[dict[str, Any]], params: CoverageParams
     per_claim = {cid: float(np.mean([r["direction"][cid] != "undetermined" for r in rows])) for cid in ids}
     covers = {cid: float(np.mean([r["ci"][cid][0] <= 0.0 <= r["ci"][cid][1] for r in rows])) for cid in ids}
     rate = float(any_label.mean())
+    mcse = math.sqrt(rate * (1 - rate) / len(rows))
+    limit = params.alpha + 2 * mcse
     return {"name": f"swap-null {s.design}+{s.procedure}", **asdict(s), "datasets": len(rows), "family": params.fwer_family,
-            "fwer": rate, "mcse": math.sqrt(rate * (1 - rate) / len(rows)), "rejections": per_claim,
-            "ci95_covers_zero": covers}  # fmt: skip
+            "fwer": rate, "mcse": mcse, "failed": [f"FWER {rate:.3f} > {limit:.3f}"] if rate > limit else [],
+            "rejections": per_claim, "ci95_covers_zero": covers}  # fmt: skip
 
 
 def procedures(
@@ -536,16 +570,10 @@ def procedures(
     )
     for name, role, which in judged:
         mine = [r for r in records if r["role"] == role]
-        fails = []
-        for r in mine:
-            fails += [
-                f"{r['name']}: {x}"
-                for x in _judge(r["worst" if which is None else "worst_conditional"], params)
-            ]
+        key = "failed" if which is None else "failed_conditional"
+        fails = [f"{r['name']}: {x}" for r in mine for x in r[key]]
         f = [r for r in fwer_records if r["role"] == role]
-        for r in f:
-            if r["fwer"] > params.alpha + 2 * r["mcse"]:
-                fails.append(f"{r['name']}: FWER {r['fwer']:.3f} > {params.alpha + 2 * r['mcse']:.3f}")
+        fails += [f"{r['name']}: {x}" for r in f for x in r["failed"]]
         complete = len(mine) == len(params.endpoints) * len(params.betas) and (role == "P3" or len(f) == 1)
         out[name] = {"scenarios": [r["name"] for r in mine], "fwer": [r["name"] for r in f], "complete": complete,
                      "passes": (not fails) if complete else None, "failed": fails}  # fmt: skip

@@ -82,7 +82,7 @@ def test_designs_share_the_deviation_as_declared() -> None:
         cv.simulate(pops, 0.5, "nope", p, np.random.default_rng(0))
 
 
-def test_tiny_run_is_deterministic_and_its_rates_are_rates() -> None:
+def test_tiny_run_is_deterministic_and_its_rates_are_rates(tmp_path: Path) -> None:
     only = ["compute.rho2.lazy beta=0.5 draws5+P2"]
     a = cv.run_study(TINY, root=ROOT, only=only, fwer=False, progress=False)
     b = cv.run_study(
@@ -96,6 +96,16 @@ def test_tiny_run_is_deterministic_and_its_rates_are_rates() -> None:
             assert 0.0 <= r[kind]["coverage"] <= 1.0 and r[kind]["mcse"] >= 0.0
     assert a["procedures"]["P2"]["passes"] is None  # not every scenario of P2 ran: not judged
     json.dumps(a, allow_nan=False)
+    # the REPRODUCE.md block renders the record: one row for the one scenario, its numbers from the record
+    from paper_repro.report.speed import COVERAGE, block_coverage
+
+    (tmp_path / "expectations").mkdir()
+    (tmp_path / COVERAGE).write_text(json.dumps(a))
+    text = block_coverage(tmp_path)
+    [row] = [line for line in text.splitlines() if line.startswith("| P2")]
+    w = s["worst"]
+    assert f"{w['ci95_min']:.3f}–{w['ci95_max']:.3f}" in row and row.endswith("| no |" if s["failed"] else "| yes |")
+    assert "P2 not judged" in text and "not committed yet" in block_coverage(tmp_path / "elsewhere")
 
 
 def test_fwer_chunk_labels_the_real_family() -> None:

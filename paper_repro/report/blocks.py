@@ -57,7 +57,14 @@ from paper_repro.report.runs import (
     block_thresholds,
     block_verdicts,
 )
-from paper_repro.report.speed import block_logrank, block_power, block_profile, block_speed
+from paper_repro.report.speed import (
+    COVERAGE,
+    block_coverage,
+    block_logrank,
+    block_power,
+    block_profile,
+    block_speed,
+)
 
 BLOCKS: dict[str, Block] = {
     "answer": Block(block_answer, (POOLED,)),
@@ -82,9 +89,12 @@ BLOCKS: dict[str, Block] = {
             "expectations/beyond_cartpole_quiet.json",
         ),
     ),
-    "beyond-sb3": Block(block_beyond_sb3, ("expectations/beyond_sb3_full.json", "expectations/beyond_sb3_full_3envs.json")),
+    "beyond-sb3": Block(
+        block_beyond_sb3, ("expectations/beyond_sb3_full.json", "expectations/beyond_sb3_full_3envs.json")
+    ),
     "ablations": Block(block_ablations, ("expectations/ablations_full.json",)),
     "power": Block(block_power, (POOLED,)),
+    "coverage": Block(block_coverage, (COVERAGE,)),
     "logrank": Block(block_logrank, (SET_A, SET_B)),
     "ablations-primary": Block(block_ablations_primary, ("expectations/ablations_primary_full.json",)),
     "ablations-previous": Block(
@@ -150,7 +160,10 @@ def cmd_report(args: Any) -> int:
     """``python -m paper_repro report [--check]``: exit 0, or with ``--check`` 1 if a block is stale."""
     root = Path(args.root)
     if not (root / "REPRODUCE.md").is_file():
-        print(f"paper_repro: error: {root} has no REPRODUCE.md: --root names a checkout of this package", file=sys.stderr)
+        print(
+            f"paper_repro: error: {root} has no REPRODUCE.md: --root names a checkout of this package",
+            file=sys.stderr,
+        )
         return 2
     changed = regenerate(root, check=args.check)
     for path in changed:

@@ -1,5 +1,5 @@
 """The blocks of the speed and the statistics' power: the bench, the profile, the log-rank tests,
-the power of each claim."""
+the power of each claim, the measured coverage of the intervals."""
 
 from __future__ import annotations
 
@@ -99,7 +99,9 @@ def block_speed(root: Path, _: str | None = None) -> str:
             "",
             f"Unit costs of the secondary modelled time, µs (`expectations/unit_costs.json`, `python -m "
             f"paper_repro calibrate-costs`; {_machine(prov)}, {_when(prov)}, training code "
-            f"`{prov.get('code_version')}`): {units}" + (f"; Stable-Baselines3 DQN: {sb3}" if sb3 else "") + ".",
+            f"`{prov.get('code_version')}`): {units}"
+            + (f"; Stable-Baselines3 DQN: {sb3}" if sb3 else "")
+            + ".",
         ]
     return "\n".join(out).strip()
 
@@ -154,7 +156,10 @@ def block_logrank(root: Path, _: str | None = None) -> str:
     """Per method and maze, the log-rank test of time to solve on compute at equal compute (each
     set, each ρ: ``details.logrank`` of the per-maze primary claims), the success within the
     horizon, and the runs at risk at τ (the fewer of the two arms: the rule wants at least 10)."""
-    sets = {"A": (_load(root, SET_A) or {}).get("claims", {}), "B": (_load(root, SET_B) or {}).get("claims", {})}
+    sets = {
+        "A": (_load(root, SET_A) or {}).get("claims", {}),
+        "B": (_load(root, SET_B) or {}).get("claims", {}),
+    }
     if not sets["A"] or not sets["B"]:
         return _missing(SET_A if not sets["A"] else SET_B, "The log-rank tests")
 
@@ -168,12 +173,15 @@ def block_logrank(root: Path, _: str | None = None) -> str:
             "|---|---|---|---|---|---|---|"]  # fmt: skip
     for method in _METHOD_WORDS:
         for maze in ("10", "15", "20"):
-            d = {k: sets[k].get(f"primary.compute.rho32.{method}.{maze}", {}).get("details", {}) for k in sets}
+            d = {
+                k: sets[k].get(f"primary.compute.rho32.{method}.{maze}", {}).get("details", {}) for k in sets
+            }
             won = d["A"].get("success_within") or {}
             risk = [min((d[k].get("at_risk_at_tau") or {"x": 0}).values()) for k in sets]
             solved = f"{won.get('baseline', 0):.2f} / {won.get('treatment', 0):.2f}" if won else "–"
             rows.append(
-                f"| {method}, {maze}×{maze} | " + " | ".join(test(k, r, method, maze) for r in ("rho2", "rho32") for k in sets)
+                f"| {method}, {maze}×{maze} | "
+                + " | ".join(test(k, r, method, maze) for r in ("rho2", "rho32") for k in sets)
                 + f" | {solved} | {risk[0]} / {risk[1]} |"
             )
     return "\n".join(rows)
@@ -196,7 +204,9 @@ def block_power(root: Path, arg: str | None = None) -> str:
     cap = pw["affordable_seeds_per_maze"]
     families: dict[str, dict[str, list[int]]] = {}
     for cid, r in pw["claims"].items():
-        fam = families.setdefault(cid.split(".", 1)[1].rsplit(".", 2)[0], {"direction": [0, 0, 0], "size": [0, 0, 0]})
+        fam = families.setdefault(
+            cid.split(".", 1)[1].rsplit(".", 2)[0], {"direction": [0, 0, 0], "size": [0, 0, 0]}
+        )
         for label, need in r["seeds_to_settle"].items():
             fam[label][0 if need == 0 else 1 if r["affordable"][label] else 2] += 1
     rows = [
@@ -227,4 +237,76 @@ def block_power_all(root: Path, _: str | None = None) -> str:
         s = r["seeds_to_settle"]
         size = f"{r['size']} | {need(s['size'])}" if "size" in s else "– | –"
         rows.append(f"| `{cid}` | {r['n']} | {r['direction']} | {need(s['direction'])} | {size} |")
+    return "\n".join(rows)
+
+
+# -- the coverage of the intervals ----------------------------------------------------------------
+COVERAGE = "expectations/coverage.json"
+_DESIGN_WORDS = {
+    "complete": "own calibration per seed",
+    "draws5": "five calibration draws",
+    "fixed": "T fixed per maze",
+}
+
+
+def block_coverage(root: Path, _: str | None = None) -> str:
+    """The coverage study (register A76, ``expectations/coverage.json``): per procedure and scenario
+    the worst claim's 95 % coverage (lowest and highest of the four claims), the lowest family-level
+    coverage (± its Monte-Carlo standard error), the swap-null's family-wise error, and whether the
+    declared rules hold; then each procedure's verdict."""
+    cov = _load(root, COVERAGE)
+    if cov is None:
+        return _missing(COVERAGE, "The coverage study")
+    par = cov["params"]
+    lo, hi = par["band"]
+    rows = [
+        f"{cov['params']['datasets']:,} simulated data sets per scenario, {par['resamples']:,} bootstrap resamples per "
+        f"interval; a scenario passes when every claim's 95 % coverage lies in [{lo}, {hi}] and the family-level "
+        f"coverage (level {par['family_level']:.4f}) is at least that level less 2 MCSE; the swap-null's FWER "
+        f"at most {par['alpha']} + 2 MCSE. {cov['runtime_s']:,.0f} s with {cov['workers']} worker processes, "
+        f"load average {cov['load_average']['start'][0]:.1f} at the start; {_when(cov.get('provenance') or {})} "
+        f"(`{COVERAGE}`, `nox -s coverage`).",
+        "",
+        "| procedure | scenario | 95 % coverage, worst claims | family coverage, worst claim | FWER | passes |",
+        "|---|---|---|---|---|---|",
+    ]
+    names = {
+        "P1": "P1 (seed pairs)",
+        "P2": "P2 (two-level)",
+        "P3": "P3 (T fixed)",
+        "info": "P1 on five draws (information)",
+    }
+
+    def line(
+        proc: str, scenario: str, worst: dict[str, float] | None, fwer: str, failed: list[str] | None
+    ) -> str:
+        ci = "–" if worst is None else f"{worst['ci95_min']:.3f}–{worst['ci95_max']:.3f}"
+        fam = "–" if worst is None else f"{worst['family_min']:.4f} ± {worst['family_min_mcse']:.4f}"
+        ok = "–" if failed is None else "yes" if not failed else "no"
+        return f"| {proc} | {scenario} | {ci} | {fam} | {fwer} | {ok} |"
+
+    for role in ("P1", "P2", "P3", "info"):
+        for r in (x for x in cov["scenarios"] if x["role"] == role):
+            what = f"`{r['endpoint']}`, β = {r['beta']:g}, {_DESIGN_WORDS[r['design']]}"
+            judged = None if role == "info" else r["failed"]
+            rows.append(line(names[role], what, r["worst"], "–", judged))
+            if "worst_conditional" in r:
+                rows.append(
+                    line(
+                        names[role],
+                        what + ", conditional on its T",
+                        r["worst_conditional"],
+                        "–",
+                        r["failed_conditional"],
+                    )
+                )
+        for f in (x for x in cov["fwer"] if x["role"] == role):
+            what = f"swap-null, `{f['family']}` (twelve claims), {_DESIGN_WORDS[f['design']]}"
+            rows.append(line(names[role], what, None, f"{f['fwer']:.3f} ± {f['mcse']:.3f}", f["failed"]))
+    verdicts = []
+    for name, v in cov["procedures"].items():
+        verdicts.append(
+            f"{name} {'not judged' if v['passes'] is None else 'passes' if v['passes'] else 'fails'}"
+        )
+    rows += ["", "Declared rules: " + "; ".join(verdicts) + "."]
     return "\n".join(rows)

@@ -275,6 +275,32 @@ def _aa_line(c: dict[str, Any]) -> str:
                "that manufactures no labels must give" if not odd else "not as expected on " + "; ".join(odd)) + ".")
 
 
+COVERAGE = "expectations/coverage.json"
+
+
+def _coverage_line(root: Path) -> str:
+    """What the coverage study (A76) says of the intervals on this screen: which procedures pass, and
+    the family-wise error of each procedure's Holm labels under the swap-null."""
+    got = _load(root, COVERAGE)
+    if got is None:
+        return "**Coverage** (register A76): the coverage study has not run (`nox -s coverage`)."
+    procs = got.get("procedures") or {}
+    passing = [k for k, v in procs.items() if v.get("passes")]
+    fwer = {f["name"].split()[-1]: f for f in got.get("fwer") or []}
+
+    def err(key: str) -> str:
+        f = fwer.get(key)
+        return f"{f['fwer']:.3f} ± {f['mcse']:.3f}" if f else "–"
+
+    text = ("**Coverage** (the coverage study of these intervals, A76, the block below): "
+            + (f"{', '.join(passing)} pass every declared rule" if passing else "no procedure passes every declared rule")
+            + f". The two-level bootstrap these committed intervals come from (P2) over-covers, so its labels are "
+            f"conservative: the FWER of its Holm labels under a null is {err('draws5+P2')}; the plain bootstrap of "
+            f"seed pairs that A71 adopts (P1) under-covers, its FWER {err('complete+P1')}, above the declared "
+            "0.05 plus two Monte-Carlo errors")  # fmt: skip
+    return text + "."
+
+
 def block_answer(root: Path, _: str | None = None) -> str:
     """The answer, per maze first: a table of every primary endpoint per method and maze (pooled
     estimate, 95 % CI, deciding label, a per-maze loss in bold, a cell whose 95 % CI and label disagree
@@ -311,7 +337,8 @@ def block_answer(root: Path, _: str | None = None) -> str:
     lines += _answer_lists(c)
     sets = {"A": (_load(root, SET_A) or {}).get("claims", {}), "B": (_load(root, SET_B) or {}).get("claims", {})}
     rep = pooled.get("replication", {})
-    for extra in (_tuned_line(c), _aa_line(c), _sensitivity_line(c), _why_line(c, rep, pooled), _dropped_line(sets)):
+    for extra in (_coverage_line(root), _tuned_line(c), _aa_line(c), _sensitivity_line(c), _why_line(c, rep, pooled),
+                  _dropped_line(sets)):
         if extra:
             lines.append(extra)
     lines.append(

@@ -119,7 +119,8 @@ def lint(session: nox.Session) -> None:
 
 @nox.session(default=False)
 def reproduce(session: nox.Session) -> None:
-    """Every paper artefact from an empty results directory (full scale unless --scale quick)."""
+    """Every paper artefact from an empty results directory (full scale unless --scale quick), under
+    the results directory; ``-- --update-expectations`` (maintainers) rewrites the committed files."""
     _install(session, "stats")
     session.run("python", "-m", "paper_repro", "reproduce", *session.posargs)
 
@@ -133,7 +134,8 @@ def figures(session: nox.Session) -> None:
 
 @nox.session(default=False)
 def check(session: nox.Session) -> None:
-    """Compare results/summary.json against the committed expectations."""
+    """Compare results/summary.json (``-- --summary S``) with the committed reference of its scale,
+    ``expectations/<scale>.json``: a table per claim, exit 1 on a claim outside its check tolerance."""
     _install(session)
     session.run("python", "-m", "paper_repro", "check", *session.posargs)
 

@@ -128,16 +128,27 @@ def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dic
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from paper_repro.study.check import LOCK, check_summary, load_summary, lock_difference, lock_versions
+    from paper_repro.core.paths import repo_relative
+    from paper_repro.study.check import (
+        LOCK,
+        check_table,
+        committed_reference,
+        compare,
+        load_summary,
+        lock_difference,
+        lock_versions,
+    )
 
     summary = load_summary(args.summary)
-    rows = check_summary(summary, load_summary(args.expected), timing=args.timing)
-    for cid, ok, reason in rows:
-        print(f"{'PASS' if ok else 'FAIL'}  {cid:22s} {reason}")
+    expected = committed_reference(summary) if args.expected is None else args.expected
+    rows = compare(summary, load_summary(expected), timing=args.timing)
+    print(f"{repo_relative(args.summary)} against {repo_relative(expected)} (timing: {args.timing})")
+    for line in check_table(rows):
+        print(line)
     packages = (summary.get("provenance") or {}).get("packages") or {}
     if LOCK.is_file() and (line := lock_difference(packages, lock_versions(LOCK.read_text()))):
         print(line)  # information only (versions are not a claim); the count line stays last
-    failed = sum(not ok for _, ok, _ in rows)
+    failed = sum(not c.passed for c in rows)
     print(f"{len(rows) - failed} passed, {failed} failed")
     return 1 if failed else 0
 
@@ -157,38 +168,41 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             "--figures-dir",
             type=Path,
             default=None,
-            help="where figures go (default: figures/ for a full run, else RESULTS/figures)",
+            help="where figures go (default: RESULTS/figures; with --update-expectations at full scale "
+            "on the committed seeds, figures/)",
         )
         p.add_argument(
-            "--no-update-docs",
-            dest="update_docs",
-            action="store_false",
-            default=None,
-            help="do not write the committed summary (expectations/<scale>.json: the full and powered "
-            "scales on their own seeds) nor rebuild the documents' generated blocks (python -m paper_repro "
-            "report) at the end",
+            "--update-expectations",
+            action="store_true",
+            help="the maintainers' rerun: also write the committed summary (expectations/<scale>.json: "
+            "the full, quick and powered scales on their own seeds), the committed figures/ (full scale) "
+            "and rebuild the documents' generated blocks (python -m paper_repro report); by default "
+            "everything goes under the results directory and check compares it with the committed files",
         )
         # imported when it runs: --help stays light
         p.set_defaults(func=("paper_repro.reproduce", func))
     p = sub.add_parser(
         "check",
-        help="compare a summary with committed expectations",
-        description="Compare a reproduce summary with committed expectations: every "
-        "claim's verdict must match and its number lie within its check tolerance.",
+        help="compare a summary with the committed reference of its scale",
+        description="Compare a reproduce summary with the committed reference (by default "
+        "expectations/<scale>.json of the summary's scale): a table of every claim's committed and "
+        "reproduced number and its check tolerance; exit 1 if any claim is outside it.",
     )
     p.add_argument("--summary", type=Path, default=Path("results/summary.json"), help="summary to check")
     p.add_argument(
         "--expected",
         type=Path,
-        default=Path("expectations/full.json"),
-        help="committed expectations (expectations/full.json or quick.json)",
+        default=None,
+        help="the reference (default: the committed expectations/<scale>.json of the summary's scale: "
+        "full, quick, powered or powered_b)",
     )
     p.add_argument(
         "--timing",
         choices=("strict", "counts"),
-        default="strict",
-        help="strict: every verdict must match; counts: for wall-time claims compare the "
-        "deterministic counts exactly and the time within a noise allowance (CI's quick check)",
+        default="counts",
+        help="counts (default): every claim from deterministic runs strictly; for wall-time claims "
+        "the deterministic counts behind them exactly, their wall-clock number only noted if it moved; "
+        "strict: every verdict and number, wall-clock ones too (the same machine only)",
     )
     p.set_defaults(func=_cmd_check)
 

@@ -1,14 +1,16 @@
 """``reproduce`` and ``figures``: run every experiment of :data:`~paper_repro.study.artefacts.EXPERIMENT_ORDER`
-on one context, and write ``<results>/summary.json`` and ``<results>/verdicts.md`` (and, with the
-committed summary, the documents' generated blocks: :mod:`paper_repro.report`). The runs it
-computes first are the plan's (:mod:`paper_repro.study.plan`).
+on one context, and write ``<results>/summary.json``, ``<results>/verdicts.md`` and the figures
+under ``<results>/figures/``. The runs it computes first are the plan's (:mod:`paper_repro.study.plan`).
+
+By default nothing of the checkout is written, so ``check`` compares a run with the committed
+reference (``expectations/<scale>.json``), never with itself. ``--update-expectations`` (the
+maintainers' reruns) also writes the committed summary of a scale of
+:data:`~paper_repro.study.check.COMMITTED_SUMMARIES` on its own seeds, the committed ``figures/``
+(full scale on the committed seeds) and the documents' generated blocks (:mod:`paper_repro.report`).
 
 * ``reproduce`` computes every run: first the traditional runs of the calibration seeds, which T is
   read from (Fig 4), then every evaluation run in one sweep of seeded random order
-  (``plan.sweep_order``); then it measures, decides (the claims registry) and draws. At full
-  scale on the committed seeds it writes the figures to ``figures/`` and REPRODUCE.md's verdict
-  table; other scales write both under the results directory, so a quick run never overwrites the
-  committed full-run artefacts.
+  (``plan.sweep_order``); then it measures, decides (the claims registry) and draws.
 * ``figures`` does the same from stored runs only: no training, and nothing written under the
   results directory but the figures and the summary.
 """
@@ -141,8 +143,11 @@ def run_costs(ctx: Context) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
-    """Every experiment on one context; writes summary.json and verdicts.md in the results dir."""
+def run_all(ctx: Context, *, update_expectations: bool = False) -> dict[str, Any]:
+    """Every experiment on one context; writes summary.json and verdicts.md in the results dir
+    (the figures go to ``ctx.figures_dir``). With ``update_expectations`` it also writes the
+    committed summary of the scale (``context.committed_summary``) and rebuilds the documents'
+    generated blocks from the committed files."""
     t0 = time.perf_counter()
     load_at_start = load_average()
     # Every run first (offline: loaded, or MissingRuns before anything is drawn): the calibration
@@ -189,10 +194,11 @@ def run_all(ctx: Context, *, update_docs: bool = False) -> dict[str, Any]:
     write_atomic(ctx.results_dir / "summary.json", text)
     table = verdict_table(summary)
     write_atomic(ctx.results_dir / "verdicts.md", table + "\n")
-    committed = committed_summary(ctx.protocol)
-    if update_docs:
+    if update_expectations:  # the maintainers' rerun: the committed reference and the documents
+        committed = committed_summary(ctx.protocol)
         if committed is not None:
             write_atomic(EXPECTATIONS / committed, text)  # the committed summary of this scale
+            print(f"rewrote expectations/{committed}")
         for path in regenerate():  # the documents' generated blocks, from the committed files
             print(f"rewrote {path.name}")
     print_measurements(measurements)
@@ -230,7 +236,7 @@ def exit_code(summary: dict[str, Any]) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """``python -m paper_repro reproduce``: :func:`run_all` on :func:`reproduce_context`."""
-    summary = run_all(reproduce_context(args), update_docs=args.update_docs is not False)
+    summary = run_all(reproduce_context(args), update_expectations=args.update_expectations)
     return exit_code(summary)
 
 
@@ -238,7 +244,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
     require_checkout("figures", EXPERIMENT_ORDER)
     try:
         ctx = build_context(args, offline=True)
-        run_all(ctx, update_docs=args.update_docs is not False)
+        run_all(ctx, update_expectations=args.update_expectations)
     except MissingRuns as e:
         print(f"paper_repro figures: error: {e}", file=sys.stderr)
         return 2

@@ -62,7 +62,7 @@ def cli_main(module: ModuleType, argv: Sequence[str] | None = None) -> int:
         "--figures-dir",
         type=Path,
         default=None,
-        help="where figures go (default: figures/ at full scale, else RESULTS/figures)",
+        help="where figures go (default: RESULTS/figures; figures/ holds the committed ones)",
     )
     if hasattr(module, "add_arguments"):
         module.add_arguments(parser)

@@ -233,7 +233,11 @@ def test_check_command_exit_codes(tmp_path: Path) -> None:
     b.write_text(json.dumps(_summary()))
     assert main(["check", "--summary", str(a), "--expected", str(b)]) == 0
     far = _summary()
-    far["claims"]["fig6.lazy.10"]["ours"] = -0.9
+    far["claims"]["fig6.lazy.10"]["ours"] = -0.9  # a wall-clock claim: by default its counts decide
+    b.write_text(json.dumps(far))
+    assert main(["check", "--summary", str(a), "--expected", str(b)]) == 0
+    assert main(["check", "--summary", str(a), "--expected", str(b), "--timing", "strict"]) == 1
+    far["claims"]["table2.pct.10"]["ours"] = 0.5  # from deterministic runs: decides in either mode
     b.write_text(json.dumps(far))
     assert main(["check", "--summary", str(a), "--expected", str(b)]) == 1
 
@@ -415,7 +419,7 @@ def test_the_per_run_table_recomputes_every_primary_claim(tmp_path: Path) -> Non
 
     sweep = {"results_dir": tmp_path / "results", "workers": 1, "executor": None, "scheduler": None, "progress": False}
     ctx = Context(TINY, sweep, figures_dir=tmp_path / "figures")
-    summary = json.loads(json.dumps(run_all(ctx, update_docs=False)))
+    summary = json.loads(json.dumps(run_all(ctx, update_expectations=False)))
     table = tmp_path / "data" / "tiny.csv.gz"
     rows = dataset.export_rows(ctx)
     dataset.write_table(rows, table)

@@ -19,11 +19,20 @@ from paper_repro.core.config import TrainConfig
 from paper_repro.core.paths import FIGURES
 from paper_repro.store.cache import ResultStore
 from paper_repro.store.result import RunResult
+from paper_repro.study.check import COMMITTED_SUMMARIES
 from paper_repro.study.measures import calibrate_threshold
 from paper_repro.study.runner import RunSpec, check_layouts, run_sweep, spec, stored_results
 from paper_repro.study.scales import SCALES, Protocol
 
-__all__ = ["Context", "MissingRuns", "PlanNeedsRuns", "build_context"]
+__all__ = [
+    "COMMITTED_SUMMARIES",
+    "Context",
+    "MissingRuns",
+    "PlanNeedsRuns",
+    "build_context",
+    "committed_summary",
+    "is_full",
+]
 
 
 class MissingRuns(RuntimeError):
@@ -350,23 +359,26 @@ def build_context(args: argparse.Namespace, *, offline: bool = False) -> Context
     ResultStore(kwargs["results_dir"], writable=not offline)
     check_layouts(protocol.mazes, (*protocol.seeds, *protocol.calibration_seeds))
     figures_dir = getattr(args, "figures_dir", None)
-    if figures_dir is None:
-        figures_dir = FIGURES if is_full(protocol) else Path(kwargs["results_dir"]) / "figures"
+    if figures_dir is None:  # the committed figures/ only when asked (reproduce --update-expectations)
+        committed = getattr(args, "update_expectations", False) and is_full(protocol)
+        figures_dir = FIGURES if committed else Path(kwargs["results_dir"]) / "figures"
     return Context(protocol, kwargs, offline=offline, figures_dir=Path(figures_dir))
 
 
 def is_full(protocol: Protocol) -> bool:
-    """The paper's protocol on the committed seeds: its figures and verdicts are the committed ones."""
+    """The paper's protocol on the committed seeds: its figures are the committed ``figures/``
+    (written there only by ``reproduce`` / ``figures --update-expectations``)."""
     return protocol.name == "full" and protocol.seeds == SCALES["full"].seeds
 
 
-#: The scales whose summary on their own seeds is committed, and where: ``reproduce`` writes it there
-#: (unless ``--no-update-docs``) and then rebuilds the documents' generated blocks from it.
-COMMITTED_SUMMARIES = {"full": "full.json", "powered": "powered.json", "powered_b": "powered_b.json"}
+# COMMITTED_SUMMARIES (defined in check.py, which the light ``check`` command imports): each scale's
+# committed summary under ``expectations/``, the reference ``check`` compares a summary of that scale
+# with; ``reproduce`` writes it only with ``--update-expectations`` (the maintainers' reruns).
 
 
 def committed_summary(protocol: Protocol) -> str | None:
-    """The file under ``expectations/`` a run of ``protocol`` is committed as, if it is one."""
+    """The file under ``expectations/`` a run of ``protocol`` is committed as, if it is one: a scale
+    of :data:`COMMITTED_SUMMARIES` on its own seeds, calibration seeds and mazes."""
     name = COMMITTED_SUMMARIES.get(protocol.name)
     same = protocol.name in SCALES and (protocol.seeds, protocol.calibration_seeds, protocol.mazes) == (
         SCALES[protocol.name].seeds, SCALES[protocol.name].calibration_seeds, SCALES[protocol.name].mazes

@@ -83,11 +83,11 @@ def block_artifact_commands(root: Path, _: str | None = None) -> str:
     """The artifact appendix's commands: what each rebuilds, its wall time and the run store it
     wrote, from the committed summaries (``run_costs``), with the machine they ran on."""
     rows = ["| command | rebuilds | wall time | runs | run store | machine | written |", "|---|---|---|---|---|---|---|"]
-    commands = {
-        "quick": "nox -s reproduce -- --scale quick",
-        "full": "nox -s reproduce",
-        "powered, set A": "nox -s reproduce -- --scale powered",
-        "powered, set B": "nox -s reproduce -- --scale powered_b",
+    commands = {  # the maintainers' reruns: only --update-expectations rewrites the committed file
+        "quick": "nox -s reproduce -- --scale quick --update-expectations",
+        "full": "nox -s reproduce -- --update-expectations",
+        "powered, set A": "nox -s reproduce -- --scale powered --update-expectations",
+        "powered, set B": "nox -s reproduce -- --scale powered_b --update-expectations",
     }
     for label, name in RUN_SUMMARIES.items():
         s = _load(root, name)
@@ -272,3 +272,21 @@ def block_thresholds(root: Path, _: str | None = None) -> str:
         + ", ".join(f"{m} {v:.3g}" for m, v in s["thresholds"].items())
         + f" (`expectations/full.json`, registry `{s.get('claims_registry')}`, training code `{s['code_version']}`)."
     )
+
+
+def block_check_loop(root: Path, _: str | None = None) -> str:
+    """The reader's loop in three lines: reproduce into the results directory, check against the
+    committed reference of the scale (``check.COMMITTED_SUMMARIES``), what check says."""
+    from paper_repro.study.check import COMMITTED_SUMMARIES
+    from paper_repro.study.claims import TIMING_NOISE
+
+    refs = ", ".join(f"`expectations/{name}`" for name in COMMITTED_SUMMARIES.values() if (root / "expectations" / name).is_file())
+    return "\n".join([
+        "1. `nox -s reproduce -- --scale quick` (or `full`, `powered`, `powered_b`) writes `results/summary.json`, "
+        "`results/verdicts.md` and `results/figures/`, and nothing committed (only the maintainers' "
+        "`--update-expectations` rewrites `expectations/`, `figures/` and the documents' generated blocks).",
+        f"2. `nox -s check -- --summary results/summary.json` compares it with the committed reference of its scale ({refs}).",
+        "3. check prints per claim the committed and the reproduced number, the check tolerance and whether the "
+        "number is within it, and exits 1 if any claim is not; a wall-clock claim is decided by the counts behind it, "
+        f"its time only noted if it moved beyond `TIMING_NOISE` ({TIMING_NOISE:g}; `--timing strict` decides on it too, for a rerun on the same machine).",
+    ])  # fmt: skip

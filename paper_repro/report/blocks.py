@@ -129,7 +129,8 @@ def regenerate(
     """Rewrite every generated block of ``documents`` under ``root`` (default: this checkout) from
     committed files only (``expectations/*.json``, ``docs/ambiguities.md``, the figures' metadata,
     the lock; no stored runs, no training), atomically; return the files that changed (with
-    ``check``: that would change, writing nothing). ``reproduce`` and ``figures`` call it at the end."""
+    ``check``: that would change, writing nothing). ``reproduce`` and ``figures`` call it at the end
+    with ``--update-expectations``."""
     from paper_repro.core.paths import REPO_ROOT
     from paper_repro.store.cache import write_atomic
 

@@ -282,7 +282,7 @@ def block_check_loop(root: Path, _: str | None = None) -> str:
 
     refs = ", ".join(f"`expectations/{name}`" for name in COMMITTED_SUMMARIES.values() if (root / "expectations" / name).is_file())
     return "\n".join([
-        "1. `nox -s reproduce -- --scale quick` (or `full`, `powered`, `powered_b`) writes `results/summary.json`, "
+        "1. `nox -s reproduce -- --scale quick` (likewise `full`, the default, `powered` and `powered_b`) writes `results/summary.json`, "
         "`results/verdicts.md` and `results/figures/`, and nothing committed (only the maintainers' "
         "`--update-expectations` rewrites `expectations/`, `figures/` and the documents' generated blocks).",
         f"2. `nox -s check -- --summary results/summary.json` compares it with the committed reference of its scale ({refs}).",

@@ -244,7 +244,11 @@ def test_check_command_exit_codes(tmp_path: Path) -> None:
     b.write_text(json.dumps(_summary()))
     assert main(["check", "--summary", str(a), "--expected", str(b)]) == 0
     far = _summary()
-    far["claims"]["fig6.lazy.10"]["ours"] = -0.9
+    far["claims"]["fig6.lazy.10"]["ours"] = -0.9  # a wall-clock claim: by default its counts decide
+    b.write_text(json.dumps(far))
+    assert main(["check", "--summary", str(a), "--expected", str(b)]) == 0
+    assert main(["check", "--summary", str(a), "--expected", str(b), "--timing", "strict"]) == 1
+    far["claims"]["table2.pct.10"]["ours"] = 0.5  # from deterministic runs: decides in either mode
     b.write_text(json.dumps(far))
     assert main(["check", "--summary", str(a), "--expected", str(b)]) == 1
 
@@ -375,7 +379,7 @@ def test_committed_expectations_cover_every_claim() -> None:
         assert all(
             m["verdict"] in ("reproduced", "partly", "not reproduced", "inconclusive")
             for cid, m in data["claims"].items()
-            if CLAIMS[cid].family is None and CLAIMS[cid].rule != "yoked"
+            if CLAIMS[cid].family is None and CLAIMS[cid].rule not in ("yoked", "interval95")
         )
 
 
@@ -434,7 +438,7 @@ def test_the_per_run_table_recomputes_every_primary_claim(tmp_path: Path) -> Non
 
     sweep = {"results_dir": tmp_path / "results", "workers": 1, "executor": None, "scheduler": None, "progress": False}
     ctx = Context(TINY, sweep, figures_dir=tmp_path / "figures")
-    summary = json.loads(json.dumps(run_all(ctx, update_docs=False)))
+    summary = json.loads(json.dumps(run_all(ctx, update_expectations=False)))
     table = tmp_path / "data" / "tiny.csv.gz"
     rows = dataset.export_rows(ctx)
     dataset.write_table(rows, table)

@@ -54,6 +54,7 @@ from paper_repro.report.runs import (
     RUN_SUMMARIES,
     block_artifact_claims,
     block_artifact_commands,
+    block_check_loop,
     block_cost_model,
     block_powered_protocol,
     block_run_times,
@@ -78,6 +79,7 @@ BLOCKS: dict[str, Block] = {
     "artifact-commands": Block(block_artifact_commands, (*RUN_SUMMARIES.values(), POOLED)),
     "artifact-claims": Block(block_artifact_claims, ("paper_repro/study/claims.py",)),
     "run-times": Block(block_run_times, tuple(RUN_SUMMARIES.values())),
+    "check-loop": Block(block_check_loop, ("paper_repro/study/context.py", "paper_repro/study/claims.py")),
     "verdicts": Block(block_verdicts, ("expectations/full.json",)),
     "thresholds": Block(block_thresholds, ("expectations/full.json",)),
     "seed-sets": Block(block_seed_sets, ("expectations/full.json", SET_A, SET_B)),
@@ -144,7 +146,8 @@ def regenerate(
     """Rewrite every generated block of ``documents`` under ``root`` (default: this checkout) from
     committed files only (``expectations/*.json``, ``docs/ambiguities.md``, the figures' metadata,
     the lock; no stored runs, no training), atomically; return the files that changed (with
-    ``check``: that would change, writing nothing). ``reproduce`` and ``figures`` call it at the end."""
+    ``check``: that would change, writing nothing). ``reproduce`` and ``figures`` call it at the end
+    with ``--update-expectations``."""
     from paper_repro.core.paths import REPO_ROOT
     from paper_repro.store.cache import write_atomic
 

@@ -266,6 +266,17 @@ def _add_resume_options(g: Any, resume: bool | str) -> None:
     )
 
 
+def _require_dask(option: str) -> None:
+    """A one-line error, before any work, when ``option`` asks for dask and dask.distributed is not
+    installed (``make_executor`` would raise an ImportError only once the runs start)."""
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        raise ValueError(
+            f"{option} runs on dask, and dask.distributed is not installed: pip install -e '.[dask]'"
+        ) from None
+
+
 def sweep_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """``run_sweep`` keyword arguments from parsed :func:`add_sweep_arguments` options. Local
     processes (the default executor) are at most the usable cores (:func:`clamp_workers`); under
@@ -273,6 +284,8 @@ def sweep_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     kind = args.executor or ("dask" if args.scheduler else "process")
     if kind == "process" and args.scheduler:
         raise ValueError("--scheduler needs --executor dask")
+    if kind == "dask":
+        _require_dask("--scheduler" if args.scheduler else "--executor dask")
     return {
         "results_dir": args.results_dir,
         "workers": clamp_workers(args.workers) if kind == "process" else args.workers,

@@ -18,6 +18,9 @@ from paper_repro.core.config import METHODS, ConfigError, make_config, make_env_
 
 __all__ = ["main"]
 
+#: The methods whose schedule reads the lazy threshold T (``TrainConfig.uses_lazy``).
+LAZY_METHODS = ("lazy", "combined")
+
 
 def _parse_override(text: str) -> tuple[str, Any]:
     key, sep, raw = text.partition("=")
@@ -68,12 +71,38 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 def _cmd_train(args: argparse.Namespace) -> int:
     overrides = dict(args.overrides)
     if args.threshold is not None:
+        if args.method not in LAZY_METHODS:
+            raise ConfigError(
+                f"--threshold sets T of the lazy schedule; --method {args.method} has none: "
+                f"use --method {' or '.join(LAZY_METHODS)}, or drop --threshold"
+            )
         overrides["lazy.threshold"] = args.threshold
     if args.max_episodes is not None:
         overrides["max_episodes"] = args.max_episodes
     summary, lines = (_train_maze if args.env is None else _train_env)(args, overrides)
     print(json.dumps(summary) if args.json else "\n".join(lines))
     return 0
+
+
+def _threshold_line(config: Any, args: argparse.Namespace) -> list[str]:
+    """The T a lazy run used and where it came from (none for a method without the lazy schedule)."""
+    if not config.uses_lazy:
+        return []
+    t = config.lazy.threshold
+    if args.threshold is not None:
+        source = "--threshold"
+    elif any(key in ("lazy", "lazy.threshold") for key, _ in args.overrides):
+        source = "--set lazy.threshold"
+    else:
+        source = "the package default, calibrated on the 10x10 maze; pass --threshold"
+    return [f"  T {t:g} ({source})"]
+
+
+def _greedy_path(s: dict[str, Any]) -> str:
+    """The final greedy rollout: its length, or that it does not reach the goal (length -1)."""
+    if s["final_path_length"] is None or s["final_path_length"] < 0:
+        return f"greedy path does not reach the goal (shortest {s['shortest_path_length']})"
+    return f"greedy path {s['final_path_length']} steps (shortest {s['shortest_path_length']})"
 
 
 def _train_maze(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
@@ -88,7 +117,8 @@ def _train_maze(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[di
     )
     return s, [
         f"maze {s['maze']}  method {s['method']}  seed {s['seed']}: {verdict}",
-        f"  greedy path {s['final_path_length']} steps (shortest {s['shortest_path_length']}); "
+        *_threshold_line(config, args),
+        f"  {_greedy_path(s)}; "
         f"{s['episodes']} episodes, {s['env_steps']} env steps, {s['updates']} gradient updates",
         f"  random actions {s['random_actions']}, straight back {s['repetitions_back']}, "
         f"bumps {s['repetitions_stay']}, resamples rejected {s['resamples_rejected']}",
@@ -120,6 +150,7 @@ def _train_env(args: argparse.Namespace, overrides: dict[str, Any]) -> tuple[dic
     )
     return s, [
         f"env {args.env}  method {s['method']}  seed {s['seed']}: {verdict}",
+        *_threshold_line(config, args),
         f"  final greedy eval return {s['final_eval_return']:.1f} ({config.env.eval_episodes} episodes); "
         f"{s['episodes']} episodes, {s['env_steps']} env steps, {s['updates']} gradient updates",
         f"  training {s['wall_time_s']:.2f} s + evaluations {s['eval_time_s']:.2f} s "

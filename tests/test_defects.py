@@ -6,11 +6,24 @@
   ``figures`` say so in one line (exit 2) before they compute or write anything.
 * 10: ``noxfile.py`` pinned Python 3.11; no session may name an interpreter, so nox runs each on
   the interpreter it runs on, whichever of the supported ones that is.
+* 11: ``verify-data`` on a table with a flipped byte ended in a ``zlib.error`` traceback, the
+  manifest mismatch lost; now the mismatch with ``data/MANIFEST.sha256`` is one line, exit 2, and a
+  damaged table read anyway is a one-line error.
+* 12: ``verify-data --root DIR`` on a folder that is no checkout listed "mismatch: ... missing"; now
+  one line says it is not a checkout (exit 2).
+* 13: ``--scheduler`` (or ``--executor dask``) without dask installed was an ImportError traceback
+  (exit 1) once the runs started; now one line, exit 2, before any work.
+* 14: ``train --threshold X`` with a method that has no lazy schedule ignored X; now one line, exit 2.
+* 15: ``train`` never showed the T it used and printed "greedy path -1 steps" for a run whose greedy
+  path does not reach the goal; it now names T and its source, and says the path does not arrive.
 """
 
 from __future__ import annotations
 
+import argparse
 import ast
+import shutil
+import sys
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -19,9 +32,18 @@ import pytest
 
 import paper_repro.agent.trainer as trainer_mod
 import paper_repro.core.paths as paths_mod
-from paper_repro.cli import main
-from paper_repro.core.config import MAX_MAZE_SIZE, ConfigError, MazeConfig, TrainConfig, parse_maze
+from paper_repro.cli import _greedy_path, _threshold_line, main
+from paper_repro.core.config import (
+    MAX_MAZE_SIZE,
+    ConfigError,
+    LazyConfig,
+    MazeConfig,
+    TrainConfig,
+    make_config,
+    parse_maze,
+)
 from paper_repro.core.paths import CheckoutMissing, require_checkout
+from paper_repro.study import dataset
 from paper_repro.study.artefacts import EXPERIMENT_ORDER
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -166,3 +188,138 @@ def test_no_nox_session_pins_an_interpreter() -> None:
     # A pin (even a list of versions) fails for a newcomer whose only interpreter, allowed by
     # requires-python, is not in it; under CI=true nox makes the missing one an error.
     assert pinned == {}, f"sessions pin interpreters {pinned}; requires-python is {requires!r}"
+
+
+# -- defects 11, 12: verify-data on a damaged table, on a folder that is not a checkout ----------
+def _flip_a_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # inside the deflate stream
+    path.write_bytes(bytes(data))
+
+
+def _copy_of_data(tmp_path: Path) -> Path:
+    root = tmp_path / "checkout"
+    shutil.copytree(ROOT / "data", root / "data")
+    shutil.copytree(ROOT / "expectations", root / "expectations", ignore=shutil.ignore_patterns("superseded"))
+    return root
+
+
+def test_verify_data_reports_the_manifest_mismatch_of_a_damaged_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = _copy_of_data(tmp_path)
+    _flip_a_byte(root / "data" / "full.csv.gz")
+    line = one_line_exit_2(["verify-data", "--root", str(root)], capsys)
+    assert line == (
+        f"paper_repro: error: {root / 'data'} does not match its MANIFEST.sha256: full.csv.gz: its sha256 "
+        "differs from the manifest's (git checkout -- data/ restores the committed tables)"
+    )
+
+
+def test_verify_data_reports_a_table_the_manifest_names_but_data_lacks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = _copy_of_data(tmp_path)
+    (root / "data" / "powered_b.csv.gz").unlink()
+    line = one_line_exit_2(["verify-data", "--root", str(root)], capsys)
+    assert "does not match its MANIFEST.sha256: powered_b.csv.gz: in the manifest, not in" in line
+
+
+def test_a_damaged_table_read_anyway_is_one_line(tmp_path: Path) -> None:
+    table = tmp_path / "full.csv.gz"
+    shutil.copy(ROOT / "data" / "full.csv.gz", table)
+    _flip_a_byte(table)
+    with pytest.raises(ValueError, match="is not a readable table") as caught:
+        dataset.read_table(table)
+    assert "\n" not in str(caught.value) and str(table) in str(caught.value)
+    table.write_bytes(b"not gzip at all")
+    with pytest.raises(ValueError, match="is not a readable table"):
+        dataset.read_table(table)
+
+
+@pytest.mark.parametrize("make", ["empty", "data only"])
+def test_verify_data_on_a_folder_that_is_not_a_checkout(
+    make: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    if make == "data only":
+        (tmp_path / "data").mkdir()
+    absent = "no data/ and no expectations/" if make == "empty" else "no expectations/"
+    line = one_line_exit_2(["verify-data", "--root", str(tmp_path)], capsys)
+    assert line == (
+        f"paper_repro: error: {tmp_path} is not a checkout of the repository ({absent}): "
+        "--root takes the checkout's top folder"
+    )
+
+
+# -- defect 13: dask asked for, dask not installed ------------------------------------------------
+@pytest.mark.parametrize(
+    "extra", [["--scheduler", "tcp://127.0.0.1:1"], ["--executor", "dask"]], ids=["--scheduler", "--executor"]
+)
+def test_dask_options_without_dask_are_one_line(
+    extra: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for name in ("dask", "dask.distributed", "distributed"):
+        monkeypatch.setitem(sys.modules, name, None)  # import raises ImportError: not installed
+    results = tmp_path / "results"
+    argv = ["reproduce", "--scale", "quick", "--seeds", "0-0", "--mazes", "5x5:2", "--workers", "1", "--no-progress"]
+    line = one_line_exit_2([*argv, "--results-dir", str(results), *extra], capsys)
+    option = "--scheduler" if "--scheduler" in extra else "--executor dask"
+    assert line == (
+        f"paper_repro: error: {option} runs on dask, and dask.distributed is not installed: pip install -e '.[dask]'"
+    )
+    assert not results.exists() or list(results.iterdir()) == []  # nothing computed, nothing written
+
+
+# -- defects 14, 15: train's threshold ------------------------------------------------------------
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--method", "traditional", "--threshold", "0.3"],
+        ["--threshold", "0.3"],  # traditional is the default
+        ["--method", "norep", "--threshold", "0.3"],
+        ["--env", "CartPole-v1", "--threshold", "0.3"],
+    ],
+)
+def test_train_threshold_without_the_lazy_schedule_is_one_line(
+    argv: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def reached(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("train() was reached with a threshold it ignores")
+
+    monkeypatch.setattr(trainer_mod, "train", reached)
+    method = argv[argv.index("--method") + 1] if "--method" in argv else "traditional"
+    line = one_line_exit_2(["train", *argv], capsys)
+    assert line == (
+        f"paper_repro: error: --threshold sets T of the lazy schedule; --method {method} has none: "
+        "use --method lazy or combined, or drop --threshold"
+    )
+
+
+def _train_args(threshold: float | None = None, overrides: tuple[tuple[str, Any], ...] = ()) -> argparse.Namespace:
+    return argparse.Namespace(threshold=threshold, overrides=list(overrides))
+
+
+def test_train_names_the_threshold_and_its_source() -> None:
+    lazy, combined = make_config("15x15", "lazy"), make_config("10x10", "combined", **{"lazy.threshold": 0.3})
+    assert _threshold_line(lazy, _train_args()) == [
+        f"  T {LazyConfig.threshold:g} (the package default, calibrated on the 10x10 maze; pass --threshold)"
+    ]
+    assert _threshold_line(combined, _train_args(0.3)) == ["  T 0.3 (--threshold)"]
+    assert _threshold_line(combined, _train_args(overrides=(("lazy.threshold", 0.3),))) == [
+        "  T 0.3 (--set lazy.threshold)"
+    ]
+    assert _threshold_line(make_config("10x10", "traditional"), _train_args()) == []  # no T to name
+
+
+def test_train_says_when_the_greedy_path_does_not_reach_the_goal() -> None:
+    assert _greedy_path({"final_path_length": -1, "shortest_path_length": 18}) == (
+        "greedy path does not reach the goal (shortest 18)"
+    )
+    assert _greedy_path({"final_path_length": 20, "shortest_path_length": 18}) == "greedy path 20 steps (shortest 18)"
+
+
+def test_train_prints_t_and_an_unreached_goal(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["train", "--method", "lazy", "--max-episodes", "2", "--seed", "0"]) == 0
+    out = capsys.readouterr().out
+    assert f"  T {LazyConfig.threshold:g} (the package default, calibrated on the 10x10 maze; pass --threshold)" in out
+    assert "greedy path does not reach the goal" in out and "-1 steps" not in out

@@ -19,6 +19,7 @@ import hashlib
 import io
 import json
 import math
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -130,6 +131,15 @@ def write_table(rows: Sequence[dict[str, Any]], path: Path) -> None:
 
 
 def read_table(path: Path) -> list[dict[str, Any]]:
+    """The rows of a table :func:`write_table` wrote; a file that is not one (damaged, truncated,
+    not gzip'd) raises one line, a ValueError."""
+    try:
+        return _read_rows(path)
+    except (OSError, EOFError, zlib.error, csv.Error, UnicodeDecodeError) as e:
+        raise ValueError(f"{path} is not a readable table ({type(e).__name__}: {e})") from None
+
+
+def _read_rows(path: Path) -> list[dict[str, Any]]:
     with gzip.open(path, "rt", newline="") as f:
         reader = csv.DictReader(f)
         if tuple(reader.fieldnames or ()) != COLUMNS:
@@ -295,7 +305,19 @@ def verify(root: Path = REPO_ROOT, *, progress: bool = True) -> list[str]:
     from paper_repro.study.pooling import pool
 
     data, expectations = root / "data", root / "expectations"
-    bad = check_manifest(data)
+    absent = [f"{d.name}/" for d in (data, expectations) if not d.is_dir()]
+    if absent:
+        raise ValueError(
+            f"{root} is not a checkout of the repository (no {' and no '.join(absent)}): "
+            "--root takes the checkout's top folder"
+        )
+    damaged = check_manifest(data)
+    if damaged:  # a table that is not the committed one: recomputing from it would say nothing
+        raise ValueError(
+            f"{data} does not match its MANIFEST.sha256: {'; '.join(damaged)} "
+            "(git checkout -- data/ restores the committed tables)"
+        )
+    bad: list[str] = []
     recomputed: dict[str, dict[str, Any]] = {}
     for scale, name in SUMMARIES.items():
         table = data / f"{scale}.csv.gz"
@@ -319,7 +341,8 @@ def verify(root: Path = REPO_ROOT, *, progress: bool = True) -> list[str]:
 
 
 def cmd_verify_data(args: Any) -> int:
-    """``python -m paper_repro verify-data``: exit 0 when every recomputed claim agrees, else 1."""
+    """``python -m paper_repro verify-data``: exit 0 when every recomputed claim agrees, else 1; a
+    root that is not a checkout, or a data/ that differs from its manifest: one line, exit 2."""
     bad = verify(Path(args.root))
     for line in bad:
         print(f"mismatch: {line}")

@@ -9,7 +9,10 @@ makes a missing interpreter an error.
 
 Versions: on CPython 3.11 on Linux x86_64 every session that runs the project installs the exact,
 hashed versions of ``LOCK`` (``pip install --require-hashes -r LOCK``, then the project itself with
-``--no-deps``), the environment the committed numbers came from. Elsewhere the lock cannot hold
+``--no-deps``), the environment the committed numbers came from. The lock names PyTorch's CPU index
+(``TORCH_INDEX``), where its ``torch==2.13.0+cpu`` comes from; with that wheel in ``LOCAL_WHEELS``
+the install takes it from there with ``--retries 0``, so an unreachable index costs one failed
+look-up per package (under a second) instead of pip's five retries (about 8 s a package). Elsewhere the lock cannot hold
 (its torch is the CPU wheel for 3.11, and numpy, scipy, numba and llvmlite are binary builds):
 the session warns and installs from pyproject's ranges. ``tests_latest`` always takes the newest
 versions the ranges allow, to show drift; ``lock`` regenerates the lock.
@@ -17,15 +20,19 @@ versions the ranges allow, to show drift; ``lock`` regenerates the lock.
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import nox
 
 nox.options.sessions = ["tests", "lint"]
 nox.options.reuse_existing_virtualenvs = True
 
-# Pinned: an unpinned torch pulls a newer multi-GB CUDA build. The CPU build of torch 2.13.0 lies on
-# this project's machines as a local file for CPython 3.11 only; on 3.12 or 3.13 pip takes torch 2.13.0
-# from the package registry instead, the default Linux build with its CUDA libraries (19 nvidia-*,
-# cuda-* and triton packages, several GB). It runs on CPU all the same; only the download differs.
+# Pinned: an unpinned torch pulls a newer multi-GB CUDA build. Off the lock, the sessions name PyTorch's
+# CPU index (TORCH_INDEX), so pip takes its CPU build of torch 2.13.0; where that index is unreachable
+# (this project's machines hold the CPU wheel for CPython 3.11 only, in LOCAL_WHEELS) pip takes the
+# package registry's build, on Linux with its CUDA libraries (19 nvidia-*, cuda-* and triton packages,
+# several GB). It runs on CPU all the same; only the download differs.
 TORCH = "torch==2.13.0"
 TORCH_LOCAL_PYTHON = "3.11"
 
@@ -35,6 +42,33 @@ LOCK = "requirements/lock-py311-linux-x86_64.txt"
 LOCK_TARGET = ("cpython", "3.11", "linux", "x86_64")
 UV = "uv==0.13.15"  # the lock's resolver, pinned so that regenerating it is repeatable
 LOCAL_WHEELS = "/opt/wheels"  # where this project's machines keep the torch CPU wheel
+#: Where the lock's torch CPU build (a local version, ``+cpu``) comes from: the default package index
+#: has only the CUDA build. ``lock`` writes it into LOCK as an ``--extra-index-url`` line.
+TORCH_INDEX = "https://download.pytorch.org/whl/cpu"
+INDEX_LINE = f"--extra-index-url {TORCH_INDEX}"
+
+
+def _local_torch_wheel() -> bool:
+    """Whether LOCAL_WHEELS holds the lock's torch wheel (CPython 3.11)."""
+    pin = re.search(r"^torch==(\S+)", Path(LOCK).read_text(), re.M)
+    return bool(pin) and any(Path(LOCAL_WHEELS).glob(f"torch-{pin[1]}-cp311-*.whl"))  # type: ignore[index]
+
+
+def _local_options(interp: tuple[str, ...]) -> tuple[str, ...]:
+    """With the torch CPU wheel at hand for ``interp``: take it from LOCAL_WHEELS, and make an
+    unreachable TORCH_INDEX cost one failed look-up per package (under a second) rather than pip's
+    five retries (about 8 s a package, some 14 minutes for the lock)."""
+    if interp[1] != TORCH_LOCAL_PYTHON or not _local_torch_wheel():
+        return ()
+    return ("--find-links", LOCAL_WHEELS, "--retries", "0")
+
+
+def _name_torch_index(lock: str) -> None:
+    """Put :data:`INDEX_LINE` under the header uv writes (uv resolves torch from LOCAL_WHEELS)."""
+    path = Path(lock)
+    lines = [line for line in path.read_text().split("\n") if line != INDEX_LINE]
+    at = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    path.write_text("\n".join([*lines[:at], INDEX_LINE, *lines[at:]]))
 
 
 def _interpreter(session: nox.Session) -> tuple[str, ...]:
@@ -52,8 +86,9 @@ def _install(session: nox.Session, *extras: str, latest: bool = False) -> None:
     """The project and its dependencies: the lock's exact versions (all extras), or with
     ``latest`` (or off the lock's interpreter and platform) pyproject's ranges with ``extras``."""
     interp = _interpreter(session)
+    local = _local_options(interp)
     if not latest and interp == LOCK_TARGET:
-        session.install("--require-hashes", "-r", LOCK)
+        session.install(*local, "--require-hashes", "-r", LOCK)  # the lock names TORCH_INDEX itself
         session.install("--no-deps", "-e", ".")
         return
     if not latest:
@@ -61,12 +96,12 @@ def _install(session: nox.Session, *extras: str, latest: bool = False) -> None:
             f"{' '.join(interp)} is not what {LOCK} is for ({' '.join(LOCK_TARGET)}): installing from "
             "pyproject's ranges instead, so package versions may differ from the lock's (check says which)"
         )
-    if interp[1] != TORCH_LOCAL_PYTHON:
+    if not local:
         session.warn(
-            f"Python {interp[1]}: no local CPU wheel of {TORCH} (it is for {TORCH_LOCAL_PYTHON}); "
-            "pip downloads the registry's build with its CUDA libraries (several GB)"
+            f"Python {interp[1]}: no local CPU wheel of {TORCH}: pip takes its CPU build from {TORCH_INDEX}, "
+            "or where that is unreachable the registry's build (on Linux with CUDA libraries, several GB)"
         )
-    session.install(TORCH)
+    session.install("--extra-index-url", TORCH_INDEX, *local, TORCH)
     spec = f".[{','.join(extras)}]" if extras else "."
     # eager: a reused virtualenv moves to the newest allowed versions too
     upgrade = ("--upgrade", "--upgrade-strategy", "eager") if latest else ()
@@ -108,6 +143,7 @@ def lock(session: nox.Session) -> None:
         "--find-links", LOCAL_WHEELS, "--custom-compile-command", "nox -s lock",
         "-o", LOCK, *session.posargs,
     )  # fmt: skip
+    _name_torch_index(LOCK)
 
 
 @nox.session

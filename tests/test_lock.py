@@ -1,8 +1,10 @@
 """The dependency lock: parsing it, comparing a summary's recorded package versions with it (the
-line ``check`` prints), and the committed lock pinning and hashing what the sessions need."""
+line ``check`` prints), the committed lock pinning and hashing what the sessions need, and naming
+where each local-version build (``torch==2.13.0+cpu``) comes from."""
 
 from __future__ import annotations
 
+import ast
 import json
 import re
 from pathlib import Path
@@ -76,7 +78,8 @@ def test_committed_lock_pins_and_hashes_every_package() -> None:
     assert int(locked["pandas"].split(".")[0]) < 3
     assert locked["torch"] == "2.13.0+cpu"
     # every pin carries at least one sha256 (pip --require-hashes refuses the file otherwise)
-    entries = re.split(r"\n(?=[A-Za-z0-9])", text.split("\n", 2)[2])
+    body = "\n".join(line for line in text.splitlines() if not line.startswith(("#", "--")))
+    entries = re.split(r"\n(?=[A-Za-z0-9])", body)
     assert len(entries) == len(locked)
     for entry in entries:
         assert "--hash=sha256:" in entry, entry.splitlines()[0]
@@ -93,3 +96,77 @@ def test_check_prints_the_difference_in_one_line(tmp_path: Path, capsys: pytest.
     summary.write_text(json.dumps({"claims": {}, "provenance": {"packages": {"numpy": numpy}}}))
     assert main(["check", "--summary", str(summary), "--expected", str(expected)]) == 0
     assert "lock" not in capsys.readouterr().out
+
+
+# -- where a local-version build comes from ---------------------------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+#: The projects whose local-version builds (``+cpu``, ``+cu126``, ...) PyTorch serves, one index per
+#: label: the default package index has none of them. Another local pin needs its source added here.
+PYTORCH_BUILDS = frozenset({"torch", "torchvision", "torchaudio"})
+
+
+def _lock_indexes(text: str) -> set[str]:
+    """The index URLs a requirements file's option lines name (pip reads them from the file)."""
+    found = set()
+    for line in text.splitlines():
+        option, _, value = line.strip().partition(" ")
+        if option in ("--index-url", "-i", "--extra-index-url"):
+            found.add(value.strip().rstrip("/"))
+    return found
+
+
+def _noxfile_constants(tree: ast.Module) -> dict[str, object]:
+    """``NAME = <literal>`` (or an f-string of such names) at the noxfile's top level."""
+    consts: dict[str, object] = {}
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+            value = node.value
+            if isinstance(value, ast.JoinedStr):
+                parts = [
+                    str(consts[v.value.id]) if isinstance(v, ast.FormattedValue) and isinstance(v.value, ast.Name)
+                    else v.value if isinstance(v, ast.Constant) else None
+                    for v in value.values
+                ]  # fmt: skip
+                if None not in parts:
+                    consts[node.targets[0].id] = "".join(str(p) for p in parts)
+                continue
+            try:
+                consts[node.targets[0].id] = ast.literal_eval(value)
+            except ValueError:
+                continue
+    return consts
+
+
+def _called_in(tree: ast.Module, function: str, callee: str) -> bool:
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == function)
+    return any(
+        isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == callee for n in ast.walk(fn)
+    )
+
+
+def test_every_local_version_pin_names_its_source() -> None:
+    """A ``==x.y.z+label`` pin is on no default index: the lock itself must name where pip finds it
+    (so ``pip install --require-hashes -r LOCK`` works on any machine), and ``nox -s lock`` must
+    write that line again when it regenerates the lock."""
+    text = LOCK.read_text()
+    local = {name: v for name, v in lock_versions(text).items() if "+" in v}
+    assert local, "the lock pins torch's CPU build (+cpu)"
+    tree = ast.parse((ROOT / "noxfile.py").read_text())
+    consts = _noxfile_constants(tree)
+    named = _lock_indexes(text)
+    for name, version in sorted(local.items()):
+        assert name in PYTORCH_BUILDS, f"{name}=={version}: a local build from no known index (add its source)"
+        index = f"https://download.pytorch.org/whl/{version.split('+', 1)[1]}"
+        assert index in named, f"{name}=={version}: the lock names no {index}"
+        assert consts["TORCH_INDEX"] == index, f"noxfile's TORCH_INDEX is not {index}"
+    # the lock session writes the line uv does not: regenerating keeps it
+    assert consts["INDEX_LINE"] == f"--extra-index-url {consts['TORCH_INDEX']}" and consts["INDEX_LINE"] in text
+    assert _called_in(tree, "lock", "_name_torch_index")
+    # the install with the wheel at hand does not wait on retries of an unreachable index
+    assert _called_in(tree, "_local_options", "_local_torch_wheel") and _called_in(tree, "_install", "_local_options")
+
+
+def test_lock_indexes_reads_option_lines() -> None:
+    text = "# header\n--index-url https://pypi.org/simple/\n--extra-index-url https://x.org/whl/cpu\nsix==1.0\n"
+    assert _lock_indexes(text) == {"https://pypi.org/simple", "https://x.org/whl/cpu"}
+    assert lock_versions(text) == {"six": "1.0"}

@@ -252,3 +252,27 @@ def test_the_sb3_table_gives_the_median_steps_to_the_threshold_of_the_seeds_that
     assert beyond._at_threshold({"env_steps_to_threshold": [None, 3000, 1000, 2000]}) == " (at 2,000 steps)"
     assert beyond._at_threshold({"env_steps_to_threshold": [None, None]}) == ""
     assert beyond._at_threshold({}) == ""  # a record made before A70
+
+
+def test_artifact_blocks_say_what_each_command_writes_and_the_recorded_machine(tmp_path: Path) -> None:
+    """The quick scale writes only ``results/summary.json`` (its committed file is what ``check``
+    compares with); the scales with a committed summary rewrite it. The machine is the summaries'
+    ``provenance``, whatever machine renders the block."""
+    root = tmp_path / "repo"
+    (root / "expectations").mkdir(parents=True)
+    prov = {"machine": {"processor": "Some CPU", "machine": "x86_64", "platform": "Linux-x", "cpu_count": 64},
+            "packages": {"python": "3.11.9", "torch": "2.13.0+cpu"}, "date_utc": "2026-01-02T00:00:00"}  # fmt: skip
+    for name in ("full", "quick"):
+        summary = {"total_wall_time_s": 65.0, "provenance": prov, "run_costs": {"runs": 3, "store_bytes": 2e6}}
+        (root / "expectations" / f"{name}.json").write_text(json.dumps(summary))
+    table = blocks.render(root, "artifact-commands").splitlines()
+    assert table[2].startswith("| `nox -s reproduce` | `results/summary.json`, `expectations/full.json` | 1 min 05 s |")
+    assert table[3].startswith(
+        "| `nox -s reproduce -- --scale quick` | `results/summary.json` (`check` compares it with "
+        "`expectations/quick.json`, which it does not rewrite) |"
+    )
+    assert "Some CPU, 64 cores" in table[3]
+    assert blocks.render(root, "artifact-machine") == (
+        "`expectations/full.json`, `expectations/quick.json`: Some CPU, 64 cores (x86_64, Linux-x), Python 3.11.9, "
+        "torch 2.13.0+cpu."
+    )

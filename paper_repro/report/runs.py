@@ -79,23 +79,38 @@ def _disk(n: float | None) -> str:
     return "–" if not n else f"{n / 1e6:.0f} MB" if n >= 1e6 else f"{n / 1e3:.0f} kB"
 
 
+#: Each committed run summary's scale and the command that runs it.
+_COMMANDS = {
+    "full": ("full", "nox -s reproduce"),
+    "quick": ("quick", "nox -s reproduce -- --scale quick"),
+    "powered, set A": ("powered", "nox -s reproduce -- --scale powered"),
+    "powered, set B": ("powered_b", "nox -s reproduce -- --scale powered_b"),
+}
+
+
+def _writes(scale: str, committed: str) -> str:
+    """What ``reproduce`` at ``scale`` writes: ``results/summary.json`` always, and the committed
+    summary only for the scales :data:`~paper_repro.study.context.COMMITTED_SUMMARIES` names (on
+    their own seeds); the others' committed file is what ``check`` compares the summary with."""
+    from paper_repro.study.context import COMMITTED_SUMMARIES
+
+    if scale in COMMITTED_SUMMARIES:
+        return f"`results/summary.json`, `expectations/{COMMITTED_SUMMARIES[scale]}`"
+    return f"`results/summary.json` (`check` compares it with `{committed}`, which it does not rewrite)"
+
+
 def block_artifact_commands(root: Path, _: str | None = None) -> str:
-    """The artifact appendix's commands: what each rebuilds, its wall time and the run store it
+    """The artifact appendix's commands: what each writes, its wall time and the run store it
     wrote, from the committed summaries (``run_costs``), with the machine they ran on."""
-    rows = ["| command | rebuilds | wall time | runs | run store | machine | written |", "|---|---|---|---|---|---|---|"]
-    commands = {
-        "quick": "nox -s reproduce -- --scale quick",
-        "full": "nox -s reproduce",
-        "powered, set A": "nox -s reproduce -- --scale powered",
-        "powered, set B": "nox -s reproduce -- --scale powered_b",
-    }
+    rows = ["| command | writes | wall time | runs | run store | machine | written |", "|---|---|---|---|---|---|---|"]
     for label, name in RUN_SUMMARIES.items():
         s = _load(root, name)
         if s is None:
             continue
         prov, costs = s.get("provenance") or {}, s.get("run_costs") or {}
+        scale, command = _COMMANDS[label]
         rows.append(
-            f"| `{commands[label]}` | `{name}` | {_minutes(s['total_wall_time_s'])} | {costs.get('runs', '–')} | "
+            f"| `{command}` | {_writes(scale, name)} | {_minutes(s['total_wall_time_s'])} | {costs.get('runs', '–')} | "
             f"{_disk(costs.get('store_bytes'))} | {_machine(prov)} | {_when(prov)} |"
         )
     pooled = _load(root, POOLED)
@@ -103,6 +118,26 @@ def block_artifact_commands(root: Path, _: str | None = None) -> str:
         rows.append(f"| `python -m paper_repro pool --a {SET_A} --b {SET_B} --out {POOLED}` | `{POOLED}` | "
                     f"(no runs) | 0 | – | {_machine(pooled.get('provenance') or {})} | {_when(pooled.get('provenance') or {})} |")  # fmt: skip
     return "\n".join(rows)
+
+
+def block_artifact_machine(root: Path, _: str | None = None) -> str:
+    """The machine (or machines) the committed summaries ran on, from their ``provenance``, each
+    with the summaries it wrote."""
+    machines: dict[str, list[str]] = {}
+    for name in (*RUN_SUMMARIES.values(), POOLED):
+        s = _load(root, name)
+        if s is None:
+            continue
+        prov = s.get("provenance") or {}
+        mach, packages = prov.get("machine") or {}, prov.get("packages") or {}
+        key = (
+            f"{_machine(prov)} ({mach.get('machine', '?')}, {mach.get('platform', '?')}), Python "
+            f"{packages.get('python', '?')}, torch {packages.get('torch', '?')}"
+        )
+        machines.setdefault(key, []).append(f"`{name}`")
+    if not machines:
+        return "*No committed summary names its machine.*"
+    return "\n".join(f"{', '.join(names)}: {key}." for key, names in machines.items())
 
 
 def block_artifact_claims(root: Path, _: str | None = None) -> str:

@@ -200,7 +200,7 @@ def _flip_a_byte(path: Path) -> None:
 def _copy_of_data(tmp_path: Path) -> Path:
     root = tmp_path / "checkout"
     shutil.copytree(ROOT / "data", root / "data")
-    shutil.copytree(ROOT / "expectations", root / "expectations", ignore=shutil.ignore_patterns("superseded"))
+    (root / "expectations").mkdir()  # the manifest is checked before any summary is read
     return root
 
 

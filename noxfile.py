@@ -12,10 +12,11 @@ hashed versions of ``LOCK`` (``pip install --require-hashes -r LOCK``, then the 
 ``--no-deps``), the environment the committed numbers came from. The lock names PyTorch's CPU index
 (``TORCH_INDEX``), where its ``torch==2.13.0+cpu`` comes from; with that wheel in ``LOCAL_WHEELS``
 the install takes it from there with ``--retries 0``, so an unreachable index costs one failed
-look-up per package (under a second) instead of pip's five retries (about 8 s a package). Elsewhere the lock cannot hold
-(its torch is the CPU wheel for 3.11, and numpy, scipy, numba and llvmlite are binary builds):
-the session warns and installs from pyproject's ranges. ``tests_latest`` always takes the newest
-versions the ranges allow, to show drift; ``lock`` regenerates the lock.
+look-up per package (under a second) instead of pip's five retries (about 8 s a package).
+Elsewhere the lock cannot hold (its torch is the CPU wheel for 3.11, and numpy, scipy, numba and
+llvmlite are binary builds): the session warns and installs from pyproject's ranges.
+``tests_latest`` always takes the newest versions the ranges allow, to show drift; ``lock``
+regenerates the lock.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ INDEX_LINE = f"--extra-index-url {TORCH_INDEX}"
 def _local_torch_wheel() -> bool:
     """Whether LOCAL_WHEELS holds the lock's torch wheel (CPython 3.11)."""
     pin = re.search(r"^torch==(\S+)", Path(LOCK).read_text(), re.M)
-    return bool(pin) and any(Path(LOCAL_WHEELS).glob(f"torch-{pin[1]}-cp311-*.whl"))  # type: ignore[index]
+    return pin is not None and any(Path(LOCAL_WHEELS).glob(f"torch-{pin[1]}-cp311-*.whl"))
 
 
 def _local_options(interp: tuple[str, ...]) -> tuple[str, ...]:

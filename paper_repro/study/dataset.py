@@ -301,7 +301,9 @@ def recompute(rows: list[dict[str, Any]], summary: dict[str, Any]) -> dict[str, 
 
 def verify(root: Path = REPO_ROOT, *, progress: bool = True) -> list[str]:
     """Every committed summary with a table recomputed from it, and the pooled file from the two
-    powered sets' recomputed claims; the mismatches (empty: every number and label agrees)."""
+    powered sets' recomputed claims; the mismatches (empty: every number and label agrees). A
+    ``root`` without ``data/`` and ``expectations/``, or a ``data/`` that differs from its manifest,
+    raises one line (ValueError) before anything is recomputed."""
     from paper_repro.study.pooling import pool
 
     data, expectations = root / "data", root / "expectations"

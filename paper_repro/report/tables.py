@@ -37,8 +37,10 @@ def _paper(claim: Claim) -> str:
     return claim.paper_text or str(claim.paper)
 
 
-def print_measurements(measurements: Sequence[Measurement], out: Any = sys.stdout) -> None:
-    """One line per claim: the paper's value and ours (with its CI) in the same unit, and the verdict."""
+def print_measurements(measurements: Sequence[Measurement], out: Any = None) -> None:
+    """One line per claim: the paper's value and ours (with its CI) in the same unit, and the verdict
+    (``out``: the standard output at the time of the call, not of the import)."""
+    out = sys.stdout if out is None else out
     for m in measurements:
         c = CLAIMS[m.claim]
         ours = format_value(c, m.ours, digits=5)

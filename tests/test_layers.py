@@ -159,7 +159,7 @@ def test_module_file_names_are_unique() -> None:
 def test_readme_layout_table_is_true() -> None:
     """README's layout table names every module of the package, each in its layer, and nothing
     that does not exist."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
     section = text.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
     named: dict[str, str] = {}
     for line in section.splitlines():

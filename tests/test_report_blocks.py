@@ -162,7 +162,7 @@ def _layout_paths(readme: str) -> list[str]:
 
 
 def test_every_path_in_the_readme_layout_exists() -> None:
-    paths = _layout_paths((REPO_ROOT / "README.md").read_text())
+    paths = _layout_paths((REPO_ROOT / "docs" / "architecture.md").read_text())
     assert "paper_repro/agent/exploration.py" in paths and "experiments/" in paths
     missing = [p for p in paths if not (REPO_ROOT / p).exists()]
     assert not missing, f"README's layout names missing paths: {missing}"
@@ -178,8 +178,8 @@ def _module_named(name: str) -> str:
 def test_the_readme_run_path_names_functions_that_exist() -> None:
     import importlib
 
-    readme = (REPO_ROOT / "README.md").read_text()
-    line = readme[readme.index("A run goes") : readme.index("## Development")]
+    readme = (REPO_ROOT / "docs" / "architecture.md").read_text()
+    line = readme[readme.index("A run goes") :]
     for module, name in re.findall(r"`(\w+)\.(\w+)`", line):
         if module in ("nox", "summary"):
             continue

@@ -247,7 +247,7 @@ def test_the_run_path_readme_names_is_real() -> None:
     from paper_repro.agent.trainer import train
     from paper_repro.study.runner import run_sweep
 
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "architecture.md").read_text()
     [chain] = re.findall(r"`(cli\.main(?: → [\w.]+)+)`", readme)
     assert "A run goes `nox -s reproduce`" in readme and '"paper_repro", "reproduce"' in (ROOT / "noxfile.py").read_text()
     names = chain.split(" → ")

@@ -564,3 +564,69 @@ def block_why(root: Path, _: str | None = None) -> str:
     dose = [f"T × {f}: ρ = 2 {cell(f'why.rho2.{k}')}; ρ = 32 {cell(f'why.rho32.{k}')}"
             for k, f in (("half", "½"), ("one", "1"), ("double", "2"))]  # fmt: skip
     return sentence + ".\n\n" + "\n".join(rows) + "\n\nOn 15×15 at other T (its yoked control each): " + "; ".join(dose) + "."
+
+
+# -- the headline: the answer in three generated sentences (README's and REPRODUCE.md's first lines) --
+_WORDS = {"lazy": "lazy learning", "norep": "removing repetitions", "combined": "the combined method"}
+
+
+def _join(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1] if items else ""
+
+
+def block_headline(root: Path, _: str | None = None) -> str:
+    """Three sentences from the pooled labels: what is saved (per maze, on the paper's fixed schedule
+    and at equal compute), what is lost (per-maze losses only), and what it is measured against (the
+    tuned fixed interval and the yoked control), each with the claim ids' labels it reads."""
+    pooled = _load(root, POOLED)
+    if pooled is None:
+        return _missing(POOLED, "The answer in three sentences")
+    c = pooled["claims"]
+
+    def where(endpoint: str, method: str, label: str = "decrease", key: str = "direction") -> list[str]:
+        return [_MAZES[mz] for mz in ("10", "15", "20") if (c.get(f"primary.{endpoint}.{method}.{mz}") or {}).get(key) == label]
+
+    fixed = [f"{_WORDS[m]} on {_join(w)}" for m in _WORDS if (w := where("episodes300.rho2", m))]
+    equal = [f"{_WORDS[m]} on {_join(w)} at ρ = {r.removeprefix('rho')}" for r in ("rho2", "rho32") for m in _WORDS
+             if (w := where(f"compute.{r}", m))]  # fmt: skip
+    s1 = ("**Saved:** on the paper's own schedule of 300 episodes, " + (_join(fixed) or "no method")
+          + " spend definitely less compute; followed to the same compute, the per-maze saving is definite for "
+          + (_join(equal) if equal else "no method on any maze") + ".")  # fmt: skip
+    lost = [f"{_WORDS[m]} on {_join(w)}" for m in _WORDS if (w := where("no_loss300", m, "loss", "equivalence"))]
+    lost_h = [f"{_WORDS[m]} on {_join(w)}" for m in _WORDS if (w := where("no_loss_h", m, "loss", "equivalence"))]
+    s2 = ("**Lost:** " + (f"success after those 300 episodes, {_join(lost)}" if lost else "no success after 300 episodes on any maze")
+          + "; at equal compute " + (f"success, {_join(lost_h)}" if lost_h else "no per-maze loss of success is found")
+          + ".")  # fmt: skip
+    tuned = [cid for cid, m in c.items() if cid.startswith("primary.vs_tuned.") and ".lazy." in cid and m.get("direction") == "decrease"]
+    if any(cid.startswith("primary.vs_tuned.") for cid in c):
+        against = ("lazy learning beats the best tuned fixed interval on " + _join([f"`{x.removeprefix('primary.vs_tuned.')}`" for x in tuned])
+                   if tuned else "lazy learning beats the best tuned fixed interval on no maze")  # fmt: skip
+    else:
+        against = "against a tuned fixed interval it is not yet measured"
+    yoked = {m.get("verdict") for cid, m in c.items() if cid.startswith("ctrl.yoked.")}
+    s3 = (f"**Against what:** {against}; against a fixed schedule at its own realised rate (the yoked control) the labels are "
+          + (_join(sorted(f"`{v}`" for v in yoked if v)) or "not measured") + " (the why: REPRODUCE.md).")  # fmt: skip
+    return "\n\n".join([s1, s2, s3])
+
+
+COMPILE_PROFILE = "expectations/compile_profile.json"
+
+
+def block_first_contact(root: Path, _: str | None = None) -> str:
+    """What the README's two commands cost on the machine the committed records come from: the
+    kernels' first compilation (the compile profile's quick warm-up) and the quick protocol's run
+    (its committed summary), beside the install, which neither record times."""
+    from paper_repro.report.runs import _machine
+
+    quick = _load(root, "expectations/quick.json")
+    prof = _load(root, COMPILE_PROFILE)
+    if quick is None:
+        return _missing("expectations/quick.json", "The first command's times")
+    warm = ((prof or {}).get("cases") or {}).get("quick reproduction's warm-up") or {}
+    compile_text = (f"compiles the training kernels for the CPU once ({warm['wall_s']:.0f} s, `{COMPILE_PROFILE}`)"
+                    if isinstance(warm.get("wall_s"), (int, float)) else "compiles the training kernels for the CPU once")  # fmt: skip
+    return (f"On the machine the committed records come from ({_machine(quick.get('provenance') or {})}), the first "
+            "command installs the locked environment (torch's CPU build included) into its own virtualenv, "
+            f"{compile_text}, then runs the quick protocol in {quick['total_wall_time_s']:.0f} s "
+            f"(`expectations/quick.json`: {quick['run_costs']['runs']} runs); the second installs the same "
+            "environment and runs the test suite, several minutes on two cores. Later runs reuse the compiled kernels.")

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from paper_repro.core.config import LAZY_METHODS
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.plotting import METHOD_COLORS, figure
 from paper_repro.report.beyond import ablation_primary_table
@@ -174,7 +175,7 @@ def primary_readings(ctx: Context, variant: str, base: dict[str, list[Any]]) -> 
     mazes = list(base)
     followed = {
         (meth, m): ctx.by_seed(meth, m, **arm_overrides(ctx, meth, m, variant),
-                               **(ctx.follow_budget if meth in ("lazy", "combined") else {}))
+                               **(ctx.follow_budget if meth in LAZY_METHODS else {}))
         for meth in METHODS
         for m in mazes
     }  # fmt: skip

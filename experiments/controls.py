@@ -15,6 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from paper_repro.core.config import LAZY_METHODS
 from paper_repro.plotting import figure, paired_bars
 from paper_repro.scripts import cli_main
 from paper_repro.study.claims import Measurement
@@ -46,7 +47,7 @@ def measure(ctx: Context) -> list[Measurement]:
 def draw(ctx: Context) -> list[Path]:
     mazes = [m for m in ctx.protocol.mazes if m in MAZE_IDS]
     fig, axes = figure(2, 2, width=4.6, height=2.6)
-    for row, method in enumerate(("lazy", "combined")):
+    for row, method in enumerate(LAZY_METHODS):
         names = [n for n in ctx.protocol.controls if CONTROLS[n][1] == method]
         arms = {method: [ctx.arm(method, m) for m in mazes]}
         for n in names:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from paper_repro.core.config import LAZY_METHODS
 from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
 from paper_repro.scripts import cli_main
 from paper_repro.study.claims import CLAIMS as REGISTRY
@@ -26,7 +27,7 @@ from paper_repro.study.measures import column, until_solved
 
 NAME = "cost_ratio"
 CLAIMS: list[str] = []
-METHODS = ("lazy", "combined")
+METHODS = LAZY_METHODS
 RATIOS = np.logspace(-1, 3, 81)
 #: The update / env-step cost ratio implied by the paper's numbers (estimate): Table II's 13,258 random
 #: actions at ε = 0.1 are about 132,600 env steps on 10×10, in 464.6 s, i.e. ~3.5 ms per step with an

@@ -14,12 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.argtypes import OneLineParser, add_sweep_arguments, nonneg_float, nonneg_int, positive_int
-from paper_repro.core.config import METHODS, ConfigError, make_config, make_env_config
+from paper_repro.core.config import LAZY_METHODS, METHODS, ConfigError, make_config, make_env_config
 
 __all__ = ["main"]
 
 #: The methods whose schedule reads the lazy threshold T (``TrainConfig.uses_lazy``).
-LAZY_METHODS = ("lazy", "combined")
 
 
 def _parse_override(text: str) -> tuple[str, Any]:

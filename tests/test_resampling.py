@@ -8,15 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from paper_repro.stats import survival
 from paper_repro.stats.resampling import (
     bootstrap,
-    km_rmst,
     median_event,
     paired_change,
     resample_counts,
-    weighted_mean,
 )
+
+
+def weighted_mean(w: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A statistic of counts for the tests: sum(w x) / sum(w) per resample."""
+    return (w @ x) / w.sum(axis=-1)
 
 
 def test_counts_of_one_level_resamples_draw_every_stratum_its_own_size() -> None:
@@ -75,23 +77,6 @@ def test_paired_change_by_hand() -> None:
     # a weight of 2 on the first pair of a: (2 * 2 + 2) / (2 * 1 + 2) - 1 = 1/2
     w = {"a": np.array([[2, 1]]), "b": np.ones((1, 2))}
     assert paired_change({"a": pairs["a"]})({"a": w["a"]})[0] == pytest.approx(0.5)
-
-
-def test_km_rmst_by_hand_and_against_the_unweighted_curve() -> None:
-    x, e = np.array([1.0, 2.0, 3.0]), np.array([True, False, True])
-    # S = 1 on [0, 1), 2/3 after the event at 1 (the censoring at 2 keeps it), 0 after 3
-    assert km_rmst(np.ones((1, 3)), x, e, 3.0)[0] == pytest.approx(1 + 2 / 3 * 2)
-    # the first row twice: 1 - 2/4 at 1
-    assert km_rmst(np.array([[2, 1, 1]]), x, e, 3.0)[0] == pytest.approx(1 + 0.5 * 2)
-    rng = np.random.default_rng(3)
-    values = rng.integers(1, 50, 40).astype(float)
-    events = rng.random(40) < 0.7
-    w = rng.integers(0, 3, (5, 40))
-    w[:, values.argmax()] = 1  # the curve reaches its largest value in every resample
-    for row in w:
-        rows = np.repeat(np.arange(40), row)
-        want = survival.rmst(values[rows], ~events[rows], float(values.max()))
-        assert km_rmst(row[None, :], values, events, float(values.max()))[0] == pytest.approx(want)
 
 
 def test_median_event_by_hand() -> None:

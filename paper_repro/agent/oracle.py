@@ -365,7 +365,7 @@ class DQNLearner:
 
         At this size the cost is the number of numpy calls, so every intermediate lives in a
         buffer preallocated per batch size (:class:`_Scratch`) and the two forward passes are one
-        stacked pass; the arithmetic is that of :meth:`td_target` and :meth:`QNetwork.forward`
+        stacked pass; the arithmetic is that of the plain TD target below and :meth:`QNetwork.forward`
         operation for operation, so the numbers are bit-identical to the plain version."""
         n = reward.shape[0]
         z = self._scratch.get(n) or self._new_scratch(n)
@@ -374,7 +374,7 @@ class DQNLearner:
         z.x[0] = obs
         z.x[1] = next_obs
         forward_layers(z.x, self._W2, self._b2, z.acts2)
-        # TD target, as td_target: y = r + gamma * max_a' Q_target(s', a') [* (1 - terminated)]
+        # TD target: y = r + gamma * max_a' Q_target(s', a') [* (1 - terminated)]
         y, tmp = z.y, z.tmp
         np.maximum.reduce(z.q_next, axis=1, out=y)
         if self.terminal_mask:

@@ -35,20 +35,6 @@ def _label(m: dict[str, Any]) -> str:
 _METHOD_WORDS = {"lazy": "Lazy learning", "norep": "Removing repetitions", "combined": "The two combined"}
 
 
-def _phrase(claims: dict[str, Any], cid: str, paper: bool = True, unit: str = " %") -> str:
-    """``ours [lo, hi] (paper ..; labels)``, in percent (``unit`` " %") or percentage points."""
-    m = claims.get(cid)
-    if m is None:
-        return "not measured"
-
-    def num(v: Any, inner: bool = False) -> str:  # percentage points: the unit once, outside the brackets
-        return _num(v, True, 1).replace(" %", "" if inner and unit != " %" else unit)
-
-    text = f"{num(m.get('ours'))} [{num(m.get('ci_low'), True)}, {num(m.get('ci_high'), True)}]"
-    ref = f"paper {_num(m['paper'], True, 1)}; " if paper and isinstance(m.get("paper"), (int, float)) else ""
-    return f"{text} ({ref}{_label(m)})"
-
-
 _MAZES = {"10": "10×10", "15": "15×15", "20": "20×20", "mean": "mean"}
 _INDEFINITE = ("undetermined", "borderline", "not informative", None)
 _ANSWER_COLUMNS = (

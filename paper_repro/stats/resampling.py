@@ -8,8 +8,8 @@ Two doors, one module:
   clusters (a calibration draw and the seeds it serves) with replacement and then the rows within
   each drawn cluster (a two-level bootstrap: the calibration's variance inside the CI). A resample is
   a matrix of counts, how often each row was drawn (``(resamples, rows)`` per stratum), so a
-  statistic is a weighted one (:func:`weighted_mean`, :func:`paired_change`, :func:`km_rmst`,
-  :func:`median_event`) and every design takes the same statistic. It returns an :class:`Estimate`:
+  statistic is a weighted one (:func:`paired_change`, :func:`median_event`) and every design takes the same
+  statistic. It returns an :class:`Estimate`:
   the point estimate, the percentile CI, the bootstrap distribution, its standard error, and the
   two-sided p-value dual to the percentile CI (the CI at level ``1 - a`` excludes the null exactly
   when ``p < a``).
@@ -47,14 +47,12 @@ __all__ = [
     "bootstrap",
     "bootstrap_ci",
     "bootstrap_interval",
-    "km_rmst",
     "median_event",
     "paired_change",
     "percentile_interval",
     "resample_counts",
     "resample_rows",
     "undefined",
-    "weighted_mean",
 ]
 
 SeedLike = int | np.random.Generator
@@ -257,12 +255,6 @@ def _batches(
 # --------------------------------------------------------------------------- weighted statistics
 
 
-def weighted_mean(w: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``sum(w x) / sum(w)`` over the last axis, per resample."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return (w @ x) / w.sum(axis=-1)
-
-
 def paired_change(
     pairs: Mapping[Hashable, tuple[np.ndarray, np.ndarray]],
     kind: str = "relative",
@@ -295,30 +287,6 @@ def paired_change(
         return np.asarray(total)
 
     return stat
-
-
-def _sorted_events_first(values: np.ndarray, events: np.ndarray) -> np.ndarray:
-    """Row order by value, an event before a censoring at the same value (the Kaplan-Meier rule)."""
-    return np.lexsort((~events.astype(bool), values))
-
-
-def km_rmst(w: np.ndarray, values: np.ndarray, events: np.ndarray, tau: float) -> np.ndarray:
-    """The restricted mean of the Kaplan-Meier curve of weighted rows up to ``tau``, per resample.
-
-    ``values`` are times (solved at, or censored at), ``events`` whether the row solved there; a row
-    of weight k counts k times. The curve drops at each event by its weight over the weight at risk;
-    past the last row the curve keeps its last value (a resample that does not reach ``tau``)."""
-    order = _sorted_events_first(values, events)
-    x, e, ww = values[order], events[order].astype(bool), np.asarray(w, dtype=float)[..., order]
-    at_risk = np.cumsum(ww[..., ::-1], axis=-1)[..., ::-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        drop = np.where(e & (ww > 0), ww / at_risk, 0.0)
-    surv = np.cumprod(1.0 - drop, axis=-1)  # S just after each row
-    edges = np.minimum(np.concatenate([[0.0], x]), tau)
-    widths = np.diff(edges)  # the curve before row j is S after row j - 1
-    before = np.concatenate([np.ones((*surv.shape[:-1], 1)), surv[..., :-1]], axis=-1)
-    tail = max(0.0, tau - float(x[-1])) if x.size else tau
-    return np.sum(before * widths, axis=-1) + surv[..., -1] * tail
 
 
 def median_event(w: np.ndarray, values: np.ndarray, events: np.ndarray) -> np.ndarray:

@@ -92,7 +92,7 @@ def _row(arm: str, maze: str, seed: int, draw: int, factor: float, r: RunResult)
     paths = r.episodes.get("path_length", [])
     return {
         "arm": arm, "maze": maze, "seed": seed, "draw": draw, "t_factor": factor, "method": cfg.method,
-        "threshold": cfg.lazy.threshold if cfg.method in ("lazy", "combined") else None,
+        "threshold": cfg.lazy.threshold if cfg.uses_lazy else None,
         "train_rate": cfg.train_rate,
         **{name: getattr(cfg, name) for name in CONFIG},
         "solved": bool(c["solved"]), "solved_step": c.get("solved_step"), "solved_updates": c.get("solved_updates"),

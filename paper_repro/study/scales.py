@@ -61,7 +61,7 @@ PAPER_MAZES = ("10x10", "15x15", "20x20")
 MAZE_IDS: dict[str, str] = {"10x10": "10", "15x15": "15", "20x20": "20"}
 
 
-#: The seed of the order the runs of a reproduction are executed in (``reproduce.sweep_order``).
+#: The seed of the order the runs of a reproduction are executed in (``plan.sweep_order``).
 SWEEP_ORDER_SEED = 20_261_215
 
 

@@ -205,25 +205,6 @@ def bonferroni_level(m: int, alpha: float = 0.05) -> float:
 # --------------------------------------------------------------------------- stratified statistics
 
 
-Strata = Mapping[Hashable, Sequence[ArrayLike]]
-
-
-def _paired_strata(baseline: Mapping[Hashable, ArrayLike], treatment: Mapping[Hashable, ArrayLike]) -> Strata:
-    if set(baseline) != set(treatment):
-        raise ValueError(
-            f"baseline mazes {sorted(map(str, baseline))} != treatment mazes {sorted(map(str, treatment))}"
-        )
-    out = {}
-    for k in baseline:
-        b, t = np.asarray(baseline[k], dtype=float), np.asarray(treatment[k], dtype=float)
-        if b.shape != t.shape:
-            raise ValueError(f"maze {k!r}: baseline {b.shape} and treatment {t.shape} are not paired by seed")
-        out[k] = (b, t)
-    return out
-
-
-
-
 # --------------------------------------------------------------------------- P(faster), censored
 
 

@@ -22,10 +22,10 @@ from paper_repro.study.claims import Measurement
 from paper_repro.study.comparisons import compare, paired_runs
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, until_solved
-from paper_repro.study.scales import CONTROLS, MAZE_IDS
+from paper_repro.study.scales import CONTROLS, MAZE_IDS, MAZE_KEYS_AND_MEAN
 
 NAME = "controls"
-CLAIMS = [f"ctrl.{c}.{m}" for c in CONTROLS for m in ("10", "15", "20", "mean")]
+CLAIMS = [f"ctrl.{c}.{m}" for c in CONTROLS for m in MAZE_KEYS_AND_MEAN]
 
 
 def measure(ctx: Context) -> list[Measurement]:

@@ -29,11 +29,11 @@ from paper_repro.study.comparisons import (
 )
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column
-from paper_repro.study.scales import PAPER_MAZES
+from paper_repro.study.scales import MAZE_KEYS_AND_MEAN, PAPER_MAZES
 
 NAME = "fig6_lazy"
 CLAIMS = [
-    *(reading_id(f"fig6.lazy.{m}", r) for r in READINGS for m in ("10", "15", "20", "mean")),
+    *(reading_id(f"fig6.lazy.{m}", r) for r in READINGS for m in MAZE_KEYS_AND_MEAN),
     *(reading_id("claim.scaling", r) for r in ("wall", "modelled")),
 ]
 

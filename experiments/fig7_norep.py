@@ -15,9 +15,10 @@ from paper_repro.scripts import cli_main
 from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.comparisons import relative_change_measurements, time_until_solved_columns
 from paper_repro.study.context import Context
+from paper_repro.study.scales import MAZE_KEYS_AND_MEAN
 
 NAME = "fig7_norep"
-CLAIMS = [*(reading_id(f"fig7.norep.{m}", r) for r in READINGS for m in ("10", "15", "20", "mean"))]
+CLAIMS = [*(reading_id(f"fig7.norep.{m}", r) for r in READINGS for m in MAZE_KEYS_AND_MEAN)]
 
 
 def measure(ctx: Context) -> list[Measurement]:

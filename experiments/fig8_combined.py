@@ -21,9 +21,10 @@ from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.comparisons import relative_change_measurements, time_until_solved_columns
 from paper_repro.study.context import Context
 from paper_repro.study.measures import column, optimality, success
+from paper_repro.study.scales import MAZE_KEYS_AND_MEAN
 
 NAME = "fig8_combined"
-CLAIMS = [*(reading_id(f"fig8.combined.{m}", r) for r in READINGS for m in ("10", "15", "20", "mean")), "claim.no_loss"]
+CLAIMS = [*(reading_id(f"fig8.combined.{m}", r) for r in READINGS for m in MAZE_KEYS_AND_MEAN), "claim.no_loss"]
 
 
 def no_loss(ctx: Context) -> Measurement:

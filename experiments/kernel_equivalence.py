@@ -27,8 +27,10 @@ import statistics
 import sys
 from pathlib import Path
 
+from paper_repro.study.scales import PAPER_MAZES
+
 SEEDS = tuple(range(30))
-MAZES = ("10x10", "15x15", "20x20")
+MAZES = PAPER_MAZES
 METHODS = ("traditional", "lazy", "norep", "combined")
 SUCCESS_MARGIN = 0.05
 RATIO_MARGIN = 1.25

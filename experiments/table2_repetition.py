@@ -23,10 +23,10 @@ from paper_repro.scripts import cli_main
 from paper_repro.stats import paired as stats
 from paper_repro.study.claims import Measurement
 from paper_repro.study.context import Context
-from paper_repro.study.scales import MAZE_IDS
+from paper_repro.study.scales import MAZE_IDS, MAZE_KEYS
 
 NAME = "table2_repetition"
-CLAIMS = [f"table2.{k}.{m}" for m in ("10", "15", "20") for k in ("random", "repeat", "pct")] + [
+CLAIMS = [f"table2.{k}.{m}" for m in MAZE_KEYS for k in ("random", "repeat", "pct")] + [
     "table2.pct.mean"
 ]
 

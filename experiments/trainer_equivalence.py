@@ -26,11 +26,12 @@ from paper_repro.agent.trainer import train, warm_up
 from paper_repro.core.config import METHODS, make_config
 from paper_repro.core.paths import EXPECTATIONS
 from paper_repro.store.provenance import provenance
+from paper_repro.study.scales import PAPER_MAZES
 
 COUNTS = ("episodes", "env_steps", "updates", "greedy_forwards", "random_actions", "repetitions_back",
           "repetitions_stay", "resamples_rejected", "solved", "solved_episode", "solved_step", "solved_updates")  # fmt: skip
 EXACT_RECORDS = ("steps", "return", "qsum", "net_diff", "path_length", "updates", "env_steps")
-MAZES = ("10x10", "15x15", "20x20")
+MAZES = PAPER_MAZES
 
 
 def _max_rel(a: list[float], b: list[float]) -> float:

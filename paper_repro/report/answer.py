@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from paper_repro.report.format import POOLED, SET_A, SET_B, _ci, _load, _missing, _num, _paper
+from paper_repro.study.scales import MAZE_KEYS, MAZE_KEYS_AND_MEAN
 
 # -- the primary answer ---------------------------------------------------------------------------
 
@@ -198,7 +199,7 @@ def _why_line(c: dict[str, Any], rep: dict[str, Any], pooled: dict[str, Any] | N
 def _pairs_line(c: dict[str, Any]) -> str:
     """The (maze, seed) pairs per maze behind the answer's columns (the largest n of a maze's claims)."""
     per = {}
-    for mz in ("10", "15", "20"):
+    for mz in MAZE_KEYS:
         ns = [m.get("n") or 0 for cid, m in c.items() if cid.startswith("primary.") and cid.endswith("." + mz)]
         if ns:
             per[mz] = max(ns)
@@ -422,7 +423,7 @@ def block_rules_before_after(root: Path, _: str | None = None) -> str:
         "|---|---|---|---|",
     ]
     for fig, method in _HEADLINE_PRIMARY.items():
-        for mz in ("10", "15", "20", "mean"):
+        for mz in MAZE_KEYS_AND_MEAN:
             cid = f"{fig}.{mz}.modelled"
             before = " / ".join(str(old[k].get(cid, {}).get("verdict", "–")) for k in _OLD)
             after = " / ".join(
@@ -570,7 +571,7 @@ def block_headline(root: Path, _: str | None = None) -> str:
     c = pooled["claims"]
 
     def where(endpoint: str, method: str, label: str = "decrease", key: str = "direction") -> list[str]:
-        return [_MAZES[mz] for mz in ("10", "15", "20") if (c.get(f"primary.{endpoint}.{method}.{mz}") or {}).get(key) == label]
+        return [_MAZES[mz] for mz in MAZE_KEYS if (c.get(f"primary.{endpoint}.{method}.{mz}") or {}).get(key) == label]
 
     fixed = [f"{_WORDS[m]} on {_join(w)}" for m in _WORDS if (w := where("episodes300.rho2", m))]
     equal = [f"{_WORDS[m]} on {_join(w)} at ρ = {r.removeprefix('rho')}" for r in ("rho2", "rho32") for m in _WORDS

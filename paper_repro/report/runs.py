@@ -19,6 +19,7 @@ from paper_repro.report.format import (
     _paper,
     _when,
 )
+from paper_repro.study.scales import MAZE_KEYS_AND_MEAN
 
 # -- protocol and runs ----------------------------------------------------------------------------
 RUN_SUMMARIES = {
@@ -201,10 +202,10 @@ HEADLINE = (
     tuple(
         f"{fig}.{m}.modelled"
         for fig in ("fig6.lazy", "fig7.norep", "fig8.combined")
-        for m in ("10", "15", "20", "mean")
+        for m in MAZE_KEYS_AND_MEAN
     )
     + tuple(f"{fig}.mean.rmst" for fig in ("fig6.lazy", "fig7.norep", "fig8.combined"))
-    + tuple(f"ctrl.{c}.{m}" for c in ("matched", "fixed6") for m in ("10", "15", "20", "mean"))
+    + tuple(f"ctrl.{c}.{m}" for c in ("matched", "fixed6") for m in MAZE_KEYS_AND_MEAN)
     + ("ctrl.combined_matched.mean", "ctrl.combined_fixed6.mean", "claim.no_loss")
 )
 

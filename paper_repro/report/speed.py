@@ -8,6 +8,7 @@ from typing import Any
 
 from paper_repro.report.answer import _METHOD_WORDS
 from paper_repro.report.format import POOLED, SET_A, SET_B, _load, _machine, _missing, _when
+from paper_repro.study.scales import MAZE_KEYS
 
 
 # -- speed ----------------------------------------------------------------------------------------
@@ -172,7 +173,7 @@ def block_logrank(root: Path, _: str | None = None) -> str:
             "A: traditional / method | at risk at τ (ρ = 32), fewer arm: A / B |",
             "|---|---|---|---|---|---|---|"]  # fmt: skip
     for method in _METHOD_WORDS:
-        for maze in ("10", "15", "20"):
+        for maze in MAZE_KEYS:
             d = {
                 k: sets[k].get(f"primary.compute.rho32.{method}.{maze}", {}).get("details", {}) for k in sets
             }

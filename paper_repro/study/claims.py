@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from paper_repro.core.jsonsafe import json_safe
-from paper_repro.study.scales import CONTROLS
+from paper_repro.study.scales import CONTROLS, MAZE_KEYS
 
 __all__ = [
     "AA_ENDPOINTS",
@@ -222,7 +222,7 @@ _TIME = (
     "relative change of the mean wall seconds until solved over seeds, vs traditional, paired by seed "
     "(unsolved runs: at the budget)"
 )
-_MAZES = ("10", "15", "20")
+_MAZES = MAZE_KEYS
 _LAZY = (-0.4779, -0.4748, -0.4546)
 _NOREP = (-0.0983, -0.0732, -0.0724)
 _COMB = (-0.5577, -0.5205, -0.5232)

@@ -43,6 +43,7 @@ from scipy import special
 
 from paper_repro.stats.resampling import bootstrap, paired_change
 from paper_repro.study.endpoints import PairedClaim, paired_claim
+from paper_repro.study.scales import PAPER_MAZES
 
 __all__ = [
     "DESIGNS",
@@ -63,7 +64,7 @@ __all__ = [
 
 #: How the calibration deviations are shared: one per seed, per index-mod-5 cluster, per maze.
 DESIGNS = ("complete", "draws5", "fixed")
-MAZES = ("10x10", "15x15", "20x20")
+MAZES = PAPER_MAZES
 _IDS = {"10x10": "10", "15x15": "15", "20x20": "20"}
 CLAIM_KEYS = (*_IDS.values(), "mean")
 

@@ -37,6 +37,8 @@ __all__ = [
     "CALIBRATION_SEEDS_B",
     "CONTROLS",
     "MAZE_IDS",
+    "MAZE_KEYS",
+    "MAZE_KEYS_AND_MEAN",
     "PAPER_MAZES",
     "PAPER_SWEEP",
     "POWERED_CALIBRATION_DRAWS",
@@ -59,6 +61,9 @@ __all__ = [
 #: The paper's three mazes (§4.1) in size order, and the short id each has in claim ids.
 PAPER_MAZES = ("10x10", "15x15", "20x20")
 MAZE_IDS: dict[str, str] = {"10x10": "10", "15x15": "15", "20x20": "20"}
+#: The mazes' ids in claim ids, and with the mean over the mazes: the one spelling every module reads.
+MAZE_KEYS: tuple[str, ...] = tuple(MAZE_IDS.values())
+MAZE_KEYS_AND_MEAN: tuple[str, ...] = (*MAZE_KEYS, "mean")
 
 
 #: The seed of the order the runs of a reproduction are executed in (``plan.sweep_order``).

@@ -6,7 +6,6 @@ Bad input gets one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
 from collections.abc import Sequence
@@ -183,14 +182,51 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+# -- the handlers: each imports its command's module when it runs, so --help stays light ----------------
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from paper_repro.reproduce import cmd_reproduce
+
+    return cmd_reproduce(args)
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from paper_repro.reproduce import cmd_figures
+
+    return cmd_figures(args)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from paper_repro.report.blocks import cmd_report
+
+    return cmd_report(args)
+
+
+def _cmd_verify_data(args: argparse.Namespace) -> int:
+    from paper_repro.study.dataset import cmd_verify_data
+
+    return cmd_verify_data(args)
+
+
+def _cmd_export_data(args: argparse.Namespace) -> int:
+    from paper_repro.study.dataset import cmd_export_data
+
+    return cmd_export_data(args)
+
+
+def _cmd_pool(args: argparse.Namespace) -> int:
+    from paper_repro.study.pooling import cmd_pool
+
+    return cmd_pool(args)
+
+
 def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     for name, func, text in (
         (
             "reproduce",
-            "cmd_reproduce",
+            _cmd_reproduce,
             "every paper table and figure from an empty results directory (--resume keeps stored runs, --fresh deletes them)",
         ),
-        ("figures", "cmd_figures", "redraw every figure and the summary from stored runs, without training"),
+        ("figures", _cmd_figures, "redraw every figure and the summary from stored runs, without training"),
     ):
         p = _subcommand(sub, name, text)
         add_sweep_arguments(p, resume=None if name == "figures" else "ask")
@@ -209,8 +245,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
             "and rebuild the documents' generated blocks (python -m paper_repro report); by default "
             "everything goes under the results directory and check compares it with the committed files",
         )
-        # imported when it runs: --help stays light
-        p.set_defaults(func=("paper_repro.reproduce", func))
+        p.set_defaults(func=func)
     p = sub.add_parser(
         "check",
         help="compare a summary with the committed reference of its scale",
@@ -253,7 +288,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     from paper_repro.core.paths import REPO_ROOT
 
     p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
-    p.set_defaults(func=("paper_repro.report.blocks", "cmd_report"))
+    p.set_defaults(func=_cmd_report)
 
 
 def _add_data(sub: argparse._SubParsersAction) -> None:
@@ -267,7 +302,7 @@ def _add_data(sub: argparse._SubParsersAction) -> None:
         " (no run cache, no training) and compare it with the committed JSON: the same numbers and labels.",
     )
     p.add_argument("--root", type=Path, default=REPO_ROOT, help="the repository checkout (default: this one)")
-    p.set_defaults(func=("paper_repro.study.dataset", "cmd_verify_data"))
+    p.set_defaults(func=_cmd_verify_data)
     p = _subcommand(
         sub,
         "export-data",
@@ -276,7 +311,7 @@ def _add_data(sub: argparse._SubParsersAction) -> None:
     )
     add_sweep_arguments(p, resume=None)
     p.add_argument("--out", type=Path, default=None, help="the table (default: data/<scale>.csv.gz)")
-    p.set_defaults(func=("paper_repro.study.dataset", "cmd_export_data"))
+    p.set_defaults(func=_cmd_export_data)
 
 
 def _add_calibrate_costs(sub: argparse._SubParsersAction) -> None:
@@ -330,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--a", required=True, metavar="JSON", help="set A's summary, e.g. expectations/powered.json")
     p.add_argument("--b", required=True, metavar="JSON", help="set B's summary, e.g. expectations/powered_b.json")
     p.add_argument("--out", required=True, metavar="JSON", help="where the pooled summary goes")
-    p.set_defaults(func=("paper_repro.study.pooling", "cmd_pool"))
+    p.set_defaults(func=_cmd_pool)
     _add_data(sub)
     _add_calibrate_costs(sub)
     return parser
@@ -340,9 +375,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func = args.func
-    if isinstance(func, tuple):  # (module, name): imported only for the command that runs
-        module, name = func
-        func = getattr(importlib.import_module(module), name)
     try:
         return int(func(args) or 0)
     except (ConfigError, ValueError, OSError) as e:

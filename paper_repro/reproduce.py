@@ -1,4 +1,4 @@
-"""``reproduce`` and ``figures``: run every experiment of :data:`~paper_repro.study.artefacts.EXPERIMENT_ORDER`
+"""``reproduce`` and ``figures``: run every experiment of :data:`~paper_repro.experiments.EXPERIMENT_ORDER`
 on one context, and write ``<results>/summary.json``, ``<results>/verdicts.md`` and the figures
 under ``<results>/figures/``. The runs it computes first are the plan's (:mod:`paper_repro.study.plan`).
 
@@ -30,11 +30,11 @@ from typing import Any
 from paper_repro.argtypes import usable_cores
 from paper_repro.core.jsonsafe import json_safe
 from paper_repro.core.paths import EXPECTATIONS, require_checkout
+from paper_repro.experiments import EXPERIMENT_ORDER, load_experiment
 from paper_repro.report.blocks import regenerate
 from paper_repro.report.tables import print_measurements, verdict_table
 from paper_repro.store.cache import ResultStore, run_key, write_atomic
 from paper_repro.store.provenance import code_version, provenance, registry_hash
-from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.context import Context, MissingRuns, build_context, committed_summary
 from paper_repro.study.plan import calibration_runs, matching_runs, sweep_order, yoked_runs

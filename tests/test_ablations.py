@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from paper_repro.experiments import load_experiment
 from paper_repro.scripts import cli_main
-from paper_repro.study.artefacts import load_experiment
 from paper_repro.study.claims import PRIMARY_ENDPOINTS
 from paper_repro.study.endpoints import ENDPOINT_FUNCTIONS
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from paper_repro.study.artefacts import load_experiment
+from paper_repro.experiments import load_experiment
 from paper_repro.study.scales import CLASSIC_SCALES, ClassicScale
 
 pytest.importorskip("rliable")

@@ -19,9 +19,8 @@ import pytest
 
 from paper_repro.cli import main
 from paper_repro.core.config import ConfigError, LazyConfig, MazeConfig, TrainConfig
-from paper_repro.experiments import CHECKS
+from paper_repro.experiments import CHECKS, load_experiment
 from paper_repro.scripts import cli_main
-from paper_repro.study.artefacts import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI_EXPERIMENTS = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if "cli_main(" in p.read_text())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from paper_repro.study.artefacts import load_experiment
+from paper_repro.experiments import load_experiment
 
 
 def test_fit_reports_the_least_squares_line() -> None:

@@ -43,8 +43,8 @@ from paper_repro.core.config import (
     parse_maze,
 )
 from paper_repro.core.paths import CheckoutMissing, require_checkout
+from paper_repro.experiments import EXPERIMENT_ORDER
 from paper_repro.study import dataset
-from paper_repro.study.artefacts import EXPERIMENT_ORDER
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -322,7 +322,7 @@ def test_check_every_solved_streak_stops_mid_episode() -> None:
 
 def test_table2_percentage_without_first_steps_by_hand() -> None:
     """A49: 30 repetitions among 100 random actions of which 10 were first steps: 30 % and 33.3 %."""
-    from paper_repro.study.artefacts import load_experiment
+    from paper_repro.experiments import load_experiment
 
     table2 = load_experiment("table2_repetition")
     c = {"random": np.array([100.0, 50.0]), "back": np.array([30.0, 10.0]), "first": np.array([10.0, 0.0])}

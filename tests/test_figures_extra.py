@@ -18,8 +18,8 @@ from paper_repro.agent.qnet import build_mlp, init_params, q_table
 from paper_repro.agent.trainer import greedy_path, train
 from paper_repro.core.config import ConfigError, MazeConfig, make_config
 from paper_repro.env.maze import bfs_distances, generate_layout, render_layout, shortest_path
+from paper_repro.experiments import load_experiment
 from paper_repro.store.result import RunResult
-from paper_repro.study.artefacts import load_experiment
 from paper_repro.study.context import Context
 from paper_repro.study.scales import Protocol
 

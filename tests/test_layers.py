@@ -15,7 +15,7 @@ PACKAGE = ROOT / "paper_repro"
 
 #: Bottom to top: a module imports from its own layer or the layers below. The tools (argument types,
 #: the plot style) serve the study and the entry points; the experiments' registry
-#: (``experiments/__init__.py``, names only) is read by ``study.artefacts``, the experiment modules sit
+#: (``experiments/__init__.py``, names and ``load_experiment``) is read by the commands, the experiment modules sit
 #: on top with the command line.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("core", ("paper_repro.core",)),
@@ -25,10 +25,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("integrations", ("paper_repro.integrations",)),
     ("stats", ("paper_repro.stats",)),
     ("tools", ("paper_repro.argtypes", "paper_repro.plotting")),
-    ("study", ("paper_repro.study", "paper_repro.experiments")),
+    ("study", ("paper_repro.study",)),
     ("report", ("paper_repro.report",)),
     ("app", ("paper_repro", "paper_repro.__main__", "paper_repro.cli", "paper_repro.scripts", "paper_repro.bench",
-             "paper_repro.cost_calibration", "paper_repro.reproduce")),
+             "paper_repro.cost_calibration", "paper_repro.reproduce", "paper_repro.experiments")),
 )
 MAX_TOP_LEVEL = 12
 
@@ -133,7 +133,9 @@ def test_the_checks_see_an_upward_import_and_a_cycle() -> None:
     g = {"paper_repro.core.config": {"paper_repro.study.claims"}, "paper_repro.study.claims": {"paper_repro.core.config"}}
     assert cycles(g) == [sorted(g)]
     assert layer_of("paper_repro.study.claims") > layer_of("paper_repro.core.config")
-    assert layer_of("paper_repro.experiments.fig6_lazy") > layer_of("paper_repro.experiments")
+    assert layer_of("paper_repro.experiments.fig6_lazy") >= layer_of("paper_repro.experiments")
+    # the experiments' registry sits with them on the top floor: study/ cannot import it
+    assert layer_of("paper_repro.experiments") > layer_of("paper_repro.study.plan")
     with pytest.raises(KeyError, match="in no layer"):
         layer_of("paper_repro.new_top_level_module")
     found = graph()

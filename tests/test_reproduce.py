@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from paper_repro.experiments import EXPERIMENT_ORDER, load_experiment
 from paper_repro.reproduce import run_all
-from paper_repro.study.artefacts import EXPERIMENT_ORDER, load_experiment
 from paper_repro.study.check import check_summary
 from paper_repro.study.claims import CLAIMS, Measurement
 from paper_repro.study.context import Context, MissingRuns

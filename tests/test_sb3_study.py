@@ -15,10 +15,10 @@ import pytest
 
 from paper_repro.agent.schedules import Rate
 from paper_repro.core.sb3_config import SB3Config
+from paper_repro.experiments import load_experiment
 from paper_repro.store.cache import ResultStore
 from paper_repro.store.result import RunResult
 from paper_repro.study import transfer, verdicts
-from paper_repro.study.artefacts import load_experiment
 from paper_repro.study.claims import CLAIMS, SB3_COMPARISONS, sb3_claims
 from paper_repro.study.rules import sb3_labels, sb3_level
 from paper_repro.study.scales import SB3_SCALES

@@ -205,7 +205,7 @@ def test_numba_cache_is_keyed_by_the_kernels_sources() -> None:
 def test_nothing_is_loaded_by_path_and_the_experiment_registry_is_complete() -> None:
     """Experiments import each other and are imported by name (``paper_repro.experiments``); no
     module of the package, its experiments or its tests loads a file by path or edits sys.path."""
-    from paper_repro.study.artefacts import load_experiment
+    from paper_repro.experiments import load_experiment
 
     files = sorted(p.stem for p in (ROOT / "experiments").glob("*.py") if p.stem != "__init__")
     assert sorted(experiments.MODULES) == files and len(set(experiments.MODULES)) == len(files)
@@ -255,7 +255,9 @@ def test_the_run_path_readme_names_is_real() -> None:
     from paper_repro.cli import build_parser
 
     parsed = build_parser().parse_args(["reproduce"])
-    assert parsed.func == (_RUN_PATH_MODULES[names[1].split(".")[0]], names[1].split(".")[1])
+    # the command's handler imports its module when it runs and calls the chain's next function
+    handler = parsed.func
+    assert handler.__module__ == "paper_repro.cli" and f"import {names[1].split('.')[1]}" in inspect.getsource(handler)
     funcs = []
     for name in names:
         head, attr = name.split(".")

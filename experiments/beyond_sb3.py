@@ -29,7 +29,6 @@ package is (``runner.run_sweep`` into a ``ResultStore`` under ``<results>/beyond
 from __future__ import annotations
 
 import math
-import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,6 +40,7 @@ import numpy as np
 from paper_repro.core.sb3_config import SB3Config
 from paper_repro.plotting import figure, final_iqm_bars, improvement_points, iqm_panel, km_panel
 from paper_repro.scripts import cli_main
+from paper_repro.store.cache import ResultStore
 from paper_repro.store.provenance import provenance, registry_hash
 from paper_repro.store.result import RunResult
 from paper_repro.study import transfer
@@ -308,8 +308,8 @@ def sb3_study(ctx: Context) -> dict[str, Any]:
 
     def compute() -> dict[str, Any]:
         scale = transfer.scale_of(ctx, SB3_SCALES, "SB3 study")
-        if not ctx.options.get("resume", True):
-            shutil.rmtree(ctx.results_dir / RUNS_DIR, ignore_errors=True)
+        if not ctx.options.get("resume", True):  # --fresh: the store's own clear, as for every store
+            ResultStore(ctx.results_dir / RUNS_DIR).clear()
         cal, runs, seeds = evaluation_runs(ctx, scale, bool(ctx.options.get("stored_only")))
         # the Bonferroni level counts the scale's envs, measured or not (A61)
         measured = {e: env_numbers(e, cal[e], runs[e], scale, len(scale.envs)) for e in runs if seeds[e]}

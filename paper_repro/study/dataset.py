@@ -214,7 +214,7 @@ class _Run:
 
 
 @dataclass
-class _Protocol:
+class _DeclaredProtocol:
     mazes: tuple[str, ...]
     seeds: dict[str, tuple[int, ...]]
     why_factors: tuple[float, ...]
@@ -236,7 +236,7 @@ class TableSource:
 
     rows: list[dict[str, Any]]
     summary: dict[str, Any]
-    protocol: _Protocol = field(init=False)
+    protocol: _DeclaredProtocol = field(init=False)
     budget: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -252,7 +252,7 @@ class TableSource:
         newer = {k: declared[k] for k in ("calibration_per_seed", "tuning_seeds", "pooled_t", "arm_set") if k in declared}
         if "aa_mazes" in declared:
             newer["aa_mazes"] = tuple(declared["aa_mazes"])
-        self.protocol = _Protocol(mazes, seeds, why, n_resamples, **newer)
+        self.protocol = _DeclaredProtocol(mazes, seeds, why, n_resamples, **newer)
         self.budget = int(dict(self.summary["protocol"]["overrides"]).get("max_env_steps", 300_000))
         self._runs: dict[tuple[str, str, float], dict[int, _Run]] = {}
         self._draw: dict[tuple[str, int], int] = {}

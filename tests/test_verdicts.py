@@ -10,16 +10,8 @@ import pytest
 from scipy import stats as sps
 
 from paper_repro.stats.resampling import resample_rows
-from paper_repro.stats.survival import compare_rmst_over_tasks
-from paper_repro.study.verdicts import (
-    direction,
-    flip,
-    holm,
-    p_faster_censored,
-    replication,
-    size,
-    stratified_rmst_difference,
-)
+from paper_repro.stats.survival import compare_rmst_over_tasks, p_faster_censored, stratified_rmst_difference
+from paper_repro.study.verdicts import direction, flip, holm, replication, size
 
 NR = 2000  # bootstrap resamples in tests (speed)
 NAN = math.nan

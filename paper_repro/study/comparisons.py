@@ -15,7 +15,6 @@ import numpy as np
 from paper_repro.stats import paired as stats
 from paper_repro.stats import survival
 from paper_repro.store.result import RunResult
-from paper_repro.study import verdicts
 from paper_repro.study.claims import READINGS, Measurement, reading_id
 from paper_repro.study.context import Context
 from paper_repro.study.endpoints import paired_estimate
@@ -73,7 +72,7 @@ def _rmst_measurement(ctx: Context, claim: str, runs: Runs) -> Measurement:
     if len(runs) > 1:  # a mean over mazes: every seed of every maze, stratified by maze
         arms = {maze: (_censored_arm(ctx, b), _censored_arm(ctx, t)) for maze, (b, t) in runs.items()}
         tau = {maze: float(min(np.nanmax(b[0]), np.nanmax(t[0]))) for maze, (b, t) in arms.items()}
-        est = verdicts.stratified_rmst_difference(
+        est = survival.stratified_rmst_difference(
             {k: v[0] for k, v in arms.items()}, {k: v[1] for k, v in arms.items()}, tau, relative=True,
             n_resamples=ctx.protocol.n_resamples, seed=0,
         )  # fmt: skip

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from paper_repro.stats import survival
+from paper_repro.stats.survival import p_faster_censored
 from paper_repro.store.result import RunResult
 from paper_repro.study.claims import (
     AA_ENDPOINTS,
@@ -43,7 +44,6 @@ from paper_repro.study.endpoints import (
     sensitivity_statistics,
 )
 from paper_repro.study.scales import MAZE_IDS, WHY_MAZE
-from paper_repro.study.verdicts import p_faster_censored
 
 __all__ = ["ARMS", "CLAIM_PREFIXES", "arm_values", "mazes_of", "primary_claims"]
 

@@ -42,11 +42,7 @@ import math
 from collections.abc import Hashable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
-from numpy.typing import ArrayLike
-
-from paper_repro.stats.resampling import Estimate, SeedLike, resample_rows, undefined
-from paper_repro.stats.survival import _arm, _drop_nan, _rmst_rows, rmst
+from paper_repro.stats.resampling import Estimate
 
 __all__ = [
     "DIRECTIONS",
@@ -58,10 +54,8 @@ __all__ = [
     "flip",
     "holm",
     "match",
-    "p_faster_censored",
     "replication",
     "size",
-    "stratified_rmst_difference",
     "transfers",
 ]
 
@@ -200,106 +194,6 @@ def bonferroni_level(m: int, alpha: float = 0.05) -> float:
     if m < 1:
         raise ValueError(f"m must be >= 1, got {m}")
     return 1.0 - alpha / m
-
-
-# --------------------------------------------------------------------------- stratified statistics
-
-
-# --------------------------------------------------------------------------- P(faster), censored
-
-
-def _gehan_score(x: np.ndarray, xc: np.ndarray, y: np.ndarray, yc: np.ndarray) -> np.ndarray:
-    """Mean Gehan score over all pairs of the last axes: ``P(X < Y) + P(tie) / 2``, batched."""
-    xi, xci = x[..., :, None], xc[..., :, None]
-    yj, ycj = y[..., None, :], yc[..., None, :]
-    x_wins = ~xci & ((xi < yj) | ((xi == yj) & ycj))
-    y_wins = ~ycj & ((yj < xi) | ((yj == xi) & xci))
-    n = x.shape[-1] * y.shape[-1]
-    return 0.5 + 0.5 * (np.sum(x_wins, axis=(-2, -1)) - np.sum(y_wins, axis=(-2, -1))) / n
-
-
-def p_faster_censored(
-    x_time: ArrayLike, x_censored: ArrayLike, y_time: ArrayLike, y_censored: ArrayLike
-) -> float:
-    """P(X solves sooner than Y) under right-censoring, Gehan's generalised Wilcoxon scoring.
-
-    Over all ``n_x * n_y`` pairs of a run of X and a run of Y: X is definitely sooner if X's run
-    solved at ``x`` and Y's run solved later (``y > x``) or was capped at ``y >= x`` (it had not
-    solved by x); Y is definitely sooner symmetrically; every other pair cannot be ordered and is a
-    tie counting one half: both solved at the same count, both capped, or one capped before the
-    other solved. The result is ``(#X sooner + #ties / 2) / (n_x n_y)``: 1 if every X run solves
-    before every Y run is capped; two capped runs tie whatever their budgets. Without censoring it
-    is the Mann–Whitney ``P(X < Y) + P(X = Y) / 2``. NaN values are dropped; an empty arm gives NaN.
-    """
-    x, xc = _drop_nan(*_arm(x_time, x_censored, "x_time"))
-    y, yc = _drop_nan(*_arm(y_time, y_censored, "y_time"))
-    if x.size == 0 or y.size == 0:
-        return math.nan
-    return float(_gehan_score(x, xc, y, yc))
-
-
-Arm = tuple[ArrayLike, ArrayLike]
-
-
-
-
-# --------------------------------------------------------------------------- RMST
-
-
-
-
-def stratified_rmst_difference(
-    baseline: Mapping[Hashable, Arm],
-    treatment: Mapping[Hashable, Arm],
-    tau: float | Mapping[Hashable, float],
-    *,
-    relative: bool = False,
-    n_resamples: int = 9999,
-    confidence: float = 0.95,
-    seed: SeedLike = 0,
-    method: str = "BCa",
-) -> Estimate:
-    """Mean over mazes of the per-maze RMST difference, paired by seed, with a stratified CI.
-
-    ``baseline[maze]``, ``treatment[maze]`` are ``(values, censored)`` per seed in the same seed
-    order; ``tau`` one declared restriction for every maze or one per maze. The statistic is
-    ``mean_k(RMST_k(treatment) - RMST_k(baseline))`` in the values' unit, or with ``relative=True``
-    ``mean_k(RMST_k(treatment) / RMST_k(baseline)) - 1`` (a fraction, the paper's statistic on the
-    RMST). Seeds are resampled within each maze, a seed's two runs
-    together; bootstrap replicates hold ``S`` at its last value past a resample's last observation
-    (:func:`paper_repro.stats.survival._rmst_rows`). The point estimate is the Kaplan–Meier RMST of the
-    data, which must reach ``tau``.
-    """
-    if set(baseline) != set(treatment):
-        raise ValueError(
-            f"baseline mazes {sorted(map(str, baseline))} != treatment mazes {sorted(map(str, treatment))}"
-        )
-    mazes = list(baseline)
-    taus = {k: float(tau[k] if isinstance(tau, Mapping) else tau) for k in mazes}
-    strata: dict[Hashable, tuple[np.ndarray, ...]] = {}
-    for k in mazes:
-        (b, cb), (t, ct) = _arm(*baseline[k], f"baseline[{k!r}]"), _arm(*treatment[k], f"treatment[{k!r}]")
-        if b.shape != t.shape:
-            raise ValueError(f"maze {k!r}: baseline {b.shape} and treatment {t.shape} are not paired by seed")
-        strata[k] = (b, cb, t, ct)
-        keep = ~(np.isnan(b) | np.isnan(t))
-        for v, c in ((b, cb), (t, ct)):
-            if keep.any():
-                rmst(v[keep], c[keep], taus[k])  # raises if the data do not reach tau
-        if relative and keep.any() and rmst(b[keep], cb[keep], taus[k]) == 0:
-            return undefined()
-
-    def stat(d: dict[Hashable, tuple[np.ndarray, ...]]) -> np.ndarray:
-        per = []
-        for k in mazes:
-            b, cb, t, ct = d[k]
-            rb, rt = _rmst_rows(b, cb, taus[k]), _rmst_rows(t, ct, taus[k])
-            per.append(rt / rb if relative else rt - rb)
-        return np.mean(per, axis=0) - (1.0 if relative else 0.0)
-
-    return resample_rows(
-        strata, stat, n_resamples=n_resamples, confidence=confidence, seed=seed, method=method
-    )
 
 
 # --------------------------------------------------------------------------- replication

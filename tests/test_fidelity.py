@@ -235,6 +235,7 @@ def test_skip_store_on_a_hand_made_corridor(skip: bool) -> None:
         opt=qnet.new_optimizer_state(net.size), scratch=qnet.update_workspace(sizes, 2),
         rows=np.empty((2, replay.ROW)), batch_actions=np.empty(2, dtype=np.int64), act_buf=np.empty((2, 4)),
         all_buf=np.empty((2, qnet.work_size(sizes, 4))), diff_buf=np.empty((2, qnet.work_size(sizes, 4))),
+        plan=qnet.net_plan(sizes, 2),
     )  # fmt: skip
     run = Run(
         counts=np.zeros(len(Count), dtype=np.int64), clocks=np.array([0.0, 0.0, math.inf]),

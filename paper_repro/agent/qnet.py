@@ -20,11 +20,15 @@ import contextlib
 import itertools
 import math
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import torch
 from numba import literally, njit, types
+from numba.core import cgutils
+from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
 from torch import nn
 
 from paper_repro.agent import numerics
@@ -271,9 +275,13 @@ BLAS_MIN_WEIGHTS = 16384
 
 
 # The fast path's dispatch, from one table. numba compiles a kernel for a length as a compile-time
-# constant only where the constant is spelled out at the call (numba.literally), so each dispatcher
-# below is generated from these tables as one if-chain: adding a shape (or a batch size) is one
-# entry here. ``DISPATCH_SOURCE[name]`` holds each generated source (print it to read it).
+# constant only where the constant is spelled out at the call (numba.literally), so the dispatchers
+# are written out from these tables as if-chains by :func:`dispatch_source` into the committed file
+# ``paper_repro/agent/qnet_dispatch.py`` (``nox -s dispatch`` rewrites it; ``tests/test_qnet.py``
+# checks it is current): adding a shape, a net or a batch size is one entry here. numba compiles
+# every branch of an if-chain, so a run's kernels come from the unrolled net of
+# :data:`CONSTANT_NETS` its :class:`NetPlan` names (chosen while compiling, by
+# :func:`planned_update` and :func:`planned_forward`): only the paths that run are compiled.
 
 #: The layer shapes (n_in, n_out) whose chains run in explicit SIMD registers, both lengths
 #: compile-time constants: the paper's 2 -> 10 -> 10 -> 4 net. Forward (:func:`_dense`:
@@ -294,95 +302,218 @@ CONSTANT_OUTER = (4, 10)
 #: Table I's 32. LLVM then knows every row loop's trip count (no remainder loops or run-time
 #: checks). Any other batch runs the same code with a run-time size (the same bits).
 CONSTANT_BATCH = (32,)
+#: The nets (layer sizes) whose forward pass and update are written out layer by layer, every
+#: shape and offset a constant, each layer's path chosen from the tables above when the file is
+#: generated: the paper's net. A trainer's run of such a net compiles only its own layers' paths
+#: (:class:`NetPlan`); any other net runs the dispatchers' if-chains (every path compiled).
+CONSTANT_NETS = ((2, 10, 10, 4),)
 
 #: How a dispatched layer ran, the value :func:`_dense`, :func:`_param_grads` and
 #: :func:`_input_grads` return (the kernels ignore it; ``tests/test_qnet.py`` reads it): both
 #: lengths constant in explicit SIMD registers (:data:`CONSTANT_WEIGHT_SHAPES`), one length
 #: constant (:data:`CONSTANT_INNER`, :data:`CONSTANT_OUTER`), run-time lengths, or BLAS.
 SIMD, CONSTANT_LENGTH, RUN_TIME, BLAS = 0, 1, 2, 3
-
-DISPATCH_SOURCE: dict[str, str] = {}
-
-
-def _dispatcher(name: str, args: str, doc: str, cases: list[tuple[str, str, str]], otherwise: tuple[str, str]) -> Callable:
-    """``name(args)``, compiled: for the first of ``cases`` (condition, call, returned value) whose
-    condition holds, the call, then the value; else ``otherwise`` (call, value). Compiled as if
-    written in this file (numba's cache keys it on this file)."""
-    lines = [f"def {name}({args}):"]
-    for condition, call, value in cases:
-        lines += [f"    if {condition}:", f"        {call}", f"        return {value}"]
-    lines += [f"    {otherwise[0]}", f"    return {otherwise[1]}", ""]
-    DISPATCH_SOURCE[name] = "\n".join(lines)
-    exec(compile(DISPATCH_SOURCE[name], __file__, "exec"), globals())
-    function = globals()[name]
-    function.__doc__ = doc
-    return njit(cache=True)(function)
+_PATH_NAMES = {SIMD: "SIMD", CONSTANT_LENGTH: "CONSTANT_LENGTH", RUN_TIME: "RUN_TIME", BLAS: "BLAS"}
 
 
-def _layer_dispatcher(
-    name: str, args: str, doc: str, *, blas: str, simd: str, constant: tuple[str, str, tuple[int, ...]] | None, rest: str
-) -> Callable:
-    """A layer's dispatcher (:func:`_dispatcher`): ``blas`` for a layer of >= BLAS_MIN_WEIGHTS
-    weights; ``simd`` (a template of ``{i}``, ``{o}``) for each shape of
-    :data:`CONSTANT_WEIGHT_SHAPES`; ``constant`` = (condition, call, lengths), templates of ``{n}``,
-    for each of its lengths; else ``rest``. Each call takes the layer's ``args``."""
-    cases = [("n_out * n_in >= BLAS_MIN_WEIGHTS", f"{blas}({args})", "BLAS")]
-    cases += [(f"n_in == {i} and n_out == {o}", simd.format(i=i, o=o), "SIMD") for i, o in CONSTANT_WEIGHT_SHAPES]
-    if constant is not None:
-        test, call, lengths = constant
-        cases += [(test.format(n=n), call.format(n=n), "CONSTANT_LENGTH") for n in lengths]
-    return _dispatcher(name, args, doc, cases, (f"{rest}({args})", "RUN_TIME"))
+class _Case(NamedTuple):
+    """One branch of a layer dispatcher: taken for a layer (n_in, n_out) where ``applies``; the
+    call's function and arguments (names of the dispatcher's arguments, or constants)."""
+
+    condition: str
+    applies: Callable[[int, int], bool]
+    function: str
+    args: tuple[str, ...]
+    path: int
 
 
-_dense = _layer_dispatcher(
-    "_dense", "params, w, n_in, n_out, work, x, out, m, relu",
-    """One layer forward on m rows, feature-major in the flat ``work``: :func:`_affine`'s chains, in
-    explicit SIMD vectors for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`
-    (:func:`numerics.affine_chains`), else with the inner length a constant where it is one of
-    :data:`CONSTANT_INNER`; or BLAS's product plus the bias for a layer of >= BLAS_MIN_WEIGHTS
-    weights (:func:`_dense_blas`). Returns the path taken (:data:`SIMD`, ...).""",
-    blas="_dense_blas",
-    simd="numerics.affine_chains(params, w, work, x, out, m, relu, {i}, {o})",
-    constant=("n_in == {n}", "_affine_constant(params, w, {n}, n_out, work, x, out, m, relu)", CONSTANT_INNER),
-    rest="_affine_any",
-)  # fmt: skip
+#: The layer dispatchers' arguments, in order.
+_LAYER_ARGS = {
+    "_dense": ("params", "w", "n_in", "n_out", "work", "x", "out", "m", "relu"),
+    "_param_grads": ("deltas", "out", "acts", "inp", "grad", "w", "n_in", "n_out", "m"),
+    "_input_grads": ("params", "w", "n_in", "n_out", "deltas", "out", "acts", "inp", "m"),
+}
 
-_param_grads = _layer_dispatcher(
-    "_param_grads", "deltas, out, acts, inp, grad, w, n_in, n_out, m",
-    """A layer's dL/dW and dL/db into ``grad[w:]`` (the parameter layout): dW[o, i] = 0 + d[o, 0]
-    a[i, 0] + d[o, 1] a[i, 1] + ... and db[o] = 0 + d[o, 0] + d[o, 1] + ..., chains over the rows
-    in order; d = dL/d(output) at ``deltas[out:]``, a = the input at ``acts[inp:]``, both
-    feature-major. :func:`_layer_chains` for the shapes of :data:`CONSTANT_WEIGHT_SHAPES`; else dW
-    by :func:`_weight_rows` (BLAS for a layer of >= BLAS_MIN_WEIGHTS weights) and db by the units'
-    chains side by side, over the rows. Returns the path taken.""",
-    blas="_param_grads_blas",
-    simd="_layer_chains(deltas, out, acts, inp, grad, w, {i}, {o}, m)",
-    constant=None,
-    rest="_param_grads_rows",
-)  # fmt: skip
 
-_input_grads = _layer_dispatcher(
-    "_input_grads", "params, w, n_in, n_out, deltas, out, acts, inp, m",
-    """dL/d(input) of a hidden layer into ``deltas[inp:]``: dh[i, r] = (0 + W[o=0, i] d[0, r] +
-    W[1, i] d[1, r] + ...) times the ReLU derivative (1 where the input a[i, r] > 0, else 0), the
-    chains over the outputs in order (:func:`_input_chains`: in explicit SIMD vectors for the shapes
-    of :data:`CONSTANT_WEIGHT_SHAPES`, :func:`numerics.input_chains`, else with the output width a
-    constant where it is one of :data:`CONSTANT_OUTER`); BLAS's W.T @ d (plus 0) for a layer of >=
-    BLAS_MIN_WEIGHTS weights (:func:`_input_grads_blas`). Returns the path taken.""",
-    blas="_input_grads_blas",
-    simd="numerics.input_chains(params, w, deltas, out, acts, inp, m, {i}, {o})",
-    constant=("n_out == {n}", "_input_chains_constant(params, w, n_in, {n}, deltas, out, acts, inp, m)", CONSTANT_OUTER),
-    rest="_input_rows",
-)  # fmt: skip
+def _layer_cases(name: str) -> list[_Case]:
+    """The branches of layer dispatcher ``name`` in order, from the tables (the last always applies)."""
+    args = _LAYER_ARGS[name]
+    blas, simd, constant, rest = {
+        "_dense": ("qnet._dense_blas", "numerics.affine_chains", "qnet._affine_constant", "qnet._affine_any"),
+        "_param_grads": ("qnet._param_grads_blas", "numerics.layer_chains", None, "qnet._param_grads_rows"),
+        "_input_grads": ("qnet._input_grads_blas", "numerics.input_chains", "qnet._input_chains_constant",
+                         "qnet._input_rows"),
+    }[name]  # fmt: skip
+    cases = [_Case("n_out * n_in >= qnet.BLAS_MIN_WEIGHTS", lambda i, o: i * o >= BLAS_MIN_WEIGHTS, blas, args, BLAS)]
+    for i, o in CONSTANT_WEIGHT_SHAPES:
+        if name == "_dense":
+            simd_args = ("params", "w", "work", "x", "out", "m", "relu", str(i), str(o))
+        elif name == "_input_grads":
+            simd_args = ("params", "w", "deltas", "out", "acts", "inp", "m", str(i), str(o))
+        else:
+            simd_args = ("deltas", "out", "acts", "inp", "grad", "w", "m", str(i), str(o))
+        cases.append(_Case(f"n_in == {i} and n_out == {o}", lambda a, b, i=i, o=o: (a, b) == (i, o), simd,
+                           simd_args, SIMD))  # fmt: skip
+    if name == "_dense":
+        for n in CONSTANT_INNER:
+            cases.append(_Case(f"n_in == {n}", lambda a, b, n=n: a == n, constant,
+                               tuple(str(n) if a == "n_in" else a for a in args), CONSTANT_LENGTH))  # fmt: skip
+    if name == "_input_grads":
+        for n in CONSTANT_OUTER:
+            cases.append(_Case(f"n_out == {n}", lambda a, b, n=n: b == n, constant,
+                               tuple(str(n) if a == "n_out" else a for a in args), CONSTANT_LENGTH))  # fmt: skip
+    return [*cases, _Case("", lambda i, o: True, rest, args, RUN_TIME)]
 
-_BATCH = "eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch"
-_update_batch = _dispatcher(
-    "_update_batch", f"{_BATCH}, n",
-    """:func:`_update` on a batch of ``n`` rows, compiled for ``n`` as a constant where it is one of
-    :data:`CONSTANT_BATCH` (:func:`_update_constant`); returns the loss.""",
-    [(f"n == {b}", f"loss = _update_constant({_BATCH}, {b})", "loss") for b in CONSTANT_BATCH],
-    (f"loss = _update({_BATCH}, n)", "loss"),
-)  # fmt: skip
+
+def layer_path(name: str, n_in: int, n_out: int) -> int:
+    """The path (:data:`SIMD`, ...) layer dispatcher ``name`` takes for a layer of this shape."""
+    return next(c.path for c in _layer_cases(name) if c.applies(n_in, n_out))
+
+
+def _call(case: _Case, env: dict[str, str]) -> str:
+    return f"{case.function}({', '.join(env.get(a, a) for a in case.args)})"
+
+
+def _layer_dispatcher_source(name: str) -> str:
+    args = ", ".join(_LAYER_ARGS[name])
+    lines = ["@njit(cache=True)", f"def {name}({args}):  # pragma: no cover - compiled",
+             f'    """{_DISPATCH_DOCS[name]}"""']  # fmt: skip
+    for case in _layer_cases(name):
+        body = [f"    {_call(case, {})}", f"    return qnet.{_PATH_NAMES[case.path]}"]
+        if case.condition:
+            lines += [f"    if {case.condition}:", *("    " + b for b in body)]
+        else:
+            lines += body
+    return "\n".join(lines)
+
+
+_DISPATCH_DOCS = {
+    "_dense": "One layer forward on m rows, feature-major in the flat ``work`` (qnet._affine's chains); "
+    "returns the path taken (qnet.SIMD, ...).",
+    "_param_grads": "A layer's dL/dW and dL/db into ``grad[w:]`` (qnet._weight_rows' and the bias chains); "
+    "returns the path taken.",
+    "_input_grads": "dL/d(input) of a hidden layer into ``deltas[inp:]`` (qnet._input_chains' chains, times "
+    "the ReLU derivative); returns the path taken.",
+}
+
+_BATCH_ARGS = "eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch"
+
+
+def _net_tag(sizes: tuple[int, ...]) -> str:
+    return "_".join(map(str, sizes))
+
+
+def _forward_source(sizes: tuple[int, ...], m: str, suffix: str) -> list[str]:
+    """The forward pass of net ``sizes`` on ``m`` rows (a name or a constant), layer by layer."""
+    tag = _net_tag(sizes)
+    args = "params, x, work" + (", m" if m == "m" else "")
+    lines = ["@njit(cache=True)", f"def _forward_{tag}{suffix}({args}):  # pragma: no cover - compiled",
+             f'    """qnet._forward_flat for the {"-".join(map(str, sizes))} net on {m} rows."""',
+             f"    for i in range({sizes[0]}):", f"        for r in range({m}):",
+             f"            work[qnet._u(i * {m} + r)] = x[r, i]"]  # fmt: skip
+    w, rows = 0, 0
+    n_layers = len(sizes) - 1
+    for k, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
+        env = {"params": "params", "w": str(w), "n_in": str(n_in), "n_out": str(n_out), "work": "work",
+               "x": _times(rows, m), "out": _times(rows + n_in, m), "m": m, "relu": str(k < n_layers - 1)}  # fmt: skip
+        case = next(c for c in _layer_cases("_dense") if c.applies(n_in, n_out))
+        lines.append(f"    {_call(case, env)}")
+        w, rows = w + n_out * n_in + n_out, rows + n_in
+    lines.append(f"    return {_times(rows, m)}")
+    return lines
+
+
+def _times(c: int, m: str) -> str:
+    return "0" if c == 0 else f"{c} * {m}"
+
+
+def _update_source(sizes: tuple[int, ...], batch: int | None) -> list[list[str]]:
+    """:func:`_update` for net ``sizes`` on a batch of ``batch`` rows (None: run-time), its layers
+    written out (forward, then backward last layer first)."""
+    tag, m = _net_tag(sizes), "n" if batch is None else str(batch)
+    suffix = "" if batch is None else f"_b{batch}"
+    d, n_actions = sizes[0], sizes[-1]
+    blocks = [_forward_source(sizes, m, suffix)] if batch is not None else []
+    fwd = f"_forward_{tag}{suffix}"
+    fwd_m = "" if batch is not None else ", n"
+    lines = ["@njit(cache=True)", f"def _update_{tag}{suffix}({_BATCH_ARGS}):  # pragma: no cover",
+              f'    """qnet._update for the {"-".join(map(str, sizes))} net on a batch of {m} rows."""']  # fmt: skip
+    if batch is None:
+        lines.append("    n = rows.shape[0]")
+    lines += ["    _, _, optimizer, lr, _ = rule",
+              "    acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]",
+              f"    top = {fwd}(eval_params, rows[:, 0:{d}], acts{fwd_m})",
+              f"    {fwd}(target_params, rows[:, {d}:{2 * d}], target_acts{fwd_m})",
+              f"    loss = qnet._td_error(rows, actions, rule, acts, target_acts, deltas, top, {m}, {n_actions}, {d})",
+              "    grad = opt[0]"]  # fmt: skip
+    offsets, w, rows = [], 0, 0
+    for n_in, n_out in itertools.pairwise(sizes):
+        offsets.append((w, rows, n_in, n_out))
+        w, rows = w + n_out * n_in + n_out, rows + n_in
+    for k in range(len(offsets) - 1, -1, -1):
+        w, rows, n_in, n_out = offsets[k]
+        env = {"w": str(w), "n_in": str(n_in), "n_out": str(n_out), "out": _times(rows + n_in, m),
+               "inp": _times(rows, m), "m": m, "params": "eval_params"}  # fmt: skip
+        case = next(c for c in _layer_cases("_param_grads") if c.applies(n_in, n_out))
+        lines.append(f"    {_call(case, env)}")
+        if k > 0:
+            case = next(c for c in _layer_cases("_input_grads") if c.applies(n_in, n_out))
+            lines.append(f"    {_call(case, env)}")
+    lines += ["    qnet._optimizer_step(eval_params, opt, optimizer, lr, step)", "    return loss"]
+    return [*blocks, lines]
+
+
+def dispatch_source() -> str:
+    """The text of ``paper_repro/agent/qnet_dispatch.py``, from the tables above."""
+    head = [
+        '"""The compiled dispatch of ``paper_repro.agent.qnet``, generated from its tables',
+        "(``CONSTANT_WEIGHT_SHAPES``, ``CONSTANT_INNER``, ``CONSTANT_OUTER``, ``CONSTANT_BATCH``,",
+        "``CONSTANT_NETS``) by ``qnet.dispatch_source()``: do not edit; ``nox -s dispatch`` rewrites it and",
+        "``tests/test_qnet.py`` checks that it is current.",
+        "",
+        "The layer dispatchers (``_dense``, ``_param_grads``, ``_input_grads``) and ``_update_batch`` choose",
+        "a path at run time (numba compiles every branch); ``FORWARD`` and ``UPDATE`` hold each constant",
+        "net's forward pass and update written out layer by layer (one path per layer, every shape and",
+        'offset a constant), which ``qnet.planned_forward`` and ``qnet.planned_update`` pick while compiling."""',
+        "",
+        "from numba import njit",
+        "",
+        "from paper_repro.agent import numerics",
+    ]
+    parts = [_layer_dispatcher_source(name) for name in _LAYER_ARGS]
+    batch_lines = ["@njit(cache=True)", f"def _update_batch({_BATCH_ARGS}, n):  # pragma: no cover - compiled",
+                   '    """qnet._update on a batch of ``n`` rows, compiled for ``n`` as a constant where it is one of',
+                   '    qnet.CONSTANT_BATCH (qnet._update_constant); returns the loss."""']  # fmt: skip
+    for b in CONSTANT_BATCH:
+        batch_lines += [f"    if n == {b}:", f"        return qnet._update_constant({_BATCH_ARGS}, {b})"]
+    batch_lines.append(f"    return qnet._update({_BATCH_ARGS}, n)")
+    parts.append("\n".join(batch_lines))
+    for sizes in CONSTANT_NETS:
+        blocks = [_forward_source(sizes, "m", "")]
+        for b in CONSTANT_BATCH:
+            blocks += _update_source(sizes, b)
+        blocks += _update_source(sizes, None)
+        parts += ["\n".join(lines) for lines in blocks]
+    forward = ", ".join(f"{s!r}: _forward_{_net_tag(s)}" for s in CONSTANT_NETS)
+    update = ", ".join(
+        [f"({s!r}, {b}): _update_{_net_tag(s)}_b{b}" for s in CONSTANT_NETS for b in CONSTANT_BATCH]
+        + [f"({s!r}, None): _update_{_net_tag(s)}" for s in CONSTANT_NETS]
+    )
+    tail = ["#: Each constant net's forward pass: (params, x, work, m) -> where the Q-values start in work.",
+            f"FORWARD = {{{forward}}}",
+            "#: Each constant net's update for a constant batch (or None: any batch), qnet.dqn_update's arguments.",
+            f"UPDATE = {{{update}}}", "",
+            "from paper_repro.agent import qnet  # noqa: E402  - last: qnet imports this module when it loads", ""]  # fmt: skip
+    return "\n\n\n".join(["\n".join(head), *parts, "\n".join(tail)])
+
+
+DISPATCH_FILE = Path(__file__).with_name("qnet_dispatch.py")
+
+
+def write_dispatch() -> Path:
+    """Rewrite ``qnet_dispatch.py`` from the tables (``nox -s dispatch``)."""
+    DISPATCH_FILE.write_text(dispatch_source())
+    return DISPATCH_FILE
 
 
 @njit(cache=True)
@@ -417,20 +548,43 @@ def _forward_one(params, sizes, x, buf):  # pragma: no cover - compiled
     src, offset = 0, 0
     for k in range(n_layers):
         n_in, n_out = sizes[k], sizes[k + 1]
-        dst, bias = 1 - src, offset + n_out * n_in
         relu = k < n_layers - 1
         if n_out * n_in >= BLAS_MIN_WEIGHTS:  # the zoo's 256 x 256 layer: BLAS is 10x faster
             _gemv_one(params, offset, n_in, n_out, buf, src, relu)
         else:
-            for o in range(n_out):  # the chain of _affine: from the bias, over the inputs in order
-                v = params[_u(bias + o)]
-                w = offset + o * n_in
-                for i in range(n_in):
-                    v += params[_u(w + i)] * buf[_u(src), _u(i)]
-                buf[_u(dst), _u(o)] = 0.0 if relu and v < 0.0 else v
-        offset = bias + n_out
-        src = dst
+            _chains_one(params, offset, n_in, n_out, buf, src, relu)
+        offset += n_out * n_in + n_out
+        src = 1 - src
     return src
+
+
+@njit(cache=True)
+def _forward_one_chains(params, sizes, x, buf):  # pragma: no cover - compiled
+    """:func:`_forward_one` for a net with no layer of >= BLAS_MIN_WEIGHTS weights (no BLAS path
+    compiled: :func:`planned_greedy`)."""
+    n_layers = sizes.shape[0] - 1
+    for i in range(x.shape[0]):
+        buf[0, _u(i)] = x[i]
+    src, offset = 0, 0
+    for k in range(n_layers):
+        n_in, n_out = sizes[k], sizes[k + 1]
+        _chains_one(params, offset, n_in, n_out, buf, src, k < n_layers - 1)
+        offset += n_out * n_in + n_out
+        src = 1 - src
+    return src
+
+
+@njit(cache=True, inline="always")
+def _chains_one(params, offset, n_in, n_out, buf, src, relu):  # pragma: no cover - compiled
+    """:func:`_forward_one`'s layer as chains (those of :func:`_affine`: from the bias, over the
+    inputs in order), from row ``src`` of ``buf`` into the other row."""
+    dst, bias = 1 - src, offset + n_out * n_in
+    for o in range(n_out):
+        v = params[_u(bias + o)]
+        w = offset + o * n_in
+        for i in range(n_in):
+            v += params[_u(w + i)] * buf[_u(src), _u(i)]
+        buf[_u(dst), _u(o)] = 0.0 if relu and v < 0.0 else v
 
 
 @njit(cache=True)
@@ -514,6 +668,126 @@ def dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step
     return _update_batch(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n)
 
 
+# ----------------------------------------------------------- the run's net, chosen while compiling
+
+
+@dataclass(frozen=True)
+class NetPlan:
+    """A run's layer sizes and batch, as a type: numba compiles a kernel that takes one (the trainer's
+    ``Learner.plan``) for these values, and :func:`planned_update` and :func:`planned_forward` pick
+    the net's written-out kernels (:data:`CONSTANT_NETS`, ``qnet_dispatch``) while compiling, so that
+    no other path is compiled; a net outside the table gets :func:`dqn_update` and :func:`forward`.
+    Not a tuple: numba's dispatcher would type a tuple by its elements' types, not their values."""
+
+    sizes: tuple[int, ...]
+    batch: int
+
+
+def net_plan(sizes: np.ndarray | tuple[int, ...], batch: int) -> NetPlan:
+    """The :class:`NetPlan` of a net of these layer sizes trained on batches of ``batch`` rows."""
+    return NetPlan(tuple(int(s) for s in sizes), int(batch))
+
+
+class NetPlanType(types.Dummy):
+    """numba's type of a :class:`NetPlan`: its values are part of the type (no data at run time)."""
+
+    def __init__(self, sizes: tuple[int, ...], batch: int) -> None:
+        self.sizes, self.batch = sizes, batch
+        super().__init__(f"NetPlan({'-'.join(map(str, sizes))}, batch {batch})")
+
+
+@typeof_impl.register(NetPlan)
+def _typeof_plan(value: NetPlan, context: object) -> NetPlanType:
+    return NetPlanType(value.sizes, value.batch)
+
+
+register_model(NetPlanType)(models.OpaqueModel)
+
+
+@unbox(NetPlanType)
+def _unbox_plan(typ: NetPlanType, obj: object, c: object) -> NativeValue:
+    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+
+def planned_update(plan, eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch):
+    """:func:`dqn_update` through the kernels of ``plan`` (a :class:`NetPlan`): in compiled code its
+    net's written-out update (``qnet_dispatch.UPDATE``), for its batch as a constant where it is one
+    of :data:`CONSTANT_BATCH`; the same bits as :func:`dqn_update`."""
+    return dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch)
+
+
+def planned_forward(plan, params, sizes, x, work):
+    """:func:`forward` through the kernels of ``plan`` (a :class:`NetPlan`): in compiled code its
+    net's written-out forward pass (``qnet_dispatch.FORWARD``); the same bits as :func:`forward`."""
+    return forward(params, sizes, x, work)
+
+
+def planned_greedy(plan, params, sizes, x, buf):
+    """:func:`greedy_action` for the net of ``plan`` (a :class:`NetPlan`): in compiled code, for a net
+    with no layer of >= BLAS_MIN_WEIGHTS weights, without the BLAS path; the same action."""
+    return greedy_action(params, sizes, x, buf)
+
+
+@overload(planned_greedy)
+def _planned_greedy(plan, params, sizes, x, buf):
+    if not isinstance(plan, NetPlanType):
+        return None
+    n_actions = plan.sizes[-1]
+    if any(i * o >= BLAS_MIN_WEIGHTS for i, o in itertools.pairwise(plan.sizes)):
+
+        def generic(plan, params, sizes, x, buf):
+            return greedy_action(params, sizes, x, buf)
+
+        return generic
+
+    def impl(plan, params, sizes, x, buf):
+        return numerics.argmax(buf, _forward_one_chains(params, sizes, x, buf), n_actions)
+
+    return impl
+
+
+@overload(planned_update)
+def _planned_update(plan, eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch):
+    if not isinstance(plan, NetPlanType):
+        return None
+    kernel = _dispatch.UPDATE.get((plan.sizes, plan.batch), _dispatch.UPDATE.get((plan.sizes, None)))
+    if kernel is None:  # a net outside CONSTANT_NETS: the run-time dispatch
+
+        def generic(plan, eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch):
+            return dqn_update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch)
+
+        return generic
+    batch, work = plan.batch, plan.batch * sum(plan.sizes)
+
+    def impl(plan, eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch):
+        if rows.shape[0] != batch or scratch.shape[0] < 3 or scratch.shape[1] < work:
+            raise ValueError("rows and scratch must hold the plan's batch (update_workspace)")
+        return kernel(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch)
+
+    return impl
+
+
+@overload(planned_forward)
+def _planned_forward(plan, params, sizes, x, work):
+    if not isinstance(plan, NetPlanType):
+        return None
+    kernel = _dispatch.FORWARD.get(plan.sizes)
+    if kernel is None:
+
+        def generic(plan, params, sizes, x, work):
+            return forward(params, sizes, x, work)
+
+        return generic
+    n_actions = plan.sizes[-1]
+
+    def impl(plan, params, sizes, x, work):
+        m = x.shape[0]
+        q = kernel(params, x, work, m)
+        return work[q : q + n_actions * m].reshape(n_actions, m)
+
+    return impl
+
+
 @njit(cache=True)
 def _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n):  # pragma: no cover
     """:func:`_update` compiled for this batch size (numba.literally)."""
@@ -523,7 +797,7 @@ def _update_constant(eval_params, target_params, sizes, rows, actions, rule, opt
 @njit(cache=True)
 def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, n):  # pragma: no cover
     """:func:`dqn_update` on its batch of n = ``rows.shape[0]`` rows."""
-    gamma, terminal_mask, optimizer, lr, loss_kind = rule
+    _, _, optimizer, lr, _ = rule
     n_layers = sizes.shape[0] - 1
     n_actions = sizes[n_layers]
     acts, target_acts, deltas = scratch[0], scratch[1], scratch[2]
@@ -531,6 +805,27 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
     # Q(s, .) and Q_target(s', .), (actions, n) from ``top`` in both workspaces (the same offsets)
     top = _forward_flat(eval_params, sizes, rows[:, 0:d], acts, n)
     _forward_flat(target_params, sizes, rows[:, d : 2 * d], target_acts, n)
+    loss = _td_error(rows, actions, rule, acts, target_acts, deltas, top, n, n_actions, d)
+    # backward, last layer first; the gradient lands in opt[0] in the parameter layout
+    grad = opt[0]
+    w, out = grad.shape[0], top
+    for k in range(n_layers - 1, -1, -1):
+        n_in, n_out = sizes[k], sizes[k + 1]
+        w -= n_out * n_in + n_out
+        inp = out - n_in * n
+        _param_grads(deltas, out, acts, inp, grad, w, n_in, n_out, n)
+        if k > 0:
+            _input_grads(eval_params, w, n_in, n_out, deltas, out, acts, inp, n)
+        out = inp
+    _optimizer_step(eval_params, opt, optimizer, lr, step)
+    return loss
+
+
+@njit(cache=True)
+def _td_error(rows, actions, rule, acts, target_acts, deltas, top, n, n_actions, d):  # pragma: no cover
+    """:func:`_update`'s loss on its batch of n rows from both nets' Q-values (at ``top`` in ``acts`` and
+    ``target_acts``), and dL/dq at the taken actions into ``deltas`` (0 elsewhere); returns the loss."""
+    gamma, terminal_mask, _, _, loss_kind = rule
     # TD error at the taken actions, in this order: y = ((max q' [* (1 - t)]) * gamma) + r. The max
     # over the actions as np.maximum.reduce (NaN propagates), for all rows at once (a
     # select in SIMD lanes, no branch), into the target workspace's input slot (s', already used)
@@ -557,18 +852,6 @@ def _update(eval_params, target_params, sizes, rows, actions, rule, opt, step, s
         loss += err * err
         deltas[at] = err * scale  # dL/dq: 2 err / B (MSE) at the taken action
     loss /= denominator
-    # backward, last layer first; the gradient lands in opt[0] in the parameter layout
-    grad = opt[0]
-    w, out = grad.shape[0], top
-    for k in range(n_layers - 1, -1, -1):
-        n_in, n_out = sizes[k], sizes[k + 1]
-        w -= n_out * n_in + n_out
-        inp = out - n_in * n
-        _param_grads(deltas, out, acts, inp, grad, w, n_in, n_out, n)
-        if k > 0:
-            _input_grads(eval_params, w, n_in, n_out, deltas, out, acts, inp, n)
-        out = inp
-    _optimizer_step(eval_params, opt, optimizer, lr, step)
     return loss
 
 
@@ -749,3 +1032,9 @@ def q_table(flat: np.ndarray | list[float], hidden: tuple[int, ...], obs: np.nda
         raise ValueError(f"a {'-'.join(map(str, sizes))} net has {expected} parameters, got {params.shape}")
     x = np.ascontiguousarray(obs, dtype=np.float64)
     return forward(params, sizes, x, np.empty(work_size(sizes, len(x)))).T.copy()
+
+
+from paper_repro.agent import qnet_dispatch as _dispatch  # noqa: E402  - it calls back into this module
+
+_dense, _param_grads, _input_grads = _dispatch._dense, _dispatch._param_grads, _dispatch._input_grads
+_update_batch = _dispatch._update_batch

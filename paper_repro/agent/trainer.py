@@ -60,14 +60,17 @@ in ``eval_time_s`` (and ``solved_eval_time_s``, ``budget_eval_time_s``, per-epis
 
 from __future__ import annotations
 
+import copy
 import math
+import sys
 import time
+from collections.abc import Iterable
 from enum import IntEnum
 from typing import Any, NamedTuple
 
 import numpy as np
 import torch
-from numba import njit
+from numba import njit, typeof
 
 from paper_repro.agent import exploration, qnet, replay, schedules
 from paper_repro.agent.numerics import borrowed, pairwise_sum, perf_counter
@@ -84,6 +87,7 @@ __all__ = [
     "Protocol",
     "Run",
     "Streams",
+    "compile_notice",
     "evaluate",
     "greedy_path",
     "maze_step",
@@ -256,6 +260,7 @@ class Learner(NamedTuple):
     act_buf: np.ndarray  # the greedy action's workspace
     all_buf: np.ndarray  # the episode-end check's
     diff_buf: np.ndarray  # the net_diff signal's
+    plan: qnet.NetPlan  # the net's sizes and batch as a type: its kernels are chosen while compiling
 
 
 class Memory(NamedTuple):
@@ -316,48 +321,18 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
         if schedule is not None or explorer is not None:
             raise ValueError("schedule= and explorer= overrides apply to the maze only")
         return train_gym(config, seed)
-    compile_s = warm_up()
-    streams = seed_streams(seed)
+    compile_s = warm_up([config], schedule=schedule, explorer=explorer)
     c = config
     t_start = time.perf_counter()
-
-    # -- environment (one layout per seed) ------------------------------------------------
-    env = MazeEnv(config=c.maze)
-    env.reset(seed=int(streams["layout"].generate_state(1)[0]))
-    layout = env.layout
-    maze = _maze(c, env)
-
-    # -- learner, memory, schedule (Alg. 1), explorer (Alg. 2) --------------------------------
-    learner = _learner(c, streams["init"], len(maze.obs_table), len(maze.free))
-    memory = replay.ReplayMemory(c.memory_size)
-    if schedule is None:
-        schedule = schedules.from_config(c)
-    if explorer is None:
-        explorer = (
-            exploration.NoRepetition(layout.next_cell, c.norep_rule)
-            if c.uses_norep and c.norep_rule != "skip_store"  # skip_store acts uniformly, then filters
-            else exploration.RandomActionPolicy()
-        )
-    protocol = Protocol(
-        solved_k=c.solved_k,
-        min_episodes=c.min_episodes,
-        stop_when_solved=c.stop_when_solved,
-        max_episodes=c.max_episodes,
-        record_every=c.record_policy_every,
-        exploring_starts=c.exploring_starts,
-        record_signals=c.record_signals,
-    )
-    streams_ = Streams(
-        np.random.default_rng(streams["explore"]), np.random.default_rng(streams["replay"]), env.np_random
-    )
-    hyper, memory_ = _hyper(c), Memory(memory.table, memory.actions, memory.state)
-    schedule_, explorer_ = schedules.compiled(schedule), explorer.compiled()
+    ka = _kernel_args(c, seed, schedule, explorer)
+    hyper, protocol, maze, learner, memory_, schedule_, explorer_ = ka.args[:7]
+    streams_, layout, explorer = ka.args[8], ka.layout, ka.explorer
 
     result = RunResult.empty(c, seed, layout.shortest_path_length)
     fields = [(j, k) for j, k in enumerate(EPISODE_FIELDS) if c.record_signals or k not in SIGNAL_FIELDS]
     ep_rec: dict[str, list] = {k: [] for _, k in fields}
     result.episodes = ep_rec
-    run = _new_run(c, len(maze.obs_table))
+    run = ka.args[7]
     counts, clocks = run.counts, run.clocks
     policies: tuple[list[int], list[list[int]]] = ([], [])
     clocks[Clock.LOOP] = t_loop = time.perf_counter()
@@ -405,6 +380,52 @@ def train(config: TrainConfig | GymConfig, seed: int, *, schedule: Any = None, e
     return result
 
 
+class _KernelArgs(NamedTuple):
+    """What :func:`train` hands the compiled loop (:func:`run_episodes`' arguments), and the layout and
+    explorer object it reads back from."""
+
+    args: tuple
+    layout: Any
+    explorer: Any
+
+
+def _kernel_args(c: TrainConfig, seed: int, schedule: Any = None, explorer: Any = None) -> _KernelArgs:
+    """Build the records :func:`run_episodes` takes for a run of ``c`` with ``seed``: the environment
+    (one layout per seed), learner, memory, schedule (Alg. 1), explorer (Alg. 2), protocol, streams
+    and the run's arrays."""
+    streams = seed_streams(seed)
+    env = MazeEnv(config=c.maze)
+    env.reset(seed=int(streams["layout"].generate_state(1)[0]))
+    layout = env.layout
+    maze = _maze(c, env)
+    learner = _learner(c, streams["init"], len(maze.obs_table), len(maze.free))
+    memory = replay.ReplayMemory(c.memory_size)
+    if schedule is None:
+        schedule = schedules.from_config(c)
+    if explorer is None:
+        explorer = (
+            exploration.NoRepetition(layout.next_cell, c.norep_rule)
+            if c.uses_norep and c.norep_rule != "skip_store"  # skip_store acts uniformly, then filters
+            else exploration.RandomActionPolicy()
+        )
+    protocol = Protocol(
+        solved_k=c.solved_k,
+        min_episodes=c.min_episodes,
+        stop_when_solved=c.stop_when_solved,
+        max_episodes=c.max_episodes,
+        record_every=c.record_policy_every,
+        exploring_starts=c.exploring_starts,
+        record_signals=c.record_signals,
+    )
+    streams_ = Streams(
+        np.random.default_rng(streams["explore"]), np.random.default_rng(streams["replay"]), env.np_random
+    )
+    memory_ = Memory(memory.table, memory.actions, memory.state)
+    args = (_hyper(c), protocol, maze, learner, memory_, schedules.compiled(schedule), explorer.compiled(),
+            _new_run(c, len(maze.obs_table)), streams_)  # fmt: skip
+    return _KernelArgs(args, layout, explorer)
+
+
 def _maze(c: TrainConfig, env: MazeEnv) -> Maze:
     """The layout's tables as the kernels read them."""
     layout, m = env.layout, c.maze
@@ -449,6 +470,7 @@ def _learner(c: TrainConfig, init: np.random.SeedSequence, n_cells: int, n_free:
         act_buf=np.empty((2, int(sizes.max()))),
         all_buf=np.empty((2, qnet.work_size(sizes, n_cells))),
         diff_buf=np.empty((2, qnet.work_size(sizes, n_free))),
+        plan=qnet.net_plan(sizes, c.batch_size),
     )
 
 
@@ -511,28 +533,79 @@ def _set_points(counters: dict, solved_at: np.ndarray, budget_at: np.ndarray) ->
         )
 
 
-_WARM = False
+#: The argument types :func:`run_episodes` has been compiled (or loaded) for in this process.
+_WARMED: set[tuple] = set()
+_ANNOUNCED = False
 
 
-def warm_up() -> float:
-    """Compile (or load from numba's cache) every kernel once per process, on a tiny run, so that
-    no run's clock ever includes compilation; returns the seconds it took (0 when already warm)."""
-    global _WARM
-    if _WARM:
-        return 0.0
-    _WARM = True
-    from paper_repro.core.config import make_config
+def warm_up(
+    configs: Iterable[TrainConfig] | None = None, *, schedule: Any = None, explorer: Any = None, strict: bool = True
+) -> float:
+    """Compile (or load from numba's cache) the kernels the runs of ``configs`` call, once per process,
+    so that no run's clock ever includes compilation; returns the seconds it took (0 when already
+    warm). Exactly what will run: each distinct set of :func:`run_episodes`' argument types among the
+    configs (the records' types carry the variant: explorer, schedule, the net and its batch,
+    ``qnet.NetPlan``) is compiled once, by one call of the compiled loop on the config's own records
+    stopped after one env step, so nothing is compiled that the runs do not call. ``None``: the
+    paper's four methods on the 10x10 maze (one variant each). Before the first compilation with a
+    cold numba cache one line on stderr says so (:func:`compile_notice`). ``strict=False`` skips a
+    config whose records cannot be built (its run fails on its own, recorded as such)."""
+    global _ANNOUNCED
+    if configs is None:
+        from paper_repro.core.config import METHODS, make_config
 
+        configs = [make_config("10x10", m) for m in METHODS]
     t0 = time.perf_counter()
-    tiny = make_config("3x3:0", "combined", max_env_steps=60, learning_starts=10, batch_size=4)
-    fidelity = {"optimizer": "tf1_rmsprop", "loss": "morvan", "norep_rule": "skip_store", "check_every": 7}
-    for cfg in (
-        tiny,
-        tiny.replace(**{"lazy.signal": "net_diff", "optimizer": "adam"}),
-        tiny.replace(**fidelity, target_update_unit="env_steps"),
-    ):
-        train(cfg, 0)
-    return time.perf_counter() - t0
+    compiled = False
+    for c in dict.fromkeys(configs):
+        try:
+            ka = _kernel_args(c, 0, copy.deepcopy(schedule), copy.deepcopy(explorer))  # the run's own stay untouched
+        except Exception:
+            if strict:
+                raise
+            continue
+        key = tuple(typeof(a) for a in ka.args)
+        if key in _WARMED:
+            continue
+        _WARMED.add(key)
+        if not _ANNOUNCED and not _in_cache(run_episodes, key):
+            _ANNOUNCED = True
+            print(compile_notice(), file=sys.stderr, flush=True)
+        hyper = ka.args[0]._replace(max_env_steps=1)  # one env step: compiles (or loads) the whole loop
+        run_episodes(hyper, *ka.args[1:])
+        compiled = True
+    return time.perf_counter() - t0 if compiled else 0.0
+
+
+def _in_cache(dispatcher: Any, key: tuple) -> bool:
+    """Whether numba's on-disk cache holds ``dispatcher`` compiled for the argument types ``key`` (its
+    index file lists the signature); True when that cannot be told (no notice then)."""
+    try:
+        index = dispatcher._cache._cache_file._load_index()
+    except Exception:  # numba's private cache API changed: say nothing
+        return True
+    return any(entry[0] == key for entry in index)
+
+
+def compile_notice() -> str:
+    """The line printed before the first compilation: how long a cold compile took on the bench."""
+    seconds = _recorded_compile_seconds()
+    about = f" (about {seconds:.0f} s)" if seconds else ""
+    return f"compiling the training kernels for this CPU, once{about}; later runs reuse them"
+
+
+def _recorded_compile_seconds() -> float | None:
+    """The cold compile of one ``train`` (10x10, lazy) the bench recorded, in seconds
+    (``expectations/compile_profile.json``), or None."""
+    import json
+
+    from paper_repro.core.paths import REPO_ROOT
+
+    try:
+        doc = json.loads((REPO_ROOT / "expectations" / "compile_profile.json").read_text())
+        return float(doc["notice_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 # --------------------------------------------------------------- the compiled loop over episodes
@@ -641,7 +714,7 @@ def run_episode(hyper, maze, learner, memory, schedule, explorer, run, streams):
             counts[Count.RANDOM] += 1
             counts[Count.FIRST_STEP_RANDOM] += elapsed == 0  # Table II's other denominator (A49)
         else:
-            action = qnet.greedy_action(learner.eval_net, learner.sizes, obs, learner.act_buf)
+            action = qnet.planned_greedy(learner.plan, learner.eval_net, learner.sizes, obs, learner.act_buf)
             counts[Count.GREEDY] += 1
         new_cell, reward, terminated = maze_step(
             maze.next_cell, maze.outcome, maze.reward_of, maze.terminal_of, cell, action
@@ -682,8 +755,8 @@ def learn(hyper, maze, learner, memory, run, replay_rng):  # pragma: no cover - 
     counts, clocks, tally = run.counts, run.clocks, run.tally
     replay.sample(replay_rng, memory.table, memory.actions, memory.state[1], learner.rows, learner.batch_actions)
     counts[Count.UPDATES] += 1
-    loss = qnet.dqn_update(
-        learner.eval_net, learner.target_net, learner.sizes, learner.rows, learner.batch_actions,
+    loss = qnet.planned_update(
+        learner.plan, learner.eval_net, learner.target_net, learner.sizes, learner.rows, learner.batch_actions,
         learner.update, learner.opt, counts[Count.UPDATES], learner.scratch,
     )  # fmt: skip
     tally[Tally.UPDATES] += 1
@@ -759,7 +832,7 @@ def walk_greedy_path(maze, learner, visited, counts):  # pragma: no cover - comp
     visited[cell] = mark
     for steps in range(1, next_cell.shape[0] + 1):
         counts[Count.CHECK_FORWARDS] += 1
-        nxt = next_cell[cell, qnet.greedy_action(net, sizes, obs[cell], buf)]
+        nxt = next_cell[cell, qnet.planned_greedy(learner.plan, net, sizes, obs[cell], buf)]
         if nxt == goal:
             return steps
         if nxt == cell or obstacles[nxt] or visited[nxt] == mark:
@@ -775,11 +848,11 @@ def evaluate(maze, learner, greedy):  # pragma: no cover - compiled
     start, Q-sum over free cells, mean |Q_eval - Q_target| over free cells); the greedy action of
     every cell is written into ``greedy``."""
     buf, sizes, free = learner.all_buf, learner.sizes, maze.free
-    q_all = qnet.forward(learner.eval_net, sizes, maze.obs_table, buf[0])  # (4, cells)
+    q_all = qnet.planned_forward(learner.plan, learner.eval_net, sizes, maze.obs_table, buf[0])  # (4, cells)
     for c in range(q_all.shape[1]):
         greedy[c] = qnet.column_argmax(q_all, c)
     path = greedy_path(maze.next_cell, maze.obstacles, maze.start_cell, maze.goal_cell, greedy)
-    q_target = qnet.forward(learner.target_net, sizes, maze.obs_free, buf[1])  # (4, free cells)
+    q_target = qnet.planned_forward(learner.plan, learner.target_net, sizes, maze.obs_free, buf[1])  # (4, free cells)
     n_actions, n_free = q_target.shape
     q_free = np.empty(n_free * n_actions)  # Q of the free cells, cell-major as numpy sums them
     diff = np.empty(n_free * n_actions)
@@ -813,8 +886,8 @@ def greedy_path(next_cell, obstacles, start, goal, greedy):  # pragma: no cover 
 def _net_diff(maze, learner):  # pragma: no cover - compiled
     """Mean |Q_eval - Q_target| over all free cells and actions (the ``net_diff`` signal, A2)."""
     buf = learner.diff_buf
-    q = qnet.forward(learner.eval_net, learner.sizes, maze.obs_free, buf[0])
-    q_target = qnet.forward(learner.target_net, learner.sizes, maze.obs_free, buf[1])
+    q = qnet.planned_forward(learner.plan, learner.eval_net, learner.sizes, maze.obs_free, buf[0])
+    q_target = qnet.planned_forward(learner.plan, learner.target_net, learner.sizes, maze.obs_free, buf[1])
     n_actions, n_free = q.shape
     diff = np.empty(n_actions * n_free)  # cell-major, as numpy sums it
     for c in range(n_free):

@@ -118,6 +118,13 @@ def lint(session: nox.Session) -> None:
 
 
 @nox.session(default=False)
+def dispatch(session: nox.Session) -> None:
+    """Rewrite paper_repro/agent/qnet_dispatch.py from qnet's tables (tests/test_qnet.py checks it is current)."""
+    _install(session)
+    session.run("python", "-c", "from paper_repro.agent import qnet; print(qnet.write_dispatch())")
+
+
+@nox.session(default=False)
 def reproduce(session: nox.Session) -> None:
     """Every paper artefact from an empty results directory (full scale unless --scale quick)."""
     _install(session, "stats")

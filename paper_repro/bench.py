@@ -64,11 +64,13 @@ from paper_repro.stats import cost_model
 __all__ = [
     "END_TO_END",
     "FULL_REPRO_ENV_STEPS",
+    "compile_profile",
     "compile_seconds",
     "end_to_end",
     "estimate_full_repro_hours",
     "main",
     "profile",
+    "quick_warm_up",
     "run_numpy",
     "run_ours",
     "run_sb3",
@@ -368,6 +370,100 @@ def compile_seconds() -> dict[str, float]:
     return out
 
 
+#: The compile profile's cases (``--compile-profile``): what a new machine's first commands compile,
+#: each in a fresh process with an empty numba cache: ``train`` on each paper maze (lazy), and the
+#: warm-up of a quick reproduction (every variant its runs use, ``trainer.warm_up``).
+COMPILE_CASES: dict[str, list[str]] = {
+    **{f"train {m} lazy": ["train", "--maze", m, "--method", "lazy", "--seed", "0"] for m in ("10x10", "15x15", "20x20")},
+    "quick reproduction's warm-up": ["warm-quick"],
+}
+#: Entries of each case's table (the costliest functions).
+COMPILE_TOP = 12
+
+# The child of one case: numba's compile events recorded from the first import on, the command
+# run as ``python -m paper_repro`` runs it (its stdout to stderr), then one JSON line on stdout:
+# for each compiled function (module.name) its compilations and their seconds, exclusive of the
+# functions they compiled in turn, and the process's CPU seconds.
+_COMPILE_PROFILE_CHILD = r"""
+import contextlib, json, resource, sys, time
+from numba.core import event
+recorder = event.install_recorder("numba:compile").__enter__()
+argv = sys.argv[1:]
+with contextlib.redirect_stdout(sys.stderr):
+    if argv == ["warm-quick"]:
+        from paper_repro.bench import quick_warm_up
+        quick_warm_up()
+    else:
+        from paper_repro.cli import main
+        main(argv)
+stack, rows, total = [], {}, 0.0
+for ts, ev in recorder.buffer:
+    if ev.is_start:
+        stack.append([ts, 0.0])
+        continue
+    start, inner = stack.pop()
+    took = ts - start
+    if stack:
+        stack[-1][1] += took
+    else:
+        total += took
+    f = ev.data["dispatcher"].py_func
+    row = rows.setdefault(f"{f.__module__.rsplit('.', 1)[-1]}.{f.__name__}", [0, 0.0])
+    row[0] += 1
+    row[1] += took - inner
+use = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"compile_s": total, "cpu_s": use.ru_utime + use.ru_stime, "functions": rows}))
+"""
+
+
+def quick_warm_up() -> float:
+    """``trainer.warm_up`` of a quick reproduction's maze runs: each method on each of the quick
+    scale's mazes, with its overrides (the budget). Its runs (``study.plan.reproduction_runs``, whose
+    later lists need the earlier runs' results, so listing them trains) take the same kernel
+    argument types, so the same variants: what its sweeps compile before their first timed run."""
+    from paper_repro.core.config import METHODS, make_config
+    from paper_repro.study.scales import SCALES
+
+    quick = SCALES["quick"]
+    return trainer.warm_up([make_config(m, method, **dict(quick.overrides)) for m in quick.mazes for method in METHODS])
+
+
+def compile_profile(cases: Sequence[str] = tuple(COMPILE_CASES)) -> dict[str, Any]:
+    """Each case of :data:`COMPILE_CASES` in a fresh process with a fresh, empty ``NUMBA_CACHE_DIR``:
+    the process's wall seconds, its CPU seconds, the seconds numba spent compiling, the cache entries
+    it left, the load average before and after, and its costliest functions (compilations, seconds
+    exclusive of the functions each compiled in turn, which numba compiles, optimises and caches on
+    their own first): the table of ``docs/profile.md``."""
+    out: dict[str, Any] = {}
+    for name in cases:
+        with tempfile.TemporaryDirectory() as tmp:
+            load = [os.getloadavg()]
+            t0 = time.perf_counter()
+            proc = subprocess.run(
+                [sys.executable, "-c", _COMPILE_PROFILE_CHILD, *COMPILE_CASES[name]], capture_output=True, text=True,
+                env={**os.environ, "NUMBA_CACHE_DIR": tmp}, cwd=REPO_ROOT, check=False,
+            )  # fmt: skip
+            wall = time.perf_counter() - t0
+            load.append(os.getloadavg())
+            if proc.returncode != 0:
+                raise RuntimeError(f"compile profile {name!r} failed: {proc.stderr.strip().splitlines()[-1:]}")
+            doc = json.loads(proc.stdout.strip().splitlines()[-1])
+            entries = sum(1 for _ in Path(tmp).rglob("*.nbc"))
+        top = sorted(doc["functions"].items(), key=lambda kv: -kv[1][1])[:COMPILE_TOP]
+        out[name] = {
+            "argv": COMPILE_CASES[name], "wall_s": wall, "cpu_s": doc["cpu_s"], "compile_s": doc["compile_s"],
+            "cache_entries": entries, "functions": len(doc["functions"]),
+            "compilations": sum(n for n, _ in doc["functions"].values()),
+            "top": [{"function": f, "compilations": n, "seconds": t} for f, (n, t) in top],
+            "load_average": {"start": load[0], "end": load[1]},
+            "notice": trainer.compile_notice().split(" (")[0] in proc.stderr,
+        }  # fmt: skip
+    from paper_repro.store.provenance import provenance
+
+    first = out.get("train 10x10 lazy")
+    return {"cases": out, "notice_s": first["compile_s"] if first else None, "provenance": provenance()}
+
+
 # ----------------------------------------------------------------------------------- the CLI
 
 
@@ -391,6 +487,12 @@ def _parser() -> OneLineParser:
     p.add_argument(
         "--json", type=Path, default=None, metavar="PATH",
         help="also write the measurements as JSON (REPRODUCE.md's speed table reads expectations/bench.json)",
+    )  # fmt: skip
+    p.add_argument(
+        "--compile-profile", type=Path, default=None, metavar="PATH",
+        help="only profile the first call's compilation (train on each paper maze, lazy, and a quick reproduction's "
+        "warm-up, each in a fresh process with an empty numba cache) and write it as JSON (docs/profile.md reads "
+        "expectations/compile_profile.json); no SB3 needed",
     )  # fmt: skip
     p.add_argument(
         "--profile", type=Path, default=None, metavar="PATH",
@@ -417,6 +519,18 @@ def _print_end_to_end(r: dict[str, Any]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.compile_profile is not None:
+        from paper_repro.store.cache import write_atomic
+
+        doc = compile_profile()
+        for name, case in doc["cases"].items():
+            print(f"-- {name}: {case['wall_s']:.1f} s wall, {case['cpu_s']:.1f} s CPU, compiling {case['compile_s']:.1f} s, "
+                  f"{case['cache_entries']} cache entries; load {case['load_average']['start'][0]:.2f}")  # fmt: skip
+            for row in case["top"]:
+                print(f"   {row['function']:<40} {row['compilations']:>3} x  {row['seconds']:6.2f} s")
+        write_atomic(args.compile_profile, json.dumps(doc, indent=1))
+        print(f"wrote {args.compile_profile}")
+        return 0
     if args.profile is not None:
         from paper_repro.store.cache import write_atomic
 

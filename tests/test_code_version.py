@@ -40,6 +40,7 @@ def test_compute_modules_are_the_training_loops_imports() -> None:
         "env/maze.py",
         "agent/numerics.py",
         "agent/qnet.py",
+        "agent/qnet_dispatch.py",
         "agent/replay.py",
         "store/result.py",
         "agent/schedules.py",

@@ -4,6 +4,7 @@ and the numpy oracle (bit for bit, on any CPU)."""
 from __future__ import annotations
 
 import functools
+import inspect
 import itertools
 import math
 
@@ -418,7 +419,7 @@ def test_the_batch_dispatch_compiles_table_is_batch_as_a_constant() -> None:
           32)  # fmt: skip
     literal = [sig[-1] for sig in qnet._update_constant.signatures]
     assert [b for b in qnet.CONSTANT_BATCH] == [t.literal_value for t in literal if isinstance(t, types.IntegerLiteral)]
-    assert "n == 32" in qnet.DISPATCH_SOURCE["_update_batch"]
+    assert "n == 32" in inspect.getsource(qnet._update_batch.py_func)
 
 
 @pytest.mark.parametrize("optimizer", ["rmsprop", "adam"])
@@ -446,6 +447,76 @@ def test_the_constant_batch_update_is_the_run_time_one(optimizer: str) -> None:
     for a, b in zip(runs[0], runs[1], strict=True):
         assert np.array_equal(a.view(np.int64), b.view(np.int64))
 
+
+
+def test_the_committed_dispatch_is_current() -> None:
+    """paper_repro/agent/qnet_dispatch.py is what qnet.dispatch_source() writes from the tables
+    (``nox -s dispatch`` rewrites it)."""
+    assert qnet.DISPATCH_FILE.read_text() == qnet.dispatch_source()
+
+
+def test_a_constant_net_is_written_out_with_its_layers_paths_only() -> None:
+    """The paper's net's forward pass and update (qnet.CONSTANT_NETS) call one kernel per layer, the
+    explicit SIMD chains of its shapes, and nothing of the other paths (so nothing else compiles)."""
+    from paper_repro.agent import qnet_dispatch
+
+    for fn in (qnet_dispatch.FORWARD[(2, 10, 10, 4)], *qnet_dispatch.UPDATE.values()):
+        text = inspect.getsource(fn.py_func)
+        assert "_affine_any" not in text and "_blas" not in text and "_rows" not in text
+        assert "if " not in text.split('"""')[-1]
+    text = inspect.getsource(qnet_dispatch.UPDATE[(2, 10, 10, 4), 32].py_func)
+    assert text.count("numerics.layer_chains(") == 3 and text.count("numerics.input_chains(") == 2
+    assert [qnet.layer_path("_dense", i, o) for i, o in qnet.CONSTANT_WEIGHT_SHAPES] == [qnet.SIMD] * 3
+
+
+@njit
+def _planned(plan, eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch, x, work, buf):
+    loss = qnet.planned_update(plan, eval_params, target_params, sizes, rows, actions, rule, opt, step, scratch)
+    return loss, qnet.planned_forward(plan, eval_params, sizes, x, work).copy(), qnet.planned_greedy(
+        plan, eval_params, sizes, x[0], buf)
+
+
+@pytest.mark.parametrize(("hidden", "batch"), [((10, 10), 32), ((10, 10), 5), ((6, 3), 32)])
+def test_the_planned_kernels_are_the_generic_ones(hidden: tuple[int, ...], batch: int) -> None:
+    """qnet.planned_update / planned_forward / planned_greedy (the trainer's, chosen while compiling
+    from the NetPlan: the written-out net for a constant batch, for any batch, or a net outside the
+    table) give dqn_update's, forward's and greedy_action's bits: 20 updates on random batches."""
+    runs = []
+    for planned in (True, False):
+        learner = Learner(hidden, optimizer="adam", seed=4)
+        plan = qnet.net_plan(learner.sizes, batch)
+        scratch = qnet.update_workspace(learner.sizes, batch)
+        rule = qnet.UpdateRule(GAMMA, True, learner.optimizer, LR)
+        x = np.random.default_rng(0).random((7, 2))
+        work, buf = np.empty(qnet.work_size(learner.sizes, 7)), np.empty((2, int(learner.sizes.max())))
+        out = []
+        for step in range(1, 21):
+            batch_rng = np.random.default_rng(step)
+            rows = np.column_stack([batch_rng.integers(0, 10, (batch, 4)) / 10, batch_rng.choice([-1.0, 0.0, 1.0], batch),
+                                    batch_rng.random(batch) < 0.1]).astype(np.float64)  # fmt: skip
+            actions = batch_rng.integers(0, 4, batch)
+            args = (learner.eval, learner.target, learner.sizes, rows, actions, rule, learner.opt, step, scratch)
+            if planned:
+                loss, q, a = _planned(plan, *args, x, work, buf)
+            else:
+                loss = qnet.dqn_update(*args)
+                q = qnet.forward(learner.eval, learner.sizes, x, work).copy()
+                a = qnet.greedy_action(learner.eval, learner.sizes, x[0], buf)
+            out += [np.array([loss]), q.ravel(), np.array([float(a)])]
+        runs.append([learner.eval, learner.opt, *out])
+    for a, b in zip(runs[0], runs[1], strict=True):
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def test_the_planned_update_checks_the_batch() -> None:
+    """The written-out update indexes without bounds checks, so it refuses a batch other than its plan's."""
+    learner = Learner(seed=1)
+    plan = qnet.net_plan(learner.sizes, 32)
+    rows = np.zeros((8, 6))
+    with pytest.raises(ValueError, match="plan's batch"):
+        _planned(plan, learner.eval, learner.target, learner.sizes, rows, np.zeros(8, dtype=np.int64),
+                 qnet.UpdateRule(GAMMA, True, learner.optimizer, LR), learner.opt, 1,
+                 qnet.update_workspace(learner.sizes, 8), np.zeros((1, 2)), np.empty(20), np.empty((2, 10)))  # fmt: skip
 
 def test_the_sqrt_intrinsic_is_libms_sqrt() -> None:
     """numerics.sqrt (LLVM's llvm.sqrt.f64, which the optimiser's loops vectorise) gives math.sqrt's

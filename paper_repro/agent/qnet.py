@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
+import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -476,9 +477,15 @@ def dispatch_source() -> str:
         "net's forward pass and update written out layer by layer (one path per layer, every shape and",
         'offset a constant), which ``qnet.planned_forward`` and ``qnet.planned_update`` pick while compiling."""',
         "",
+        "from typing import Any",
+        "",
         "from numba import njit",
         "",
         "from paper_repro.agent import numerics",
+        "",
+        "#: ``paper_repro.agent.qnet``, whose kernels these call (numba reads it when it compiles them): set",
+        "#: by qnet when it loads, as it imports this module (so the two do not import each other).",
+        "qnet: Any = None",
     ]
     parts = [_layer_dispatcher_source(name) for name in _LAYER_ARGS]
     batch_lines = ["@njit(cache=True)", f"def _update_batch({_BATCH_ARGS}, n):  # pragma: no cover - compiled",
@@ -502,8 +509,7 @@ def dispatch_source() -> str:
     tail = ["#: Each constant net's forward pass: (params, x, work, m) -> where the Q-values start in work.",
             f"FORWARD = {{{forward}}}",
             "#: Each constant net's update for a constant batch (or None: any batch), qnet.dqn_update's arguments.",
-            f"UPDATE = {{{update}}}", "",
-            "from paper_repro.agent import qnet  # noqa: E402  - last: qnet imports this module when it loads", ""]  # fmt: skip
+            f"UPDATE = {{{update}}}", ""]  # fmt: skip
     return "\n\n\n".join(["\n".join(head), *parts, "\n".join(tail)])
 
 
@@ -1034,7 +1040,9 @@ def q_table(flat: np.ndarray | list[float], hidden: tuple[int, ...], obs: np.nda
     return forward(params, sizes, x, np.empty(work_size(sizes, len(x)))).T.copy()
 
 
-from paper_repro.agent import qnet_dispatch as _dispatch  # noqa: E402  - it calls back into this module
+from paper_repro.agent import qnet_dispatch as _dispatch  # noqa: E402  - its kernels call this module's
+
+_dispatch.qnet = sys.modules[__name__]
 
 _dense, _param_grads, _input_grads = _dispatch._dense, _dispatch._param_grads, _dispatch._input_grads
 _update_batch = _dispatch._update_batch

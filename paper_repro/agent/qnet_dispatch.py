@@ -8,9 +8,15 @@ a path at run time (numba compiles every branch); ``FORWARD`` and ``UPDATE`` hol
 net's forward pass and update written out layer by layer (one path per layer, every shape and
 offset a constant), which ``qnet.planned_forward`` and ``qnet.planned_update`` pick while compiling."""
 
+from typing import Any
+
 from numba import njit
 
 from paper_repro.agent import numerics
+
+#: ``paper_repro.agent.qnet``, whose kernels these call (numba reads it when it compiles them): set
+#: by qnet when it loads, as it imports this module (so the two do not import each other).
+qnet: Any = None
 
 
 @njit(cache=True)
@@ -156,5 +162,3 @@ def _update_2_10_10_4(eval_params, target_params, sizes, rows, actions, rule, op
 FORWARD = {(2, 10, 10, 4): _forward_2_10_10_4}
 #: Each constant net's update for a constant batch (or None: any batch), qnet.dqn_update's arguments.
 UPDATE = {((2, 10, 10, 4), 32): _update_2_10_10_4_b32, ((2, 10, 10, 4), None): _update_2_10_10_4}
-
-from paper_repro.agent import qnet  # noqa: E402  - last: qnet imports this module when it loads

@@ -598,11 +598,10 @@ def _recorded_compile_seconds() -> float | None:
     """The cold compile of one ``train`` (10x10, lazy) the bench recorded, in seconds
     (``expectations/compile_profile.json``), or None."""
     import json
+    from pathlib import Path
 
-    from paper_repro.core.paths import REPO_ROOT
-
-    try:
-        doc = json.loads((REPO_ROOT / "expectations" / "compile_profile.json").read_text())
+    try:  # the checkout's expectations/ (not core.paths: no import of it in the training code's version)
+        doc = json.loads((Path(__file__).resolve().parents[2] / "expectations" / "compile_profile.json").read_text())
         return float(doc["notice_s"])
     except (OSError, ValueError, KeyError, TypeError):
         return None

@@ -57,7 +57,13 @@ from paper_repro.report.runs import (
     block_thresholds,
     block_verdicts,
 )
-from paper_repro.report.speed import block_logrank, block_power, block_profile, block_speed
+from paper_repro.report.speed import (
+    block_compile_profile,
+    block_logrank,
+    block_power,
+    block_profile,
+    block_speed,
+)
 
 BLOCKS: dict[str, Block] = {
     "answer": Block(block_answer, (POOLED,)),
@@ -74,6 +80,7 @@ BLOCKS: dict[str, Block] = {
     "cost-model": Block(block_cost_model, ("expectations/full.json",)),
     "speed": Block(block_speed, ("expectations/bench.json", "expectations/unit_costs.json")),
     "profile": Block(block_profile, ("expectations/profile.json",)),
+    "compile-profile": Block(block_compile_profile, ("expectations/compile_profile.json",)),
     "beyond": Block(
         block_beyond,
         (

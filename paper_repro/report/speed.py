@@ -147,6 +147,35 @@ def block_profile(root: Path, _: str | None = None) -> str:
     return "\n".join(out)
 
 
+def block_compile_profile(root: Path, _: str | None = None) -> str:
+    """The first call's compilation (``expectations/compile_profile.json``, written by ``python -m
+    paper_repro.bench --compile-profile``): each case in a fresh process with an empty numba cache,
+    its wall and CPU seconds, and its costliest compiled functions."""
+    d = _load(root, "expectations/compile_profile.json")
+    if d is None:
+        return _missing("expectations/compile_profile.json", "The compile profile")
+    prov, cases = d.get("provenance") or {}, d["cases"]
+    out = [
+        "`python -m paper_repro.bench --compile-profile expectations/compile_profile.json`: each command in a fresh "
+        f"process with an empty `NUMBA_CACHE_DIR`; {_machine(prov)}, {_when(prov)}.",
+        "",
+        "| command | wall | CPU | compiling | cache entries | compilations | load (1 min) at start / end |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, c in cases.items():
+        load = c["load_average"]
+        out.append(
+            f"| `{' '.join(c['argv'])}` ({name}) | {c['wall_s']:.1f} s | {c['cpu_s']:.1f} s | {c['compile_s']:.1f} s | "
+            f"{c['cache_entries']} | {c['compilations']} | {load['start'][0]:.2f} / {load['end'][0]:.2f} |"
+        )
+    for name, c in cases.items():
+        out += ["", f"Costliest functions, {name} (seconds of compiling each, exclusive of the functions it compiled "
+                "first, which includes optimising and emitting the code of everything it calls):", ""]  # fmt: skip
+        out.append(", ".join(f"`{r['function']}` {r['seconds']:.2f} s" + (f" ({r['compilations']}×)" if r["compilations"] > 1 else "")
+                             for r in c["top"]) + ".")  # fmt: skip
+    return "\n".join(out)
+
+
 _PROFILE_NAMES = {"path": "the path walk (default)", "signals": "every cell, both nets (`record_signals`)"}
 
 

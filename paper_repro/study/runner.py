@@ -210,10 +210,12 @@ def run_sweep(
 
     inline = executor is None and (workers == 1 or len(todo) <= 1)
     own = not inline and not isinstance(executor, cf.Executor)
+    if run_fn is train and todo:
+        # compile (or load) the kernels of every variant the runs use, once, here, before any timed
+        # run: forked workers inherit them, other workers load them from numba's cache
+        warm_up([s.config for s in todo.values() if isinstance(s.config, TrainConfig)], strict=False)
     if own:
         kind = "process" if executor is None else str(executor)
-        if run_fn is train:  # compile (or load) the kernels once here: forked workers inherit them
-            warm_up()
         executor = make_executor(kind, min(workers, len(todo)) if kind == "process" else workers, scheduler, fork=fork)
     futures: dict[cf.Future, str] = {}
     clean = False

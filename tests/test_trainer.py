@@ -11,6 +11,7 @@ from typing import ClassVar
 import numpy as np
 import pytest
 from gymnasium.utils import seeding
+from numba import typeof as numba_typeof
 
 import paper_repro.agent.trainer as trainer_mod
 from paper_repro.agent import numerics, qnet
@@ -559,3 +560,42 @@ def test_the_compiled_clock_is_perf_counters_clock() -> None:
         after = time.perf_counter()
         assert before <= now <= after and now >= last
         last = now
+
+
+# ------------------------------------------------------------------------------ the warm-up
+
+
+def test_the_warm_up_compiles_each_variant_once_and_says_so_only_when_cold(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """warm_up keys the variants on run_episodes' argument types: configs that differ only in values
+    (the maze, the budget, N) are one variant, another explorer or batch is another; the notice goes
+    to stderr, once, before a compilation the disk cache does not hold, and never to stdout."""
+    tiny = make_config("3x3:0", "traditional", max_env_steps=50, learning_starts=8, batch_size=8)
+    keys = {
+        tuple(numba_typeof(a) for a in trainer_mod._kernel_args(c, 0).args)
+        for c in (tiny, tiny.replace(maze=make_config("4x4:1").maze), tiny.replace(max_env_steps=90))
+    }
+    assert len(keys) == 1
+    other = {tuple(numba_typeof(a) for a in trainer_mod._kernel_args(c, 0).args)
+             for c in (tiny.replace(method="combined"), tiny.replace(batch_size=9))}  # fmt: skip
+    assert len(other) == 2 and not other & keys
+    monkeypatch.setattr(trainer_mod, "_WARMED", set())
+    monkeypatch.setattr(trainer_mod, "_ANNOUNCED", False)
+    monkeypatch.setattr(trainer_mod, "_in_cache", lambda dispatcher, key: False)
+    assert trainer_mod.warm_up([tiny, tiny.replace(max_env_steps=90)]) > 0
+    first = capsys.readouterr()
+    assert first.out == "" and first.err.count("compiling the training kernels for this CPU, once") == 1
+    assert trainer_mod.warm_up([tiny]) == 0.0
+    assert capsys.readouterr().err == ""
+    assert trainer_mod.compile_notice().endswith("later runs reuse them")
+
+
+def test_in_cache_reads_the_cache_index_of_the_signature() -> None:
+    """_in_cache is True for run_episodes' signature once it is compiled and cached (the tests'
+    run above), False for a signature it never saw."""
+    tiny = make_config("3x3:0", "traditional", max_env_steps=50, learning_starts=8, batch_size=8)
+    train(tiny, 0)
+    key = tuple(numba_typeof(a) for a in trainer_mod._kernel_args(tiny, 0).args)
+    assert trainer_mod._in_cache(trainer_mod.run_episodes, key)
+    assert not trainer_mod._in_cache(trainer_mod.run_episodes, key[:-1])

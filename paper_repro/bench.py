@@ -385,10 +385,11 @@ COMPILE_TOP = 12
 # for each compiled function (module.name) its compilations and their seconds, exclusive of the
 # functions they compiled in turn, and the process's CPU seconds.
 _COMPILE_PROFILE_CHILD = r"""
-import contextlib, json, resource, sys, time
+import contextlib, json, resource, sys
 from numba.core import event
-recorder = event.install_recorder("numba:compile").__enter__()
-argv = sys.argv[1:]
+installed = event.install_recorder("numba:compile")  # kept: the recorder lives as long as it
+recorder = installed.__enter__() if sys.argv[1] == "True" else None
+argv = sys.argv[2:]
 with contextlib.redirect_stdout(sys.stderr):
     if argv == ["warm-quick"]:
         from paper_repro.bench import quick_warm_up
@@ -397,7 +398,7 @@ with contextlib.redirect_stdout(sys.stderr):
         from paper_repro.cli import main
         main(argv)
 stack, rows, total = [], {}, 0.0
-for ts, ev in recorder.buffer:
+for ts, ev in recorder.buffer if recorder else ():
     if ev.is_start:
         stack.append([ts, 0.0])
         continue
@@ -436,32 +437,40 @@ def compile_profile(cases: Sequence[str] = tuple(COMPILE_CASES)) -> dict[str, An
     their own first): the table of ``docs/profile.md``."""
     out: dict[str, Any] = {}
     for name in cases:
-        with tempfile.TemporaryDirectory() as tmp:
-            load = [os.getloadavg()]
-            t0 = time.perf_counter()
-            proc = subprocess.run(
-                [sys.executable, "-c", _COMPILE_PROFILE_CHILD, *COMPILE_CASES[name]], capture_output=True, text=True,
-                env={**os.environ, "NUMBA_CACHE_DIR": tmp}, cwd=REPO_ROOT, check=False,
-            )  # fmt: skip
-            wall = time.perf_counter() - t0
-            load.append(os.getloadavg())
-            if proc.returncode != 0:
-                raise RuntimeError(f"compile profile {name!r} failed: {proc.stderr.strip().splitlines()[-1:]}")
-            doc = json.loads(proc.stdout.strip().splitlines()[-1])
-            entries = sum(1 for _ in Path(tmp).rglob("*.nbc"))
+        plain, load = _fresh_compile(COMPILE_CASES[name], record=False)  # the wall a user sees
+        doc, _ = _fresh_compile(COMPILE_CASES[name], record=True)  # numba's compile events: slower
         top = sorted(doc["functions"].items(), key=lambda kv: -kv[1][1])[:COMPILE_TOP]
         out[name] = {
-            "argv": COMPILE_CASES[name], "wall_s": wall, "cpu_s": doc["cpu_s"], "compile_s": doc["compile_s"],
-            "cache_entries": entries, "functions": len(doc["functions"]),
-            "compilations": sum(n for n, _ in doc["functions"].values()),
+            "argv": COMPILE_CASES[name], "wall_s": plain["wall_s"], "cpu_s": plain["cpu_s"],
+            "cache_entries": plain["cache_entries"], "notice": plain["notice"], "load_average": load,
+            "recorded": {"wall_s": doc["wall_s"], "compile_s": doc["compile_s"]},
+            "functions": len(doc["functions"]), "compilations": sum(n for n, _ in doc["functions"].values()),
             "top": [{"function": f, "compilations": n, "seconds": t} for f, (n, t) in top],
-            "load_average": {"start": load[0], "end": load[1]},
-            "notice": trainer.compile_notice().split(" (")[0] in proc.stderr,
         }  # fmt: skip
     from paper_repro.store.provenance import provenance
 
     first = out.get("train 10x10 lazy")
-    return {"cases": out, "notice_s": first["compile_s"] if first else None, "provenance": provenance()}
+    return {"cases": out, "notice_s": first["wall_s"] if first else None, "provenance": provenance()}
+
+
+def _fresh_compile(argv: list[str], *, record: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One case in a fresh process with an empty ``NUMBA_CACHE_DIR`` (recording numba's compile
+    events or not): its measurements and the load average before and after."""
+    with tempfile.TemporaryDirectory() as tmp:
+        load = [os.getloadavg()]
+        t0 = time.perf_counter()
+        proc = subprocess.run(
+            [sys.executable, "-c", _COMPILE_PROFILE_CHILD, str(record), *argv], capture_output=True, text=True,
+            env={**os.environ, "NUMBA_CACHE_DIR": tmp}, cwd=REPO_ROOT, check=False,
+        )  # fmt: skip
+        wall = time.perf_counter() - t0
+        load.append(os.getloadavg())
+        if proc.returncode != 0:
+            raise RuntimeError(f"compile profile {argv} failed: {proc.stderr.strip().splitlines()[-1:]}")
+        doc = json.loads(proc.stdout.strip().splitlines()[-1])
+        doc.update(wall_s=wall, cache_entries=sum(1 for _ in Path(tmp).rglob("*.nbc")),
+                   notice=trainer.compile_notice().split(" (")[0] in proc.stderr)  # fmt: skip
+    return doc, {"start": load[0], "end": load[1]}
 
 
 # ----------------------------------------------------------------------------------- the CLI
@@ -524,8 +533,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         doc = compile_profile()
         for name, case in doc["cases"].items():
-            print(f"-- {name}: {case['wall_s']:.1f} s wall, {case['cpu_s']:.1f} s CPU, compiling {case['compile_s']:.1f} s, "
-                  f"{case['cache_entries']} cache entries; load {case['load_average']['start'][0]:.2f}")  # fmt: skip
+            print(f"-- {name}: {case['wall_s']:.1f} s wall, {case['cpu_s']:.1f} s CPU, {case['cache_entries']} cache "
+                  f"entries; load {case['load_average']['start'][0]:.2f}; recorded: {case['recorded']['wall_s']:.1f} s wall, "
+                  f"compiling {case['recorded']['compile_s']:.1f} s")  # fmt: skip
             for row in case["top"]:
                 print(f"   {row['function']:<40} {row['compilations']:>3} x  {row['seconds']:6.2f} s")
         write_atomic(args.compile_profile, json.dumps(doc, indent=1))

@@ -150,7 +150,8 @@ def block_profile(root: Path, _: str | None = None) -> str:
 def block_compile_profile(root: Path, _: str | None = None) -> str:
     """The first call's compilation (``expectations/compile_profile.json``, written by ``python -m
     paper_repro.bench --compile-profile``): each case in a fresh process with an empty numba cache,
-    its wall and CPU seconds, and its costliest compiled functions."""
+    its wall and CPU seconds, and, in a second such process recording numba's compile events (which
+    slows it), its seconds of compiling and its costliest compiled functions."""
     d = _load(root, "expectations/compile_profile.json")
     if d is None:
         return _missing("expectations/compile_profile.json", "The compile profile")
@@ -159,14 +160,15 @@ def block_compile_profile(root: Path, _: str | None = None) -> str:
         "`python -m paper_repro.bench --compile-profile expectations/compile_profile.json`: each command in a fresh "
         f"process with an empty `NUMBA_CACHE_DIR`; {_machine(prov)}, {_when(prov)}.",
         "",
-        "| command | wall | CPU | compiling | cache entries | compilations | load (1 min) at start / end |",
-        "|---|---|---|---|---|---|---|",
+        "| command | wall | CPU | cache entries | load (1 min) at start / end | recorded: wall, compiling, compilations |",
+        "|---|---|---|---|---|---|",
     ]
     for name, c in cases.items():
         load = c["load_average"]
         out.append(
-            f"| `{' '.join(c['argv'])}` ({name}) | {c['wall_s']:.1f} s | {c['cpu_s']:.1f} s | {c['compile_s']:.1f} s | "
-            f"{c['cache_entries']} | {c['compilations']} | {load['start'][0]:.2f} / {load['end'][0]:.2f} |"
+            f"| `{' '.join(c['argv'])}` ({name}) | {c['wall_s']:.1f} s | {c['cpu_s']:.1f} s | {c['cache_entries']} | "
+            f"{load['start'][0]:.2f} / {load['end'][0]:.2f} | {c['recorded']['wall_s']:.1f} s, "
+            f"{c['recorded']['compile_s']:.1f} s, {c['compilations']} |"
         )
     for name, c in cases.items():
         out += ["", f"Costliest functions, {name} (seconds of compiling each, exclusive of the functions it compiled "

@@ -87,9 +87,10 @@ class RecordingEnv(MazeEnv):
 
 
 def test_same_seed_same_layout_for_all_methods(monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = make_config("10x10", "traditional", max_episodes=2, stop_when_solved=False)
+    trainer_mod.warm_up([cfg.replace(method=m) for m in METHODS])  # its records are built before the env is patched
     monkeypatch.setattr(trainer_mod, "MazeEnv", RecordingEnv)
     RecordingEnv.layouts = []
-    cfg = make_config("10x10", "traditional", max_episodes=2, stop_when_solved=False)
     results = {m: train(cfg.replace(method=m), 5) for m in METHODS}
     assert len(RecordingEnv.layouts) == 4
     env_seed = layout_stream_seed(5)
@@ -574,13 +575,15 @@ def test_the_warm_up_compiles_each_variant_once_and_says_so_only_when_cold(
     tiny = make_config("3x3:0", "traditional", max_env_steps=50, learning_starts=8, batch_size=8)
     keys = {
         tuple(numba_typeof(a) for a in trainer_mod._kernel_args(c, 0).args)
-        for c in (tiny, tiny.replace(maze=make_config("4x4:1").maze), tiny.replace(max_env_steps=90))
+        for c in (tiny, make_config("4x4:1", "traditional", max_env_steps=50, learning_starts=8, batch_size=8),
+                  tiny.replace(max_env_steps=90))
     }
     assert len(keys) == 1
     other = {tuple(numba_typeof(a) for a in trainer_mod._kernel_args(c, 0).args)
              for c in (tiny.replace(method="combined"), tiny.replace(batch_size=9))}  # fmt: skip
     assert len(other) == 2 and not other & keys
     monkeypatch.setattr(trainer_mod, "_WARMED", set())
+    monkeypatch.setattr(trainer_mod, "_WARMED_CONFIGS", set())
     monkeypatch.setattr(trainer_mod, "_ANNOUNCED", False)
     monkeypatch.setattr(trainer_mod, "_in_cache", lambda dispatcher, key: False)
     assert trainer_mod.warm_up([tiny, tiny.replace(max_env_steps=90)]) > 0

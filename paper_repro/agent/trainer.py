@@ -535,6 +535,8 @@ def _set_points(counters: dict, solved_at: np.ndarray, budget_at: np.ndarray) ->
 
 #: The argument types :func:`run_episodes` has been compiled (or loaded) for in this process.
 _WARMED: set[tuple] = set()
+#: The configs whose variant is in :data:`_WARMED` (the next warm-up of one builds nothing).
+_WARMED_CONFIGS: set[TrainConfig] = set()
 _ANNOUNCED = False
 
 
@@ -558,6 +560,8 @@ def warm_up(
     t0 = time.perf_counter()
     compiled = False
     for c in dict.fromkeys(configs):
+        if schedule is None and explorer is None and c in _WARMED_CONFIGS:
+            continue  # its variant is compiled: no records to build
         try:
             ka = _kernel_args(c, 0, copy.deepcopy(schedule), copy.deepcopy(explorer))  # the run's own stay untouched
         except Exception:
@@ -565,6 +569,8 @@ def warm_up(
                 raise
             continue
         key = tuple(typeof(a) for a in ka.args)
+        if schedule is None and explorer is None:
+            _WARMED_CONFIGS.add(c)
         if key in _WARMED:
             continue
         _WARMED.add(key)

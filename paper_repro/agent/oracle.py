@@ -499,7 +499,7 @@ def _net_diff(learner: DQNLearner, obs_free: np.ndarray) -> float:
 
 def train_oracle(config: TrainConfig, seed: int) -> RunResult:
     """Today's numpy ``train`` (before the compiled trainer), unchanged but for its name."""
-    streams = seed_streams(seed)
+    streams = seed_streams(seed, config.stream)
     c = config
     t_start = time.perf_counter()
 

@@ -68,6 +68,7 @@ from paper_repro.report.runs import (
 )
 from paper_repro.report.speed import (
     COVERAGE,
+    block_compile_profile,
     block_coverage,
     block_logrank,
     block_power,
@@ -92,6 +93,7 @@ BLOCKS: dict[str, Block] = {
     "cost-model": Block(block_cost_model, ("expectations/full.json",)),
     "speed": Block(block_speed, ("expectations/bench.json", "expectations/unit_costs.json")),
     "profile": Block(block_profile, ("expectations/profile.json",)),
+    "compile-profile": Block(block_compile_profile, ("expectations/compile_profile.json",)),
     "beyond": Block(
         block_beyond,
         (

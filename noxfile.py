@@ -186,6 +186,14 @@ def verify_data(session: nox.Session) -> None:
 
 
 @nox.session(default=False)
+def tutorial(session: nox.Session) -> None:
+    """Run docs/tutorial.py: a maze, traditional and lazy on one seed, the greedy paths (figure under
+    ``results/tutorial/``) and one primary claim recomputed from data/'s tables against the committed JSON."""
+    _install(session)
+    session.run("python", "docs/tutorial.py")
+
+
+@nox.session(default=False)
 def bench(session: nox.Session) -> None:
     """Our trainer vs Stable-Baselines3 DQN, interleaved; last line `speedup_vs_sb3: X`."""
     _install(session, "bench")

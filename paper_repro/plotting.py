@@ -17,10 +17,13 @@ from paper_repro.stats.paired import mean_ci_over_runs
 
 __all__ = [
     "CONTROL_COLORS",
+    "CONTROL_LABELS",
     "FIGURE_SOURCES",
     "MAZE_COLORS",
     "METHOD_COLORS",
     "band",
+    "caption",
+    "compact_xticks",
     "describe_trace",
     "draw_maze",
     "draw_trace",
@@ -30,16 +33,24 @@ __all__ = [
     "improvement_points",
     "iqm_panel",
     "km_panel",
+    "layout",
     "maze_extent",
     "paired_bars",
     "read_source",
     "save",
+    "text_problems",
     "time_until_solved_figure",
 ]
 
 METHOD_COLORS = {"traditional": "#4c72b0", "lazy": "#dd8452", "norep": "#55a868", "combined": "#c44e52"}
 #: the fixed-N control arms (experiments/controls.py), beside the methods
 CONTROL_COLORS = {"matched": "#8172b3", "fixed6": "#937860", "fixed2": "#8c8c8c"}
+#: what the control arms' short names mean, for legends
+CONTROL_LABELS = {
+    "matched": "fixed N matched to its mean interval",
+    "fixed6": "fixed N = 6 (C2)",
+    "fixed2": "fixed N = 2 (C1)",
+}
 MAZE_COLORS = {"10x10": "#4c72b0", "15x15": "#dd8452", "20x20": "#55a868"}
 METHOD_LABELS = {
     "traditional": "traditional",
@@ -63,6 +74,27 @@ plt.rcParams.update(
         "svg.hashsalt": "paper_repro",
     }
 )
+
+
+def caption(fig: Any, text: str, fontsize: float = 6.5) -> Any:
+    """A note under the panels, wrapped to the figure's width; :func:`layout` keeps room for it."""
+    import textwrap
+
+    width_chars = int(fig.get_figwidth() * 72 / (0.56 * fontsize))
+    note = fig.text(0.01, 0.01, textwrap.fill(text, width_chars), ha="left", va="bottom", fontsize=fontsize)
+    note.set_gid("caption")
+    return note
+
+
+def layout(fig: Any) -> None:
+    """``tight_layout`` that keeps room under the panels for the figure's :func:`caption`: what
+    :func:`save` does before writing."""
+    notes = [t for t in fig.texts if t.get_gid() == "caption"]
+    bottom = 0.0
+    if notes:
+        renderer = fig.canvas.get_renderer()
+        bottom = max(t.get_window_extent(renderer).y1 for t in notes) / fig.bbox.height + 0.01
+    fig.tight_layout(rect=(0, bottom, 1, 1))
 
 
 def figure(ncols: int = 1, nrows: int = 1, width: float = 3.2, height: float = 2.6, **kw: Any):
@@ -182,7 +214,7 @@ def save(fig: Any, stem: Path, *, script: str | None = None, summary: str | None
 
     source = figure_source(stem, script, summary)
     stem.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    layout(fig)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
     described = f"drawn by {source['Experiment']} from {source['Summary']} at git {source['GitRevision']}"
     fig.savefig(paths[0], metadata={"Software": None, "Description": described, **source})
@@ -200,6 +232,70 @@ def save(fig: Any, stem: Path, *, script: str | None = None, summary: str | None
         )
     plt.close(fig)
     return paths
+
+
+def _texts(fig: Any) -> list[Any]:
+    """Every drawn, non-empty :class:`~matplotlib.text.Text` of ``fig``: the figure's texts and
+    suptitle, each axes' titles, axis labels, offset texts, the tick labels of the ticks in view,
+    its texts and annotations, and its legend's texts and title."""
+    from matplotlib.text import Text
+
+    out: list[Any] = [*fig.texts]
+    for name in ("_suptitle", "_supxlabel", "_supylabel"):
+        if getattr(fig, name, None) is not None:
+            out.append(getattr(fig, name))
+    legends = list(fig.legends)
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        out += [ax.title, ax._left_title, ax._right_title]
+        for axis in (ax.xaxis, ax.yaxis):
+            if not axis.get_visible():
+                continue
+            out += [axis.label, axis.get_offset_text()]
+            for tick in axis._update_ticks():  # the ticks in view: the ones drawn
+                out += [t for t in (tick.label1, tick.label2) if tick.get_visible() and t.get_visible()]
+        out += [t for t in ax.texts if isinstance(t, Text)]
+        if ax.get_legend() is not None:
+            legends.append(ax.get_legend())
+    for leg in legends:
+        if leg.get_visible():
+            out += [leg.get_title(), *leg.get_texts()]
+    return [t for t in dict.fromkeys(out) if t.get_visible() and t.get_text().strip() and t.get_figure() is not None]
+
+
+def text_problems(fig: Any, tolerance: float = 1.0) -> list[str]:
+    """What makes ``fig``'s text unreadable, one line each (empty: none): a text that leaves the
+    canvas, and two texts that overlap (within an axes or across axes), by more than ``tolerance``
+    pixels. Drawn at the resolution :func:`save` writes (small text's width depends on it); call it
+    on the figure as it is saved (after :func:`layout`)."""
+    dpi = plt.rcParams["savefig.dpi"]
+    before = fig.dpi
+    if dpi != "figure":
+        fig.set_dpi(dpi)
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        canvas = fig.bbox.frozen()
+        boxes = [(t, t.get_window_extent(renderer).frozen()) for t in _texts(fig)]
+    finally:
+        fig.set_dpi(before)
+    def name(t: Any) -> str:
+        text = " ".join(t.get_text().split())
+        return repr(text if len(text) <= 60 else text[:57] + "...")
+
+    problems = []
+    for t, b in boxes:
+        out = max(canvas.x0 - b.x0, b.x1 - canvas.x1, canvas.y0 - b.y0, b.y1 - canvas.y1)
+        if out > tolerance:
+            problems.append(f"{name(t)} leaves the canvas by {out:.0f} px")
+    for i, (t, b) in enumerate(boxes):
+        for u, c in boxes[i + 1 :]:
+            dx = min(b.x1, c.x1) - max(b.x0, c.x0)
+            dy = min(b.y1, c.y1) - max(b.y0, c.y0)
+            if dx > tolerance and dy > tolerance:
+                problems.append(f"{name(t)} overlaps {name(u)} ({dx:.0f} x {dy:.0f} px)")
+    return problems
 
 
 def read_source(path: Path) -> dict[str, str]:
@@ -224,12 +320,12 @@ def read_source(path: Path) -> dict[str, str]:
 
 def paired_bars(
     ax: Any, mazes: Sequence[str], arms: dict[str, list[list[float]]], ylabel: str,
-    capped: dict[str, list[list[bool]]] | None = None,
+    capped: dict[str, list[list[bool]]] | None = None, legend: bool = True,
 ) -> None:  # fmt: skip
     """Per maze, one bar per arm (mean, 95 % percentile bootstrap interval, never below 0 for a
     count) and the per-seed values as dots: filled where the run solved, hollow at its cap where it
     hit its budget unsolved (``capped``, the same shape). ``arms[method][maze_index]`` is the
-    per-seed list."""
+    per-seed list. ``legend``: the legend right of the panel, outside the bars."""
     from paper_repro.stats.resampling import bootstrap_ci
 
     width = 0.8 / max(len(arms), 1)
@@ -250,7 +346,7 @@ def paired_bars(
                 mean,
                 width * 0.9,
                 color=METHOD_COLORS.get(method, CONTROL_COLORS.get(method, "gray")),
-                label=METHOD_LABELS.get(method, method) if i == 0 else None,
+                label=METHOD_LABELS.get(method, CONTROL_LABELS.get(method, method)) if i == 0 else None,
                 alpha=0.85,
             )
             if np.isfinite(lo):
@@ -262,7 +358,8 @@ def paired_bars(
                 cap_label = None
     ax.set_xticks(range(len(mazes)), mazes)
     ax.set_ylabel(ylabel)
-    ax.legend()
+    if legend:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
 
 
 def time_until_solved_figure(mazes: Sequence[str], columns: dict[str, dict[str, list[list[float]]]], title: str) -> Any:
@@ -270,12 +367,12 @@ def time_until_solved_figure(mazes: Sequence[str], columns: dict[str, dict[str, 
     ``columns`` is :func:`paper_repro.study.comparisons.time_until_solved_columns`'s output."""
     fig, axes = figure(2, 1, width=3.4, height=2.9)
     capped = columns.get("capped")
-    paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved", capped)
+    paired_bars(axes[0, 0], mazes, columns["time"], "wall s until solved", capped, legend=False)
     axes[0, 0].set_title(title)
     paired_bars(axes[0, 1], mazes, columns["updates"], "gradient updates until solved", capped)
     axes[0, 1].set_title("the updates behind it")
-    fig.text(0.5, 0.005, "The paper's reading (secondary): the primary endpoints, at equal compute, are REPRODUCE.md's answer.",
-             ha="center", va="bottom", fontsize=6)  # fmt: skip
+    caption(fig, "The paper's reading (secondary): the primary endpoints, at equal compute, are REPRODUCE.md's answer.",
+            fontsize=6)  # fmt: skip
     return fig
 
 
@@ -353,7 +450,8 @@ def final_iqm_bars(ax: Any, measured: dict[str, Any], envs: Sequence[str], arms:
                 ax.annotate(f"{a['solved']}/{n}", (x, v["ci_high"]), xytext=(0, 2), textcoords="offset points",
                             ha="center", va="bottom", fontsize=5)  # fmt: skip
     ax.set_xticks(range(len(envs)), envs, fontsize=7)
-    ax.set_ylabel(f"{ylabel}; above a bar: seeds at the threshold")
+    ax.set_ylabel(ylabel)
+    ax.set_title("above a bar: seeds at the threshold", fontsize=7)
     ax.legend(fontsize=7)
 
 
@@ -367,9 +465,20 @@ def iqm_panel(ax: Any, curves: dict[str, tuple[np.ndarray, np.ndarray]], reps: i
         band = iqm_band(values, reps)
         ax.plot(grid, band[0], color=colors[arm], lw=1.2, label=arm)
         ax.fill_between(grid, band[1], band[2], color=colors[arm], alpha=0.2, lw=0)
-    ax.axhline(threshold, color="0.4", lw=0.8, ls=":")
+    ax.axhline(threshold, color="0.4", lw=0.8, ls=":", label="reward threshold")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
+    compact_xticks(ax)
+
+
+def compact_xticks(ax: Any, nbins: int = 4) -> None:
+    """At most ``nbins`` x ticks, counts from 10,000 on in engineering notation (``80k``, ``1.2M``):
+    long step counts do not run into each other."""
+    from matplotlib.ticker import EngFormatter, FuncFormatter, MaxNLocator
+
+    eng = EngFormatter(sep="")
+    ax.xaxis.set_major_locator(MaxNLocator(nbins, min_n_ticks=2))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: eng(x) if abs(x) >= 10_000 else f"{x:g}"))
 
 
 def km_panel(ax: Any, times: dict[str, tuple[np.ndarray, np.ndarray]], colors: dict[str, str], xlabel: str,
@@ -386,6 +495,7 @@ def km_panel(ax: Any, times: dict[str, tuple[np.ndarray, np.ndarray]], colors: d
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel(f"{xlabel} to threshold")
     ax.set_ylabel(ylabel)
+    compact_xticks(ax)
 
 
 def improvement_points(ax: Any, envs: Sequence[str], points: dict[str, list[tuple[float, float, float] | None]],
@@ -402,4 +512,4 @@ def improvement_points(ax: Any, envs: Sequence[str], points: dict[str, list[tupl
     ax.set_xticks(range(len(envs)), envs, fontsize=7)
     ax.set_ylim(0, 1)
     ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside the intervals, covering none

@@ -363,10 +363,10 @@ def draw(ctx: Context) -> list[Path]:
         ax.set_yticks(range(len(names)), names)
         ax.invert_yaxis()
         ax.set(
-            xlabel=f"change of mean {label} until solved vs traditional (%), 95 % CI; dotted: paper",
+            xlabel=f"change of mean {label} until solved vs traditional (%)\n95 % CI; dotted: the paper",
             title=f"{label} ({ctx.protocol.name} scale, n = {len(ctx.protocol.seeds)})",
         )
-        ax.legend(loc="lower right")
+    axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside the rows, covering none
     return ctx.savefig(fig, NAME)
 
 

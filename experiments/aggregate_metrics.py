@@ -80,7 +80,7 @@ def draw(ctx: Context) -> list[Path]:
                             fmt="o", color=METHOD_COLORS[m], capsize=2)  # fmt: skip
     axes[0, 0].set_yticks(range(len(METHODS)), [METHOD_LABELS[m] for m in METHODS])
     axes[0, 0].axvline(1.0, color="k", lw=0.6)
-    axes[0, 0].set(xlabel="IQM of compute / traditional mean (95 % CI)", title="compute to solve at equal compute (ρ = 32)")
+    axes[0, 0].set(xlabel="IQM of compute / traditional mean\n(95 % CI)", title="compute to solve at equal\ncompute (ρ = 32)")
     for i, m in enumerate(METHODS[1:]):
         e = r["p_faster_than_traditional"][m]
         axes[0, 1].errorbar(e["point"], i, xerr=[[e["point"] - e["ci_low"]], [e["ci_high"] - e["point"]]],
@@ -88,7 +88,7 @@ def draw(ctx: Context) -> list[Path]:
     axes[0, 1].set_yticks(range(len(METHODS) - 1), [METHOD_LABELS[m] for m in METHODS[1:]])
     axes[0, 1].axvline(0.5, color="k", lw=0.6)
     axes[0, 1].set(
-        xlabel="P(less compute than traditional) (95 % CI)", xlim=(0, 1), title="probability of improvement"
+        xlabel="P(less compute than traditional)\n(95 % CI)", xlim=(0, 1), title="probability of improvement"
     )
     return ctx.savefig(fig, "aggregate")
 

@@ -331,8 +331,8 @@ def draw(ctx: Context) -> list[Path]:
             curves = {arm: on_grid(rs, x, scale.grid, measured[env]["unit_costs_s"]) for arm, rs in runs.items()}
             iqm_panel(axes[row, col], curves, scale.reps, COLORS, measured[env]["arms"]["zoo"]["reward_threshold"],
                       label, f"{env}\nIQM eval return" if col == 0 else "")  # fmt: skip
-        axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("IQM greedy return, 95 % stratified-bootstrap band (rliable)")
+    axes[0, -1].legend(*axes[0, 0].get_legend_handles_labels(), fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     paths += ctx.savefig(fig, "beyond_curves")
 
     fig, axes = figure(2, len(envs), width=3.3, height=2.4)
@@ -345,11 +345,11 @@ def draw(ctx: Context) -> list[Path]:
                 for arm in ARMS
             }  # fmt: skip
             km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
-        axes[row, 0].legend(fontsize=7)
     axes[0, 0].set_title("Kaplan–Meier time to threshold")
+    axes[0, -1].legend(*axes[0, 0].get_legend_handles_labels(), fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     paths += ctx.savefig(fig, "beyond_survival")
 
-    fig, axes = figure(2, 1, width=4.2, height=2.8)
+    fig, axes = figure(2, 1, width=4.8, height=2.8)
     final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return")
     points = {}
     for base in ("zoo", "fixed"):

@@ -369,8 +369,8 @@ def draw(ctx: Context) -> list[Path]:
             curves = {arm: transfer.on_grid(runs[env][arm], clock, scale.grid) for arm in ARMS}
             iqm_panel(axes[row, col], curves, scale.reps, COLORS, measured[env]["threshold"], label,
                              f"{env}\nIQM eval return" if col == 0 else "")  # fmt: skip
-        axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: IQM greedy return, 95 % stratified-bootstrap band (rliable)")
+    axes[0, -1].legend(*axes[0, 0].get_legend_handles_labels(), fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     paths += ctx.savefig(fig, f"{NAME}_curves")
 
     fig, axes = figure(3, len(envs), width=3.3, height=2.4)
@@ -378,11 +378,11 @@ def draw(ctx: Context) -> list[Path]:
         for col, (clock, label) in enumerate(CLOCKS):
             times = {arm: transfer.time_to_threshold(runs[env][arm], clock, measured[env]["threshold"]) for arm in ARMS}
             km_panel(axes[row, col], times, COLORS, label, f"{env}\nP(reached)" if col == 0 else "")
-        axes[row, 0].legend(fontsize=7)
     axes[0, 1].set_title("SB3 DQN: Kaplan–Meier time to the reward threshold")
+    axes[0, -1].legend(*axes[0, 0].get_legend_handles_labels(), fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     paths += ctx.savefig(fig, f"{NAME}_survival")
 
-    fig, axes = figure(2, 1, width=4.2, height=2.8)
+    fig, axes = figure(2, 1, width=4.8, height=2.8)
     final_iqm_bars(axes[0, 0], measured, envs, ARMS, COLORS, "final IQM eval return (95 % CI)")
     points = {}
     for base in ("zoo", "rate"):

@@ -3,7 +3,8 @@ the full scale (seeds 0-9) and on the two powered seed sets, drawn from the comm
 (``expectations/full.json``, ``powered.json``, ``powered_b.json``; a missing one is left out).
 
 Shown: every secondary claim with a number and a CI, training-time claims on their modelled
-reading; percentages as percentages. A second picture, ``primary_forest``, shows the primary claims
+reading, each row named by what it claims; one panel per unit (percentages as percentages), the
+paper's claims apart from the controls that are not in the paper. A second picture, ``primary_forest``, shows the primary claims
 (averages over the mazes) on both seed sets and pooled (``powered_pooled.json``).
 """
 
@@ -24,7 +25,9 @@ from paper_repro.study.context import Context
 NAME = "claims_forest"
 CLAIMS: list[str] = []
 SETS = {"full, seeds 0-9": "full.json", "powered, set A": "powered.json", "powered, set B": "powered_b.json"}
-PRIMARY_SETS = {**SETS, "pooled A + B": "powered_pooled.json"}
+#: the pooled powered sets: the primary claims' answer (drawn larger, last in each row)
+POOLED = "pooled A + B (the answer)"
+PRIMARY_SETS = {**SETS, POOLED: "powered_pooled.json"}
 COLORS = ("#4c72b0", "#dd8452", "#55a868", "#222222")
 
 
@@ -83,16 +86,18 @@ def _primary_forest(ctx: Context, data: dict[str, dict[str, Any]]) -> list[Path]
     pts = [c for c in REGISTRY if REGISTRY[c].family in ("no_loss300", "no_loss_h") and any(c in d for d in data.values())]
     fig, axes = figure(2, 1, width=5.5, height=0.2 * max(len(pct), len(pts)) + 1.4)  # two panels side by side
     _rows(axes[0, 0], data, pct)
-    axes[0, 0].set(xlabel="change, % (95 % CI; black tick: the paper)", title="the primary changes, averages over the mazes")
+    axes[0, 0].set(xlabel="change vs traditional, % (95 % CI)\nblack tick: the paper",
+                   title="the primary changes, averages over the mazes")  # fmt: skip
     _rows(axes[0, 1], data, pts)  # success points: differences of shares, in %
     axes[0, 1].axvline(-10.0, color="k", lw=0.6, ls="--")
-    axes[0, 1].set(xlabel="success, method − traditional, points (95 % CI; dashed: margin)",
+    axes[0, 1].set(xlabel="success, method − traditional, points (95 % CI)\ndashed: the no-loss margin",
                    title="no performance loss, per maze")  # fmt: skip
     for ax, ids in ((axes[0, 0], pct), (axes[0, 1], pts)):
         ax.set_yticks(range(len(ids)), [row_label(c) for c in ids], fontsize=6)
         ax.invert_yaxis()
-    if pct:
-        axes[0, 0].legend(fontsize=7, loc="upper right")
+    if pct or pts:  # right of the panels, covering no interval
+        src = axes[0, 0] if pct else axes[0, 1]
+        axes[0, 1].legend(*src.get_legend_handles_labels(), fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     return ctx.savefig(fig, "primary_forest")
 
 
@@ -111,8 +116,9 @@ def _rows(ax: Any, data: dict[str, dict[str, Any]], ids: list[str], scale: Any =
                 continue
             y = i + (k - (len(data) - 1) / 2) * 0.2
             x, lo, hi = (scale(cid) * m[key] for key in ("ours", "ci_low", "ci_high"))
-            ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", ms=2.5, color=COLORS[k], lw=0.8, capsize=1.5,
-                        label=label if i == 0 else None)  # fmt: skip
+            big = label == POOLED
+            ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="D" if big else "o", ms=3.5 if big else 2.5, color=COLORS[k],
+                        lw=1.4 if big else 0.8, capsize=1.5, label=label if i == 0 else None)  # fmt: skip
     for i, cid in enumerate(ids):
         p = REGISTRY[cid].paper
         if isinstance(p, (int, float)):
@@ -120,15 +126,39 @@ def _rows(ax: Any, data: dict[str, dict[str, Any]], ids: list[str], scale: Any =
     ax.axvline(0, color="k", lw=0.5)
 
 
+_UNIT_WORDS = {"%": "%", "": "the claim's own unit"}
+
+
+def claim_label(cid: str) -> str:
+    """A secondary claim's row as the registry says what it claims, without the reading every
+    time claim shares (the panel's axis names it)."""
+    return REGISTRY[cid].what.replace(" (modelled training seconds)", "")
+
+
+def panels(ids: list[str]) -> list[tuple[str, str, list[str]]]:
+    """(title, unit, claim ids) per panel: one unit per axis, the paper's claims apart from the
+    fixed-N controls (not in the paper); the registry's order within a panel."""
+    out: dict[tuple[str, str], list[str]] = {}
+    for cid in ids:
+        group = "fixed-N controls (not in the paper)" if cid.startswith("ctrl.") else "the paper's claims"
+        out.setdefault((group, REGISTRY[cid].unit), []).append(cid)
+    return [(group, unit, rows) for (group, unit), rows in out.items()]
+
+
 def _forest(ctx: Context, data: dict[str, dict[str, Any]], ids: list[str], title: str, name: str) -> list[Path]:
-    fig, axes = figure(1, 1, width=7.0, height=0.22 * len(ids) + 1.2)
-    ax = axes[0, 0]
-    _rows(ax, data, ids)
-    ax.set_yticks(range(len(ids)), ids, fontsize=6)
-    ax.invert_yaxis()
-    ax.set(xlabel="our estimate, 95 % CI (%, or the claim's unit); black tick: the paper", title=title)
+    shown_panels = panels(ids) or [(title, "%", [])]
+    heights = [0.19 * len(p[2]) + 1.1 for p in shown_panels]  # panels one above the other, a row's height each
+    fig, axes = figure(1, len(shown_panels), width=9.5, height=sum(heights) / len(heights),
+                       gridspec_kw={"height_ratios": heights})  # fmt: skip
+    for ax, (group, unit, rows) in zip(axes[:, 0], shown_panels, strict=True):
+        _rows(ax, data, rows)
+        ax.set_yticks(range(len(rows)), [claim_label(c) for c in rows], fontsize=6)
+        ax.invert_yaxis()
+        ax.set(xlabel=f"our estimate, {_UNIT_WORDS.get(unit, unit)} (95 % CI)\nblack tick: the paper; time: modelled s",
+               title=group)  # fmt: skip
     if ids:
-        ax.legend(fontsize=7, loc="lower right")
+        axes[0, 0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.suptitle(title, fontsize=10)
     return ctx.savefig(fig, name)
 
 

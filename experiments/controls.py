@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from paper_repro.core.config import LAZY_METHODS
-from paper_repro.plotting import figure, paired_bars
+from paper_repro.plotting import caption, figure, paired_bars
 from paper_repro.scripts import cli_main
 from paper_repro.study.claims import Measurement
 from paper_repro.study.comparisons import compare, paired_runs
@@ -56,10 +56,17 @@ def draw(ctx: Context) -> list[Path]:
         arms = {base: [ctx.arm(base, m) for m in mazes], **arms}
         times = {k: [column(r, lambda x: ctx.modelled(x, "solved")) for r in v] for k, v in arms.items()}
         updates = {k: [column(r, lambda x: until_solved(x, "updates")) for r in v] for k, v in arms.items()}
-        paired_bars(axes[row, 0], mazes, times, "modelled s until solved")
-        paired_bars(axes[row, 1], mazes, updates, "updates until solved")
-        axes[row, 0].set_title(f"{method} vs fixed-N controls")
+        paired_bars(axes[row, 0], mazes, times, "modelled training s\nuntil solved", legend=False)
+        paired_bars(axes[row, 1], mazes, updates, "updates until solved (log)")
+        n = sorted({len(ctx.protocol.seeds_for(m)) for m in mazes})
+        axes[row, 0].set_title(f"{method} vs fixed-N controls\n(n = {'-'.join(map(str, n))} seeds per maze)")
+        axes[row, 1].set_title(f"the updates behind it\n(reference: {base})")
         axes[row, 1].set_yscale("log")
+    caption(fig, "Modelled training s: Σ count × measured unit cost (expectations/unit_costs.json), a cost-weighted "
+            "count, not a clock; an unsolved run counts at its budget. The controls train every N env steps with N "
+            "fixed: matched, N = the method's realised mean interval on the calibration seeds, per maze; fixed6, "
+            "N = C2 = 6; fixed2, N = C1 = 2. Combined's controls are no repetition at that N. Bars: mean, 95 % "
+            "bootstrap CI; dots: seeds.")  # fmt: skip
     return ctx.savefig(fig, NAME)
 
 

@@ -85,8 +85,8 @@ def draw(ctx: Context) -> list[Path]:
     hi = max(max(r["modelled_s"], r["measured_s"]) for r in rows)
     ax.plot([lo, hi], [lo, hi], "k-", lw=0.6)
     ax.set(xlabel="modelled training s (Σ count × unit cost)", ylabel="measured training s",
-           title=f"cost model: R² = {f['r2']:.3f}, median |rel. error| = {100 * f['median_abs_rel_error']:.1f} %")  # fmt: skip
-    ax.legend(fontsize=7)
+           title=f"cost model: R² = {f['r2']:.3f},\nmedian |rel. error| = {100 * f['median_abs_rel_error']:.1f} %")  # fmt: skip
+    ax.legend(fontsize=7, title="line: measured = modelled", title_fontsize=7)
     return ctx.savefig(fig, NAME)
 
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from paper_repro.core.config import LAZY_METHODS
-from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, figure
+from paper_repro.plotting import METHOD_COLORS, METHOD_LABELS, caption, figure
 from paper_repro.scripts import cli_main
 from paper_repro.study.claims import CLAIMS as REGISTRY
 from paper_repro.study.claims import Measurement
@@ -90,18 +90,11 @@ def draw(ctx: Context) -> list[Path]:
     for m in METHODS:
         ax.semilogx(RATIOS, 100 * saving(ctx, m, RATIOS), color=METHOD_COLORS[m], label=METHOD_LABELS[m])
     r = report(ctx)
-    for k, v in r["ratios"].items():
-        if not k.startswith("paper"):
-            ax.axvline(v, color="k", ls=":", lw=0.8)
-            ax.annotate(
-                k,
-                (v, 0.97),
-                xycoords=("data", "axes fraction"),
-                rotation=90,
-                fontsize=7,
-                va="top",
-                ha="right",
-            )
+    marks = sorted((v, k) for k, v in r["ratios"].items() if not k.startswith("paper"))
+    for j, (v, k) in enumerate(marks):  # the lower ratio's name left of its line, the next one right
+        ax.axvline(v, color="k", ls=":", lw=0.8)
+        ax.annotate(k, (v, 0.97), xycoords=("data", "axes fraction"), xytext=(-2 if j % 2 == 0 else 2, 0),
+                    textcoords="offset points", rotation=90, fontsize=7, va="top", ha="right" if j % 2 == 0 else "left")  # fmt: skip
     ax.axvspan(*PAPER_RATIO, color="gray", alpha=0.25, lw=0, label="paper's setting (estimate)")
     for m, p in r["paper"].items():
         ax.axhline(100 * p, color=METHOD_COLORS[m], ls="--", lw=0.7)
@@ -109,6 +102,9 @@ def draw(ctx: Context) -> list[Path]:
     ax.set(xlabel="update cost / env-step cost (ρ)", ylabel="modelled change of mean time (%)",
            title="saving against the cost ratio; dashed: paper")  # fmt: skip
     ax.legend(fontsize=7, loc="lower left")
+    caption(fig, "A capped measure: env steps S and updates U until solved, an unsolved run counted at its budget, "
+            "cost S + ρU. Not the headline's: its primary endpoints follow every arm to the equal-compute horizon "
+            "(REPRODUCE.md). Dotted: the measured ratios of the two trainers.")  # fmt: skip
     return ctx.savefig(fig, NAME)
 
 

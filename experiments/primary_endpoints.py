@@ -60,6 +60,7 @@ def draw(ctx: Context) -> list[Path]:
     mazes = mazes_of(ctx)
     fig, axes = figure(len(mazes), len(RHOS), width=3.0, height=2.3)  # columns: mazes; rows: ρ
     for j, maze in enumerate(mazes):
+        ns: set[int] = set()
         for i, rho in enumerate(RHOS.values()):
             ax = axes[i, j]
             horizon = compute_horizon(rho, ctx.budget)
@@ -72,14 +73,17 @@ def draw(ctx: Context) -> list[Path]:
                 if not keep.any():
                     continue
                 t, p = survival.km(x[keep], ~event[keep]).steps()
+                ns.add(int(keep.sum()))
                 ax.plot(np.maximum(t / horizon, 1e-4), 1 - p, drawstyle="steps-post", color=METHOD_COLORS[method],
-                        lw=1.1, label=f"{METHOD_LABELS[method]} (n {int(keep.sum())})")  # fmt: skip
+                        lw=1.1, label=METHOD_LABELS[method])  # fmt: skip
             ax.set_xscale("log")
             ax.set(xlabel=f"compute / horizon (ρ = {rho:g}, log)", ylabel="P(not solved)", ylim=(-0.02, 1.02),
                    xlim=(1e-4, 1))  # fmt: skip
-            if i == 0:
-                ax.set_title(maze, fontsize=9)
-            ax.legend(fontsize=6)
+        if ns:  # the seeds per arm in the maze's title, the one legend beside the panels (covering no curve)
+            axes[0, j].set_title(f"{maze}, n = {'-'.join(map(str, sorted({min(ns), max(ns)})))} per arm", fontsize=9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        axes[0, -1].legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     where = "the pooled powered sets (data/)" if pooled is not None else f"the {ctx.protocol.name} scale"
     fig.suptitle(f"Kaplan-Meier curves of the compute to solve, every arm followed to the horizon: {where}", fontsize=9)
     if pooled is None:

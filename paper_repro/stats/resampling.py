@@ -12,7 +12,9 @@ Two doors, one module:
   :func:`median_event`) and every design takes the same statistic. It returns an :class:`Estimate`:
   the point estimate, the percentile CI, the bootstrap distribution, its standard error, and the
   two-sided p-value dual to the percentile CI (the CI at level ``1 - a`` excludes the null exactly
-  when ``p < a``).
+  when ``p < a``). With ``method="bca"`` (register A78) it also evaluates the statistic on the
+  jackknife of every row of every stratum, and the estimate's CI, :meth:`Estimate.interval` and
+  :meth:`Estimate.p_value` are the BCa interval and its dual p-value, read off the same resamples.
 * :func:`bootstrap_interval` / :func:`bootstrap_ci` are the package's one call of
   ``scipy.stats.bootstrap``, for one sample or equal-length paired samples (BCa), the secondary
   claims' single-stratum intervals.
@@ -32,21 +34,24 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Hashable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import stats
+from scipy import special, stats
 
 __all__ = [
     "BATCH",
+    "METHODS",
     "BootstrapInterval",
     "Estimate",
     "SeedLike",
     "bootstrap",
     "bootstrap_ci",
     "bootstrap_interval",
+    "jackknife",
+    "jackknife_acceleration",
     "km_rmst",
     "median_event",
     "paired_change",
@@ -61,6 +66,8 @@ SeedLike = int | np.random.Generator
 Weights = Mapping[Hashable, np.ndarray]
 #: Resamples drawn and evaluated at once (bounds the count matrices in memory).
 BATCH = 2000
+#: The intervals :func:`bootstrap` reads off its resamples: percentile, or BCa (register A78).
+METHODS = ("percentile", "bca")
 
 
 def _rng(seed: SeedLike) -> np.random.Generator:
@@ -81,11 +88,38 @@ def percentile_interval(distribution: np.ndarray, confidence: float) -> tuple[fl
     return (float(lo), float(hi))
 
 
+def _share_below(d: np.ndarray, x: float) -> float:
+    """``(#{d < x} + #{d <= x}) / (2 len(d))``: the share of ``d`` below ``x``, ties counted half."""
+    return float((np.count_nonzero(d < x) + np.count_nonzero(d <= x)) / (2 * d.size))
+
+
+def jackknife_acceleration(jackknife: Sequence[np.ndarray]) -> float:
+    """BCa's acceleration from leave-one-out values per stratum (register A78): with
+    ``U_ki = (n_k - 1)(mean_k - theta_(ki))``, ``sum_k sum_i U_ki^3 / n_k^3`` over
+    ``6 (sum_k sum_i U_ki^2 / n_k^2)^(3/2)`` (``scipy.stats.bootstrap``'s multi-sample form; the
+    one-sample formula for one stratum). NaN when a value is not finite or every value is equal."""
+    if not jackknife or any(np.asarray(j).size < 2 for j in jackknife):
+        return math.nan
+    num = den = 0.0
+    for values in jackknife:
+        v = np.asarray(values, dtype=float)
+        if not np.all(np.isfinite(v)):
+            return math.nan
+        n = float(v.size)
+        u = (n - 1.0) * (v.mean() - v)
+        num += float(np.sum(u**3)) / n**3
+        den += float(np.sum(u**2)) / n**2
+    return num / (6.0 * den**1.5) if den > 0.0 else math.nan
+
+
 @dataclass(frozen=True)
 class Estimate:
-    """A statistic of the data and its bootstrap: ``ci`` is the percentile interval at ``confidence``,
-    :meth:`interval` the one at any other level, :meth:`p_value` the two-sided p-value dual to them.
-    ``defined`` is the share of resamples where the statistic is finite (the others are left out)."""
+    """A statistic of the data and its bootstrap: ``ci`` is the interval of ``method`` at
+    ``confidence`` (the percentile interval, or the BCa interval of register A78), :meth:`interval`
+    the one at any other level, :meth:`p_value` the two-sided p-value dual to them. ``defined`` is
+    the share of resamples where the statistic is finite (the others are left out). ``jackknife``
+    holds, per stratum, the statistic with each row left out in turn (only with ``method="bca"``);
+    :meth:`bca_interval` and :meth:`bca_p_value` read it, whatever ``method``."""
 
     estimate: float
     ci: tuple[float, float]
@@ -93,6 +127,8 @@ class Estimate:
     n: int
     n_resamples: int
     distribution: np.ndarray = field(repr=False, compare=False)
+    jackknife: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
+    method: str = "percentile"
 
     @property
     def standard_error(self) -> float:
@@ -116,25 +152,101 @@ class Estimate:
         return iter((self.estimate, *self.ci))
 
     def interval(self, confidence: float) -> tuple[float, float]:
+        """The interval of ``method`` at ``confidence``."""
+        if self.method == "bca":
+            return self.bca_interval(confidence)
         return percentile_interval(self.distribution, confidence)
 
     def p_value(self, null: float = 0.0) -> float:
+        """The two-sided p-value dual to :meth:`interval` (:meth:`percentile_p_value` or
+        :meth:`bca_p_value`)."""
+        if self.method == "bca":
+            return self.bca_p_value(null)
+        return self.percentile_p_value(null)
+
+    def percentile_p_value(self, null: float = 0.0) -> float:
         """``min(1, 2 min(P*(d <= null), P*(d >= null)))`` over the finite bootstrap values ``d``:
-        the interval at level ``1 - a`` excludes ``null`` exactly when this is below ``a``."""
+        the percentile interval at level ``1 - a`` excludes ``null`` exactly when this is below ``a``."""
         d = self.distribution[np.isfinite(self.distribution)]
         if d.size == 0 or not math.isfinite(self.estimate):
             return math.nan
         return float(min(1.0, 2.0 * min(np.mean(d <= null), np.mean(d >= null))))
 
+    # ------------------------------------------------------------------- BCa (register A78)
+
+    @property
+    def bias_correction(self) -> float:
+        """BCa's ``z0 = Phi^-1(G(estimate))``, ``G`` the share of the finite bootstrap values below,
+        ties counted half (infinite when every value lies on one side; NaN without a distribution)."""
+        d = self.distribution[np.isfinite(self.distribution)]
+        if d.size == 0 or not math.isfinite(self.estimate):
+            return math.nan
+        return float(special.ndtri(_share_below(d, self.estimate)))
+
+    @property
+    def acceleration(self) -> float:
+        """BCa's acceleration from :attr:`jackknife` (:func:`jackknife_acceleration`; NaN without one)."""
+        return jackknife_acceleration(self.jackknife)
+
+    @property
+    def bca_defined(self) -> bool:
+        """Whether z0 and a are finite; where not, the BCa methods give the percentile ones."""
+        return math.isfinite(self.bias_correction) and math.isfinite(self.acceleration)
+
+    def bca_levels(self, confidence: float) -> tuple[float, float]:
+        """The adjusted quantile levels ``Phi(z0 + (z0 + z) / (1 - a (z0 + z)))`` at
+        ``z = Phi^-1(alpha / 2)`` and ``Phi^-1(1 - alpha / 2)``, ``alpha = 1 - confidence``."""
+        z0, a = self.bias_correction, self.acceleration
+        z = float(special.ndtri((1.0 - confidence) / 2.0))
+        levels = []
+        for zz in (z, -z):
+            u = z0 + zz
+            levels.append(float(special.ndtr(z0 + u / (1.0 - a * u))))
+        return (levels[0], levels[1])
+
+    def bca_interval(self, confidence: float) -> tuple[float, float]:
+        """The BCa interval at ``confidence``: the finite bootstrap values' quantiles at
+        :meth:`bca_levels`; the percentile interval where z0 or a is undefined."""
+        if not self.bca_defined:
+            return percentile_interval(self.distribution, confidence)
+        d = self.distribution[np.isfinite(self.distribution)]
+        lo, hi = np.quantile(d, self.bca_levels(confidence))
+        return (float(lo), float(hi))
+
+    def bca_p_value(self, null: float = 0.0) -> float:
+        """The smallest ``alpha`` at which :meth:`bca_interval` at level ``1 - alpha`` excludes ``null``:
+        with ``w = Phi^-1(G(null))`` and ``zeta = (w - z0) / (1 + a (w - z0)) - z0``,
+        ``min(1, 2 min(Phi(zeta), 1 - Phi(zeta)))``; 0 where every value lies on one side of ``null``
+        or where ``1 + a (w - z0) <= 0`` (no level's end reaches it); :meth:`percentile_p_value`
+        where z0 or a is undefined."""
+        d = self.distribution[np.isfinite(self.distribution)]
+        if d.size == 0 or not math.isfinite(self.estimate):
+            return math.nan
+        if not self.bca_defined:
+            return self.percentile_p_value(null)
+        g = _share_below(d, null)
+        if g <= 0.0 or g >= 1.0:
+            return 0.0
+        z0, a = self.bias_correction, self.acceleration
+        v = float(special.ndtri(g)) - z0
+        den = 1.0 + a * v
+        if den <= 0.0:
+            return 0.0
+        zeta = v / den - z0
+        return float(min(1.0, 2.0 * min(special.ndtr(zeta), special.ndtr(-zeta))))
+
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "estimate": self.estimate, "ci": list(self.ci), "confidence": self.confidence, "n": self.n,
             "n_resamples": self.n_resamples, "standard_error": self.standard_error, "defined": self.defined,
         }  # fmt: skip
+        if self.method != "percentile":
+            out.update(method=self.method, bias_correction=self.bias_correction, acceleration=self.acceleration)
+        return out
 
 
-def _empty(estimate: float, n: int, confidence: float) -> Estimate:
-    return Estimate(estimate, (math.nan, math.nan), confidence, n, 0, np.empty(0))
+def _empty(estimate: float, n: int, confidence: float, method: str = "percentile") -> Estimate:
+    return Estimate(estimate, (math.nan, math.nan), confidence, n, 0, np.empty(0), method=method)
 
 
 def undefined(estimate: float = math.nan, *, confidence: float = 0.95) -> Estimate:
@@ -199,25 +311,51 @@ def bootstrap(
     n_resamples: int = 9999,
     confidence: float = 0.95,
     seed: SeedLike = 0,
+    method: str = "percentile",
 ) -> Estimate:
     """A statistic of weighted rows over strata and its stratified (two-level with ``clusters``)
     bootstrap.
 
     ``sizes``: rows per stratum. ``statistic(weights)`` takes ``{key: (b, rows) counts}`` for every
     stratum and returns ``(b,)`` values; the point estimate is its value at unit weights. A stratum
-    with fewer than 2 rows gives no interval (NaN); an empty one a NaN estimate too."""
+    with fewer than 2 rows gives no interval (NaN); an empty one a NaN estimate too. ``method``:
+    ``percentile``, or ``bca`` (register A78: the same resamples, plus the statistic on the jackknife
+    of every row of every stratum, :func:`jackknife`; the one-level bootstrap only)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "bca" and clusters is not None:
+        raise ValueError("the BCa interval is defined for the one-level bootstrap only (no clusters)")
     n = int(sum(sizes.values()))
     if not sizes or min(sizes.values()) == 0:
-        return _empty(math.nan, n, confidence)
+        return _empty(math.nan, n, confidence, method)
     point = float(np.asarray(statistic({k: np.ones((1, m), dtype=np.int32) for k, m in sizes.items()}))[0])
     if min(sizes.values()) < 2 or n_resamples < 1:
-        return _empty(point, n, confidence)
+        return _empty(point, n, confidence, method)
     parts = []
     for counts in _batches(sizes, clusters, n_resamples, seed):
         with np.errstate(divide="ignore", invalid="ignore"):
             parts.append(np.asarray(statistic(counts), dtype=float))
     dist = np.concatenate(parts)
-    return Estimate(point, percentile_interval(dist, confidence), confidence, n, n_resamples, dist)
+    if method == "percentile":
+        return Estimate(point, percentile_interval(dist, confidence), confidence, n, n_resamples, dist)
+    est = Estimate(point, (math.nan, math.nan), confidence, n, n_resamples, dist, jackknife(sizes, statistic), "bca")
+    return replace(est, ci=est.bca_interval(confidence))
+
+
+def jackknife(sizes: Mapping[Hashable, int], statistic: Callable[[Weights], ArrayLike]) -> tuple[np.ndarray, ...]:
+    """Per stratum (in the order of ``sizes``), the statistic at unit weights with each of its rows
+    in turn at weight 0 (every other stratum's rows at 1), evaluated :data:`BATCH` rows at a time."""
+    out = []
+    for key, m in sizes.items():
+        parts = []
+        for lo in range(0, m, BATCH):
+            rows = np.arange(lo, min(lo + BATCH, m))
+            w = {k: np.ones((rows.size, n), dtype=np.int32) for k, n in sizes.items()}
+            w[key][np.arange(rows.size), rows] = 0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                parts.append(np.asarray(statistic(w), dtype=float).reshape(rows.size))
+        out.append(np.concatenate(parts))
+    return tuple(out)
 
 
 def _design_key(sizes: Mapping[Hashable, int], clusters: Mapping[Hashable, ArrayLike] | None) -> tuple:

@@ -112,11 +112,14 @@ def test_fwer_chunk_labels_the_real_family() -> None:
     p = replace(TINY, datasets=3, resamples=99)
     null = {m: cv.swap_null(cv.load_populations(f"compute.rho2.{m}", ROOT)) for m in p.fwer_methods}
     data = cv._swap_data(null, p, np.random.default_rng(1))
-    [rows] = cv._chunk(([("fwer", False, data)], range(3), p))
+    [rows, bca] = cv._chunk(([("fwer", False, data, "percentile"), ("fwer", False, data, "bca")], range(3), p))
     assert len(rows) == 3 and len(rows[0]["direction"]) == 12
     assert set(rows[0]["direction"]) == {
         f"primary.compute.rho2.{m}.{k}" for m in p.fwer_methods for k in cv.CLAIM_KEYS
     }
+    # P4 (A78): its labels from the BCa p-values, and the percentile ones of the same resamples beside
+    assert [r["direction_percentile"] for r in bca] == [r["direction"] for r in rows]
+    assert "direction_percentile" not in rows[0] and set(bca[0]["direction"]) == set(rows[0]["direction"])
 
 
 def test_judging_follows_the_declared_rules() -> None:
@@ -135,3 +138,74 @@ def test_command_line_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) 
         coverage_study.main(["--datasets", "0"])
     err = capsys.readouterr().err.strip().splitlines()
     assert e.value.code == 2 and len(err) == 1 and "positive integer" in err[0]
+
+
+def test_p4_runs_on_p1s_data_and_resamples_and_merges_into_a_record(tmp_path: Path) -> None:
+    """Register A78: P4's scenarios take their P1 twin's data streams (A76's streams unchanged), its
+    percentile check reproduces P1's record, and a P4-only run merges into a record of P1-P3."""
+    p = replace(TINY, datasets=8, resamples=99)
+    todo, fw = cv.scenarios(p), cv.fwer_scenarios()
+    streams = cv._streams(p, todo, fw)
+    spawned = np.random.SeedSequence(p.seed).spawn(18)  # A76's sixteen and two, in their order
+    for i, s in enumerate(todo[:16]):
+        assert streams[s.name].spawn_key == spawned[i].spawn_key
+    assert [streams[s.name].spawn_key for s in fw[:2]] == [spawned[16].spawn_key, spawned[17].spawn_key]
+    for s in todo[16:] + fw[2:]:
+        assert s.procedure == "P4" and s.method == "bca" and streams[s.name] is streams[s.data_of.name]
+    old = cv.run_study(p, root=ROOT, roles=["P1"], progress=False)
+    new = cv.run_study(p, root=ROOT, roles=["P4"], progress=False)
+    assert [r["role"] for r in new["scenarios"]] == ["P4"] * 4 and [r["name"] for r in new["fwer"]] == ["swap-null complete+P4"]
+    assert list(new["procedures"]) == ["P4"] and new["register"] == "A78"
+    merged = cv.merge_records(json.loads(json.dumps(old)), json.loads(json.dumps(new)))
+    assert merged["scenarios"][:4] == json.loads(json.dumps(old["scenarios"]))  # kept as they ran
+    assert [r["percentile_check_matches"] for r in merged["scenarios"][4:] + merged["fwer"][1:]] == [True] * 5
+    assert merged["runtime_s"] == old["runtime_s"] and merged["later_runs"][0]["runtime_s"] == new["runtime_s"]
+    assert set(merged["procedures"]) == {"P1", "P4"} and merged["procedures"]["P4"]["complete"]
+    again = cv.merge_records(merged, json.loads(json.dumps(new)))  # a rerun replaces, it does not pile up
+    assert len(again["scenarios"]) == 8 and len(again["later_runs"]) == 1
+    with pytest.raises(ValueError, match="declared parameters differ"):
+        cv.merge_records(old, cv.run_study(replace(p, datasets=3), root=ROOT, roles=["P4"], fwer=False, progress=False))
+    with pytest.raises(ValueError, match="unknown procedure"):
+        cv.run_study(p, root=ROOT, roles=["P5"], progress=False)
+    # the REPRODUCE.md block shows P4's rows, its later run and its check
+    from paper_repro.report.speed import COVERAGE, block_coverage
+
+    (tmp_path / "expectations").mkdir()
+    (tmp_path / COVERAGE).write_text(json.dumps(merged))
+    text = block_coverage(tmp_path)
+    assert len([line for line in text.splitlines() if line.startswith("| P4 (BCa, seed pairs)")]) == 5
+    assert "P4 (register A78, run later and merged)" in text and "again in every one of its 5 scenarios" in text
+    assert "; P4 " in text.split("Declared rules: ")[1]
+
+
+def test_command_line_procedures_and_merge_errors_are_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from paper_repro.experiments import coverage_study
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    for argv, want in ((["--procedures", "P9"], "unknown procedure P9"),
+                       (["--merge-into", str(tmp_path / "missing.json")], "--merge-into"),
+                       (["--merge-into", str(bad)], "--merge-into"),
+                       (["--datasets", "3", "--merge-into", str(ROOT / "expectations/coverage.json")], "parameters differ")):  # fmt: skip
+        with pytest.raises(SystemExit) as e:
+            coverage_study.main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert e.value.code == 2 and len(err) == 1 and want in err[0], (argv, err)
+
+
+def test_first_screen_line_names_p4_when_judged(tmp_path: Path) -> None:
+    """The answer's coverage line (report/answer.py) says whether P4 passes once it is judged."""
+    from paper_repro.report.answer import COVERAGE, _coverage_line
+
+    base = json.loads((ROOT / COVERAGE).read_text())
+    (tmp_path / "expectations").mkdir()
+    for passes in (True, False):
+        rec = {**base, "procedures": {**base["procedures"], "P4": {"passes": passes, "failed": [] if passes else ["x", "y"]}},
+               "fwer": [*base["fwer"], {"name": "swap-null complete+P4", "fwer": 0.04, "mcse": 0.006}]}  # fmt: skip
+        (tmp_path / COVERAGE).write_text(json.dumps(rec))
+        line = _coverage_line(tmp_path)
+        assert "P4, the BCa interval" in line and "its FWER 0.040 ± 0.006" in line
+        assert ("P4 passes every declared rule" in line) == passes and ("fails too (2 broken rules)" in line) != passes
+    assert "P4" not in _coverage_line(ROOT) or "P4" in base["procedures"]

@@ -293,11 +293,18 @@ def _coverage_line(root: Path) -> str:
         return f"{f['fwer']:.3f} ± {f['mcse']:.3f}" if f else "–"
 
     text = ("**Coverage** (the coverage study of these intervals, A76, the block below): "
-            + (f"{', '.join(passing)} pass every declared rule" if passing else "no procedure passes every declared rule")
+            + (f"{', '.join(passing)} {'passes' if len(passing) == 1 else 'pass'} every declared rule" if passing
+               else "no procedure passes every declared rule")
             + f". The two-level bootstrap these committed intervals come from (P2) over-covers, so its labels are "
             f"conservative: the FWER of its Holm labels under a null is {err('draws5+P2')}; the plain bootstrap of "
             f"seed pairs that A71 adopts (P1) under-covers, its FWER {err('complete+P1')}, above the declared "
             "0.05 plus two Monte-Carlo errors")  # fmt: skip
+    p4 = procs.get("P4")
+    if p4 is not None and p4.get("passes") is not None:
+        text += (". P4, the BCa interval on P1's resamples (A78, chosen after P1's result), "
+                 + ("passes: the reruns' answer takes its intervals and Holm labels from it" if p4["passes"]
+                    else f"fails too ({len(p4['failed'])} broken rules)")
+                 + f"; its FWER {err('complete+P4')}")  # fmt: skip
     return text + "."
 
 

@@ -253,7 +253,9 @@ def block_coverage(root: Path, _: str | None = None) -> str:
     """The coverage study (register A76, ``expectations/coverage.json``): per procedure and scenario
     the worst claim's 95 % coverage (lowest and highest of the four claims), the lowest family-level
     coverage (± its Monte-Carlo standard error), the swap-null's family-wise error, and whether the
-    declared rules hold; then each procedure's verdict."""
+    declared rules hold; then each procedure's verdict. A later run merged into the record (P4,
+    register A78) is named with its own runtime, load and revision, and its check (P1's percentile
+    intervals read off the same resamples) is reported."""
     cov = _load(root, COVERAGE)
     if cov is None:
         return _missing(COVERAGE, "The coverage study")
@@ -265,7 +267,13 @@ def block_coverage(root: Path, _: str | None = None) -> str:
         f"coverage (level {par['family_level']:.4f}) is at least that level less 2 MCSE; the swap-null's FWER "
         f"at most {par['alpha']} + 2 MCSE. {cov['runtime_s']:,.0f} s with {cov['workers']} worker processes, "
         f"load average {cov['load_average']['start'][0]:.1f} at the start; {_when(cov.get('provenance') or {})} "
-        f"(`{COVERAGE}`, `nox -s coverage`).",
+        f"(`{COVERAGE}`, `nox -s coverage`)."
+        + "".join(
+            f" {', '.join(r.get('roles') or [])} (register {r.get('register')}, run later and merged): "
+            f"{r['runtime_s']:,.0f} s with {r['workers']} worker processes, load average "
+            f"{r['load_average']['start'][0]:.1f} at the start; {_when(r.get('provenance') or {})}."
+            for r in cov.get("later_runs", [])
+        ),
         "",
         "| procedure | scenario | 95 % coverage, worst claims | family coverage, worst claim | FWER | passes |",
         "|---|---|---|---|---|---|",
@@ -274,6 +282,7 @@ def block_coverage(root: Path, _: str | None = None) -> str:
         "P1": "P1 (seed pairs)",
         "P2": "P2 (two-level)",
         "P3": "P3 (T fixed)",
+        "P4": "P4 (BCa, seed pairs)",
         "info": "P1 on five draws (information)",
     }
 
@@ -285,9 +294,10 @@ def block_coverage(root: Path, _: str | None = None) -> str:
         ok = "–" if failed is None else "yes" if not failed else "no"
         return f"| {proc} | {scenario} | {ci} | {fam} | {fwer} | {ok} |"
 
-    for role in ("P1", "P2", "P3", "info"):
+    for role in ("P1", "P2", "P3", "P4", "info"):
         for r in (x for x in cov["scenarios"] if x["role"] == role):
             what = f"`{r['endpoint']}`, β = {r['beta']:g}, {_DESIGN_WORDS[r['design']]}"
+            what += ", P1's data sets" if "data_of" in r else ""
             judged = None if role == "info" else r["failed"]
             rows.append(line(names[role], what, r["worst"], "–", judged))
             if "worst_conditional" in r:
@@ -302,6 +312,7 @@ def block_coverage(root: Path, _: str | None = None) -> str:
                 )
         for f in (x for x in cov["fwer"] if x["role"] == role):
             what = f"swap-null, `{f['family']}` (twelve claims), {_DESIGN_WORDS[f['design']]}"
+            what += ", P1's data sets" if "data_of" in f else ""
             rows.append(line(names[role], what, None, f"{f['fwer']:.3f} ± {f['mcse']:.3f}", f["failed"]))
     verdicts = []
     for name, v in cov["procedures"].items():
@@ -309,4 +320,10 @@ def block_coverage(root: Path, _: str | None = None) -> str:
             f"{name} {'not judged' if v['passes'] is None else 'passes' if v['passes'] else 'fails'}"
         )
     rows += ["", "Declared rules: " + "; ".join(verdicts) + "."]
+    checked = [r for r in cov["scenarios"] + cov["fwer"] if "percentile_check_matches" in r]
+    if checked:
+        off = [r["name"] for r in checked if not r["percentile_check_matches"]]
+        rows += ["", "P4 runs on P1's data sets and resamples (A78): P1's percentile intervals read off them "
+                 + ("give P1's committed worst coverage and FWER again in every one of its "
+                    f"{len(checked)} scenarios." if not off else "differ from P1's committed ones in " + ", ".join(off) + ".")]  # fmt: skip
     return "\n".join(rows)

@@ -17,14 +17,18 @@ for ``fixed`` also the conditional one at that data set's z (:func:`conditional_
 procedures are the package's own code: ``endpoints.paired_claim`` and ``stats.resampling.bootstrap``
 of ``paired_change``, per maze and over mazes (strata = mazes, each its own group, as
 ``study.primary`` builds ``.mean``): P1 without draws (the stratified bootstrap of seed pairs), P2 with
-the cluster labels as draws (the two-level bootstrap), P3 = P1's code on ``fixed`` data. Percentile
-CIs at 95 % and at the family level ``1 - 0.05 / 12``; coverage with its Monte-Carlo standard error
-``sqrt(c (1 - c) / N)``. The family-wise error: the twelve ``primary.compute.rho2.*`` claims on data
-whose pairs' arms a fair coin swaps (theta = 0 for each), labelled by ``rules.family_labels``.
+the cluster labels as draws (the two-level bootstrap), P3 = P1's code on ``fixed`` data; P4 (register
+A78, declared after P1's result) the BCa interval on P1's resamples (``bootstrap(..., method="bca")``),
+on P1's very data sets (P1's data streams), with P1's percentile intervals read off the same resamples
+recorded beside it as a check. Percentile (P4: BCa) CIs at 95 % and at the family level
+``1 - 0.05 / 12``; coverage with its Monte-Carlo standard error ``sqrt(c (1 - c) / N)``. The
+family-wise error: the twelve ``primary.compute.rho2.*`` claims on data whose pairs' arms a fair coin
+swaps (theta = 0 for each), labelled by ``rules.family_labels``.
 
 :func:`run_study` runs it all (``experiments/coverage_study.py``, ``nox -s coverage``); data come from
 ``Generator(SeedSequence(seed))`` spawned per scenario, the bootstrap of data set ``j`` has seed ``j``,
-so a record depends on the parameters alone (not on the number of worker processes).
+so a record depends on the parameters alone (not on the number of worker processes). A run of some
+procedures only (``roles``) is merged into a committed record by :func:`merge_records`.
 """
 
 from __future__ import annotations
@@ -34,14 +38,14 @@ import math
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy import special
 
-from paper_repro.stats.resampling import bootstrap, paired_change
+from paper_repro.stats.resampling import bootstrap, paired_change, percentile_interval
 from paper_repro.study.endpoints import PairedClaim, paired_claim
 
 __all__ = [
@@ -53,6 +57,7 @@ __all__ = [
     "fwer_scenarios",
     "gauss_hermite_expectation",
     "load_populations",
+    "merge_records",
     "partial_expectation",
     "run_study",
     "scenarios",
@@ -63,6 +68,8 @@ __all__ = [
 
 #: How the calibration deviations are shared: one per seed, per index-mod-5 cluster, per maze.
 DESIGNS = ("complete", "draws5", "fixed")
+#: The procedures judged by the declared rules (register A76; P4: A78) and ``info``, judged by none.
+ROLES = ("P1", "P2", "P3", "P4", "info")
 MAZES = ("10x10", "15x15", "20x20")
 _IDS = {"10x10": "10", "15x15": "15", "20x20": "20"}
 CLAIM_KEYS = (*_IDS.values(), "mean")
@@ -115,7 +122,7 @@ class Scenario:
     endpoint: str
     beta: float
     design: str
-    procedure: str  # "P1", "P2", "P3"
+    procedure: str  # "P1", "P2", "P3", "P4"
     role: str = field(default="")  # the procedure it counts for ("info": reported, judged by no rule)
 
     @property
@@ -125,6 +132,16 @@ class Scenario:
     @property
     def two_level(self) -> bool:
         return self.procedure == "P2"
+
+    @property
+    def method(self) -> str:
+        """The interval read off the resamples: BCa for P4 (register A78), else the percentile one."""
+        return "bca" if self.procedure == "P4" else "percentile"
+
+    @property
+    def data_of(self) -> Scenario:
+        """The scenario whose data sets (data stream) this one runs on: P4 runs on P1's (A78)."""
+        return replace(self, procedure="P1", role="P1") if self.procedure == "P4" else self
 
 
 # ------------------------------------------------------------------------------- the population
@@ -287,16 +304,27 @@ def claims_of(prefix: str, b: dict[str, np.ndarray], t: dict[str, np.ndarray], d
     return out
 
 
-def intervals(claims: Sequence[PairedClaim], seed: int, params: CoverageParams) -> dict[str, dict[str, Any]]:
-    """Per claim its estimate, p-value, 95 % and family-level percentile CIs under bootstrap ``seed``
-    (``endpoints.estimate_claims``' bootstrap of each claim: ``paired_change`` over its strata)."""
+def intervals(
+    claims: Sequence[PairedClaim], seed: int, params: CoverageParams, method: str = "percentile"
+) -> dict[str, dict[str, Any]]:
+    """Per claim its estimate, p-value, 95 % and family-level CIs of ``method`` (percentile, or BCa:
+    register A78) under bootstrap ``seed`` (``endpoints.estimate_claims``' bootstrap of each claim:
+    ``paired_change`` over its strata). With BCa, ``percentile`` holds the percentile p-value and
+    CIs of the same resamples (P1's, the check of A78)."""
     out = {}
     for c in sorted(claims, key=lambda c: c.design()):
         stat = paired_change(c.pairs, c.kind, c.group_of, c.weights)
         est = bootstrap(c.sizes, stat, clusters=c.clusters, n_resamples=params.resamples,
-                        confidence=params.confidence, seed=seed)  # fmt: skip
+                        confidence=params.confidence, seed=seed, method=method)  # fmt: skip
         out[c.claim] = {"estimate": est.estimate, "p_value": est.p_value(), "ci": list(est.ci),
                         "ci_family": list(est.interval(params.family_level))}  # fmt: skip
+        if method != "percentile":
+            out[c.claim]["percentile"] = {
+                "estimate": est.estimate,
+                "p_value": est.percentile_p_value(),
+                "ci": list(percentile_interval(est.distribution, params.confidence)),
+                "ci_family": list(percentile_interval(est.distribution, params.family_level)),
+            }
     return out
 
 
@@ -307,19 +335,27 @@ def _labels(params: CoverageParams, two_level: bool) -> dict[str, np.ndarray] | 
 
 
 def _coverage_rows(data: dict[str, Any], i: int, j: int, draws: dict[str, np.ndarray] | None,
-                   params: CoverageParams) -> dict[str, list[float]]:  # fmt: skip
+                   params: CoverageParams, method: str = "percentile") -> dict[str, list[float]]:  # fmt: skip
     """Data set ``j`` (row ``i`` of ``data``) of a coverage scenario: per claim key
-    ``[lo95, hi95, lo_family, hi_family]``."""
+    ``[lo95, hi95, lo_family, hi_family]`` of ``method``; with BCa followed by the same four of the
+    percentile intervals of the same resamples."""
     b = {m: data["baseline"][m][i] for m in MAZES}
     t = {m: data["treatment"][m][i] for m in MAZES}
-    got = intervals(claims_of("c", b, t, draws, params.family_size), j, params)
-    return {k: [*got[f"c.{k}"]["ci"], *got[f"c.{k}"]["ci_family"]] for k in CLAIM_KEYS}
+    got = intervals(claims_of("c", b, t, draws, params.family_size), j, params, method)
+    out = {}
+    for k in CLAIM_KEYS:
+        r = got[f"c.{k}"]
+        out[k] = [*r["ci"], *r["ci_family"]]
+        if "percentile" in r:
+            out[k] += [*r["percentile"]["ci"], *r["percentile"]["ci_family"]]
+    return out
 
 
 def _fwer_rows(data: dict[str, Any], i: int, j: int, draws: dict[str, np.ndarray] | None,
-               params: CoverageParams) -> dict[str, Any]:  # fmt: skip
-    """Data set ``j`` of a swap-null: the family labels (``rules.family_labels``) of the twelve claims
-    ``primary.<family>.<method>.<maze|mean>`` and their 95 % CIs."""
+               params: CoverageParams, method: str = "percentile") -> dict[str, Any]:  # fmt: skip
+    """Data set ``j`` of a swap-null: the family labels (``rules.family_labels``, on the p-values and
+    family-level CIs of ``method``) of the twelve claims ``primary.<family>.<method>.<maze|mean>``
+    and their 95 % CIs; with BCa also the percentile intervals' labels (``direction_percentile``)."""
     from paper_repro.study.rules import family_labels
 
     claims = []
@@ -327,15 +363,20 @@ def _fwer_rows(data: dict[str, Any], i: int, j: int, draws: dict[str, np.ndarray
         b = {m: d["baseline"][m][i] for m in MAZES}
         t = {m: d["treatment"][m][i] for m in MAZES}
         claims += claims_of(f"primary.{params.fwer_family}.{meth}", b, t, draws, params.family_size)
-    got = intervals(claims, j, params)
+    got = intervals(claims, j, params, method)
     labels = family_labels({cid: {**r, "informative": True} for cid, r in got.items()}, params.alpha)
-    return {
+    out = {
         "direction": {cid: lab[0] for cid, lab in labels.items()},
         "ci": {cid: r["ci"] for cid, r in got.items()},
     }
+    if method != "percentile":
+        rows = {cid: {**r["percentile"], "informative": True} for cid, r in got.items()}
+        out["direction_percentile"] = {cid: lab[0] for cid, lab in family_labels(rows, params.alpha).items()}
+    return out
 
 
-Item = tuple[str, bool, dict[str, Any]]  # ("coverage" | "fwer", two-level, the scenario's data sets)
+#: ("coverage" | "fwer", two-level, the scenario's data sets, the interval's method)
+Item = tuple[str, bool, dict[str, Any], str]
 
 
 def _chunk(task: tuple[list[Item], range, CoverageParams]) -> list[list[Any]]:
@@ -348,9 +389,9 @@ def _chunk(task: tuple[list[Item], range, CoverageParams]) -> list[list[Any]]:
     order = sorted(range(len(items)), key=lambda k: items[k][1])
     for i, j in enumerate(js):
         for k in order:
-            kind, two_level, data = items[k]
+            kind, two_level, data, method = items[k]
             rows = _coverage_rows if kind == "coverage" else _fwer_rows
-            out[k].append(rows(data, i, j, _labels(params, two_level), params))
+            out[k].append(rows(data, i, j, _labels(params, two_level), params, method))
     return out
 
 
@@ -364,7 +405,8 @@ def _map(items: list[Item], params: CoverageParams, executor: Any, chunk: int, b
     """Every scenario's rows, data set by data set, in chunks of ``chunk`` data sets (in the
     executor's processes, or here); in order whatever the executor."""
     spans = [range(lo, min(lo + chunk, params.datasets)) for lo in range(0, params.datasets, chunk)]
-    tasks = [([(kind, two, _slice(d, r.start, r.stop)) for kind, two, d in items], r, params) for r in spans]
+    tasks = [([(kind, two, _slice(d, r.start, r.stop), how) for kind, two, d, how in items], r, params)
+             for r in spans]  # fmt: skip
     out: list[list[Any]] = [[] for _ in items]
     results = (
         map(_chunk, tasks)
@@ -382,22 +424,37 @@ def _map(items: list[Item], params: CoverageParams, executor: Any, chunk: int, b
 
 
 def scenarios(params: CoverageParams) -> list[Scenario]:
-    """The declared scenarios, in the order their data are spawned: per endpoint and beta, complete +
-    P1, draws5 + P2, fixed + P3, and draws5 + P1 (for information)."""
+    """The declared scenarios: per endpoint and beta, complete + P1, draws5 + P2, fixed + P3, and
+    draws5 + P1 (for information), in the order their data are spawned (register A76); then P4's,
+    complete + P4 per endpoint and beta (register A78), each on its P1 twin's data (``data_of``)."""
     out = []
     for endpoint in params.endpoints:
         for beta in params.betas:
             out += [Scenario(endpoint, beta, "complete", "P1", "P1"), Scenario(endpoint, beta, "draws5", "P2", "P2"),
                     Scenario(endpoint, beta, "fixed", "P3", "P3"), Scenario(endpoint, beta, "draws5", "P1", "info")]  # fmt: skip
+    out += [Scenario(e, b, "complete", "P4", "P4") for e in params.endpoints for b in params.betas]
     return out
 
 
 def fwer_scenarios() -> list[Scenario]:
-    """The swap-null's two: complete + P1 and draws5 + P2 (beta = 0)."""
+    """The swap-null's: complete + P1 and draws5 + P2 (beta = 0, register A76), and complete + P4 on
+    P1's data (register A78)."""
     return [
         Scenario("swap-null", 0.0, "complete", "P1", "P1"),
         Scenario("swap-null", 0.0, "draws5", "P2", "P2"),
+        Scenario("swap-null", 0.0, "complete", "P4", "P4"),
     ]
+
+
+def _streams(params: CoverageParams, todo: list[Scenario], fw: list[Scenario]) -> dict[str, np.random.SeedSequence]:
+    """Per scenario name its data stream: ``SeedSequence(seed)`` spawned once per scenario that owns
+    its data (A76's sixteen and two, in their order), a P4 scenario taking its P1 twin's."""
+    own = [s for s in todo if s.data_of == s]
+    own_fw = [s for s in fw if s.data_of == s]
+    spawned = np.random.SeedSequence(params.seed).spawn(len(own) + len(own_fw))
+    by_name = {s.name: spawned[i] for i, s in enumerate(own)}
+    by_name |= {s.name: spawned[len(own) + i] for i, s in enumerate(own_fw)}
+    return {s.name: by_name[s.data_of.name] for s in (*todo, *fw)}
 
 
 def _rate(hits: np.ndarray) -> dict[str, float]:
@@ -415,11 +472,11 @@ def _summarise(
     out = {}
     for k in CLAIM_KEYS:
         a = np.array([r[k] for r in rows], dtype=float)
-        one = {"theta": target[k], "ci95": _rate(_covers(a[:, :2], target[k])), "family": _rate(_covers(a[:, 2:], target[k])),
+        one = {"theta": target[k], "ci95": _rate(_covers(a[:, :2], target[k])), "family": _rate(_covers(a[:, 2:4], target[k])),
                "mean_width95": float(np.nanmean(a[:, 1] - a[:, 0]))}  # fmt: skip
         if conditional is not None:
             one["conditional"] = {"ci95": _rate(_covers(a[:, :2], conditional[k])),
-                                  "family": _rate(_covers(a[:, 2:], conditional[k]))}  # fmt: skip
+                                  "family": _rate(_covers(a[:, 2:4], conditional[k]))}  # fmt: skip
         out[k] = one
     return out
 
@@ -456,14 +513,16 @@ def run_study(
     root: Path | str | None = None,
     only: Sequence[str] | None = None,
     fwer: bool = True,
+    roles: Sequence[str] | None = None,
     workers: int = 1,
     chunk: int = 50,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """The whole declared study: every coverage scenario (``only``: those whose names are listed),
-    the swap-null's family-wise error (``fwer``), and each procedure's verdict under the declared
-    rules; with ``workers`` > 1 the data sets' intervals run in a process pool
-    (``runner.make_executor``). Returns the JSON-safe record."""
+    """The whole declared study: every coverage scenario (``only``: those whose names are listed;
+    ``roles``: those of the listed procedures, e.g. ``["P4"]``, swap-nulls included), the swap-null's
+    family-wise error (``fwer``), and each procedure's verdict under the declared rules; with
+    ``workers`` > 1 the data sets' intervals run in a process pool (``runner.make_executor``). A
+    scenario's data do not depend on which others run. Returns the JSON-safe record."""
     from tqdm.auto import tqdm
 
     from paper_repro.core.paths import REPO_ROOT
@@ -479,19 +538,23 @@ def run_study(
         raise ValueError(f"the populations' pair counts {found} are not the declared sizes {params.sizes}")
     todo = scenarios(params)
     fw = fwer_scenarios()
-    streams = np.random.SeedSequence(params.seed).spawn(len(todo) + len(fw))
-    chosen = [(s, streams[i]) for i, s in enumerate(todo) if only is None or s.name in only]
-    chosen_fw = [(s, streams[len(todo) + i]) for i, s in enumerate(fw)] if fwer else []
+    if roles is not None and set(roles) - set(ROLES):
+        raise ValueError(f"unknown procedure(s) {sorted(set(roles) - set(ROLES))} (known: {', '.join(ROLES)})")
+    streams = _streams(params, todo, fw)
+    chosen = [(s, streams[s.name]) for s in todo
+              if (only is None or s.name in only) and (roles is None or s.role in roles)]  # fmt: skip
+    chosen_fw = [(s, streams[s.name]) for s in fw if roles is None or s.role in roles] if fwer else []
     estimands = {e: {f"{b:g}": theta(pops[e], b) for b in params.betas} for e in params.endpoints}
     data = [
         simulate(pops[s.endpoint], s.beta, s.design, params, np.random.default_rng(ss)) for s, ss in chosen
     ]
-    items: list[Item] = [("coverage", s.two_level, d) for (s, _), d in zip(chosen, data, strict=True)]
+    items: list[Item] = [("coverage", s.two_level, d, s.method) for (s, _), d in zip(chosen, data, strict=True)]
     if chosen_fw:
         null = {meth: swap_null(load_populations(f"{params.fwer_family}.{meth}", root, params.sets))
                 for meth in params.fwer_methods}  # fmt: skip
         items += [
-            ("fwer", s.two_level, _swap_data(null, params, np.random.default_rng(ss))) for s, ss in chosen_fw
+            ("fwer", s.two_level, _swap_data(null, params, np.random.default_rng(ss)), s.method)
+            for s, ss in chosen_fw
         ]
     executor = make_executor("process", workers, fork=True) if workers > 1 else None
     bar = tqdm(
@@ -519,6 +582,10 @@ def run_study(
             "worst": _worst(claims),
         }
         rec["failed"] = judge(rec["worst"], params.band, params.family_level)
+        if s.method != "percentile":  # A78's check: P1's percentile intervals on the same resamples
+            rec["data_of"] = s.data_of.name
+            rec["percentile_check"] = _worst(_summarise([{k: v[4:] for k, v in row.items()} for row in r],
+                                                        estimands[s.endpoint][f"{s.beta:g}"], None))  # fmt: skip
         if cond is not None:
             rec["worst_conditional"] = _worst(claims, "conditional")
             rec["failed_conditional"] = judge(rec["worst_conditional"], params.band, params.family_level)
@@ -528,7 +595,8 @@ def run_study(
     ]
     return {
         "what": "the measured coverage of the package's own intervals: a plasmode simulation (register A76)",
-        "register": "A76",
+        "register": "A76" if roles is None else ", ".join(sorted({{"P4": "A78"}.get(r, "A76") for r in roles})),
+        "roles": list(ROLES if roles is None else roles),
         "params": {**asdict(params), "family_level": params.family_level},
         "estimands": estimands,
         "scenarios": records,
@@ -541,17 +609,26 @@ def run_study(
     }
 
 
+def _fwer_rate(rows: list[dict[str, Any]], key: str = "direction") -> tuple[float, float]:
+    """The share of data sets with a label other than ``undetermined``, and its MCSE."""
+    rate = float(np.mean([any(v != "undetermined" for v in r[key].values()) for r in rows]))
+    return rate, math.sqrt(rate * (1 - rate) / len(rows))
+
+
 def _fwer_record(s: Scenario, rows: list[dict[str, Any]], params: CoverageParams) -> dict[str, Any]:
     ids = list(rows[0]["direction"])
-    any_label = np.array([any(v != "undetermined" for v in r["direction"].values()) for r in rows])
     per_claim = {cid: float(np.mean([r["direction"][cid] != "undetermined" for r in rows])) for cid in ids}
     covers = {cid: float(np.mean([r["ci"][cid][0] <= 0.0 <= r["ci"][cid][1] for r in rows])) for cid in ids}
-    rate = float(any_label.mean())
-    mcse = math.sqrt(rate * (1 - rate) / len(rows))
+    rate, mcse = _fwer_rate(rows)
     limit = params.alpha + 2 * mcse
-    return {"name": f"swap-null {s.design}+{s.procedure}", **asdict(s), "datasets": len(rows), "family": params.fwer_family,
-            "fwer": rate, "mcse": mcse, "failed": [f"FWER {rate:.3f} > {limit:.3f}"] if rate > limit else [],
-            "rejections": per_claim, "ci95_covers_zero": covers}  # fmt: skip
+    out = {"name": f"swap-null {s.design}+{s.procedure}", **asdict(s), "datasets": len(rows), "family": params.fwer_family,
+           "fwer": rate, "mcse": mcse, "failed": [f"FWER {rate:.3f} > {limit:.3f}"] if rate > limit else [],
+           "rejections": per_claim, "ci95_covers_zero": covers}  # fmt: skip
+    if "direction_percentile" in rows[0]:  # A78's check: P1's labels from the same resamples
+        check, check_mcse = _fwer_rate(rows, "direction_percentile")
+        out["data_of"] = f"swap-null {s.data_of.design}+{s.data_of.procedure}"
+        out["percentile_check"] = {"fwer": check, "mcse": check_mcse}
+    return out
 
 
 def procedures(
@@ -567,9 +644,12 @@ def procedures(
         ("P2", "P2", None),
         ("P3 unconditional", "P3", None),
         ("P3 conditional", "P3", "conditional"),
+        ("P4", "P4", None),
     )
     for name, role, which in judged:
         mine = [r for r in records if r["role"] == role]
+        if not mine and not any(r["role"] == role for r in fwer_records):
+            continue  # a record of other procedures only (A76's first run has no P4)
         key = "failed" if which is None else "failed_conditional"
         fails = [f"{r['name']}: {x}" for r in mine for x in r[key]]
         f = [r for r in fwer_records if r["role"] == role]
@@ -577,4 +657,47 @@ def procedures(
         complete = len(mine) == len(params.endpoints) * len(params.betas) and (role == "P3" or len(f) == 1)
         out[name] = {"scenarios": [r["name"] for r in mine], "fwer": [r["name"] for r in f], "complete": complete,
                      "passes": (not fails) if complete else None, "failed": fails}  # fmt: skip
+    return out
+
+
+def _params_of(record: dict[str, Any]) -> CoverageParams:
+    """The :class:`CoverageParams` a record was run with."""
+    got = {k: v for k, v in record["params"].items() if k != "family_level"}
+    return CoverageParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in got.items()})
+
+
+def _check(new: dict[str, Any], base: list[dict[str, Any]], key: str) -> bool | None:
+    """Whether a BCa record's percentile check equals its P1 twin's committed record (None: no twin)."""
+    twin = next((r for r in base if r["name"] == new.get("data_of")), None)
+    if twin is None or "percentile_check" not in new:
+        return None
+    if key == "worst":
+        return bool(new["percentile_check"] == twin["worst"])
+    return bool(new["percentile_check"]["fwer"] == twin["fwer"])
+
+
+def merge_records(base: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    """A committed record with a later run's scenarios added (register A78: P4 beside A76's first
+    run). The declared parameters must be the same; a scenario of the same name is replaced, every
+    other record kept as it ran; the verdicts are recomputed over all; the base's runtime, load and
+    provenance stay at the top and each later run's are listed in ``later_runs``; a P4 record's
+    percentile check is compared with its P1 twin (``percentile_check_matches``)."""
+    if json.loads(json.dumps(base["params"])) != json.loads(json.dumps(new["params"])):
+        raise ValueError("the records' declared parameters differ: they are not runs of one study")
+    names = {r["name"] for r in new["scenarios"]} | {r["name"] for r in new["fwer"]}
+    scen = [r for r in base["scenarios"] if r["name"] not in names]
+    fw = [r for r in base["fwer"] if r["name"] not in names]
+    added_scen = [{**r, "percentile_check_matches": _check(r, scen, "worst")} if "percentile_check" in r else r
+                  for r in new["scenarios"]]  # fmt: skip
+    added_fw = [{**r, "percentile_check_matches": _check(r, fw, "fwer")} if "percentile_check" in r else r
+                for r in new["fwer"]]  # fmt: skip
+    later = [r for r in base.get("later_runs", []) if not set(r["scenarios"] + r["fwer"]) <= names]
+    later.append({
+        "register": new.get("register"), "roles": new.get("roles"),
+        "scenarios": [r["name"] for r in new["scenarios"]], "fwer": [r["name"] for r in new["fwer"]],
+        "runtime_s": new["runtime_s"], "workers": new["workers"], "load_average": new["load_average"],
+        "provenance": new["provenance"],
+    })  # fmt: skip
+    out = {**base, "scenarios": scen + added_scen, "fwer": fw + added_fw, "later_runs": later}
+    out["procedures"] = procedures(out["scenarios"], out["fwer"], _params_of(base))
     return out

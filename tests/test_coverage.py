@@ -209,3 +209,24 @@ def test_first_screen_line_names_p4_when_judged(tmp_path: Path) -> None:
         assert "P4, the BCa interval" in line and "its FWER 0.040 ± 0.006" in line
         assert ("P4 passes every declared rule" in line) == passes and ("fails too (2 broken rules)" in line) != passes
     assert "P4" not in _coverage_line(ROOT) or "P4" in base["procedures"]
+
+
+def test_committed_p4_record_is_what_register_a78_says() -> None:
+    """A78's finding, tied to ``expectations/coverage.json``: P4 fails; its check reproduces P1's
+    records; on P1's data sets it covers less than P1 on 10x10 in every scenario (95 % and family
+    level) and over the mazes; its swap-null FWER is above P1's and above the bound."""
+    rec = json.loads((ROOT / "expectations/coverage.json").read_text())
+    assert rec["procedures"]["P4"]["complete"] and rec["procedures"]["P4"]["passes"] is False
+    by_name = {r["name"]: r for r in rec["scenarios"] + rec["fwer"]}
+    p4 = [r for r in rec["scenarios"] if r["role"] == "P4"]
+    assert len(p4) == 4 and all(r["percentile_check_matches"] for r in p4)
+    for r in p4:
+        twin = by_name[r["data_of"]]
+        assert r["percentile_check"] == twin["worst"]
+        for k in ("10", "mean"):
+            for kind in ("ci95", "family"):
+                assert r["claims"][k][kind]["coverage"] < twin["claims"][k][kind]["coverage"], (r["name"], k, kind)
+    [f] = [r for r in rec["fwer"] if r["role"] == "P4"]
+    assert f["percentile_check_matches"] and f["percentile_check"]["fwer"] == by_name[f["data_of"]]["fwer"]
+    assert f["fwer"] > by_name[f["data_of"]]["fwer"] and f["failed"]
+    assert "A78" in rec["later_runs"][-1]["register"] and rec["later_runs"][-1]["scenarios"] == [r["name"] for r in p4]

@@ -22,7 +22,7 @@ import pytest
 
 from paper_repro import plotting
 from paper_repro.core.paths import EXPECTATIONS
-from paper_repro.study.artefacts import load_experiment
+from paper_repro.experiments import load_experiment
 from paper_repro.study.context import Context
 from paper_repro.study.scales import SCALES
 
